@@ -18,10 +18,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from blockflow.io.scip import scan_message_bytes  # noqa: E402
-from blockflow.io.urg_driver import ScipClient, SerialTransport, UrgDriver  # noqa: E402
-from blockflow.io.urg_emulator import UrgEmulator  # noqa: E402
-from blockflow.io.world import World  # noqa: E402
+from blockflow.io.urg.scip import scan_message_bytes  # noqa: E402
+from blockflow.io.urg.driver import ScipClient, SerialTransport, UrgDriver  # noqa: E402
+from blockflow.sim.urg_emulator import UrgEmulator  # noqa: E402
+from blockflow.sim.world import World  # noqa: E402
 
 ROOM = World.from_dict({"walls": [[[-2, -2], [4, -2], [4, 2], [-2, 2], [-2, -2]]]})
 

@@ -198,9 +198,9 @@ def cmd_safety(args) -> int:
 
 def cmd_emulate(args) -> int:
     if args.device == "urg":
-        from .io import urg_emulator
+        from .sim import urg_emulator
         return urg_emulator.main(args.rest)
-    from .io import flink_emulator
+    from .sim import flink_emulator
     return flink_emulator.main(args.rest)
 
 

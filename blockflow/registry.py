@@ -1,7 +1,7 @@
 """Registry: YAML type name → Block class.
 
-Library blocks register with `@register("name")`; every module in `blockflow.blocks` and
-`blockflow.io` is imported on first lookup. Third-party packages add blocks through the entry
+Library blocks register with `@register("name")`; every module under `blockflow.blocks`,
+`blockflow.io` and `blockflow.sim` is imported on first lookup. Third-party packages add blocks through the entry
 point group `blockflow.blocks` (`name = "package.module:BlockClass"`, or a module whose
 import registers its blocks).
 """
@@ -16,7 +16,7 @@ from .block import Block
 
 _REGISTRY: dict[str, type[Block]] = {}
 _loaded = False
-LIBRARY_PACKAGES = ("blockflow.blocks", "blockflow.io")
+LIBRARY_PACKAGES = ("blockflow.blocks", "blockflow.io", "blockflow.sim")
 
 
 def register(type_name: str):
@@ -43,7 +43,7 @@ def _load_all() -> None:
     _loaded = True
     for package_name in LIBRARY_PACKAGES:
         package = importlib.import_module(package_name)
-        for info in pkgutil.iter_modules(package.__path__, package_name + "."):
+        for info in pkgutil.walk_packages(package.__path__, package_name + "."):
             importlib.import_module(info.name)
     for entry in entry_points(group="blockflow.blocks"):
         loaded = entry.load()

@@ -18,7 +18,7 @@ import pytest
 
 from blockflow.block import make
 
-World = pytest.importorskip("blockflow.io.world", reason="the laser branch's world.py").World
+World = pytest.importorskip("blockflow.sim.world", reason="the laser branch's world.py").World
 
 DT_NS = 2_500_000                   # control domain 400 Hz
 LASER_TICKS = 68                    # 170 ms laser domain

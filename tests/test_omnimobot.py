@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from blockflow.blocks.pendulum import Gains
+from blockflow.blocks.omnimobot.pendulum import Gains
 from blockflow.graph import build_file
 from blockflow.load import load
 from blockflow.safety.spec import load_levels

@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 from blockflow.block import make
-from blockflow.blocks.clearance import distance_to_segments
+from blockflow.sim.clearance import distance_to_segments
 from blockflow.cli import format_summary
 from blockflow.graph import build_file
-from blockflow.io.world import World
+from blockflow.sim.world import World
 from blockflow.run import Executor, simulate
 from test_sim import GRAPH, ROOT, T_B
 

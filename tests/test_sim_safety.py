@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from blockflow.cli import format_summary, main
-from blockflow.omnimobot import HOMING_SENSOR_ANGLES
+from blockflow.blocks.omnimobot.robot import HOMING_SENSOR_ANGLES
 from blockflow.run import simulate
 from test_sim import GRAPH, ODOMETRY, PRESENT, T_B, rod_removed
 

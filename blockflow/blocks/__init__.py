@@ -1,1 +1,1 @@
-"""The block library, one module per field; each module registers its blocks."""
+"""The block library, by field: `core` (any diagram) and `omnimobot` (the robot's own)."""

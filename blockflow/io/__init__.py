@@ -1,1 +1,1 @@
-"""Bindings to the outside world (simulated or real devices), as blocks."""
+"""Real devices only: the fLink FPGA (`flink`), the URG-04LX laser (`urg`), the joystick."""

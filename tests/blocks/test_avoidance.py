@@ -126,7 +126,7 @@ def test_the_test_runs_about_the_robot_centre():
     # nearest (0.5 < 0.5317) and q . u_p = 0.51 > 0.5: q dropped. In {S'}: q' = (0.0575, 0.51),
     # |q'| = 0.51323 < |p'| = |(0.2075, 0.5)| = 0.54135: q' is nearest, and p' . u_q' = 0.52010
     # is not in front of 0.51323 - 0.01: only q', the point nearest to the centre, is kept.
-    from blockflow.blocks.avoidance import select_important
+    from blockflow.blocks.omnimobot.avoidance import select_important
     assert select_important(np.array([[0.0, 0.5], [-0.15, 0.51]]), 1.0, 0.01) == [0]
     points, _ = detect(*scan_of([(P_OS, 0.5), (-0.15 + P_OS, 0.51)]))
     np.testing.assert_allclose(points, pulled([[-0.15 + P_OS, 0.51]]), atol=1e-12)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from blockflow import kinematics_math as km
-from blockflow import omnimobot
+from blockflow.blocks.omnimobot import caster as km
+from blockflow.blocks.omnimobot import robot as omnimobot
 from blockflow.block import make
 
 R, D = omnimobot.WHEEL_RADIUS, omnimobot.ECCENTRICITY

@@ -8,7 +8,7 @@ from hypothesis import given, settings, strategies as st
 from pydantic import ValidationError
 
 from blockflow.block import make
-from blockflow.blocks.drive import JointController
+from blockflow.blocks.omnimobot.drive import JointController
 
 M = [0.03426] * 3 + [0.06672] * 3          # (2-55)
 GEAR = [18.0] * 3 + [36.75] * 3

@@ -1,7 +1,7 @@
 """inverse_jacobi (2-16 ... 2-21), local_to_global (2-15), global_to_local (2-4), odometry.
 
 Expected values are computed in the tests from the thesis's equations as printed, not from
-`blockflow.kinematics_math`.
+`blockflow.blocks.omnimobot.caster`.
 """
 
 import math
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from blockflow import omnimobot
+from blockflow.blocks.omnimobot import robot as omnimobot
 from blockflow.block import make
 
 R, D = omnimobot.WHEEL_RADIUS, omnimobot.ECCENTRICITY

@@ -266,7 +266,7 @@ boxes:
 
 def sensor_truth(world_file, pose, mount=(-0.2075, 0.0, math.pi)):
     """Ranges the URG-04LX should report (mm resolution) for steps 44..725 from the robot pose."""
-    from blockflow.io.world import World
+    from blockflow.sim.world import World
     x, y, phi = pose
     c, s = math.cos(phi), math.sin(phi)
     sx, sy = x + c * mount[0] - s * mount[1], y + s * mount[0] + c * mount[1]

@@ -12,7 +12,7 @@ import pytest
 from pydantic import ValidationError
 
 from blockflow.block import make
-from blockflow.blocks.pendulum import (Gains, angular_acceleration, base_acceleration,
+from blockflow.blocks.omnimobot.pendulum import (Gains, angular_acceleration, base_acceleration,
                                        desired_angle, pd_gains, tip_position)
 
 D, R2, L, G = 0.08, 0.00038 / 0.037, 0.324, 9.81

@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
-from blockflow.io import flink
-from blockflow.io.flink import FlinkDevice, FlinkError, Function
-from blockflow.io.flink_emulator import FlinkEmulator, SubdeviceSpec
+from blockflow.io.flink import device as flink
+from blockflow.io.flink.device import FlinkDevice, FlinkError, Function
+from blockflow.sim.flink_emulator import FlinkEmulator, SubdeviceSpec
 
 WORD = struct.Struct("=I")               # registers: 32 bit, the CPU's byte order
 

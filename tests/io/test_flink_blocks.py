@@ -8,8 +8,8 @@ import pytest
 
 from blockflow.block import make
 from blockflow.graph import build_file
-from blockflow.io.flink import FlinkError
-from blockflow.io.flink_emulator import FlinkEmulator
+from blockflow.io.flink.device import FlinkError
+from blockflow.sim.flink_emulator import FlinkEmulator
 from blockflow.run import Executor, simulate
 
 MS = 1_000_000

@@ -22,10 +22,10 @@ import pytest
 
 from blockflow.cli import main
 from blockflow.graph import build_file
-from blockflow.io.flink_emulator import PWM_BASE_CLOCK_HZ, FlinkEmulator
-from blockflow.io.urg_emulator import UrgEmulator
-from blockflow.io.world import World
-from blockflow.blocks.laser import SCANNER_MOUNT
+from blockflow.sim.flink_emulator import PWM_BASE_CLOCK_HZ, FlinkEmulator
+from blockflow.sim.urg_emulator import UrgEmulator
+from blockflow.sim.world import World
+from blockflow.blocks.omnimobot.laser import SCANNER_MOUNT
 from blockflow.run import Executor
 from blockflow.safety.spec import load_levels
 

@@ -1,4 +1,4 @@
-"""SCIP 2.0 wire format: checksums, encodings, framing, parsing (blockflow.io.scip).
+"""SCIP 2.0 wire format: checksums, encodings, framing, parsing (blockflow.io.urg.scip).
 
 Vectors from Hokuyo's SCIP 2.0 specification [S-n] and the real URG-04LX session in
 shared/reference/scip/ (read from beside the repository, never copied into it).
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from blockflow.io import scip
+from blockflow.io.urg import scip
 from scip_reference import reference_dir
 
 

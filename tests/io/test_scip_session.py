@@ -16,8 +16,8 @@ import tty
 import numpy as np
 import pytest
 
-from blockflow.io import scip
-from blockflow.io.urg_driver import ScipClient, SerialTransport
+from blockflow.io.urg import scip
+from blockflow.io.urg.driver import ScipClient, SerialTransport
 from scip_reference import reference_dir
 
 

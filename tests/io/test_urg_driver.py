@@ -7,9 +7,9 @@ import time
 import numpy as np
 import pytest
 
-from blockflow.io.urg_driver import UrgDriver, make_scan, parse_port_spec
-from blockflow.io.urg_emulator import UrgEmulator
-from blockflow.io.world import World
+from blockflow.io.urg.driver import UrgDriver, make_scan, parse_port_spec
+from blockflow.sim.urg_emulator import UrgEmulator
+from blockflow.sim.world import World
 
 WALL = World([(2.0, -10.0, 2.0, 10.0)])   # a wall 2 m ahead of the sensor at the origin
 

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from blockflow.io import scip
-from blockflow.io.urg_driver import UrgDriver
-from blockflow.io.urg_emulator import UrgDevice, UrgEmulator, group_values, main
-from blockflow.io.world import World
+from blockflow.io.urg import scip
+from blockflow.io.urg.driver import UrgDriver
+from blockflow.sim.urg_emulator import UrgDevice, UrgEmulator, group_values, main
+from blockflow.sim.world import World
 from scip_reference import reference_dir
 
 
@@ -346,7 +346,7 @@ def test_main_help_and_cli_process():
         main(["--help"])
     assert exc.value.code == 0
     root = Path(__file__).resolve().parents[2]
-    proc = subprocess.Popen([sys.executable, "-m", "blockflow.io.urg_emulator", "--pty"],
+    proc = subprocess.Popen([sys.executable, "-m", "blockflow.sim.urg_emulator", "--pty"],
                             stdout=subprocess.PIPE, text=True, cwd=root)
     try:
         path = proc.stdout.readline().strip()
@@ -360,7 +360,7 @@ def test_main_help_and_cli_process():
         proc.terminate()
         assert proc.wait(5) == 0
     world = root / "graphs" / "worlds" / "corridor_blocked.yaml"
-    proc = subprocess.Popen([sys.executable, "-m", "blockflow.io.urg_emulator", "--tcp", "0",
+    proc = subprocess.Popen([sys.executable, "-m", "blockflow.sim.urg_emulator", "--tcp", "0",
                              "--world", str(world)], stdout=subprocess.PIPE, text=True, cwd=root)
     try:
         spec = proc.stdout.readline().strip()

@@ -1,4 +1,4 @@
-"""The emulator's 2-D world: YAML files and ray casting (blockflow.io.world)."""
+"""The emulator's 2-D world: YAML files and ray casting (blockflow.sim.world)."""
 
 import math
 from pathlib import Path
@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from blockflow.io.world import World
+from blockflow.sim.world import World
 
 WORLDS = Path(__file__).resolve().parents[2] / "graphs" / "worlds"
 

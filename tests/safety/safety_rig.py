@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 import safety_blocks  # noqa: F401  (registers the test blocks)
-from blockflow.blocks.safety_io import OperatorPanel
+from blockflow.sim.operator import OperatorPanel
 from blockflow.graph import build_file
 from blockflow.units import to_ns
 

@@ -13,10 +13,10 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from .. import kinematics_math as km
-from .. import omnimobot
-from ..block import Block, Input, NoParams, Output, action
-from ..registry import register
+from . import caster as km
+from . import robot
+from ...block import Block, Input, NoParams, Output, action
+from ...registry import register
 
 Axes = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 
@@ -26,10 +26,10 @@ class CasterGeometry(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    wheel_radius: float = Field(omnimobot.WHEEL_RADIUS, gt=0, description="R [m]")
-    eccentricity: float = Field(omnimobot.ECCENTRICITY, gt=0,
+    wheel_radius: float = Field(robot.WHEEL_RADIUS, gt=0, description="R [m]")
+    eccentricity: float = Field(robot.ECCENTRICITY, gt=0,
                                 description="d [m], steering axis to contact point")
-    axis_positions: Axes = Field(omnimobot.AXIS_POSITIONS,
+    axis_positions: Axes = Field(robot.AXIS_POSITIONS,
                                  description="steering axes 1..3 in {L} [m], (x, y) each")
     steer_form: Literal["thesis", "exact"] = Field(
         "thesis", description="steering rate: 'thesis' (2-2) -v_y/d, or 'exact' -v_y/d - w")

@@ -11,9 +11,9 @@ from bisect import bisect_right
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..block import Block, Output
-from ..registry import register
-from ..units import Seconds
+from ...block import Block, Output
+from ...registry import register
+from ...units import Seconds
 
 
 class Profile(BaseModel):

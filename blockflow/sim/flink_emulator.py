@@ -21,8 +21,8 @@ import os
 import sys
 from dataclasses import dataclass
 
-from . import flink
-from .flink import Function
+from ..io.flink import device as flink
+from ..io.flink.device import Function
 
 PWM_BASE_CLOCK_HZ = 33_000_000           # assumed FPGA clock of the emulated PWM (33 MHz)
 

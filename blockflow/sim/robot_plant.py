@@ -47,7 +47,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from .. import omnimobot as robot
+from ..blocks.omnimobot import robot
 from ..block import Block, Input, Output, action
 from ..registry import register
 from ..units import Seconds

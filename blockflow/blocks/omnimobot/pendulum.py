@@ -29,10 +29,10 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..block import Block, Input, Output, action
-from ..omnimobot import G
-from ..registry import register
-from ..units import Seconds, to_ns
+from ...block import Block, Input, Output, action
+from .robot import G
+from ...registry import register
+from ...units import Seconds, to_ns
 
 ROD_D = 0.08          # [m] point to centre of mass (m-file `d`)
 ROD_J = 0.00038       # [kg m^2] about the centre of mass (m-file `Jstab`)
@@ -94,20 +94,6 @@ class RodParams(BaseModel):
     f_b: float = Field(0.0, ge=0, description="friction factor in the point (2-56) [1/s]")
 
 
-class Disturbance(BaseModel):
-    """An angle pulse, as in the thesis's simulation (3.2): 0.1 rad at t = 5 s for 0.24 s."""
-
-    model_config = ConfigDict(extra="forbid")
-    start: Seconds = Field(5.0, ge=0, description="start time [s]")
-    duration: Seconds = Field(0.24, gt=0, description="length of the pulse [s]")
-    angle: tuple[float, float] = Field((0.1, 0.0), description="added angle (x, y) [rad]")
-    mode: Literal["measured", "state"] = Field(
-        "measured", description="'measured': added to the angle the sensors see (phi_sensed), "
-        "the rod itself is undisturbed (the thesis's 'Disruption' block sits outside its "
-        "'Pendulum' subsystem, Fig. 35); 'state': added to the rod's angle itself, so the "
-        "dynamics (2-59) and every output see it")
-
-
 class Gains(BaseModel):
     """PD gains from f0, D (2-35, 2-37) or given directly (kp, kd override the computed ones)."""
 
@@ -121,156 +107,6 @@ class Gains(BaseModel):
     def resolve(self) -> tuple[float, float]:
         kp, kd = pd_gains(self.f0, self.D, self.kd_divisor)
         return (kp if self.kp is None else self.kp), (kd if self.kd is None else self.kd)
-
-
-# ---- the plant -------------------------------------------------------------------------
-@register("pendulum_plant")
-class PendulumPlant(Block):
-    """The rod in x and y (2-59) driven by the base's true acceleration in {G}; tip (2-60).
-
-    RK4 over each tick with the acceleration held. Outputs come from the state (no
-    feedthrough), stamped with the clock time. When |phi| exceeds `fall_limit` the rod has
-    fallen: `fallen` latches to 1 and the rod lies still at the limit. The rod stands on the
-    robot from `placed_at` (at phi0, phi_d0) until `removed_at`; outside that window
-    `present` is 0, the angles read 0 and nothing moves.
-    """
-
-    class Params(RodParams):
-        phi0: tuple[float, float] = Field((0.0, 0.0), description="initial angles [rad]")
-        phi_d0: tuple[float, float] = Field((0.0, 0.0), description="initial rates [rad/s]")
-        fall_limit: float = Field(0.5, gt=0, lt=math.pi / 2, description="|phi| beyond which "
-                                  "the rod has fallen [rad]")
-        disturbance: Disturbance | None = Field(None, description="angle pulse; {} gives the "
-                                                "thesis's (0.1 rad at 5 s for 0.24 s)")
-        placed_at: Seconds = Field(0.0, ge=0, description="time the rod is put on [s]")
-        removed_at: Seconds | None = Field(None, ge=0, description="time the rod is taken "
-                                           "away [s]; None: never")
-        substeps: int = Field(1, ge=1, le=1000, description="RK4 steps per tick")
-
-    accel = Input(None, unit="m/s^2", doc="the base's true acceleration in {G}: (x, y) or "
-                  "(x, y, w_dot) as the robot plant gives it; x and y are used")
-    phi = Output(2, unit="rad", doc="the rod's true angles (x, y)")
-    phi_sensed = Output(2, unit="rad", doc="the angles the Hall board sees (phi + a "
-                        "'measured' disturbance)")
-    phi_d = Output(2, unit="rad/s", doc="angular rates")
-    tip = Output(2, unit="m", doc="tip relative to the base in {G}: l sin phi (2-60)")
-    fallen = Output((), doc="1.0 once |phi| passed fall_limit (latched)")
-    present = Output((), doc="1.0 while the rod stands on the robot")
-
-    feedthrough = False
-
-    def setup(self):
-        p = self.p
-        self._r2 = p.J / p.m
-        self._k = p.d / (self._r2 + p.d * p.d)
-        dist = p.disturbance
-        if dist is not None:
-            self._dist_on, self._dist_off = to_ns(dist.start), to_ns(dist.start + dist.duration)
-            self._dist = (float(dist.angle[0]), float(dist.angle[1]))
-            self._dist_state = dist.mode == "state"
-        else:
-            self._dist_on = self._dist_off = -1
-            self._dist, self._dist_state = (0.0, 0.0), False
-        self._placed_ns = to_ns(p.placed_at)
-        self._removed_ns = None if p.removed_at is None else to_ns(p.removed_at)
-        if self._removed_ns is not None and self._removed_ns <= self._placed_ns:
-            raise ValueError(f"block {self.name!r} (pendulum_plant): removed_at "
-                             f"({p.removed_at} s) must come after placed_at ({p.placed_at} s)")
-        _check_planar(self, "accel")
-        self._substeps = p.substeps
-        self.reset()
-
-    @action
-    def reset(self):
-        p = self.p
-        self._state = [float(p.phi0[0]), float(p.phi_d0[0]),
-                       float(p.phi0[1]), float(p.phi_d0[1])]
-        self._fallen = False
-        self._fallen_at = None
-        self._dist_phase = 0
-        self._max_phi = max(abs(p.phi0[0]), abs(p.phi0[1]))
-        self._present = False
-
-    def step(self, t):
-        self._present = t >= self._placed_ns and (self._removed_ns is None or
-                                                  t < self._removed_ns)
-        s = self._state
-        dx = dy = 0.0
-        if self._dist_on <= t < self._dist_off:
-            dx, dy = self._dist
-        if self._dist_state:
-            # the pulse moves the rod itself: added at its start, taken back at its end
-            # (unless the rod fell meanwhile)
-            if self._dist_phase == 0 and t >= self._dist_on:
-                s[0] += dx
-                s[2] += dy
-                self._dist_phase = 1
-            if self._dist_phase == 1 and t >= self._dist_off:
-                if not self._fallen:
-                    s[0] -= self._dist[0]
-                    s[2] -= self._dist[1]
-                self._dist_phase = 2
-            dx = dy = 0.0
-        phx, phdx, phy, phdy = s
-        if not self._present:
-            phx = phdx = phy = phdy = dx = dy = 0.0
-        l = self.p.l
-        phi, phi_s = self.phi.value, self.phi_sensed.value
-        phi_d, tip = self.phi_d.value, self.tip.value
-        phi[0], phi[1] = phx, phy
-        phi_s[0], phi_s[1] = phx + dx, phy + dy
-        phi_d[0], phi_d[1] = phdx, phdy
-        tip[0], tip[1] = l * math.sin(phx), l * math.sin(phy)
-        self.fallen.value = 1.0 if self._fallen else 0.0
-        self.present.value = 1.0 if self._present else 0.0
-        for signal in self.output_signals:
-            signal.timestamp = t
-
-    def update(self, t):
-        if not self._present or self._fallen:
-            return
-        a = self.accel.value
-        ax, ay = a.item(0), a.item(1)
-        s = self._state
-        h = self.dt / self._substeps
-        s[0], s[1] = self._integrate(s[0], s[1], ax, h)
-        s[2], s[3] = self._integrate(s[2], s[3], ay, h)
-        biggest = max(abs(s[0]), abs(s[2]))
-        if biggest > self._max_phi:
-            self._max_phi = biggest
-        limit = self.p.fall_limit
-        if biggest > limit:
-            self._fallen = True
-            self._fallen_at = (t + to_ns(self.dt)) * 1e-9
-            for i in (0, 2):
-                if abs(s[i]) > limit:
-                    s[i] = math.copysign(limit, s[i])
-                s[i + 1] = 0.0
-
-    def _integrate(self, phi: float, rate: float, a: float, h: float):
-        """RK4 of (2-59) over `substeps` steps of h with the base acceleration a held."""
-        k, g, fb = self._k, self.p.g, self.p.f_b
-        sin, cos = math.sin, math.cos
-        na, hh, h6 = -a, 0.5 * h, h / 6
-        # acc(p, w) = k * (-a cos p + g sin p) - fb w, written out at each stage
-        for _ in range(self._substeps):
-            a1 = k * (na * cos(phi) + g * sin(phi)) - fb * rate
-            v2 = rate + hh * a1
-            p2 = phi + hh * rate
-            a2 = k * (na * cos(p2) + g * sin(p2)) - fb * v2
-            v3 = rate + hh * a2
-            p3 = phi + hh * v2
-            a3 = k * (na * cos(p3) + g * sin(p3)) - fb * v3
-            v4 = rate + h * a3
-            p4 = phi + h * v3
-            a4 = k * (na * cos(p4) + g * sin(p4)) - fb * v4
-            phi += h6 * (rate + 2 * v2 + 2 * v3 + v4)
-            rate += h6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        return phi, rate
-
-    def summary(self):
-        return {"max |phi| [rad]": self._max_phi, "fallen": self._fallen,
-                "fallen at [s]": self._fallen_at}
 
 
 # ---- the control -----------------------------------------------------------------------

@@ -17,9 +17,9 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..block import Block, Input, Output, action
-from ..registry import register
-from ..units import Seconds
+from ...block import Block, Input, Output, action
+from ...registry import register
+from ...units import Seconds
 
 log = logging.getLogger(__name__)
 
@@ -82,7 +82,7 @@ class LaserScanner(Block):
             raise ValueError(f"step range {p.start}..{p.end} is empty")
         self._world_path = None
         if p.port.startswith(EMULATOR_PREFIX):
-            from ..io.world import World
+            from ...sim.world import World
             path = p.port[len(EMULATOR_PREFIX):].strip()
             if not os.path.isfile(path):
                 raise ValueError(f"port {p.port!r}: world file not found: {path!r} (relative "
@@ -107,11 +107,11 @@ class LaserScanner(Block):
         self.failures = 0
 
     def start(self):
-        from ..io.urg_driver import UrgDriver
+        from ...io.urg.driver import UrgDriver
         p = self.p
         port = p.port
         if self._world_path is not None:
-            from ..io.urg_emulator import UrgEmulator
+            from ...sim.urg_emulator import UrgEmulator
             self.emulator = UrgEmulator(self._world_path, pose=self._sensor_pose(),
                                         noise_mm=p.noise_mm, seed=p.seed,
                                         wire_speed=p.wire_speed, scan_period=p.scan_period)
@@ -152,7 +152,7 @@ class LaserScanner(Block):
         taken there: GD answers with the latest complete scan, so wait until one whose beam
         passed the front (step 384, where the emulator takes the pose) after the move is
         complete, and check its device timestamp. None on failure."""
-        from ..io.urg_driver import ScipClient, ScipError, open_transport
+        from ...io.urg.driver import ScipClient, ScipError, open_transport
         p = self.p
         if self._port is None:                 # not started
             return None

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..block import Block, Input, Output
-from ..registry import register
+from ...block import Block, Input, Output
+from ...registry import register
 
 
 @register("transition")

@@ -17,11 +17,11 @@ from typing import ClassVar
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .. import omnimobot as robot
-from ..block import Block, Input, Output, PortSpec
-from ..registry import register
-from . import flink
-from .flink import FlinkError, Function
+from ...blocks.omnimobot import robot
+from ...block import Block, Input, Output, PortSpec
+from ...registry import register
+from . import device as flink
+from .device import FlinkError, Function
 
 
 class FlinkParams(BaseModel):

@@ -11,10 +11,10 @@ from bisect import bisect_right
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..block import Block, Output, action
-from ..registry import register
-from ..units import Seconds, to_ns
-from ._common import ScalarOrList, as_value, shape_of
+from ...block import Block, Output, action
+from ...registry import register
+from ...units import Seconds, to_ns
+from .shapes import ScalarOrList, as_value, shape_of
 
 
 @register("constant")

@@ -11,9 +11,9 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .. import omnimobot as robot
-from ..block import Block, Input, Output, action
-from ..registry import register
+from . import robot
+from ...block import Block, Input, Output, action
+from ...registry import register
 
 
 def _axes(p) -> tuple[int]:

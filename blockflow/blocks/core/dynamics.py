@@ -15,10 +15,10 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..block import Block, Input, Output, action
-from ..registry import register
-from ..units import Seconds
-from ._common import ScalarOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
+from ...block import Block, Input, Output, action
+from ...registry import register
+from ...units import Seconds
+from .shapes import ScalarOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
     full, shape_of
 
 

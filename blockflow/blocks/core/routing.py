@@ -6,9 +6,9 @@ import math
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..block import Block, PortSpec, action
-from ..registry import register
-from ._common import check_same_shapes
+from ...block import Block, PortSpec, action
+from ...registry import register
+from .shapes import check_same_shapes
 
 Sizes = list[int]
 

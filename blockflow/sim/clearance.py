@@ -48,7 +48,7 @@ class WorldClearance(Block):
     pose = Input(None, unit="m", doc="the robot's true position in {G}: (x, y) or (x, y, phi)")
 
     def setup(self):
-        from ..io.world import World
+        from .world import World
         if not os.path.isfile(self.p.world):
             raise ValueError(f"world file not found: {self.p.world!r}")
         self._segments = World.from_file(self.p.world).segments

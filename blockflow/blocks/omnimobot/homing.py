@@ -14,9 +14,9 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .. import omnimobot as robot
-from ..block import Block, Input, Output, action
-from ..registry import register
+from . import robot
+from ...block import Block, Input, Output, action
+from ...registry import register
 
 SENSOR_POSITIONS = (0.0, 0.0, 0.0) + robot.HOMING_SENSOR_ANGLES
 """Offsets of the six axes at their homing sensors (m-file `offsetEnc`, Appendix C)."""

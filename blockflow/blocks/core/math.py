@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..block import Block, Input, Output, PortSpec
-from ..registry import register
-from ._common import ScalarOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
+from ...block import Block, Input, Output, PortSpec
+from ...registry import register
+from .shapes import ScalarOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
     divide, full, shape_of
 
 

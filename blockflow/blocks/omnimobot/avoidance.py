@@ -22,9 +22,9 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from ..block import Block, Input, Output, PortSpec
-from ..registry import register
-from ..units import Seconds
+from ...block import Block, Input, Output, PortSpec
+from ...registry import register
+from ...units import Seconds
 
 SCANNER_OFFSET = (0.2075, 0.0)
 """^S'P_OS [m]: the scanner's origin in {S'} (4-6); it sits 0.2075 m ahead of the centre P."""

@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scip import (ERROR_CODE_LIMIT, TAG_MAX, TAG_PATTERN, TIMESTAMP_MODULUS, URG04LX_MAX_STEP,
+from ..io.urg.scip import (ERROR_CODE_LIMIT, TAG_MAX, TAG_PATTERN, TIMESTAMP_MODULUS, URG04LX_MAX_STEP,
                    URG04LX_PARAMETERS, LineSplitter, encode, format_reply, keyvalue_line,
                    parse_command, scan_payload, with_sum)
 from .world import World

@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..block import Block, Input, Output, action
 from ..registry import register
 from ..units import Seconds, to_ns
-from .pendulum import Disturbance
+from .pendulum_plant import Disturbance
 
 
 @register("scenario")

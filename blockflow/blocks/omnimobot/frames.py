@@ -7,8 +7,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..block import Block, Input, Output
-from ..registry import register
+from ...block import Block, Input, Output
+from ...registry import register
 
 
 @register("rotate")

@@ -1,0 +1,1 @@
+"""Blocks for any diagram: sources, math, routing, dynamics, trajectories, transitions."""
