@@ -1,27 +1,33 @@
 """Block: the base class of every library block.
 
-A block declares its ports as class attributes and its parameters as a pydantic model::
+A block declares its ports as class attributes and its parameters as a `BlockParams` model::
 
     @register("gain")
     class Gain(Block):
         '''y = k · u.'''
-        class Params(BaseModel):
+        class Params(BlockParams):
             k: float = 1.0
         u = Input()
         y = Output(like="u")
 
         def step(self, t):
             self.y.value = self.p.k * self.u.value
-            self.y.timestamp = self.u.timestamp
 
-At build time every `Input` attribute is replaced, on the instance, by the producer's
-`Signal` itself and every `Output` by a fresh `Signal` the block owns; `step(t)` then reads
-`self.<input>.value` and writes `self.<output>.value` and `.timestamp` with no lookups.
+The class keeps its port declarations in a table (`Block.declared_ports`), not as class
+attributes: at build time every input is bound, on the instance, to the producer's `Signal`
+itself and every output to a fresh `Signal` the block owns, and `step(t)` reads
+`self.<input>.value` and writes `self.<output>.value` as plain instance attributes (a class
+attribute of the same name would defeat CPython's attribute caches on every access).
 
 Contract:
 - `step(t)` runs once per tick of the block's time domain, in topological order; `t` is the
-  clock's time in ns. Outputs carry the timestamp of the newest input they were computed from
-  (sources: `t`).
+  clock's time in ns.
+- Timestamps are the framework's: every output carries the timestamp its declared `stamp`
+  policy gives (see `blockflow.stamps`): "newest" (the default: the newest of the block's
+  connected inputs; the clock time t when none is connected), "clock" (t) or "self" (the
+  block sets `.timestamp` itself in `step`: devices, transitions, held state). A block that
+  is not feedthrough defaults to "clock"; a class `stamp = "..."` sets the default of all its
+  outputs. (A block that assigns `.timestamp` without declaring "self" is treated as "self".)
 - Blocks with state whose outputs do not depend on the current inputs (unit delay,
   integrator) set `feedthrough = False`: they compute outputs from state in `step` and advance
   the state from the inputs in `update(t)`, which runs after every `step` of the tick. Such a
@@ -37,22 +43,40 @@ from typing import Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict
 
+from . import registry
 from .signal import Shape, Signal
 
 ShapeSpec = Shape | None
 """A port shape: a tuple (`()` scalar, `(3,)` vector …) or None for any shape."""
+
+STAMPS = ("newest", "clock", "self")
+"""The timestamp policies of an output (see `blockflow.stamps`)."""
+
+
+class BlockParams(BaseModel):
+    """The base of every block's `Params`: strict (an unknown key is an error)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+NoParams = BlockParams
+"""A block without parameters (the default `Params`)."""
 
 
 class Port:
     """A port declaration on a Block class."""
 
     def __init__(self, shape: ShapeSpec | int | Callable[[Any], Shape] = (), *,
-                 like: str | None = None, doc: str = "", unit: str = "", default=None):
+                 like: str | None = None, doc: str = "", unit: str = "", default=None,
+                 stamp: str | None = None):
+        if stamp is not None and stamp not in STAMPS:
+            raise ValueError(f"stamp must be one of {', '.join(STAMPS)}, got {stamp!r}")
         self.shape = shape
         self.default = default
         self.like = like
         self.doc = doc
         self.unit = unit
+        self.stamp = stamp
         self.name = ""
 
     def __set_name__(self, owner, name):
@@ -65,7 +89,7 @@ class Port:
         if self.like is not None:
             shape = None
         return PortSpec(self.name, None if shape is None else tuple(shape), self.like,
-                        self.doc, self.unit, self.default)
+                        self.doc, self.unit, self.default, self.stamp)
 
 
 class Input(Port):
@@ -76,25 +100,23 @@ class Input(Port):
 
 
 class Output(Port):
-    """An output port: a Signal owned by the block. `like="u"` takes input u's shape."""
+    """An output port: a Signal owned by the block. `like="u"` takes input u's shape;
+    `stamp` its timestamp policy ("newest", "clock", "self"; see `blockflow.stamps`)."""
 
 
 class PortSpec:
     """A port resolved for one block instance: name, shape (None = any), like, doc."""
 
-    __slots__ = ("name", "shape", "like", "doc", "unit", "default")
+    __slots__ = ("name", "shape", "like", "doc", "unit", "default", "stamp")
 
     def __init__(self, name: str, shape: ShapeSpec, like: str | None = None, doc: str = "",
-                 unit: str = "", default=None):
+                 unit: str = "", default=None, stamp: str | None = None):
         self.name, self.shape, self.like, self.doc, self.unit = name, shape, like, doc, unit
         self.default = default
+        self.stamp = stamp
 
     def __repr__(self):
         return f"PortSpec({self.name!r}, {self.shape!r}, like={self.like!r})"
-
-
-class NoParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
 
 
 def action(method):
@@ -107,10 +129,29 @@ class Block:
     """Base class of all blocks. See the module docstring for the contract."""
 
     type_name: ClassVar[str] = ""
-    Params: ClassVar[type[BaseModel]] = NoParams
+    Params: ClassVar[type[BaseModel]] = BlockParams
     feedthrough: ClassVar[bool] = True
     transition: ClassVar[bool] = False
     """A transition block: its input lives in one domain, its outputs in its own."""
+    stamp: ClassVar[str | None] = None
+    """The timestamp policy of every output that declares none (None: by the rules above)."""
+    declared_ports: ClassVar[dict[str, Port]] = {}
+    """Port name → declaration, the base classes' first (a subclass may redeclare a port)."""
+
+    def __init_subclass__(cls, **kwargs):
+        """Move the class's Input/Output attributes into `declared_ports`."""
+        super().__init_subclass__(**kwargs)
+        table: dict[str, Port] = {}
+        for klass in reversed(cls.__mro__[1:]):
+            for name, port in vars(klass).get("declared_ports", {}).items():
+                table.pop(name, None)
+                table[name] = port
+        for name, value in list(vars(cls).items()):
+            if isinstance(value, Port):
+                table.pop(name, None)
+                table[name] = value
+                delattr(cls, name)
+        cls.declared_ports = table
 
     def __init__(self, name: str, params: BaseModel | None = None, dt: float = 0.001):
         self.name = name
@@ -124,14 +165,9 @@ class Block:
     @classmethod
     def ports(cls, params) -> tuple[list[PortSpec], list[PortSpec]]:
         """Input and output ports for these params. Override for a variable port set."""
-        inputs, outputs = [], []
-        for klass in reversed(cls.__mro__):
-            for value in vars(klass).values():
-                if isinstance(value, Input):
-                    inputs.append(value.resolve(params))
-                elif isinstance(value, Output):
-                    outputs.append(value.resolve(params))
-        return _dedupe(inputs), _dedupe(outputs)
+        ports = cls.declared_ports.values()
+        return ([p.resolve(params) for p in ports if isinstance(p, Input)],
+                [p.resolve(params) for p in ports if isinstance(p, Output)])
 
     @classmethod
     def actions(cls) -> dict[str, Callable]:
@@ -168,15 +204,6 @@ class Block:
         return f"<{type(self).__name__} {self.name!r}>"
 
 
-def _dedupe(ports: list[PortSpec]) -> list[PortSpec]:
-    """Keep the last declaration of each port name (a subclass may redeclare a port)."""
-    by_name: dict[str, PortSpec] = {}
-    for port in ports:
-        by_name.pop(port.name, None)
-        by_name[port.name] = port
-    return list(by_name.values())
-
-
 def instantiate(cls: type[Block], name: str, params: BaseModel | dict | None,
                 inputs: dict[str, Signal], dt: float = 0.001,
                 outputs: dict[str, Signal] | None = None) -> Block:
@@ -185,6 +212,8 @@ def instantiate(cls: type[Block], name: str, params: BaseModel | dict | None,
 
     `params` may be a dict (validated by `cls.Params`) or a Params instance. The graph
     builder and the tests use this one function, so a block behaves the same in both.
+    Timestamps are not applied here: the graph builder plans them per domain
+    (`blockflow.stamps`), `make` per block.
     """
     if not isinstance(params, BaseModel):
         params = cls.Params(**(params or {}))
@@ -212,10 +241,12 @@ def make(type_or_cls: str | type[Block], params: dict | None = None, dt: float =
          name: str = "block", **input_values) -> tuple[Block, dict[str, Signal]]:
     """For tests and scripts: a block with free input Signals holding `input_values`.
 
-    Returns (block, inputs); set `inputs[port].value` / `.timestamp`, call `block.step(t)`.
+    Returns (block, inputs); set `inputs[port].value` / `.timestamp`, call `block.step(t)`:
+    the step also stamps the outputs by their policies (every input counts as connected).
     """
-    from . import registry
     import numpy as np
+
+    from .stamps import stamping_step
 
     cls = registry.get(type_or_cls) if isinstance(type_or_cls, str) else type_or_cls
     if cls is None:
@@ -233,4 +264,6 @@ def make(type_or_cls: str | type[Block], params: dict | None = None, dt: float =
         else:
             value = float(value)
         inputs[port.name] = Signal(f"in.{port.name}", np.shape(value), value)
-    return instantiate(cls, name, params_model, inputs, dt), inputs
+    block = instantiate(cls, name, params_model, inputs, dt)
+    block.step = stamping_step(block)
+    return block, inputs

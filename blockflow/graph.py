@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from . import registry
+from . import registry, stamps
 from .block import Block, PortSpec, instantiate
 from .errors import ConfigError, Mark, Problems, did_you_mean
 from .load import FlatBlock, LoadedGraph, Source, contains_undefined, load
@@ -76,8 +76,11 @@ class _Node:
     domain: str
 
 
-def build(loaded: LoadedGraph, *, safety: bool = True) -> Graph:
-    """Validate and instantiate; raise ConfigError listing every problem found."""
+def build(loaded: LoadedGraph, *, safety: bool = True, stamps_per_block: bool = False) -> Graph:
+    """Validate and instantiate; raise ConfigError listing every problem found.
+
+    `stamps_per_block`: stamp each block's outputs after its own step (the readable path
+    of `blockflow.stamps`, which the tests hold the planned per-domain path to)."""
     problems = Problems()
     problems.items.extend(loaded.problems)
     domains = _domains(loaded, problems)
@@ -94,16 +97,18 @@ def build(loaded: LoadedGraph, *, safety: bool = True) -> Graph:
     if safety and loaded.safety_path:
         from .safety import prepare      # checks the levels file against the graph
         plan = prepare(loaded.safety_path, nodes, connections, shapes, domains)
-    graph = _instantiate(loaded, nodes, connections, shapes, domains, deps, problems,
-                         plan.gates if plan else {})
+    graph, connected = _instantiate(loaded, nodes, connections, shapes, domains, deps, problems,
+                                    plan.gates if plan else {})
     problems.raise_if_any()
     extra = plan.attach(graph) if plan else None
     _order(nodes, connections, graph.blocks, domains, extra)
+    _stamp(nodes, graph.blocks, connected, domains, stamps_per_block)
     return graph
 
 
-def build_file(path: str, overrides: dict | None = None, *, safety: bool = True) -> Graph:
-    return build(load(path, overrides), safety=safety)
+def build_file(path: str, overrides: dict | None = None, *, safety: bool = True,
+               stamps_per_block: bool = False) -> Graph:
+    return build(load(path, overrides), safety=safety, stamps_per_block=stamps_per_block)
 
 
 # ---- stages -------------------------------------------------------------------------
@@ -337,6 +342,7 @@ def _instantiate(loaded, nodes, connections, shapes, domains, deps, problems, ga
         outputs[name] = {out.name: Signal(f"{name}.{out.name}", shapes.get((name, out.name)) or ())
                          for out in node.outputs}
     blocks: dict[str, Block] = {}
+    connected: dict[str, list[str]] = {}
     for name, node in nodes.items():
         inputs = {}
         for spec in node.inputs:
@@ -349,14 +355,16 @@ def _instantiate(loaded, nodes, connections, shapes, domains, deps, problems, ga
                 inputs[spec.name] = Signal(f"{name}.{spec.name}:default", np.shape(value), value)
             else:
                 inputs[spec.name] = outputs[source.block][source.port]
+        connected[name] = [spec.name for spec in node.inputs
+                           if (name, spec.name) in gates or (name, spec.name) in feeds]
         try:
             blocks[name] = instantiate(node.cls, name, node.params, inputs,
                                        domains[node.domain].period, outputs[name])
         except (ValueError, TypeError, KeyError) as error:
             problems.add(node.flat.mark(), f"block '{name}' ({node.flat.spec.type}): {error}")
     if problems:
-        return None
-    return Graph(loaded, blocks, domains, deps, {n: nodes[n].domain for n in nodes})
+        return None, None
+    return Graph(loaded, blocks, domains, deps, {n: nodes[n].domain for n in nodes}), connected
 
 
 def _order(nodes, connections, blocks, domains, safety=None) -> None:
@@ -391,3 +399,27 @@ def _order(nodes, connections, blocks, domains, safety=None) -> None:
         calls = [blocks[name].step if kind == "step" else blocks[name].write for kind, name in order]
         calls += [b.update for b in domain.order if b.update is not None]
         domain.calls = calls
+
+
+def _stamp(nodes, blocks, connected, domains, per_block: bool = False) -> None:
+    """Put each domain's timestamp calls into its call list (see `blockflow.stamps`): the
+    clock pass first, each "newest" call just before the step of the block that needs it."""
+    if per_block:
+        for domain in domains.values():
+            for block in domain.order:
+                if block.name in nodes:
+                    step = block.step
+                    block.step = stamps.stamping_step(block, connected[block.name])
+                    domain.calls[domain.calls.index(step)] = block.step
+        return
+    outputs = {blocks[name]: [(signal, stamps.policy(node.cls, spec)) for signal, spec
+                              in zip(blocks[name].output_signals, node.outputs)]
+               for name, node in nodes.items()}
+    inputs = {blocks[name]: [getattr(blocks[name], port) for port in ports]
+              for name, ports in connected.items()}
+    for domain in domains.values():
+        clock, before = stamps.plan(domain.order, outputs, inputs)
+        calls = list(domain.calls)
+        for block, call in before:
+            calls.insert(calls.index(block.step), call)
+        domain.calls = ([clock] if clock is not None else []) + calls

@@ -11,8 +11,10 @@ from __future__ import annotations
 import importlib
 import pkgutil
 from importlib.metadata import entry_points
+from typing import TYPE_CHECKING
 
-from .block import Block
+if TYPE_CHECKING:                  # block.py imports this module (for `make`), not the reverse
+    from .block import Block
 
 _REGISTRY: dict[str, type[Block]] = {}
 _loaded = False
@@ -47,7 +49,7 @@ def _load_all() -> None:
             importlib.import_module(info.name)
     for entry in entry_points(group="blockflow.blocks"):
         loaded = entry.load()
-        if isinstance(loaded, type) and issubclass(loaded, Block) and entry.name not in _REGISTRY:
+        if isinstance(loaded, type) and hasattr(loaded, "ports") and entry.name not in _REGISTRY:
             register(entry.name)(loaded)
 
 

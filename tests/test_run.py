@@ -170,3 +170,38 @@ def test_a_handled_block_error_lets_the_rest_of_the_tick_run(tmp_path):
     assert failures == ["bomb"] * 2 + ["bomb", "again"] * 5
     _, integral = result.signal("after.y")
     assert len(integral) == 10 and integral[-1] == pytest.approx(0.009)
+
+
+STAMP_GRAPHS = [str(GRAPHS / "stamps.yaml"), MULTIRATE, str(GRAPHS / "nested.yaml"),
+                str(Path(__file__).parents[1] / "graphs" / "sim.yaml")]
+
+
+@pytest.mark.parametrize("path", STAMP_GRAPHS, ids=lambda p: Path(p).name)
+def test_planned_stamps_equal_the_per_block_path(path):
+    """The per-domain stamp plan (clock pass, calls per root set) gives every output, every
+    tick, the stamp the readable path gives (each block stamped after its own step)."""
+    def stamps(per_block):
+        graph = build_file(path, stamps_per_block=per_block)
+        executor = Executor(graph)
+        for block in graph.blocks.values():
+            for signal in block.output_signals:
+                executor.record(signal.name, 2048)
+        result = executor.run(0.3, "sim")
+        assert result.error is None, result.error
+        return {name: result.stamps(name) for name in result.recorders}
+
+    planned, per_block = stamps(False), stamps(True)
+    assert planned.keys() == per_block.keys()
+    for name in planned:
+        np.testing.assert_array_equal(planned[name], per_block[name], err_msg=name)
+
+
+def test_a_source_chain_is_stamped_in_one_pass():
+    graph = build_file(str(GRAPHS / "stamps.yaml"))
+    first, *rest = graph.domains["control"].calls
+    assert {s.name for s in first.signals} == {"one.y", "scaled.y"}
+    result = simulate(str(GRAPHS / "stamps.yaml"), 0.05, record=["mixed.y", "late_seen.y", "pick.y"])
+    ms = 1_000_000
+    assert list(result.stamps("mixed.y")[:3]) == [0, ms, 2 * ms]          # held state + clock: t
+    assert list(result.stamps("late_seen.y")[:3]) == [0, 0, ms]           # held state, with the transition
+    assert result.stamps("late_seen.y")[10] == 9 * ms                      # newer than the slow domain's 7 ms

@@ -3,8 +3,8 @@
 Integrator and unit delay break cycles (`feedthrough = False`): `step` publishes the state,
 `update` (after every step of the tick) advances it from the inputs. Their output carries
 the timestamp of the newest input the state was computed from, or the clock time t before
-the first update and after a reset. The others are feedthrough and stamp their output with
-the newest input's timestamp.
+the first update and after a reset (they stamp themselves). The others are feedthrough; the
+framework stamps their output with the newest input's timestamp.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ import math
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from ...block import Block, Input, Output, action
+from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
 from ...units import Seconds
 from .shapes import ScalarOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
@@ -24,10 +24,9 @@ from .shapes import ScalarOrList, as_value, broadcast_param, check_same_shapes, 
 
 # ---- shared pieces ---------------------------------------------------------------------
 
-class _StateParams(BaseModel):
+class _StateParams(BlockParams):
     """An initial state and the shape of the state (the output shape, known without inputs)."""
 
-    model_config = ConfigDict(extra="forbid")
     initial: ScalarOrList = Field(0.0, description="initial output (scalar or per element)")
     shape: int | list[int] | None = Field(
         None, description="output shape, e.g. 3 for a 3-vector; omitted: initial's shape")
@@ -103,6 +102,7 @@ class _HeldState(Block):
     `_state` and `_stamp` in `update`."""
 
     feedthrough = False
+    stamp = "self"
 
     @action
     def reset(self):
@@ -255,12 +255,10 @@ class Differentiator(Block):
     def step(self, t):
         u = self.u
         self.y.value = self._rate.scalar(u.value, u.timestamp)
-        self.y.timestamp = u.timestamp
 
     def _step_array(self, t):
         u = self.u
         self._rate.vector(u.value, u.timestamp, self._out)
-        self.y.timestamp = u.timestamp
 
 
 @register("lowpass")
@@ -272,8 +270,7 @@ class Lowpass(Block):
     alpha = 0.01.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         alpha: float | None = Field(None, gt=0.0, le=1.0, description="weight of the new input")
         tau: Seconds | None = Field(None, gt=0.0, description="time constant [s]")
         cutoff: float | None = Field(None, gt=0.0, description="cut-off frequency [Hz]")
@@ -314,16 +311,14 @@ class Lowpass(Block):
             self._out[...] = self._initial
 
     def step(self, t):
-        u, y = self.u, self.y
-        y.value += self.alpha * (u.value - y.value)
-        y.timestamp = u.timestamp
+        y = self.y
+        y.value += self.alpha * (self.u.value - y.value)
 
     def _step_array(self, t):
-        u, out, difference = self.u, self._out, self._difference
-        np.subtract(u.value, out, difference)
+        out, difference = self._out, self._difference
+        np.subtract(self.u.value, out, difference)
         np.multiply(difference, self._alpha, difference)
         np.add(out, difference, out)
-        self.y.timestamp = u.timestamp
 
 
 @register("pd")
@@ -334,8 +329,7 @@ class PD(Block):
     (2-27 … 2-35): kp = ω0², kd = 2 D ω0, ω0 = 2π f0.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         kp: float | None = Field(None, description="proportional gain [1/s^2 for a position]")
         kd: float | None = Field(None, description="derivative gain [1/s for a position]")
         f0: float | None = Field(None, gt=0.0, description="natural frequency [Hz] (2-35)")
@@ -392,7 +386,6 @@ class PD(Block):
         else:
             de = self._rate.scalar(e, stamp)
         self.y.value = self.kp * e + self.kd * de
-        self.y.timestamp = stamp
 
     def _step_array(self, t):
         ref, actual = self.ref, self.actual
@@ -407,7 +400,6 @@ class PD(Block):
         np.multiply(e, self._kp, out)
         np.multiply(de, self._kd, de)
         np.add(out, de, out)
-        self.y.timestamp = stamp
 
 
 @register("rate_limiter")
@@ -417,8 +409,7 @@ class RateLimiter(Block):
     y_{−1} = `initial`; without it the first input passes unchanged.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         rising: ScalarOrList = Field(description="largest increase per second (> 0)")
         falling: ScalarOrList | None = Field(
             None, description="largest decrease per second (> 0); omitted: = rising")
@@ -462,8 +453,8 @@ class RateLimiter(Block):
                 self._out[...] = self._initial
 
     def step(self, t):
-        u, y = self.u, self.y
-        v = u.value
+        y = self.y
+        v = self.u.value
         if self._started:
             change = v - y.value
             if change > self._most:
@@ -473,7 +464,6 @@ class RateLimiter(Block):
         else:
             self._started = True
         y.value = v
-        y.timestamp = u.timestamp
 
     def _step_array(self, t):
         u, out, change = self.u, self._out, self._change
@@ -485,4 +475,3 @@ class RateLimiter(Block):
         else:
             out[:] = u.value
             self._started = True
-        self.y.timestamp = u.timestamp

@@ -1,7 +1,7 @@
 """Arithmetic blocks: gain, sum, product, saturation.
 
-Outputs carry the newest input timestamp. Vector outputs are written in place into the
-block's own output array; scalars are plain Python floats. `setup()` picks the step variant
+Outputs carry the newest input timestamp (the framework's default stamp). Vector outputs are
+written in place into the block's own output array; scalars are plain Python floats. `setup()` picks the step variant
 for the bound input shapes, so a tick does no shape tests. Vector paths call numpy ufuncs
 with positional `out` and array (not float) operands: that halves their cost on 6-vectors.
 """
@@ -9,9 +9,9 @@ with positional `out` and array (not float) operands: that halves their cost on 
 from __future__ import annotations
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from ...block import Block, Input, Output, PortSpec
+from ...block import Block, BlockParams, Input, Output, PortSpec
 from ...registry import register
 from .shapes import ScalarOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
     divide, full, shape_of
@@ -22,8 +22,7 @@ class Gain(Block):
     """y = k · u: scalar k on any shape; a list k elementwise (n → n); a matrix k (m×n) times an
     n-vector → m-vector."""
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         k: float | list[float] | list[list[float]] = Field(
             1.0, description="gain: a number, a list (elementwise) or a matrix (list of rows)")
 
@@ -63,19 +62,13 @@ class Gain(Block):
         self._out = self.y.value
 
     def _step_float(self, t):
-        u = self.u
-        self.y.value = self._k * u.value
-        self.y.timestamp = u.timestamp
+        self.y.value = self._k * self.u.value
 
     def _step_array(self, t):
-        u = self.u
-        np.multiply(u.value, self._k, self._out)
-        self.y.timestamp = u.timestamp
+        np.multiply(self.u.value, self._k, self._out)
 
     def _step_matrix(self, t):
-        u = self.u
-        np.dot(self._k, u.value, self._out)
-        self.y.timestamp = u.timestamp
+        np.dot(self._k, self.u.value, self._out)
 
     step = _step_float
 
@@ -94,8 +87,7 @@ def _same_shape_inputs(n: int, doc: str):
 class Sum(Block):
     """y = Σ s_i · u_i with signs s_i from `signs` ("+-+" → u0 − u1 + u2); one shape for all."""
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         signs: str = Field("++", pattern=r"^[+-]+$",
                            description='one sign per input, e.g. "+-" for u0 - u1')
 
@@ -122,22 +114,15 @@ class Sum(Block):
             self.step = self._step_array
 
     def _step_difference(self, t):
-        a, b = self._a, self._b
-        self.y.value = a.value - b.value
-        self.y.timestamp = a.timestamp if a.timestamp > b.timestamp else b.timestamp
+        self.y.value = self._a.value - self._b.value
 
     def _step_float(self, t):
-        total, newest = 0.0, 0
+        total = 0.0
         for s in self._plus:
             total += s.value
-            if s.timestamp > newest:
-                newest = s.timestamp
         for s in self._minus:
             total -= s.value
-            if s.timestamp > newest:
-                newest = s.timestamp
         self.y.value = total
-        self.y.timestamp = newest
 
     def _step_array(self, t):
         out = self._out
@@ -146,12 +131,8 @@ class Sum(Block):
             out[...] = s.value
         else:
             np.negative(s.value, out)
-        newest = s.timestamp
         for ufunc, s in self._rest:
             ufunc(out, s.value, out)
-            if s.timestamp > newest:
-                newest = s.timestamp
-        self.y.timestamp = newest
 
     step = _step_float
 
@@ -163,8 +144,7 @@ class Product(Block):
     A scalar division by zero gives ±inf or nan (IEEE), not an exception.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         ops: str = Field("**", pattern=r"^[*/]+$",
                          description='one operator per input, e.g. "*/" for u0 / u1')
 
@@ -186,7 +166,7 @@ class Product(Block):
             self.step = self._step_array
 
     def _step_float(self, t):
-        value, newest = 1.0, 0
+        value = 1.0
         for div, s in self._terms:
             if div:
                 try:
@@ -195,10 +175,7 @@ class Product(Block):
                     value = divide(value, s.value)
             else:
                 value *= s.value
-            if s.timestamp > newest:
-                newest = s.timestamp
         self.y.value = value
-        self.y.timestamp = newest
 
     def _step_array(self, t):
         out = self._out
@@ -207,12 +184,8 @@ class Product(Block):
             np.divide(1.0, s.value, out)
         else:
             out[...] = s.value
-        newest = s.timestamp
         for ufunc, s in self._rest:
             ufunc(out, s.value, out)
-            if s.timestamp > newest:
-                newest = s.timestamp
-        self.y.timestamp = newest
 
     step = _step_float
 
@@ -221,8 +194,7 @@ class Product(Block):
 class Saturation(Block):
     """y = min(max(u, lower), upper); the limits are scalars or one per element."""
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         lower: ScalarOrList = Field(description="lower limit (scalar or per element)")
         upper: ScalarOrList = Field(description="upper limit (scalar or per element)")
 
@@ -249,15 +221,11 @@ class Saturation(Block):
             self.step = self._step_array
 
     def step(self, t):
-        u = self.u
-        v = u.value
+        v = self.u.value
         lower, upper = self._lower, self._upper
         self.y.value = lower if v < lower else (upper if v > upper else v)
-        self.y.timestamp = u.timestamp
 
     def _step_array(self, t):
-        u = self.u
         out = self._out
-        np.maximum(u.value, self._lower, out=out)
+        np.maximum(self.u.value, self._lower, out=out)
         np.minimum(out, self._upper, out=out)
-        self.y.timestamp = u.timestamp

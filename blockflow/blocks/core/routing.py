@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from ...block import Block, PortSpec, action
+from ...block import Block, BlockParams, PortSpec, action
 from ...registry import register
 from .shapes import check_same_shapes
 
@@ -27,8 +27,7 @@ def _slots(sizes: list[int]) -> list[int | slice]:
     return slots
 
 
-class _SizesParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class _SizesParams(BlockParams):
     sizes: Sizes = Field([1, 1], min_length=1,
                          description="size of each part; 1 = a scalar, n > 1 = an n-vector")
 
@@ -56,12 +55,9 @@ class Mux(Block):
         self._out = self.y.value
 
     def step(self, t):
-        out, newest = self._out, 0
+        out = self._out
         for slot, s in self._parts:
             out[slot] = s.value
-            if s.timestamp > newest:
-                newest = s.timestamp
-        self.y.timestamp = newest
 
 
 @register("demux")
@@ -77,22 +73,17 @@ class Demux(Block):
 
     def setup(self):
         outputs = [getattr(self, f"y{i}") for i in range(len(self.p.sizes))]
-        self._outputs = outputs
         slots = _slots(self.p.sizes)
         self._scalars = [(slot, y) for slot, y in zip(slots, outputs) if isinstance(slot, int)]
         self._vectors = [(slot, y.value) for slot, y in zip(slots, outputs)
                          if isinstance(slot, slice)]
 
     def step(self, t):
-        u = self.u
-        v = u.value
+        v = self.u.value
         for index, y in self._scalars:
             y.value = v.item(index)
         for part, out in self._vectors:
             out[...] = v[part]
-        stamp = u.timestamp
-        for y in self._outputs:
-            y.timestamp = stamp
 
 
 @register("switch")
@@ -101,11 +92,12 @@ class Switch(Block):
     i = round(input `index`), clamped to 0..n-1 (nan keeps the last choice). (The input is not
     called `select`: that name is the action.)
 
-    Timestamp: the selected input's (and the `index` input's, if newer).
+    Timestamp: the selected input's (and the `index` input's, if newer), set by the block.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    stamp = "self"
+
+    class Params(BlockParams):
         n: int = Field(2, ge=1, description="number of inputs u0..u{n-1}")
         selected: int = Field(0, ge=0, description="the input passed on at start")
         by_input: bool = Field(False, description="choose by the scalar input 'index'")

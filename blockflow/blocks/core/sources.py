@@ -9,9 +9,9 @@ from __future__ import annotations
 from bisect import bisect_right
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from ...block import Block, Output, action
+from ...block import Block, BlockParams, Output, action
 from ...registry import register
 from ...units import Seconds, to_ns
 from .shapes import ScalarOrList, as_value, shape_of
@@ -21,8 +21,7 @@ from .shapes import ScalarOrList, as_value, shape_of
 class Constant(Block):
     """y = value (a scalar, a vector or a matrix), stamped with the clock time t."""
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         value: float | list[float] | list[list[float]] = Field(
             0.0, description="the output: a number, a list (vector) or a list of lists (matrix)")
 
@@ -39,7 +38,7 @@ class Constant(Block):
         self.y.value = as_value(self.p.value)
 
     def step(self, t):
-        self.y.timestamp = t
+        """Nothing to compute: the value is set once, the framework stamps it with t."""
 
 
 def _broadcast_pair(a, b, names: str):
@@ -59,8 +58,7 @@ class Step(Block):
     """y = before for τ < time, after for τ >= time (scalars or vectors); τ = time since the
     first tick (or the last reset)."""
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         time: Seconds = Field(1.0, description="step time [s] (units allowed: 500ms)")
         before: ScalarOrList = Field(0.0, description="value before the step")
         after: ScalarOrList = Field(1.0, description="value from the step time on")
@@ -87,7 +85,6 @@ class Step(Block):
         if self._origin is None:
             self._origin = t
         self.y.value = self._before if t - self._origin < self._time_ns else self._after
-        self.y.timestamp = t
 
 
 @register("profile")
@@ -102,8 +99,7 @@ class Profile(Block):
     channel (vector output with one element per channel).
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         times: list[Seconds] = Field(description="breakpoint times [s], non-decreasing "
                                      "(units allowed: 250ms)", min_length=1)
         values: list[float] | list[list[float]] = Field(
@@ -176,7 +172,6 @@ class Profile(Block):
             self.y.value = self._rows[self._last]
         else:
             self.y.value = self._rows[i] + self._slopes[i] * since
-        self.y.timestamp = t
 
     def _step_vector(self, t):
         i, since = self._segment(t)
@@ -188,4 +183,3 @@ class Profile(Block):
         else:
             np.multiply(self._slopes[i], since, out)
             np.add(out, self._rows[i], out)
-        self.y.timestamp = t

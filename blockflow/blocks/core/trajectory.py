@@ -9,18 +9,17 @@ from __future__ import annotations
 
 from bisect import bisect_right
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from ...block import Block, Output
+from ...block import Block, BlockParams, Output
 from ...registry import register
 from ...units import Seconds
 
 
-class Profile(BaseModel):
+class Profile(BlockParams):
     """A piecewise-linear function of time: values at times, held before the first and after
     the last. Two equal times make a jump (the later value applies from that time on)."""
 
-    model_config = ConfigDict(extra="forbid")
     times: list[Seconds] = Field([0.0], min_length=1, description="breakpoints [s], ascending")
     values: list[float] = Field([0.0], min_length=1, description="values at the breakpoints")
 
@@ -78,8 +77,7 @@ class Trajectory(Block):
     Stateless: every output is a function of the clock time t, stamped with t.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         vx: Profile = Field(Profile(), description="tip velocity in x of {G} [m/s]")
         vy: Profile = Field(Profile(), description="tip velocity in y of {G} [m/s]")
         w: Profile = Field(Profile(), description="robot rotation rate [rad/s]")
@@ -102,4 +100,3 @@ class Trajectory(Block):
         ref[0], ref[1] = self._x0 + x, self._y0 + y
         vel[0], vel[1] = vx, vy
         self.w_ref.value = self._w.value(s)
-        self.tip_ref.timestamp = self.tip_vel.timestamp = self.w_ref.timestamp = t

@@ -18,6 +18,7 @@ class Transition(Block):
     """
 
     transition = True
+    stamp = "self"
     u = Input(None)
     y = Output(like="u")
 
