@@ -145,6 +145,8 @@ def cmd_blocks(args) -> int:
 
 
 def describe_block(cls) -> str:
+    from .stamps import policy
+
     lines = [f"{cls.type_name}  ({cls.__module__}.{cls.__qualname__})", ""]
     lines += [f"  {line.strip()}" for line in (cls.__doc__ or "").strip().splitlines()]
     try:
@@ -159,6 +161,8 @@ def describe_block(cls) -> str:
                 ("scalar" if port.shape == () else str(port.shape)))
             extra = f", default {port.default}" if getattr(port, "default", None) is not None else ""
             unit = f"[{port.unit}] " if port.unit else ""
+            if title == "outputs" and (stamp := policy(cls, port)) != "newest":
+                extra += f" (stamped: {'t' if stamp == 'clock' else 'by the block'})"
             lines.append(f"  {port.name}: {shape}  {unit}{port.doc}{extra}".rstrip())
     fields = cls.Params.model_fields
     if fields:
@@ -172,16 +176,11 @@ def describe_block(cls) -> str:
 
 
 def _declared_ports(cls):
-    from .block import Input, Output
+    from .block import Input
 
-    inputs, outputs = [], []
-    for klass in reversed(cls.__mro__):
-        for value in vars(klass).values():
-            if isinstance(value, Input):
-                inputs.append(value)
-            elif isinstance(value, Output):
-                outputs.append(value)
-    return inputs, outputs
+    ports = cls.declared_ports.values()
+    return ([p for p in ports if isinstance(p, Input)],
+            [p for p in ports if not isinstance(p, Input)])
 
 
 def cmd_safety(args) -> int:

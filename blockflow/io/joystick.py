@@ -23,9 +23,9 @@ import select
 import struct
 import threading
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from ..block import Block, Output
+from ..block import Block, BlockParams, Output
 from ..registry import register
 from ..units import Seconds
 
@@ -165,8 +165,7 @@ class Joystick(Block):
     the tick time t at which the state was read.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         device: str = Field("/dev/input/js0", description="joystick device file")
         axes: tuple[int, int, int] = Field((1, 0, 3), description="axis numbers for vx, vy, w "
                                            "(Xbox via xpad: left stick y, x; right stick x)")
@@ -223,7 +222,6 @@ class Joystick(Block):
             velocity[:] = 0.0
             self.buttons.value[:] = 0.0
             self.connected.value = 0.0
-        self.velocity.timestamp = self.buttons.timestamp = self.connected.timestamp = t
 
     def close(self):
         if self._device is not None:

@@ -12,9 +12,9 @@ import math
 import os
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from ..block import Block, Input, action
+from ..block import Block, BlockParams, Input, action
 from ..registry import register
 
 
@@ -38,8 +38,7 @@ class WorldClearance(Block):
     < minimum; elsewhere a tick costs one hypot. The minimum is exact all the same.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         world: str = Field(description="world file (blockflow/io/world.py format), as the "
                            "laser emulator's")
         min_distance: float = Field(0.4, ge=0, description="r [m]: the summary says whether "

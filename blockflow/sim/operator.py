@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from ..block import Block, Input, Output, action
+from ..block import Block, BlockParams, Input, Output, action
 from ..registry import register
 from ..units import Seconds, to_ns
 
@@ -17,11 +17,12 @@ class WatchdogRelay(Block):
     Power is off until the first change (the software has not started toggling yet).
 
     Timestamps: `y` carries u's (power on) or the newer of u's and watchdog's (power off);
-    `power` carries watchdog's.
+    `power` carries watchdog's (set by the block).
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    stamp = "self"
+
+    class Params(BlockParams):
         timeout: Seconds = Field(0.02, description="watchdog timeout in s: power drops when the "
                                                    "input has not changed for longer")
 
@@ -70,11 +71,10 @@ class WatchdogRelay(Block):
 
 
 
-class ScriptStep(BaseModel):
+class ScriptStep(BlockParams):
     """One thing the operator does at time `at`: press a button for `hold` seconds, set
     buttons to values, or type an operator command (an event marked `operator: true`)."""
 
-    model_config = ConfigDict(extra="forbid")
     at: Seconds = Field(ge=0, description="time of the step [s]")
     press: str | None = Field(None, description="button pressed at `at`, released `hold` later")
     hold: Seconds = Field(0.1, gt=0, description="how long `press` holds the button [s]")
@@ -108,8 +108,7 @@ class OperatorPanel(Block):
 
     BUTTONS = ("estop_ok", "approval", "emergency_reset")
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         estop_ok: bool = Field(True, description="the safety circuit is released at start")
         approval: bool = Field(False, description="approval button pressed at start")
         emergency_reset: bool = Field(False, description="emergency reset button pressed at start")
@@ -186,4 +185,3 @@ class OperatorPanel(Block):
             self._run_script(t)
         for signal, value in zip(self._signals, self.values):
             signal.value = value
-            signal.timestamp = t

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import math
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from ..block import Block, Input, Output, action
+from ..block import Block, BlockParams, Input, Output, action
 from ..registry import register
 from ..units import Seconds, to_ns
 from .pendulum_plant import Disturbance
@@ -41,8 +41,7 @@ class Scenario(Block):
     the origin.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         disturbance: Disturbance | None = Field(None, description="the rod's disturbance "
                                                 "(pendulum_plant's param; its start is used); "
                                                 "null: none")
@@ -61,8 +60,8 @@ class Scenario(Block):
     heading = Input(None, default=0.0, unit="rad", doc="the controller's heading phi_GL, or "
                     "its pose (x, y, phi_GL); used at `start`; unconnected: 0")
     fallen = Input((), default=0.0, doc="1.0 once the rod fell")
-    tip = Output(2, unit="m", doc="the true tip in {G} (2-60)")
-    tip_error = Output((), unit="m", doc="|tip_ref − tip|")
+    tip = Output(2, unit="m", doc="the true tip in {G} (2-60)", stamp="self")
+    tip_error = Output((), unit="m", doc="|tip_ref − tip|", stamp="self")
 
     def setup(self):
         dist = self.p.disturbance

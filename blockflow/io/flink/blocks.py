@@ -15,19 +15,18 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from ...blocks.omnimobot import robot
-from ...block import Block, Input, Output, PortSpec
+from ...block import Block, BlockParams, Input, Output, PortSpec
 from ...registry import register
 from . import device as flink
 from .device import FlinkError, Function
 
 
-class FlinkParams(BaseModel):
+class FlinkParams(BlockParams):
     """Which fLink device and subdevice a block uses."""
 
-    model_config = ConfigDict(extra="forbid")
     device: str = Field("/dev/flink0", description="fLink device file; a regular file is an "
                                                    "emulated register image")
     unique_id: int | None = Field(None, ge=0, description="select the subdevice by its unique "
@@ -241,7 +240,6 @@ class FlinkCounter(FlinkBlock):
                 total[i] += (value - before + half) % modulus - half
         self._previous = raw
         self.counts.value[:] = total
-        self.counts.timestamp = t
 
 
 # ---- digital I/O -------------------------------------------------------------------------
@@ -326,7 +324,6 @@ class FlinkDigitalIn(FlinkBlock):
             word = read(offset)
             for signal, bit, inverted in items:
                 signal.value = 1.0 if (not (word & bit)) == inverted else 0.0
-                signal.timestamp = t
 
 
 @register("flink_dout")
@@ -443,7 +440,6 @@ class FlinkAnalogIn(FlinkBlock):
                 self.out_of_range += 1
                 value = top
             values[i] = value
-        self.counts.timestamp = t
 
     def summary(self):
         return {"out_of_range": self.out_of_range}
