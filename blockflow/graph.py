@@ -1,4 +1,4 @@
-"""Loaded spec → validated networkx graph of blocks → instantiated blocks, ordered per domain.
+"""Loaded spec → validated graph of blocks → instantiated blocks, ordered per domain.
 
 Everything that need not happen per tick happens here, once: types resolved, params
 validated, ports bound to the producers' Signals, shapes checked, domains checked, the
@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import networkx as nx
 import numpy as np
 
 from . import registry, stamps
+from .digraph import Digraph, find_cycle, strongly_connected, topological_order
 from .block import Block, PortSpec, instantiate
 from .errors import ConfigError, Mark, Problems, did_you_mean
 from .load import FlatBlock, LoadedGraph, Source, contains_undefined, load
@@ -43,7 +43,7 @@ class Graph:
     loaded: LoadedGraph
     blocks: dict[str, Block]
     domains: dict[str, Domain]
-    dependencies: nx.MultiDiGraph
+    dependencies: Digraph
     """Nodes: block names; edges: connections (src_port, dst_port) between them."""
     domain_of: dict[str, str]
     safety: object = None
@@ -281,8 +281,8 @@ def _check_domains(nodes, connections, problems) -> None:
                                                   f"domains ({', '.join(sorted(found))}); use one each")
 
 
-def _dependencies(nodes, connections) -> nx.MultiDiGraph:
-    graph = nx.MultiDiGraph()
+def _dependencies(nodes, connections) -> Digraph:
+    graph = Digraph()
     for index, name in enumerate(nodes):
         graph.add_node(name, index=index, domain=nodes[name].domain)
     for dst, port, source in connections:
@@ -310,19 +310,19 @@ def _source_input(cls: type[Block], port: str) -> bool:
 
 def _check_loops(nodes, connections, deps, problems) -> set[str]:
     """Report every algebraic loop; return the blocks on them."""
-    ordering = nx.DiGraph()
-    ordering.add_nodes_from(nodes)
+    ordering = Digraph()
+    for name in nodes:
+        ordering.add_node(name)
     marks = {}
     for src, dst, source in _ordering_edges(nodes, connections):
         ordering.add_edge(src, dst)
         marks[(src, dst)] = source.mark
     looped: set[str] = set()
-    for component in nx.strongly_connected_components(ordering):
+    for component in strongly_connected(ordering):
         if len(component) == 1 and not ordering.has_edge(*(2 * tuple(component))):
             continue
         looped |= component
-        cycle = nx.find_cycle(ordering.subgraph(component))
-        names = [edge[0] for edge in cycle]
+        names = find_cycle(ordering, component)
         start = min(range(len(names)), key=lambda i: (nodes[names[i]].flat.mark(), i))
         names = names[start:] + names[:start]
         first_edge = (names[-1], names[0])
@@ -376,7 +376,7 @@ def _order(nodes, connections, blocks, domains, safety=None) -> None:
     if safety is not None:
         index[safety.name] = -1          # as early as its inputs allow
     for domain in domains.values():
-        ordering = nx.DiGraph()
+        ordering = Digraph()
         for name, node in nodes.items():
             if node.domain == domain.name:
                 ordering.add_node(("step", name))
@@ -393,8 +393,7 @@ def _order(nodes, connections, blocks, domains, safety=None) -> None:
             for dst in safety.feeds:
                 if nodes[dst].cls.feedthrough:
                     ordering.add_edge(("step", safety.name), ("step", dst))
-        order = list(nx.lexicographical_topological_sort(
-            ordering, key=lambda n: (index[n[1]], n[0])))
+        order = topological_order(ordering, key=lambda n: (index[n[1]], n[0]))
         domain.order = [blocks[name] for kind, name in order if kind == "step"]
         calls = [blocks[name].step if kind == "step" else blocks[name].write for kind, name in order]
         calls += [b.update for b in domain.order if b.update is not None]

@@ -37,10 +37,10 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import networkx as nx
 import numpy as np
 
 from ..block import Block
+from ..digraph import Digraph, shortest_path
 from ..errors import Problems, did_you_mean
 from ..load import resolve_source
 from ..signal import Signal
@@ -322,7 +322,7 @@ def _check_loops(inputs, levels: Levels, nodes, connections, outputs: dict[str, 
                  problems) -> None:
     """A gated consumer that (through blocks without state) feeds a signal the safety system
     reads would need its own output before it is computed: an algebraic loop."""
-    ordering = nx.DiGraph()
+    ordering = Digraph()
     for dst, port, source in connections:
         if nodes[dst].cls.feedthrough and not nodes[dst].cls.transition:
             ordering.add_edge(source.block, dst)
@@ -335,9 +335,8 @@ def _check_loops(inputs, levels: Levels, nodes, connections, outputs: dict[str, 
             continue
         consumer = gate.target[0]
         for producer, what in read_from.items():
-            if consumer == producer or (consumer in ordering and producer in ordering
-                                        and nx.has_path(ordering, consumer, producer)):
-                path = [consumer] if consumer == producer else nx.shortest_path(ordering, consumer, producer)
+            path = [consumer] if consumer == producer else shortest_path(ordering, consumer, producer)
+            if path is not None:
                 problems.add(levels.output_targets[gate.name].mark,
                              f"output '{gate.name}': algebraic loop through the safety system: it "
                              f"drives '{consumer}', and {' -> '.join(path)} feeds its {what}; put a "
