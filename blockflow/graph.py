@@ -132,13 +132,13 @@ def _domains(loaded: LoadedGraph, problems: Problems) -> dict[str, Domain]:
 
 def _nodes(loaded: LoadedGraph, domains: dict[str, Domain], problems: Problems) -> dict[str, _Node]:
     nodes = {}
-    known = registry.all_types()
     default = next((n for n, d in domains.items() if d.spec.default), None)
     if len(domains) == 1:
         default = next(iter(domains))
     for name, flat in loaded.blocks.items():
-        cls = known.get(flat.spec.type)
+        cls = registry.get(flat.spec.type)
         if cls is None:
+            known = registry.all_types()
             problems.add(flat.mark("type"), f"block '{name}': unknown block type "
                                             f"'{flat.spec.type}'{did_you_mean(flat.spec.type, known)}")
             continue

@@ -24,12 +24,18 @@ class Loader(yaml.SafeLoader):
     stay strings (a block named `off`, a mode `on`)."""
 
 
-Loader.yaml_implicit_resolvers = {
-    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-Loader.add_implicit_resolver("tag:yaml.org,2002:bool",
-                             re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
-                             list("tTfF"))
+class FastLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """The same on libyaml's parser when PyYAML has it (5× faster); a syntax error is then
+    parsed again by `Loader`, whose messages are PyYAML's own."""
+
+
+for _loader in (Loader, FastLoader):
+    _loader.yaml_implicit_resolvers = {
+        first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    _loader.add_implicit_resolver("tag:yaml.org,2002:bool",
+                                  re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                                  list("tTfF"))
 
 
 @dataclass
@@ -58,7 +64,10 @@ def _mark(path: str, mark) -> Mark:
 def parse(text: str, path: str) -> Doc:
     """Parse YAML text; raise ConfigError with the position of a syntax error."""
     try:
-        node = yaml.compose(text, Loader=Loader)
+        try:
+            node = yaml.compose(text, Loader=FastLoader)
+        except yaml.YAMLError:
+            node = yaml.compose(text, Loader=Loader)
     except yaml.MarkedYAMLError as error:
         where = error.problem_mark or error.context_mark
         mark = _mark(path, where) if where else Mark(path, 1, 1)
@@ -68,7 +77,7 @@ def parse(text: str, path: str) -> Doc:
         raise ConfigError([Problem(mark, f"YAML syntax error: {message}")]) from None
     doc = Doc(path, None)
     problems: list[Problem] = []
-    constructor = Loader("")  # for scalar construction (ints, floats, bools …)
+    constructor = FastLoader("")  # for scalar construction (ints, floats, bools …)
 
     def build(node, key_path):
         doc.marks[key_path] = _mark(path, node.start_mark)

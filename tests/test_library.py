@@ -29,3 +29,10 @@ def test_block_is_documented_strict_and_describable(name):
         f"{name}: a misspelt param must be an error (model_config extra='forbid')"
     text = describe_block(cls)
     assert text.startswith(name)
+
+
+def test_the_source_index_names_the_module_of_every_library_type():
+    """`registry.get` imports only the module the index names: it must be the right one."""
+    library = {name: cls.__module__ for name, cls in TYPES.items()
+               if cls.__module__.startswith("blockflow.")}
+    assert registry.library_index() == library
