@@ -1,19 +1,23 @@
 """Start-up cost of a graph: imports, then load + build, each in a fresh interpreter.
 
-    python bench/startup.py [GRAPH] [--runs N]
+    python bench/startup.py [GRAPH] [--runs N] [--compare OTHER_CHECKOUT]
 
-Prints per run, in CPU seconds of the process, the import time (`blockflow.graph`, `blockflow.run`), the block library's
-look-up, load (YAML, params, subsystems) and build (validation, instantiation, ordering), and
-their medians. `python -X importtime` shows where the import time goes.
+Prints the medians, in CPU seconds of the child process, of the import time
+(`blockflow.graph`, `.load`, `.run`), load (YAML, params, subsystems) and build (block
+look-up, validation, instantiation, ordering), with the bytecode cached (as for an installed
+package) and without (PYTHONDONTWRITEBYTECODE=1: every module compiled on each start, as
+this machine's environment sets it). `python -X importtime` shows where imports go.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,24 +38,45 @@ print(json.dumps({"import": t1 - t0, "load": t2 - t1, "build": t3 - t2, "blocks"
 """
 
 
+def run_once(root: str, graph: str, cached: bool, cache_dir: str) -> dict:
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    if cached:                      # bytecode cached, as for any installed package
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = cache_dir
+    else:                           # every module compiled from source on each start
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
+    out = subprocess.run([sys.executable, "-c", CHILD, root, graph], env=env,
+                         capture_output=True, text=True, check=True).stdout
+    return json.loads(out)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("graph", nargs="?", default=str(ROOT / "graphs" / "sim.yaml"))
+    parser.add_argument("graph", nargs="?", default="graphs/sim.yaml",
+                        help="relative to each tree (default graphs/sim.yaml)")
     parser.add_argument("--runs", type=int, default=7)
+    parser.add_argument("--compare", metavar="TREE", action="append", default=[],
+                        help="another checkout to measure interleaved with this one")
     args = parser.parse_args()
-    rows = []
-    for _ in range(args.runs):
-        out = subprocess.run([sys.executable, "-c", CHILD, str(ROOT), args.graph],
-                             capture_output=True, text=True, check=True).stdout
-        rows.append(json.loads(out))
-    print(f"{args.graph}: {rows[0]['blocks']} blocks, {args.runs} fresh interpreters")
-    print(f"{'':8}{'import s':>10}{'load s':>9}{'build s':>9}{'total s':>9}")
-    for i, row in enumerate(rows):
-        print(f"{i:<8}{row['import']:>10.3f}{row['load']:>9.3f}{row['build']:>9.3f}"
-              f"{row['import'] + row['load'] + row['build']:>9.3f}")
-    med = {k: statistics.median(r[k] for r in rows) for k in ("import", "load", "build")}
-    print(f"{'median':<8}{med['import']:>10.3f}{med['load']:>9.3f}{med['build']:>9.3f}"
-          f"{statistics.median(r['import'] + r['load'] + r['build'] for r in rows):>9.3f}")
+    trees = [str(ROOT), *args.compare]
+    rows: dict[tuple, list[dict]] = {}
+    with tempfile.TemporaryDirectory() as cache_dir:
+        for tree in trees:                          # warm the bytecode caches
+            run_once(tree, str(Path(tree) / args.graph), True, cache_dir)
+        for _ in range(args.runs):
+            for cached in (True, False):
+                for tree in trees:
+                    rows.setdefault((tree, cached), []).append(
+                        run_once(tree, str(Path(tree) / args.graph), cached, cache_dir))
+    print(f"{args.graph}: import (blockflow.graph, .load, .run), load, build; CPU s, median of "
+          f"{args.runs} fresh interpreters each, interleaved")
+    print(f"{'tree':<28}{'bytecode':>10}{'import':>8}{'load':>8}{'build':>8}{'total':>8}")
+    for (tree, cached), runs in rows.items():
+        med = {k: statistics.median(r[k] for r in runs) for k in ("import", "load", "build")}
+        total = statistics.median(r["import"] + r["load"] + r["build"] for r in runs)
+        print(f"{tree[-28:]:<28}{'cached' if cached else 'none':>10}{med['import']:>8.3f}"
+              f"{med['load']:>8.3f}{med['build']:>8.3f}{total:>8.3f}")
     return 0
 
 
