@@ -25,11 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from ...block import Block, Input, Output, PortSpec
 from ...registry import register
 from ...units import Seconds
-
-SCANNER_OFFSET = (0.2075, 0.0)
-"""^S'P_OS [m]: the scanner's origin in {S'} (4-6); it sits 0.2075 m ahead of the centre P."""
-PHI_LS = math.pi
-"""[rad] angle of {S'} against {L} (4-11)."""
+from .robot import PHI_LS, SCANNER_OFFSET  # noqa: F401  (exported here before)
 
 
 class CollisionDetectionParams(BaseModel):

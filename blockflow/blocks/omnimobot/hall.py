@@ -17,27 +17,13 @@ defaults agree: the simulated rod reads 0.024 rad low in y and the calibration c
 
 from __future__ import annotations
 
-
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ...block import Block, Input, Output, action
 from ...registry import register
-
-HALL_MEANS = (2020.0, 2013.0, 2044.0, 2028.0)   # [counts] Hall0..Hall3 without the rod
-HALL_SCALE = 0.00175                             # [rad/count] (0-6)
-PRESENCE_SUM = 8400.0                            # [counts] rod present at or above
-ANGLE_OFFSET = (0.0, 0.024)                      # [rad] added by the calibration (4.5.1)
-ADC_MAX = 4095.0                                 # 12 bit
-
-# Model assumptions (the thesis gives no numbers for these):
-MAGNET = 150.0            # [counts] the magnet's raise of every sensor: sum 8105 -> 8705
-LIMIT_ANGLE = 0.4         # [rad] largest balanceable angle behind the default sensor limits
-SENSOR_LIMITS = tuple(m + MAGNET - LIMIT_ANGLE / (2 * HALL_SCALE) for m in HALL_MEANS)
-"""Per-sensor lower limits [counts]: a sensor the magnet moved away from by more than
-LIMIT_ANGLE reads below its limit (4.3.1.1: 'if one of these values is undercut, the angle is
-too large'). Derived from the simulation's model: mean + MAGNET - 0.4 / (2 * 0.00175),
-i.e. mean + 35.7."""
+from .robot import (ADC_MAX, ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, LIMIT_ANGLE,  # noqa: F401
+                    MAGNET, PRESENCE_SUM, SENSOR_LIMITS)
 
 Quad = tuple[float, float, float, float]
 

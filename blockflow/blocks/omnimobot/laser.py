@@ -20,13 +20,11 @@ from pydantic import BaseModel, ConfigDict, Field
 from ...block import Block, Input, Output, action
 from ...registry import register
 from ...units import Seconds
+from .robot import SCANNER_MOUNT  # noqa: F401  (the scanner in {L}; exported here before)
 
 log = logging.getLogger(__name__)
 
 EMULATOR_PREFIX = "emulator:"
-SCANNER_MOUNT = (-0.2075, 0.0, math.pi)
-"""The scanner in {L}: x, y [m], heading [rad]. {S'} is {L} turned by phi_LS = pi (4-11) and
-the scanner sits at P_OS = (0.2075, 0) in {S'} (4-6), i.e. at (-0.2075, 0) in {L}."""
 
 
 class LaserScannerParams(BaseModel):

@@ -30,14 +30,9 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from ...block import Block, Input, Output, action
-from .robot import G
 from ...registry import register
 from ...units import Seconds, to_ns
-
-ROD_D = 0.08          # [m] point to centre of mass (m-file `d`)
-ROD_J = 0.00038       # [kg m^2] about the centre of mass (m-file `Jstab`)
-ROD_M = 0.037         # [kg] (m-file `mstab`)
-ROD_L = 0.324         # [m] point to tip (m-file `lstab`)
+from .robot import G, ROD_D, ROD_J, ROD_L, ROD_M
 
 # m-file (Appendix A II): f0 = f / (4 pi D S) with S = 2, D = 1; fTip = 23, fAngle = 80
 TIP_F0 = 23 / (4 * math.pi * 1.0 * 2)      # 0.9151 Hz -> kp = 33.06, kd = 11.5
