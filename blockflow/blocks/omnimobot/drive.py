@@ -16,6 +16,37 @@ from ...block import Block, Input, Output, action
 from ...registry import register
 
 
+# ---- the stages, on plain floats (a 6-vector in numpy costs more than its arithmetic) ----
+def clamp(x: float, lo: float, hi: float) -> float:
+    """x limited to [lo, hi] (lo <= hi); nan passes, so a fault stays visible downstream."""
+    return lo if x < lo else (hi if x > hi else x)
+
+
+def positive_part(x: float) -> float:
+    """max(x, 0) with +0.0 for -0.0; nan passes (as in `clamp`)."""
+    return 0.0 if x <= 0.0 else x
+
+
+def rate_scale(qd_soll, limits) -> float:
+    """2.5.2.3, rate limit mode `scale`: the factor 1 / max_j |qd_soll_j| / limit_j when that
+    maximum exceeds 1, else 1; so the scaled rates stay those of one (slower) twist. A nan
+    rate does not count (it passes on unscaled, as a nan)."""
+    ratio = 1.0
+    for x, limit in zip(qd_soll, limits):
+        r = abs(x / limit)
+        if r > ratio:
+            ratio = r
+    return 1.0 / ratio
+
+
+def counter_delta(count: float, previous: float, modulus: float | None,
+                  half: float | None) -> float:
+    """A counter's change since the previous sample, wrapped into [-half, half) when it
+    counts modulo `modulus` = 2 half (None: it does not wrap)."""
+    delta = count - previous
+    return delta if modulus is None else (delta + half) % modulus - half
+
+
 def _axes(p) -> tuple[int]:
     return (len(p.gear_ratios),)
 
@@ -105,44 +136,26 @@ class JointController(Block):
         self._setpoint = [0.0] * len(self.p.mass)
 
     def step(self, t):
-        # plain floats, the numpy version's operations in its order (the same numbers)
         qd_soll = self.qd_soll.value.tolist()
-        limit = self._limit
         if self._scale_mode:
-            ratio = abs(qd_soll[0] / limit[0])
-            for x, lim in zip(qd_soll, limit):
-                r = abs(x / lim)
-                if r > ratio or r != r:          # the largest; nan sticks (numpy max)
-                    ratio = r
-            k = 1.0 / ratio if ratio > 1.0 else 1.0
+            k = rate_scale(qd_soll, self._limit)
             rate = [x * k for x in qd_soll]
-        else:                                    # clip, nan passes (np.clip)
-            rate = [-lim if x < -lim else (lim if x > lim else x)
-                    for x, lim in zip(qd_soll, limit)]
+        else:
+            rate = [clamp(x, -limit, limit) for x, limit in zip(qd_soll, self._limit)]
         q = self.q.value.tolist()
         setpoint = self._setpoint
-        if self._max_error is not None:
+        if self._max_error is not None:                               # anti-windup
             e = self._max_error
-            for j, (v, qj) in enumerate(zip(setpoint, q)):
-                lo, hi = qj - e, qj + e
-                if v < lo or lo != lo:
-                    v = lo
-                if v > hi or hi != hi:
-                    v = hi
-                setpoint[j] = v
+            setpoint = [clamp(v, qj - e, qj + e) for v, qj in zip(setpoint, q)]
         kp = self.kp
-        self.tau.value[...] = [mkv * ((sp - qj) * kp + r - qdj) for mkv, sp, qj, r, qdj in
-                             zip(self._m_kv, setpoint, q, rate, self.qd.value.tolist())]
+        self.tau.value[...] = [m_kv * ((sp - qj) * kp + r - qdj)       # (2-38), (2-55)
+                               for m_kv, sp, qj, r, qdj in zip(self._m_kv, setpoint, q, rate,
+                                                               self.qd.value.tolist())]
         self.q_soll.value[...] = setpoint
         dt = self.dt
         self._setpoint = [sp + r * dt for sp, r in zip(setpoint, rate)]
-        stamp = self.qd_soll.timestamp
-        if self.q.timestamp > stamp:
-            stamp = self.q.timestamp
-        if self.qd.timestamp > stamp:
-            stamp = self.qd.timestamp
-        self.tau.timestamp = stamp
-        self.q_soll.timestamp = stamp
+        stamp = max(self.qd_soll.timestamp, self.q.timestamp, self.qd.timestamp)
+        self.tau.timestamp = self.q_soll.timestamp = stamp
 
     @action
     def reset(self):
@@ -177,14 +190,11 @@ class MotorModel(Block):
         self._limit = float(self.p.torque_limit)
 
     def step(self, t):
-        lim, r_km = self._limit, self._r_km
-        out = []
-        for tau, inv, emf, qd in zip(self.tau.value.tolist(), self._inv_gear, self._emf,
-                                     self.qd.value.tolist()):
-            tau_m = tau * inv
-            tau_m = -lim if tau_m < -lim else (lim if tau_m > lim else tau_m)   # nan passes
-            out.append(emf * qd + tau_m * r_km)
-        self.voltage.value[...] = out
+        limit, r_km = self._limit, self._r_km
+        self.voltage.value[...] = [emf * qd + clamp(tau * inv, -limit, limit) * r_km  # (0-5)
+                                   for tau, inv, emf, qd in zip(self.tau.value.tolist(),
+                                                                self._inv_gear, self._emf,
+                                                                self.qd.value.tolist())]
         stamp = self.tau.timestamp
         self.voltage.timestamp = stamp if stamp > self.qd.timestamp else self.qd.timestamp
 
@@ -210,12 +220,14 @@ class VoltageToPwm(Block):
         self._limit = float(self.p.duty_limit)
 
     def step(self, t):
-        k, lim = self._scale, self._limit
-        duty = [-lim if (d := v * k) < -lim else (lim if d > lim else d)      # nan passes
-                for v in self.voltage.value.tolist()]
-        # np.maximum(d, 0.0): d when d > 0 or nan, else 0.0 (also for d = -0.0)
-        self.duty_a.value[...] = [d if not d <= 0.0 else 0.0 for d in duty]
-        self.duty_b.value[...] = [-d if not -d <= 0.0 else 0.0 for d in duty]
+        k, limit = self._scale, self._limit
+        a, b = [], []
+        for v in self.voltage.value.tolist():
+            d = clamp(v * k, -limit, limit)                                    # (4-1)
+            a.append(positive_part(d))
+            b.append(positive_part(-d))
+        self.duty_a.value[...] = a
+        self.duty_b.value[...] = b
         self.duty_a.timestamp = self.duty_b.timestamp = self.voltage.timestamp
 
 
@@ -258,6 +270,7 @@ class Encoder(Block):
         self._half = None if bits is None else float(2 ** (bits - 1))
         self._previous = [0.0] * len(self.p.gear_ratios)
         self._by_stamps = self.p.dt_source == "timestamps"
+        self._lowpass, self._weight = self.p.lowpass, self.p.lowpass_weight
         self._last_stamp = None
 
     @action
@@ -282,23 +295,17 @@ class Encoder(Block):
             dt = (stamp - self._last_stamp) * 1e-9
         self._last_stamp = stamp
         inv = 1.0 / dt
-        # plain floats, the numpy version's operations in its order (the same numbers;
-        # Python's float % is numpy's mod)
         modulus, half = self._modulus, self._half
         q, rate = [], []
         for c, previous, scale, q_old in zip(counts, self._previous, self._scale,
                                              self.q.value.tolist()):
-            delta = c - previous
-            if modulus is not None:
-                delta = (delta + half) % modulus - half
-            delta *= scale
+            delta = counter_delta(c, previous, modulus, half) * scale   # at the gear output
             q.append(q_old + delta)
             rate.append(delta * inv)
         self._previous = counts
         self.q.value[...] = q
-        if self.p.lowpass:
-            w = self.p.lowpass_weight
-            rest = 1.0 - w
+        if self._lowpass:                                              # (0-7)
+            w, rest = self._weight, 1.0 - self._weight
             self.qd.value[...] = [r * w + d * rest for r, d in zip(self.qd.value.tolist(), rate)]
         else:
             self.qd.value[...] = rate

@@ -32,6 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ...block import Block, Input, Output, action
 from ...registry import register
 from ...units import Seconds, to_ns
+from .drive import clamp
 from .robot import G, ROD_D, ROD_J, ROD_L, ROD_M
 
 # m-file (Appendix A II): f0 = f / (4 pi D S) with S = 2, D = 1; fTip = 23, fAngle = 80
@@ -60,6 +61,20 @@ def desired_angle(tip_acceleration: float, g: float = G) -> float:
 def tip_position(base: float, phi: float, l: float) -> float:
     """(2-60, 2-62): the tip's position from the base position and the rod angle."""
     return base + l * math.sin(phi)
+
+
+def low_passed_difference(derivative: float, error: float, previous: float | None,
+                          alpha: float, dt: float) -> float:
+    """A PD's derivative: the error's backward difference through a first-order low-pass
+    (alpha = dt / (tau + dt); 1: no filter). Unchanged while there is no previous error."""
+    if previous is None:
+        return derivative
+    return derivative + alpha * ((error - previous) / dt - derivative)
+
+
+def pd(kp: float, kd: float, error: float, derivative: float) -> float:
+    """(2-35): a PD's output from the error and its derivative."""
+    return kp * error + kd * derivative
 
 
 def pd_gains(f0: float, D: float, kd_divisor: float = 1.0) -> tuple[float, float]:
@@ -150,86 +165,37 @@ class PendulumControl(Block):
 
     def setup(self):
         p = self.p
-        self._kp_tip, self._kd_tip = p.tip.resolve()
-        self._kp_phi, self._kd_phi = p.angle.resolve()
-        self._r2 = p.J / p.m
-        tau = p.derivative_tau
-        self._alpha = 1.0 if tau == 0 else self.dt / (tau + self.dt)
-        self._vmax = math.inf if p.velocity_limit is None else p.velocity_limit
         _check_planar(self, "base_pos")
-        self._window = p.velocity_window
-        if self._window is not None:
+        if p.velocity_window is not None:
             _check_planar(self, "base_vel")
-        self.reset()
+        tau = p.derivative_tau
+        self._axes = [AxisCascade(p, self.dt, 1.0 if tau == 0 else self.dt / (tau + self.dt))
+                      for _ in (0, 1)]
+        self._window = p.velocity_window
 
     @action
     def reset(self):
-        # per axis: previous errors and angle (None: first tick), filtered derivatives, velocity
-        self._e_tip = [None, None]
-        self._e_phi = [None, None]
-        self._phi_prev = [None, None]
-        self._de_tip = [0.0, 0.0]
-        self._de_phi = [0.0, 0.0]
-        self._v = [0.0, 0.0]
+        for axis in self._axes:
+            axis.reset()
 
     def step(self, t):
-        out_v, out_tip, out_ref, out_acc = (self.velocity.value, self.tip.value,
-                                            self.phi_ref.value, self.accel.value)
         pos = self.base_pos.value
         base = (pos.item(0), pos.item(1))
         phi = self.phi.value.tolist()
-        ref = self.tip_ref.value.tolist()
-        p = self.p
+        out_v, out_tip, out_ref, out_acc = (self.velocity.value, self.tip.value,
+                                            self.phi_ref.value, self.accel.value)
         if self.enable.value < 0.5:
-            self.reset()
-            for i in (0, 1):
+            for i, axis in enumerate(self._axes):
+                axis.reset()
                 out_v[i] = out_ref[i] = out_acc[i] = 0.0
-                out_tip[i] = tip_position(base[i], phi[i], p.l)
+                out_tip[i] = tip_position(base[i], phi[i], axis.l)
             self.twist.value[:] = 0.0
         else:
-            # the stage functions above, inlined (the same operations in the same order):
-            # tip_position (2-60), the low-passed backward differences, desired_angle
-            # (2-61), base_acceleration (2-59)
-            g, d, f_b, dt, l = p.g, p.d, p.f_b, self.dt, p.l
-            r2d2 = self._r2 + d * d
-            alpha, vmax, window = self._alpha, self._vmax, self._window
-            kp_tip, kd_tip, kp_phi, kd_phi = self._kp_tip, self._kd_tip, self._kp_phi, self._kd_phi
-            e_tip, de_tip, e_phi, de_phi = self._e_tip, self._de_tip, self._e_phi, self._de_phi
-            phi_prev, velocity = self._phi_prev, self._v
-            sin = math.sin
-            for i in (0, 1):
-                ph = phi[i]
-                tip = base[i] + l * sin(ph)                                       # (2-60)
-                e = ref[i] - tip
-                prev = e_tip[i]
-                if prev is not None:
-                    de_tip[i] += alpha * ((e - prev) / dt - de_tip[i])
-                e_tip[i] = e
-                tip_acc = kp_tip * e + kd_tip * de_tip[i]
-                ph_ref = math.atan(tip_acc / g)                                   # (2-61)
-                e = ph_ref - ph
-                prev = e_phi[i]
-                if prev is not None:
-                    de_phi[i] += alpha * ((e - prev) / dt - de_phi[i])
-                e_phi[i] = e
-                phi_dd = kp_phi * e + kd_phi * de_phi[i]
-                prev = phi_prev[i]
-                rate = 0.0 if prev is None else (ph - prev) / dt
-                phi_prev[i] = ph
-                a = (g * sin(ph) - (phi_dd + f_b * rate) * r2d2 / d) / math.cos(ph)   # (2-59)
-                v = velocity[i] + a * dt
-                if v > vmax:
-                    v = vmax
-                elif v < -vmax:
-                    v = -vmax
-                if window is not None:
-                    measured = float(self.base_vel.value[i])
-                    if v > measured + window:
-                        v = measured + window
-                    elif v < measured - window:
-                        v = measured - window
-                velocity[i] = v
-                out_v[i], out_tip[i], out_ref[i], out_acc[i] = v, tip, ph_ref, a
+            ref = self.tip_ref.value.tolist()
+            measured = self.base_vel.value.tolist() if self._window is not None else (0.0, 0.0)
+            for i, axis in enumerate(self._axes):
+                out_v[i], out_tip[i], out_ref[i], out_acc[i] = axis.step(base[i], phi[i], ref[i],
+                                                                         measured[i])
             twist = self.twist.value
             twist[0], twist[1], twist[2] = out_v[0], out_v[1], self.w.value
         stamp = max(self.base_pos.timestamp, self.phi.timestamp, self.tip_ref.timestamp,
@@ -238,3 +204,46 @@ class PendulumControl(Block):
             stamp = self.base_vel.timestamp
         for signal in self.output_signals:
             signal.timestamp = stamp
+
+
+class AxisCascade:
+    """One axis of `pendulum_control`: its gains and state, and one tick of the cascade."""
+
+    __slots__ = ("kp_tip", "kd_tip", "kp_phi", "kd_phi", "alpha", "dt", "l", "d", "r2", "f_b",
+                 "g", "vmax", "window", "e_tip", "de_tip", "e_phi", "de_phi", "phi_prev", "v")
+
+    def __init__(self, p: PendulumControl.Params, dt: float, alpha: float):
+        self.kp_tip, self.kd_tip = p.tip.resolve()
+        self.kp_phi, self.kd_phi = p.angle.resolve()
+        self.alpha, self.dt = alpha, dt
+        self.l, self.d, self.r2, self.f_b, self.g = p.l, p.d, p.J / p.m, p.f_b, p.g
+        self.vmax = math.inf if p.velocity_limit is None else p.velocity_limit
+        self.window = p.velocity_window
+        self.reset()
+
+    def reset(self):
+        """Previous errors and angle forgotten (None: the first tick), derivatives and
+        velocity command 0."""
+        self.e_tip = self.e_phi = self.phi_prev = None
+        self.de_tip = self.de_phi = self.v = 0.0
+
+    def step(self, base: float, phi: float, tip_ref: float, measured_v: float):
+        """(velocity command, tip, desired angle, base acceleration) of this tick."""
+        dt = self.dt
+        tip = tip_position(base, phi, self.l)                                    # (2-60)
+        e = tip_ref - tip
+        self.de_tip = low_passed_difference(self.de_tip, e, self.e_tip, self.alpha, dt)
+        self.e_tip = e
+        phi_ref = desired_angle(pd(self.kp_tip, self.kd_tip, e, self.de_tip), self.g)  # (2-61)
+        e = phi_ref - phi
+        self.de_phi = low_passed_difference(self.de_phi, e, self.e_phi, self.alpha, dt)
+        self.e_phi = e
+        phi_dd = pd(self.kp_phi, self.kd_phi, e, self.de_phi)
+        rate = 0.0 if self.phi_prev is None else (phi - self.phi_prev) / dt
+        self.phi_prev = phi
+        accel = base_acceleration(phi, phi_dd, rate, self.d, self.r2, self.f_b, self.g)  # (2-59)
+        v = clamp(self.v + accel * dt, -self.vmax, self.vmax)      # forward Euler, limited
+        if self.window is not None:                                # anti-windup
+            v = clamp(v, measured_v - self.window, measured_v + self.window)
+        self.v = v
+        return v, tip, phi_ref, accel
