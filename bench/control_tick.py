@@ -7,9 +7,11 @@ The control domain of graphs/sim.yaml holds the control system and the simulated
 control tick is what the robot itself would run: every call of the domain except those of
 the world's blocks (`WORLD`: the robot plant, the rod, the Hall board and its rotation with
 the robot, the scenario figures, the clearance, the operator panel, the watchdog relay, the
-transition that hands the true pose to the emulated laser). Each call is timed per tick
-(bench/blocks_sim.py's timer, its own overhead subtracted); printed: each control call's
-median µs, the median over the ticks of their sum (the control tick), and the world's.
+transition that hands the true pose to the emulated laser). Printed: each control call's
+median µs (every call timed alone, bench/blocks_sim.py's timer, its own overhead subtracted)
+and the control tick: in a second run only each unbroken run of control calls is timed (so
+the timers' cost, which in the middle of a tick is more than their measured overhead, is
+paid a few times instead of once per call), their sum per tick, median over the ticks.
 
 --tree runs another checkout's blockflow (e.g. `git archive main | tar -x -C /tmp/main`);
 --compare runs this tree and OTHER_TREE alternately (--rounds each, fresh processes, so the
@@ -23,6 +25,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve()
@@ -31,6 +34,57 @@ ROOT = HERE.parents[1]
 WORLD = ("plant", "rod", "board", "rod_on_board", "scenario", "clearance", "buttons", "relay",
          "laser_pose")
 """Top-level blocks of graphs/sim.yaml that stand for the world, not the robot's control."""
+
+
+class Segment:
+    """An unbroken run of calls of the domain's list, timed as one per tick."""
+
+    def __init__(self, calls, capacity):
+        self.calls = calls
+        self.samples = [0] * capacity
+        self.count = 0
+
+    def __call__(self, t, _perf=time.perf_counter_ns):
+        start = _perf()
+        for call in self.calls:
+            call(t)
+        end = _perf()
+        if self.count < len(self.samples):
+            self.samples[self.count] = end - start
+            self.count += 1
+
+
+def label(call) -> str:
+    owner = getattr(call, "__self__", None)
+    return f"{getattr(owner, 'name', type(owner).__name__)}.{call.__name__}"
+
+
+def segmented_run(path: str, seconds: float):
+    """The domain's control calls timed in unbroken runs: per-tick sums of control, world [ns]."""
+    import numpy as np
+
+    from blockflow.graph import build_file
+    from blockflow.run import Executor
+    graph = build_file(path, {"rate": "400Hz"})
+    domain = graph.domains["control"]
+    capacity = int(seconds / domain.period) + 2
+    calls, segments = [], {"control": [], "world": []}
+    for call in domain.calls:
+        part = "world" if label(call).split(".")[0] in WORLD else "control"
+        if not calls or calls[-1][0] != part:
+            calls.append((part, []))
+        calls[-1][1].append(call)
+    domain.calls[:] = []
+    for part, run in calls:
+        segment = Segment(run, capacity)
+        segments[part].append(segment)
+        domain.calls.append(segment)
+    result = Executor(graph).run(seconds, "sim")
+    if result.error:
+        raise SystemExit(f"run failed in block {result.failed_block}: {result.error}")
+    count = min(s.count for part in segments.values() for s in part)
+    return {part: np.sum([np.asarray(s.samples[:count]) for s in segs], axis=0)
+            for part, segs in segments.items()}, {p: len(s) for p, s in segments.items()}
 
 
 def measure(tree: Path, seconds: float, repeat: int) -> dict:
@@ -45,20 +99,16 @@ def measure(tree: Path, seconds: float, repeat: int) -> dict:
     overhead = _overhead_ns()
     best: dict[str, float] = {}
     ticks = {"control": [], "world": []}
+    path = str(tree / "graphs" / "sim.yaml")
     for _ in range(repeat):
-        timed, _, _, _ = run_once(str(tree / "graphs" / "sim.yaml"), {"rate": "400Hz"},
-                                  "control", seconds)
-        count = min(call.count for call in timed)
-        sums = {"control": np.zeros(count), "world": np.zeros(count)}
+        timed, _, _, _ = run_once(path, {"rate": "400Hz"}, "control", seconds)
         for i, call in enumerate(timed):
-            samples = call.samples[:count] - overhead
-            part = "world" if call.label.split(".")[0] in WORLD else "control"
-            sums[part] += samples
             key = f"{i:02d} {call.label}"
-            median = max(float(np.median(samples)), 0.0) / 1e3
+            median = max(float(np.median(call.samples[:call.count])) - overhead, 0.0) / 1e3
             best[key] = min(best.get(key, median), median)
+        sums, segments = segmented_run(path, seconds)
         for part in ticks:
-            ticks[part].append(float(np.median(sums[part])) / 1e3)
+            ticks[part].append((float(np.median(sums[part])) - overhead * segments[part]) / 1e3)
     return {"calls": best, "control_tick": min(ticks["control"]),
             "world_tick": min(ticks["world"])}
 
@@ -74,7 +124,7 @@ def print_one(figures: dict) -> None:
     for key in sorted(control, key=lambda k: -control[k]):
         print(f"{key[3:]:<52}{control[key]:>10.2f}")
     print(f"{'sum of the control calls medians':<52}{sum(control.values()):>10.2f}")
-    print(f"{'control tick (median of the per-tick sums)':<52}{figures['control_tick']:>10.2f}")
+    print(f"{'control tick (its runs of calls timed, summed)':<52}{figures['control_tick']:>10.2f}")
     print(f"{'world tick (the plants and figures, not counted)':<52}"
           f"{figures['world_tick']:>10.2f}")
 

@@ -58,8 +58,8 @@ def scaled_error(est, truth):
 def test_wheel_velocities_2_1_2_2_2_5_hand_computed():
     # wheel 1, phi 0: (R * 4, -d * 2) = (0.2, -2d); wheel 2, phi pi/2: ^R v = (R, 0) rotated
     # by +90 deg -> (0, R); wheel 3, phi -3pi/4: ^R v = (0, -d * -1) = (0, d) rotated -> (d/sqrt2, -d/sqrt2)
-    u = km.wheel_velocities([4.0, 1.0, 0.0, 2.0, 0.0, -1.0], [0.0, math.pi / 2, -3 * math.pi / 4],
-                            R, D)
+    directions = km.wheel_directions([0.0, math.pi / 2, -3 * math.pi / 4])
+    u = km.wheel_velocities([4.0, 1.0, 0.0, 2.0, 0.0, -1.0], directions, R, D)
     assert u[0] == pytest.approx((0.2, -2 * D))
     assert u[1] == pytest.approx((0.0, R), abs=1e-15)
     assert u[2] == pytest.approx((D * math.sqrt(0.5), -D * math.sqrt(0.5)))

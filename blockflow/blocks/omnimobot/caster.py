@@ -1,7 +1,7 @@
 """Kinematics of the OmniMoBot's three active casters (thesis 2.1, 2.2), on plain floats.
 
-The blocks in `blockflow/blocks/kinematics.py` wrap these functions; they run every tick, so
-they use plain Python floats and tuples (small numpy arrays cost about 1 µs per operation).
+The blocks in `kinematics.py` wrap these functions; they run every tick, so they use plain
+Python floats and tuples (small numpy arrays cost about 1 µs per operation).
 
 Conventions (thesis Fig. 3, digest "Wheel kinematics"):
 
@@ -25,6 +25,10 @@ from __future__ import annotations
 
 import math
 
+from .frames import rotate, rotate_back, rotation
+
+CASTERS = (0, 1, 2)
+
 LINKS = ((0, 1), (0, 2), (1, 2))
 """The three mechanical links l_12, l_13, l_23 of 2.2.1 (0-based wheel indices)."""
 
@@ -42,14 +46,12 @@ ALL_SLIP = (1.0, 1.0, 1.0)
 
 def local_to_global(vx: float, vy: float, w: float, phi_gl: float) -> tuple[float, float, float]:
     """(2-15): twist in {L} -> twist in {G}; the rotation rate is the same in both."""
-    c, s = math.cos(phi_gl), math.sin(phi_gl)
-    return c * vx - s * vy, s * vx + c * vy, w
+    return (*rotate(vx, vy, rotation(phi_gl)), w)
 
 
 def global_to_local(vx: float, vy: float, w: float, phi_gl: float) -> tuple[float, float, float]:
     """(2-4): twist in {G} -> twist in {L}."""
-    c, s = math.cos(phi_gl), math.sin(phi_gl)
-    return c * vx + s * vy, -s * vx + c * vy, w
+    return (*rotate_back(vx, vy, rotation(phi_gl)), w)
 
 
 # ---- inverse Jacobi (2-16 ... 2-21) ----------------------------------------------------------
@@ -62,11 +64,9 @@ def inverse_jacobi(vx: float, vy: float, w: float, phi_lr, axes, wheel_radius: f
     `phi_LR + phi_GL` in its first two columns. Returns `[wheel rates] * 3 + [steering rates] * 3`.
     """
     wheel, steer = [], []
-    cos, sin = math.cos, math.sin
     for (lx, ly), phi in zip(axes, phi_lr):
-        ax, ay = vx - w * ly, vy + w * lx            # (2-17): ^L v_GR = v + w x l
-        c, s = cos(phi), sin(phi)
-        rx, ry = c * ax + s * ay, -s * ax + c * ay   # (2-18, 2-19): ^R v_GR = ^R R_L ^L v_GR
+        rx, ry = rotate_back(vx - w * ly, vy + w * lx,   # (2-17): ^L v_GR = v + w x l
+                             rotation(phi))              # (2-18, 2-19): ^R v_GR = ^R R_L ^L v_GR
         wheel.append(rx / wheel_radius)              # (2-1)
         steer.append(-ry / eccentricity)             # (2-2)
     if exact:                                        # exact no-slip form
@@ -91,37 +91,44 @@ def inverse_jacobi_matrix(phi_lr: float, phi_gl: float, lx: float, ly: float,
 
 # ---- direct kinematics: per-wheel velocities -------------------------------------------------
 
-def wheel_velocities(qd, phi_lr, wheel_radius: float, eccentricity: float):
-    """Steps 1-2 of 2.2.1: joint rates -> ^L v_GR_i by (2-1, 2-2) and the rotation (2-5).
-
-    Returns ((ux, uy),) * 3 in {L} (see the module docstring for what point they belong to).
-    """
-    return velocities_and_points(qd, phi_lr, NO_AXES, wheel_radius, eccentricity, False)[0]
+def wheel_directions(phi_lr):
+    """The wheels' x axes e_i = (cos phi_LR_i, sin phi_LR_i) in {L}: R(phi_LR_i) of (2-5)."""
+    return [rotation(phi) for phi in phi_lr]
 
 
-def body_points(phi_lr, axes, eccentricity: float, exact: bool):
-    """The robot-fixed points whose velocities `wheel_velocities` returns (module docstring)."""
+def wheel_velocities(qd, directions, wheel_radius: float, eccentricity: float):
+    """Steps 1-2 of 2.2.1: joint rates -> ^L v_GR_i by (2-1, 2-2) and the rotation (2-5),
+    `directions` from `wheel_directions`. Returns ((ux, uy),) * 3 in {L}, the velocities of
+    the points `body_points` (module docstring)."""
+    u = []
+    for i in CASTERS:    # ^R v = (R omega_wheel, -d omega_steer), turned into {L}
+        u.append(rotate(wheel_radius * qd[i], -eccentricity * qd[3 + i], directions[i]))
+    return u
+
+
+def body_points(directions, axes, eccentricity: float, exact: bool):
+    """The robot-fixed points whose velocities `wheel_velocities` returns (module docstring):
+    the steering axes l_i (thesis form), the contact points l_i + d e_i (exact form)."""
     if not exact:
-        return tuple(axes)
-    return tuple(velocities_and_points(NO_RATES, phi_lr, axes, 0.0, eccentricity, True)[1])
+        return axes
+    q = []
+    for i in CASTERS:
+        (lx, ly), (c, s) = axes[i], directions[i]
+        q.append((lx + eccentricity * c, ly + eccentricity * s))
+    return q
 
 
-NO_AXES, NO_RATES = ((0.0, 0.0),) * 3, (0.0,) * 6
+def centroid(points) -> tuple[float, float]:
+    """The mean of three points (or velocities)."""
+    (x0, y0), (x1, y1), (x2, y2) = points
+    return (x0 + x1 + x2) / 3.0, (y0 + y1 + y2) / 3.0
 
 
-def velocities_and_points(qd, phi_lr, axes, wheel_radius: float, eccentricity: float,
-                          exact: bool):
-    """(`wheel_velocities`, `body_points`) in one pass: the same numbers, each angle's
-    cosine and sine taken once."""
-    cos, sin = math.cos, math.sin
-    u, q = [], []
-    for (lx, ly), p, wheel, steer in zip(axes, phi_lr, qd[0:3], qd[3:6]):
-        c, s = cos(p), sin(p)
-        rx, ry = wheel_radius * wheel, -eccentricity * steer
-        u.append((c * rx - s * ry, s * rx + c * ry))
-        if exact:
-            q.append((lx + eccentricity * c, ly + eccentricity * s))
-    return u, (q if exact else tuple(axes))
+def pole_rotation(uj, uk, qj, qk) -> float:
+    """(2-11): the rotation rate from the velocities of two body points, pole at j:
+    w = (l_jk x (u_k - u_j))_z / |l_jk|^2."""
+    lx, ly = qk[0] - qj[0], qk[1] - qj[1]
+    return (lx * (uk[1] - uj[1]) - ly * (uk[0] - uj[0])) / (lx * lx + ly * ly)
 
 
 # ---- rigid-body fits shared by the methods --------------------------------------------------
@@ -133,11 +140,10 @@ def pair_twist(uj, uk, qj, qk) -> tuple[float, float, float]:
     l_jk replaced by the mean of both wheels' (2-6); v = pole velocity - w J q_j. This is also
     the least-squares fit of a rigid twist to the two wheels.
     """
+    w = pole_rotation(uj, uk, qj, qk)                            # (2-11)
     lx, ly = qk[0] - qj[0], qk[1] - qj[1]
-    l2 = lx * lx + ly * ly
     dux, duy = uk[0] - uj[0], uk[1] - uj[1]
-    w = (lx * duy - ly * dux) / l2                               # (2-11)
-    half = 0.5 * (lx * dux + ly * duy) / l2                      # (2-6): half the disagreement
+    half = 0.5 * (lx * dux + ly * duy) / (lx * lx + ly * ly)     # (2-6): half the disagreement
     px, py = uj[0] + half * lx, uj[1] + half * ly
     return px + w * qj[1], py - w * qj[0], w
 
@@ -149,10 +155,11 @@ def fit_twist(u, q) -> tuple[float, float, float]:
     v = u_m - w J q_m. For the OmniMoBot's steering axes (q_m = 0, equal radii) this is exactly
     the Simulink form (`mean_twist`).
     """
-    qmx, qmy = (q[0][0] + q[1][0] + q[2][0]) / 3.0, (q[0][1] + q[1][1] + q[2][1]) / 3.0
-    umx, umy = (u[0][0] + u[1][0] + u[2][0]) / 3.0, (u[0][1] + u[1][1] + u[2][1]) / 3.0
+    qmx, qmy = centroid(q)
+    umx, umy = centroid(u)
     num = den = 0.0
-    for (qx, qy), (ux, uy) in zip(q, u):
+    for i in CASTERS:
+        (qx, qy), (ux, uy) = q[i], u[i]
         rx, ry = qx - qmx, qy - qmy
         num += rx * (uy - umy) - ry * (ux - umx)
         den += rx * rx + ry * ry
@@ -226,13 +233,10 @@ def thesis_twist(u, q, tolerance: float):
         n2x, n2y, s2 = proj[k2]
         det = n1x * n2y - n1y * n2x             # sine of the angle between the links
         rebuilt.append(((s1 * n2y - s2 * n1y) / det, (n1x * s2 - n2x * s1) / det))
-    lx, ly = q[1][0] - q[0][0], q[1][1] - q[0][1]
-    w = (lx * (rebuilt[1][1] - rebuilt[0][1]) - ly * (rebuilt[1][0] - rebuilt[0][0])) \
-        / (lx * lx + ly * ly)                   # (2-11), pole at wheel 1
-    qmx, qmy = (q[0][0] + q[1][0] + q[2][0]) / 3.0, (q[0][1] + q[1][1] + q[2][1]) / 3.0
-    vx = (rebuilt[0][0] + rebuilt[1][0] + rebuilt[2][0]) / 3.0 + w * qmy     # (2-14)
-    vy = (rebuilt[0][1] + rebuilt[1][1] + rebuilt[2][1]) / 3.0 - w * qmx
-    return (vx, vy, w), slip
+    w = pole_rotation(rebuilt[0], rebuilt[1], q[0], q[1])        # (2-11), pole at wheel 1
+    qmx, qmy = centroid(q)
+    umx, umy = centroid(rebuilt)
+    return (umx + w * qmy, umy - w * qmx, w), slip                # (2-14)
 
 
 def lstsq_twist(u, q, threshold: float):
@@ -249,7 +253,8 @@ def lstsq_twist(u, q, threshold: float):
     """
     vx, vy, w = fit_twist(u, q)
     worst = 0.0
-    for (qx, qy), (ux, uy) in zip(q, u):
+    for i in CASTERS:
+        (qx, qy), (ux, uy) = q[i], u[i]
         rx, ry = ux - vx + w * qy, uy - vy - w * qx
         residual = rx * rx + ry * ry
         if residual > worst:                     # max(worst, residual)
@@ -278,8 +283,7 @@ def mean_twist(u, axes):
     for steering-axis velocities (thesis steering form) when the axes are centred on P at
     equal radii, as on the OmniMoBot; then it equals the least-squares fit.
     """
-    vx = (u[0][0] + u[1][0] + u[2][0]) / 3.0
-    vy = (u[0][1] + u[1][1] + u[2][1]) / 3.0
+    vx, vy = centroid(u)
     w = 0.0
     for (lx, ly), (ux, uy) in zip(axes, u):
         w += (lx * uy - ly * ux) / (lx * lx + ly * ly)
@@ -288,22 +292,9 @@ def mean_twist(u, axes):
 
 # ---- the eight motion states of 2.2.1 -------------------------------------------------------
 
-def motion_state(vx: float, vy: float, w: float, axes, zero_tolerance: float) -> int:
-    """The motion state 1..8 of 2.2.1 for a twist, judged at the steering axes.
-
-    A link's projection (2-6) is zero when the instantaneous pole lies on its line. 1:
-    standstill (all three zero). 5, 6, 7: rotation about steering axis 1, 2, 3 (the two links
-    at that axis zero). 2, 3, 4: translation (w = 0) orthogonal to the link opposite wheel 1,
-    2, 3, i.e. l_23, l_13, l_12 (that link's projection zero). 8: everything else, including a
-    rotation about a point on a link's line that is not an axis. `zero_tolerance` in m/s; the
-    rotation counts as zero when |w| times the largest axis radius is below it.
-    """
-    return motion_state_links(vx, vy, w, motion_links(axes), zero_tolerance)
-
-
 def motion_links(axes):
-    """What `motion_state_links` needs of the axes: per link (ax, ay, lx, ly, |l|), and the
-    largest axis radius."""
+    """What `motion_state` needs of the steering axes, computed once: per link (ax, ay, lx,
+    ly, |l|) with (ax, ay) its first axis and l the link, and the largest axis radius."""
     links = []
     for a, b in LINKS:
         (ax_, ay_), (bx, by) = axes[a], axes[b]
@@ -312,8 +303,17 @@ def motion_links(axes):
     return tuple(links), max(math.hypot(x, y) for x, y in axes)
 
 
-def motion_state_links(vx: float, vy: float, w: float, links, zero_tolerance: float) -> int:
-    """`motion_state` with the axes' link geometry precomputed by `motion_links`."""
+def motion_state(vx: float, vy: float, w: float, links, zero_tolerance: float) -> int:
+    """The motion state 1..8 of 2.2.1 for a twist, judged at the steering axes (`links`:
+    `motion_links(axes)`).
+
+    A link's projection (2-6) is zero when the instantaneous pole lies on its line. 1:
+    standstill (all three zero). 5, 6, 7: rotation about steering axis 1, 2, 3 (the two links
+    at that axis zero). 2, 3, 4: translation (w = 0) orthogonal to the link opposite wheel 1,
+    2, 3, i.e. l_23, l_13, l_12 (that link's projection zero). 8: everything else, including a
+    rotation about a point on a link's line that is not an axis. `zero_tolerance` in m/s; the
+    rotation counts as zero when |w| times the largest axis radius is below it.
+    """
     frames, radius = links
     zero = []
     for ax_, ay_, lx, ly, length in frames:

@@ -1,4 +1,9 @@
-"""Frame changes of plane vectors."""
+"""Frame changes of plane vectors: the rotation R(phi) once, and the `rotate` block.
+
+R(phi) = [[cos phi, -sin phi], [sin phi, cos phi]] turns a vector by phi: from {R} into {L}
+(2-5), from {L} into {G} (2-15); its transpose turns back ((2-4), (2-18), (4-11)). The pair
+(cos phi, sin phi) is computed by `rotation`, once per angle, and shared by both directions.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +14,26 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ...block import Block, Input, Output
 from ...registry import register
+
+Rotation = tuple[float, float]
+"""(cos phi, sin phi) of a plane rotation R(phi)."""
+
+
+def rotation(phi: float) -> Rotation:
+    """R(phi) as (cos phi, sin phi)."""
+    return math.cos(phi), math.sin(phi)
+
+
+def rotate(x: float, y: float, r: Rotation) -> tuple[float, float]:
+    """R(phi) (x, y): the vector turned by phi (2-5, 2-15)."""
+    c, s = r
+    return c * x - s * y, s * x + c * y
+
+
+def rotate_back(x: float, y: float, r: Rotation) -> tuple[float, float]:
+    """R(phi)^T (x, y) = R(-phi) (x, y): the vector turned by -phi (2-4, 2-18, 4-11)."""
+    c, s = r
+    return c * x + s * y, -s * x + c * y
 
 
 @register("rotate")
@@ -38,9 +63,7 @@ class Rotate(Block):
     def step(self, t):
         u, angle = self.u, self.angle
         phi = self._sign * (angle.value.item(2) if self._pose else float(angle.value))
-        c, s = math.cos(phi), math.sin(phi)
         x, y = u.value.tolist()
         out = self._out
-        out[0] = c * x - s * y
-        out[1] = s * x + c * y
+        out[0], out[1] = rotate(x, y, rotation(phi))
         self.y.timestamp = u.timestamp if u.timestamp > angle.timestamp else angle.timestamp

@@ -1,8 +1,8 @@
 """OmniMoBot kinematics blocks (thesis 2.2): inverse and direct Jacobi, frames, odometry.
 
-The equations live in `blockflow/kinematics_math.py` (conventions there: the contact point of
-caster i is at `l_i + d (cos phi_LR_i, sin phi_LR_i)`; joint rates are 3 wheel rates, then 3
-steering rates). Block types: `inverse_jacobi`, `direct_jacobi`, `local_to_global`,
+The equations live in `caster.py` (conventions there: the contact point of caster i is at
+`l_i + d (cos phi_LR_i, sin phi_LR_i)`; joint rates are 3 wheel rates, then 3 steering
+rates). Block types: `inverse_jacobi`, `direct_jacobi`, `local_to_global`,
 `global_to_local`, `odometry`.
 """
 
@@ -78,6 +78,7 @@ class InverseJacobi(Block):
         self._global = p.frame == "global"
         self._exact = p.steer_form == "exact"
         self._axes = tuple(tuple(a) for a in p.axis_positions)
+        self._radius, self._eccentricity = p.wheel_radius, p.eccentricity
 
     def step(self, t):
         vx, vy, w = self.twist.value.tolist()
@@ -89,8 +90,7 @@ class InverseJacobi(Block):
             if self.phi_gl.timestamp > ts:
                 ts = self.phi_gl.timestamp
         self.qd.value[...] = km.inverse_jacobi(vx, vy, w, self.phi_lr.value.tolist(), self._axes,
-                                             self.p.wheel_radius, self.p.eccentricity,
-                                             self._exact)
+                                               self._radius, self._eccentricity, self._exact)
         self.qd.timestamp = ts
 
 
@@ -141,41 +141,32 @@ class DirectJacobi(Block):
         if self._exact:
             p.check_exact_geometry(self.name)
         self._axes = tuple(tuple(a) for a in p.axis_positions)
-        self._method = p.method
-        self._links = km.motion_links(self._axes)
+        self._radius, self._eccentricity = p.wheel_radius, p.eccentricity
+        self._fit = {"thesis": km.thesis_twist, "lstsq": km.lstsq_twist}.get(p.method)
         self._tolerance = p.coupling_tolerance if p.method == "thesis" else p.residual_threshold
+        self._relative_tolerance = p.relative_tolerance
+        self._links = km.motion_links(self._axes)
+        self._zero_tolerance = p.zero_tolerance
 
     def step(self, t):
-        p = self.p
-        u, q = km.velocities_and_points(self.qd.value.tolist(), self.phi_lr.value.tolist(),
-                                        self._axes, p.wheel_radius, p.eccentricity,
-                                        self._exact)
-        method = self._method
-        if method == "mean":
+        directions = km.wheel_directions(self.phi_lr.value.tolist())
+        u = km.wheel_velocities(self.qd.value.tolist(), directions, self._radius,
+                                self._eccentricity)
+        if self._fit is None:                            # method mean
             twist, slip = km.mean_twist(u, self._axes), km.NO_SLIP
         else:
-            (u0x, u0y), (u1x, u1y), (u2x, u2y) = u
-            speed, s1, s2 = math.hypot(u0x, u0y), math.hypot(u1x, u1y), math.hypot(u2x, u2y)
-            if s1 > speed:                               # max of the three wheel speeds
-                speed = s1
-            if s2 > speed:
-                speed = s2
-            tol = self._tolerance + p.relative_tolerance * speed
-            if method == "thesis":
-                twist, slip = km.thesis_twist(u, q, tol)
-            else:
-                twist, slip = km.lstsq_twist(u, q, tol)
-        state = km.motion_state_links(*twist, self._links, p.zero_tolerance)
+            speed = max([math.hypot(ux, uy) for ux, uy in u])   # the fastest wheel
+            q = km.body_points(directions, self._axes, self._eccentricity, self._exact)
+            twist, slip = self._fit(u, q, self._tolerance + self._relative_tolerance * speed)
+        state = km.motion_state(*twist, self._links, self._zero_tolerance)
         if state == 1:
             twist = (0.0, 0.0, 0.0)
-        ts = self.qd.timestamp
-        if self.phi_lr.timestamp > ts:
-            ts = self.phi_lr.timestamp
         v = self.twist.value
         v[0], v[1], v[2] = twist
         v = self.slip.value
         v[0], v[1], v[2] = slip
         self.state.value = float(state)
+        ts = max(self.qd.timestamp, self.phi_lr.timestamp)
         self.twist.timestamp = self.slip.timestamp = self.state.timestamp = ts
 
 
@@ -269,9 +260,8 @@ class Odometry(Block):
                     self._phi = (self._phi + math.pi) % (2 * math.pi) - math.pi
         self._last = ts
         self._write(ts)
-        c, s = math.cos(self._phi), math.sin(self._phi)          # km.local_to_global
         v = self.twist_g.value
-        v[0], v[1], v[2] = c * vx - s * vy, s * vx + c * vy, w
+        v[0], v[1], v[2] = km.local_to_global(vx, vy, w, self._phi)
         self.twist_g.timestamp = ts
 
     def _write(self, ts):
