@@ -43,6 +43,7 @@ modulo 2^counter_bits (signed). The `encoder` block forms the deltas.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -51,6 +52,8 @@ from ..blocks.omnimobot import robot
 from ..block import Block, Input, Output, action
 from ..registry import register
 from ..units import Seconds
+from .integrate import rk4
+from .kernel import constants, floats, kernel, to_vector, vector
 
 TWO_PI = 2.0 * math.pi
 
@@ -58,6 +61,219 @@ TWO_PI = 2.0 * math.pi
 DRIVE_JOINT_INERTIA = 11.962e-3
 STEER_JOINT_INERTIA = 29.557e-3
 ROBOT_MASS = 3 * 8.9        # (2-41): a third of the robot's mass is 8.9 kg
+
+
+# ---- the state vector: named views ---------------------------------------------------
+POSE = slice(0, 3)              # x, y, phi_GL in {G}
+TWIST = slice(3, 6)             # vx, vy, w in {G}
+STEERING = slice(6, 9)          # steering angles phi_LR
+WHEELS = slice(9, 12)           # wheel angles psi
+STEERING_RATES = slice(12, 15)  # their rates (constrained wheels: S V, see `project_rates`)
+WHEEL_RATES = slice(15, 18)
+STATE_SIZE = 18
+X, Y, HEADING, VX, VY, W = range(6)     # the pose's and twist's components
+# the input held over a tick: the six motor voltages (joints 0..2 drive, 3..5 steer), power
+DRIVE, STEER, POWER = slice(0, 3), slice(3, 6), 6
+INPUT_SIZE = 7
+
+
+class Constants(NamedTuple):
+    """The plant's numbers as its kernels read them (`kernel.constants`); per wheel: tuples."""
+
+    axis_x: tuple            # steering axis l_i in {L} [m]
+    axis_y: tuple
+    eccentricity: float      # d [m]
+    radius: tuple            # rolling radius: R, or R (1 - s) in a slip window with ratio s
+    nominal_radius: float    # R, for the contact velocity of a sliding wheel
+    sliding: tuple           # the wheel's contact constraints dropped
+    slip_damping: float      # [N s/m] contact force of a sliding wheel
+    mass: float
+    yaw_inertia: float
+    drive_inertia: tuple     # J at the gear outputs [kg m^2]
+    steer_inertia: tuple
+    drive_torque_per_volt: tuple    # i_g km / R_a
+    steer_torque_per_volt: tuple
+    drive_emf_damping: tuple        # i_g^2 km^2 / R_a
+    steer_emf_damping: tuple
+    drive_friction: tuple           # viscous b
+    steer_friction: tuple
+
+
+@kernel
+def caster_geometry(theta, phi, lx, ly):
+    """(cos a, sin a, r_x, r_y): the wheel direction e at a = phi_GL + phi_LR and the steering
+    axis r = R(phi_GL) l in {G}."""
+    ct, st = math.cos(theta), math.sin(theta)
+    a = theta + phi
+    return math.cos(a), math.sin(a), ct * lx - st * ly, st * lx + ct * ly
+
+
+@kernel
+def contact_rows(c, s, rx, ry, radius, d):
+    """One caster's two rows of S (coefficients of vx, vy, w in {G}): rolling
+    psid = e · v_A / R, no side slip phid = -e_perp · v_A / d - w (module docstring)."""
+    e_r = c * rx + s * ry               # e . r
+    r_x_e = s * rx - c * ry             # (r x e)_z
+    return (c / radius, s / radius, r_x_e / radius,
+            s / d, -c / d, -e_r / d - 1.0)
+
+
+@kernel
+def solve3(a00, a01, a02, a11, a12, a22, b0, b1, b2):
+    """The symmetric 3 x 3 system A x = b by cofactors (Cramer)."""
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    return ((c00 * b0 + c01 * b1 + c02 * b2) / det,
+            (c01 * b0 + c11 * b1 + c12 * b2) / det,
+            (c02 * b0 + c12 * b1 + c22 * b2) / det)
+
+
+@kernel
+def motor_torque(u, rate, power, torque_per_volt, emf_damping, friction):
+    """(0-5) with L neglected at the gear output: i_g km (u - i_g km qd) / R_a - b qd;
+    power 0: bridges off, no current."""
+    return power * (torque_per_volt * u - emf_damping * rate) - friction * rate
+
+
+@kernel
+def rates(x, u, c):
+    """d state / dt for the held motor voltages and power u (module docstring): Kane's
+    (S^T M S) dV/dt = S^T (tau - M Sdot V) with the rolling wheels' rows of S; a sliding
+    wheel's joints move by their own torques and the contact force. The rolling wheels'
+    joint rates are S V, set by `project_rates` after each step, not integrated (rate 0)."""
+    p = c[0]
+    d = p.eccentricity
+    theta, vx, vy, w = x[HEADING], x[VX], x[VY], x[W]
+    phi, steer_rate, wheel_rate = x[STEERING], x[STEERING_RATES], x[WHEEL_RATES]
+    drive_u, steer_u, power = u[DRIVE], u[STEER], u[POWER]
+    w2 = w * w
+    a00 = a11 = p.mass
+    a22 = p.yaw_inertia
+    a01 = a02 = a12 = 0.0
+    b0 = b1 = b2 = 0.0
+    phid, psid, steer_acc, wheel_acc = vector(3), vector(3), vector(3), vector(3)
+    for i in range(3):
+        cs, sn, rx, ry = caster_geometry(theta, phi[i], p.axis_x[i], p.axis_y[i])
+        vax, vay = vx - w * ry, vy + w * rx                 # v_A
+        jw, js = p.drive_inertia[i], p.steer_inertia[i]
+        if not p.sliding[i]:
+            radius = p.radius[i]
+            e_va = cs * vax + sn * vay
+            ep_va = -sn * vax + cs * vay
+            psid[i] = e_va / radius                         # the rows of S applied to V
+            phid[i] = -ep_va / d - w
+            alpha_dot = w + phid[i]
+            tw = motor_torque(drive_u[i], psid[i], power, p.drive_torque_per_volt[i],
+                              p.drive_emf_damping[i], p.drive_friction[i])
+            ts = motor_torque(steer_u[i], phid[i], power, p.steer_torque_per_volt[i],
+                              p.steer_emf_damping[i], p.steer_friction[i])
+            rw0, rw1, rw2, rs0, rs1, rs2 = contact_rows(cs, sn, rx, ry, radius, d)
+            bias_w = (-w2 * (cs * rx + sn * ry) + alpha_dot * ep_va) / radius   # Sdot V
+            bias_s = (-(w2 * (sn * rx - cs * ry)) + alpha_dot * e_va) / d
+            a00 += jw * rw0 * rw0 + js * rs0 * rs0          # S^T M S
+            a11 += jw * rw1 * rw1 + js * rs1 * rs1
+            a22 += jw * rw2 * rw2 + js * rs2 * rs2
+            a01 += jw * rw0 * rw1 + js * rs0 * rs1
+            a02 += jw * rw0 * rw2 + js * rs0 * rs2
+            a12 += jw * rw1 * rw2 + js * rs1 * rs2
+            fw = tw - jw * bias_w                           # S^T (tau - M Sdot V)
+            fs = ts - js * bias_s
+            b0 += rw0 * fw + rs0 * fs
+            b1 += rw1 * fw + rs1 * fs
+            b2 += rw2 * fw + rs2 * fs
+            wheel_acc[i] = steer_acc[i] = 0.0
+        else:
+            psid[i], phid[i] = wheel_rate[i], steer_rate[i]
+            tw = motor_torque(drive_u[i], psid[i], power, p.drive_torque_per_volt[i],
+                              p.drive_emf_damping[i], p.drive_friction[i])
+            ts = motor_torque(steer_u[i], phid[i], power, p.steer_torque_per_volt[i],
+                              p.steer_emf_damping[i], p.steer_friction[i])
+            if p.slip_damping > 0.0:        # F = -slip_damping v_C on the body and joints
+                alpha_dot = w + phid[i]
+                rn = p.nominal_radius
+                fx = -p.slip_damping * (vax - d * alpha_dot * sn - rn * psid[i] * cs)
+                fy = -p.slip_damping * (vay + d * alpha_dot * cs - rn * psid[i] * sn)
+                b0 += fx
+                b1 += fy
+                b2 += fx * (-ry - d * sn) + fy * (rx + d * cs)
+                tw += -rn * (cs * fx + sn * fy)
+                ts += d * (-sn * fx + cs * fy)
+            wheel_acc[i] = tw / jw
+            steer_acc[i] = ts / js
+    dv = vector(3)
+    dv[0], dv[1], dv[2] = solve3(a00, a01, a02, a11, a12, a22, b0, b1, b2)
+    out = vector(STATE_SIZE)
+    out[POSE] = x[TWIST]
+    out[TWIST] = dv
+    out[STEERING] = phid
+    out[WHEELS] = psid
+    out[STEERING_RATES] = steer_acc
+    out[WHEEL_RATES] = wheel_acc
+    return out
+
+
+step_rk4 = rk4(rates)
+
+
+@kernel
+def project_rates(x, c):
+    """The rolling wheels' joint rates := S V (in place): the constraints hold exactly."""
+    p = c[0]
+    theta, vx, vy, w = x[HEADING], x[VX], x[VY], x[W]
+    phi, steer_rate, wheel_rate = x[STEERING], x[STEERING_RATES], x[WHEEL_RATES]
+    for i in range(3):
+        if not p.sliding[i]:
+            cs, sn, rx, ry = caster_geometry(theta, phi[i], p.axis_x[i], p.axis_y[i])
+            rw0, rw1, rw2, rs0, rs1, rs2 = contact_rows(cs, sn, rx, ry, p.radius[i],
+                                                        p.eccentricity)
+            wheel_rate[i] = rw0 * vx + rw1 * vy + rw2 * w
+            steer_rate[i] = rs0 * vx + rs1 * vy + rs2 * w
+    x[STEERING_RATES] = steer_rate      # Python's slices are copies (compiled: views)
+    x[WHEEL_RATES] = wheel_rate
+
+
+@kernel
+def advance(x, u, c, h, steps):
+    """The state `steps` RK4 steps of h on, the constraints then made exact."""
+    x = step_rk4(x, u, c, h, steps)
+    project_rates(x, c)
+    return x
+
+
+@kernel
+def impact(x, c):
+    """The twist after the constraints change (a slip window starts or ends): inelastic, the
+    generalised momentum S^T M qdot of the new constraints kept; then `project_rates`."""
+    p = c[0]
+    theta, vx, vy, w = x[HEADING], x[VX], x[VY], x[W]
+    phi, steer_rate, wheel_rate = x[STEERING], x[STEERING_RATES], x[WHEEL_RATES]
+    a00 = a11 = p.mass
+    a22 = p.yaw_inertia
+    a01 = a02 = a12 = 0.0
+    b0, b1, b2 = p.mass * vx, p.mass * vy, p.yaw_inertia * w
+    for i in range(3):
+        if p.sliding[i]:
+            continue
+        cs, sn, rx, ry = caster_geometry(theta, phi[i], p.axis_x[i], p.axis_y[i])
+        rw0, rw1, rw2, rs0, rs1, rs2 = contact_rows(cs, sn, rx, ry, p.radius[i], p.eccentricity)
+        jw, js = p.drive_inertia[i], p.steer_inertia[i]
+        qw, qs = wheel_rate[i], steer_rate[i]
+        b0 += rw0 * jw * qw + rs0 * js * qs
+        b1 += rw1 * jw * qw + rs1 * js * qs
+        b2 += rw2 * jw * qw + rs2 * js * qs
+        a00 += jw * rw0 * rw0 + js * rs0 * rs0
+        a11 += jw * rw1 * rw1 + js * rs1 * rs1
+        a22 += jw * rw2 * rw2 + js * rs2 * rs2
+        a01 += jw * rw0 * rw1 + js * rs0 * rs1
+        a02 += jw * rw0 * rw2 + js * rs0 * rs2
+        a12 += jw * rw1 * rw2 + js * rs1 * rs2
+    x[VX], x[VY], x[W] = solve3(a00, a01, a02, a11, a12, a22, b0, b1, b2)
+    project_rates(x, c)
 
 
 class SlipWindow(BaseModel):
@@ -158,26 +374,31 @@ class RobotPlant(Block):
     # ---- set-up ----------------------------------------------------------------------
     def setup(self):
         p = self.p
-        self._R, self._d = p.wheel_radius, p.eccentricity
-        self._axes = [tuple(map(float, a)) for a in p.axis_positions]
         g = [float(x) for x in p.gear_ratios]
-        self._torque_per_volt = [gi * p.km / p.resistance for gi in g]
-        self._emf_damping = [gi * gi * p.km * p.km / p.resistance for gi in g]
-        self._friction = [float(b) for b in p.joint_friction]
-        self._any_friction = any(b != 0.0 for b in self._friction)
-        self._J = [float(j) for j in p.joint_inertia]
+        ra, km = float(p.resistance), float(p.km)
+        per_volt = tuple(gi * km / ra for gi in g)
+        damping = tuple(gi * gi * km * km / ra for gi in g)
+        friction = tuple(float(b) for b in p.joint_friction)
+        inertia = tuple(float(j) for j in p.joint_inertia)
+        self._nominal = Constants(
+            axis_x=tuple(float(a[0]) for a in p.axis_positions),
+            axis_y=tuple(float(a[1]) for a in p.axis_positions),
+            eccentricity=float(p.eccentricity), radius=(float(p.wheel_radius),) * 3,
+            nominal_radius=float(p.wheel_radius), sliding=(False, False, False),
+            slip_damping=float(p.slip_damping), mass=float(p.mass),
+            yaw_inertia=float(p.yaw_inertia),
+            drive_inertia=inertia[DRIVE], steer_inertia=inertia[STEER],
+            drive_torque_per_volt=per_volt[DRIVE], steer_torque_per_volt=per_volt[STEER],
+            drive_emf_damping=damping[DRIVE], steer_emf_damping=damping[STEER],
+            drive_friction=friction[DRIVE], steer_friction=friction[STEER])
         self._tick_scale = [gi * p.encoder_ticks / TWO_PI for gi in g]
         bits = p.counter_bits
         self._modulus = None if bits is None else 2 ** bits
         self._half = None if bits is None else 2 ** (bits - 1)
         self._slips = [(w.wheel, int(round(w.start * 1e9)), int(round(w.end * 1e9)), w.ratio)
                        for w in p.slip]
-        self._nominal_radii = [float(p.wheel_radius)] * 3
-        self._m, self._iz = float(p.mass), float(p.yaw_inertia)
-        self._u = [0.0] * 6
-        self._ub, self._ra = float(p.bridge_voltage), float(p.resistance)
-        self._substeps = p.substeps
-        self._emf_per_rate = [p.km * gi for gi in g]
+        self._ub, self._ra = float(p.bridge_voltage), ra
+        self._emf_per_rate = [km * gi for gi in g]
         self._window, self._sensors = p.homing_window, [float(a) for a in p.homing_sensor_angles]
         self.reset()
 
@@ -185,376 +406,115 @@ class RobotPlant(Block):
     def reset(self):
         """Back to the initial pose, steering angles and twist; counters to zero."""
         p = self.p
-        s = [0.0] * 18
-        s[0:3] = [float(v) for v in p.initial_pose]
-        s[3:6] = [float(v) for v in p.initial_twist]
-        s[6:9] = [float(v) for v in p.initial_steering]
-        # [x, y, phi_GL, vx, vy, w, phi×3, psi×3, phid×3, psid×3]; wheel joints 0..2 = psi
-        self.state = s
-        self._phi0 = list(s[6:9])
-        self._slipping = [False, False, False]
-        self._radii = list(self._nominal_radii)
-        self._project_rates(self._slipping)
+        s = [0.0] * STATE_SIZE
+        s[POSE] = [float(v) for v in p.initial_pose]
+        s[TWIST] = [float(v) for v in p.initial_twist]
+        s[STEERING] = [float(v) for v in p.initial_steering]
+        self._phi0 = s[STEERING]
+        self._contacts = self._nominal
+        self._c = constants(self._contacts)
+        self.state = to_vector(s)
+        project_rates(self.state, self._c)
+        self._u = to_vector([0.0] * INPUT_SIZE)
         self._accel = [0.0, 0.0, 0.0]
         self._voltage = [0.0] * 6
         self._current = [0.0] * 6
 
     # ---- kinematics ------------------------------------------------------------------
-    def _rows(self, theta, phi, radii=None):
-        """Per wheel: (wheel row, steer row) of S, each (vx, vy, w) coefficients."""
-        d = self._d
-        ct, st = math.cos(theta), math.sin(theta)
-        rows = []
-        for (lx, ly), ph, R in zip(self._axes, phi, radii or self._radii):
-            rx, ry = ct * lx - st * ly, st * lx + ct * ly
-            c, s = math.cos(theta + ph), math.sin(theta + ph)
-            rows.append(((c / R, s / R, (s * rx - c * ry) / R),
-                         (s / d, -c / d, -(s * ry + c * rx) / d - 1.0)))
-        return rows
-
     def contact_joint_rates(self, twist, phi_lr, phi_gl=0.0) -> np.ndarray:
         """Joint rates (6: wheels, steering) the contact constraints give for a twist in {G}."""
+        vx, vy, w = (float(v) for v in twist)
+        q = self._nominal
         out = np.zeros(6)
-        for i, (rw, rs) in enumerate(self._rows(phi_gl, phi_lr, self._nominal_radii)):
-            out[i] = rw[0] * twist[0] + rw[1] * twist[1] + rw[2] * twist[2]
-            out[3 + i] = rs[0] * twist[0] + rs[1] * twist[1] + rs[2] * twist[2]
+        for i in range(3):
+            rw0, rw1, rw2, rs0, rs1, rs2 = contact_rows(
+                *caster_geometry(float(phi_gl), float(phi_lr[i]), q.axis_x[i], q.axis_y[i]),
+                q.nominal_radius, q.eccentricity)
+            out[i] = rw0 * vx + rw1 * vy + rw2 * w
+            out[3 + i] = rs0 * vx + rs1 * vy + rs2 * w
         return out
 
     def contact_points(self) -> np.ndarray:
         """Contact points C_i = A_i + d e_i in {G} (3 × 2), from the current state."""
-        s, d = self.state, self._d
-        ct, st = math.cos(s[2]), math.sin(s[2])
+        s, q = floats(self.state), self._nominal
+        x, y, theta = s[POSE]
         out = np.zeros((3, 2))
-        for i, (lx, ly) in enumerate(self._axes):
-            a = s[2] + s[6 + i]
-            out[i] = (s[0] + ct * lx - st * ly + d * math.cos(a),
-                      s[1] + st * lx + ct * ly + d * math.sin(a))
+        for i, phi in enumerate(s[STEERING]):
+            c, sn, rx, ry = caster_geometry(theta, phi, q.axis_x[i], q.axis_y[i])
+            out[i] = x + rx + q.eccentricity * c, y + ry + q.eccentricity * sn
         return out
 
     def kinetic_energy(self) -> float:
-        s, J = self.state, self._J
-        e = 0.5 * self.p.mass * (s[3] ** 2 + s[4] ** 2) + 0.5 * self.p.yaw_inertia * s[5] ** 2
+        s, q = floats(self.state), self._nominal
+        vx, vy, w = s[TWIST]
+        e = 0.5 * q.mass * (vx ** 2 + vy ** 2) + 0.5 * q.yaw_inertia * w ** 2
         for i in range(3):
-            e += 0.5 * J[i] * s[15 + i] ** 2 + 0.5 * J[3 + i] * s[12 + i] ** 2
+            e += (0.5 * q.drive_inertia[i] * s[WHEEL_RATES][i] ** 2
+                  + 0.5 * q.steer_inertia[i] * s[STEERING_RATES][i] ** 2)
         return e
-
-    def _project(self, slipping):
-        """Constrained wheels' joint rates := S V, after an inelastic impact if a wheel
-        re-engages (generalised momentum Sᵀ M qdot conserved)."""
-        s, J = self.state, self._J
-        rows = self._rows(s[2], s[6:9])
-        m, iz = self.p.mass, self.p.yaw_inertia
-        a = [[m, 0.0, 0.0], [0.0, m, 0.0], [0.0, 0.0, iz]]
-        b = [m * s[3], m * s[4], iz * s[5]]
-        for i, (rw, rs) in enumerate(rows):
-            if slipping[i]:
-                continue
-            for row, jj, rate in ((rw, J[i], s[15 + i]), (rs, J[3 + i], s[12 + i])):
-                for r in range(3):
-                    b[r] += row[r] * jj * rate
-                    for c in range(3):
-                        a[r][c] += jj * row[r] * row[c]
-        s[3:6] = _solve3(a, b)
-        for i, (rw, rs) in enumerate(rows):
-            if not slipping[i]:
-                s[15 + i] = rw[0] * s[3] + rw[1] * s[4] + rw[2] * s[5]
-                s[12 + i] = rs[0] * s[3] + rs[1] * s[4] + rs[2] * s[5]
-
-    # ---- dynamics --------------------------------------------------------------------
-    def _deriv(self, s, u, power, slipping):
-        """d state / dt for the held voltages u (6) and bridge power."""
-        Rn, d, J, radii = self._R, self._d, self._J, self._radii
-        kt, kd, fr = self._torque_per_volt, self._emf_damping, self._friction
-        th, vx, vy, w = s[2], s[3], s[4], s[5]
-        ct, st = math.cos(th), math.sin(th)
-        w2 = w * w
-        m, iz = self._m, self._iz
-        a00 = a11 = m
-        a22 = iz
-        a01 = a02 = a12 = 0.0
-        b0 = b1 = b2 = 0.0
-        out = [0.0] * 18
-        out[0], out[1], out[2] = vx, vy, w
-        joint_acc = [0.0] * 6       # free joints: their accelerations; constrained: bias
-        rows = [None, None, None]
-        for i in range(3):
-            lx, ly = self._axes[i]
-            rx, ry = ct * lx - st * ly, st * lx + ct * ly
-            a = th + s[6 + i]
-            c, sn = math.cos(a), math.sin(a)
-            vax, vay = vx - w * ry, vy + w * rx
-            e_va = c * vax + sn * vay
-            ep_va = -sn * vax + c * vay
-            if not slipping[i]:
-                R = radii[i]
-                psid = e_va / R
-                phid = -ep_va / d - w
-                alpha_dot = w + phid
-                tw = power * (kt[i] * u[i] - kd[i] * psid) - fr[i] * psid
-                ts = power * (kt[3 + i] * u[3 + i] - kd[3 + i] * phid) - fr[3 + i] * phid
-                bias_w = (-w2 * (c * rx + sn * ry) + alpha_dot * ep_va) / R
-                bias_s = (w2 * (-sn * rx + c * ry) + alpha_dot * e_va) / d
-                rw0, rw1, rw2 = c / R, sn / R, (sn * rx - c * ry) / R
-                rs0, rs1, rs2 = sn / d, -c / d, -(sn * ry + c * rx) / d - 1.0
-                jw, js = J[i], J[3 + i]
-                a00 += jw * rw0 * rw0 + js * rs0 * rs0
-                a11 += jw * rw1 * rw1 + js * rs1 * rs1
-                a22 += jw * rw2 * rw2 + js * rs2 * rs2
-                a01 += jw * rw0 * rw1 + js * rs0 * rs1
-                a02 += jw * rw0 * rw2 + js * rs0 * rs2
-                a12 += jw * rw1 * rw2 + js * rs1 * rs2
-                fw = tw - jw * bias_w
-                fs = ts - js * bias_s
-                b0 += rw0 * fw + rs0 * fs
-                b1 += rw1 * fw + rs1 * fs
-                b2 += rw2 * fw + rs2 * fs
-                joint_acc[i], joint_acc[3 + i] = bias_w, bias_s
-                rows[i] = (rw0, rw1, rw2, rs0, rs1, rs2)
-                out[6 + i] = phid
-                out[9 + i] = psid
-            else:
-                phid, psid = s[12 + i], s[15 + i]
-                tw = power * (kt[i] * u[i] - kd[i] * psid) - fr[i] * psid
-                ts = power * (kt[3 + i] * u[3 + i] - kd[3 + i] * phid) - fr[3 + i] * phid
-                qw = qs = 0.0
-                if self.p.slip_damping > 0.0:
-                    alpha_dot = w + phid
-                    fx = -self.p.slip_damping * (vax - d * alpha_dot * sn - Rn * psid * c)
-                    fy = -self.p.slip_damping * (vay + d * alpha_dot * c - Rn * psid * sn)
-                    b0 += fx
-                    b1 += fy
-                    b2 += fx * (-ry - d * sn) + fy * (rx + d * c)
-                    qs = d * (-sn * fx + c * fy)
-                    qw = -Rn * (c * fx + sn * fy)
-                joint_acc[i] = (tw + qw) / J[i]
-                joint_acc[3 + i] = (ts + qs) / J[3 + i]
-                out[6 + i] = phid
-                out[9 + i] = psid
-        dvx, dvy, dw = _solve3([[a00, a01, a02], [a01, a11, a12], [a02, a12, a22]], [b0, b1, b2])
-        out[3], out[4], out[5] = dvx, dvy, dw
-        # joint accelerations (constrained: S dV/dt + bias) keep the rate slots consistent
-        for i in range(3):
-            if slipping[i]:
-                out[12 + i], out[15 + i] = joint_acc[3 + i], joint_acc[i]
-            else:
-                rw0, rw1, rw2, rs0, rs1, rs2 = rows[i]
-                out[15 + i] = rw0 * dvx + rw1 * dvy + rw2 * dw + joint_acc[i]
-                out[12 + i] = rs0 * dvx + rs1 * dvy + rs2 * dw + joint_acc[3 + i]
-        return out
-
-    def _rk4_rolling(self, s, h, u, power):
-        """One RK4 step of `_deriv` with every wheel rolling, on the 12 slots that matter
-        (pose, twist, steering and wheel angles): the same arithmetic, so the same numbers;
-        the joint-rate slots are left to `_project_rates`, which sets them from the twist."""
-        d, m, iz = self._d, self._m, self._iz
-        kt, kd, fr, J, radii = self._torque_per_volt, self._emf_damping, self._friction, \
-            self._J, self._radii
-        cos, sin = math.cos, math.sin
-        wheels = [(lx, ly, radii[i], kt[i] * u[i], kd[i], fr[i], kt[3 + i] * u[3 + i],
-                   kd[3 + i], fr[3 + i], J[i], J[3 + i])
-                  for i, (lx, ly) in enumerate(self._axes)]
-        # power on, no friction: power * (k u - kd rate) - 0 * rate is k u - kd rate exactly
-        # (for finite rates; the sign of a zero torque included)
-        plain = power == 1.0 and not self._any_friction
-
-        def deriv(th, vx, vy, w, p0, p1, p2):
-            """(dvx, dvy, dw, [phid × 3, psid × 3]) as in `_deriv` (no slip)."""
-            ct, st = cos(th), sin(th)
-            w2 = w * w
-            a00 = a11 = m
-            a22 = iz
-            a01 = a02 = a12 = 0.0
-            b0 = b1 = b2 = 0.0
-            phids, psids = [], []
-            for (lx, ly, R, kuw, kdw, frw, kus, kds, frs, jw, js), ph in \
-                    zip(wheels, (p0, p1, p2)):
-                rx, ry = ct * lx - st * ly, st * lx + ct * ly
-                a = th + ph
-                c, sn = cos(a), sin(a)
-                vax, vay = vx - w * ry, vy + w * rx
-                e_va = c * vax + sn * vay
-                ep_va = -sn * vax + c * vay
-                psid = e_va / R
-                phid = -ep_va / d - w
-                alpha_dot = w + phid
-                if plain:
-                    tw = kuw - kdw * psid
-                    ts = kus - kds * phid
-                else:
-                    tw = power * (kuw - kdw * psid) - frw * psid
-                    ts = power * (kus - kds * phid) - frs * phid
-                # shared terms e . r and (r x e)_z; exact rewrites: a + b = b + a,
-                # -x + y = -(x - y)
-                e_r = c * rx + sn * ry
-                r_x_e = sn * rx - c * ry
-                bias_w = (-w2 * e_r + alpha_dot * ep_va) / R
-                bias_s = (-(w2 * r_x_e) + alpha_dot * e_va) / d
-                rw0, rw1, rw2 = c / R, sn / R, r_x_e / R
-                rs0, rs1, rs2 = sn / d, -c / d, -e_r / d - 1.0
-                jw0, jw1, jw2 = jw * rw0, jw * rw1, jw * rw2     # (jw rw_r) rw_c as before
-                js0, js1, js2 = js * rs0, js * rs1, js * rs2
-                a00 += jw0 * rw0 + js0 * rs0
-                a11 += jw1 * rw1 + js1 * rs1
-                a22 += jw2 * rw2 + js2 * rs2
-                a01 += jw0 * rw1 + js0 * rs1
-                a02 += jw0 * rw2 + js0 * rs2
-                a12 += jw1 * rw2 + js1 * rs2
-                fw = tw - jw * bias_w
-                fs = ts - js * bias_s
-                b0 += rw0 * fw + rs0 * fs
-                b1 += rw1 * fw + rs1 * fs
-                b2 += rw2 * fw + rs2 * fs
-                phids.append(phid)
-                psids.append(psid)
-            # _solve3, inline
-            c00 = a11 * a22 - a12 * a12
-            c01 = a02 * a12 - a01 * a22
-            c02 = a01 * a12 - a02 * a11
-            det = a00 * c00 + a01 * c01 + a02 * c02
-            c11 = a00 * a22 - a02 * a02
-            c12 = a01 * a02 - a00 * a12
-            c22 = a00 * a11 - a01 * a01
-            return ((c00 * b0 + c01 * b1 + c02 * b2) / det,
-                    (c01 * b0 + c11 * b1 + c12 * b2) / det,
-                    (c02 * b0 + c12 * b1 + c22 * b2) / det, phids + psids)
-
-        x, y, th, vx, vy, w, p0, p1, p2, q0, q1, q2 = s[0:12]
-        hh = 0.5 * h
-        # stage k + 1 at s + (h/2 or h) k_k; k of the pose slots is the twist, of the
-        # steering and wheel angles (p, q) the rates r = (phid × 3, psid × 3)
-        a1, b1, c1, r1 = deriv(th, vx, vy, w, p0, p1, p2)
-        vx2, vy2, w2 = vx + hh * a1, vy + hh * b1, w + hh * c1
-        a2, b2, c2, r2 = deriv(th + hh * w, vx2, vy2, w2,
-                               p0 + hh * r1[0], p1 + hh * r1[1], p2 + hh * r1[2])
-        vx3, vy3, w3 = vx + hh * a2, vy + hh * b2, w + hh * c2
-        a3, b3, c3, r3 = deriv(th + hh * w2, vx3, vy3, w3,
-                               p0 + hh * r2[0], p1 + hh * r2[1], p2 + hh * r2[2])
-        vx4, vy4, w4 = vx + h * a3, vy + h * b3, w + h * c3
-        a4, b4, c4, r4 = deriv(th + h * w3, vx4, vy4, w4,
-                               p0 + h * r3[0], p1 + h * r3[1], p2 + h * r3[2])
-        h6 = h / 6.0
-        out = list(s)
-        out[0:12] = [
-            x + h6 * (vx + 2.0 * vx2 + 2.0 * vx3 + vx4),
-            y + h6 * (vy + 2.0 * vy2 + 2.0 * vy3 + vy4),
-            th + h6 * (w + 2.0 * w2 + 2.0 * w3 + w4),
-            vx + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-            vy + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
-            w + h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)] + [
-            q + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            for q, k1, k2, k3, k4 in zip((p0, p1, p2, q0, q1, q2), r1, r2, r3, r4)]
-        return out
 
     # ---- block contract --------------------------------------------------------------
     def step(self, t):
-        s = self.state
+        s = floats(self.state)
         floor, modulus, half, phi0 = math.floor, self._modulus, self._half, self._phi0
-        angles = (s[9], s[10], s[11], s[6] - phi0[0], s[7] - phi0[1], s[8] - phi0[2])
+        steering = s[STEERING]
+        angles = s[WHEELS] + [a - a0 for a, a0 in zip(steering, phi0)]
         if modulus is None:
             self.counts.value[...] = [float(floor(q * k)) for q, k in zip(angles, self._tick_scale)]
         else:
             self.counts.value[...] = [float((floor(q * k) + half) % modulus - half)
                                       for q, k in zip(angles, self._tick_scale)]
-        v = self.pose.value
-        v[0], v[1], v[2] = s[0], s[1], s[2]
-        v = self.twist.value
-        v[0], v[1], v[2] = s[3], s[4], s[5]
-        v = self.accel.value
-        v[0], v[1], v[2] = self._accel
-        v = self.phi_lr.value
-        v[0], v[1], v[2] = s[6], s[7], s[8]
-        self.qd.value[...] = s[15:18] + s[12:15]
+        self.pose.value[...] = s[POSE]
+        self.twist.value[...] = s[TWIST]
+        self.accel.value[...] = self._accel
+        self.phi_lr.value[...] = steering
+        self.qd.value[...] = s[WHEEL_RATES] + s[STEERING_RATES]
         window = self._window
         v = self.homing_sensor.value
         for i, angle in enumerate(self._sensors):
-            v[i] = 1.0 if (s[6 + i] - angle) % TWO_PI < window else 0.0
+            v[i] = 1.0 if (steering[i] - angle) % TWO_PI < window else 0.0
         self.voltage.value[...] = self._voltage
         self.current.value[...] = self._current
         for sig in self.output_signals:
             sig.timestamp = t
 
-    def _contacts_at(self, t):
-        """(sliding flags, effective rolling radii) of the three contacts at time t."""
-        flags, radii = [False, False, False], list(self._nominal_radii)
+    def _contacts_at(self, t) -> Constants:
+        """The constants with the contacts (sliding flags, rolling radii) at time t."""
+        q = self._nominal
+        sliding, radius = list(q.sliding), list(q.radius)
         for wheel, start, end, ratio in self._slips:
             if start <= t < end:
                 if ratio is None:
-                    flags[wheel] = True
+                    sliding[wheel] = True
                 else:
-                    radii[wheel] = self._nominal_radii[wheel] * (1.0 - ratio)
-        return flags, radii
+                    radius[wheel] = q.nominal_radius * (1.0 - ratio)
+        return q._replace(sliding=tuple(sliding), radius=tuple(radius))
 
     def update(self, t):
-        slipping, radii = self._contacts_at(t) if self._slips else (self._slipping, self._radii)
-        if slipping != self._slipping or radii != self._radii:
-            self._radii = radii
-            self._project(slipping)        # constraints change: impact (momentum kept)
-            self._slipping = slipping
+        if self._slips:
+            contacts = self._contacts_at(t)
+            if contacts != self._contacts:         # constraints change: impact (momentum kept)
+                self._contacts, self._c = contacts, constants(contacts)
+                impact(self.state, self._c)
         power = 1.0 if float(self.power.value) > 0.5 else 0.0
         ub = self._ub
         # u = U_bridge (duty_a - duty_b), each duty clamped to 0..1 (nan passes, as min/max)
-        u = self._u = [ub * ((0.0 if a < 0.0 else (1.0 if a > 1.0 else a))
-                             - (0.0 if b < 0.0 else (1.0 if b > 1.0 else b)))
-                       for a, b in zip(self.duty_a.value.tolist(), self.duty_b.value.tolist())]
-        s = self.state
-        v_old = s[3:6]
-        h = self.dt / self._substeps
-        if True in slipping:
-            for _ in range(self._substeps):
-                s = _rk4(self._deriv, s, h, u, power, slipping)
-        else:
-            for _ in range(self._substeps):
-                s = self._rk4_rolling(s, h, u, power)
-        self.state = s
-        self._project_rates(slipping)
+        u = [ub * ((0.0 if a < 0.0 else (1.0 if a > 1.0 else a))
+                   - (0.0 if b < 0.0 else (1.0 if b > 1.0 else b)))
+             for a, b in zip(self.duty_a.value.tolist(), self.duty_b.value.tolist())]
+        held = self._u
+        held[DRIVE], held[STEER], held[POWER] = u[DRIVE], u[STEER], power
+        twist_before = floats(self.state[TWIST])
+        self.state = advance(self.state, held, self._c, self.dt / self.p.substeps, self.p.substeps)
+        s = floats(self.state)
         dt = self.dt
-        self._accel = [(s[3] - v_old[0]) / dt, (s[4] - v_old[1]) / dt, (s[5] - v_old[2]) / dt]
+        self._accel = [(v - v0) / dt for v, v0 in zip(s[TWIST], twist_before)]
         self._voltage = [power * x for x in u]
         ra = self._ra
         self._current = [power * (uj - kg * rate) / ra
-                         for uj, kg, rate in zip(u, self._emf_per_rate, s[15:18] + s[12:15])]
-
-    def _project_rates(self, slipping):
-        """Constrained joint rates := S V exactly (removes RK4 drift in the rate slots);
-        the rows as `_rows` forms them."""
-        s, d = self.state, self._d
-        th, vx, vy, w = s[2], s[3], s[4], s[5]
-        ct, st = math.cos(th), math.sin(th)
-        for i, ((lx, ly), R) in enumerate(zip(self._axes, self._radii)):
-            if not slipping[i]:
-                rx, ry = ct * lx - st * ly, st * lx + ct * ly
-                c, sn = math.cos(th + s[6 + i]), math.sin(th + s[6 + i])
-                s[15 + i] = c / R * vx + sn / R * vy + (sn * rx - c * ry) / R * w
-                s[12 + i] = sn / d * vx + -c / d * vy + (-(sn * ry + c * rx) / d - 1.0) * w
+                         for uj, kg, rate in zip(u, self._emf_per_rate,
+                                                 s[WHEEL_RATES] + s[STEERING_RATES])]
 
     def summary(self):
-        x, y, th = self.state[0:3]
+        x, y, th = floats(self.state)[POSE]
         return {"pose": [x, y, th]}
-
-
-def _rk4(f, s, h, *args):
-    k1 = f(s, *args)
-    s2 = [x + 0.5 * h * k for x, k in zip(s, k1)]
-    k2 = f(s2, *args)
-    s3 = [x + 0.5 * h * k for x, k in zip(s, k2)]
-    k3 = f(s3, *args)
-    s4 = [x + h * k for x, k in zip(s, k3)]
-    k4 = f(s4, *args)
-    h6 = h / 6.0
-    return [x + h6 * (p + 2.0 * q + 2.0 * r + v) for x, p, q, r, v in zip(s, k1, k2, k3, k4)]
-
-
-def _solve3(a, b):
-    """Solve the symmetric 3 × 3 system a x = b (Cramer / cofactors)."""
-    (a00, a01, a02), (_, a11, a12), (_, _, a22) = a
-    c00 = a11 * a22 - a12 * a12
-    c01 = a02 * a12 - a01 * a22
-    c02 = a01 * a12 - a02 * a11
-    c11 = a00 * a22 - a02 * a02
-    c12 = a01 * a02 - a00 * a12
-    c22 = a00 * a11 - a01 * a01
-    det = a00 * c00 + a01 * c01 + a02 * c02
-    b0, b1, b2 = b
-    return [(c00 * b0 + c01 * b1 + c02 * b2) / det,
-            (c01 * b0 + c11 * b1 + c12 * b2) / det,
-            (c02 * b0 + c12 * b1 + c22 * b2) / det]

@@ -1,0 +1,49 @@
+"""The one integrator of the simulated plants: the classical Runge–Kutta method (RK4).
+
+A plant's dynamics is a kernel `rates(x, u, c)`: the state vector's time derivative for the
+state x, the input u (held over the step) and the constants c (see `kernel`). `rk4(rates)`
+makes the kernel that advances x:
+
+    k1 = f(x),  k2 = f(x + h/2 k1),  k3 = f(x + h/2 k2),  k4 = f(x + h k3)
+    x  ← x + h/6 (k1 + 2 k2 + 2 k3 + k4)
+
+`steps` times with the step h. (numba cannot cache a kernel that takes another kernel as an
+argument, so the rates are bound here, once per plant, instead of passed per call.)
+"""
+
+from __future__ import annotations
+
+from .kernel import kernel, python_function, vector
+
+
+def rk4(rates):
+    """The kernel `step(x, u, c, h, steps)`: `steps` RK4 steps of h of dx/dt = rates(x, u, c)."""
+    f = python_function(rates)      # compiled: inlined into the step (a cacheable closure)
+
+    def step(x, u, c, h, steps):
+        n = len(x)
+        half = 0.5 * h
+        sixth = h / 6.0
+        for _ in range(steps):
+            k1 = f(x, u, c)
+            x2 = vector(n)
+            for i in range(n):
+                x2[i] = x[i] + half * k1[i]
+            k2 = f(x2, u, c)
+            x3 = vector(n)
+            for i in range(n):
+                x3[i] = x[i] + half * k2[i]
+            k3 = f(x3, u, c)
+            x4 = vector(n)
+            for i in range(n):
+                x4[i] = x[i] + h * k3[i]
+            k4 = f(x4, u, c)
+            x_next = vector(n)
+            for i in range(n):
+                x_next[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            x = x_next
+        return x
+
+    step.__qualname__ = step.__name__ = f"rk4_{rates.__name__}"
+    step.__module__ = rates.__module__
+    return kernel(step)
