@@ -13,14 +13,51 @@ instead pushes the rod itself by the angle for the window.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..block import Block, Input, Output, action
-from ..blocks.omnimobot.pendulum import RodParams, _check_planar, angular_acceleration
+from ..blocks.omnimobot.pendulum import RodParams, _check_planar
 from ..registry import register
 from ..units import Seconds, to_ns
+from .integrate import rk4
+from .kernel import constants, floats, kernel, to_vector, vector
+
+# the state vector: (phi, phi_d) of the x axis, then of the y axis; the input: (a_x, a_y)
+PHI_X, RATE_X, PHI_Y, RATE_Y = range(4)
+STATE_SIZE = 4
+
+
+class Constants(NamedTuple):
+    """The rod's numbers as `rates` reads them (`kernel.constants`)."""
+
+    k: float        # d / (r^2 + d^2) [1/m], r^2 = J / m (2-58)
+    f_b: float      # friction in the point [1/s]
+    g: float
+
+
+@kernel
+def rod_acceleration(phi, phi_d, a_base, k, f_b, g):
+    """(2-59) as `angular_acceleration` (blocks/omnimobot/pendulum.py) with its factor
+    k = d / (r^2 + d^2) resolved at build time: the operation order the reference run was
+    recorded with (tests/blocks/test_sim_kernels.py holds the two within 1e-12)."""
+    return k * (-a_base * math.cos(phi) + g * math.sin(phi)) - f_b * phi_d
+
+
+@kernel
+def rates(x, u, c):
+    """d (phi_x, phi_d_x, phi_y, phi_d_y) / dt: (2-59) per axis, base acceleration u held."""
+    p = c[0]
+    out = vector(STATE_SIZE)
+    out[PHI_X] = x[RATE_X]
+    out[RATE_X] = rod_acceleration(x[PHI_X], x[RATE_X], u[0], p.k, p.f_b, p.g)
+    out[PHI_Y] = x[RATE_Y]
+    out[RATE_Y] = rod_acceleration(x[PHI_Y], x[RATE_Y], u[1], p.k, p.f_b, p.g)
+    return out
+
+
+advance = rk4(rates)
 
 
 class Disturbance(BaseModel):
@@ -75,8 +112,9 @@ class PendulumPlant(Block):
 
     def setup(self):
         p = self.p
-        self._r2 = p.J / p.m
-        self._k = p.d / (self._r2 + p.d * p.d)
+        self._c = constants(Constants(k=p.d / (p.J / p.m + p.d * p.d), f_b=float(p.f_b),
+                                      g=float(p.g)))
+        self._u = to_vector([0.0, 0.0])
         dist = p.disturbance
         if dist is not None:
             self._dist_on, self._dist_off = to_ns(dist.start), to_ns(dist.start + dist.duration)
@@ -97,8 +135,9 @@ class PendulumPlant(Block):
     @action
     def reset(self):
         p = self.p
-        self._state = [float(p.phi0[0]), float(p.phi_d0[0]),
-                       float(p.phi0[1]), float(p.phi_d0[1])]
+        s = self._state = [0.0] * STATE_SIZE       # the block's copy (floats); see `update`
+        s[PHI_X], s[RATE_X] = float(p.phi0[0]), float(p.phi_d0[0])
+        s[PHI_Y], s[RATE_Y] = float(p.phi0[1]), float(p.phi_d0[1])
         self._fallen = False
         self._fallen_at = None
         self._dist_phase = 0
@@ -116,13 +155,13 @@ class PendulumPlant(Block):
             # the pulse moves the rod itself: added at its start, taken back at its end
             # (unless the rod fell meanwhile)
             if self._dist_phase == 0 and t >= self._dist_on:
-                s[0] += dx
-                s[2] += dy
+                s[PHI_X] += dx
+                s[PHI_Y] += dy
                 self._dist_phase = 1
             if self._dist_phase == 1 and t >= self._dist_off:
                 if not self._fallen:
-                    s[0] -= self._dist[0]
-                    s[2] -= self._dist[1]
+                    s[PHI_X] -= self._dist[0]
+                    s[PHI_Y] -= self._dist[1]
                 self._dist_phase = 2
             dx = dy = 0.0
         phx, phdx, phy, phdy = s
@@ -143,44 +182,22 @@ class PendulumPlant(Block):
     def update(self, t):
         if not self._present or self._fallen:
             return
-        a = self.accel.value
-        ax, ay = a.item(0), a.item(1)
+        a, u = self.accel.value, self._u
+        u[0], u[1] = a.item(0), a.item(1)
         s = self._state
-        h = self.dt / self._substeps
-        s[0], s[1] = self._integrate(s[0], s[1], ax, h)
-        s[2], s[3] = self._integrate(s[2], s[3], ay, h)
-        biggest = max(abs(s[0]), abs(s[2]))
+        s[:] = floats(advance(to_vector(s), u, self._c, self.dt / self._substeps,
+                              self._substeps))
+        biggest = max(abs(s[PHI_X]), abs(s[PHI_Y]))
         if biggest > self._max_phi:
             self._max_phi = biggest
         limit = self.p.fall_limit
         if biggest > limit:
             self._fallen = True
             self._fallen_at = (t + to_ns(self.dt)) * 1e-9
-            for i in (0, 2):
-                if abs(s[i]) > limit:
-                    s[i] = math.copysign(limit, s[i])
-                s[i + 1] = 0.0
-
-    def _integrate(self, phi: float, rate: float, a: float, h: float):
-        """RK4 of (2-59) over `substeps` steps of h with the base acceleration a held."""
-        k, g, fb = self._k, self.p.g, self.p.f_b
-        sin, cos = math.sin, math.cos
-        na, hh, h6 = -a, 0.5 * h, h / 6
-        # acc(p, w) = k * (-a cos p + g sin p) - fb w, written out at each stage
-        for _ in range(self._substeps):
-            a1 = k * (na * cos(phi) + g * sin(phi)) - fb * rate
-            v2 = rate + hh * a1
-            p2 = phi + hh * rate
-            a2 = k * (na * cos(p2) + g * sin(p2)) - fb * v2
-            v3 = rate + hh * a2
-            p3 = phi + hh * v2
-            a3 = k * (na * cos(p3) + g * sin(p3)) - fb * v3
-            v4 = rate + h * a3
-            p4 = phi + h * v3
-            a4 = k * (na * cos(p4) + g * sin(p4)) - fb * v4
-            phi += h6 * (rate + 2 * v2 + 2 * v3 + v4)
-            rate += h6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        return phi, rate
+            for phi, rate in ((PHI_X, RATE_X), (PHI_Y, RATE_Y)):
+                if abs(s[phi]) > limit:
+                    s[phi] = math.copysign(limit, s[phi])
+                s[rate] = 0.0
 
     def summary(self):
         return {"max |phi| [rad]": self._max_phi, "fallen": self._fallen,
