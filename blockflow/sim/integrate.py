@@ -13,12 +13,14 @@ argument, so the rates are bound here, once per plant, instead of passed per cal
 
 from __future__ import annotations
 
-from .kernel import kernel, python_function, vector
+from .kernel import kernel, vector
 
 
 def rk4(rates):
-    """The kernel `step(x, u, c, h, steps)`: `steps` RK4 steps of h of dx/dt = rates(x, u, c)."""
-    f = python_function(rates)      # compiled: inlined into the step (a cacheable closure)
+    """The kernel `step(x, u, c, h, steps)`: `steps` RK4 steps of h of dx/dt = rates(x, u, c).
+    Call it from the plant's own kernel (numba caches that one, keyed by the plant's file)."""
+    f = rates       # compiled: inlined into the step (numba caches this closure: `rates` is
+                    # a plain function, pickled by name; a compiled one would not be)
 
     def step(x, u, c, h, steps):
         n = len(x)

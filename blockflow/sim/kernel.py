@@ -1,14 +1,16 @@
 """Simulation kernels: plain Python that numba compiles when it is installed (the `[fast]` extra).
 
-`@kernel` returns the function compiled with `numba.njit(cache=True)` (compiled once per
-machine and cached in `__pycache__`; the Python function stays as `.py_func`), or unchanged
-without numba or with the environment variable `BLOCKFLOW_NO_NUMBA=1`. numba without
-fastmath keeps every floating-point operation and its order, so both paths give the same
-numbers (tests/blocks/test_sim_kernels.py holds them equal).
+`@kernel` leaves the function as it is (Python, callable from Python) and gives it
+`.compiled`: the same function compiled with `numba.njit(cache=True)` (compiled once per
+machine and source revision, then loaded from the cache), or the function itself without
+numba or with the environment variable `BLOCKFLOW_NO_NUMBA=1`. Compiled kernels call the
+other kernels compiled (numba inlines them). numba without fastmath keeps every
+floating-point operation and its order, so both paths give the same numbers
+(tests/blocks/test_sim_kernels.py holds them equal).
 
 Kernels keep to what both paths run fast: floats, loops, and
 - vectors: lists of floats in Python, float64 arrays compiled (`vector`, `to_vector`,
-  `floats` at the boundary; kernels only index and slice them);
+  `floats` at the boundary; kernels index, slice and slice-assign them);
 - constants: a named tuple in Python, a one-element structured array compiled (numba types a
   named tuple argument in ~2 µs per call, an array in ~0.3 µs): made by `constants`, passed
   as `c`, read as `p = c[0]`, then `p.mass`, `p.radius[i]` in both paths.
@@ -16,7 +18,9 @@ Kernels keep to what both paths run fast: floats, loops, and
 
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 
 import numpy as np
 
@@ -29,20 +33,25 @@ except ImportError:
     numba = None
 
 COMPILED = numba is not None
-"""True when the kernels run compiled (numba installed and not switched off)."""
+"""True when the blocks run the kernels compiled (numba installed and not switched off)."""
+
+if COMPILED and not numba.config.CACHE_DIR:
+    # numba checks a cached kernel against its own file only, not the kernels it inlined
+    # from other files: a cache per revision of the shared sources keeps it from going stale
+    _here = Path(__file__).resolve().parent
+    _revision = hashlib.sha1(b"".join((_here / name).read_bytes()
+                                      for name in ("kernel.py", "integrate.py"))).hexdigest()
+    numba.config.CACHE_DIR = str(_here / "__pycache__" / f"numba-{_revision[:12]}")
 
 
 def kernel(fn):
-    """`fn` compiled with numba (callable from other kernels), or `fn` itself without numba."""
-    if not COMPILED:
-        return fn
-    register_jitable(fn)        # other kernels may call it, also through a closure (`integrate`)
-    return numba.njit(cache=True)(fn)
-
-
-def python_function(fn):
-    """The Python function behind a kernel (itself without numba)."""
-    return getattr(fn, "py_func", fn)
+    """`fn`, made callable from compiled kernels, with `fn.compiled` (see the module doc)."""
+    if COMPILED:
+        register_jitable(fn)
+        fn.compiled = numba.njit(cache=True)(fn)
+    else:
+        fn.compiled = fn
+    return fn
 
 
 def vector(n: int):
@@ -50,9 +59,9 @@ def vector(n: int):
     return [0.0] * n
 
 
-def to_vector(values):
-    """`values` (a sequence or array of numbers) as a vector of this path."""
-    if COMPILED:
+def to_vector(values, compiled: bool = COMPILED):
+    """`values` (a sequence or array of numbers) as a vector of the (compiled) path."""
+    if compiled:
         return np.array(values, dtype=np.float64)
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
@@ -62,9 +71,9 @@ def floats(v) -> list:
     return v.tolist() if isinstance(v, np.ndarray) else v
 
 
-def constants(values):
-    """A named tuple of floats, bools and tuples of them as this path's constants record."""
-    if not COMPILED:
+def constants(values, compiled: bool = COMPILED):
+    """A named tuple of floats, bools and tuples of them as the (compiled) path's constants."""
+    if not compiled:
         return (values,)
     fields = []
     for name, value in zip(values._fields, values):

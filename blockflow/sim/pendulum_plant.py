@@ -57,7 +57,13 @@ def rates(x, u, c):
     return out
 
 
-advance = rk4(rates)
+step_rk4 = rk4(rates)
+
+
+@kernel
+def advance(x, u, c, h, steps):
+    """The rod's state `steps` RK4 steps of h on."""
+    return step_rk4(x, u, c, h, steps)
 
 
 class Disturbance(BaseModel):
@@ -185,7 +191,7 @@ class PendulumPlant(Block):
         a, u = self.accel.value, self._u
         u[0], u[1] = a.item(0), a.item(1)
         s = self._state
-        s[:] = floats(advance(to_vector(s), u, self._c, self.dt / self._substeps,
+        s[:] = floats(advance.compiled(to_vector(s), u, self._c, self.dt / self._substeps,
                               self._substeps))
         biggest = max(abs(s[PHI_X]), abs(s[PHI_Y]))
         if biggest > self._max_phi:

@@ -414,7 +414,7 @@ class RobotPlant(Block):
         self._contacts = self._nominal
         self._c = constants(self._contacts)
         self.state = to_vector(s)
-        project_rates(self.state, self._c)
+        project_rates.compiled(self.state, self._c)
         self._u = to_vector([0.0] * INPUT_SIZE)
         self._accel = [0.0, 0.0, 0.0]
         self._voltage = [0.0] * 6
@@ -495,7 +495,7 @@ class RobotPlant(Block):
             contacts = self._contacts_at(t)
             if contacts != self._contacts:         # constraints change: impact (momentum kept)
                 self._contacts, self._c = contacts, constants(contacts)
-                impact(self.state, self._c)
+                impact.compiled(self.state, self._c)
         power = 1.0 if float(self.power.value) > 0.5 else 0.0
         ub = self._ub
         # u = U_bridge (duty_a - duty_b), each duty clamped to 0..1 (nan passes, as min/max)
@@ -505,7 +505,7 @@ class RobotPlant(Block):
         held = self._u
         held[DRIVE], held[STEER], held[POWER] = u[DRIVE], u[STEER], power
         twist_before = floats(self.state[TWIST])
-        self.state = advance(self.state, held, self._c, self.dt / self.p.substeps, self.p.substeps)
+        self.state = advance.compiled(self.state, held, self._c, self.dt / self.p.substeps, self.p.substeps)
         s = floats(self.state)
         dt = self.dt
         self._accel = [(v - v0) / dt for v, v0 in zip(s[TWIST], twist_before)]
