@@ -1,17 +1,28 @@
-"""URG-04LX at wire speed: request → decoded time of full scans over a pty, paced at the bit rate.
+"""URG-04LX at wire speed: request → decoded time of full scans over a pty, paced at the bit rate;
+and the laser domain's cost per tick in graphs/sim.yaml.
 
     python bench/laser_wire.py [--n 8] [--baud 115200]
+    python bench/laser_wire.py --tick-only [--rounds 5] [--compare-with OTHER_CHECKOUT]
 
 The emulator paces its output at 10 bits per byte (8N1). Expected for a full 44..725 scan in
 3-character encoding (GD): 2134 bytes, 2134 · 10 / 115200 = 185.2 ms on the wire; MD messages
 are 2137 bytes. Also prints the scan period the continuous modes reach when the wire is slower
 than the 100 ms scan period. Figures, not pass/fail.
+
+Laser domain per tick: graphs/sim.yaml simulated for 10 s (59 ticks of 170 ms), each round in
+a fresh process; the executor's run time of the laser domain's ticks (laser_pose, the
+scanner, collision_detection, transition_laser_data.write) and the CPU time of the scanner
+block's steps. --compare-with runs the same in another checkout (e.g. the commit before),
+alternating rounds, and prints both medians.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -19,8 +30,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from blockflow.io.urg.scip import scan_message_bytes  # noqa: E402
-from blockflow.io.urg.driver import ScipClient, SerialTransport, UrgDriver  # noqa: E402
-from blockflow.sim.urg_emulator import UrgEmulator  # noqa: E402
+from blockflow.io.urg.client import ScipClient  # noqa: E402
+from blockflow.io.urg.driver import UrgDriver  # noqa: E402
+from blockflow.io.urg.transport import SerialTransport  # noqa: E402
+from blockflow.sim.urg import UrgEmulator  # noqa: E402
 from blockflow.sim.world import World  # noqa: E402
 
 ROOM = World.from_dict({"walls": [[[-2, -2], [4, -2], [4, 2], [-2, 2], [-2, -2]]]})
@@ -93,11 +106,61 @@ def continuous(baud: int, seconds: float, encoding: int, cluster: int) -> None:
         emu.close()
 
 
+TICK_PROBE = """
+import json, sys, time
+from blockflow.graph import build_file
+from blockflow.run import Executor
+graph = build_file("graphs/sim.yaml")
+laser = graph.blocks["laser"]
+step, cpu = laser.step, []
+def timed(t):
+    t0 = time.process_time_ns()
+    step(t)
+    cpu.append(time.process_time_ns() - t0)
+laser.step = timed
+for domain in graph.domains.values():
+    domain.calls[:] = [timed if c == step else c for c in domain.calls]
+result = Executor(graph).run(10.0, "sim")
+assert result.error is None, result.error
+s = result.stats["laser"]
+print(json.dumps({"run_p50_us": s["run_p50_us"], "run_max_us": s["run_max_us"],
+                  "block_cpu_us": sorted(cpu)[len(cpu) // 2] / 1e3, "ticks": s["ticks"]}))
+"""
+
+
+def tick_cost(checkout: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(checkout))
+    out = subprocess.run([sys.executable, "-c", TICK_PROBE], cwd=checkout, env=env,
+                         capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def laser_tick(rounds: int, other: Path | None) -> None:
+    here = Path(__file__).resolve().parents[1]
+    trees = {"this checkout": here} | ({f"{other}": other} if other else {})
+    runs: dict[str, list[dict]] = {name: [] for name in trees}
+    for _ in range(rounds):
+        for name, tree in trees.items():
+            runs[name].append(tick_cost(tree))
+    for name, rs in runs.items():
+        med = {k: statistics.median(r[k] for r in rs) for k in ("run_p50_us", "run_max_us",
+                                                                "block_cpu_us")}
+        print(f"laser domain of graphs/sim.yaml ({name}, {rs[0]['ticks']} ticks, median of "
+              f"{rounds} runs): tick {med['run_p50_us']:.0f} us (p50; max "
+              f"{med['run_max_us']:.0f} us); scanner block CPU {med['block_cpu_us']:.0f} us")
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=8, help="single scans to time")
     p.add_argument("--baud", type=int, default=115200)
+    p.add_argument("--rounds", type=int, default=5, help="runs of the laser-tick figure")
+    p.add_argument("--compare-with", type=Path, help="another checkout to measure alike")
+    p.add_argument("--tick-only", action="store_true", help="only the laser-tick figure")
     args = p.parse_args(argv)
+    laser_tick(args.rounds, args.compare_with)
+    if args.tick_only:
+        return 0
     single_scans(args.baud, args.n, 3)
     single_scans(args.baud, max(args.n // 2, 2), 2)
     for encoding, cluster in ((3, 1), (2, 1), (3, 2)):

@@ -198,8 +198,8 @@ def cmd_safety(args) -> int:
 
 def cmd_emulate(args) -> int:
     if args.device == "urg":
-        from .sim import urg_emulator
-        return urg_emulator.main(args.rest)
+        from .sim.urg import cli as urg_cli
+        return urg_cli.main(args.rest)
     from .sim import flink_emulator
     return flink_emulator.main(args.rest)
 

@@ -5,7 +5,7 @@ description: >
   command in {G} → {S'} (4-12) → safety_velocity_desired (4.4.1.3) → {G} → the drive control
   of graphs/drive.yaml (inverse Jacobi, joint controller, motor model, PWM) → robot_plant →
   encoders → direct Jacobi → odometry. The laser domain (170 ms) moves an emulated URG-04LX
-  (SCIP 2.0 over a pty) to the plant's true pose; collision_detection (4.4.1.1) picks the
+  (SCIP 2.0 in memory, on simulated time) to the plant's true pose; collision_detection (4.4.1.1) picks the
   important points and transition_laser_data (Fig. 71) advances them in the control domain
   by the measured velocity (4-7, 4-8). The control side knows only the odometry.
 params:
@@ -98,9 +98,9 @@ blocks:
   # ---- laser domain, 170 ms: the emulated scanner follows the plant's true pose
   pose_laser: {type: transition, domain: laser, inputs: {u: plant.pose}}
   laser:
-    type: laser_scanner
+    type: laser_scanner_sim
     domain: laser
-    params: {port: "emulator: ${world}", scan_period: 10ms, noise_mm: "${noise_mm}"}
+    params: {world: "${world}", noise_mm: "${noise_mm}"}
     inputs: {pose: pose_laser.y}
   detection:
     type: collision_detection

@@ -4,7 +4,7 @@ description: >
   Collision avoidance with the laser scanner (thesis 4.4, Fig. 69) on a kinematic point
   robot: an unchanged velocity command in {G} → {S'} (4-12) → safety_velocity_desired
   (4.4.1.3) → {G} → the robot (pose = ∫ velocity). The laser domain (170 ms) moves an
-  emulated URG-04LX (SCIP 2.0 over a pty, through the same client as the real unit) to the
+  emulated URG-04LX (SCIP 2.0 in memory, through the same client as the real unit) to the
   robot's pose, and collision_detection (4.4.1.1) picks the important points;
   transition_laser_data (Fig. 71) carries them to the control domain (400 Hz) and advances
   them by the robot's motion (4-7, 4-8). The robot is a point that follows the command
@@ -58,9 +58,9 @@ blocks:
   # ---- laser domain, 170 ms
   pose_laser: {type: transition, domain: laser, inputs: {u: robot.y}}
   laser:
-    type: laser_scanner
+    type: laser_scanner_sim
     domain: laser
-    params: {port: "emulator: ${world}", scan_period: 10ms, noise_mm: "${noise_mm}"}
+    params: {world: "${world}", noise_mm: "${noise_mm}"}
     inputs: {pose: pose_laser.y}
   detection:
     type: collision_detection

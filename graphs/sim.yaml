@@ -14,8 +14,8 @@ description: >
   a square of 0.5 m/s segments in x and y while the robot turns at 0.5 rad/s; at rest
   again from 19 s; 20 s of balancing.
 
-  The laser scanner (4.4): an emulated URG-04LX at the plant's true pose (SCIP 2.0 on a
-  pty, through the robot's own client) scans graphs/worlds/sim_world.yaml every 170 ms (the
+  The laser scanner (4.4): an emulated URG-04LX at the plant's true pose (SCIP 2.0 in
+  memory, on simulated time, through the robot's own client) scans graphs/worlds/sim_world.yaml every 170 ms (the
   laser domain); the control system's avoidance limits the command (while balancing, the
   tip's) so that nothing comes nearer than r = 0.4 m; `clearance` reports the true minimum
   distance. The square passes the boxes within the avoidance's reach without needing it;
@@ -53,11 +53,10 @@ params:
   hall: {noise: 0.5, seed: 1}  # [counts] std of the board's noise, and its seed
   steering: [1.676, 2.733, 5.5997]   # the plant's steering angles at start [rad]: 0.1
                                # below the homing sensors (each homed within 1 s at 0.2 rad/s)
-  laser:                       # the URG-04LX, emulated (SCIP 2.0 on a pty) in a world of boxes
+  laser:                       # the URG-04LX, emulated (SCIP 2.0 in memory) in a world of boxes
     world: ${file_dir}/worlds/sim_world.yaml
-    # [mm] range noise (the URG-04LX: +-10 mm). 0: with noise the run is not repeatable
-    # bit for bit (the emulator draws it per scan served, and how many the sync protocol
-    # asks for depends on the wall clock)
+    # [mm] range noise (the URG-04LX: +-10 mm), drawn once per scan (one scan per tick, so
+    # repeatable with it too); 0: the reference run (tests/test_reference_run.py)
     noise_mm: 0
     seed: 1
   avoidance:                   # control_system.yaml's (more in control/avoidance.yaml)
@@ -127,12 +126,9 @@ blocks:
   # ---- the laser scanner, laser domain (170 ms): the emulated URG-04LX at the true pose --
   laser_pose: {type: transition, domain: laser, inputs: {u: plant.pose}}
   laser:
-    type: laser_scanner
-    domain: laser
-    # sync: each tick scans at this tick's pose and delivers at the next (170 ms old, as on
-    # the robot, and deterministic); scan_period is then only the wait for a fresh scan
-    params: {port: "emulator: ${laser.world}", sync: true, scan_period: 0.5ms,
-             noise_mm: "${laser.noise_mm}", seed: "${laser.seed}"}
+    type: laser_scanner_sim    # each tick scans at this tick's pose, delivered at the next
+    domain: laser              # (170 ms old, as on the robot), on simulated time
+    params: {world: "${laser.world}", noise_mm: "${laser.noise_mm}", seed: "${laser.seed}"}
     inputs: {pose: laser_pose.y}
 
   # ---- the run's figures -------------------------------------------------------------------

@@ -29,7 +29,7 @@ SIM_IO = {"trajectory": "trajectory", "command": "mux",                 # the jo
           "board": "hall_sensor_sim", "rod_on_board": "rotate",         # Hall board (in {L})
           "relay": "watchdog_relay",                                    # watchdog
           "buttons": "operator_panel",                                  # buttons, the operator
-          "laser_pose": "transition", "laser": "laser_scanner",         # the emulated scanner
+          "laser_pose": "transition", "laser": "laser_scanner_sim",     # the emulated scanner
           "clearance": "world_clearance", "scenario": "scenario"}       # figures of the run
 # where the control system's inputs come from
 ROBOT_FEEDS = {"counts": "encoders.counts", "hall": "hall_board.counts",

@@ -55,6 +55,7 @@ ELSEWHERE = {
     "flink_ain", "flink_counter", "flink_din", "flink_dout", "flink_pwm", "hall_adc",  # tests/io/test_flink_blocks.py
     "joystick",                    # tests/io/test_joystick.py
     "laser_scanner",               # tests/blocks/test_laser_blocks.py: the scan's receive time
+    "laser_scanner_sim",           # tests/blocks/test_laser_blocks.py: stamped one tick later
     "transition_laser_data",       # tests/blocks/test_laser_blocks.py: scan age from stamps
     "scenario",                    # a figures block: its outputs feed nothing but the summary
     "world_clearance",             # a figures block without outputs (tests/test_sim_avoidance.py)

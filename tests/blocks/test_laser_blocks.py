@@ -286,18 +286,19 @@ def emulator_threads():
     return [t for t in threading.enumerate() if t.name.startswith("urg")]
 
 
-def test_laser_scanner_sync_delivers_each_scan_one_tick_later(world_file):
+def test_laser_scanner_sim_delivers_each_scan_one_tick_later(world_file):
     # the emulated sensor follows the pose input; the scan measured at one laser tick comes
-    # out at the next, stamped with that tick's time (it is one period, 170 ms, old).
+    # out at the next, stamped with that tick's time (it is one period, 170 ms, old); no
+    # thread, no pty: the client reads the emulated unit in memory on simulated time
     before = len(emulator_threads())
-    block, inputs = make("laser_scanner", {"port": f"emulator: {world_file}",
-                                           "scan_period": "10ms"}, dt=0.17,
+    block, inputs = make("laser_scanner_sim", {"world": world_file}, dt=0.17,
                          pose=np.array([0.0, 0.0, math.pi]))
     assert block.ranges.shape == (682,) and block.angles.shape == (682,)
     block.start()
     try:
         block.step(0)
         assert np.isnan(block.ranges.value).all() and block.scans == 0
+        assert len(emulator_threads()) == before
         inputs["pose"].value = np.array([0.3, -0.2, math.pi - 0.4])
         block.step(170 * MS)
         truth, angles = sensor_truth(world_file, (0.0, 0.0, math.pi))
@@ -312,37 +313,71 @@ def test_laser_scanner_sync_delivers_each_scan_one_tick_later(world_file):
         np.testing.assert_allclose(block.ranges.value, truth, atol=1e-9)
         assert block.ranges.timestamp == 340 * MS
         assert block.summary()["scans"] == 2 and block.failures == 0
+        # the unit's clock: the handshake's first try at 115200 timed out (1 s, the unit
+        # powers on at 19200) in the first tick, so it runs ahead of the ticks, by simulated
+        # time only; each tick asked for exactly one scan
+        assert block.emulator.clock.now() > 1.0 and block.emulator.device.scans_sent == 3
     finally:
         block.close()
     assert len(emulator_threads()) == before
 
 
+def run_sim_scanner(world_file, ticks, **params):
+    block, inputs = make("laser_scanner_sim", {"world": world_file, **params}, dt=0.17,
+                         pose=np.array([0.0, 0.0, math.pi]))
+    block.start()
+    out = []
+    try:
+        for k in range(ticks):
+            inputs["pose"].value = np.array([0.05 * k, 0.0, math.pi])
+            block.step(k * 170 * MS)
+            out.append(block.ranges.value.copy())
+    finally:
+        block.close()
+    return np.array(out)
+
+
+def test_laser_scanner_sim_with_noise_is_repeatable(world_file):
+    # one scan, so one noise draw, per tick: the same seed gives the same scans
+    a = run_sim_scanner(world_file, 4, noise_mm=10, seed=3)
+    b = run_sim_scanner(world_file, 4, noise_mm=10, seed=3)
+    c = run_sim_scanner(world_file, 4, noise_mm=10, seed=4)
+    exact = run_sim_scanner(world_file, 4)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a[1:], c[1:], equal_nan=True)
+    assert 0.001 < np.nanmax(np.abs(a[1:] - exact[1:])) < 0.06
+
+
 def test_laser_scanner_streaming_through_the_threaded_driver(world_file):
-    # sync off: the emulator streams MD scans on the wall clock and the UrgDriver's thread
-    # reads them, as with the real device; the block takes the newest.
-    block, inputs = make("laser_scanner", {"port": f"emulator: {world_file}", "sync": False},
-                         dt=0.17, pose=np.array([0.1, 0.2, math.pi]))
+    # the real block: the UrgDriver's thread reads MD scans streamed over a pty by the
+    # emulator on the wall clock, as from the robot's device; the block takes the newest
+    from blockflow.sim.urg import UrgEmulator
+    x, y, phi = 0.1, 0.2, math.pi
+    emu = UrgEmulator(world_file, pose=(x + 0.2075, y, 0.0), scan_period=0.02)
+    block, _ = make("laser_scanner", {"port": emu.serve_pty()}, dt=0.17)
     block.start()
     try:
         deadline = time.monotonic() + 10
         while block.scans == 0 and time.monotonic() < deadline:
             t = time.monotonic_ns()
             block.step(t)
-            time.sleep(0.02)
+            time.sleep(0.005)
         assert block.scans >= 1
         assert t - 200 * MS < block.ranges.timestamp <= t
-        truth, _ = sensor_truth(world_file, (0.1, 0.2, math.pi))
+        truth, _ = sensor_truth(world_file, (x, y, phi))
         np.testing.assert_allclose(block.ranges.value, truth, atol=1e-9)
+        assert block.summary()["dropped"] == 0
     finally:
         block.close()
+        emu.close()
     assert not [t for t in emulator_threads() if t.is_alive()]
 
 
-def test_laser_scanner_survives_a_corrupt_reply_and_a_missing_device(world_file):
-    # sync: a scan reply with a bad checksum is dropped and counted, the next tick
-    # reconnects and delivers again; nothing raises into the control loop
-    block, _ = make("laser_scanner", {"port": f"emulator: {world_file}", "scan_period": "10ms"},
-                    dt=0.17, pose=np.array([0.0, 0.0, math.pi]))
+def test_laser_scanner_sim_survives_a_corrupt_reply(world_file):
+    # a scan reply with a bad checksum is dropped and counted, the next tick reconnects and
+    # delivers again; nothing raises into the control loop
+    block, _ = make("laser_scanner_sim", {"world": world_file}, dt=0.17,
+                    pose=np.array([0.0, 0.0, math.pi]))
     block.start()
     try:
         block.step(0)
@@ -354,13 +389,15 @@ def test_laser_scanner_survives_a_corrupt_reply_and_a_missing_device(world_file)
         assert block.scans == 2 and block.ranges.timestamp == 510 * MS
     finally:
         block.close()
+
+
+def test_laser_scanner_without_its_device_never_raises():
     # streaming from a device that is not there: no scans, no exception, closes cleanly
     block, _ = make("laser_scanner", {"port": "/dev/no-such-urg"})
     block.start()
     try:
         for k in range(3):
             block.step(k * 170 * MS)
-            time.sleep(0.05)
         assert block.scans == 0 and np.isnan(block.ranges.value).all()
         assert block.ranges.timestamp == 0   # never measured: transition_laser_data skips it
     finally:
@@ -369,19 +406,21 @@ def test_laser_scanner_survives_a_corrupt_reply_and_a_missing_device(world_file)
 
 def test_laser_scanner_bad_params(world_file):
     with pytest.raises(ValueError, match="world file not found: 'nowhere.yaml'"):
-        make("laser_scanner", {"port": "emulator: nowhere.yaml"})
-    with pytest.raises(ValueError, match="sync needs the emulator"):
-        make("laser_scanner", {"port": "/dev/ttyACM0", "sync": True})
-    block, _ = make("laser_scanner", {"port": f"emulator: {world_file}", "start": 100,
-                                      "end": 200, "cluster": 3})
+        make("laser_scanner_sim", {"world": "nowhere.yaml"})
+    with pytest.raises(ValueError, match="type: laser_scanner_sim"):
+        make("laser_scanner", {"port": f"emulator: {world_file}"})
+    block, _ = make("laser_scanner_sim", {"world": world_file, "start": 100, "end": 200,
+                                          "cluster": 3})
     assert block.ranges.shape == (34,)          # ceil(101 / 3)
+    with pytest.raises(ValueError, match="step range 300..200 is empty"):
+        make("laser_scanner", {"start": 300, "end": 200})
 
 
 def test_a_missing_world_file_is_reported_with_its_place_in_the_graph():
     from blockflow.errors import ConfigError
     from blockflow.graph import build_file
     with pytest.raises(ConfigError, match=r"avoid_point.yaml:\d+:\d+: block 'laser' "
-                                          r"\(laser_scanner\): .*world file not found"):
+                                          r"\(laser_scanner_sim\): .*world file not found"):
         build_file("graphs/avoid_point.yaml", {"world": "nowhere.yaml"})
 
 

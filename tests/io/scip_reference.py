@@ -1,12 +1,7 @@
-"""Where the recorded URG-04LX session lives: ../shared/reference/scip beside the checkout."""
+"""Where the recorded URG-04LX session lives: tests/data/scip/ (source and licence: its README)."""
 
 from pathlib import Path
 
 
 def reference_dir() -> Path:
-    root = Path(__file__).resolve().parents[2]
-    for base in (root / "..", root / ".." / ".."):
-        folder = base / "shared" / "reference" / "scip"
-        if folder.is_dir():
-            return folder
-    raise FileNotFoundError(f"shared/reference/scip not found beside {root}")
+    return Path(__file__).resolve().parents[1] / "data" / "scip"

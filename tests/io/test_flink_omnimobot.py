@@ -23,7 +23,7 @@ import pytest
 from blockflow.cli import main
 from blockflow.graph import build_file
 from blockflow.sim.flink_emulator import PWM_BASE_CLOCK_HZ, FlinkEmulator
-from blockflow.sim.urg_emulator import UrgEmulator
+from blockflow.sim.urg import UrgEmulator
 from blockflow.sim.world import World
 from blockflow.blocks.omnimobot.laser import SCANNER_MOUNT
 from blockflow.run import Executor

@@ -1,7 +1,7 @@
 """SCIP 2.0 wire format: checksums, encodings, framing, parsing (blockflow.io.urg.scip).
 
 Vectors from Hokuyo's SCIP 2.0 specification [S-n] and the real URG-04LX session in
-shared/reference/scip/ (read from beside the repository, never copied into it).
+tests/data/scip/ (recorded by gbiggs/hokuyoaist; source and licence in its README).
 """
 
 

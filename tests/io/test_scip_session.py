@@ -1,4 +1,4 @@
-"""The driver against the real URG-04LX session (shared/reference/scip/), through a pty.
+"""The driver against the real URG-04LX session (tests/data/scip/), through a pty.
 
 The recorded device bytes are written to the master side of a pseudo-terminal in chunks of
 random (seeded) sizes; the driver's client reads the slave side through pyserial exactly as it
@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from blockflow.io.urg import scip
-from blockflow.io.urg.driver import ScipClient, SerialTransport
+from blockflow.io.urg.client import ScipClient
+from blockflow.io.urg.transport import SerialTransport
 from scip_reference import reference_dir
 
 

@@ -1,4 +1,6 @@
-"""UrgDriver end to end against the emulator, over a pty and over TCP (loopback)."""
+"""UrgDriver end to end against the emulator: over a pty and over TCP (loopback) on the wall
+clock, and over the emulator's in-memory line on a simulated clock (`on_sim`), where scan
+periods, timeouts and back-offs pass without waiting and faults land on a chosen scan."""
 
 import math
 import threading
@@ -8,7 +10,7 @@ import numpy as np
 import pytest
 
 from blockflow.io.urg.driver import UrgDriver, make_scan, parse_port_spec
-from blockflow.sim.urg_emulator import UrgEmulator
+from blockflow.sim.urg import SimClock, UrgEmulator
 from blockflow.sim.world import World
 
 WALL = World([(2.0, -10.0, 2.0, 10.0)])   # a wall 2 m ahead of the sensor at the origin
@@ -40,9 +42,22 @@ def port_of(emu, transport):
     return emu.serve_pty() if transport == "pty" else f"127.0.0.1:{emu.serve_tcp(0)}"
 
 
+def on_sim(emu, **kw) -> UrgDriver:
+    """A driver on the emulator's in-memory line and simulated clock."""
+    return UrgDriver("memory", clock=emu.clock, open_line=emu.open_link, **kw)
+
+
+def eventually(condition, timeout=10.0):
+    """Wait (on the wall clock, for the reader thread) until condition() holds."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "condition not met"
+        time.sleep(0.001)
+
+
 @pytest.mark.parametrize("transport", ["pty", "tcp"])
 def test_full_scan_equals_ground_truth(emulator, transport):
-    emu = emulator(WALL)
+    emu = emulator(WALL, scan_period=0.02)        # 50 scans/s on the wall clock
     t0 = time.monotonic_ns()
     with UrgDriver(port_of(emu, transport)) as drv:
         scan = drv.wait_for_scan(5)
@@ -61,9 +76,13 @@ def test_full_scan_equals_ground_truth(emulator, transport):
     assert drv.info["PP"]["AFRT"] == "384"
 
 
+def sim(emulator, *args, **kw):
+    return emulator(*args, clock=SimClock(), **kw)
+
+
 def test_two_character_scans(emulator):
-    emu = emulator(WALL)
-    with UrgDriver(emu.serve_pty(), encoding=2) as drv:
+    emu = sim(emulator, WALL)
+    with on_sim(emu, encoding=2) as drv:
         scan = drv.wait_for_scan(5)
     assert scan is not None
     # 2-character values stop at 4095 mm: beyond (|a| > acos(2/4.095) = 60.8°) code 0
@@ -74,18 +93,20 @@ def test_two_character_scans(emulator):
 
 @pytest.mark.parametrize("encoding", [3, 2])
 def test_single_scan_mode_gd_gs(emulator, encoding):
-    emu = emulator(WALL)
-    with UrgDriver(emu.serve_pty(), start=300, end=468, encoding=encoding,
-                   mode="single") as drv:
+    emu = sim(emulator, WALL)
+    with on_sim(emu, start=300, end=468, encoding=encoding, mode="single") as drv:
         first = drv.wait_for_scan(5)
         second = drv.wait_for_scan(5, newer_than=first.seq)
+        stats = drv.stats
     assert first.raw.tolist() == wall_mm(np.arange(300, 469)).tolist()
     assert second.device_time_ms > first.device_time_ms
+    # GD asked again before the next scan was complete returns the same scan: not published
+    assert stats.repeats >= 1
 
 
 def test_clustered_scan_angles_are_group_centres(emulator):
-    emu = emulator(WALL)
-    with UrgDriver(emu.serve_pty(), cluster=3) as drv:
+    emu = sim(emulator, WALL)
+    with on_sim(emu, cluster=3) as drv:
         scan = drv.wait_for_scan(5)
     assert len(scan) == 228                       # ceil(682 / 3)
     assert np.array_equal(scan.raw, emu.expected(scan.device_time_ms, 44, 725, 3))
@@ -96,49 +117,59 @@ def test_clustered_scan_angles_are_group_centres(emulator):
     assert scan.raw[113] == wall_mm(np.arange(383, 386)).min()
 
 
+def fault_after(first_seq, fault):
+    """on_scan hook: inject `fault` once, right after scan `first_seq` (in the reader thread,
+    so it lands on the very next scan)."""
+    def hook(scan):
+        if scan.seq == first_seq:
+            fault()
+    return hook
+
+
 def test_corrupted_checksum_scan_is_skipped_and_the_next_used(emulator):
-    emu = emulator(WALL)
+    emu = sim(emulator, WALL)
     seen = []
-    with UrgDriver(emu.serve_pty(), on_scan=seen.append) as drv:
-        a = drv.wait_for_scan(5)
-        emu.corrupt_next(1)
-        b = drv.wait_for_scan(5, newer_than=a.seq)
-        c = drv.wait_for_scan(5, newer_than=b.seq)
+    hook = fault_after(1, lambda: emu.corrupt_next(1))
+    with on_sim(emu, on_scan=lambda s: (seen.append(s), hook(s))) as drv:
+        eventually(lambda: len(seen) >= 4)
         stats = drv.stats
+    a, b, c = seen[:3]
     assert stats.checksum_errors == 1 and stats.connects == 1
     assert b.raw.tolist() == wall_mm(np.arange(44, 726)).tolist()
-    stamps = [s.device_time_ms for s in seen]
-    gaps = np.diff(stamps).tolist()
+    assert b.device_time_ms - a.device_time_ms == 200          # the scan between: dropped
+    gaps = np.diff([s.device_time_ms for s in seen]).tolist()
     assert gaps.count(200) == 1 and set(gaps) == {100, 200}   # exactly one scan missing
     assert c.seq == b.seq + 1
 
 
 def test_truncated_scan_is_dropped(emulator):
-    emu = emulator(WALL)
-    with UrgDriver(emu.serve_pty()) as drv:
-        a = drv.wait_for_scan(5)
-        emu.truncate_next(1)
-        b = drv.wait_for_scan(5, newer_than=a.seq)
+    emu = sim(emulator, WALL)
+    seen = []
+    hook = fault_after(1, lambda: emu.truncate_next(1))
+    with on_sim(emu, on_scan=lambda s: (seen.append(s), hook(s))) as drv:
+        eventually(lambda: len(seen) >= 2)
         stats = drv.stats
+    a, b = seen[:2]
     assert stats.truncated == 1 and stats.dropped == 1
     assert b.device_time_ms - a.device_time_ms == 200
     assert len(b) == 682
 
 
 def test_silent_device_times_out_and_the_driver_reconnects(emulator):
-    emu = emulator(WALL)
-    with UrgDriver(emu.serve_pty(), timeout=0.4, reply_timeout=0.3) as drv:
-        a = drv.wait_for_scan(5)
-        emu.go_silent(1.0)
-        b = drv.wait_for_scan(6, newer_than=a.seq)
+    emu = sim(emulator, WALL)
+    seen = []
+    hook = fault_after(1, lambda: emu.go_silent(1.0))
+    with on_sim(emu, timeout=0.4, reply_timeout=0.3,
+                on_scan=lambda s: (seen.append(s), hook(s))) as drv:
+        eventually(lambda: len(seen) >= 2)
         stats = drv.stats
-    assert b is not None
+    a, b = seen[:2]
     assert stats.timeouts >= 1 and stats.connects >= 2
     assert b.device_time_ms - a.device_time_ms >= 1000
 
 
 def test_tcp_disconnect_is_survived(emulator):
-    emu = emulator(WALL)
+    emu = emulator(WALL, scan_period=0.02)
     with UrgDriver(f"127.0.0.1:{emu.serve_tcp(0)}") as drv:
         a = drv.wait_for_scan(5)
         before = drv.stats
@@ -151,26 +182,40 @@ def test_tcp_disconnect_is_survived(emulator):
     assert b.raw.tolist() == a.raw.tolist()
 
 
+def test_in_memory_disconnect_is_survived(emulator):
+    emu = sim(emulator, WALL)
+    seen = []
+    hook = fault_after(2, emu.disconnect)
+    with on_sim(emu, on_scan=lambda s: (seen.append(s), hook(s))) as drv:
+        eventually(lambda: len(seen) >= 3)
+        stats = drv.stats
+    assert stats.disconnects == 1 and stats.connects == 2
+    # lines opened: at 115200 (no answer from the unit at 19200), at 19200, then after the
+    # drop at 115200 at once (the unit kept the rate set with SS)
+    assert emu.connections == 3
+    assert seen[2].raw.tolist() == seen[0].raw.tolist()
+
+
 def test_no_device_never_raises(tmp_path):
     drv = UrgDriver(str(tmp_path / "ttyNONE")).start()
-    time.sleep(0.3)
-    assert drv.latest() is None and drv.stats.disconnects >= 2
+    eventually(lambda: drv.stats.disconnects >= 2)
+    assert drv.latest() is None
     drv.close()
     drv2 = UrgDriver("127.0.0.1:9").start()          # nothing listens on the discard port
-    time.sleep(0.2)
-    assert drv2.latest() is None and drv2.stats.disconnects >= 1
+    eventually(lambda: drv2.stats.disconnects >= 1)
+    assert drv2.latest() is None
     drv2.close()
 
 
 @pytest.mark.parametrize("state", ["scip1", "tm", "streaming"])
 def test_handshake_from_any_state(emulator, state):
-    emu = emulator(WALL, scip1=(state == "scip1"))
+    emu = sim(emulator, WALL, scip1=(state == "scip1"))
     if state == "tm":
-        emu.device.receive(b"TM0", time.monotonic())
-        emu.device.due(time.monotonic())
+        emu.device.receive(b"TM0", 0.0)
+        emu.device.due(0.0)
     if state == "streaming":
-        emu.device.receive(b"MS0000076800000", time.monotonic())   # another client's stream
-    with UrgDriver(emu.serve_pty()) as drv:
+        emu.device.receive(b"MS0000076800000", 0.0)   # another client's stream
+    with on_sim(emu) as drv:
         scan = drv.wait_for_scan(5)
         stats = drv.stats
     assert scan is not None, drv.last_error
@@ -180,42 +225,74 @@ def test_handshake_from_any_state(emulator, state):
 
 
 def test_bit_rate_switch_and_laser_off_on_close(emulator):
-    emu = emulator(WALL, baudrate=19200)
-    with UrgDriver(emu.serve_pty(), baudrate=115200) as drv:
+    emu = sim(emulator, WALL, baudrate=19200)
+    with on_sim(emu, baudrate=115200) as drv:
         assert drv.wait_for_scan(5) is not None
         assert emu.device.baudrate == 115200
         assert drv.info["II"]["SBPS"] == "115200[bps]"
         assert emu.device.laser
-    time.sleep(0.2)
+        stats = drv.stats
     assert not emu.device.laser and emu.device.stream is None   # QT on close
+    # the line opened at 115200 first got no answer from the unit at 19200 (a timeout of
+    # the handshake, no connect), then at the fallback 19200 the handshake switched it
+    assert stats.connects == 1 and emu.connections == 2
+
+
+def test_a_unit_left_at_another_rate_is_found_by_the_fallback_rates(emulator):
+    emu = sim(emulator, WALL, baudrate=57600)          # as after an SS057600 by someone else
+    with on_sim(emu, baudrate=115200) as drv:
+        scan = drv.wait_for_scan(5)
+    assert scan is not None and emu.device.baudrate == 115200
+    assert emu.connections == 3                         # 115200, 19200, then 57600
 
 
 def test_wire_speed_short_scan(emulator):
     """Paced at the real bit rate (19200 until SS115200 is accepted): still decodes."""
-    emu = emulator(WALL, wire_speed=True, baudrate=19200)
+    emu = emulator(WALL, wire_speed=True, baudrate=19200, scan_period=0.02)
     with UrgDriver(emu.serve_pty(), start=374, end=394) as drv:
         scan = drv.wait_for_scan(8)
     assert scan is not None and scan.raw.tolist() == wall_mm(np.arange(374, 395)).tolist()
 
 
+def test_wire_speed_in_memory_full_scans_skip_while_the_wire_is_busy(emulator):
+    # 2137 bytes at 115200 baud take 185.5 ms > the 100 ms scan period: every other scan is
+    # skipped (device clock 200 ms apart), and each arrives 70.9 ms (beam to step 725) plus
+    # its wire time after its step 0
+    emu = sim(emulator, WALL, wire_speed=True)
+    seen = []
+    with on_sim(emu, on_scan=seen.append):
+        eventually(lambda: len(seen) >= 4)
+    gaps = np.diff([s.device_time_ms for s in seen[1:4]]).tolist()
+    assert gaps == [200, 200] and emu.device.scans_skipped >= 2
+    t0 = emu.device._t0
+    age = seen[2].host_time_ns / 1e9 - (t0 + seen[2].device_time_ms / 1e3)
+    assert age == pytest.approx(726 / 1024 * 0.1 + 2137 * 10 / 115200, abs=0.021)
+    assert seen[2].raw.tolist() == wall_mm(np.arange(44, 726)).tolist()
+
+
 def test_latest_is_never_half_written(emulator):
-    emu = emulator(WALL)
-    with UrgDriver(emu.serve_pty(), cluster=2) as drv:
+    emu = sim(emulator, WALL)
+    seen = []
+
+    def moved(scan):                          # the sensor moves between scans
+        seen.append(scan.seq)
+        emu.set_pose(0.01 * (scan.seq % 50), 0.0, 0.0)
+
+    with on_sim(emu, cluster=2, on_scan=moved) as drv:
         drv.wait_for_scan(5)
         bad = []
-        stop = time.monotonic() + 0.6
+        done = threading.Event()
 
         def consumer():
-            while time.monotonic() < stop:
+            while not done.is_set():
                 s = drv.latest()
                 if len(s.raw) != 341 or len(s.angles) != 341 or s.raw.flags.writeable:
                     bad.append(s)
         threads = [threading.Thread(target=consumer) for _ in range(2)]
         for t in threads:
             t.start()
-        for k in range(5):
-            emu.set_pose(0.1 * k, 0.0, 0.0)
-            time.sleep(0.1)
+        eventually(lambda: len(seen) >= 40)
+        done.set()
         for t in threads:
             t.join()
         last = drv.latest()

@@ -1,5 +1,5 @@
 """The URG-04LX emulator at byte level: replies as the SCIP 2.0 specification and the real
-recorded unit (shared/reference/scip/) give them."""
+recorded unit (tests/data/scip/) give them."""
 
 import math
 import os
@@ -15,7 +15,8 @@ import pytest
 
 from blockflow.io.urg import scip
 from blockflow.io.urg.driver import UrgDriver
-from blockflow.sim.urg_emulator import UrgDevice, UrgEmulator, group_values, main
+from blockflow.sim.urg import SimClock, UrgDevice, UrgEmulator, group_values
+from blockflow.sim.urg.cli import main
 from blockflow.sim.world import World
 from scip_reference import reference_dir
 
@@ -31,7 +32,7 @@ def flat_world_raw(ts, t=None):
 
 
 def device(**kw) -> UrgDevice:
-    kw.setdefault("clock", lambda: 0.0)
+    kw.setdefault("clock", SimClock())
     return UrgDevice(kw.pop("measure", flat_world_raw), **kw)
 
 
@@ -115,7 +116,7 @@ def test_ss_bit_rate_statuses():
 
 
 def test_tm_time_adjust_mode():
-    dev = device(clock=lambda: 0.0)
+    dev = device(clock=SimClock())
     assert ask(dev, b"TM1", at=0.0) == b"TM1\n04T\n\n"             # not in adjust mode
     assert ask(dev, b"TM0", at=0.0) == b"TM0\n00P\n\n"
     assert ask(dev, b"TM0", at=0.0) == b"TM0\n02R\n\n"
@@ -273,10 +274,11 @@ def test_ray_cast_ground_truth_against_a_wall():
 
 
 def test_a_scan_uses_the_pose_set_when_its_beam_passed_the_front():
-    emu = UrgEmulator(World([(2.0, -10.0, 2.0, 10.0)]), pose=(0.0, 0.0, 0.0))
+    clock = SimClock()
+    emu = UrgEmulator(World([(2.0, -10.0, 2.0, 10.0)]), pose=(0.0, 0.0, 0.0), clock=clock)
     emu.set_pose(0.5, 0.0, 0.0)
-    t_mid = time.monotonic()
-    time.sleep(0.01)
+    t_mid = clock.now()
+    clock.sleep(0.01)
     emu.set_pose(1.0, 0.0, 0.0)
     assert emu.pose_at(t_mid) == (0.5, 0.0, 0.0)
     assert emu._measure(1, t_mid)[384] == 1500       # 2 m wall seen from x = 0.5
@@ -346,7 +348,7 @@ def test_main_help_and_cli_process():
         main(["--help"])
     assert exc.value.code == 0
     root = Path(__file__).resolve().parents[2]
-    proc = subprocess.Popen([sys.executable, "-m", "blockflow.sim.urg_emulator", "--pty"],
+    proc = subprocess.Popen([sys.executable, "-m", "blockflow.sim.urg", "--pty"],
                             stdout=subprocess.PIPE, text=True, cwd=root)
     try:
         path = proc.stdout.readline().strip()
@@ -360,7 +362,7 @@ def test_main_help_and_cli_process():
         proc.terminate()
         assert proc.wait(5) == 0
     world = root / "graphs" / "worlds" / "corridor_blocked.yaml"
-    proc = subprocess.Popen([sys.executable, "-m", "blockflow.sim.urg_emulator", "--tcp", "0",
+    proc = subprocess.Popen([sys.executable, "-m", "blockflow.sim.urg", "--tcp", "0",
                              "--world", str(world)], stdout=subprocess.PIPE, text=True, cwd=root)
     try:
         spec = proc.stdout.readline().strip()

@@ -1,16 +1,13 @@
-"""Laser blocks (thesis 4.4.2): `laser_scanner` reads the URG-04LX through the SCIP 2.0
-driver (or an emulated one in a 2-D world), `transition_laser_data` (Fig. 71) carries the
-obstacles from the laser domain (170 ms) to the control domain and advances them between
-scans (4-7, 4-8).
+"""The laser's way into the control domain (thesis 4.4.2): `transition_laser_data` (Fig. 71)
+carries the obstacles from the laser domain (170 ms) to the control domain and advances them
+between scans (4-7, 4-8). The scanner blocks themselves: `laser_scanner` (the device,
+blockflow/io/urg/block.py) and `laser_scanner_sim` (blockflow/sim/laser.py).
 """
 
 from __future__ import annotations
 
 import bisect
-import logging
 import math
-import os
-import time
 import zlib
 from typing import Literal
 
@@ -21,188 +18,9 @@ from ...block import Block, Input, Output, action
 from ...registry import register
 from ...units import Seconds
 
-log = logging.getLogger(__name__)
-
-EMULATOR_PREFIX = "emulator:"
 SCANNER_MOUNT = (-0.2075, 0.0, math.pi)
 """The scanner in {L}: x, y [m], heading [rad]. {S'} is {L} turned by phi_LS = pi (4-11) and
 the scanner sits at P_OS = (0.2075, 0) in {S'} (4-6), i.e. at (-0.2075, 0) in {L}."""
-
-
-class LaserScannerParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    port: str = Field("/dev/ttyPSC1", description="the scanner: a serial device, 'host:port' "
-                      "(TCP), or 'emulator: <world file>' for an emulated URG-04LX on a pty")
-    start: int = Field(44, ge=0, le=768, description="first step (URG-04LX: 44)")
-    end: int = Field(725, ge=0, le=768, description="last step (URG-04LX: 725)")
-    cluster: int = Field(1, ge=1, le=99, description="steps per value")
-    encoding: Literal[2, 3] = Field(3, description="characters per value: 3 (MD/GD) or 2 (MS/GS)")
-    baudrate: int = Field(115200, description="serial bit rate to switch to with SS")
-    sync: bool | None = Field(None, description="emulator only: each tick moves the emulated "
-                              "sensor, gets one scan taken there (GD/GS) and delivers it at the "
-                              "next tick, so a simulation is deterministic whatever its speed; "
-                              "default: true for the emulator")
-    mount: tuple[float, float, float] = Field(SCANNER_MOUNT, description="scanner pose in {L}: "
-                                              "x, y [m], heading [rad] (emulator)")
-    noise_mm: float = Field(0.0, ge=0, description="emulator: range noise, standard deviation")
-    seed: int | None = Field(0, description="emulator: noise seed")
-    wire_speed: bool = Field(False, description="emulator: pace its output at the bit rate")
-    scan_period: Seconds = Field(0.1, gt=0, description="emulator: time per revolution "
-                                 "(URG-04LX 100 ms; with sync it only sets how long a GD waits)")
-
-
-@register("laser_scanner")
-class LaserScanner(Block):
-    """The latest scan of a Hokuyo URG-04LX over SCIP 2.0 (4.4.2.1), in {S}.
-
-    Outputs fixed-size arrays: `ranges` (NaN where the device sent an error code) and
-    `angles` of the (end - start + 1) / cluster values. Their timestamp is the scan's host
-    receive time in the domain's clock; the scan was measured earlier (transmission takes
-    ~150-185 ms), which `transition_laser_data` accounts for with its `scan_latency`.
-
-    Real device (`port` a device or host:port): a `UrgDriver` reads continuous scans (MD/MS)
-    in its own thread; each tick takes the newest complete one. Emulator (`port: emulator:
-    world.yaml`): an `UrgEmulator` serves a pty, and the same SCIP client speaks to it. The
-    input `pose` (robot in {G}) sets the emulated sensor's pose through `mount`. With `sync`
-    (the default for the emulator) each tick requests one scan (GD/GS) measured at this
-    tick's pose and delivers it at the next tick, so its age on arrival is one laser period
-    (170 ms, as on the robot) in simulated time too, and the run is deterministic; without
-    it the emulator streams on the wall clock like the real device.
-    """
-
-    Params = LaserScannerParams
-    pose = Input(3, default=(0.0, 0.0, 0.0), doc="robot pose in {G} for the emulator: x, y, "
-                 "phi_GL", unit="m, m, rad")
-    ranges = Output(lambda p: (_value_count(p),), doc="distance per ray, NaN: none", unit="m")
-    angles = Output(lambda p: (_value_count(p),), doc="ray angle in {S}, CCW", unit="rad")
-
-    def setup(self):
-        p = self.p
-        if p.end < p.start:
-            raise ValueError(f"step range {p.start}..{p.end} is empty")
-        self._world_path = None
-        if p.port.startswith(EMULATOR_PREFIX):
-            from ...sim.world import World
-            path = p.port[len(EMULATOR_PREFIX):].strip()
-            if not os.path.isfile(path):
-                raise ValueError(f"port {p.port!r}: world file not found: {path!r} (relative "
-                                 f"to the working directory {os.getcwd()!r})")
-            World.from_file(path)              # a bad world file fails here, at validation
-            self._world_path = path
-        elif p.sync:
-            raise ValueError("sync needs the emulator (port 'emulator: <world file>'); a real "
-                             "scanner cannot be moved to the robot's pose")
-        self._sync = self._world_path is not None and p.sync is not False
-        first = p.start + p.cluster * np.arange(_value_count(p))
-        centre = (first + np.minimum(first + p.cluster - 1, p.end)) / 2.0   # as the driver
-        self.angles.value[:] = (centre - 384) * (2 * math.pi / 1024)
-        self.ranges.value[:] = np.nan
-        self._driver = self._client = None
-        self.emulator = None
-        """The UrgEmulator in emulator mode, once started (e.g. for fault injection)."""
-        self._held = None                      # sync: the scan to deliver at the next tick
-        self._port = None
-        self._last_seq = -1
-        self.scans = 0
-        self.failures = 0
-
-    def start(self):
-        from ...io.urg.driver import UrgDriver
-        p = self.p
-        port = p.port
-        if self._world_path is not None:
-            from ...sim.urg_emulator import UrgEmulator
-            self.emulator = UrgEmulator(self._world_path, pose=self._sensor_pose(),
-                                        noise_mm=p.noise_mm, seed=p.seed,
-                                        wire_speed=p.wire_speed, scan_period=p.scan_period)
-            port = self.emulator.serve_pty()
-        if self._sync:
-            self._port = port
-            return
-        self._driver = UrgDriver(port, p.start, p.end, p.cluster, p.encoding,
-                                 mode="continuous", baudrate=p.baudrate).start()
-
-    def step(self, t):
-        if self._sync:
-            if self._held is not None:
-                self._deliver(self._held, t)
-            self._held = self._request()
-            return
-        if self.emulator is not None:
-            self.emulator.set_pose(*self._sensor_pose())
-        scan = self._driver.latest() if self._driver is not None else None
-        if scan is not None and scan.seq != self._last_seq:
-            self._last_seq = scan.seq
-            age = time.monotonic_ns() - scan.host_time_ns
-            self._deliver(scan, t - max(age, 0))
-
-    def _deliver(self, scan, timestamp):
-        if len(scan.ranges_m) != self.ranges.shape[0]:
-            self.failures += 1
-            log.warning("%s: scan with %d values, expected %d: skipped", self.name,
-                        len(scan.ranges_m), self.ranges.shape[0])
-            return
-        self.ranges.value[:] = scan.ranges_m
-        self.angles.value[:] = scan.angles
-        self.ranges.timestamp = self.angles.timestamp = int(timestamp)
-        self.scans += 1
-
-    def _request(self):
-        """Sync mode: move the emulated sensor to this tick's pose and get one GD/GS scan
-        taken there: GD answers with the latest complete scan, so wait until one whose beam
-        passed the front (step 384, where the emulator takes the pose) after the move is
-        complete, and check its device timestamp. None on failure."""
-        from ...io.urg.driver import ScipClient, ScipError, open_transport
-        p = self.p
-        if self._port is None:                 # not started
-            return None
-        try:
-            if self._client is None:
-                client = ScipClient(open_transport(self._port, p.baudrate))
-                client.handshake(p.baudrate)
-                client.laser_on()
-                self._client = client
-            self.emulator.set_pose(*self._sensor_pose())
-            moved_ms = self.emulator.device.timestamp(time.monotonic())
-            front_ms = 384 / 1024 * p.scan_period * 1000
-            time.sleep(1.4 * p.scan_period)    # the latest complete scan is then a new one
-            for _ in range(5):
-                scan = self._client.get_scan(p.start, p.end, p.cluster, p.encoding)
-                if (scan.device_time_ms + front_ms - moved_ms - 1) % (1 << 24) < (1 << 23):
-                    return scan
-                time.sleep(0.5 * p.scan_period)
-            raise ScipError(f"no scan taken after the sensor moved (at {moved_ms} ms)")
-        except (ScipError, OSError) as error:  # counted; reconnect at the next tick
-            self.failures += 1
-            log.warning("%s: no scan: %s", self.name, error)
-            if self._client is not None:
-                self._client.transport.close()
-                self._client = None
-            return None
-
-    def _sensor_pose(self):
-        x, y, phi = (float(v) for v in self.pose.value)
-        mx, my, mphi = self.p.mount
-        c, s = math.cos(phi), math.sin(phi)
-        return x + c * mx - s * my, y + s * mx + c * my, phi + mphi
-
-    def close(self):
-        for thing in (self._driver, self._client and self._client.transport, self.emulator):
-            if thing is not None:
-                thing.close()
-        self._driver = self._client = self.emulator = None
-
-    def summary(self):
-        out = {"scans": self.scans, "failures": self.failures}
-        if self._driver is not None:
-            stats = self._driver.stats
-            out.update(checksum_errors=stats.checksum_errors, dropped=stats.dropped,
-                       timeouts=stats.timeouts, disconnects=stats.disconnects)
-        return out
-
-
-def _value_count(p) -> int:
-    return -(-(p.end - p.start + 1) // p.cluster)
 
 
 class ObstacleBuffer:

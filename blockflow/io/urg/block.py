@@ -1,0 +1,126 @@
+"""The `laser_scanner` block (thesis 4.4.2.1): the robot's URG-04LX through the SCIP 2.0
+driver. Its simulated counterpart is `blockflow.sim.laser` (`laser_scanner_sim`); both
+share `ScanBlock`: the outputs of a scan and how one is delivered.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from ...block import Block, Output
+from ...registry import register
+
+log = logging.getLogger(__name__)
+
+
+class ScanParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    start: int = Field(44, ge=0, le=768, description="first step (URG-04LX: 44)")
+    end: int = Field(725, ge=0, le=768, description="last step (URG-04LX: 725)")
+    cluster: int = Field(1, ge=1, le=99, description="steps per value")
+    encoding: Literal[2, 3] = Field(3, description="characters per value: 3 (MD/GD) or 2 (MS/GS)")
+
+    @model_validator(mode="after")
+    def _steps(self):
+        if self.end < self.start:
+            raise ValueError(f"step range {self.start}..{self.end} is empty")
+        return self
+
+
+def value_count(p: ScanParams) -> int:
+    """Values per scan: (end - start + 1) / cluster, a partial last group counted."""
+    return -(-(p.end - p.start + 1) // p.cluster)
+
+
+class ScanBlock(Block):
+    """A scan as outputs, in {S}: fixed-size arrays `ranges` (NaN where the device sent an
+    error code) and `angles` of the (end - start + 1) / cluster values. `scans` counts the
+    delivered scans, `failures` the lost ones."""
+
+    Params = ScanParams
+    ranges = Output(lambda p: (value_count(p),), doc="distance per ray, NaN: none", unit="m")
+    angles = Output(lambda p: (value_count(p),), doc="ray angle in {S}, CCW", unit="rad")
+
+    def setup(self):
+        p = self.p
+        first = p.start + p.cluster * np.arange(value_count(p))
+        centre = (first + np.minimum(first + p.cluster - 1, p.end)) / 2.0   # as the driver
+        self.angles.value[:] = (centre - 384) * (2 * math.pi / 1024)
+        self.ranges.value[:] = np.nan
+        self.scans = 0
+        self.failures = 0
+
+    def deliver(self, scan, timestamp: int) -> None:
+        """Put a Scan on the outputs, stamped `timestamp` (ns)."""
+        if len(scan.ranges_m) != self.ranges.shape[0]:
+            self.failures += 1
+            log.warning("%s: scan with %d values, expected %d: skipped", self.name,
+                        len(scan.ranges_m), self.ranges.shape[0])
+            return
+        self.ranges.value[:] = scan.ranges_m
+        self.angles.value[:] = scan.angles
+        self.ranges.timestamp = self.angles.timestamp = int(timestamp)
+        self.scans += 1
+
+    def summary(self):
+        return {"scans": self.scans, "failures": self.failures}
+
+
+class LaserScannerParams(ScanParams):
+    port: str = Field("/dev/ttyPSC1", description="the scanner: a serial device or pty, or "
+                      "'host:port' (TCP)")
+    baudrate: int = Field(115200, description="serial bit rate to switch to with SS")
+
+
+@register("laser_scanner")
+class LaserScanner(ScanBlock):
+    """The latest scan of a Hokuyo URG-04LX over SCIP 2.0 (4.4.2.1), in {S}.
+
+    A `UrgDriver` reads continuous scans (MD/MS) in its own thread; each tick takes the
+    newest complete one. Its timestamp is the scan's host receive time in the domain's
+    clock; the scan was measured earlier (transmission takes ~150-185 ms), which
+    `transition_laser_data` accounts for with its `scan_latency`. Nothing raises into the
+    tick: a lost or corrupt scan is counted by the driver (summary) and the last one stays.
+    """
+
+    Params = LaserScannerParams
+
+    def setup(self):
+        if self.p.port.strip().startswith("emulator:"):
+            raise ValueError(f"port {self.p.port!r}: the emulated scanner is its own block: "
+                             "type: laser_scanner_sim, params: {world: <world file>}")
+        super().setup()
+        self._driver = None
+        self._last_seq = -1
+
+    def start(self):
+        from .driver import UrgDriver
+        p = self.p
+        self._driver = UrgDriver(p.port, p.start, p.end, p.cluster, p.encoding,
+                                 mode="continuous", baudrate=p.baudrate).start()
+
+    def step(self, t):
+        driver = self._driver
+        scan = driver.latest() if driver is not None else None
+        if scan is not None and scan.seq != self._last_seq:
+            self._last_seq = scan.seq
+            age = round(driver.clock.now() * 1e9) - scan.host_time_ns
+            self.deliver(scan, t - max(age, 0))
+
+    def close(self):
+        if self._driver is not None:
+            self._driver.close()
+            self._driver = None
+
+    def summary(self):
+        out = super().summary()
+        if self._driver is not None:
+            stats = self._driver.stats
+            out.update(checksum_errors=stats.checksum_errors, dropped=stats.dropped,
+                       timeouts=stats.timeouts, disconnects=stats.disconnects)
+        return out

@@ -1,0 +1,301 @@
+"""The synchronous SCIP 2.0 client: one request, one reply, over one transport; no thread.
+
+    client, found = connect(lambda rate: open_transport("/dev/ttyACM0", rate), 115200)
+    client.version(); client.laser_on(); scan = client.get_scan(44, 725)
+
+`ScipClient.request` sends a command and returns the reply whose echo matches it; other
+replies that arrive meanwhile (leftover MD scans, stale data) are discarded and counted.
+Errors raise ScipError subclasses: ScipTimeout, Disconnected, ChecksumError, FrameError,
+StatusError. Timeouts run on the injected clock (`clock.WALL_CLOCK` by default).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from .clock import WALL_CLOCK
+from .scan import Scan, make_scan
+from .scip import (URG04LX_PARAMETERS, ChecksumError, FrameError, Framer, Reply, ScipError,
+                   StatusError, TruncatedError, check_line, decode, format_command,
+                   parse_keyvalues, parse_scan_payload, reply_from_lines, scan_message_bytes,
+                   scan_params, scan_value_count)
+from .transport import FALLBACK_BAUDRATES, Disconnected
+
+log = logging.getLogger(__name__)
+
+
+class ScipTimeout(ScipError):
+    """The device did not answer in time."""
+
+
+# ------------------------------------------------------------------ statistics
+
+@dataclass
+class DriverStats:
+    """Counters of a driver's life. Read them via `UrgDriver.stats` (a copy)."""
+
+    scans: int = 0
+    bytes_received: int = 0
+    replies: int = 0
+    split_replies: int = 0
+    multi_reply_reads: int = 0
+    checksum_errors: int = 0
+    malformed: int = 0
+    truncated: int = 0
+    status_errors: int = 0
+    discarded: int = 0
+    repeats: int = 0
+    timeouts: int = 0
+    disconnects: int = 0
+    connects: int = 0
+    connect_failures: int = 0
+    internal_errors: int = 0
+
+    @property
+    def dropped(self) -> int:
+        """Replies dropped as corrupt (bad checksum, malformed or truncated)."""
+        return self.checksum_errors + self.malformed + self.truncated
+
+
+# ------------------------------------------------------------------ synchronous client
+
+class ScipClient:
+    """Request/reply over one transport, with framing and checksum checks; no thread.
+
+    clock: `now()` in s for deadlines and Scan.host_time_ns (see `clock`); the transport's
+    read waits, so on a simulated clock the transport must advance it (MemoryLink does).
+    """
+
+    def __init__(self, transport, stats: DriverStats | None = None, clock=WALL_CLOCK,
+                 reply_timeout: float = 1.0):
+        self.transport = transport
+        self.stats = stats if stats is not None else DriverStats()
+        self.clock = clock
+        self.reply_timeout = reply_timeout
+        self.framer = Framer()
+        self._pending: deque[Reply] = deque()
+        self.parameters_info: dict[str, str] = dict(URG04LX_PARAMETERS)
+        self._stream: tuple[bytes, int, int, int, int] | None = None
+
+    # -------------------------------------------------------------- plumbing
+    def send(self, line: bytes) -> None:
+        self.transport.write(line)
+
+    def next_reply(self, deadline: float) -> Reply | None:
+        """The next framed reply, or None when the clock passes `deadline` (s)."""
+        while True:
+            if self._pending:
+                return self._pending.popleft()
+            data = self.transport.read()
+            if data:
+                now = round(self.clock.now() * 1e9)
+                st, f = self.stats, self.framer
+                st.bytes_received += len(data)
+                before = (f.replies, f.split_replies, f.multi_reply_reads)
+                for lines in f.feed(data):
+                    try:
+                        self._pending.append(reply_from_lines(lines, now))
+                    except FrameError as exc:
+                        st.malformed += 1
+                        log.warning("URG: dropped a malformed reply: %s", exc)
+                st.replies += f.replies - before[0]
+                st.split_replies += f.split_replies - before[1]
+                st.multi_reply_reads += f.multi_reply_reads - before[2]
+                continue
+            if self.clock.now() >= deadline:
+                return None
+
+    def request(self, name: str, params: str = "", *, timeout: float | None = None,
+                ok: tuple[str, ...] | None = ("00",), tag: str | None = None) -> Reply:
+        """Send `name+params[;tag]` and return its reply (status verified, in `ok` unless None)."""
+        line = format_command(name, params, tag)
+        echo = line[:-1]
+        self.send(line)
+        deadline = self.clock.now() + (self.reply_timeout if timeout is None else timeout)
+        while True:
+            reply = self.next_reply(deadline)
+            if reply is None:
+                raise ScipTimeout(f"no reply to {echo.decode()!r}")
+            if reply.echo != echo:
+                self.stats.discarded += 1
+                continue
+            status = reply.check_status()
+            if ok is not None and status not in ok:
+                self.stats.status_errors += 1
+                raise StatusError(name, status)
+            return reply
+
+    # -------------------------------------------------------------- commands
+    def handshake(self, baudrate: int | None = None) -> str:
+        """Bring the device into SCIP 2.0 with the laser off; returns what was found:
+        'scip2', 'scip1' (switched with SCIP2.0) or 'tm' (left time-adjust mode with TM2).
+
+        As Hokuyo's library does: a bare LF (ends any partial command), then QT; a status 'E'
+        means SCIP 1.1, '0E' means time-adjust mode. Then SS<baudrate> on a serial line.
+        """
+        self.send(b"\n")
+        self._stream = None
+        reply = self.request("QT", ok=None)
+        status = reply.check_status()
+        found = "scip2"
+        if status == "E":
+            self.request("SCIP2.0", ok=("0", "00", "0E"))
+            found = "scip1"
+        elif status == "0E":
+            self.request("TM", "2", ok=("00", "03"))
+            found = "tm"
+        elif status != "00":
+            self.stats.status_errors += 1
+            raise StatusError("QT", status)
+        if baudrate and getattr(self.transport, "is_serial", False):
+            self.set_baudrate(baudrate)
+        return found
+
+    def set_baudrate(self, rate: int) -> str:
+        """SS: change the bit rate (the host side follows after the 00 reply)."""
+        status = self.request("SS", f"{int(rate):06d}", ok=("00", "03")).status
+        if status == "00":
+            self.transport.set_baudrate(int(rate))
+        return status
+
+    def version(self) -> dict[str, str]:
+        return parse_keyvalues(self.request("VV").payload)
+
+    def parameters(self) -> dict[str, str]:
+        info = parse_keyvalues(self.request("PP").payload)
+        self.parameters_info.update(info)
+        return info
+
+    def status_info(self) -> dict[str, str]:
+        return parse_keyvalues(self.request("II").payload)
+
+    def laser_on(self) -> str:
+        """BM: '00' (switched on) or '02' (was already on)."""
+        return self.request("BM", ok=("00", "02")).status
+
+    def laser_off(self) -> str:
+        """QT: laser off, MD/MS stopped."""
+        self._stream = None
+        return self.request("QT").status
+
+    def reset(self) -> str:
+        """RS: laser off, motor speed, bit rate and timer back to defaults."""
+        self._stream = None
+        return self.request("RS").status
+
+    def set_motor_speed(self, level: int) -> str:
+        """CR: '00' changed, '03' already at that speed."""
+        return self.request("CR", f"{int(level):02d}", ok=("00", "03")).status
+
+    def device_time(self) -> int:
+        """The device timer in ms, via TM0 / TM1 / TM2 (the laser goes off)."""
+        self._stream = None
+        self.request("TM", "0", ok=("00", "02"))
+        try:
+            reply = self.request("TM", "1")
+            if not reply.payload:
+                raise FrameError("TM1 reply without time")
+            return decode(check_line(reply.payload[0]))
+        finally:
+            self.request("TM", "2", ok=("00", "03"))
+
+    def _front(self) -> tuple[int, int]:
+        try:
+            return int(self.parameters_info["AFRT"]), int(self.parameters_info["ARES"])
+        except (KeyError, ValueError):
+            return 384, 1024
+
+    def _to_scan(self, reply: Reply, nchars: int, start: int, end: int, cluster: int,
+                 seq: int) -> Scan:
+        ts, raw = parse_scan_payload(reply.payload, nchars)
+        n = scan_value_count(start, end, cluster)
+        if len(raw) not in (n, (end - start + 1) // max(cluster, 1)):
+            raise TruncatedError(f"scan has {len(raw)} values, expected {n}")
+        front, resolution = self._front()
+        return make_scan(raw, start=start, end=end, cluster=cluster,
+                         host_time_ns=reply.host_time_ns, device_time_ms=ts, front=front,
+                         resolution=resolution, seq=seq)
+
+    def get_scan(self, start: int = 44, end: int = 725, cluster: int = 1, encoding: int = 3,
+                 *, timeout: float | None = None, seq: int = 0) -> Scan:
+        """GD (3-char) or GS (2-char): one scan. The laser must be on (else StatusError '10')."""
+        name = {3: "GD", 2: "GS"}[encoding]
+        reply = self.request(name, scan_params(start, end, cluster),
+                             timeout=timeout if timeout is not None else self.data_timeout(
+                                 start, end, cluster, encoding))
+        return self._to_scan(reply, encoding, start, end, max(cluster, 1), seq)
+
+    def start_continuous(self, start: int = 44, end: int = 725, cluster: int = 1,
+                         encoding: int = 3, interval: int = 0, count: int = 0) -> None:
+        """MD (3-char) or MS (2-char): scans until QT (count 0) or `count` scans."""
+        name = {3: "MD", 2: "MS"}[encoding]
+        params = scan_params(start, end, cluster) + f"{int(interval):01d}{int(count):02d}"
+        self.request(name, params)
+        self._stream = ((name + params[:11]).encode(), start, end, max(cluster, 1), encoding)
+
+    def read_scan(self, deadline: float, seq: int = 0) -> Scan | None:
+        """The next MD/MS scan of the running stream, or None at `deadline`.
+
+        Replies of other commands are discarded; a corrupt scan raises ChecksumError or
+        FrameError (the reply is consumed, so the next call continues with the next one).
+        """
+        if self._stream is None:
+            raise ScipError("no MD/MS stream running")
+        prefix, start, end, cluster, nchars = self._stream
+        while True:
+            reply = self.next_reply(deadline)
+            if reply is None:
+                return None
+            body = reply.echo.partition(b";")[0]
+            if not (body.startswith(prefix) and len(body) == len(prefix) + 2):
+                self.stats.discarded += 1
+                continue
+            status = reply.check_status()
+            if status == "00" and not reply.payload:
+                continue  # the MD/MS acknowledgement (or a repeated one)
+            if status != "99":
+                self.stats.status_errors += 1
+                log.warning("URG: scan status %s", status)
+                continue
+            return self._to_scan(reply, nchars, start, end, cluster, seq)
+
+    def data_timeout(self, start: int, end: int, cluster: int, encoding: int,
+                     interval: int = 0) -> float:
+        """Time to wait for a scan: twice its wire time plus (interval + 2) scan periods."""
+        rate = getattr(self.transport, "baudrate", 0) if getattr(
+            self.transport, "is_serial", False) else 0
+        wire = scan_message_bytes(start, end, cluster, encoding, True) * 10 / rate if rate else 0
+        return max(1.0, 2 * wire + (interval + 2) * 0.1 + 0.3)
+
+
+def connect(open_line: Callable[[int], object], baudrate: int, *, stats: DriverStats | None = None,
+            clock=WALL_CLOCK, reply_timeout: float = 1.0,
+            closing: Callable[[], bool] = lambda: False) -> tuple[ScipClient, str]:
+    """Open the line with `open_line(rate)` and bring the device into SCIP 2.0 with the laser
+    off (`ScipClient.handshake`), then switch to `baudrate` with SS on a serial line.
+
+    Tries `baudrate` first, then the FALLBACK_BAUDRATES (a URG-04LX powers on at 19200 and
+    keeps a rate set with SS until it is reset): a serial line at the wrong rate gets no
+    answer. Returns the client and what the handshake found ('scip2', 'scip1', 'tm').
+    """
+    rates = [baudrate] + [r for r in FALLBACK_BAUDRATES if r != baudrate]
+    last: Exception | None = None
+    for rate in rates:
+        if closing():
+            raise Disconnected("closing")
+        transport = open_line(rate)
+        client = ScipClient(transport, stats, clock, reply_timeout)
+        try:
+            return client, client.handshake(baudrate)
+        except (ScipTimeout, ChecksumError, FrameError) as exc:
+            last = exc
+            transport.close()
+            if not transport.is_serial:
+                raise
+        except BaseException:
+            transport.close()
+            raise
+    raise last if last is not None else ScipTimeout("no answer")

@@ -1,0 +1,80 @@
+"""`blockflow emulate urg` (and `python -m blockflow.sim.urg`): serve an emulated URG-04LX
+on a pty or TCP until interrupted."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+from .emulator import DEFAULT_TCP_PORT, UrgEmulator
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="blockflow emulate urg",
+        description="Emulate a Hokuyo URG-04LX laser scanner (SCIP 2.0) in a 2-D world.")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--pty", action="store_true",
+                       help="serve on a pseudo-terminal and print its path (the default)")
+    where.add_argument("--tcp", nargs="?", type=int, const=DEFAULT_TCP_PORT, metavar="PORT",
+                       help=f"listen on TCP (default port {DEFAULT_TCP_PORT})")
+    p.add_argument("--host", default="127.0.0.1", help="TCP address to bind (default 127.0.0.1)")
+    p.add_argument("--world", type=Path, help="world YAML file (walls, boxes, segments)")
+    p.add_argument("--pose", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+                   metavar=("X", "Y", "PHI"), help="sensor pose in m, m, rad")
+    p.add_argument("--noise", type=float, default=0.0, metavar="MM",
+                   help="standard deviation of range noise in mm")
+    p.add_argument("--error-rate", type=float, default=0.0,
+                   help="fraction of steps replaced by error codes")
+    p.add_argument("--seed", type=int, help="random seed for noise and errors")
+    p.add_argument("--wire-speed", action="store_true",
+                   help="pace output at the current bit rate (115200 baud: ~185 ms per full scan)")
+    p.add_argument("--baud", type=int, default=19200, help="power-on bit rate (default 19200)")
+    p.add_argument("--scip1", action="store_true", help="start in SCIP 1.1 (as after power-up)")
+    p.add_argument("--corrupt-every", type=int, default=0, metavar="N",
+                   help="give every Nth scan reply a bad checksum")
+    p.add_argument("--drop-every", type=int, default=0, metavar="N",
+                   help="drop bytes from every Nth scan reply")
+    p.add_argument("--silent-after", type=float, metavar="S",
+                   help="go silent S seconds after start (for --silent-for seconds)")
+    p.add_argument("--silent-for", type=float, default=3.0, metavar="S",
+                   help="length of the silence (default 3 s)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`blockflow emulate urg ...`: serve until interrupted."""
+    args = build_parser().parse_args(argv)
+    try:
+        emu = UrgEmulator(args.world, tuple(args.pose), noise_mm=args.noise,
+                          error_rate=args.error_rate, seed=args.seed,
+                          wire_speed=args.wire_speed, baudrate=args.baud, scip1=args.scip1)
+    except (OSError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    emu.faults.corrupt_every = args.corrupt_every
+    emu.faults.truncate_every = args.drop_every
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    if args.tcp is not None:
+        try:
+            port = emu.serve_tcp(args.tcp, args.host)
+        except OSError as exc:
+            print(f"error: cannot listen on {args.host}:{args.tcp}: {exc}", file=sys.stderr)
+            return 2
+        print(f"{args.host}:{port}", flush=True)
+    else:
+        print(emu.serve_pty(), flush=True)
+    started = time.monotonic()
+    silenced = args.silent_after is None
+    while not stop.wait(0.1):
+        if not silenced and time.monotonic() - started >= args.silent_after:
+            emu.go_silent(args.silent_for)
+            silenced = True
+    emu.close()
+    return 0
