@@ -25,7 +25,7 @@ from blockflow.graph import build_file
 from blockflow.sim.flink_emulator import PWM_BASE_CLOCK_HZ, FlinkEmulator
 from blockflow.sim.urg import UrgEmulator
 from blockflow.sim.world import World
-from blockflow.blocks.omnimobot.laser import SCANNER_MOUNT
+from blockflow.blocks.omnimobot.robot import SCANNER_MOUNT
 from blockflow.run import Executor
 from blockflow.safety.spec import load_levels
 

@@ -20,7 +20,6 @@ from ...units import Seconds
 
 
 
-
 class ObstacleBuffer:
     """One published set of obstacles; never changed after publishing.
 
