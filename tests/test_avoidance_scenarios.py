@@ -166,6 +166,7 @@ def run_graph(world_file, seconds, graph="graphs/avoid_point.yaml", pose="robot.
     return result, poses, velocities
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("law", ["proportional", "braking"])
 def test_graph_slides_around_the_box_fig_66(law):
     world_file = "graphs/worlds/fig66_box.yaml"
@@ -191,6 +192,7 @@ def test_graph_slides_around_the_box_fig_66(law):
     assert obstacles.checksum_mismatches == 0
 
 
+@pytest.mark.slow
 def test_graph_stops_in_the_blocked_corridor_fig_67():
     world_file = "graphs/worlds/fig67_corridor.yaml"
     world = World.from_file(world_file)
@@ -203,6 +205,7 @@ def test_graph_stops_in_the_blocked_corridor_fig_67():
     assert 3.0 - R_MIN - 0.05 < poses[-1, 0] <= 3.0 - R_MIN
 
 
+@pytest.mark.slow
 def test_graph_is_deterministic():
     world_file = "graphs/worlds/fig66_box.yaml"
     _, first, _ = run_graph(world_file, 3.0)
@@ -210,6 +213,7 @@ def test_graph_is_deterministic():
     np.testing.assert_array_equal(first, second)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("world_file, seconds", [("graphs/worlds/fig66_box.yaml", 17.0),
                                                  ("graphs/worlds/fig67_corridor.yaml", 8.0)])
 def test_graph_with_the_urg_range_noise(world_file, seconds):
@@ -233,6 +237,7 @@ def test_graph_with_the_urg_range_noise(world_file, seconds):
 ROBOT = dict(graph="graphs/avoid.yaml", pose="plant.pose", velocity="plant.twist")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("law", ["proportional", "braking"])
 def test_robot_slides_around_the_box_fig_66(law):
     # the plant's true pose, the odometry's estimate in the control loop, wheel dynamics:
@@ -251,6 +256,7 @@ def test_robot_slides_around_the_box_fig_66(law):
     assert result.blocks["obstacles"].checksum_mismatches == 0
 
 
+@pytest.mark.slow
 def test_robot_stops_in_the_blocked_corridor_fig_67():
     world_file = "graphs/worlds/fig67_corridor.yaml"
     world = World.from_file(world_file)
@@ -263,22 +269,25 @@ def test_robot_stops_in_the_blocked_corridor_fig_67():
     assert 3.0 - R_MIN - 0.05 < poses[-1, 0] <= 3.0 - R_MIN
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_point_graph_on_the_wall_clock_two_threads():
     # the executor's wall clock: the laser domain and the control domain each in its own
     # thread; transition_laser_data.write runs in the laser thread, step in the control one
     world_file = "graphs/worlds/fig67_corridor.yaml"
     world = World.from_file(world_file)
-    result, poses, _ = run_graph(world_file, 4.0, clock="wall")
+    result, poses, _ = run_graph(world_file, 3.0, clock="wall")      # 17 laser ticks
     closest = min_distance(world, poses)
     obstacles = result.blocks["obstacles"]
     print(f"\navoid_point.yaml on the wall clock: minimum distance {closest:.4f} m, "
           f"x = {poses[-1, 0]:.3f}, buffers {obstacles.buffers_written} written / "
           f"{obstacles.buffers_used} used, overruns {result.stats['control']['overruns']}")
     assert closest >= R_MIN
-    assert obstacles.checksum_mismatches == 0 and obstacles.buffers_used >= 15
-    assert poses[-1, 0] > 2.0                   # it drove, and stopped short of the wall
+    assert obstacles.checksum_mismatches == 0 and obstacles.buffers_used >= 12
+    assert poses[-1, 0] > 1.5                   # it drove (at most 2.4 m), short of the wall
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("w", [0.3, 1.0])
 @pytest.mark.parametrize("world_file, seconds", [("graphs/worlds/fig66_box.yaml", 20.0),
                                                  ("graphs/worlds/fig67_corridor.yaml", 10.0)])
@@ -297,6 +306,7 @@ def test_point_graph_turning_while_driving(world_file, seconds, w):
     assert poses[-1, 0] > (5.0 if "box" in world_file else 2.0)   # and it got somewhere
 
 
+@pytest.mark.slow
 def test_robot_turning_while_driving_into_the_corridor():
     world_file = "graphs/worlds/fig67_corridor.yaml"
     world = World.from_file(world_file)

@@ -156,6 +156,7 @@ def test_driving_the_tip_along_half_metre_per_second_segments(limit):
     assert rec["tip"][-1] == pytest.approx([0.0, 0.0], abs=0.005)
 
 
+@pytest.mark.slow
 def test_first_guess_gains_balance_but_track_worse():
     best = BalanceLoop(plant={"disturbance": {}}, trajectory=SQUARE).run(16.0)
     sluggish = BalanceLoop(plant={"disturbance": {}}, trajectory=SQUARE,

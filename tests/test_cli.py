@@ -39,6 +39,7 @@ def test_blocks_unknown_type_suggests(capsys):
     assert "did you mean 'integrator'?" in capsys.readouterr().err
 
 
+@pytest.mark.wall
 def test_console_script_runs_the_example_graph():
     done = subprocess.run([sys.executable, "-m", "blockflow.cli", "run", "graphs/example.yaml",
                            "--duration", "1"], cwd=REPO, capture_output=True, text=True, timeout=120)

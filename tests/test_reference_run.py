@@ -2,26 +2,25 @@
 
 tests/data/sim_reference.npz holds, for every output of every block, the SHA-256 of its whole
 history (values and timestamps, every tick) and its values at every 50th tick; it was written
-by tests/data/make_sim_reference.py on the commit before the change.
+by tests/data/make_sim_reference.py on the commit before the change. The run itself is the
+session's `sim_everything` (tests/conftest.py), shared with tests/test_sim_avoidance.py.
 """
 
-import hashlib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tests.data.make_sim_reference import DECIMATION, digest, record_everything
+from tests.data.make_sim_reference import DECIMATION, digest
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "tests" / "data" / "sim_reference.npz"
+pytestmark = pytest.mark.slow                  # the 23 s run, shared
 
 
 @pytest.fixture(scope="module")
-def now():
-    result = record_everything(str(ROOT / "graphs" / "sim.yaml"))
-    assert result.error is None, result.error
-    return digest(result)
+def now(sim_everything):
+    return digest(sim_everything)
 
 
 @pytest.fixture(scope="module")

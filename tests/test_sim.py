@@ -18,13 +18,13 @@ the true positions in the controller's {G} (the safety levels reset the tip setp
 move the odometry's origin to the base then; its heading stays).
 
 Runs: 20 s of balancing at rest with the 5 s tap (shared by four tests), the square path
-with and without rotation and with the first-guess gains (11 s each), three 3 s runs for
-determinism, 4 s with the rod taken away, 6.5 s without anti-windup, 10 s at 400 Hz, each
-after the 3 s of start-up: about 115 s simulated.
+with and without rotation and with the first-guess gains (11 s each), for determinism the
+turning square's first 3 s again and 0.5 s with another seed, 4 s with the rod taken away
+(the session's, tests/conftest.py), 6.5 s without anti-windup, 10 s at 400 Hz, each after
+the 3 s of start-up: about 104 s simulated.
 """
 
 import math
-from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -134,6 +134,7 @@ def rest():
                                            "angle": [0.1, 0.0]})
 
 
+@pytest.mark.slow
 def test_at_rest_the_rod_stays_up_for_20s(rest):
     t, phi = tilt(rest)
     assert rest.signal(FALLEN)[1].max() == 0.0
@@ -141,6 +142,7 @@ def test_at_rest_the_rod_stays_up_for_20s(rest):
     assert phi[t < 5.0].max() < 0.01                  # calm before the tap, noise and all
 
 
+@pytest.mark.slow
 def test_the_tap_at_5s_is_recovered_within_2s(rest):
     t, phi = tilt(rest)
     assert phi[(t >= 5.0) & (t < 5.5)].max() > 0.05   # the tap really tilted the rod
@@ -153,6 +155,7 @@ def test_the_tap_at_5s_is_recovered_within_2s(rest):
     assert recovery == pytest.approx(last_above - 5.0, abs=0.002)
 
 
+@pytest.mark.slow
 def test_the_robot_stays_within_half_a_metre(rest):
     _, pose = rest.signal(POSE)
     excursion = np.hypot(pose[:, 0], pose[:, 1])
@@ -162,6 +165,7 @@ def test_the_robot_stays_within_half_a_metre(rest):
         excursion.max())
 
 
+@pytest.mark.slow
 def test_the_run_summary_reads_like_a_report(rest):
     text = format_summary(rest.result)       # the run's times: balancing from 3 s
     for line in ("duration [s]: 20", "max |tip error| [m]:", "max |phi| [rad]:",
@@ -181,6 +185,7 @@ def straight():
     return run(11.0, {**SQUARE, "w": {}})
 
 
+@pytest.mark.slow
 def test_the_tip_follows_the_square_while_the_robot_turns(turning):
     """Bound: with the inner loops ideal the tip error obeys e'' + kd e' + kp e = r'' (2-35,
     D = 1); each ramp is a step of r'' = 0.5 m/s / 0.5 s = 1 m/s^2, and a critically damped
@@ -204,6 +209,7 @@ def test_the_tip_follows_the_square_while_the_robot_turns(turning):
     assert turning.signal("control.direct_jacobi.slip")[1].max() == 0.0
 
 
+@pytest.mark.slow
 def test_rotation_does_not_disturb_the_tip(turning, straight):
     # 3.2: "Auch auf die Ausregelung der Stabspitze hat die Drehung keinen Einfluss."
     _, pose = straight.signal(POSE)
@@ -216,6 +222,7 @@ def test_rotation_does_not_disturb_the_tip(turning, straight):
     assert gap.max() < 0.003
 
 
+@pytest.mark.slow
 def test_first_guess_gains_balance_but_track_clearly_worse(turning):
     sluggish = run(11.0, {**SQUARE, "w": TURNING}, overrides=FIRST_GUESS)
     control = sluggish.blocks["control.pendulum.control"]
@@ -229,31 +236,38 @@ def test_first_guess_gains_balance_but_track_clearly_worse(turning):
 
 
 # ---- determinism, rod removed, other rate ------------------------------------------------------
-def test_the_same_run_twice_is_bit_identical():
-    path = {**SQUARE, "w": TURNING}
-    tap = {"start": 1.5, "angle": [0.05, 0.05]}
-    a, b = run(3.0, path, tap), run(3.0, path, tap)      # start-up included
+@pytest.mark.slow
+def test_the_same_run_twice_is_bit_identical(turning):
+    # the first 6 s of `turning` again, start-up included: the same ticks, bit for bit (and
+    # the run's length changes none of them)
+    again = run(3.0, {**SQUARE, "w": TURNING})
     for name in RECORD:
-        assert np.array_equal(a.result.signal(name)[1], b.result.signal(name)[1]), name
-        assert np.array_equal(a.result.stamps(name), b.result.stamps(name)), name
-    assert [str(c) for c in a.blocks["safety"].log] == [str(c) for c in b.blocks["safety"].log]
-    other_seed = run(3.0, path, tap, overrides={"hall": {"noise": 0.5, "seed": 2}})
-    assert not np.array_equal(a.signal(COMMAND)[1], other_seed.signal(COMMAND)[1])
+        n = len(again.result.stamps(name))
+        assert n == 6001, name                          # every tick of the 1 kHz domain
+        assert np.array_equal(turning.result.signal(name)[1][:n], again.result.signal(name)[1]), name
+        assert np.array_equal(turning.result.stamps(name)[:n], again.result.stamps(name)), name
+    assert [str(c) for c in turning.blocks["safety"].log if c.t <= 6.0] == \
+        [str(c) for c in again.blocks["safety"].log]
+    # another seed of the board's noise: another run, from the first ticks of balancing on
+    other_seed = run(0.5, {**SQUARE, "w": TURNING}, overrides={"hall": {"noise": 0.5, "seed": 2}})
+    n = len(other_seed.signal(COMMAND)[1])
+    assert not np.array_equal(again.signal(COMMAND)[1][:n], other_seed.signal(COMMAND)[1])
 
 
 PRESENT = "control.pendulum.hall.rod_present"
 
 
-@cache
-def rod_removed():
-    """Balancing for 3 s, then the rod is taken away (shared with tests/test_sim_safety.py)."""
+def rod_removed_run():
+    """Balancing for 3 s, then the rod is taken away: the session's `rod_removed` (conftest),
+    shared with tests/test_sim_safety.py."""
     return run(4.0, AT_REST, overrides={"rod": {"placed_at": T_B, "removed_at": T_B + 3.0}},
                record=[PRESENT, COMMAND, "plant.twist", "safety.level", DUTY_A, DUTY_B,
                        "plant.voltage", "relay.power"])
 
 
-def test_rod_removed_while_balancing_the_command_goes_to_zero_and_the_motors_off():
-    result = rod_removed()
+@pytest.mark.slow
+def test_rod_removed_while_balancing_the_command_goes_to_zero_and_the_motors_off(rod_removed):
+    result = rod_removed
     t, rod_present = result.signal(PRESENT)
     _, command = result.signal(COMMAND)
     gone = t >= 3.0
@@ -270,6 +284,7 @@ def test_rod_removed_while_balancing_the_command_goes_to_zero_and_the_motors_off
     assert np.abs(twist[t > 3.5]).max() < 0.01                   # and the robot stopped
 
 
+@pytest.mark.slow
 def test_without_anti_windup_the_tap_topples_the_rod_and_the_robot_stops():
     # velocity_window off: the tap's command (~1.8 m/s within 20 ms) saturates the drive at
     # its torque limit (~13.7 m/s^2), the command runs away from the robot and the rod falls;
@@ -287,6 +302,7 @@ def test_without_anti_windup_the_tap_topples_the_rod_and_the_robot_stops():
     assert result.blocks["scenario"].summary()["max excursion [m]"] < 0.2
 
 
+@pytest.mark.slow
 def test_the_same_graph_balances_at_the_robots_400Hz():
     # only the rate changes (4.3.1: the robot runs at 400 Hz); every gain is in Hz, 1/s or s
     result = run(10.0, {**SQUARE, "w": TURNING}, overrides={"rate": "400Hz"})

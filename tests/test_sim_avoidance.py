@@ -80,12 +80,12 @@ def fell(result):
 
 # ---- the file's own scenario ----------------------------------------------------------------
 @pytest.fixture(scope="module")
-def default():
-    result = simulate(GRAPH, record=RECORD)           # 23 s: tap, square, turning
-    assert result.error is None, result.error
-    return result
+def default(sim_everything):
+    """23 s: tap, square, turning (the session's run, every output recorded: RECORD too)."""
+    return sim_everything
 
 
+@pytest.mark.slow
 def test_default_run_balances_near_the_boxes_and_reports_the_clearance(default):
     assert not fell(default)
     block = default.blocks["clearance"]
@@ -117,6 +117,7 @@ def wall(wall_world):
     return run(wall_world, 10.0)
 
 
+@pytest.mark.slow
 def test_balancing_into_a_wall_the_robot_stops_short_of_r(wall, wall_world):
     t, level = wall.signal(LEVEL)
     assert np.all(level[t >= T_B + 0.01] == 440)        # balancing all the way
@@ -145,6 +146,7 @@ def box_world(tmp_path_factory):
     return write_world(tmp_path_factory, "box", BOX)
 
 
+@pytest.mark.slow
 def test_balancing_past_a_box_corner_it_slides_round_fig_66(box_world):
     result = run(box_world, 15.0)
     assert not fell(result)
@@ -160,6 +162,7 @@ def test_balancing_past_a_box_corner_it_slides_round_fig_66(box_world):
 
 
 # ---- without the rod: driving, distances from the robot centre ------------------------------
+@pytest.mark.slow
 def test_driving_without_the_rod_into_the_wall_stops_short_of_r(wall_world):
     result = run(wall_world, 9.0, rod={"placed_at": "1000s", "removed_at": None})
     t, level = result.signal(LEVEL)
@@ -172,6 +175,7 @@ def test_driving_without_the_rod_into_the_wall_stops_short_of_r(wall_world):
 
 
 # ---- why the distances are the tip setpoint's, and V_max 1 m/s --------------------------------
+@pytest.mark.slow
 def test_the_rejected_alternatives(wall_world):
     # (1) the tip's command limited by the base's distance (commanded_point held at the
     # centre) with the thesis's V_max = 2 m/s: braking the rod makes the base lead the

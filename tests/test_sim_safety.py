@@ -5,7 +5,7 @@ The operator panel's script (graphs/sim.yaml `operator`) starts the software, re
 e-stop, the three steering axes are homed by the levels' entry actions, approval lets the
 robot drive, the rod put on at T_B starts the balancing. Runs: one to 1 s into the
 balancing with the e-stop opened then (5.3 s simulated, shared by the tests below), the
-rod-removal run of tests/test_sim.py (shared), and `blockflow run` for 3.1 s.
+rod-removal run of tests/test_sim.py (the session's, tests/conftest.py), and `blockflow run` for 3.1 s.
 """
 
 import math
@@ -17,7 +17,9 @@ import yaml
 from blockflow.cli import format_summary, main
 from blockflow.blocks.omnimobot.robot import HOMING_SENSOR_ANGLES
 from blockflow.run import simulate
-from test_sim import GRAPH, ODOMETRY, PRESENT, T_B, rod_removed
+from test_sim import GRAPH, ODOMETRY, PRESENT, T_B
+
+pytestmark = pytest.mark.slow                  # every test here is on a run of graphs/sim.yaml
 
 with open(GRAPH) as file:
     SCRIPT = yaml.safe_load(file)["params"]["operator"]   # the graph's own operator
@@ -168,8 +170,8 @@ def test_the_relay_cuts_the_motor_power_when_the_watchdog_stops(estop):
 
 
 # ---- rod removed while balancing (the run of tests/test_sim.py) ---------------------------------
-def test_rod_removed_while_balancing_ready_with_the_motors_off():
-    run = rod_removed()
+def test_rod_removed_while_balancing_ready_with_the_motors_off(rod_removed):
+    run = rod_removed
     log = changes(run.result)
     assert log[9:] == [("Drive_joystick_Pendulum", "Ready", "Rod_removed", "input rod_present",
                         pytest.approx(T_B + 3.0, abs=1e-9))]

@@ -1,0 +1,39 @@
+"""Simulation runs shared by several test files: each runs once per session.
+
+- `sim_everything`: graphs/sim.yaml exactly as the file says (23 s: the tap, the square while
+  turning), every output of every block recorded (tests/data/make_sim_reference.py, as for
+  the stored reference run). Shared by tests/test_reference_run.py (the reference run) and
+  tests/test_sim_avoidance.py (the file's own scenario).
+- `rod_removed`: graphs/sim.yaml balancing for 3 s, then the rod taken away. Shared by
+  tests/test_sim.py and tests/test_sim_safety.py.
+
+Runs used by one file only stay there, in module-scoped fixtures. Marks (pyproject.toml):
+`slow` for a test or fixture of about a second or more here, `wall` for a test waiting on
+the wall clock (a run with clock 'wall', a subprocess); every test runs by default, so
+`python -m pytest -m "not slow and not wall"` is the quick loop while editing.
+"""
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SIM_GRAPH = str(ROOT / "graphs" / "sim.yaml")
+
+
+@pytest.fixture(scope="session")
+def sim_everything():
+    """graphs/sim.yaml as it stands, every output of every block recorded."""
+    from tests.data.make_sim_reference import record_everything
+
+    result = record_everything(SIM_GRAPH)
+    assert result.error is None, result.error
+    return result
+
+
+@pytest.fixture(scope="session")
+def rod_removed():
+    """Balancing for 3 s, then the rod is taken away (4 s of balancing)."""
+    from test_sim import rod_removed_run
+
+    return rod_removed_run()
