@@ -83,6 +83,8 @@ def build(loaded: LoadedGraph, *, safety: bool = True, stamps_per_block: bool = 
     of `blockflow.stamps`, which the tests hold the planned per-domain path to)."""
     problems = Problems()
     problems.items.extend(loaded.problems)
+    if safety and loaded.safety is not None:
+        problems.items.extend(loaded.safety.problems)    # the levels file, its references
     domains = _domains(loaded, problems)
     nodes = _nodes(loaded, domains, problems)
     connections = _connect(nodes, problems)
@@ -94,9 +96,9 @@ def build(loaded: LoadedGraph, *, safety: bool = True, stamps_per_block: bool = 
     _check_domains(nodes, connections, problems)
     problems.raise_if_any()
     plan = None
-    if safety and loaded.safety_path:
-        from .safety import prepare      # checks the levels file against the graph
-        plan = prepare(loaded.safety_path, nodes, connections, shapes, domains)
+    if safety and loaded.safety is not None:
+        from .safety.plan import prepare      # checks the levels file against the graph
+        plan = prepare(loaded.safety, nodes, connections, shapes, domains)
     graph, connected = _instantiate(loaded, nodes, connections, shapes, domains, deps, problems,
                                     plan.gates if plan else {})
     problems.raise_if_any()

@@ -5,6 +5,8 @@
 - `type: subsystem` blocks include another file, nested to any depth; their blocks are
   flattened under the subsystem's name (`robot_control.inverse_jacobi`). Inside a subsystem
   file, `in.NAME` is an exposed input; `outputs: {NAME: block.port}` are its outputs.
+- The graph's `safety:` file is read with the graph; the block outputs its inputs name are
+  resolved here like every other reference (a flattened name, or as the top file names it).
 - Every problem carries the file:line:col where it was written; all are reported at once.
 """
 
@@ -71,6 +73,19 @@ class FlatBlock:
 
 
 @dataclass
+class LoadedSafety:
+    """The levels file a graph names with `safety:`, read and resolved with the graph."""
+
+    path: str
+    levels: Any
+    """The validated `blockflow.safety.spec.Levels`; None when the file has problems."""
+    inputs: dict[str, Source] = field(default_factory=dict)
+    """Safety input name → the leaf block output it reads (only the resolved ones)."""
+    problems: list[Problem] = field(default_factory=list)
+    """The file's own problems and its bad references; `graph.build` reports them."""
+
+
+@dataclass
 class LoadedGraph:
     path: str
     doc: Doc
@@ -81,6 +96,7 @@ class LoadedGraph:
     problems: list[Problem] = field(default_factory=list)
     """Problems that still let the graph be checked further (bad references …)."""
     scope: "Scope | None" = field(default=None, repr=False)
+    safety: LoadedSafety | None = None
 
     def resolve(self, reference: str) -> Source:
         """'block.port' as the top file names it (a subsystem's exposed output too) → the
@@ -252,13 +268,37 @@ def load(path: str, overrides: dict[str, Any] | None = None) -> LoadedGraph:
         source = resolve_source(top, text, top.doc.mark(("record", i)), problems)
         if source is not None:
             record.append(source)
-    safety = None
+    safety_path = safety = None
     if top.spec.safety:
-        safety = os.path.normpath(os.path.join(os.path.dirname(path), top.spec.safety))
-        if not os.path.isfile(safety):
+        safety_path = os.path.normpath(os.path.join(os.path.dirname(path), top.spec.safety))
+        if not os.path.isfile(safety_path):
             raise ConfigError([*problems.items, Problem(top.doc.mark(("safety",)),
-                                                        f"safety file not found: {safety}")])
-    return LoadedGraph(path, top.doc, top.spec, blocks, record, safety, problems.items, top)
+                                                        f"safety file not found: {safety_path}")])
+        safety = _load_safety(safety_path, top, blocks)
+    return LoadedGraph(path, top.doc, top.spec, blocks, record, safety_path, problems.items, top,
+                       safety)
+
+
+def _load_safety(path: str, top: Scope, blocks: dict[str, FlatBlock]) -> LoadedSafety:
+    """Read the levels file and resolve the outputs its inputs read: a flattened block name
+    (`control.odometry.pose`) as is, else as the top file names it (`control.pose`). The
+    indices (`port[i]`), output targets and entry actions are checked by the safety plan."""
+    from .safety.spec import load_levels      # only graphs with a safety file import it
+    try:
+        levels = load_levels(path)
+    except ConfigError as error:
+        return LoadedSafety(path, None, problems=list(error.problems))
+    problems = Problems()
+    inputs = {}
+    for name, ref in levels.inputs.items():
+        text = f"{ref.block}.{ref.port}"
+        if ref.block in blocks:
+            inputs[name] = Source(ref.block, ref.port, ref.mark, text)
+            continue
+        source = resolve_source(top, text, ref.mark, problems, what=f"input '{name}'")
+        if source is not None:
+            inputs[name] = source
+    return LoadedSafety(path, levels, inputs, problems.items)
 
 
 def _collect(scope: Scope, into: dict[str, FlatBlock], problems: Problems) -> None:
@@ -367,10 +407,12 @@ def _deep_merge(into: dict, update: dict) -> None:
 
 
 def resolve_source(scope: Scope, text: str, mark: Mark, problems: Problems,
-                   _depth: int = 0) -> Source | None:
-    """'block.port' in `scope` → the leaf block and port that produce it."""
+                   _depth: int = 0, what: str | None = None) -> Source | None:
+    """'block.port' in `scope` → the leaf block and port that produce it. A problem's message
+    starts with `what` (e.g. "input 'ok'"), else with the reference itself."""
+    label = what or f"'{text}'"
     if _depth > 64:
-        problems.add(mark, f"'{text}': subsystem ports refer to each other in a circle")
+        problems.add(mark, f"{label}: subsystem ports refer to each other in a circle")
         return None
     if not isinstance(text, str) or "." not in text:
         problems.add(mark, f"'{text}' is not a 'block.port' reference")
@@ -395,12 +437,12 @@ def resolve_source(scope: Scope, text: str, mark: Mark, problems: Problems,
     if name in scope.subsystems:
         child = scope.subsystems[name]
         if port not in child.spec.outputs:
-            problems.add(mark, f"'{text}': subsystem '{name}' has no output '{port}'"
+            problems.add(mark, f"{label}: subsystem '{name}' has no output '{port}'"
                                f"{did_you_mean(port, child.spec.outputs)}; "
                                f"it exposes: {', '.join(child.spec.outputs) or 'none'}")
             return None
         inner_mark = child.doc.mark(("outputs", port))
         return resolve_source(child, child.spec.outputs[port], inner_mark, problems, _depth + 1)
     local = [n[len(scope.prefix):] for n in scope.leaves] + list(scope.subsystems)
-    problems.add(mark, f"'{text}': no block '{name}'{did_you_mean(name, local)}")
+    problems.add(mark, f"{label}: no block '{name}'{did_you_mean(name, local)}")
     return None

@@ -1,12 +1,8 @@
-"""The safety system at run time: checks inputs, switches levels, gates outputs.
+"""The safety system at run time: every tick it checks inputs, switches levels, writes the
+gated outputs and logs what it did.
 
-Building (called by `graph.build` when a graph says `safety: levels.yaml`):
-`prepare(path, …)` validates the levels file against the graph (blocks, ports, shapes,
-domains, actions) and makes one gate Signal per targeted block input, which the builder binds
-to that input in place of its producer's Signal; `SafetyPlan.attach(graph)` then creates the
-`SafetySystem` (a Block named `safety`, recordable as `safety.level` and `safety.OUTPUT`)
-and the builder orders its step after the producers of its checked inputs and gated sources
-and before the consumers of its gates.
+`SafetySystem` is a Block named `safety` that steps in its domain like any other; it gets
+its levels bound to Signals and block methods from the build-time plan (`plan`).
 
 Every tick of its domain `step(t)`:
 1. collects the events raised since the last tick, in this order of priority:
@@ -31,21 +27,22 @@ same tick, before any consumer of the gates runs.
 
 from __future__ import annotations
 
-import inspect
 import sys
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..block import Block
-from ..digraph import Digraph, shortest_path
-from ..errors import Problems, did_you_mean
-from ..load import resolve_source
+from ..errors import did_you_mean
 from ..signal import Signal
 from ..units import to_ns
-from .spec import Level, Levels, SourceRef, load_levels
+from .spec import Level
+
+if TYPE_CHECKING:
+    from .plan import SafetyPlan
 
 NAME = "safety"
 """The safety system's block name: record `safety.level` or `safety.<output>`."""
@@ -79,285 +76,16 @@ class IgnoredEvent:
         return f"{self.t:10.4f} s  {self.event} ({self.origin}) ignored in {self.level}: {self.reason}"
 
 
-# ---- building ---------------------------------------------------------------------------
 
-@dataclass
-class _Gate:
-    name: str
-    signal: Signal
-    shape: tuple
-    target: tuple[str, str] | None        # (consumer block, input port)
-    source: tuple[str, str] | None        # the graph's own producer of that input (for leave)
+# ---- the levels as the tick reads them ------------------------------------------------
 
+class CompiledLevel:
+    """A level bound to the graph (by `plan`): its checks (Signal, index, expected value,
+    event, origin), the writes of its outputs (kind, value, gate Signal, source Signal), the
+    levels its events lead to, its entry actions (text, bound method, args, kwargs)."""
 
-@dataclass
-class SafetyPlan:
-    levels: Levels
-    domain: str
-    inputs: dict[str, SourceRef]
-    """Input name → the (flat) block output it reads."""
-    gates: dict[tuple[str, str], Signal]
-    """(consumer block, input port) → the gate Signal to bind in place of its producer's."""
-    outputs: dict[str, _Gate]
-    reads: set[str]
-    feeds: set[str]
-
-    def attach(self, graph) -> "SafetySystem":
-        """Create the SafetySystem for the instantiated graph (before ordering)."""
-        system = SafetySystem(self, graph)
-        graph.safety = system
-        graph.blocks[NAME] = system
-        graph.domain_of[NAME] = self.domain
-        deps = graph.dependencies
-        deps.add_node(NAME, index=len(deps), domain=self.domain)
-        for name, ref in self.inputs.items():
-            deps.add_edge(ref.block, NAME, src_port=ref.port, dst_port=name, mark=ref.mark)
-        for gate in self.outputs.values():
-            if gate.source is not None:
-                deps.add_edge(gate.source[0], NAME, src_port=gate.source[1], dst_port=gate.name,
-                              mark=self.levels.mark("outputs", gate.name))
-            if gate.target is not None:
-                deps.add_edge(NAME, gate.target[0], src_port=gate.name, dst_port=gate.target[1],
-                              mark=self.levels.mark("outputs", gate.name))
-        problems = Problems()
-        for name, block in graph.blocks.items():    # e.g. an operator_panel with a script
-            hook = getattr(block, "attach_safety", None)
-            if hook is None or block is system:
-                continue
-            try:
-                hook(system)
-            except ValueError as error:
-                flat = graph.loaded.blocks.get(name)
-                mark = flat.mark("params") if flat is not None else self.levels.mark("levels")
-                problems.add(mark, str(error))
-        problems.raise_if_any()
-        return system
-
-
-def prepare(path: str, nodes: dict, connections: list, shapes: dict, domains: dict) -> SafetyPlan:
-    """Load the levels file and check it against the graph's blocks (graph.build's stage
-    data: `nodes` name → _Node, `connections` (dst, port, Source), output `shapes`)."""
-    levels = load_levels(path)
-    problems = Problems()
-    if NAME in nodes:
-        problems.add(nodes[NAME].flat.key_mark(), f"block name '{NAME}' is reserved for the "
-                                                  f"safety system ({path}); rename the block")
-    domain = levels.domain
-    if domain is None:
-        if len(domains) == 1:
-            domain = next(iter(domains))
-        else:
-            problems.add(levels.mark("levels"), f"the graph has several time domains "
-                                                f"({', '.join(domains)}); give the safety system's "
-                                                f"with 'domain:'")
-    elif domain not in domains:
-        problems.add(levels.domain_mark, f"domain: the graph has no time domain '{domain}'"
-                                            f"{did_you_mean(domain, domains)}; declared: {', '.join(domains)}")
-    problems.raise_if_any()
-    feeds_of = {(dst, port): source for dst, port, source in connections}
-    reads: set[str] = set()
-
-    def block_of(ref: SourceRef, what: str):
-        node = nodes.get(ref.block)
-        if node is None:
-            problems.add(ref.mark, f"{what}: no block '{ref.block}'{did_you_mean(ref.block, nodes)}")
-            return None
-        if node.domain != domain:
-            problems.add(ref.mark, f"{what}: block '{ref.block}' runs in domain '{node.domain}', the "
-                                   f"safety system in '{domain}'; pass the value through a transition")
-            return None
-        return node
-
-    inputs: dict[str, SourceRef] = {}
-    for name, ref in levels.inputs.items():
-        what = f"input '{name}'"
-        ref = _resolve(ref, nodes)
-        node = block_of(ref, what)
-        if node is None:
-            continue
-        ports = [p.name for p in node.outputs]
-        if ref.port not in ports:
-            problems.add(ref.mark, f"{what}: block '{ref.block}' ({node.flat.spec.type}) has no output "
-                                   f"'{ref.port}'{did_you_mean(ref.port, ports)}; outputs: {', '.join(ports)}")
-            continue
-        shape = shapes.get((ref.block, ref.port))
-        if shape is not None:
-            _check_index(ref, tuple(shape), what, problems)
-        reads.add(ref.block)
-        inputs[name] = ref
-
-    outputs: dict[str, _Gate] = {}
-    gates: dict[tuple[str, str], Signal] = {}
-    feeds: set[str] = set()
-    for name in levels.outputs:
-        gate = _output(name, levels, nodes, feeds_of, shapes, block_of, problems)
-        if gate is None:
-            continue
-        if gate.target is not None:
-            if gate.target in gates:
-                other = next(o for o, g in outputs.items() if g.target == gate.target)
-                problems.add(levels.output_targets[name].mark,
-                             f"output '{name}': input '{'.'.join(gate.target)}' is already driven "
-                             f"by output '{other}'")
-                continue
-            gates[gate.target] = gate.signal
-            feeds.add(gate.target[0])
-        if gate.source is not None:
-            reads.add(gate.source[0])
-        outputs[name] = gate
-    _check_actions(levels, nodes, problems)
-    problems.raise_if_any()
-    _check_loops(inputs, levels, nodes, connections, outputs, problems)
-    problems.raise_if_any()
-    start = levels.levels[levels.start]
-    for gate in outputs.values():       # safe values before the first tick
-        rule = start.outputs[gate.name]
-        if rule.kind == "value":
-            _write_value(gate.signal, rule.value)
-    return SafetyPlan(levels, domain, inputs, gates, outputs, reads, feeds)
-
-
-def _resolve(ref: SourceRef, nodes: dict) -> SourceRef:
-    """A flat block name as is; otherwise 'subsystem.output' as the graph file would read it."""
-    if ref.block in nodes or not nodes:
-        return ref
-    scope = next(iter(nodes.values())).flat.scope
-    while scope is not None and scope.parent is not None:
-        scope = scope.parent
-    if scope is None:
-        return ref
-    source = resolve_source(scope, f"{ref.block}.{ref.port}", ref.mark, Problems())
-    return ref if source is None else SourceRef(source.block, source.port, ref.index, ref.mark)
-
-
-def _check_index(ref: SourceRef, shape: tuple, what: str, problems: Problems) -> None:
-    if ref.index is None and shape != ():
-        problems.add(ref.mark, f"{what}: '{ref.block}.{ref.port}' has shape {shape}; a safety input is "
-                               f"a scalar: pick one element, e.g. '{ref.block}.{ref.port}[0]'")
-    elif ref.index is not None and (len(shape) != 1 or ref.index >= shape[0]):
-        problems.add(ref.mark, f"{what}: index [{ref.index}] does not fit '{ref.block}.{ref.port}' "
-                               f"of {'scalar' if shape == () else f'shape {shape}'}")
-
-
-def _output(name, levels: Levels, nodes, feeds_of, shapes, block_of, problems) -> _Gate | None:
-    what = f"output '{name}'"
-    ref = levels.output_targets[name]
-    rules = {level.name: level.outputs[name] for level in levels.levels.values()}
-    target = source = None
-    if ref is None:
-        shapes_given = {np.shape(r.value) for r in rules.values() if r.kind == "value"}
-        shape = max(shapes_given, key=len) if shapes_given else ()
-        for level, rule in rules.items():
-            if rule.kind == "leave":
-                problems.add(rule.mark, f"level '{level}': {what} has no target, so there is no "
-                                        f"graph signal to leave it to")
-                return None
-    else:
-        node = block_of(ref, what)
-        if node is None:
-            return None
-        specs = {p.name: p for p in node.inputs}
-        port = specs.get(ref.port)
-        if port is None:
-            problems.add(ref.mark, f"{what}: block '{ref.block}' ({node.flat.spec.type}) has no input "
-                                   f"'{ref.port}'{did_you_mean(ref.port, specs)}; inputs: {', '.join(specs) or 'none'}")
-            return None
-        if node.cls.transition:
-            problems.add(ref.mark, f"{what}: '{ref.block}' is a transition; gate the input of a block "
-                                   f"in domain '{node.domain}' instead")
-            return None
-        feed = feeds_of.get((ref.block, ref.port))
-        if feed is not None:
-            source = (feed.block, feed.port)
-        shape = port.shape
-        if shape is None:
-            shape = shapes.get(source) if source else np.shape(port.default)
-        shape = tuple(shape) if shape is not None else ()
-        target = (ref.block, ref.port)
-        for level, rule in rules.items():
-            if rule.kind == "leave" and source is None:
-                problems.add(rule.mark, f"level '{level}': {what}: input '{ref.block}.{ref.port}' is not "
-                                        f"connected in the graph, so there is nothing to leave it to")
-                return None
-    for level, rule in rules.items():
-        if rule.kind == "toggle" and shape != ():
-            problems.add(rule.mark, f"level '{level}': {what}: toggle needs a scalar, the target has "
-                                    f"shape {shape}")
-            return None
-        if rule.kind == "value" and np.shape(rule.value) not in ((), shape):
-            problems.add(rule.mark, f"level '{level}': {what}: value of shape {np.shape(rule.value)} does "
-                                    f"not fit the target's shape {shape}")
-            return None
-    return _Gate(name, Signal(f"{NAME}.{name}", shape), shape, target, source)
-
-
-def _check_actions(levels: Levels, nodes, problems: Problems) -> None:
-    for level in levels.levels.values():
-        for action in level.entry:
-            where = f"level '{level.name}': entry action '{action.block}.{action.name}'"
-            block, alias_mark = levels.blocks.get(action.block, (action.block, None))
-            node = nodes.get(block)
-            if node is None:
-                if alias_mark is not None:
-                    problems.add(alias_mark, f"blocks: '{action.block}' (for {where}): no block "
-                                             f"'{block}'{did_you_mean(block, nodes)}")
-                else:
-                    problems.add(action.mark, f"{where}: no block '{block}'"
-                                              f"{did_you_mean(block, nodes)}")
-                continue
-            actions = node.cls.actions()
-            if action.name not in actions:
-                problems.add(action.mark, f"{where}: block '{block}' ({node.flat.spec.type}) has "
-                                          f"no action '{action.name}'{did_you_mean(action.name, actions)}; "
-                                          f"actions: {', '.join(sorted(actions))}")
-                continue
-            try:
-                inspect.signature(actions[action.name]).bind(None, *action.args, **action.kwargs)
-            except TypeError as error:
-                params = list(inspect.signature(actions[action.name]).parameters)[1:]
-                problems.add(action.mark, f"{where}: {error}; it takes ({', '.join(params)})")
-
-
-def _check_loops(inputs, levels: Levels, nodes, connections, outputs: dict[str, _Gate],
-                 problems) -> None:
-    """A gated consumer that (through blocks without state) feeds a signal the safety system
-    reads would need its own output before it is computed: an algebraic loop."""
-    ordering = Digraph()
-    for dst, port, source in connections:
-        if nodes[dst].cls.feedthrough and not nodes[dst].cls.transition:
-            ordering.add_edge(source.block, dst)
-    read_from = {ref.block: f"input '{name}'" for name, ref in inputs.items()}
-    for gate in outputs.values():
-        if gate.source is not None:
-            read_from.setdefault(gate.source[0], f"output '{gate.name}' (its graph source)")
-    for gate in outputs.values():
-        if gate.target is None or not nodes[gate.target[0]].cls.feedthrough:
-            continue
-        consumer = gate.target[0]
-        for producer, what in read_from.items():
-            path = [consumer] if consumer == producer else shortest_path(ordering, consumer, producer)
-            if path is not None:
-                problems.add(levels.output_targets[gate.name].mark,
-                             f"output '{gate.name}': algebraic loop through the safety system: it "
-                             f"drives '{consumer}', and {' -> '.join(path)} feeds its {what}; put a "
-                             f"block with state (unit_delay) on the way")
-                return
-
-
-def _write_value(signal: Signal, value) -> None:
-    if signal.shape == ():
-        signal.value = float(value)
-    else:
-        signal.value[...] = value
-
-
-# ---- running ---------------------------------------------------------------------------
-
-class _Compiled:
-    """A level prepared for the tick: checks and writers resolved to Signals."""
-
-    __slots__ = ("level", "name", "number", "label", "checks", "writers", "accepts", "entry",
-                 "timeout_ns", "timeout_event")
+    __slots__ = ("level", "name", "number", "label", "checks", "writes", "writers", "accepts",
+                 "entry", "timeout_ns", "timeout_event")
 
     def __init__(self, level: Level):
         self.level = level
@@ -365,21 +93,32 @@ class _Compiled:
         self.number = float(level.number)
         self.label = f"{level.name} ({level.number})"
         self.checks: list = []
+        self.writes: list = []
         self.writers: list = []
-        self.accepts: dict[str, _Compiled] = {}
+        """The per-tick write of every output (made from `writes` by the SafetySystem)."""
+        self.accepts: dict[str, CompiledLevel] = {}
         self.entry: list = []
         self.timeout_ns = None if level.timeout is None else to_ns(level.timeout[0])
         self.timeout_event = None if level.timeout is None else level.timeout[1]
 
+
+def write_value(signal: Signal, value) -> None:
+    if signal.shape == ():
+        signal.value = float(value)
+    else:
+        signal.value[...] = value
+
+
+# ---- the running system -----------------------------------------------------------------
 
 class SafetySystem(Block):
     """Declared safety levels, run every tick of its domain (see the module docstring)."""
 
     type_name = NAME
 
-    def __init__(self, plan: SafetyPlan, graph):
-        domain = graph.domains[plan.domain]
-        super().__init__(NAME, None, domain.period)
+    def __init__(self, plan: SafetyPlan, period: float, inputs: dict[str, tuple[Signal, int | None]],
+                 levels: dict[str, CompiledLevel]):
+        super().__init__(NAME, None, period)
         self.plan = plan
         self.levels = plan.levels
         self.domain = plan.domain
@@ -389,17 +128,11 @@ class SafetySystem(Block):
         self.level_signal = Signal(f"{NAME}.level", ())
         self.output_signals = [self.level_signal] + [g.signal for g in plan.outputs.values()]
         self.gates = {name: g.signal for name, g in plan.outputs.items()}
-        problems = Problems()
-        self._inputs = {}
-        for name, ref in plan.inputs.items():
-            signal = graph.signal(f"{ref.block}.{ref.port}")
-            _check_index(ref, signal.shape, f"input '{name}'", problems)
-            self._inputs[name] = (signal, ref.index)
-        problems.raise_if_any()
-        self.input_signals = [s for s, _ in self._inputs.values()]
-        self._compiled = {name: _Compiled(level) for name, level in plan.levels.levels.items()}
-        for compiled in self._compiled.values():
-            self._compile(compiled, graph)
+        self.input_signals = [s for s, _ in inputs.values()]
+        self._compiled = levels
+        for level in levels.values():
+            level.writers = [_writer(kind, value, gate, source, self)
+                             for kind, value, gate, source in level.writes]
         self.on_level_change: Callable[[LevelChange], None] | None = None
         """Called (from the domain's thread) after every level change; the CLI prints it."""
         self.on_ignored: Callable[[IgnoredEvent], None] | None = None
@@ -407,23 +140,6 @@ class SafetySystem(Block):
         self._faults: deque[str] = deque()
         self._streaks: dict[str, list[int]] = {}
         self.reset()
-
-    # ---- compile ----------------------------------------------------------------------
-    def _compile(self, compiled: _Compiled, graph) -> None:
-        level = compiled.level
-        for name, check in level.checks.items():
-            if check is not None:
-                signal, index = self._inputs[name]
-                compiled.checks.append((signal, index, check.expect, check.event, f"input {name}"))
-        for name, gate in self.plan.outputs.items():
-            rule = level.outputs[name]
-            source = graph.signal(".".join(gate.source)) if gate.source else None
-            compiled.writers.append(_writer(rule.kind, rule.value, gate.signal, source, self))
-        compiled.accepts = {event: self._compiled[target] for event, target in level.events.items()}
-        for action in level.entry:
-            block = self.levels.blocks.get(action.block, (action.block, None))[0]
-            method = getattr(graph.blocks[block], action.name)
-            compiled.entry.append((str(action), method, action.args, action.kwargs))
 
     # ---- state -------------------------------------------------------------------------
     def reset(self) -> None:
@@ -443,7 +159,7 @@ class SafetySystem(Block):
         self.level_signal.value = self.level.number
         for name, gate in self.plan.outputs.items():     # the start level's values, else 0
             rule = self.level.level.outputs[name]
-            _write_value(gate.signal, rule.value if rule.kind == "value" else 0.0)
+            write_value(gate.signal, rule.value if rule.kind == "value" else 0.0)
 
     @property
     def level_name(self) -> str:
@@ -579,7 +295,7 @@ class SafetySystem(Block):
         if raised:
             self._apply(level, raised, internal, t)
 
-    def _apply(self, level: _Compiled, raised: list, internal: int, t: int) -> None:
+    def _apply(self, level: CompiledLevel, raised: list, internal: int, t: int) -> None:
         """`raised[:internal]`: fault, check, timeout; the rest came from outside."""
         winner = None
         for i, (event, origin) in enumerate(raised):
@@ -605,14 +321,14 @@ class SafetySystem(Block):
         if self.on_ignored is not None:
             _call(self.on_ignored, item)
 
-    def _change(self, source: _Compiled, target: _Compiled, event: str, origin: str, t: int) -> None:
+    def _change(self, source: CompiledLevel, target: CompiledLevel, event: str, origin: str, t: int) -> None:
         change = LevelChange(t * 1e-9, source.label, target.label, event, origin)
         self.log.append(change)
         self._enter(target, t)
         if self.on_level_change is not None:
             _call(self.on_level_change, change)
 
-    def _enter(self, level: _Compiled, t: int) -> None:
+    def _enter(self, level: CompiledLevel, t: int) -> None:
         self.level = level
         self._entered_ns = t
         for text, method, args, kwargs in level.entry:

@@ -26,7 +26,7 @@ simulated one.
 
 `load_levels(path)` returns a validated `Levels`; every problem is a ConfigError with
 file:line:col. Names of blocks, ports and actions are checked later, against a graph
-(`runtime.prepare`).
+(`plan.prepare`).
 """
 
 from __future__ import annotations
