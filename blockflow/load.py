@@ -292,10 +292,14 @@ def _load_safety(path: str, top: Scope, blocks: dict[str, FlatBlock]) -> LoadedS
     inputs = {}
     for name, ref in levels.inputs.items():
         text = f"{ref.block}.{ref.port}"
+        what = f"input '{name}'"
         if ref.block in blocks:
             inputs[name] = Source(ref.block, ref.port, ref.mark, text)
             continue
-        source = resolve_source(top, text, ref.mark, problems, what=f"input '{name}'")
+        if "." in ref.block:        # a flattened name ('block.port' names have one dot)
+            problems.add(ref.mark, f"{what}: no block '{ref.block}'{did_you_mean(ref.block, blocks)}")
+            continue
+        source = resolve_source(top, text, ref.mark, problems, what=what)
         if source is not None:
             inputs[name] = source
     return LoadedSafety(path, levels, inputs, problems.items)

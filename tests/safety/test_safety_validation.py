@@ -236,6 +236,54 @@ def test_subsystem_outputs_can_be_named_as_in_the_graph(tmp_path):
     assert build_file(str(folder / "graph.yaml")).safety.plan.inputs["ok"].port == "ok"
 
 
+INNER = """\
+blockflow: 1
+outputs: {present: sensor.ok}
+blocks:
+  sensor: {type: safety_test_signals, params: {values: {ok: 1}}}
+"""
+
+
+@pytest.mark.parametrize("source,expected", [
+    ("pendulum.presnt", "levels.yaml:5:16: input 'ok': subsystem 'pendulum' has no output "
+                        "'presnt' (did you mean 'present'?); it exposes: present"),
+    ("pendulum.sensr.ok", "levels.yaml:5:16: input 'ok': no block 'pendulum.sensr' (did you "
+                          "mean 'pendulum.sensor'?)"),
+])
+def test_bad_references_into_subsystems(tmp_path, source, expected):
+    (tmp_path / "inner.yaml").write_text(INNER)
+    graph = GRAPH + "  pendulum: {type: subsystem, file: inner.yaml, domain: control}\n"
+    write(tmp_path, LEVELS.replace("ok: {source: src.ok}", f"ok: {{source: {source}}}"), graph)
+    with pytest.raises(ConfigError) as info:
+        build_file(str(tmp_path / "graph.yaml"))
+    assert expected in str(info.value).replace(str(tmp_path) + "/", "")
+
+
+def test_the_loader_resolves_the_safety_inputs(tmp_path):
+    """Like every other reference: once, by the loader, each problem kept with its file:line
+    for the builder to report (a graph built without its safety system does not report them)."""
+    from blockflow.graph import build
+    from blockflow.load import load
+    (tmp_path / "inner.yaml").write_text(INNER)
+    graph = GRAPH + "  pendulum: {type: subsystem, file: inner.yaml, domain: control}\n"
+    write(tmp_path, LEVELS.replace("ok: {source: src.ok}", "ok: {source: pendulum.present}"), graph)
+    loaded = load(str(tmp_path / "graph.yaml"))
+    assert loaded.safety.path == loaded.safety_path == str(tmp_path / "levels.yaml")
+    source = loaded.safety.inputs["ok"]
+    assert (source.block, source.port) == ("pendulum.sensor", "ok") and not loaded.safety.problems
+    write(tmp_path, LEVELS.replace("ok: {source: src.ok}", "ok: {source: pendulum.presnt}"), graph)
+    loaded = load(str(tmp_path / "graph.yaml"))
+    assert loaded.safety.inputs == {} and not loaded.problems
+    assert [(p.mark.line, p.mark.col) for p in loaded.safety.problems] == [(5, 16)]
+    assert build(loaded, safety=False).safety is None
+
+
+def test_levels_file_problems_come_with_the_graphs(tmp_path):
+    text = errors_of_graph(tmp_path, ("start: A", "start: Off"), ("type: switch", "type: swich"))
+    assert "graph.yaml:14:14: block 'sw': unknown block type 'swich'" in text
+    assert "levels.yaml:2:8: start: unknown level 'Off'" in text
+
+
 BINDINGS = """\
 safety: 1
 extends: levels.yaml
