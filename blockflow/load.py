@@ -16,13 +16,16 @@ import copy
 import os
 import re
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from .errors import ConfigError, Mark, Problem, Problems, did_you_mean
 from .spec import BlockSpec, GraphSpec, validate
 from .yamlfile import Doc, Loader, read
+
+if TYPE_CHECKING:
+    from .safety.spec import Levels
 
 SUBSYSTEM = "subsystem"
 EXPOSED_INPUTS = "in"
@@ -77,8 +80,8 @@ class LoadedSafety:
     """The levels file a graph names with `safety:`, read and resolved with the graph."""
 
     path: str
-    levels: Any
-    """The validated `blockflow.safety.spec.Levels`; None when the file has problems."""
+    levels: Levels | None
+    """The validated levels file; None when it has problems."""
     inputs: dict[str, Source] = field(default_factory=dict)
     """Safety input name → the leaf block output it reads (only the resolved ones)."""
     problems: list[Problem] = field(default_factory=list)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from ..errors import Problems, did_you_mean
 from ..signal import Signal
 from .runtime import NAME, CompiledLevel, SafetySystem, write_value
 from .spec import Levels, SourceRef
+
+if TYPE_CHECKING:
+    from ..load import LoadedSafety
 
 
 @dataclass
@@ -114,7 +118,7 @@ class SafetyPlan:
         return compiled
 
 
-def prepare(safety, nodes: dict, connections: list, shapes: dict, domains: dict) -> SafetyPlan:
+def prepare(safety: LoadedSafety, nodes: dict, connections: list, shapes: dict, domains: dict) -> SafetyPlan:
     """Check the levels file against the graph's blocks: `safety` is the loader's
     `LoadedSafety` (levels and resolved inputs); the rest is graph.build's stage data:
     `nodes` name → _Node, `connections` (dst, port, Source), output `shapes`."""
