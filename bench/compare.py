@@ -1,26 +1,33 @@
 """chain50 (graphs/bench/chain50.yaml) through blockflow, a plain-Python loop, bdsim, pathsim.
 
-    python bench/compare.py [--graph graphs/bench/chain50.yaml] [--rounds 7] [--ticks 20000]
+    python bench/compare.py [--graph graphs/bench/chain50.yaml] [--rounds 5] [--steps 3000]
 
 The chain is read from the YAML file (a constant through a chain of gain blocks, 50 in
 chain50) and built in each library with its own API:
 - blockflow: the graph file itself, run by `Executor.run(seconds, "sim")`;
-- hand loop: plain Python, the same arithmetic (`y[i+1] = k[i] * y[i]` per block and tick,
-  outputs kept in a list as blockflow keeps them in its signals), no framework;
-- bdsim (`pip install bdsim`): CONSTANT -> GAIN x 50 -> ZOH on a 1 ms clock (a stateless
-  diagram is evaluated once per clock tick; the ZOH is the clocked block that gives the
-  diagram its ticks), run with `BDSim.run(bd, T)`, no graphics, no progress, no watch;
-- pathsim (`pip install pathsim`): Constant -> Amplifier x 50 with Connections, run with
-  `Simulation.run(duration, adaptive=False)` at a fixed dt = 1 ms with the explicit Euler
-  solver (no block has a state, so one evaluation of the algebraic chain per step).
-Each library is measured with its own simulation loop over a number of steps at a fixed
-step of the graph's period (1 ms); µs per tick = CPU time (user + sys of this process) of
-that loop over the steps it ran (bdsim and pathsim count their own steps; blockflow's run
-includes its start-up of the blocks and its per-tick statistics). Building the diagrams is
-not timed. The contenders run interleaved: one run of each per round, the order rotating
-from round to round; the median over the rounds is printed, with the ratio to the hand
-loop. bdsim and pathsim are reported missing when not installed. Figures only; no
-assertions on time. Each contender's last output is checked against the hand loop's.
+- hand loop: plain Python, the same arithmetic (`y[i+1] = k[i] * y[i]` per block and step,
+  the outputs kept in a list as blockflow keeps them in its signals), no framework;
+- bdsim (`pip install bdsim`): CONSTANT -> GAIN x 50 -> ZOH on a clock of the graph's
+  period (a diagram without continuous states is evaluated once per clock tick; the ZOH is
+  the clocked block that gives it its ticks), run by `BDSim.run(bd, T)`, no graphics, no
+  progress bar, nothing watched;
+- pathsim (`pip install pathsim`): Constant -> Amplifier x 50 joined by Connections, run by
+  `Simulation.run(duration, adaptive=False)` at the fixed dt of the graph's period with the
+  explicit Euler solver (no block has a state: one evaluation of the chain per step).
+
+Each library runs its own simulation loop, for the same number of steps (--steps) at the
+same fixed step (the graph's period, 1 ms), and counts its own steps (blockflow: its ticks
+at 0, dt, ...; bdsim: its evaluations; pathsim: its steps). Figures are CPU time (user +
+sys) of the run, from the process that ran it: each contender runs in its own process
+(started once, only its own library imported, so that e.g. blockflow's gc.collect per run
+does not scan bdsim's matplotlib). A round asks each contender for a run of 10 steps and
+a run of --steps steps, the contenders in an order rotating from round to round (runs
+interleaved, never two at once). Printed per contender: µs per step beyond what the
+10-step run costs (median and min over the rounds; this is what the ratio "× hand" is
+taken of), the long run's CPU time over its steps (start-up included), and what a run costs
+besides its steps. Building the diagrams is not timed. bdsim and pathsim are reported
+missing when they are not installed. Figures only; no assertions on time. Each
+contender's last output is compared with the hand loop's.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import multiprocessing
 import statistics
 import sys
 import time
@@ -135,56 +143,89 @@ def pathsim_chain(path, value, gains, period, last):
     return run
 
 
-CONTENDERS = [  # name, builder, ticks per round as a fraction of --ticks, module needed
-    ("blockflow", blockflow_chain, 1.0, None),
-    ("hand loop", hand_chain, 1.0, None),
-    ("bdsim", bdsim_chain, 0.025, "bdsim"),
-    ("pathsim", pathsim_chain, 0.05, "pathsim"),
-]
+CONTENDERS = {"blockflow": (blockflow_chain, None), "hand loop": (hand_chain, None),
+              "bdsim": (bdsim_chain, "bdsim"), "pathsim": (pathsim_chain, "pathsim")}
+SHORT = 10      # steps of the short run that measures what a run costs besides its steps
+
+
+def worker(connection, name: str, graph: Path) -> None:
+    """One contender in its own process (only its own library loaded: blockflow's gc.collect
+    per run scans this process's heap, not bdsim's matplotlib): runs of the steps asked for,
+    answered with (CPU seconds, steps run, last output, blockflow's tick median)."""
+    builder, module = CONTENDERS[name]
+    try:
+        run = builder(graph, *read_chain(graph))
+    except ImportError as error:
+        connection.send(f"{error}; pip install {module}")
+        return
+    run(100)                                                # warm up (lazy imports, caches)
+    connection.send(None)
+    while (steps := connection.recv()) is not None:
+        started = time.process_time()
+        done, y = run(steps)
+        connection.send((time.process_time() - started, done, y,
+                         TICK_MEDIANS[-1] if TICK_MEDIANS else None))
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--graph", type=Path, default=ROOT / "graphs/bench/chain50.yaml")
-    parser.add_argument("--rounds", type=int, default=7)
-    parser.add_argument("--ticks", type=int, default=20000,
-                        help="ticks per round for blockflow and the hand loop (bdsim: 1/40 "
-                        "of it, pathsim: 1/20: they are ~100x slower)")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=3000, help="steps of each run, the same "
+                        "for every contender (bdsim and pathsim take ~0.5 ms a step)")
     args = parser.parse_args()
-    value, gains, period, last = read_chain(args.graph)
-    print(f"{args.graph.name}: a constant through {len(gains)} gains, period {period * 1e3:g} ms; "
-          f"{args.rounds} rounds, interleaved; CPU time (user + sys) per tick")
-    runs, missing = [], []
-    for name, builder, share, module in CONTENDERS:
-        try:
-            run = builder(args.graph, value, gains, period, last)
-        except ImportError as error:
-            missing.append(f"{name} ({error}; pip install {module})")
-            continue
-        runs.append((name, run, max(10, int(args.ticks * share))))
-    for name, run, ticks in runs:
-        run(min(ticks, 100))                                 # warm up (imports, caches)
-    samples = {name: [] for name, _, _ in runs}
-    outputs = {}
+    _, gains, period, _ = read_chain(args.graph)
+    print(f"{args.graph.name}: a constant through {len(gains)} gains, step {period * 1e3:g} ms; "
+          f"runs of {args.steps} and {SHORT} steps, {args.rounds} rounds interleaved, each "
+          f"contender in its own process; CPU time (user + sys)")
+    context = multiprocessing.get_context("spawn")
+    workers, missing = [], []
+    for name in CONTENDERS:
+        mine, theirs = context.Pipe()
+        process = context.Process(target=worker, args=(theirs, name, args.graph), daemon=True)
+        process.start()
+        answer = mine.recv()
+        if answer is None:
+            workers.append((name, mine, process))
+        else:
+            missing.append(f"{name} ({answer})")
+            process.join()
+    whole = {name: [] for name, _, _ in workers}     # µs per step of the long run, all included
+    start = {name: [] for name, _, _ in workers}     # ms per run besides its steps
+    per_step = {name: [] for name, _, _ in workers}  # µs per step beyond the short run
+    outputs, tick_medians = {}, []
     for r in range(args.rounds):
-        order = runs[r % len(runs):] + runs[:r % len(runs)]
-        for name, run, ticks in order:
-            started = time.process_time()
-            done, y = run(ticks)
-            samples[name].append((time.process_time() - started) / done * 1e6)
-            outputs[name] = y
-    hand = statistics.median(samples["hand loop"])
+        for name, connection, _ in workers[r % len(workers):] + workers[:r % len(workers)]:
+            connection.send(SHORT)
+            short_cpu, short, _, _ = connection.recv()
+            connection.send(args.steps)
+            cpu, steps, outputs[name], tick = connection.recv()
+            marginal = (cpu - short_cpu) / (steps - short)
+            per_step[name].append(marginal * 1e6)
+            whole[name].append(cpu / steps * 1e6)
+            start[name].append((short_cpu - short * marginal) * 1e3)
+            if tick is not None:
+                tick_medians.append(tick)
+    for _, connection, process in workers:
+        connection.send(None)
+        process.join()
+    hand = statistics.median(per_step["hand loop"])
     reference = outputs["hand loop"]
-    print(f"{'':<11}{'ticks/round':>12}{'median µs':>11}{'min µs':>9}{'µs/block':>10}"
-          f"{'× hand':>9}  last output")
-    for name, _, ticks in runs:
-        median = statistics.median(samples[name])
-        same = "= hand" if outputs[name] == reference else f"differs by {outputs[name] - reference:.3g}"
-        print(f"{name:<11}{ticks:>12}{median:>11.2f}{min(samples[name]):>9.2f}"
-              f"{median / len(gains):>10.3f}{median / hand:>9.1f}  {outputs[name]!r} ({same})")
-    if "blockflow" in samples:
-        print(f"blockflow's tick alone (median of its own per-tick timer, as bench/tick.py "
-              f"prints it; wall clock): {statistics.median(TICK_MEDIANS[-args.rounds:]):.2f} µs")
+    print(f"{'':<11}{'µs/step':>9}{'min':>8}{'µs/block':>10}{'× hand':>9}{'run µs/step':>13}"
+          f"{'+ ms/run':>10}  last output")
+    for name, _, _ in workers:
+        median = statistics.median(per_step[name])
+        same = ("= hand" if outputs[name] == reference else
+                f"differs by {outputs[name] - reference:.3g}")
+        print(f"{name:<11}{median:>9.2f}{min(per_step[name]):>8.2f}{median / len(gains):>10.3f}"
+              f"{median / hand:>9.1f}{statistics.median(whole[name]):>13.2f}"
+              f"{statistics.median(start[name]):>10.2f}  {outputs[name]!r} ({same})")
+    print(f"µs/step: a step's cost beyond what a run of {SHORT} steps costs (median, min over "
+          f"rounds); run µs/step: a whole run of {args.steps} steps over its steps; + ms/run: "
+          "what a run costs besides its steps (set-up, gc, results)")
+    if tick_medians:
+        print(f"blockflow's own per-tick timer (the tick's calls, as bench/tick.py prints it; "
+              f"wall clock): median {statistics.median(tick_medians):.2f} µs")
     for line in missing:
         print(f"missing: {line}")
     return 0
