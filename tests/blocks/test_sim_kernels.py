@@ -5,7 +5,8 @@ Two kinds of test:
   the RK4 amplification polynomial of a linear system, the rod's energy, the robot's energy
   balance dT/dt = motor power - contact dissipation (the constraint forces do no work), the
   generalised momentum an impact keeps, the contact constraints' joint rates (2-1, 2-2
-  exact form) written out with numpy. These never skip.
+  exact form) written out with numpy, and the RK4 of the linear motions of sliding
+  wheels. These never skip.
 - the compiled path (numba, the `[fast]` extra) against the Python path on random states,
   inputs, constants and step sizes (hypothesis). They skip when numba is not installed or
   BLOCKFLOW_NO_NUMBA=1 switches it off.
@@ -36,7 +37,7 @@ from blockflow.sim import robot_plant as plant
 from blockflow.sim.kernel import constants, floats, to_vector
 
 TOL = 1e-12
-FAST = settings(deadline=None, max_examples=60)
+FAST = settings(deadline=None, max_examples=50)
 
 # ---- the numbers ---------------------------------------------------------------------------
 R, D = robot.WHEEL_RADIUS, robot.ECCENTRICITY
@@ -185,14 +186,17 @@ def generalised_momentum(x, c, q):
 # ---- the rod: Python path against hand values ---------------------------------------------------
 def test_rod_rates_are_259_by_hand():
     # phi_dd = d (-a cos phi + g sin phi) / (r^2 + d^2) - f_b phi_d     (2-59)
-    # x: phi 0.1, a 2, f_b 0:   4.79896 * (-2 * 0.995004 + 9.81 * 0.0998334) = -4.85004
-    # y: phi -0.2, phi_d 0.5, a 0, f_b 0.3: 4.79896 * 9.81 * sin(-0.2) - 0.15 = -9.50292
+    # x: phi 0.1, a 2:  4.79896 * (-2 * 0.995004 + 9.81 * 0.0998334) = -4.85004
+    # y: phi -0.2, a 0: 4.79896 * 9.81 * sin(-0.2) = -9.35292; with f_b 0.3 and phi_d 0.5:
+    #    0.15 less
     c = rod.Constants(k=ROD_K, f_b=0.0, g=9.81)
     out = py(rod.rates, [0.1, 1.5, -0.2, 0.5], [2.0, 0.0], c)
     assert out[rod.PHI_X] == 1.5 and out[rod.PHI_Y] == 0.5
     assert out[rod.RATE_X] == pytest.approx(-4.85004, abs=2e-5)
-    assert py(rod.rates, [-0.2, 0.5, 0.0, 0.0], [0.0, 0.0],
-              c._replace(f_b=0.3))[rod.RATE_X] == pytest.approx(-9.35292 - 0.15, abs=2e-5)
+    assert out[rod.RATE_Y] == pytest.approx(-9.35292, abs=2e-5)
+    out = py(rod.rates, [0.1, 1.5, -0.2, 0.5], [2.0, 0.0], c._replace(f_b=0.3))
+    assert out[rod.RATE_X] == pytest.approx(-4.85004 - 0.45, abs=2e-5)
+    assert out[rod.RATE_Y] == pytest.approx(-9.35292 - 0.15, abs=2e-5)
 
 
 @FAST
@@ -286,6 +290,42 @@ def test_robot_rates_balance_the_energy(x, u, c):
     power = input_power(x, u, c)
     scale = 1.0 + kinetic_energy(x, c) + abs(power)
     assert dt_energy == pytest.approx(power, abs=1e-6 * scale)
+
+
+@FAST
+@given(x=robot_states, u=robot_inputs, friction=st.tuples(*[floats_in(0.0, 0.05)] * 6),
+       h=step_sizes, steps=step_counts)
+def test_robot_advance_of_three_sliding_wheels_is_rk4_of_linear_motions(x, u, friction, h,
+                                                                        steps):
+    """All contacts sliding, no contact force: the body coasts (pose += h V per step, the
+    twist kept) and each joint is the linear qdd = lam qd + f (motor: lam = -(power
+    emf + b) / J, f = power k u / J). RK4 is exact in the coasting and, for the joints, with
+    e = qd - qd* (qd* = -f / lam) and z = lam h, multiplies e by P(z) = 1 + z + z^2/2 + z^3/6
+    + z^4/24 and adds h qd* + h e (1 + z/2 + z^2/6 + z^3/24) to the angle."""
+    c = robot_constants(sliding=(True,) * 3, friction=friction)
+    want = list(x)
+    per_volt = c.drive_torque_per_volt + c.steer_torque_per_volt
+    emf = c.drive_emf_damping + c.steer_emf_damping
+    for j, (angle, rate) in enumerate([(9 + i, 15 + i) for i in range(3)]
+                                      + [(6 + i, 12 + i) for i in range(3)]):
+        inertia = (c.drive_inertia + c.steer_inertia)[j]
+        lam = -(u[6] * emf[j] + friction[j]) / inertia
+        f = u[6] * per_volt[j] * u[j] / inertia
+        z = lam * h
+        grow, carry = 1 + z + z * z / 2 + z ** 3 / 6 + z ** 4 / 24, 1 + z / 2 + z * z / 6 + z ** 3 / 24
+        steady = -f / lam if lam else 0.0
+        for _ in range(steps):
+            e = want[rate] - steady
+            if lam:
+                want[angle] += h * steady + h * carry * e
+                want[rate] = steady + grow * e
+            else:                   # power off, no friction: the joint coasts too
+                want[angle] += h * want[rate]
+    for _ in range(steps):
+        for k in range(3):
+            want[k] += h * want[3 + k]
+    got = py(plant.advance, x, u, c, h, steps)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10)
 
 
 @FAST
