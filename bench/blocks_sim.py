@@ -35,7 +35,7 @@ class Timed:
         self.count = 0
         owner = getattr(call, "__self__", None)
         self.label = f"{getattr(owner, 'name', type(owner).__name__)}.{call.__name__}" \
-            if owner is not None else repr(call)
+            if owner is not None else getattr(call, "__name__", type(call).__name__)
         self.kind = type(owner).__name__ if owner is not None else ""
 
     def __call__(self, t, _perf=time.perf_counter_ns):

@@ -56,6 +56,8 @@ class Segment:
 
 def label(call) -> str:
     owner = getattr(call, "__self__", None)
+    if owner is None:                       # a framework call (stamps, recorder): no block
+        return getattr(call, "__name__", type(call).__name__)
     return f"{getattr(owner, 'name', type(owner).__name__)}.{call.__name__}"
 
 

@@ -54,9 +54,11 @@ STAMPS = ("newest", "clock", "self")
 
 
 class BlockParams(BaseModel):
-    """The base of every block's `Params`: strict (an unknown key is an error)."""
+    """The base of every block's `Params`: strict (an unknown key is an error). Its
+    validator is built when the type is first used, not when its module is imported (a
+    library module defines several blocks; a graph uses a few)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", defer_build=True)
 
 
 NoParams = BlockParams

@@ -61,10 +61,24 @@ def assigns_timestamps(cls) -> bool:
     return False
 
 
+_STORE_ATTR = dis.opmap["STORE_ATTR"]
+_EXTENDED_ARG = dis.opmap["EXTENDED_ARG"]
+
+
 def _stores_timestamp(code) -> bool:
-    if "timestamp" in code.co_names and any(
-            i.opname == "STORE_ATTR" and i.argval == "timestamp" for i in dis.get_instructions(code)):
-        return True
+    """Does `code` (or a function nested in it) contain `<x>.timestamp = ...`? A scan of the
+    raw bytecode (opcode, argument pairs; dis.get_instructions costs 2 ms a class)."""
+    if "timestamp" in code.co_names:
+        wanted = code.co_names.index("timestamp")
+        raw, extended = code.co_code, 0
+        for i in range(0, len(raw), 2):
+            op, arg = raw[i], raw[i + 1] | extended
+            if op == _EXTENDED_ARG:
+                extended = arg << 8
+                continue
+            extended = 0
+            if op == _STORE_ATTR and arg == wanted:
+                return True
     return any(_stores_timestamp(c) for c in code.co_consts if hasattr(c, "co_names"))
 
 

@@ -6,9 +6,9 @@ those of the calibration (`blockflow.blocks.omnimobot.hall`).
 from __future__ import annotations
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from ..block import Block, Input, Output, action
+from ..block import Block, BlockParams, Input, Output, action
 from ..blocks.omnimobot.hall import ADC_MAX, ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, MAGNET, Quad
 from ..registry import register
 
@@ -24,8 +24,7 @@ class HallSensorSim(Block):
     angles, so the reading moves in steps of 2 counts (0.0035 rad); noise dithers that.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         means: Quad = Field(HALL_MEANS, description="sensor readings without the rod [counts]")
         scale: float = Field(HALL_SCALE, gt=0, description="(0-6) [rad/count]")
         magnet: float = Field(MAGNET, description="every sensor's raise by the rod's magnet "

@@ -19,38 +19,71 @@ Kernels keep to what both paths run fast: floats, loops, and
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import os
 from pathlib import Path
 
 import numpy as np
 
-try:
-    if os.environ.get("BLOCKFLOW_NO_NUMBA", "") not in ("", "0"):
-        raise ImportError("BLOCKFLOW_NO_NUMBA is set")
-    import numba
-    from numba.extending import overload, register_jitable
-except ImportError:
-    numba = None
+COMPILED = (os.environ.get("BLOCKFLOW_NO_NUMBA", "") in ("", "0")
+            and importlib.util.find_spec("numba") is not None)
+"""True when the blocks run the kernels compiled (numba installed and not switched off).
+numba itself is imported when a compiled kernel is first called (`.compiled`), not with this
+module: importing numba costs ~0.35 s, its first call of a cached kernel ~0.7 s more, which
+a graph without a plant (validate, the control graphs, most tests) need not pay."""
 
-COMPILED = numba is not None
-"""True when the blocks run the kernels compiled (numba installed and not switched off)."""
+_numba = None
+_pending: list = []
+"""Kernels defined before numba was loaded: made jitable and compiled when it is."""
 
-if COMPILED and not numba.config.CACHE_DIR:
-    # numba checks a cached kernel against its own file only, not the kernels it inlined
-    # from other files: a cache per revision of the shared sources keeps it from going stale
-    _here = Path(__file__).resolve().parent
-    _revision = hashlib.sha1(b"".join((_here / name).read_bytes()
-                                      for name in ("kernel.py", "integrate.py"))).hexdigest()
-    numba.config.CACHE_DIR = str(_here / "__pycache__" / f"numba-{_revision[:12]}")
+
+def _load_numba():
+    """Import numba (once), make every kernel so far jitable and give each its `.compiled`."""
+    global _numba
+    if _numba is None:
+        import numba
+        from numba.extending import overload
+
+        if not numba.config.CACHE_DIR:
+            # numba checks a cached kernel against its own file only, not the kernels it
+            # inlined from other files: a cache per revision of the shared sources keeps it
+            # from going stale
+            here = Path(__file__).resolve().parent
+            revision = hashlib.sha1(b"".join((here / name).read_bytes()
+                                             for name in ("kernel.py", "integrate.py"))).hexdigest()
+            numba.config.CACHE_DIR = str(here / "__pycache__" / f"numba-{revision[:12]}")
+
+        @overload(vector)
+        def _vector_compiled(n):
+            return lambda n: np.empty(n)
+
+        _numba = numba
+        pending = list(_pending)
+        _pending.clear()
+        for fn in pending:
+            _compile(fn)
+    return _numba
+
+
+def _compile(fn):
+    from numba.extending import register_jitable
+    register_jitable(fn)
+    fn.compiled = _numba.njit(cache=True)(fn)
 
 
 def kernel(fn):
     """`fn`, made callable from compiled kernels, with `fn.compiled` (see the module doc)."""
-    if COMPILED:
-        register_jitable(fn)
-        fn.compiled = numba.njit(cache=True)(fn)
-    else:
+    if not COMPILED:
         fn.compiled = fn
+    elif _numba is not None:
+        _compile(fn)
+    else:
+        def load_and_call(*args):
+            _load_numba()
+            return fn.compiled(*args)
+
+        fn.compiled = load_and_call
+        _pending.append(fn)
     return fn
 
 
@@ -84,9 +117,3 @@ def constants(values, compiled: bool = COMPILED):
     for name, value in zip(values._fields, values):
         record[0][name] = value
     return record
-
-
-if COMPILED:
-    @overload(vector)
-    def _vector_compiled(n):
-        return lambda n: np.empty(n)

@@ -15,9 +15,9 @@ from __future__ import annotations
 import math
 from typing import Literal, NamedTuple
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from ..block import Block, Input, Output, action
+from ..block import Block, BlockParams, Input, Output, action
 from ..blocks.omnimobot.pendulum import RodParams, _check_planar
 from ..registry import register
 from ..units import Seconds, to_ns
@@ -66,10 +66,9 @@ def advance(x, u, c, h, steps):
     return step_rk4(x, u, c, h, steps)
 
 
-class Disturbance(BaseModel):
+class Disturbance(BlockParams):
     """An angle pulse, as in the thesis's simulation (3.2): 0.1 rad at t = 5 s for 0.24 s."""
 
-    model_config = ConfigDict(extra="forbid")
     start: Seconds = Field(5.0, ge=0, description="start time [s]")
     duration: Seconds = Field(0.24, gt=0, description="length of the pulse [s]")
     angle: tuple[float, float] = Field((0.1, 0.0), description="added angle (x, y) [rad]")

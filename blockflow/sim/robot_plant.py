@@ -46,10 +46,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from ..blocks.omnimobot import robot
-from ..block import Block, Input, Output, action
+from ..block import Block, BlockParams, Input, Output, action
 from ..registry import register
 from ..units import Seconds
 from .integrate import rk4
@@ -276,8 +276,7 @@ def impact(x, c):
     project_rates(x, c)
 
 
-class SlipWindow(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class SlipWindow(BlockParams):
     wheel: int = Field(ge=0, le=2, description="wheel 0..2 whose contact slides")
     start: Seconds = Field(description="start of the window [s]")
     end: Seconds = Field(description="end of the window [s]")
@@ -312,8 +311,7 @@ class RobotPlant(Block):
 
     feedthrough = False
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         wheel_radius: float = Field(robot.WHEEL_RADIUS, gt=0, description="R [m]")
         eccentricity: float = Field(robot.ECCENTRICITY, gt=0, description="d [m]")
         axis_positions: list[list[float]] = Field([list(p) for p in robot.AXIS_POSITIONS],

@@ -20,16 +20,15 @@ import math
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
 
-from ...block import Block, Input, Output, PortSpec
+from ...block import Block, BlockParams, Input, Output, PortSpec
 from ...registry import register
 from ...units import Seconds
 from .robot import PHI_LS, SCANNER_OFFSET  # noqa: F401  (exported here before)
 
 
-class CollisionDetectionParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class CollisionDetectionParams(BlockParams):
     danger_radius: float = Field(1.5, gt=0, description="[m] points nearer than this to the "
                                  "robot centre (origin of {S'}) are kept (4.4.1.1): the R = 1 m "
                                  "of safety_velocity_desired plus what the robot can travel "
@@ -146,8 +145,7 @@ def select_important(points: np.ndarray, radius: float, tolerance: float = 0.0) 
     return chosen
 
 
-class SafetyVelocityParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class SafetyVelocityParams(BlockParams):
     min_distance: float = Field(0.4, ge=0, description="r [m]: no approach nearer than this")
     danger_radius: float = Field(1.0, gt=0, description="R [m]: radius of the danger zone")
     max_deceleration: float = Field(4.0, gt=0, description="a_max [m/s^2], law 'braking' (4-10)")
@@ -334,8 +332,7 @@ class SafetyVelocityDesired(Block):
 
 # ---- frames (4-11), (4-12) ------------------------------------------------------------
 
-class ScannerFrameParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class ScannerFrameParams(BlockParams):
     frame: Literal["L", "G"] = Field("L", description="the other frame: L (robot, (4-11)) or "
                                      "G (global, (4-12); needs input pose)")
     phi_ls: float = Field(PHI_LS, description="phi_LS [rad], angle of {S'} against {L} (4-11)")
@@ -395,8 +392,7 @@ class FromScannerFrame(_ScannerFrame):
     sign = -1.0
 
 
-class CommandedPointParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class CommandedPointParams(BlockParams):
     phi_ls: float = Field(PHI_LS, description="phi_LS [rad], angle of {S'} against {L} (4-11)")
 
 

@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from . import robot
-from ...block import Block, Input, Output, action
+from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
 
 
@@ -83,8 +83,7 @@ class JointController(Block):
     setpoint. `reset()` sets the setpoint to the measured `q` (bumpless homing hand-over).
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         kp_tilde: float | None = Field(None, gt=0, description="position gain kp~ [1/s]; with kv")
         kv: float | None = Field(None, gt=0, description="velocity gain kv [1/s]; with kp_tilde")
         f0: float | None = Field(None, gt=0, description="closed-loop eigenfrequency [Hz] (2-39)")
@@ -171,8 +170,7 @@ class MotorModel(Block):
         tau_m = clip(tau / i, ±torque_limit),  omega_m = qd · i,  u = R · tau_m / km + km · omega_m
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         gear_ratios: list[float] = Field(list(robot.GEAR_RATIOS), description="gear ratios i per axis")
         resistance: float = Field(robot.MOTOR_RESISTANCE, gt=0, description="armature R [Ohm]")
         km: float = Field(robot.MOTOR_KM, gt=0, description="torque constant [Nm/A] = back-EMF [Vs/rad]")
@@ -205,8 +203,7 @@ class VoltageToPwm(Block):
     """Voltage → duty cycles (4-1): D = u / U_bridge limited to ±duty_limit (4.3.1.3);
     channel A carries positive D, channel B the magnitude of negative D; never both non-zero."""
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         bridge_voltage: float = Field(robot.BRIDGE_VOLTAGE, gt=0, description="U_bridge [V]")
         duty_limit: float = Field(robot.DUTY_LIMIT, gt=0, le=1, description="max |D| (4.3.1.3)")
         axes: int = Field(6, ge=1, description="number of motors")
@@ -249,8 +246,7 @@ class Encoder(Block):
     (weight `lowpass_weight` = 0.99). A repeated timestamp (no new sample) leaves the outputs.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         ticks: int = Field(robot.ENCODER_TICKS, gt=0, description="counts per motor revolution")
         gear_ratios: list[float] = Field(list(robot.GEAR_RATIOS), description="gear ratios i per axis")
         counter_bits: int | None = Field(32, ge=2, le=64,

@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from ...block import Block, Input, Output
+from ...block import Block, BlockParams, Input, Output
 from ...registry import register
 
 Rotation = tuple[float, float]
@@ -45,8 +45,7 @@ class Rotate(Block):
     tilts of a small angle they turn like a vector. `angle` is φ itself or a pose (x, y, φ).
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         sign: Literal[1, -1] = Field(1, description="+1: {L} → {G}; −1: {G} → {L}")
 
     u = Input((2,), doc="vector in the source frame")

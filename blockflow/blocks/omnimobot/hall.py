@@ -18,9 +18,9 @@ defaults agree: the simulated rod reads 0.024 rad low in y and the calibration c
 from __future__ import annotations
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from ...block import Block, Input, Output, action
+from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
 from .robot import (ADC_MAX, ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, LIMIT_ANGLE,  # noqa: F401
                     MAGNET, PRESENCE_SUM, SENSOR_LIMITS)
@@ -37,8 +37,7 @@ class HallCalibration(Block):
     means the angle is too large to balance). Both are 0.0 / 1.0.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         means: Quad = Field(HALL_MEANS, description="Hall0..Hall3 means without the rod [counts]")
         scale: float = Field(HALL_SCALE, gt=0, description="(0-6) [rad/count]")
         angle_offset: tuple[float, float] = Field(ANGLE_OFFSET, description="added to "

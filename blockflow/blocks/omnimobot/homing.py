@@ -12,10 +12,10 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from . import robot
-from ...block import Block, Input, Output, action
+from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
 
 SENSOR_POSITIONS = (0.0, 0.0, 0.0) + robot.HOMING_SENSOR_ANGLES
@@ -37,8 +37,7 @@ class Homing(Block):
     hand), or 1 for all (`pass_all()`: normal driving). `initial` sets the mask at start.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         axes: int = Field(6, ge=1, description="number of axes")
         initial: Literal["all", "none"] | int = Field(
             "all", description="'all' (pass every axis), 'none' (zero torque) or an axis index")
@@ -96,8 +95,7 @@ class Offset(Block):
     next axis to home.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         offsets: list[float] = Field([0.0] * 6, description="initial offsets [rad]")
         sensor_positions: list[float] = Field(list(SENSOR_POSITIONS),
                                               description="axis positions at the homing sensors [rad]")

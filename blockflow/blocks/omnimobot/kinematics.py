@@ -11,20 +11,19 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
 
 from . import caster as km
 from . import robot
-from ...block import Block, Input, NoParams, Output, action
+from ...block import Block, BlockParams, Input, NoParams, Output, action
 from ...registry import register
 
 Axes = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 
 
-class CasterGeometry(BaseModel):
+class CasterGeometry(BlockParams):
     """The caster parameters every kinematics block shares (defaults: the OmniMoBot)."""
 
-    model_config = ConfigDict(extra="forbid")
 
     wheel_radius: float = Field(robot.WHEEL_RADIUS, gt=0, description="R [m]")
     eccentricity: float = Field(robot.ECCENTRICITY, gt=0,
@@ -214,8 +213,7 @@ class Odometry(Block):
     `twist_g`, the input twist rotated into {G} by the new heading.
     """
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         initial_pose: tuple[float, float, float] = Field(
             (0.0, 0.0, 0.0), description="pose (x [m], y [m], phi_GL [rad]) at reset")
         wrap: bool = Field(False, description="wrap phi_GL into [-pi, pi) (default: continuous)")

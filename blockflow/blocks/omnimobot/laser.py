@@ -12,9 +12,9 @@ import zlib
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from ...block import Block, Input, Output, action
+from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
 from ...units import Seconds
 
@@ -46,8 +46,7 @@ class ObstacleBuffer:
         return self.compute_checksum() == self.checksum
 
 
-class TransitionParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class TransitionParams(BlockParams):
     scan_latency: Seconds = Field(0.17, ge=0, description="[s] age of a scan at the timestamp "
                                   "of input 'detected': measuring and sending take ~150-185 ms "
                                   "on the URG-04LX (4.4.1.2)")

@@ -27,9 +27,9 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from ...block import Block, Input, Output, action
+from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
 from ...units import Seconds, to_ns
 from .drive import clamp
@@ -92,10 +92,9 @@ def _check_planar(block: Block, port: str) -> None:
 
 
 # ---- parameter models ------------------------------------------------------------------
-class RodParams(BaseModel):
+class RodParams(BlockParams):
     """The rod (m-file Appendix A II) and gravity."""
 
-    model_config = ConfigDict(extra="forbid")
     d: float = Field(ROD_D, gt=0, description="point to centre of mass [m]")
     J: float = Field(ROD_J, gt=0, description="inertia about the centre of mass [kg m^2]")
     m: float = Field(ROD_M, gt=0, description="mass [kg]")
@@ -104,10 +103,9 @@ class RodParams(BaseModel):
     f_b: float = Field(0.0, ge=0, description="friction factor in the point (2-56) [1/s]")
 
 
-class Gains(BaseModel):
+class Gains(BlockParams):
     """PD gains from f0, D (2-35, 2-37) or given directly (kp, kd override the computed ones)."""
 
-    model_config = ConfigDict(extra="forbid")
     f0: float = Field(..., gt=0, description="natural frequency [Hz]; w0 = 2 pi f0")
     D: float = Field(1.0, ge=0, description="damping ratio")
     kd_divisor: float = Field(1.0, gt=0, description="kd is divided by this (m-file kdPhi/20)")
