@@ -32,6 +32,11 @@ Contract:
   integrator) set `feedthrough = False`: they compute outputs from state in `step` and advance
   the state from the inputs in `update(t)`, which runs after every `step` of the tick. Such a
   block breaks a cycle; any other cycle is an algebraic loop.
+- Shape variants: a block whose code differs for scalars (Python floats) and arrays (numpy,
+  written in place) writes `step` for scalars and `step_array` for arrays (likewise `update`
+  and `update_array`); when the ports are bound the framework binds, on the instance, the
+  variant for the shape of the port named by `variant_port` (default: the first output), so
+  a tick tests no shapes. `setup()` may still choose another method (`self.step = ...`).
 - `reset()` restores the initial state. Methods marked `@action` can be called by name from
   the safety system's entry actions (`reset`, `latch`, `select` …).
 """
@@ -137,6 +142,9 @@ class Block:
     """A transition block: its input lives in one domain, its outputs in its own."""
     stamp: ClassVar[str | None] = None
     """The timestamp policy of every output that declares none (None: by the rules above)."""
+    variant_port: ClassVar[str | None] = None
+    """The port whose shape picks `step_array`/`update_array` over `step`/`update` when it is
+    not scalar (None: the first output)."""
     declared_ports: ClassVar[dict[str, Port]] = {}
     """Port name → declaration, the base classes' first (a subclass may redeclare a port)."""
 
@@ -235,8 +243,25 @@ def instantiate(cls: type[Block], name: str, params: BaseModel | dict | None,
             signal = Signal(f"{name}.{port.name}", shape)
         setattr(block, port.name, signal)
         block.output_signals.append(signal)
+    bind_variants(block, cls.variant_port or (out_specs[0].name if out_specs else None))
     block.setup()
     return block
+
+
+VARIANTS = ("step", "update")
+"""The methods that may have an `_array` variant (see the module docstring)."""
+
+
+def bind_variants(block: Block, port: str | None) -> None:
+    """Bind `step_array`/`update_array` as the block's `step`/`update` when `port`'s signal
+    is not a scalar (a class without such variants is left as it is)."""
+    cls = type(block)
+    if port is None or getattr(block, port).shape == ():
+        return
+    for name in VARIANTS:
+        variant = getattr(cls, f"{name}_array", None)
+        if variant is not None:
+            setattr(block, name, variant.__get__(block))
 
 
 def make(type_or_cls: str | type[Block], params: dict | None = None, dt: float = 0.001,

@@ -6,8 +6,9 @@
   optional SCHED_FIFO priority and CPU pinning.
 - On both clocks the garbage collector is kept out of the ticks (frozen, then off).
 
-A tick of a domain is one pass over its pre-built call list (graph.Domain.calls); the
-executor adds nothing per block. An overrun (a tick longer than its period, wall clock
+A tick of a domain is one pass over its pre-built call list (graph.Domain.calls), run as
+straight-line code generated when the run starts (`straight_line`: a Python loop over the
+list costs ~15 ns a call more); the executor adds nothing per block. An overrun (a tick longer than its period, wall clock
 only) is counted and reported to every `on_overrun` listener (the safety system).
 """
 
@@ -212,19 +213,19 @@ class Executor:
                 return False
         return True
 
-    def _tick(self, domain: Domain, calls, t: int) -> bool:
-        """Run one tick. When a call raises, the `on_error` listeners decide: handled (the
-        safety system has moved to its emergency level) → the rest of the tick still runs,
-        so gates, plants and recorders go on; not handled → the run ends. False ends it."""
+    def _tick(self, domain: Domain, calls, t: int, run: Callable[[int], None]) -> bool:
+        """Run one tick: `run` = straight_line(calls). When a call raises, the `on_error`
+        listeners decide: handled (the safety system has moved to its emergency level) → the
+        rest of the tick still runs, so gates, plants and recorders go on; not handled → the
+        run ends. False ends it."""
         try:
-            for call in calls:
-                call(t)
+            run(t)
             return True
         except Exception as error:
-            return self._after_error(domain, calls, t, error)
+            return self._after_error(domain, calls, t, error, run)
 
-    def _after_error(self, domain: Domain, calls, t: int, error: Exception) -> bool:
-        index = _failing_call(calls, error)        # the fast loop keeps no index
+    def _after_error(self, domain: Domain, calls, t: int, error: Exception, run) -> bool:
+        index = _failing_call(run, error)
         while True:
             name = _failing_block(error)
             if not any(listener(domain, name, error) for listener in self.on_error):
@@ -247,19 +248,23 @@ class Executor:
         heapq.heapify(entries)
         listeners = self.on_tick
         stop = self._stop
+        runs = [straight_line(domain.calls) for domain in self.domains]
         while entries:
             t, i = heapq.heappop(entries)
             if t > duration_ns or stop.is_set():
                 break
             domain = self.domains[i]
             stats = self.stats[domain.name]
-            calls, period, tick = domain.calls, domain.period_ns, self._tick
+            calls, period, run = domain.calls, domain.period_ns, runs[i]
             # run this domain until another one is due (no heap work per tick)
             next_other = entries[0][0] if entries else duration_ns + 1
             while t <= duration_ns and (t < next_other or (t == next_other and i < entries[0][1])):
                 start = perf()
-                if not tick(domain, calls, t):
-                    return
+                try:                                    # self._tick, inlined
+                    run(t)
+                except Exception as error:
+                    if not self._after_error(domain, calls, t, error, run):
+                        return
                 stats.add(t, perf() - start, 0)
                 for listener in listeners:
                     listener(domain, t)
@@ -291,12 +296,13 @@ class Executor:
         self._realtime_setup(domain)
         stats = self.stats[domain.name]
         calls, period = domain.calls, domain.period_ns
+        run = straight_line(calls)
         now = time.monotonic_ns
         deadline = self._origin
         while not self._stop.is_set():
             _wait_until(deadline)
             start = now()
-            if not self._tick(domain, calls, start):
+            if not self._tick(domain, calls, start, run):
                 self._stop.set()
                 return
             end = now()
@@ -331,7 +337,20 @@ class Executor:
                       f"({error}); running with normal priority", file=sys.stderr)
 
 
-_TICK_CODE = Executor._tick.__code__
+TICK_FILE = "<blockflow tick>"
+
+
+def straight_line(calls: list) -> Callable[[int], None]:
+    """`for call in calls: call(t)` as straight-line code: call i on line i + 2 of the
+    generated function (so a failing call is found from the traceback's line number)."""
+    names = [f"c{i}" for i in range(len(calls))]
+    source = (f"def tick(t, {''.join(f'{n}={n}, ' for n in names)}):\n"
+              + ("".join(f"    {n}(t)\n" for n in names) or "    pass\n"))
+    namespace = dict(zip(names, calls))
+    exec(compile(source, TICK_FILE, "exec"), namespace)
+    tick = namespace["tick"]
+    tick.calls = list(calls)
+    return tick
 
 
 @contextlib.contextmanager
@@ -360,22 +379,13 @@ def _wait_until(deadline_ns: int) -> None:
         pass
 
 
-def _failing_call(calls, error: BaseException) -> int | None:
-    """Index in `calls` of the call that raised `error` (its frame is the first below ours)."""
+def _failing_call(run, error: BaseException) -> int | None:
+    """Index of the call of `run` (a `straight_line`) that raised `error`: the line of
+    `run`'s frame in the traceback."""
     tb = error.__traceback__
-    while tb is not None and tb.tb_frame.f_code is not _TICK_CODE:
+    while tb is not None and tb.tb_frame.f_code is not run.__code__:
         tb = tb.tb_next
-    frame = tb.tb_next.tb_frame if tb is not None and tb.tb_next is not None else None
-    if frame is None:
-        return None
-    owner = frame.f_locals.get("self")
-    for index, call in enumerate(calls):
-        target = getattr(call, "__func__", None)
-        code = getattr(target, "__code__", None) or getattr(type(call).__call__, "__code__", None)
-        bound = getattr(call, "__self__", call)
-        if code is frame.f_code and bound is owner:
-            return index
-    return None
+    return None if tb is None else tb.tb_lineno - 2
 
 
 def _failing_block(error: BaseException) -> str | None:

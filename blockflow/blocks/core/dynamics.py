@@ -114,7 +114,7 @@ class _HeldState(Block):
         self.y.value = self._state
         self.y.timestamp = t if self._stamp is None else self._stamp
 
-    def _step_array(self, t):
+    def step_array(self, t):
         self._out[...] = self._state
         self.y.timestamp = t if self._stamp is None else self._stamp
 
@@ -169,7 +169,6 @@ class Integrator(_HeldState):
             self._increment = np.zeros(shape)
             self._dt = full(self.dt, shape)
             self._lower, self._upper = full(self._lower, shape), full(self._upper, shape)
-            self.step, self.update = self._step_array, self._update_array
         self.reset()
 
 
@@ -187,7 +186,7 @@ class Integrator(_HeldState):
         self._stamp = u.timestamp if u.timestamp > hold.timestamp else hold.timestamp
 
 
-    def _update_array(self, t):
+    def update_array(self, t):
         u, hold, state = self.u, self.reset_in, self._state
         if hold.value:
             state[:] = self._initial
@@ -214,7 +213,6 @@ class UnitDelay(_HeldState):
         self._initial = _initial_value(self.p)
         if not isinstance(self._initial, float):
             self._out = self.y.value
-            self.step, self.update = self._step_array, self._update_array
         self.reset()
 
 
@@ -224,7 +222,7 @@ class UnitDelay(_HeldState):
         self._stamp = u.timestamp
 
 
-    def _update_array(self, t):
+    def update_array(self, t):
         u = self.u
         self._state[...] = u.value
         self._stamp = u.timestamp
@@ -246,7 +244,6 @@ class Differentiator(Block):
         self._rate = _Rate(self.u.shape)
         if self.u.shape != ():
             self._out = self.y.value
-            self.step = self._step_array
 
     @action
     def reset(self):
@@ -256,7 +253,7 @@ class Differentiator(Block):
         u = self.u
         self.y.value = self._rate.scalar(u.value, u.timestamp)
 
-    def _step_array(self, t):
+    def step_array(self, t):
         u = self.u
         self._rate.vector(u.value, u.timestamp, self._out)
 
@@ -299,7 +296,6 @@ class Lowpass(Block):
             self._out = self.y.value
             self._difference = np.zeros(self.u.shape)
             self._alpha = full(self.alpha, self.u.shape)
-            self.step = self._step_array
         self.reset()
 
     @action
@@ -314,7 +310,7 @@ class Lowpass(Block):
         y = self.y
         y.value += self.alpha * (self.u.value - y.value)
 
-    def _step_array(self, t):
+    def step_array(self, t):
         out, difference = self._out, self._difference
         np.subtract(self.u.value, out, difference)
         np.multiply(difference, self._alpha, difference)
@@ -371,7 +367,6 @@ class PD(Block):
             self._signal = np.zeros(shape)
             self._de = np.zeros(shape)
             self._kp, self._kd = full(self.kp, shape), full(self.kd, shape)
-            self.step = self._step_array
 
     @action
     def reset(self):
@@ -387,7 +382,7 @@ class PD(Block):
             de = self._rate.scalar(e, stamp)
         self.y.value = self.kp * e + self.kd * de
 
-    def _step_array(self, t):
+    def step_array(self, t):
         ref, actual = self.ref, self.actual
         stamp = ref.timestamp if ref.timestamp > actual.timestamp else actual.timestamp
         e, de, out = self._error, self._de, self._out
@@ -439,7 +434,6 @@ class RateLimiter(Block):
             self._out = self.y.value
             self._change = np.zeros(shape)
             self._most, self._least = full(self._most, shape), full(self._least, shape)
-            self.step = self._step_array
         self.reset()
 
     @action
@@ -465,7 +459,7 @@ class RateLimiter(Block):
             self._started = True
         y.value = v
 
-    def _step_array(self, t):
+    def step_array(self, t):
         u, out, change = self.u, self._out, self._change
         if self._started:
             np.subtract(u.value, out, change)

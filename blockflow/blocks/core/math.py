@@ -1,8 +1,9 @@
 """Arithmetic blocks: gain, sum, product, saturation.
 
 Outputs carry the newest input timestamp (the framework's default stamp). Vector outputs are
-written in place into the block's own output array; scalars are plain Python floats. `setup()` picks the step variant
-for the bound input shapes, so a tick does no shape tests. Vector paths call numpy ufuncs
+written in place into the block's own output array; scalars are plain Python floats: `step`
+is the scalar code, `step_array` the array code, and the framework binds the one for the
+output's shape (`blockflow.block`), so a tick does no shape tests. Vector paths call numpy ufuncs
 with positional `out` and array (not float) operands: that halves their cost on 6-vectors.
 """
 
@@ -53,24 +54,22 @@ class Gain(Block):
         self._k = as_value(self.p.k)
         k_shape = shape_of(self._k)
         if k_shape == ():
-            self.step = self._step_float if self.u.shape == () else self._step_array
             if self.u.shape != ():
                 self._k = full(self._k, self.u.shape)
         else:
             check_shape(self, "u", self.u.shape, k_shape[-1:])
-            self.step = self._step_matrix if len(k_shape) == 2 else self._step_array
+            if len(k_shape) == 2:
+                self.step = self._step_matrix
         self._out = self.y.value
 
-    def _step_float(self, t):
+    def step(self, t):
         self.y.value = self._k * self.u.value
 
-    def _step_array(self, t):
+    def step_array(self, t):
         np.multiply(self.u.value, self._k, self._out)
 
     def _step_matrix(self, t):
         np.dot(self._k, self.u.value, self._out)
-
-    step = _step_float
 
 
 def _input_names(n: int) -> list[str]:
@@ -102,7 +101,6 @@ class Sum(Block):
         self._plus = [s for s, sign in zip(self._inputs, self.p.signs) if sign == "+"]
         self._minus = [s for s, sign in zip(self._inputs, self.p.signs) if sign == "-"]
         if shape == ():
-            self.step = self._step_float
             if self.p.signs == "+-":
                 self._a, self._b = self._inputs
                 self.step = self._step_difference
@@ -111,12 +109,11 @@ class Sum(Block):
             first, *rest = zip(self.p.signs, self._inputs)
             self._first = first
             self._rest = [(np.add if sign == "+" else np.subtract, s) for sign, s in rest]
-            self.step = self._step_array
 
     def _step_difference(self, t):
         self.y.value = self._a.value - self._b.value
 
-    def _step_float(self, t):
+    def step(self, t):
         total = 0.0
         for s in self._plus:
             total += s.value
@@ -124,7 +121,7 @@ class Sum(Block):
             total -= s.value
         self.y.value = total
 
-    def _step_array(self, t):
+    def step_array(self, t):
         out = self._out
         sign, s = self._first
         if sign == "+":
@@ -133,8 +130,6 @@ class Sum(Block):
             np.negative(s.value, out)
         for ufunc, s in self._rest:
             ufunc(out, s.value, out)
-
-    step = _step_float
 
 
 @register("product")
@@ -157,15 +152,12 @@ class Product(Block):
         shape = check_same_shapes(self, names)
         self._inputs = [getattr(self, name) for name in names]
         self._terms = [(op == "/", s) for op, s in zip(self.p.ops, self._inputs)]
-        if shape == ():
-            self.step = self._step_float
-        else:
+        if shape != ():
             self._out = self.y.value
             self._first = self._terms[0]
             self._rest = [(np.divide if div else np.multiply, s) for div, s in self._terms[1:]]
-            self.step = self._step_array
 
-    def _step_float(self, t):
+    def step(self, t):
         value = 1.0
         for div, s in self._terms:
             if div:
@@ -177,7 +169,7 @@ class Product(Block):
                 value *= s.value
         self.y.value = value
 
-    def _step_array(self, t):
+    def step_array(self, t):
         out = self._out
         div, s = self._first
         if div:
@@ -186,8 +178,6 @@ class Product(Block):
             out[...] = s.value
         for ufunc, s in self._rest:
             ufunc(out, s.value, out)
-
-    step = _step_float
 
 
 @register("saturation")
@@ -218,14 +208,13 @@ class Saturation(Block):
         if shape != ():
             self._lower, self._upper = full(self._lower, shape), full(self._upper, shape)
             self._out = self.y.value
-            self.step = self._step_array
 
     def step(self, t):
         v = self.u.value
         lower, upper = self._lower, self._upper
         self.y.value = lower if v < lower else (upper if v > upper else v)
 
-    def _step_array(self, t):
+    def step_array(self, t):
         out = self._out
         np.maximum(self.u.value, self._lower, out=out)
         np.minimum(out, self._upper, out=out)

@@ -142,11 +142,9 @@ class Profile(Block):
             self._rows = list(table)
             self._slopes = list(slopes)
             self._out = self.y.value
-            self.step = self._step_vector
         else:
             self._rows = table[:, 0].tolist()
             self._slopes = slopes[:, 0].tolist()
-            self.step = self._step_scalar
         self.reset()
 
     @action
@@ -164,7 +162,7 @@ class Profile(Block):
         i = bisect_right(self._times, t) - 1
         return i, (t - self._times[i] if 0 <= i else 0)
 
-    def _step_scalar(self, t):
+    def step(self, t):
         i, since = self._segment(t)
         if i < 0:
             self.y.value = self._rows[0]
@@ -173,7 +171,7 @@ class Profile(Block):
         else:
             self.y.value = self._rows[i] + self._slopes[i] * since
 
-    def _step_vector(self, t):
+    def step_array(self, t):
         i, since = self._segment(t)
         out = self._out
         if i < 0:
