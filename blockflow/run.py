@@ -85,29 +85,61 @@ class TickStats:
 
 
 class Recorder:
-    """Keeps every tick's value of a few signals, in preallocated arrays."""
+    """Keeps every tick's value of a signal: appended to Python lists in the tick (a float,
+    or a vector's `tolist()`: ~0.4 µs, where stores into preallocated numpy rows cost ~2 µs),
+    turned into arrays (`values` (N, *shape), `times`, `stamps`) when they are read."""
 
-    def __init__(self, signal: Signal, capacity: int):
+    def __init__(self, signal: Signal, capacity: int = 0):
         self.signal = signal
-        shape = np.shape(signal.value)
-        self.values = np.zeros((capacity, *shape))
-        self.times = np.zeros(capacity, dtype=np.int64)
-        self.stamps = np.zeros(capacity, dtype=np.int64)
-        self.count = 0
+        self.shape = np.shape(signal.value)
+        self._values: list = []
+        self._times: list[int] = []
+        self._stamps: list[int] = []
+        self._arrays = None
+        self.record = self._record_scalar if self.shape == () else self._record_array
+        """The per-tick call (the executor puts this one in the domain's call list)."""
+
+    @property
+    def count(self) -> int:
+        return len(self._times)
 
     def __call__(self, t: int) -> None:
-        i = self.count
-        if i == len(self.times):
-            self._grow()
-        self.values[i] = self.signal.value
-        self.times[i] = t
-        self.stamps[i] = self.signal.timestamp
-        self.count = i + 1
+        self.record(t)
 
-    def _grow(self) -> None:
-        self.values = np.concatenate([self.values, np.zeros_like(self.values)])
-        self.times = np.concatenate([self.times, np.zeros_like(self.times)])
-        self.stamps = np.concatenate([self.stamps, np.zeros_like(self.stamps)])
+    def _record_scalar(self, t: int) -> None:
+        signal = self.signal
+        self._values.append(float(signal.value))
+        self._times.append(t)
+        self._stamps.append(signal.timestamp)
+        self._arrays = None
+
+    def _record_array(self, t: int) -> None:
+        signal = self.signal
+        value = signal.value
+        self._values.append(value.tolist() if isinstance(value, np.ndarray)
+                            else np.asarray(value, dtype=float).tolist())
+        self._times.append(t)
+        self._stamps.append(signal.timestamp)
+        self._arrays = None
+
+    def _materialize(self):
+        if self._arrays is None:
+            values = np.array(self._values, dtype=float).reshape((len(self._values), *self.shape))
+            self._arrays = (values, np.array(self._times, dtype=np.int64),
+                            np.array(self._stamps, dtype=np.int64))
+        return self._arrays
+
+    @property
+    def values(self) -> np.ndarray:
+        return self._materialize()[0]
+
+    @property
+    def times(self) -> np.ndarray:
+        return self._materialize()[1]
+
+    @property
+    def stamps(self) -> np.ndarray:
+        return self._materialize()[2]
 
 
 @dataclass
@@ -173,7 +205,7 @@ class Executor:
         signal = self.graph.signal(reference)
         domain = self.graph.domains[self.graph.domain_of[signal.name.rpartition(".")[0]]]
         recorder = Recorder(signal, capacity)
-        domain.calls.append(recorder)
+        domain.calls.append(recorder.record)
         self.recorders[reference] = recorder
         return recorder
 
