@@ -73,7 +73,7 @@ WHEEL_RATES = slice(15, 18)
 STATE_SIZE = 18
 X, Y, HEADING, VX, VY, W = range(6)     # the pose's and twist's components
 # the input held over a tick: the six motor voltages (joints 0..2 drive, 3..5 steer), power
-DRIVE, STEER, POWER = slice(0, 3), slice(3, 6), 6
+DRIVE, STEER, POWER = slice(0, 3), slice(3, 6), 6     # (`update` relies on this order)
 INPUT_SIZE = 7
 
 
@@ -500,8 +500,9 @@ class RobotPlant(Block):
         u = [ub * ((0.0 if a < 0.0 else (1.0 if a > 1.0 else a))
                    - (0.0 if b < 0.0 else (1.0 if b > 1.0 else b)))
              for a, b in zip(self.duty_a.value.tolist(), self.duty_b.value.tolist())]
-        held = self._u
-        held[DRIVE], held[STEER], held[POWER] = u[DRIVE], u[STEER], power
+        # the held input: u[DRIVE] + u[STEER] + [power] (INPUT layout), made in one piece
+        # (two numpy slice stores from lists cost ~2.5 µs)
+        self._u = held = to_vector(u + [power])
         twist_before = floats(self.state[TWIST])
         self.state = advance.compiled(self.state, held, self._c, self.dt / self.p.substeps, self.p.substeps)
         s = floats(self.state)
