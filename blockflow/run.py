@@ -87,7 +87,8 @@ class TickStats:
 class Recorder:
     """Keeps every tick's value of a signal: appended to Python lists in the tick (a float,
     or a vector's `tolist()`: ~0.4 µs, where stores into preallocated numpy rows cost ~2 µs),
-    turned into arrays (`values` (N, *shape), `times`, `stamps`) when they are read."""
+    turned into arrays (`values` (N, *shape), `times`, `stamps`) when they are read.
+    (`capacity` is accepted for older callers; the lists grow as needed.)"""
 
     def __init__(self, signal: Signal, capacity: int = 0):
         self.signal = signal
