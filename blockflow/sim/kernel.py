@@ -57,12 +57,34 @@ def _load_numba():
         def _vector_compiled(n):
             return lambda n: np.empty(n)
 
+        _import_array_maths_without_blas_check()
+
         _numba = numba
         pending = list(_pending)
         _pending.clear()
         for fn in pending:
             _compile(fn)
     return _numba
+
+
+def _import_array_maths_without_blas_check() -> None:
+    """Import numba's array maths with its BLAS probe answered "none".
+
+    When numba loads its first kernel (from the cache too) it imports `numba.np.arraymath`,
+    which probes for a BLAS by importing `scipy.linalg` when scipy is installed: 0.4-0.9 s
+    of CPU on this machine, more than the rest of numba's start. The kernels use no BLAS
+    (only `np.correlate`/`np.convolve` would take the BLAS path); a kernel that needs
+    one (`np.dot`, `np.linalg`) still gets it, as numba then imports scipy itself."""
+    import sys
+    name = "scipy.linalg.cython_blas"
+    if name in sys.modules or "numba.np.arraymath" in sys.modules:
+        return
+    sys.modules[name] = None                    # `import scipy.linalg.cython_blas` fails
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        if name in sys.modules and sys.modules[name] is None:
+            del sys.modules[name]
 
 
 def _compile(fn):
