@@ -46,10 +46,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from ..blocks.omnimobot import robot
-from ..block import Block, Input, Output, action
+from ..block import Block, BlockParams, Input, Output, action
 from ..registry import register
 from ..units import Seconds
 from .integrate import rk4
@@ -73,7 +73,7 @@ WHEEL_RATES = slice(15, 18)
 STATE_SIZE = 18
 X, Y, HEADING, VX, VY, W = range(6)     # the pose's and twist's components
 # the input held over a tick: the six motor voltages (joints 0..2 drive, 3..5 steer), power
-DRIVE, STEER, POWER = slice(0, 3), slice(3, 6), 6
+DRIVE, STEER, POWER = slice(0, 3), slice(3, 6), 6     # (`update` relies on this order)
 INPUT_SIZE = 7
 
 
@@ -276,8 +276,7 @@ def impact(x, c):
     project_rates(x, c)
 
 
-class SlipWindow(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class SlipWindow(BlockParams):
     wheel: int = Field(ge=0, le=2, description="wheel 0..2 whose contact slides")
     start: Seconds = Field(description="start of the window [s]")
     end: Seconds = Field(description="end of the window [s]")
@@ -312,8 +311,7 @@ class RobotPlant(Block):
 
     feedthrough = False
 
-    class Params(BaseModel):
-        model_config = ConfigDict(extra="forbid")
+    class Params(BlockParams):
         wheel_radius: float = Field(robot.WHEEL_RADIUS, gt=0, description="R [m]")
         eccentricity: float = Field(robot.ECCENTRICITY, gt=0, description="d [m]")
         axis_positions: list[list[float]] = Field([list(p) for p in robot.AXIS_POSITIONS],
@@ -502,8 +500,9 @@ class RobotPlant(Block):
         u = [ub * ((0.0 if a < 0.0 else (1.0 if a > 1.0 else a))
                    - (0.0 if b < 0.0 else (1.0 if b > 1.0 else b)))
              for a, b in zip(self.duty_a.value.tolist(), self.duty_b.value.tolist())]
-        held = self._u
-        held[DRIVE], held[STEER], held[POWER] = u[DRIVE], u[STEER], power
+        # the held input: u[DRIVE] + u[STEER] + [power] (INPUT layout), made in one piece
+        # (two numpy slice stores from lists cost ~2.5 µs)
+        self._u = held = to_vector(u + [power])
         twist_before = floats(self.state[TWIST])
         self.state = advance.compiled(self.state, held, self._c, self.dt / self.p.substeps, self.p.substeps)
         s = floats(self.state)
