@@ -46,20 +46,39 @@ class Scan:
         return len(self.raw)
 
 
+_GEOMETRY: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _geometry(count: int, start: int, end: int, n: int, front: int,
+              resolution: int) -> tuple[np.ndarray, np.ndarray]:
+    """(steps, angles) of `count` values from `start` grouped by n: read-only, and shared by
+    the scans of one request (the same numbers for each; computed once)."""
+    key = (count, start, end, n, front, resolution)
+    found = _GEOMETRY.get(key)
+    if found is None:
+        first = start + n * np.arange(count)
+        size = np.minimum(n, end - first + 1).clip(min=1)
+        steps = first + (size - 1) / 2.0
+        angles = (steps - front) * (2.0 * math.pi / resolution)
+        for a in (steps, angles):
+            a.setflags(write=False)
+        if len(_GEOMETRY) > 64:
+            _GEOMETRY.clear()
+        found = _GEOMETRY[key] = (steps, angles)
+    return found
+
+
 def make_scan(raw: np.ndarray, *, start: int, end: int, cluster: int, host_time_ns: int,
               device_time_ms: int, front: int = 384, resolution: int = 1024,
               seq: int = 0) -> Scan:
     """Build a Scan from decoded values of steps start..end grouped by `cluster`."""
     n = max(int(cluster), 1)
     raw = np.asarray(raw, dtype=np.int64)
-    first = start + n * np.arange(len(raw))
-    size = np.minimum(n, end - first + 1).clip(min=1)
-    steps = first + (size - 1) / 2.0
-    angles = (steps - front) * (2.0 * math.pi / resolution)
+    steps, angles = _geometry(len(raw), start, end, n, front, resolution)
     err = raw < ERROR_CODE_LIMIT
     ranges = np.where(err, np.nan, raw / 1000.0)
     codes = np.where(err, raw, -1).astype(np.int16)
-    for a in (steps, angles, ranges, codes, raw):
+    for a in (ranges, codes, raw):
         a.setflags(write=False)
     return Scan(host_time_ns, int(device_time_ms), steps, angles, ranges, codes, raw,
                 int(start), int(end), n, seq)

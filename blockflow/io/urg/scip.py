@@ -130,14 +130,35 @@ def decode_array(data: bytes, nchars: int) -> np.ndarray:
     return out
 
 
+def _block_sums(data: bytes, n: int) -> bytes:
+    """The checksum characters of `data` cut into blocks of `n` bytes (the last may be short)."""
+    if not data:
+        return b""
+    a = np.frombuffer(data, dtype=np.uint8)
+    sums = np.add.reduceat(a, np.arange(0, len(a), n))
+    return ((sums & 0x3F) + 0x30).astype(np.uint8).tobytes()
+
+
 def data_lines(data: bytes) -> list[bytes]:
-    """Cut a data string into 64-character lines, each followed by its checksum [S-11]."""
-    return [with_sum(data[i:i + BLOCK_CHARS]) for i in range(0, len(data), BLOCK_CHARS)]
+    """Cut a data string into 64-character lines, each followed by its sum [S-11]."""
+    sums = _block_sums(data, BLOCK_CHARS)
+    return [data[i:i + BLOCK_CHARS] + sums[k:k + 1]
+            for k, i in enumerate(range(0, len(data), BLOCK_CHARS))]
 
 
 def join_data_lines(lines: list[bytes]) -> bytes:
     """Verify and join data lines (a value may span two lines); FrameError on a short block."""
-    parts = []
+    last = len(lines) - 1
+    for i, line in enumerate(lines):
+        n = len(line) - 1
+        if n > BLOCK_CHARS or (i < last and n != BLOCK_CHARS) or n < 1:
+            break
+    else:   # the usual case: full blocks and a last one of 1..64; their sums at once
+        body = b"".join([line[:-1] for line in lines])
+        given = bytes([line[-1] for line in lines])
+        if _block_sums(body, BLOCK_CHARS) == given:
+            return body
+    parts = []   # the first bad line, named as check_line names it
     for i, line in enumerate(lines):
         n = len(line) - 1
         if n > BLOCK_CHARS or (i < len(lines) - 1 and n != BLOCK_CHARS):
@@ -351,12 +372,14 @@ class Framer:
             self._start = self._feeds
         self._buf += data
         out: list[list[bytes]] = []
-        while True:
-            i = self._buf.find(LF)
-            if i < 0:
-                break
-            line = bytes(self._buf[:i])
-            del self._buf[:i + 1]
+        buf = self._buf
+        if LF in data:      # the whole lines at once, the partial one kept
+            cut = buf.rindex(LF) + 1
+            pieces = bytes(buf[:cut]).split(LF)[:-1]
+            del buf[:cut]
+        else:
+            pieces = ()
+        for line in pieces:
             if line:
                 self._lines.append(line)
                 if len(self._lines) > self.MAX_LINES:
@@ -395,12 +418,11 @@ class LineSplitter:
     def feed(self, data: bytes) -> list[bytes]:
         self._buf += data
         out = []
-        while True:
-            i = next((k for k, c in enumerate(self._buf) if c in (0x0A, 0x0D)), -1)
-            if i < 0:
-                break
-            out.append(bytes(self._buf[:i]))
-            del self._buf[:i + 1]
+        if b"\n" in data or b"\r" in data:   # each of LF and CR ends a line
+            text = bytes(self._buf)
+            cut = max(text.rfind(b"\n"), text.rfind(b"\r")) + 1
+            out = text[:cut].replace(b"\r", b"\n").split(b"\n")[:-1]
+            del self._buf[:cut]
         if len(self._buf) > self.MAX_LINE:
             self._buf.clear()
         return out

@@ -36,6 +36,7 @@ from ..world import World
 from .device import (AMAX, AMIN, CODE_NO_ECHO, CODE_NOT_MEASURABLE, DMAX, DMIN, FRONT,
                      NOISE_CODES, SCAN_PERIOD, STEP_ANGLE, Faults, UrgDevice, group_values)
 from .links import MemoryLink, PtyLink, TcpLink
+from .raycast import FanCaster
 
 DEFAULT_TCP_PORT = 10940
 DEFAULT_WORLD = {
@@ -82,6 +83,8 @@ class UrgEmulator:
         self._history_len = history
         self._steps = np.arange(URG04LX_MAX_STEP + 1)
         self._angles = (self._steps - FRONT) * STEP_ANGLE
+        self._outside = (self._steps < AMIN) | (self._steps > AMAX)
+        self._caster = FanCaster(world, self._angles)
         self.device = UrgDevice(self._measure, scan_period=scan_period, baudrate=baudrate,
                                 scip1=scip1, serial=serial, clock=clock)
         self._closed = threading.Event()
@@ -119,7 +122,9 @@ class UrgEmulator:
     def true_distances(self, pose=None) -> np.ndarray:
         """Noise-free ray-cast distance in m for steps 0..768 (inf where nothing is hit)."""
         x, y, phi = self._pose if pose is None else pose
-        return self.world.cast(x, y, phi + self._angles)
+        if self._caster.world is not self.world:
+            self._caster = FanCaster(self.world, self._angles)
+        return self._caster.cast(x, y, phi)
 
     def true_raw(self, pose=None) -> np.ndarray:
         """Noise-free raw values (mm or error code) for steps 0..768, as the device would send."""
@@ -130,8 +135,7 @@ class UrgEmulator:
         raw = np.full(d_mm.shape, CODE_NO_ECHO, dtype=np.int64)
         ok = np.isfinite(d_mm) & (d_mm >= DMIN) & (d_mm <= DMAX)
         raw[ok] = np.rint(d_mm[ok]).astype(np.int64)
-        outside = (self._steps < AMIN) | (self._steps > AMAX)
-        raw[outside] = CODE_NOT_MEASURABLE
+        raw[self._outside] = CODE_NOT_MEASURABLE
         return raw
 
     def _measure(self, timestamp: int, t: float | None = None) -> np.ndarray:
