@@ -112,21 +112,23 @@ def encode_array(values, nchars: int) -> bytes:
     v = np.asarray(values, dtype=np.int64)
     if v.size and (v.min() < 0 or v.max() >= 1 << (6 * nchars)):
         raise ValueError(f"values outside 0..{(1 << (6 * nchars)) - 1} for {nchars}-char encoding")
-    shifts = 6 * np.arange(nchars - 1, -1, -1)
-    chars = ((v[:, None] >> shifts) & 0x3F) + 0x30
-    return chars.astype(np.uint8).tobytes()
+    chars = np.empty((v.size, nchars), dtype=np.uint8)
+    for k in range(nchars):
+        chars[:, k] = ((v >> (6 * (nchars - 1 - k))) & 0x3F) + 0x30
+    return chars.tobytes()
 
 
 def decode_array(data: bytes, nchars: int) -> np.ndarray:
     """Decode a data string of `nchars`-character values into an int64 array."""
     if len(data) % nchars:
         raise FrameError(f"data length {len(data)} is not a multiple of {nchars}")
-    a = np.frombuffer(data, dtype=np.uint8).reshape(-1, nchars).astype(np.int64) - 0x30
-    if a.size and (a.min() < 0 or a.max() > 63):
+    a = np.frombuffer(data, dtype=np.uint8).reshape(-1, nchars)
+    if a.size and (a.min() < 0x30 or a.max() > 0x30 + 63):
         raise FrameError("data contains characters outside the SCIP encoding range")
-    out = np.zeros(a.shape[0], dtype=np.int64)
-    for k in range(nchars):
-        out = (out << 6) | a[:, k]
+    out = a[:, 0].astype(np.int64) - 0x30
+    for k in range(1, nchars):
+        out <<= 6
+        out |= a[:, k] - 0x30
     return out
 
 

@@ -132,9 +132,8 @@ class UrgEmulator:
         return self._to_raw(d_mm)
 
     def _to_raw(self, d_mm: np.ndarray) -> np.ndarray:
-        raw = np.full(d_mm.shape, CODE_NO_ECHO, dtype=np.int64)
-        ok = np.isfinite(d_mm) & (d_mm >= DMIN) & (d_mm <= DMAX)
-        raw[ok] = np.rint(d_mm[ok]).astype(np.int64)
+        ok = (d_mm >= DMIN) & (d_mm <= DMAX)            # (neither inf nor NaN is)
+        raw = np.where(ok, np.rint(np.where(ok, d_mm, 0.0)), CODE_NO_ECHO).astype(np.int64)
         raw[self._outside] = CODE_NOT_MEASURABLE
         return raw
 

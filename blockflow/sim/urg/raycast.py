@@ -33,67 +33,72 @@ class FanCaster:
         self.angles = np.asarray(angles, dtype=float)
         n = len(self.angles)
         self._n = n
-        self._step = (self.angles[-1] - self.angles[0]) / (n - 1) if n > 1 else 0.0
+        self._step = float(self.angles[-1] - self.angles[0]) / (n - 1) if n > 1 else 0.0
         self._even = (n > 1 and self._step > 0 and np.allclose(
             self.angles, self.angles[0] + self._step * np.arange(n), rtol=0, atol=1e-12))
         seg = world.segments
         self._m = len(seg)
         self._p = seg[:, 0:2]
         self._e = seg[:, 2:4] - seg[:, 0:2]           # as World.cast: e = p2 - p1
-        self._ends = seg[:, 2:4]
-        self._length = np.hypot(self._e[:, 0], self._e[:, 1])
+        self._px, self._py = seg[:, 0].copy(), seg[:, 1].copy()
+        self._ex, self._ey = self._e[:, 0].copy(), self._e[:, 1].copy()
+        self._length = np.hypot(self._ex, self._ey)
+        self._rows = [tuple(map(float, row)) for row in
+                      np.column_stack([self._p, self._e, self._length])]
 
     def cast(self, x: float, y: float, phi: float) -> np.ndarray:
         a = phi + self.angles
         if not self._even or self._m == 0:
             return self.world.cast(x, y, a)
-        ri, si = self._pairs(x, y, phi)
-        # World.cast's operations, on the pairs kept (d, q and e as it forms them)
+        ri, si = self._pairs(float(x), float(y), float(phi))
+        # World.cast's operations, on the pairs kept (d, q, e and the cross products formed
+        # as it forms them, component by component)
         dx, dy = np.cos(a), np.sin(a)
-        q = self._p - np.array([x, y])
-        e = self._e
-        qxe = q[:, 0] * e[:, 1] - q[:, 1] * e[:, 0]
+        ex, ey = self._ex, self._ey
+        q0, q1 = self._px - x, self._py - y
+        qxe = q0 * ey - q1 * ex
         d0, d1 = dx[ri], dy[ri]
-        e0, e1 = e[si, 0], e[si, 1]
+        e0, e1, q0, q1 = ex[si], ey[si], q0[si], q1[si]
         denom = d0 * e1 - d1 * e0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = qxe[si] / denom
-            s = (q[si, 0] * d1 - q[si, 1] * d0) / denom
-        hit = (np.abs(denom) > 1e-12) & (t >= 0) & (s >= 0) & (s <= 1)
+        ok = np.abs(denom) > 1e-12
+        t = np.divide(qxe[si], denom, out=np.full(len(ri), -1.0), where=ok)   # -1: no hit
+        s = np.divide(q0 * d1 - q1 * d0, denom, out=np.zeros(len(ri)), where=ok)
+        hit = (t >= 0) & (s >= 0) & (s <= 1)
         out = np.full(self._n, np.inf)
         np.minimum.at(out, ri[hit], t[hit])
         return out
 
     def _pairs(self, x, y, phi):
-        """(ray index, segment index) of the pairs to try."""
-        q = self._p - np.array([x, y])
-        r = self._ends - np.array([x, y])
-        rel_a = np.arctan2(q[:, 1], q[:, 0]) - phi
-        rel_b = np.arctan2(r[:, 1], r[:, 0]) - phi
-        span = (rel_b - rel_a + math.pi) % (2 * math.pi) - math.pi     # -pi .. pi
-        lo = np.where(span >= 0, rel_a, rel_b)
-        lo = (lo + math.pi) % (2 * math.pi) - math.pi
-        width = np.abs(span)
-        h = self._step
-        first = (lo - self.angles[0]) / h - MARGIN_STEPS
-        last = first + width / h + 2 * MARGIN_STEPS
-        turn = 2 * math.pi / h
-        starts = np.ceil(np.concatenate([first - turn, first, first + turn]))
-        ends = np.floor(np.concatenate([last - turn, last, last + turn]))
-        segment = np.tile(np.arange(self._m), 3)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            near = ~(np.abs(q[:, 0] * self._e[:, 1] - q[:, 1] * self._e[:, 0])
-                     > NEAR * self._length)               # also: zero length, NaN
-        if near.any():                                    # every ray, once
-            everyone = np.tile(near, 3) & (np.arange(3 * self._m) < self._m)
-            starts[everyone], ends[everyone] = 0, self._n - 1
-            drop = np.tile(near, 3) & ~everyone
-            ends[drop] = starts[drop] - 1
-        starts = np.maximum(starts, 0).astype(np.int64)
-        ends = np.minimum(ends, self._n - 1).astype(np.int64)
-        counts = np.maximum(ends - starts + 1, 0)
-        total = int(counts.sum())
-        si = np.repeat(segment, counts)
-        offset = np.repeat(np.cumsum(counts) - counts - starts, counts)
-        ri = np.arange(total) - offset
+        """(ray index, segment index) of the pairs to try: per segment, the rays within its
+        angular extent seen from (x, y), two steps wider each side (once round)."""
+        h, first_angle, n = self._step, float(self.angles[0]), self._n
+        turn = 2 * math.pi
+        per_turn = round(turn / h)
+        starts, counts, segments = [], [], []
+        for j, (px, py, ex, ey, length) in enumerate(self._rows):
+            qx, qy = px - x, py - y
+            if not abs(qx * ey - qy * ex) > NEAR * length:      # on its line, or no length
+                lo, hi = 0, n - 1
+            else:
+                a = math.atan2(qy, qx) - phi
+                span = math.atan2(qy + ey, qx + ex) - phi - a
+                span = (span + math.pi) % turn - math.pi
+                if span < 0:
+                    a, span = a + span, -span
+                a = (a - first_angle) % turn                     # 0 .. 2 pi from the first ray
+                lo = math.ceil(a / h - MARGIN_STEPS)
+                hi = math.floor((a + span) / h + MARGIN_STEPS)
+                if lo > 0 and hi >= per_turn:                    # also wraps past a turn
+                    starts.append(0)
+                    counts.append(min(hi - per_turn, n - 1) + 1)
+                    segments.append(j)
+                lo, hi = max(lo, 0), min(hi, n - 1)
+            if hi >= lo:
+                starts.append(lo)
+                counts.append(hi - lo + 1)
+                segments.append(j)
+        counts = np.array(counts, dtype=np.int64)
+        si = np.repeat(np.array(segments, dtype=np.int64), counts)
+        ri = np.arange(len(si)) - np.repeat(
+            np.cumsum(counts) - counts - np.array(starts, dtype=np.int64), counts)
         return ri, si
