@@ -63,3 +63,46 @@ def test_bad_world_files_say_what_and_where(tmp_path):
     bad.write_text("- 1\n")
     with pytest.raises(ValueError, match="mapping"):
         World.from_file(bad)
+
+
+def _awkward_poses(world, rng, n_random):
+    """Random poses, and poses on, at the ends of and just beside every segment (the cases
+    where a ray grazes an end or runs along a wall)."""
+    poses = [tuple(p) for p in np.column_stack([rng.uniform(-6, 10, n_random),
+                                                rng.uniform(-6, 6, n_random),
+                                                rng.uniform(-20, 20, n_random)])]
+    for x1, y1, x2, y2 in world.segments:
+        a, b = np.array([x1, y1]), np.array([x2, y2])
+        normal = np.array([y1 - y2, x2 - x1])
+        normal = normal / (np.hypot(*normal) or 1.0)
+        for base in (a, b):
+            for off in (0.0, 1e-7):
+                x, y = base + off * normal
+                for phi in (-2.5, math.atan2(y2 - y1, x2 - x1)):
+                    poses.append((x, y, phi))
+    return poses
+
+
+def test_the_emulators_fan_cast_gives_world_casts_bits():
+    # the emulator casts its 769 steps with FanCaster (only the ray-segment pairs that can
+    # hit); bit for bit what World.cast gives, in every world file and in random worlds
+    from blockflow.sim.urg.raycast import FanCaster
+    angles = (np.arange(769) - 384) * (2 * math.pi / 1024)
+    rng = np.random.default_rng(7)
+    worlds = [World.from_file(path) for path in sorted(WORLDS.glob("*.yaml"))]
+    for scale in (1e-3, 1.0, 100.0):
+        worlds.append(World(rng.uniform(-5, 5, (12, 4)) * scale))
+    worlds.append(World([(0, 0, 1, 0), (1, 1, 1, 1), (-1, -1, 1, 1)]))   # one of no length
+    checked = 0
+    for world in worlds:
+        fan = FanCaster(world, angles)
+        for x, y, phi in _awkward_poses(world, rng, 20):
+            expected = world.cast(x, y, phi + angles)
+            got = fan.cast(x, y, phi)
+            assert np.array_equal(got, expected), (world.segments, (x, y, phi))
+            checked += 1
+    assert checked > 900
+    # an uneven fan, or an empty world: World.cast itself
+    assert np.array_equal(FanCaster(worlds[0], [0.0, 0.1, 0.5]).cast(0.2, 0.1, 0.3),
+                          worlds[0].cast(0.2, 0.1, [0.3, 0.4, 0.8]))
+    assert np.all(FanCaster(World(), angles).cast(0.0, 0.0, 0.0) == np.inf)
