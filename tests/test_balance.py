@@ -231,12 +231,20 @@ def graph_file(tmp_path_factory):
     return str(path)
 
 
-def test_the_graph_file_balances_and_recovers(graph_file):
+@pytest.fixture(scope="module")
+def graph_run(graph_file):
+    """The graph file as it is, 10 s (the tap at 5 s): shared by the two tests below."""
     result = simulate(graph_file, duration=10.0,
-                      record=["rod.phi", "rod.fallen", "base_pos.y", "pendulum.control.twist"])
+                      record=["rod.phi", "rod.fallen", "base_pos.y", "pendulum.control.twist",
+                              "pendulum.control.tip", "path.tip_ref"])
+    assert result.error is None
+    return result
+
+
+def test_the_graph_file_balances_and_recovers(graph_run):
+    result = graph_run
     t, phi = result.signal("rod.phi")
     _, base = result.signal("base_pos.y")
-    assert result.error is None
     assert result.signal("rod.fallen")[1].max() == 0.0
     assert np.max(np.abs(phi[5000:5400])) > 0.05
     rec = {"t": t, "phi": phi}
@@ -244,16 +252,16 @@ def test_the_graph_file_balances_and_recovers(graph_file):
     assert np.max(np.linalg.norm(base, axis=1)) < 0.5
 
 
-def test_the_graph_file_first_guess_gains_track_worse(graph_file):
-    def rms(overrides):
-        r = simulate(graph_file, duration=10.0, overrides=overrides,
-                     record=["pendulum.control.tip", "path.tip_ref", "rod.fallen"])
-        assert r.signal("rod.fallen")[1].max() == 0.0
+def test_the_graph_file_first_guess_gains_track_worse(graph_file, graph_run):
+    def rms(r):
+        assert r.error is None and r.signal("rod.fallen")[1].max() == 0.0
         tip, ref = r.signal("pendulum.control.tip")[1], r.signal("path.tip_ref")[1]
         return math.sqrt(np.mean(np.sum((tip - ref) ** 2, axis=1)))
 
-    best = rms({})
+    best = rms(graph_run)
     # (2-63, 2-64): 0.159 Hz / 1.59 Hz with D = 0.7, no kd divisor
-    sluggish = rms({"pendulum.tip": {"f0": 0.159, "D": 0.7},
-                    "pendulum.angle": {"f0": 1.59, "D": 0.7}})
+    sluggish = rms(simulate(graph_file, duration=10.0,
+                            overrides={"pendulum.tip": {"f0": 0.159, "D": 0.7},
+                                       "pendulum.angle": {"f0": 1.59, "D": 0.7}},
+                            record=["pendulum.control.tip", "path.tip_ref", "rod.fallen"]))
     assert sluggish > 3 * best, (best, sluggish)

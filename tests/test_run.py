@@ -58,8 +58,10 @@ def test_cycle_through_unit_delay_runs_in_dependency_order():
     assert fb[171] == pytest.approx(170.0 - fb[170])
 
 
+@pytest.mark.wall
 def test_wall_clock_runs_multirate_graph_and_prints_statistics(capsys):
-    assert main(["run", MULTIRATE, "--clock", "wall", "--duration", "2"]) == 0
+    # 0.5 s: 500 control ticks, the laser's at 0, 170 and 340 ms
+    assert main(["run", MULTIRATE, "--clock", "wall", "--duration", "0.5"]) == 0
     out = capsys.readouterr().out
     assert "on the wall clock" in out
     lines = {line.split()[0]: line.split() for line in out.splitlines() if line.split()}

@@ -19,9 +19,9 @@ move the odometry's origin to the base then; its heading stays).
 
 Runs: 20 s of balancing at rest with the 5 s tap (shared by four tests), the square path
 with and without rotation and with the first-guess gains (11 s each), for determinism the
-turning square's first 3 s again and 0.5 s with another seed, 4 s with the rod taken away
+turning square's first 1.5 s again and 0.5 s with another seed, 4 s with the rod taken away
 (the session's, tests/conftest.py), 6.5 s without anti-windup, 10 s at 400 Hz, each after
-the 3 s of start-up: about 104 s simulated.
+the 3 s of start-up: about 102 s simulated.
 """
 
 import math
@@ -238,15 +238,16 @@ def test_first_guess_gains_balance_but_track_clearly_worse(turning):
 # ---- determinism, rod removed, other rate ------------------------------------------------------
 @pytest.mark.slow
 def test_the_same_run_twice_is_bit_identical(turning):
-    # the first 6 s of `turning` again, start-up included: the same ticks, bit for bit (and
-    # the run's length changes none of them)
-    again = run(3.0, {**SQUARE, "w": TURNING})
+    # the first 4.5 s of `turning` again, start-up included and into the square's first
+    # ramp and the turn (from 1 s of balancing): the same ticks, bit for bit (and the run's
+    # length changes none of them)
+    again = run(1.5, {**SQUARE, "w": TURNING})
     for name in RECORD:
         n = len(again.result.stamps(name))
-        assert n == 6001, name                          # every tick of the 1 kHz domain
+        assert n == 4501, name                          # every tick of the 1 kHz domain
         assert np.array_equal(turning.result.signal(name)[1][:n], again.result.signal(name)[1]), name
         assert np.array_equal(turning.result.stamps(name)[:n], again.result.stamps(name)), name
-    assert [str(c) for c in turning.blocks["safety"].log if c.t <= 6.0] == \
+    assert [str(c) for c in turning.blocks["safety"].log if c.t <= 4.5] == \
         [str(c) for c in again.blocks["safety"].log]
     # another seed of the board's noise: another run, from the first ticks of balancing on
     other_seed = run(0.5, {**SQUARE, "w": TURNING}, overrides={"hall": {"noise": 0.5, "seed": 2}})

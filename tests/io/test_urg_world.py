@@ -84,8 +84,9 @@ def _awkward_poses(world, rng, n_random):
 
 
 def test_the_emulators_fan_cast_gives_world_casts_bits():
-    # the emulator casts its 769 steps with FanCaster (only the ray-segment pairs that can
-    # hit); bit for bit what World.cast gives, in every world file and in random worlds
+    # the emulator casts its 769 steps with FanCaster (compiled, or in numpy only the
+    # ray-segment pairs that can hit): bit for bit what World.cast gives, in every world
+    # file and in random worlds
     from blockflow.sim.urg.raycast import FanCaster
     angles = (np.arange(769) - 384) * (2 * math.pi / 1024)
     rng = np.random.default_rng(7)
@@ -95,11 +96,11 @@ def test_the_emulators_fan_cast_gives_world_casts_bits():
     worlds.append(World([(0, 0, 1, 0), (1, 1, 1, 1), (-1, -1, 1, 1)]))   # one of no length
     checked = 0
     for world in worlds:
-        fan = FanCaster(world, angles)
+        fans = FanCaster(world, angles), FanCaster(world, angles, compiled=True)
         for x, y, phi in _awkward_poses(world, rng, 20):
             expected = world.cast(x, y, phi + angles)
-            got = fan.cast(x, y, phi)
-            assert np.array_equal(got, expected), (world.segments, (x, y, phi))
+            for fan in fans:       # numpy, and compiled (numba installed: else numpy again)
+                assert np.array_equal(fan.cast(x, y, phi), expected), (world.segments, (x, y, phi))
             checked += 1
     assert checked > 900
     # an uneven fan, or an empty world: World.cast itself

@@ -84,7 +84,7 @@ class UrgEmulator:
         self._steps = np.arange(URG04LX_MAX_STEP + 1)
         self._angles = (self._steps - FRONT) * STEP_ANGLE
         self._outside = (self._steps < AMIN) | (self._steps > AMAX)
-        self._caster = FanCaster(world, self._angles)
+        self._caster = FanCaster(world, self._angles, compiled=not isinstance(clock, WallClock))
         self.device = UrgDevice(self._measure, scan_period=scan_period, baudrate=baudrate,
                                 scip1=scip1, serial=serial, clock=clock)
         self._closed = threading.Event()
@@ -123,7 +123,7 @@ class UrgEmulator:
         """Noise-free ray-cast distance in m for steps 0..768 (inf where nothing is hit)."""
         x, y, phi = self._pose if pose is None else pose
         if self._caster.world is not self.world:
-            self._caster = FanCaster(self.world, self._angles)
+            self._caster = FanCaster(self.world, self._angles, self._caster.compiled)
         return self._caster.cast(x, y, phi)
 
     def true_raw(self, pose=None) -> np.ndarray:

@@ -1,16 +1,17 @@
-"""The emulator's ray cast: `World.cast`'s numbers for a fan of rays, without trying every ray
-on every segment.
+"""The emulator's ray cast: `World.cast`'s numbers for a fan of rays, cheaper.
 
 `FanCaster(world, angles).cast(x, y, phi)` returns exactly `world.cast(x, y, phi + angles)` for
 a fan of evenly spaced `angles` (the URG-04LX's 769 steps): the same floating-point operations
 on the same operands for every ray–segment pair that can hit, so the same bits
-(tests/io/test_urg_emulator.py holds the two equal). What it leaves out are the pairs whose
-ray points outside the segment's angular extent seen from (x, y), widened by two steps: a
-hit there would need a rounding error about 1e13 times larger than the formula's (the
-errors of s and of its distance from 0..1 scale alike), so none of them is a hit in
-`World.cast` either. A segment whose line passes within a micrometre of the sensor is
-tried on every ray. For graphs/sim.yaml's room (20 segments): about 1 300 of the 15 380
-pairs, ~100 µs instead of ~400 µs (bench/laser_wire.py).
+(tests/io/test_urg_world.py holds them equal). Two ways:
+
+- compiled (numba installed, an emulator on simulated time): every pair in one compiled loop,
+  `first_hits`; ~40 µs for graphs/sim.yaml's room (20 segments) instead of ~250-400 µs.
+- numpy: only the pairs whose ray points into the segment's angular extent seen from (x, y),
+  widened by two steps. A hit outside would need a rounding error about 1e13 times larger
+  than the formula's (the errors of s and its distance from 0..1 scale alike), so none of
+  the pairs left out is a hit in `World.cast` either; a segment whose line passes within a
+  micrometre of the sensor is tried on every ray. About 2 800 of the 15 380 pairs there.
 """
 
 from __future__ import annotations
@@ -19,17 +20,48 @@ import math
 
 import numpy as np
 
+from ..kernel import COMPILED, kernel
+
 MARGIN_STEPS = 2
 """How far beyond a segment's angular extent (in steps of the fan) its rays are tried."""
 NEAR = 1e-6
 """[m] A segment whose line passes nearer than this to the sensor is tried on every ray."""
 
 
-class FanCaster:
-    """`world.cast(x, y, phi + angles)` for one world and one evenly spaced fan `angles`."""
+@kernel
+def first_hits(dx, dy, px, py, ex, ey, x, y, out):
+    """out[i]: distance along ray i (direction dx[i], dy[i] from (x, y)) to the first of the
+    segments p + s e (s in 0..1), inf if none; World.cast's operations, pair by pair (a pair
+    that cannot be nearer than the nearest so far is not divided)."""
+    m = len(px)
+    q0, q1, qxe = np.empty(m), np.empty(m), np.empty(m)
+    for j in range(m):
+        q0[j], q1[j] = px[j] - x, py[j] - y
+        qxe[j] = q0[j] * ey[j] - q1[j] * ex[j]
+    for i in range(len(dx)):
+        best = np.inf
+        di, dj = dx[i], dy[i]
+        for j in range(m):
+            denom = di * ey[j] - dj * ex[j]
+            if abs(denom) > 1e-12:
+                t = qxe[j] / denom
+                if t >= 0 and t < best:
+                    s = (q0[j] * dj - q1[j] * di) / denom
+                    if s >= 0 and s <= 1:
+                        best = t
+        out[i] = best
 
-    def __init__(self, world, angles):
+
+class FanCaster:
+    """`world.cast(x, y, phi + angles)` for one world and one evenly spaced fan `angles`.
+
+    compiled: cast every pair in `first_hits` compiled by numba (when installed; ~40 µs for
+    769 rays and 20 segments), for an emulator on simulated time: numba's first call in a
+    process takes a second or more, which a unit served on the wall clock cannot wait."""
+
+    def __init__(self, world, angles, compiled: bool = False):
         self.world = world
+        self.compiled = compiled and COMPILED
         self.angles = np.asarray(angles, dtype=float)
         n = len(self.angles)
         self._n = n
@@ -50,6 +82,11 @@ class FanCaster:
         a = phi + self.angles
         if not self._even or self._m == 0:
             return self.world.cast(x, y, a)
+        if self.compiled:
+            out = np.empty(self._n)
+            first_hits.compiled(np.cos(a), np.sin(a), self._px, self._py, self._ex, self._ey,
+                                float(x), float(y), out)
+            return out
         ri, si = self._pairs(float(x), float(y), float(phi))
         # World.cast's operations, on the pairs kept (d, q, e and the cross products formed
         # as it forms them, component by component)
