@@ -127,12 +127,14 @@ def test_excursion_under_half_a_metre(rest_best):
     assert np.max(np.linalg.norm(rest_best["base"][-1000:], axis=1)) < 0.01   # back home
 
 
+@pytest.mark.slow
 def test_state_disturbance_also_recovered():
     rec = BalanceLoop(plant={"disturbance": {"mode": "state", "angle": [0.0, 0.1]}}).run(10.0)
     assert rec["fallen"].max() == 0.0
     assert 5.0 < last_time_above(rec, 0.01) < 7.0
 
 
+@pytest.mark.slow
 def test_unfiltered_derivatives_amplify_noise():
     hall = {"noise": 1.0, "seed": 7}
     raw = BalanceLoop(hall=hall, control={"derivative_tau": 0.0}).run(8.0)
@@ -142,6 +144,7 @@ def test_unfiltered_derivatives_amplify_noise():
     assert np.max(np.abs(filtered["phi"][2000:])) < 0.01
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limit", [None, 1.0])      # 1 m/s: the robot's limit (2.5.2.3)
 def test_driving_the_tip_along_half_metre_per_second_segments(limit):
     rec = BalanceLoop(trajectory=SQUARE, control={"derivative_tau": 0.005,
@@ -182,6 +185,7 @@ def test_without_control_the_rod_falls_and_says_so():
     assert np.all(rec["command"] == 0.0)
 
 
+@pytest.mark.slow
 def test_same_seed_same_run_bit_for_bit():
     def run(seed):
         return BalanceLoop(plant={"disturbance": {}}, hall={"seed": seed},
@@ -252,6 +256,7 @@ def test_the_graph_file_balances_and_recovers(graph_run):
     assert np.max(np.linalg.norm(base, axis=1)) < 0.5
 
 
+@pytest.mark.slow
 def test_the_graph_file_first_guess_gains_track_worse(graph_file, graph_run):
     def rms(r):
         assert r.error is None and r.signal("rod.fallen")[1].max() == 0.0

@@ -112,6 +112,7 @@ def test_executor_stop_and_on_tick_listener():
     assert len(seen) == 5
 
 
+@pytest.mark.wall
 def test_wall_clock_applies_priority_and_cpu_pinning_where_allowed(tmp_path, capfd):
     import os
     sys.path.insert(0, str(Path(__file__).parent))

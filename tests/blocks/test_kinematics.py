@@ -237,6 +237,7 @@ def test_odometry_slow_turn_uses_the_small_angle_series_exactly():
         [math.sin(w * 2) / w, (1 - math.cos(w * 2)) / w, w * 2], abs=1e-11)
 
 
+@pytest.mark.slow
 def test_odometry_time_varying_twist_against_fine_euler():
     def twist_at(t):
         return np.array([0.5 + 0.3 * math.sin(2 * t), -0.2 * math.cos(3 * t), 1.5 * math.sin(t)])

@@ -193,6 +193,8 @@ def test_a_corrupted_buffer_is_counted_and_skipped():
     assert block.summary()["checksum_mismatches"] == 1
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_two_threads_never_read_a_buffer_while_it_is_written():
     # laser side and control side in two real threads on the wall clock, 10,000 ticks each,
     # GIL switches forced every microsecond. Each written scan is (k, row) in every row: a
@@ -348,6 +350,7 @@ def test_laser_scanner_sim_with_noise_is_repeatable(world_file):
     assert 0.001 < np.nanmax(np.abs(a[1:] - exact[1:])) < 0.06
 
 
+@pytest.mark.wall
 def test_laser_scanner_streaming_through_the_threaded_driver(world_file):
     # the real block: the UrgDriver's thread reads MD scans streamed over a pty by the
     # emulator on the wall clock, as from the robot's device; the block takes the newest

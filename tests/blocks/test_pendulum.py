@@ -84,6 +84,7 @@ def test_gains_of_the_mfile_and_the_first_guess():
 
 
 # ---- pendulum_plant ------------------------------------------------------------------
+@pytest.mark.slow
 def test_plant_one_tick_against_259():
     b, i = plant({"phi0": [0.1, -0.2]}, accel=[2.0, 0.0])
     b.step(0)

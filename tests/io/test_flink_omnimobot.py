@@ -151,6 +151,8 @@ def levels_of(bench):
     return [tick[0] for tick in bench.ticks]
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_the_run_walks_fig_61_and_ends_cleanly(run):
     result, bench, (pwm, pins) = run
     assert result.error is None, result.error
@@ -176,6 +178,8 @@ def test_the_run_walks_fig_61_and_ends_cleanly(run):
     assert pwm == [0] * 12 and pins == [False] * 3
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_no_motor_moves_before_the_levels_allow_it(run):
     _, bench, _ = run
     early = [t for t in bench.ticks if t[0] in ("Off", "Initializing", "Initialized")]
@@ -187,6 +191,8 @@ def test_no_motor_moves_before_the_levels_allow_it(run):
     assert len(early) > len(asking)             # before the first scan: no command at all
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_pwm_follows_the_level_table(run):
     """Every tick: where the level fixes the duty cycles the registers hold that value;
     where it leaves them to the control graph they are the control system's duties
@@ -213,6 +219,8 @@ def test_pwm_follows_the_level_table(run):
                     "Homing_Rad2", "Homing_Rad3", "Ready", "Drive_joystick", "Emergency"}
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_homing_turns_only_the_axis_being_homed_and_latches_its_offset(run):
     _, bench, _ = run
     # The entry action homing.select(axis) runs in the safety system's step, after the
@@ -231,6 +239,8 @@ def test_homing_turns_only_the_axis_being_homed_and_latches_its_offset(run):
     assert q[3:].tolist() == pytest.approx([1.776, 2.833, 5.6997])
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_the_joystick_drives_only_after_approval(run):
     _, bench, _ = run
     ready = [pwm for level, pwm, *_ in bench.ticks if level == "Ready"]
@@ -240,6 +250,8 @@ def test_the_joystick_drives_only_after_approval(run):
     assert sum(any(pwm) for pwm in driving) > 0.9 * len(driving)
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_the_watchdog_toggles_only_in_the_powered_levels(run):
     result, bench, _ = run
     toggling = {name for name, level in LEVELS.levels.items()
@@ -260,6 +272,8 @@ def test_the_watchdog_toggles_only_in_the_powered_levels(run):
     assert pairs > 150 and skipped < 10
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_an_estop_drop_zeroes_every_pwm_in_the_same_tick(run):
     _, bench, _ = run
     k = bench.estop_dropped                        # the pin opened after tick k
@@ -271,6 +285,8 @@ def test_an_estop_drop_zeroes_every_pwm_in_the_same_tick(run):
     assert pins == [False, True, False]            # watchdog low, emergency LED, no power LED
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_the_laser_reads_the_emulated_scanner_through_the_driver(run):
     result, bench, _ = run
     assert result.blocks["laser"].summary()["scans"] >= 2

@@ -58,6 +58,7 @@ def fifo(tmp_path):
     return path
 
 
+@pytest.mark.wall
 def test_events_to_velocity_and_buttons(fifo):
     block = joystick(fifo)
     block.start()                            # opens the FIFO's read end (non-blocking)
@@ -92,6 +93,7 @@ def test_events_to_velocity_and_buttons(fifo):
         block.close()
 
 
+@pytest.mark.wall
 def test_garbled_events_and_a_trailing_fragment_are_counted_and_skipped(fifo):
     block = joystick(fifo)
     block.start()
@@ -130,6 +132,7 @@ def open_pty_at(link):
     return master, slave
 
 
+@pytest.mark.wall
 def test_unplug_gives_zero_velocity_and_replug_restores_it(tmp_path):
     link = tmp_path / "js0"
     master, slave = open_pty_at(link)
@@ -180,6 +183,7 @@ def test_missing_device_fails_at_start(tmp_path):
     block.close()
 
 
+@pytest.mark.wall
 def test_optional_device_waits_with_zero_velocity(tmp_path, fifo):
     link = tmp_path / "late"
     block = joystick(link, required=False)
@@ -200,6 +204,7 @@ def test_optional_device_waits_with_zero_velocity(tmp_path, fifo):
         block.close()
 
 
+@pytest.mark.wall
 def test_scale_dead_band_and_axes_params(fifo):
     block = joystick(fifo, axes=(4, 3, 0), scale=(1.0, 2.0, -3.0), dead_band=0.25)
     block.start()

@@ -86,6 +86,7 @@ def pty_pair():
     os.close(slave)
 
 
+@pytest.mark.wall
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_driver_decodes_every_reply_of_the_real_session(pty_pair, seed):
     master, path = pty_pair
@@ -149,6 +150,7 @@ def test_driver_decodes_every_reply_of_the_real_session(pty_pair, seed):
     assert client.stats.split_replies > 0
 
 
+@pytest.mark.wall
 def test_the_whole_session_in_random_chunks_decodes_reply_by_reply(pty_pair):
     """All recorded bytes at once, unprompted: replies split across reads and several
     replies in one read both occur, and every reply still decodes."""

@@ -55,6 +55,7 @@ def eventually(condition, timeout=10.0):
         time.sleep(0.001)
 
 
+@pytest.mark.wall
 @pytest.mark.parametrize("transport", ["pty", "tcp"])
 def test_full_scan_equals_ground_truth(emulator, transport):
     emu = emulator(WALL, scan_period=0.02)        # 50 scans/s on the wall clock
@@ -168,6 +169,7 @@ def test_silent_device_times_out_and_the_driver_reconnects(emulator):
     assert b.device_time_ms - a.device_time_ms >= 1000
 
 
+@pytest.mark.wall
 def test_tcp_disconnect_is_survived(emulator):
     emu = emulator(WALL, scan_period=0.02)
     with UrgDriver(f"127.0.0.1:{emu.serve_tcp(0)}") as drv:

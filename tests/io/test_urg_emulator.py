@@ -324,6 +324,7 @@ def read_replies(fd, n, timeout=3.0) -> bytes:
     return buf
 
 
+@pytest.mark.wall
 def test_over_a_pty_several_commands_in_one_write_and_crlf():
     emu = UrgEmulator(serial="H0706400")
     path = emu.serve_pty()
@@ -343,6 +344,8 @@ def test_over_a_pty_several_commands_in_one_write_and_crlf():
         emu.close()
 
 
+@pytest.mark.wall
+@pytest.mark.slow
 def test_main_help_and_cli_process():
     with pytest.raises(SystemExit) as exc:
         main(["--help"])

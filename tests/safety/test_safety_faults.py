@@ -28,6 +28,7 @@ def changes(values):
     return np.flatnonzero(np.diff(values) != 0)
 
 
+@pytest.mark.wall
 def test_overruns_stop_the_watchdog_and_reach_the_emergency_level():
     """Wall clock, 5 ms period: from tick 31 on a block sleeps 12 ms; the third overrun in a
     row is a fault: the watchdog stops, the level drops, the relay cuts the motor power."""

@@ -1,6 +1,7 @@
 """Property: whatever happens, every gated output is what the current level prescribes."""
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -74,6 +75,7 @@ def tick(rig, previous):
     previous.update(before)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(operation, min_size=1, max_size=60))
 def test_every_output_is_what_the_level_prescribes(operations):
