@@ -127,12 +127,14 @@ def test_excursion_under_half_a_metre(rest_best):
     assert np.max(np.linalg.norm(rest_best["base"][-1000:], axis=1)) < 0.01   # back home
 
 
+@pytest.mark.slow
 def test_state_disturbance_also_recovered():
     rec = BalanceLoop(plant={"disturbance": {"mode": "state", "angle": [0.0, 0.1]}}).run(10.0)
     assert rec["fallen"].max() == 0.0
     assert 5.0 < last_time_above(rec, 0.01) < 7.0
 
 
+@pytest.mark.slow
 def test_unfiltered_derivatives_amplify_noise():
     hall = {"noise": 1.0, "seed": 7}
     raw = BalanceLoop(hall=hall, control={"derivative_tau": 0.0}).run(8.0)
@@ -142,6 +144,7 @@ def test_unfiltered_derivatives_amplify_noise():
     assert np.max(np.abs(filtered["phi"][2000:])) < 0.01
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limit", [None, 1.0])      # 1 m/s: the robot's limit (2.5.2.3)
 def test_driving_the_tip_along_half_metre_per_second_segments(limit):
     rec = BalanceLoop(trajectory=SQUARE, control={"derivative_tau": 0.005,
@@ -182,6 +185,7 @@ def test_without_control_the_rod_falls_and_says_so():
     assert np.all(rec["command"] == 0.0)
 
 
+@pytest.mark.slow
 def test_same_seed_same_run_bit_for_bit():
     def run(seed):
         return BalanceLoop(plant={"disturbance": {}}, hall={"seed": seed},
@@ -231,12 +235,20 @@ def graph_file(tmp_path_factory):
     return str(path)
 
 
-def test_the_graph_file_balances_and_recovers(graph_file):
+@pytest.fixture(scope="module")
+def graph_run(graph_file):
+    """The graph file as it is, 10 s (the tap at 5 s): shared by the two tests below."""
     result = simulate(graph_file, duration=10.0,
-                      record=["rod.phi", "rod.fallen", "base_pos.y", "pendulum.control.twist"])
+                      record=["rod.phi", "rod.fallen", "base_pos.y", "pendulum.control.twist",
+                              "pendulum.control.tip", "path.tip_ref"])
+    assert result.error is None
+    return result
+
+
+def test_the_graph_file_balances_and_recovers(graph_run):
+    result = graph_run
     t, phi = result.signal("rod.phi")
     _, base = result.signal("base_pos.y")
-    assert result.error is None
     assert result.signal("rod.fallen")[1].max() == 0.0
     assert np.max(np.abs(phi[5000:5400])) > 0.05
     rec = {"t": t, "phi": phi}
@@ -244,16 +256,17 @@ def test_the_graph_file_balances_and_recovers(graph_file):
     assert np.max(np.linalg.norm(base, axis=1)) < 0.5
 
 
-def test_the_graph_file_first_guess_gains_track_worse(graph_file):
-    def rms(overrides):
-        r = simulate(graph_file, duration=10.0, overrides=overrides,
-                     record=["pendulum.control.tip", "path.tip_ref", "rod.fallen"])
-        assert r.signal("rod.fallen")[1].max() == 0.0
+@pytest.mark.slow
+def test_the_graph_file_first_guess_gains_track_worse(graph_file, graph_run):
+    def rms(r):
+        assert r.error is None and r.signal("rod.fallen")[1].max() == 0.0
         tip, ref = r.signal("pendulum.control.tip")[1], r.signal("path.tip_ref")[1]
         return math.sqrt(np.mean(np.sum((tip - ref) ** 2, axis=1)))
 
-    best = rms({})
+    best = rms(graph_run)
     # (2-63, 2-64): 0.159 Hz / 1.59 Hz with D = 0.7, no kd divisor
-    sluggish = rms({"pendulum.tip": {"f0": 0.159, "D": 0.7},
-                    "pendulum.angle": {"f0": 1.59, "D": 0.7}})
+    sluggish = rms(simulate(graph_file, duration=10.0,
+                            overrides={"pendulum.tip": {"f0": 0.159, "D": 0.7},
+                                       "pendulum.angle": {"f0": 1.59, "D": 0.7}},
+                            record=["pendulum.control.tip", "path.tip_ref", "rod.fallen"]))
     assert sluggish > 3 * best, (best, sluggish)

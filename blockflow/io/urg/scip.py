@@ -112,32 +112,55 @@ def encode_array(values, nchars: int) -> bytes:
     v = np.asarray(values, dtype=np.int64)
     if v.size and (v.min() < 0 or v.max() >= 1 << (6 * nchars)):
         raise ValueError(f"values outside 0..{(1 << (6 * nchars)) - 1} for {nchars}-char encoding")
-    shifts = 6 * np.arange(nchars - 1, -1, -1)
-    chars = ((v[:, None] >> shifts) & 0x3F) + 0x30
-    return chars.astype(np.uint8).tobytes()
+    chars = np.empty((v.size, nchars), dtype=np.uint8)
+    for k in range(nchars):
+        chars[:, k] = ((v >> (6 * (nchars - 1 - k))) & 0x3F) + 0x30
+    return chars.tobytes()
 
 
 def decode_array(data: bytes, nchars: int) -> np.ndarray:
     """Decode a data string of `nchars`-character values into an int64 array."""
     if len(data) % nchars:
         raise FrameError(f"data length {len(data)} is not a multiple of {nchars}")
-    a = np.frombuffer(data, dtype=np.uint8).reshape(-1, nchars).astype(np.int64) - 0x30
-    if a.size and (a.min() < 0 or a.max() > 63):
+    a = np.frombuffer(data, dtype=np.uint8).reshape(-1, nchars)
+    if a.size and (a.min() < 0x30 or a.max() > 0x30 + 63):
         raise FrameError("data contains characters outside the SCIP encoding range")
-    out = np.zeros(a.shape[0], dtype=np.int64)
-    for k in range(nchars):
-        out = (out << 6) | a[:, k]
+    out = a[:, 0].astype(np.int64) - 0x30
+    for k in range(1, nchars):
+        out <<= 6
+        out |= a[:, k] - 0x30
     return out
 
 
+def _block_sums(data: bytes, n: int) -> bytes:
+    """The checksum characters of `data` cut into blocks of `n` bytes (the last may be short)."""
+    if not data:
+        return b""
+    a = np.frombuffer(data, dtype=np.uint8)
+    sums = np.add.reduceat(a, np.arange(0, len(a), n))
+    return ((sums & 0x3F) + 0x30).astype(np.uint8).tobytes()
+
+
 def data_lines(data: bytes) -> list[bytes]:
-    """Cut a data string into 64-character lines, each followed by its checksum [S-11]."""
-    return [with_sum(data[i:i + BLOCK_CHARS]) for i in range(0, len(data), BLOCK_CHARS)]
+    """Cut a data string into 64-character lines, each followed by its sum [S-11]."""
+    sums = _block_sums(data, BLOCK_CHARS)
+    return [data[i:i + BLOCK_CHARS] + sums[k:k + 1]
+            for k, i in enumerate(range(0, len(data), BLOCK_CHARS))]
 
 
 def join_data_lines(lines: list[bytes]) -> bytes:
     """Verify and join data lines (a value may span two lines); FrameError on a short block."""
-    parts = []
+    last = len(lines) - 1
+    for i, line in enumerate(lines):
+        n = len(line) - 1
+        if n > BLOCK_CHARS or (i < last and n != BLOCK_CHARS) or n < 1:
+            break
+    else:   # the usual case: full blocks and a last one of 1..64; their sums at once
+        body = b"".join([line[:-1] for line in lines])
+        given = bytes([line[-1] for line in lines])
+        if _block_sums(body, BLOCK_CHARS) == given:
+            return body
+    parts = []   # the first bad line, named as check_line names it
     for i, line in enumerate(lines):
         n = len(line) - 1
         if n > BLOCK_CHARS or (i < len(lines) - 1 and n != BLOCK_CHARS):
@@ -351,12 +374,14 @@ class Framer:
             self._start = self._feeds
         self._buf += data
         out: list[list[bytes]] = []
-        while True:
-            i = self._buf.find(LF)
-            if i < 0:
-                break
-            line = bytes(self._buf[:i])
-            del self._buf[:i + 1]
+        buf = self._buf
+        if LF in data:      # the whole lines at once, the partial one kept
+            cut = buf.rindex(LF) + 1
+            pieces = bytes(buf[:cut]).split(LF)[:-1]
+            del buf[:cut]
+        else:
+            pieces = ()
+        for line in pieces:
             if line:
                 self._lines.append(line)
                 if len(self._lines) > self.MAX_LINES:
@@ -395,12 +420,11 @@ class LineSplitter:
     def feed(self, data: bytes) -> list[bytes]:
         self._buf += data
         out = []
-        while True:
-            i = next((k for k, c in enumerate(self._buf) if c in (0x0A, 0x0D)), -1)
-            if i < 0:
-                break
-            out.append(bytes(self._buf[:i]))
-            del self._buf[:i + 1]
+        if b"\n" in data or b"\r" in data:   # each of LF and CR ends a line
+            text = bytes(self._buf)
+            cut = max(text.rfind(b"\n"), text.rfind(b"\r")) + 1
+            out = text[:cut].replace(b"\r", b"\n").split(b"\n")[:-1]
+            del self._buf[:cut]
         if len(self._buf) > self.MAX_LINE:
             self._buf.clear()
         return out
