@@ -11,6 +11,10 @@ Runs used by one file only stay there, in module-scoped fixtures. Marks (pyproje
 `slow` for a test or fixture of about a second or more here, `wall` for a test waiting on
 the wall clock (a run with clock 'wall', a subprocess); every test runs by default, so
 `python -m pytest -m "not slow and not wall"` is the quick loop while editing.
+
+The suite runs on every core (pytest-xdist, `-n auto --dist loadgroup` in pyproject.toml;
+`-n 0` runs it in one process). Each test file goes to one worker, so its module-scoped
+runs run once, and the files sharing one of the session's runs go to the same worker.
 """
 
 from pathlib import Path
@@ -19,6 +23,22 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM_GRAPH = str(ROOT / "graphs" / "sim.yaml")
+
+
+SESSION_RUNS = ("sim_everything", "rod_removed")
+"""The session-scoped runs below: the files using one of them are one xdist group."""
+
+
+def pytest_collection_modifyitems(items):
+    """Group the tests for xdist's loadgroup: by file, the files sharing a session run as one."""
+    runs_of: dict[str, set[str]] = {}
+    for item in items:
+        runs_of.setdefault(item.path, set()).update(
+            run for run in SESSION_RUNS if run in item.fixturenames)
+    for item in items:
+        runs = sorted(runs_of[item.path])
+        group = runs[0] if runs else str(item.path.relative_to(ROOT))
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture(scope="session")
