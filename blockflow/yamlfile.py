@@ -1,120 +1,462 @@
-"""Read a YAML file into plain data plus the position of every key and value.
+"""Read a YAML file into plain data plus the position of every key and value, safely.
 
 `read(path)` returns a `Doc`: `data` (dicts, lists, scalars) and `mark(path)` giving the
 file:line:col of any value by its key path, e.g. `("blocks", "tip_pd", "params", "kp")`,
-or `key_mark(path)` for where the key itself was written. Duplicate keys are errors (PyYAML
-would silently keep the last one: a duplicate block name or an input connected twice).
+or `key_mark(path)` for where the key itself was written. Every file a graph names (the
+graph, its subsystems, its safety levels, a world of the laser emulator) is read here, so
+that each problem in any of them is a `FILE:LINE:COL: message` (a `ConfigError`), never a
+traceback:
+
+- Parsed by libyaml (PyYAML's C parser) when PyYAML has it, else by PyYAML's own parser; the
+  document is composed here, from the parser's events, without recursion.
+- Limits: a file of at most `max_bytes` (default 16 MiB, or the environment variable
+  `BLOCKFLOW_YAML_MAX_BYTES`), collections nested at most `max_depth` (64) deep, and at most
+  `max_alias_values` (100,000) values added by aliases in one file: an alias bomb (a few
+  hundred bytes that expand to billions of values) fails at the alias that would exceed it,
+  before anything is expanded; an alias inside the collection it names (`&a [*a]`) is an
+  error too.
+- Only the YAML core tags: `!!str !!int !!float !!bool !!null !!seq !!map`; any other tag
+  (`!foo`, `!!python/...`, `!!timestamp`, `!!binary`) is an error, and so is a value its
+  tag cannot convert (`!!float abc`). Booleans are YAML 1.2's: only true/false, so that
+  `off`, `on`, `yes`, `no` stay strings (a block named `off`, a mode `on`); a date stays
+  a string.
+- Merge keys: `<<: *defaults` (or `<<: [*a, *b]`) copies the keys of the anchored mappings
+  that the mapping does not give itself (the first of a list wins); positions stay where the
+  keys were written.
+- Keys are the text written (`1ms:` or `null:` stay strings); a duplicate key is an error
+  (PyYAML would silently keep the last one: a duplicate block name or an input connected
+  twice).
 """
 
 from __future__ import annotations
 
+import gc
+import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+from yaml.events import (AliasEvent, DocumentEndEvent, MappingEndEvent, MappingStartEvent,
+                         ScalarEvent, SequenceEndEvent, SequenceStartEvent, StreamEndEvent)
+from yaml.nodes import ScalarNode
 
 from .errors import ConfigError, Mark, Problem
 
 KeyPath = tuple
 
+MAX_BYTES_ENV = "BLOCKFLOW_YAML_MAX_BYTES"
+DEFAULT_MAX_BYTES = 16 * 2**20
+MAX_DEPTH = 64
+MAX_ALIAS_VALUES = 100_000
+_PYTHON_RETRY_BYTES = 2 * 2**20
+"""A syntax error found by libyaml is parsed again by PyYAML's parser (whose messages say
+what was expected and what was found) in files up to this size."""
+
+_CParser = getattr(yaml, "CSafeLoader", None)
+HAVE_LIBYAML = _CParser is not None
+
 
 class Loader(yaml.SafeLoader):
-    """SafeLoader with YAML 1.2 booleans: only true/false, so that `off`, `on`, `yes`, `no`
-    stay strings (a block named `off`, a mode `on`)."""
+    """PyYAML's SafeLoader with YAML 1.2 booleans (for one-off values, e.g. `--set`)."""
 
 
-class FastLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
-    """The same on libyaml's parser when PyYAML has it (5× faster); a syntax error is then
-    parsed again by `Loader`, whose messages are PyYAML's own."""
+CORE = "tag:yaml.org,2002:"
+STR, INT, FLOAT, BOOL, NULL = (CORE + t for t in ("str", "int", "float", "bool", "null"))
+SEQ, MAP = CORE + "seq", CORE + "map"
+CORE_TAGS = "!!str, !!int, !!float, !!bool, !!null, !!seq, !!map"
+_BOOL_RE = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
+_KEEP = {INT, FLOAT, NULL}           # implicit resolution: no timestamp, merge, value or 1.1 bool
+Loader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag in _KEEP]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+Loader.add_implicit_resolver(BOOL, _BOOL_RE, list("tTfF"))
+_RESOLVERS = Loader.yaml_implicit_resolvers
+_NULLS = {"", "~", "null", "Null", "NULL"}
+_CONSTRUCTOR = yaml.constructor.SafeConstructor()
 
 
-for _loader in (Loader, FastLoader):
-    _loader.yaml_implicit_resolvers = {
-        first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
-        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-    _loader.add_implicit_resolver("tag:yaml.org,2002:bool",
-                                  re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
-                                  list("tTfF"))
+def _max_bytes() -> int:
+    text = os.environ.get(MAX_BYTES_ENV, "").strip()
+    if not text:
+        return DEFAULT_MAX_BYTES
+    try:
+        value = int(text)
+    except ValueError:
+        raise ConfigError([Problem(Mark(MAX_BYTES_ENV, 1, 1),
+                                   f"{MAX_BYTES_ENV} must be a number of bytes, got {text!r}")]) from None
+    return value
+
+
+# ---- positions ---------------------------------------------------------------------------
+# The positions of a document form a tree beside its data: a scalar's is an int
+# (line << 32 | column, 0-based); a mapping's is (position, {key: child}, {key: key position});
+# a sequence's is (position, [child, ...]). An alias shares its anchor's subtree.
+
+def _pos(mark) -> int:
+    return mark.line << 32 | mark.column
 
 
 @dataclass
 class Doc:
     path: str
     data: object
-    marks: dict[KeyPath, Mark] = field(default_factory=dict)
-    key_marks: dict[KeyPath, Mark] = field(default_factory=dict)
+    positions: object = None
+
+    def _at(self, path: KeyPath):
+        """(position of the deepest written value on `path`, its subtree, the rest of the path)."""
+        node = self.positions
+        if node is None:
+            return None, None, tuple(path)
+        path = tuple(path)
+        for i, part in enumerate(path):
+            if isinstance(node, int):
+                return node, node, path[i:]
+            children = node[1]
+            if isinstance(children, dict):
+                if part not in children:
+                    return node[0], node, path[i:]
+                node = children[part]
+            else:
+                if not isinstance(part, int) or not 0 <= part < len(children):
+                    return node[0], node, path[i:]
+                node = children[part]
+        return (node if isinstance(node, int) else node[0]), node, ()
+
+    def _mark(self, pos) -> Mark:
+        if pos is None:
+            return Mark(self.path, 1, 1)
+        return Mark(self.path, (pos >> 32) + 1, (pos & 0xFFFFFFFF) + 1)
 
     def mark(self, path: KeyPath) -> Mark:
         """Where the value at `path` (or its nearest written ancestor) starts."""
-        path = tuple(path)
-        while path not in self.marks and path:
-            path = path[:-1]
-        return self.marks.get(path, Mark(self.path, 1, 1))
+        return self._mark(self._at(path)[0])
 
     def key_mark(self, path: KeyPath) -> Mark:
         """Where the key of `path` was written (falls back to the value's mark)."""
-        return self.key_marks.get(tuple(path)) or self.mark(path)
+        path = tuple(path)
+        if path:
+            _, parent, rest = self._at(path[:-1])
+            if not rest and parent is not None and not isinstance(parent, int) \
+                    and isinstance(parent[1], dict) and path[-1] in parent[2]:
+                return self._mark(parent[2][path[-1]])
+        return self.mark(path)
 
 
-def _mark(path: str, mark) -> Mark:
-    return Mark(path, mark.line + 1, mark.column + 1)
+# ---- composing -----------------------------------------------------------------------------
+
+class _Stop(Exception):
+    """A problem after which the rest of the file is not read (a limit, a recursive alias)."""
+
+    def __init__(self, mark, message: str):
+        super().__init__(message)
+        self.pos, self.message = _pos(mark), message
 
 
-def parse(text: str, path: str) -> Doc:
-    """Parse YAML text; raise ConfigError with the position of a syntax error."""
+_OPEN = object()            # an anchor whose collection is being composed
+_MERGE = object()           # the pending key is `<<`
+_DISCARD = object()         # the pending key was not a plain value: drop its value
+_KEY = object()             # a collection is being read as a key
+
+
+def _short(tag: str) -> str:
+    return "!!" + tag[len(CORE):] if tag.startswith(CORE) else tag
+
+
+def _copy(value):
+    if isinstance(value, dict):
+        return {k: _copy(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_copy(v) for v in value]
+    return value
+
+
+def _scalar(event, problems: list):
+    value, tag = event.value, event.tag
+    if tag is None:
+        if not event.implicit[0]:
+            return value                        # quoted: a string
+        for resolved, regexp in _RESOLVERS.get(value[:1] or "", ()) or ():
+            if regexp.match(value):
+                tag = resolved
+                break
+        else:
+            return value
+    if tag == STR or tag == "!":
+        return value
+    if tag == NULL:
+        if value in _NULLS:
+            return None
+    elif tag == BOOL:
+        if _BOOL_RE.match(value):
+            return value[0] in "tT"
+    elif tag == INT or tag == FLOAT:
+        try:
+            node = ScalarNode(tag, value)
+            return (_CONSTRUCTOR.construct_yaml_int(node) if tag == INT
+                    else _CONSTRUCTOR.construct_yaml_float(node))
+        except (ValueError, TypeError, OverflowError, IndexError):
+            pass
+    else:
+        problems.append((_pos(event.start_mark), _unknown_tag(tag)))
+        return value
+    problems.append((_pos(event.start_mark), f"{value!r} is not a valid {_short(tag)}"))
+    return value
+
+
+def _unknown_tag(tag: str) -> str:
+    return f"unknown tag '{_short(tag)}': only the YAML core tags are allowed ({CORE_TAGS})"
+
+
+class _Frame:
+    __slots__ = ("seq", "value", "children", "keys", "anchor", "key", "key_pos", "merges",
+                 "size", "pos", "start")
+
+    def __init__(self, event, seq: bool):
+        self.seq = seq
+        self.value = [] if seq else {}
+        self.children = [] if seq else {}
+        self.keys = None if seq else {}
+        self.anchor = event.anchor
+        self.key = None            # mapping: the key whose value comes next (None: a key comes)
+        self.key_pos = None
+        self.merges = None
+        self.size = 1
+        self.pos = _pos(event.start_mark)
+        self.start = event.start_mark
+
+
+def _compose(parser, max_depth: int, max_alias_values: int, problems: list):
+    """The single document of `parser`'s event stream → (data, positions)."""
+    get = parser.get_event
+    get()                                       # StreamStart
+    event = get()
+    if isinstance(event, StreamEndEvent):
+        return None, None
+    anchors: dict = {}
+    stack: list[_Frame] = []
+    aliased = 0
+    root = None
+    while True:
+        event = get()
+        top = stack[-1] if stack else None
+        kind = type(event)
+        if kind is DocumentEndEvent:
+            break
+        # a key of a mapping
+        if top is not None and not top.seq and top.key is None and \
+                kind is not MappingEndEvent:
+            top.key_pos = _pos(event.start_mark)
+            if kind is ScalarEvent:
+                if event.value == "<<" and event.tag is None and event.implicit[0]:
+                    top.key = _MERGE
+                else:
+                    top.key = event.value
+                if event.anchor is not None:
+                    anchors[event.anchor] = (event.value, top.key_pos, 1, event.value)
+                continue
+            problems.append((top.key_pos, "a mapping key must be a plain value"))
+            if kind is AliasEvent:
+                entry = anchors.get(event.anchor)
+                if entry is None:
+                    raise _Stop(event.start_mark, f"undefined alias '*{event.anchor}'")
+                if entry is not _OPEN and entry[3] is not None:
+                    problems.pop()
+                    top.key = entry[3]
+                else:
+                    top.key = _DISCARD
+                continue
+            top.key = _KEY               # a collection as a key: read it, then drop its value
+        # a value
+        if kind is ScalarEvent:
+            value, positions, size = _scalar(event, problems), _pos(event.start_mark), 1
+            if event.anchor is not None:
+                anchors[event.anchor] = (value, positions, 1, event.value)
+        elif kind is MappingStartEvent or kind is SequenceStartEvent:
+            if len(stack) >= max_depth:
+                raise _Stop(event.start_mark, f"collections nested more than {max_depth} deep")
+            frame = _Frame(event, kind is SequenceStartEvent)
+            tag = event.tag
+            if tag is not None and tag != "!" and tag != (SEQ if frame.seq else MAP):
+                problems.append((frame.pos, _unknown_tag(tag) if tag not in (SEQ, MAP) else
+                                 f"tag '{_short(tag)}' on a {'sequence' if frame.seq else 'mapping'}"))
+            if frame.anchor is not None:
+                anchors[frame.anchor] = _OPEN
+            stack.append(frame)
+            continue
+        elif kind is MappingEndEvent or kind is SequenceEndEvent:
+            frame = stack.pop()
+            top = stack[-1] if stack else None
+            if top is not None and top.key is _KEY:
+                top.key = _DISCARD
+                continue
+            if frame.merges:
+                _merge(frame, problems)
+            value, size = frame.value, frame.size
+            positions = (frame.pos, frame.children, frame.keys) if not frame.seq else \
+                (frame.pos, frame.children)
+            if frame.anchor is not None:
+                anchors[frame.anchor] = (value, positions, size, None)
+        elif kind is AliasEvent:
+            name = event.anchor
+            entry = anchors.get(name)
+            if entry is None:
+                raise _Stop(event.start_mark, f"undefined alias '*{name}'")
+            if entry is _OPEN:
+                raise _Stop(event.start_mark, f"alias '*{name}' is inside the collection "
+                                              f"'&{name}' it names (a recursive structure)")
+            value, positions, size, _ = entry
+            aliased += size
+            if aliased > max_alias_values:
+                raise _Stop(event.start_mark,
+                            f"alias '*{name}' expands to {size:,} values: aliases may add at "
+                            f"most {max_alias_values:,} in one file (an alias bomb?)")
+            if not isinstance(positions, int):
+                value = _copy(value)
+        else:                                    # pragma: no cover - nothing else in a document
+            raise _Stop(event.start_mark, f"unexpected {kind.__name__}")
+        # attach the value to its parent
+        if top is None:
+            root = (value, positions)
+            continue
+        top.size += size
+        if top.seq:
+            top.value.append(value)
+            top.children.append(positions)
+            continue
+        key, top.key = top.key, None
+        if key is _DISCARD:
+            continue
+        if key is _MERGE:
+            if top.merges is None:
+                top.merges = []
+            top.merges.append((value, positions, top.key_pos))
+            continue
+        if key in top.value:
+            first = top.keys[key]
+            problems.append((top.key_pos, f"duplicate key '{key}' (first given at line "
+                                          f"{(first >> 32) + 1})"))
+            continue
+        top.value[key] = value
+        top.children[key] = positions
+        top.keys[key] = top.key_pos
+    event = get()
+    if not isinstance(event, StreamEndEvent):
+        raise _Stop(event.start_mark, "a second YAML document ('---'): a file holds one document")
+    return root
+
+
+def _merge(frame: _Frame, problems: list) -> None:
+    """`<<: *defaults` / `<<: [*a, *b]`: the keys the mapping does not give itself."""
+    sources = []
+    for value, positions, key_pos in frame.merges:
+        if isinstance(value, dict):
+            sources.append((value, positions))
+        elif isinstance(value, list) and all(isinstance(v, dict) for v in value):
+            sources.extend(zip(value, positions[1]))
+        else:
+            problems.append((key_pos, "a merge key '<<' takes a mapping or a list of mappings "
+                                      "(e.g. '<<: *defaults')"))
+    value, children, keys = {}, {}, {}
+    for source, positions in sources:
+        for key, item in source.items():
+            if key not in value:
+                value[key], children[key], keys[key] = item, positions[1][key], positions[2][key]
+    for key, item in frame.value.items():
+        value[key], children[key], keys[key] = item, frame.children[key], frame.keys[key]
+    frame.value, frame.children, frame.keys = value, children, keys
+
+
+# ---- reading -------------------------------------------------------------------------------
+
+def parse(text: str, path: str, *, max_depth: int = MAX_DEPTH,
+          max_alias_values: int = MAX_ALIAS_VALUES, max_bytes: int | None = None) -> Doc:
+    """Parse YAML text; raise ConfigError with the position of every problem."""
+    limit = _max_bytes() if max_bytes is None else max_bytes
+    if len(text) > limit:
+        raise ConfigError([Problem(Mark(path, 1, 1), _too_big(len(text), limit))])
+    problems: list = []
+    enabled = gc.isenabled()
+    gc.disable()                # the composed document is a tree: nothing for the GC to find
     try:
         try:
-            node = yaml.compose(text, Loader=FastLoader)
-        except yaml.YAMLError:
-            node = yaml.compose(text, Loader=Loader)
-    except yaml.MarkedYAMLError as error:
-        where = error.problem_mark or error.context_mark
-        mark = _mark(path, where) if where else Mark(path, 1, 1)
-        message = error.problem or "invalid YAML"
-        if error.context and error.context_mark is not None:
-            message += f" ({error.context} at line {error.context_mark.line + 1})"
-        raise ConfigError([Problem(mark, f"YAML syntax error: {message}")]) from None
-    doc = Doc(path, None)
-    problems: list[Problem] = []
-    constructor = FastLoader("")  # for scalar construction (ints, floats, bools …)
-
-    def build(node, key_path):
-        doc.marks[key_path] = _mark(path, node.start_mark)
-        if isinstance(node, yaml.MappingNode):
-            result = {}
-            for key_node, value_node in node.value:
-                # keys are names: a plain scalar key stays its text (`1ms:` or `null:` too)
-                key = key_node.value if isinstance(key_node, yaml.ScalarNode) else \
-                    constructor.construct_object(key_node, deep=True)
-                if isinstance(key, (list, dict)):
-                    problems.append(Problem(_mark(path, key_node.start_mark),
-                                            "a mapping key must be a plain value"))
-                    continue
-                if key in result:
-                    first = doc.key_marks[key_path + (key,)]
-                    problems.append(Problem(_mark(path, key_node.start_mark),
-                                            f"duplicate key '{key}' (first given at line {first.line})"))
-                    continue
-                doc.key_marks[key_path + (key,)] = _mark(path, key_node.start_mark)
-                result[key] = build(value_node, key_path + (key,))
-            return result
-        if isinstance(node, yaml.SequenceNode):
-            return [build(item, key_path + (i,)) for i, item in enumerate(node.value)]
-        return constructor.construct_object(node)
-
-    doc.data = build(node, ()) if node is not None else None
+            result = _compose(_CParser(text) if HAVE_LIBYAML else Loader(text),
+                              max_depth, max_alias_values, problems)
+        except yaml.YAMLError as error:
+            raise ConfigError([_syntax_problem(text, path, error, max_depth,
+                                               max_alias_values)]) from None
+        except _Stop as stop:
+            raise ConfigError([Problem(Doc(path, None)._mark(stop.pos), stop.message)]) from None
+    finally:
+        if enabled:
+            gc.enable()
+    doc = Doc(path, *(result or (None, None)))
     if problems:
-        raise ConfigError(problems)
+        raise ConfigError([Problem(doc._mark(pos), message) for pos, message in problems])
     return doc
 
 
-def read(path: str | Path) -> Doc:
+def _syntax_problem(text: str, path: str, error: yaml.YAMLError, max_depth: int,
+                    max_alias_values: int) -> Problem:
+    """A parser's error as a Problem; libyaml's is parsed again by PyYAML, whose messages
+    say what was expected and what was found."""
+    from_c = HAVE_LIBYAML
+    if from_c and len(text) <= _PYTHON_RETRY_BYTES:
+        try:
+            _compose(Loader(text), max_depth, max_alias_values, [])
+        except yaml.YAMLError as python_error:
+            error, from_c = python_error, False
+        except (_Stop, RecursionError):
+            pass
+    if isinstance(error, yaml.reader.ReaderError):
+        offset = error.position
+        if from_c:                              # libyaml counts bytes of UTF-8
+            offset = len(text.encode("utf-8")[:offset].decode("utf-8", "ignore"))
+        line = text.count("\n", 0, offset)
+        col = offset - (text.rfind("\n", 0, offset) + 1)
+        character = f"#x{error.character:04x}" if isinstance(error.character, int) \
+            else repr(error.character)
+        return Problem(Mark(path, line + 1, col + 1),
+                       f"YAML syntax error: unacceptable character {character}: "
+                       f"control characters are not allowed (write it as an escape in a "
+                       f"double-quoted string, e.g. \"\\e\")")
+    if isinstance(error, yaml.MarkedYAMLError):
+        where = error.problem_mark or error.context_mark
+        mark = Mark(path, where.line + 1, where.column + 1) if where else Mark(path, 1, 1)
+        message = error.problem or "invalid YAML"
+        if error.context and error.context_mark is not None:
+            message += f" ({error.context} at line {error.context_mark.line + 1})"
+        return Problem(mark, f"YAML syntax error: {message}")
+    return Problem(Mark(path, 1, 1), f"YAML syntax error: {error}")
+
+
+def _too_big(size: int, limit: int) -> str:
+    return (f"file too large: more than {limit:,} bytes (the limit for a YAML file; set "
+            f"{MAX_BYTES_ENV} to change it)" if size > limit else "")
+
+
+def read(path: str | Path, *, max_bytes: int | None = None, max_depth: int = MAX_DEPTH,
+         max_alias_values: int = MAX_ALIAS_VALUES) -> Doc:
+    """Read and parse a YAML file; every problem is a ConfigError at FILE:LINE:COL."""
     path = str(path)
+    limit = _max_bytes() if max_bytes is None else max_bytes
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        with open(path, "rb") as handle:
+            raw = handle.read(limit + 1)
     except FileNotFoundError:
         raise ConfigError([Problem(Mark(path, 1, 1), "file not found")]) from None
-    except (OSError, UnicodeDecodeError) as error:
+    except OSError as error:
         raise ConfigError([Problem(Mark(path, 1, 1), f"cannot read file: {error}")]) from None
-    return parse(text, path)
+    if len(raw) > limit:
+        raise ConfigError([Problem(Mark(path, 1, 1), _too_big(len(raw), limit))])
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = raw.count(b"\n", 0, error.start)
+        col = error.start - (raw.rfind(b"\n", 0, error.start) + 1)
+        raise ConfigError([Problem(Mark(path, line + 1, col + 1),
+                                   f"cannot read file: not UTF-8 text ({error.reason})")]) from None
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    return parse(text, path, max_depth=max_depth, max_alias_values=max_alias_values,
+                 max_bytes=limit)
