@@ -362,6 +362,8 @@ def _instantiate(loaded, nodes, connections, shapes, domains, deps, problems, ga
         try:
             blocks[name] = instantiate(node.cls, name, node.params, inputs,
                                        domains[node.domain].period, outputs[name])
+        except ConfigError as error:      # a data file it reads (a world): where in that file
+            problems.extend(error)
         except (ValueError, TypeError, KeyError) as error:
             problems.add(node.flat.mark(), f"block '{name}' ({node.flat.spec.type}): {error}")
     if problems:

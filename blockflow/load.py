@@ -18,11 +18,9 @@ import re
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-import yaml
-
 from .errors import ConfigError, Mark, Problem, Problems, did_you_mean
 from .spec import BlockSpec, GraphSpec, validate
-from .yamlfile import Doc, Loader, read
+from .yamlfile import Doc, parse, read
 
 if TYPE_CHECKING:
     from .safety.spec import Levels
@@ -209,9 +207,10 @@ def apply_overrides(params: dict, overrides: dict[str, Any], doc: Doc) -> None:
     for dotted, value in overrides.items():
         if isinstance(value, str):
             try:
-                value = yaml.load(value, Loader=Loader)   # as in the files: YAML 1.2 booleans
-            except yaml.YAMLError:
-                pass
+                value = parse(value, "--set").data    # read as the files are
+            except ConfigError as error:
+                problems.add(where, f"--set {dotted}: {error.problems[0].message}")
+                continue
         *parents, last = dotted.split(".")
         target = params
         for part in parents:

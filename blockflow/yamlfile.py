@@ -414,12 +414,13 @@ def _syntax_problem(text: str, path: str, error: yaml.YAMLError, max_depth: int,
             offset = len(text.encode("utf-8")[:offset].decode("utf-8", "ignore"))
         line = text.count("\n", 0, offset)
         col = offset - (text.rfind("\n", 0, offset) + 1)
-        character = f"#x{error.character:04x}" if isinstance(error.character, int) \
-            else repr(error.character)
+        code = error.character if isinstance(error.character, int) else None
+        character = f"#x{code:04x}" if code is not None else repr(error.character)
+        hint = f" (write it as \"\\x{code:02x}\" in a double-quoted string)" \
+            if code is not None and code < 0x100 and error.encoding in (None, "unicode") else ""
         return Problem(Mark(path, line + 1, col + 1),
                        f"YAML syntax error: unacceptable character {character}: "
-                       f"control characters are not allowed (write it as an escape in a "
-                       f"double-quoted string, e.g. \"\\e\")")
+                       f"control characters are not allowed" + hint)
     if isinstance(error, yaml.MarkedYAMLError):
         where = error.problem_mark or error.context_mark
         mark = Mark(path, where.line + 1, where.column + 1) if where else Mark(path, 1, 1)

@@ -16,7 +16,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 Point = tuple[float, float]
@@ -89,12 +88,19 @@ class World:
 
     @classmethod
     def from_file(cls, path: str | Path) -> "World":
-        path = Path(path)
-        with open(path) as f:
-            data = yaml.safe_load(f)
-        if data is not None and not isinstance(data, dict):
-            raise ValueError(f"{path}: a world file is a mapping with walls/boxes/segments")
-        return cls.from_dict(data, str(path))
+        """Read a world file with the graph files' loader: a problem in it (YAML syntax, a
+        limit, a bad value) is a ConfigError at its FILE:LINE:COL."""
+        from ..errors import ConfigError, Problem
+        from ..spec import validate
+        from ..yamlfile import read
+        doc = read(path)
+        if doc.data is not None and not isinstance(doc.data, dict):
+            raise ConfigError([Problem(doc.mark(()), "a world file is a mapping with "
+                                                     "walls/boxes/segments")])
+        spec, problems = validate(WorldSpec, doc.data or {}, doc, context="world: ")
+        if spec is None:
+            raise ConfigError(problems)
+        return cls.from_spec(spec)
 
     def cast(self, x: float, y: float, angles) -> np.ndarray:
         """Distance in m from (x, y) along each world angle to the first segment; inf if none.

@@ -1,0 +1,16 @@
+# A billion laughs: 10^9 values from 500 bytes
+blockflow: 1
+domains: {c: {period: 1ms}}
+params:
+  a: &a [lol,lol,lol,lol,lol,lol,lol,lol,lol]
+  b: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a]
+  c: &c [*b,*b,*b,*b,*b,*b,*b,*b,*b]
+  d: &d [*c,*c,*c,*c,*c,*c,*c,*c,*c]
+  e: &e [*d,*d,*d,*d,*d,*d,*d,*d,*d]
+  f: &f [*e,*e,*e,*e,*e,*e,*e,*e,*e]
+  g: &g [*f,*f,*f,*f,*f,*f,*f,*f,*f]
+  h: &h [*g,*g,*g,*g,*g,*g,*g,*g,*g]
+  i: &i [*h,*h,*h,*h,*h,*h,*h,*h,*h]
+blocks:
+  k: {type: constant, params: {value: "${i}"}}
+# expect: 10:10: alias '*e' expands to 66,430 values: aliases may add at most 100,000 in one file (an alias bomb?)

@@ -1,0 +1,4 @@
+safety: 1
+name: broken
+levels:
+  - {name: off, entry: [}
