@@ -1,11 +1,15 @@
-"""Command line: blockflow validate | run | blocks | safety | emulate."""
+"""Command line: blockflow validate | run | blocks | safety | emulate (also `python -m blockflow`)."""
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
+import shutil
 import sys
+import textwrap
 
+from . import __version__
 from .errors import ConfigError
 
 EXIT_OK, EXIT_INVALID, EXIT_FAILED = 0, 1, 2
@@ -124,21 +128,105 @@ def _fmt(value) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
+FIELDS = (("core", "blockflow.blocks.core", "generic blocks: sources, math, dynamics, routing"),
+          ("omnimobot", "blockflow.blocks.omnimobot", "the OmniMoBot's kinematics, drive, rod "
+                                                      "and avoidance"),
+          ("io", "blockflow.io", "real devices: fLink, URG-04LX laser, joystick"),
+          ("sim", "blockflow.sim", "plants, emulators and worlds for simulation"))
+
+SUBSYSTEM_HELP = """\
+subsystem  (built into the loader: include another graph file as one block)
+
+  A block of `type: subsystem` includes the graph file named by `file:` (relative to the
+  including file), nested to any depth. Its blocks are flattened under the block's name:
+  block `pd` in a subsystem `ctrl` runs as `ctrl.pd`; records, logs and errors use that name.
+
+  blocks:
+    ctrl:
+      type: subsystem
+      file: control/pd.yaml       # the included graph file
+      params: {kp: 3.0}           # overrides of its params: section (a typo is an error)
+      inputs: {u: sensor.y}       # feeds its exposed inputs
+      domain: control             # the default domain of its blocks
+
+  The included file declares what it exposes and no domains of its own:
+
+  inputs: [u]                     # used inside as in.u
+  outputs: {y: pd.y}              # read outside as ctrl.y
+  blocks:
+    pd: {type: gain, params: {k: "${kp}"}, inputs: {u: in.u}}
+
+  Inside, `${name}` sees the file's own params, then the including file's; `${file_dir}` is
+  the folder of the file it is written in. An included file may not declare domains,
+  safety: or record: (they belong to the top-level graph), nor include itself.
+"""
+
+
+def first_sentence(doc: str | None) -> str:
+    """The first sentence of a docstring's first paragraph, whole: up to a '.', '!' or '?'
+    followed by a space and a capital, a parenthesis, a backquote or a call like `start()`
+    (not after an abbreviation like 'e.g.' or 'Fig.'), else the whole paragraph (with the
+    next one when it ends in ':', i.e. introduces a formula)."""
+    paragraphs = [" ".join(p.split()) for p in (doc or "").strip().split("\n\n")]
+    paragraph = paragraphs[0]
+    if paragraph.endswith(":") and len(paragraphs) > 1:     # introduces a formula: keep it
+        paragraph = f"{paragraph} {paragraphs[1]}"
+    for match in _SENTENCE_END.finditer(paragraph):
+        word = paragraph[:match.start() + 1].rsplit(" ", 1)[-1].lower().lstrip("(")
+        if word not in _ABBREVIATIONS:
+            return paragraph[:match.start() + 1]
+    return paragraph
+
+
+_SENTENCE_END = re.compile(r"[.!?](?=\s+(?:[A-Z(`\[]|[a-z_]+\(\)))")
+_ABBREVIATIONS = {"e.g.", "i.e.", "cf.", "vs.", "fig.", "eq.", "approx.", "no.", "resp.", "etc."}
+
+
+def _field(cls) -> str:
+    module = cls.__module__
+    for name, package, _ in FIELDS:
+        if module == package or module.startswith(package + "."):
+            return name
+    return module.split(".")[0] if not module.startswith("blockflow.") else module.split(".")[1]
+
+
 def cmd_blocks(args) -> int:
     from . import registry
+    from .load import SUBSYSTEM
 
     types = registry.all_types()
     if not args.type:
-        width = max(len(name) for name in types)
+        width = max(len(name) for name in [*types, SUBSYSTEM])
+        columns = max(60, min(shutil.get_terminal_size((100, 24)).columns, 120))
+        wrap = textwrap.TextWrapper(width=columns, initial_indent="", subsequent_indent=" " * (width + 4))
+
+        def entry(name, text):
+            return wrap.fill(f"  {name:<{width}}  {text}")
+
+        groups: dict[str, list] = {}
         for name, cls in types.items():
-            doc = (cls.__doc__ or "").strip().splitlines()
-            print(f"{name:<{width}}  {doc[0] if doc else ''}")
+            groups.setdefault(_field(cls), []).append((name, cls))
+        print("graph: built into the loader")
+        print(entry(SUBSYSTEM, "Include another graph file as one block; its blocks run under "
+                               "the block's name (see 'blockflow blocks subsystem')."))
+        described = {name: what for name, _, what in FIELDS}
+        order = [name for name, _, _ in FIELDS] + sorted(set(groups) - set(described))
+        for field in order:
+            if field not in groups:
+                continue
+            print()
+            print(f"{field}: {described.get(field, 'other blocks')}")
+            for name, cls in sorted(groups[field]):
+                print(entry(name, first_sentence(cls.__doc__)))
+        return EXIT_OK
+    if args.type == SUBSYSTEM:
+        print(SUBSYSTEM_HELP, end="")
         return EXIT_OK
     cls = types.get(args.type)
     if cls is None:
         from .errors import did_you_mean
-        print(f"blockflow: unknown block type '{args.type}'{did_you_mean(args.type, types)}",
-              file=sys.stderr)
+        print(f"blockflow: unknown block type '{args.type}'"
+              f"{did_you_mean(args.type, [*types, SUBSYSTEM])}", file=sys.stderr)
         return EXIT_INVALID
     print(describe_block(cls))
     return EXIT_OK
@@ -187,12 +275,33 @@ def cmd_safety(args) -> int:
     from . import safety
 
     try:
-        levels = safety.load_levels(args.file)
+        levels = safety.load_levels(_levels_file(args.file))
     except ConfigError as error:
         print(error, file=sys.stderr)
         return EXIT_INVALID
     print(safety.format_dot(levels) if args.format == "dot" else safety.format_table(levels))
     return EXIT_OK
+
+
+def _levels_file(path: str) -> str:
+    """A levels file as is; a graph file (`blockflow: 1`) → the file its `safety:` names."""
+    from .errors import Mark, Problem
+    from .yamlfile import read
+
+    doc = read(path)
+    if not isinstance(doc.data, dict) or "blockflow" not in doc.data:
+        return path
+    name = doc.data.get("safety")
+    if not name:
+        raise ConfigError([Problem(doc.mark(()), f"{path} is a graph without a 'safety:' "
+                                                 f"levels file")])
+    if not isinstance(name, str) or "${" in name:
+        raise ConfigError([Problem(doc.mark(("safety",)), "safety: must name a levels file "
+                                                          "(a path, relative to the graph)")])
+    levels = os.path.normpath(os.path.join(os.path.dirname(path), name))
+    if not os.path.isfile(levels):
+        raise ConfigError([Problem(doc.mark(("safety",)), f"safety file not found: {levels}")])
+    return levels
 
 
 def cmd_emulate(args) -> int:
@@ -218,6 +327,7 @@ def _positive_seconds(text: str) -> float:
 def parser() -> argparse.ArgumentParser:
     main = argparse.ArgumentParser(
         prog="blockflow", description="Declarative block-diagram runtime for robot control.")
+    main.add_argument("--version", action="version", version=f"blockflow {__version__}")
     sub = main.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("validate", help="check graph files; exit 1 listing every problem",
@@ -249,8 +359,9 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_blocks)
 
     p = sub.add_parser("safety", help="print a safety levels file as a table or a graph",
-                       description="Print the safety levels × inputs/outputs table, or a dot graph.")
-    p.add_argument("file", metavar="FILE")
+                       description="Print the safety levels × inputs/outputs table, or a dot "
+                                   "graph, of a levels file or of the one a graph's safety: names.")
+    p.add_argument("file", metavar="FILE", help="a levels file, or a graph file with safety:")
     p.add_argument("--format", choices=("text", "dot"), default="text")
     p.set_defaults(func=cmd_safety)
 
@@ -264,15 +375,34 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
     try:
-        return args.func(args)
-    except ConfigError as error:
-        print(error, file=sys.stderr)
-        return EXIT_INVALID
-    except (OSError, ValueError) as error:
-        print(f"blockflow: {error}", file=sys.stderr)
-        return EXIT_FAILED
+        args = parser().parse_args(argv)
+        try:
+            status = args.func(args)
+        except ConfigError as error:
+            print(error, file=sys.stderr)
+            status = EXIT_INVALID
+        except (OSError, ValueError) as error:
+            if isinstance(error, BrokenPipeError):
+                raise
+            print(f"blockflow: {error}", file=sys.stderr)
+            status = EXIT_FAILED
+        sys.stdout.flush()             # a closed pipe shows here, not at the interpreter's exit
+        return status
+    except BrokenPipeError:
+        _discard_stdout()
+        return EXIT_OK
+
+
+def _discard_stdout() -> None:
+    """The reader of our output has gone (`blockflow blocks | head`): what is left goes
+    nowhere, quietly, as with other command-line tools."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):   # stdout is not a file (captured)
+        pass
 
 
 if __name__ == "__main__":

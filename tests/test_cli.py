@@ -117,3 +117,111 @@ def test_set_values_use_the_files_booleans(tmp_path):
     graph.write_text("blockflow: 1\nname: '${mode}'\nparams: {mode: on}\ndomains: {c: {period: 1ms}}\n"
                      "blocks:\n  k: {type: constant}\n")
     assert build_file(str(graph), {"mode": "off"}).loaded.spec.name == "off"
+
+
+# ---- issue 11: --version, python -m, a closed pipe, safety of a graph, the block listing ----
+
+def test_version(capsys):
+    from blockflow import __version__
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"blockflow {__version__}"
+
+
+def test_python_dash_m_blockflow():
+    done = subprocess.run([sys.executable, "-m", "blockflow", "validate", "graphs/example.yaml"],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("graphs/example.yaml: ok")
+
+
+def test_a_closed_pipe_is_quiet():
+    """`blockflow blocks | head`: no '[Errno 32] Broken pipe', no traceback, exit 0."""
+    child = subprocess.Popen([sys.executable, "-m", "blockflow", "blocks"], cwd=REPO,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child.stdout.close()                 # the reader is gone before the first line is written
+    err = child.stderr.read().decode()
+    assert child.wait(timeout=120) == 0
+    assert err == ""
+    done = subprocess.run(["bash", "-o", "pipefail", "-c",
+                           f"'{sys.executable}' -m blockflow blocks | head -n 1"],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stderr == ""
+    assert len(done.stdout.splitlines()) == 1
+
+
+def test_safety_of_a_graph_follows_its_safety_key(capsys, tmp_path):
+    assert main(["safety", str(REPO / "safety" / "sim.yaml")]) == 0
+    direct = capsys.readouterr().out
+    assert main(["safety", str(REPO / "graphs" / "sim.yaml")]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == direct and captured.err == ""
+    assert main(["safety", str(REPO / "graphs" / "sim.yaml"), "--format", "dot"]) == 0
+    assert capsys.readouterr().out.startswith("digraph")
+    graph = tmp_path / "g.yaml"
+    graph.write_text("blockflow: 1\ndomains: {c: {period: 1ms}}\nblocks: {}\n")
+    assert main(["safety", str(graph)]) == 1
+    assert capsys.readouterr().err.strip() == (
+        f"{graph}:1:1: {graph} is a graph without a 'safety:' levels file")
+    graph.write_text("blockflow: 1\nsafety: gone.yaml\nblocks: {}\n")
+    assert main(["safety", str(graph)]) == 1
+    assert capsys.readouterr().err.strip() == (
+        f"{graph}:2:9: safety file not found: {tmp_path / 'gone.yaml'}")
+
+
+def test_blocks_lists_full_first_sentences_grouped_by_field(capsys):
+    from blockflow import registry
+    from blockflow.cli import first_sentence
+    assert main(["blocks"]) == 0
+    out = capsys.readouterr().out
+    sections, current = {}, None
+    for line in out.splitlines():
+        if line and not line.startswith(" "):
+            current = line.split(":")[0]
+            sections[current] = []
+        elif line.startswith("  ") and line[2] != " ":
+            name, _, text = line.strip().partition(" ")
+            sections[current].append([name, text.strip()])
+        elif line.strip():
+            sections[current][-1][1] += " " + line.strip()
+    assert list(sections) == ["graph", "core", "omnimobot", "io", "sim"]
+    assert [name for name, _ in sections["graph"]] == ["subsystem"]
+    fields = {"core": "blockflow.blocks.core", "omnimobot": "blockflow.blocks.omnimobot",
+              "io": "blockflow.io", "sim": "blockflow.sim"}
+    listed = {}
+    for field, entries in sections.items():
+        for name, text in entries:
+            listed[name] = text
+            if field in fields:
+                assert registry.get(name).__module__.startswith(fields[field] + "."), name
+    types = registry.all_types()
+    assert set(listed) == set(types) | {"subsystem"}
+    for name, cls in types.items():
+        paragraph = " ".join(cls.__doc__.strip().split("\n\n")[0].split())
+        assert listed[name] == first_sentence(cls.__doc__), name
+        # a whole sentence: it ends the paragraph, or ends in '.', '!' or '?' there
+        assert paragraph.startswith(listed[name]) or listed[name].startswith(paragraph), name
+        assert listed[name] == paragraph or listed[name][-1] in ".!?" or \
+            listed[name].startswith(paragraph), name
+    assert listed["laser_scanner_sim"].endswith("one laser period old, as on the robot (4.4.1.2).")
+    assert listed["flink_din"].endswith("(inverted for the names in `invert`).")
+
+
+def test_first_sentence_keeps_abbreviations_and_formulas():
+    from blockflow.cli import first_sentence
+    assert first_sentence("Gains, e.g. Kp. Then more.") == "Gains, e.g. Kp."
+    assert first_sentence("As in Fig. 57 (4.3.1). Details.") == "As in Fig. 57 (4.3.1)."
+    assert first_sentence("Voltage, L neglected:\n\n    u = R i\n\nMore.") == \
+        "Voltage, L neglected: u = R i"
+    assert first_sentence("Reads x. start() opens it.") == "Reads x."
+
+
+def test_blocks_subsystem_explains_subsystems(capsys):
+    assert main(["blocks", "subsystem"]) == 0
+    out = capsys.readouterr().out
+    assert "unknown block type" not in out
+    for word in ("type: subsystem", "file:", "params:", "inputs:", "outputs:", "in.u", "${file_dir}"):
+        assert word in out, word
+    assert main(["blocks", "subsytem"]) == 1
+    assert "did you mean 'subsystem'?" in capsys.readouterr().err
