@@ -2,9 +2,9 @@
 
     python bench/big_graph.py [--blocks N] [--keep FILE]
 
-Writes the graph (a constant, then a chain of gains and sums, one domain), then validates it
-in a fresh interpreter and prints the file size, the wall and CPU time of the validation
-(load + build, imports excluded) and the peak resident memory of that process. Target for
+Writes the graph (a constant, then a chain of gains and sums, one domain), then runs
+`blockflow validate` on it in a fresh interpreter and prints the file size, the wall and CPU
+time of the validation (imports excluded) and the peak resident memory of that process. Target for
 20,000 blocks: <= 3 s and <= 150 MB.
 """
 
@@ -21,17 +21,18 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
-import json, resource, sys, time
+import contextlib, io, json, resource, sys, time
 sys.path.insert(0, sys.argv[1])
-from blockflow.graph import build_file
-import blockflow.run
+import blockflow.cli, blockflow.graph, blockflow.run
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+out = io.StringIO()
 t0, c0 = time.perf_counter(), time.process_time()
-graph = build_file(sys.argv[2])
+with contextlib.redirect_stdout(out):
+    status = blockflow.cli.main(["validate", sys.argv[2]])
 t1, c1 = time.perf_counter(), time.process_time()
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 print(json.dumps({"wall": t1 - t0, "cpu": c1 - c0, "peak_mb": peak / 1024,
-                  "import_mb": before / 1024, "blocks": len(graph.blocks)}))
+                  "import_mb": before / 1024, "status": status, "line": out.getvalue().strip()}))
 """
 
 
@@ -64,7 +65,10 @@ def main() -> int:
             print(out.stderr[-3000:], file=sys.stderr)
             return 1
         figures = json.loads(out.stdout.strip().splitlines()[-1])
-    print(f"{figures['blocks']} blocks, {size / 1e6:.2f} MB of YAML ({args.root})")
+    if figures["status"] != 0:
+        print(f"validate failed: {figures['line']}", file=sys.stderr)
+        return 1
+    print(f"{figures['line']}: {size / 1e6:.2f} MB of YAML ({args.root})")
     print(f"validate: {figures['wall']:.2f} s wall, {figures['cpu']:.2f} s CPU "
           f"(target <= 3 s)")
     print(f"peak memory: {figures['peak_mb']:.0f} MB (after imports: {figures['import_mb']:.0f} MB; "

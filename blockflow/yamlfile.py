@@ -237,6 +237,7 @@ def _compose(parser, max_depth: int, max_alias_values: int, problems: list):
     stack: list[_Frame] = []
     aliased = 0
     root = None
+    names: dict[str, str] = {}
     while True:
         event = get()
         top = stack[-1] if stack else None
@@ -251,7 +252,7 @@ def _compose(parser, max_depth: int, max_alias_values: int, problems: list):
                 if event.value == "<<" and event.tag is None and event.implicit[0]:
                     top.key = _MERGE
                 else:
-                    top.key = event.value
+                    top.key = names.setdefault(event.value, event.value)   # one copy of each
                 if event.anchor is not None:
                     anchors[event.anchor] = (event.value, top.key_pos, 1, event.value)
                 continue
