@@ -312,9 +312,12 @@ def _levels_file(path: str) -> str:
     if not name:
         raise ConfigError([Problem(doc.mark(()), f"{path} is a graph without a 'safety:' "
                                                  f"levels file")])
-    if not isinstance(name, str) or "${" in name:
+    if not isinstance(name, str):
         raise ConfigError([Problem(doc.mark(("safety",)), "safety: must name a levels file "
                                                           "(a path, relative to the graph)")])
+    if "${" in name:                   # from the params: as the graph is loaded
+        from .load import load
+        return load(path).safety_path
     levels = os.path.normpath(os.path.join(os.path.dirname(path), name))
     if not os.path.isfile(levels):
         raise ConfigError([Problem(doc.mark(("safety",)), f"safety file not found: {levels}")])

@@ -207,10 +207,9 @@ def apply_overrides(params: dict, overrides: dict[str, Any], doc: Doc) -> None:
     for dotted, value in overrides.items():
         if isinstance(value, str):
             try:
-                value = parse(value, "--set").data    # read as the files are
-            except ConfigError as error:
-                problems.add(where, f"--set {dotted}: {error.problems[0].message}")
-                continue
+                value = parse(value, "--set").data    # read as the files are (core tags only)
+            except ConfigError:
+                pass                                  # not YAML: the text itself
         *parents, last = dotted.split(".")
         target = params
         for part in parents:

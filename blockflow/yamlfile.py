@@ -388,6 +388,8 @@ def parse(text: str, path: str, *, max_depth: int = MAX_DEPTH,
                                                max_alias_values)]) from None
         except _Stop as stop:
             raise ConfigError([Problem(Doc(path, None)._mark(stop.pos), stop.message)]) from None
+        except UnicodeError as error:     # text that is not Unicode (a lone surrogate)
+            raise ConfigError([Problem(Mark(path, 1, 1), f"not valid text: {error}")]) from None
     finally:
         if enabled:
             gc.enable()

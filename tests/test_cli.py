@@ -185,7 +185,10 @@ def test_blocks_lists_full_first_sentences_grouped_by_field(capsys):
             sections[current].append([name, text.strip()])
         elif line.strip():
             sections[current][-1][1] += " " + line.strip()
-    assert list(sections) == ["graph", "core", "omnimobot", "io", "sim"]
+    assert list(sections)[:5] == ["graph", "core", "omnimobot", "io", "sim"]
+    for other in list(sections)[5:]:     # third-party blocks (a plugin a test registered)
+        assert all(not registry.get(name).__module__.startswith("blockflow.")
+                   for name, _ in sections[other])
     assert [name for name, _ in sections["graph"]] == ["subsystem"]
     fields = {"core": "blockflow.blocks.core", "omnimobot": "blockflow.blocks.omnimobot",
               "io": "blockflow.io", "sim": "blockflow.sim"}

@@ -18,7 +18,14 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from ..errors import ConfigError, Problem
+
 Point = tuple[float, float]
+
+
+class WorldFileError(ConfigError, ValueError):
+    """A problem in a world file, at its FILE:LINE:COL (a ConfigError, as a graph's); a
+    ValueError too, for callers that catch that."""
 
 
 class Box(BaseModel):
@@ -90,16 +97,18 @@ class World:
     def from_file(cls, path: str | Path) -> "World":
         """Read a world file with the graph files' loader: a problem in it (YAML syntax, a
         limit, a bad value) is a ConfigError at its FILE:LINE:COL."""
-        from ..errors import ConfigError, Problem
         from ..spec import validate
         from ..yamlfile import read
-        doc = read(path)
+        try:
+            doc = read(path)
+        except ConfigError as error:
+            raise WorldFileError(error.problems) from None
         if doc.data is not None and not isinstance(doc.data, dict):
-            raise ConfigError([Problem(doc.mark(()), "a world file is a mapping with "
-                                                     "walls/boxes/segments")])
+            raise WorldFileError([Problem(doc.mark(()), "a world file is a mapping with "
+                                                "walls/boxes/segments")])
         spec, problems = validate(WorldSpec, doc.data or {}, doc, context="world: ")
         if spec is None:
-            raise ConfigError(problems)
+            raise WorldFileError(problems)
         return cls.from_spec(spec)
 
     def cast(self, x: float, y: float, angles) -> np.ndarray:
