@@ -89,12 +89,25 @@ def _max_bytes() -> int:
 
 
 # ---- positions ---------------------------------------------------------------------------
-# The positions of a document form a tree beside its data: a scalar's is an int
-# (line << 32 | column, 0-based); a mapping's is (position, {key: child}, {key: key position});
-# a sequence's is (position, [child, ...]). An alias shares its anchor's subtree.
+# The positions of a document form a tree beside its data. A position is an int,
+# line << 32 | column (0-based). A scalar's subtree is its position; a mapping's is
+# (position, {key: entry}) where an entry is key position << 64 | value position for a scalar
+# value, else (key position, the value's subtree); a sequence's is (position, [subtree, ...]).
+# An alias shares its anchor's subtree.
+
+_LOW = (1 << 64) - 1
+
 
 def _pos(mark) -> int:
     return mark.line << 32 | mark.column
+
+
+def _entry(key_pos: int, subtree):
+    return key_pos << 64 | subtree if isinstance(subtree, int) else (key_pos, subtree)
+
+
+def _entry_key(entry) -> int:
+    return entry >> 64 if isinstance(entry, int) else entry[0]
 
 
 @dataclass
@@ -104,24 +117,32 @@ class Doc:
     positions: object = None
 
     def _at(self, path: KeyPath):
-        """(position of the deepest written value on `path`, its subtree, the rest of the path)."""
+        """(position of the deepest written value on `path`, the position of the key of the
+        last part when all of `path` was written (else None), the rest of the path)."""
         node = self.positions
         if node is None:
             return None, None, tuple(path)
+        pos = node if isinstance(node, int) else node[0]
+        key = None
         path = tuple(path)
         for i, part in enumerate(path):
             if isinstance(node, int):
-                return node, node, path[i:]
+                return pos, None, path[i:]
             children = node[1]
             if isinstance(children, dict):
-                if part not in children:
-                    return node[0], node, path[i:]
-                node = children[part]
+                entry = children.get(part) if isinstance(part, (str, int)) else None
+                if entry is None:
+                    return pos, None, path[i:]
+                if isinstance(entry, int):
+                    key, node = entry >> 64, entry & _LOW
+                else:
+                    key, node = entry
             else:
                 if not isinstance(part, int) or not 0 <= part < len(children):
-                    return node[0], node, path[i:]
-                node = children[part]
-        return (node if isinstance(node, int) else node[0]), node, ()
+                    return pos, None, path[i:]
+                key, node = None, children[part]
+            pos = node if isinstance(node, int) else node[0]
+        return pos, key, ()
 
     def _mark(self, pos) -> Mark:
         if pos is None:
@@ -134,13 +155,8 @@ class Doc:
 
     def key_mark(self, path: KeyPath) -> Mark:
         """Where the key of `path` was written (falls back to the value's mark)."""
-        path = tuple(path)
-        if path:
-            _, parent, rest = self._at(path[:-1])
-            if not rest and parent is not None and not isinstance(parent, int) \
-                    and isinstance(parent[1], dict) and path[-1] in parent[2]:
-                return self._mark(parent[2][path[-1]])
-        return self.mark(path)
+        pos, key, rest = self._at(path)
+        return self._mark(key if key is not None and not rest else pos)
 
 
 # ---- composing -----------------------------------------------------------------------------
@@ -209,14 +225,13 @@ def _unknown_tag(tag: str) -> str:
 
 
 class _Frame:
-    __slots__ = ("seq", "value", "children", "keys", "anchor", "key", "key_pos", "merges",
+    __slots__ = ("seq", "value", "children", "anchor", "key", "key_pos", "merges",
                  "size", "pos", "start")
 
     def __init__(self, event, seq: bool):
         self.seq = seq
         self.value = [] if seq else {}
         self.children = [] if seq else {}
-        self.keys = None if seq else {}
         self.anchor = event.anchor
         self.key = None            # mapping: the key whose value comes next (None: a key comes)
         self.key_pos = None
@@ -294,8 +309,7 @@ def _compose(parser, max_depth: int, max_alias_values: int, problems: list):
             if frame.merges:
                 _merge(frame, problems)
             value, size = frame.value, frame.size
-            positions = (frame.pos, frame.children, frame.keys) if not frame.seq else \
-                (frame.pos, frame.children)
+            positions = (frame.pos, frame.children)
             if frame.anchor is not None:
                 anchors[frame.anchor] = (value, positions, size, None)
         elif kind is AliasEvent:
@@ -334,13 +348,12 @@ def _compose(parser, max_depth: int, max_alias_values: int, problems: list):
             top.merges.append((value, positions, top.key_pos))
             continue
         if key in top.value:
-            first = top.keys[key]
+            first = _entry_key(top.children[key])
             problems.append((top.key_pos, f"duplicate key '{key}' (first given at line "
                                           f"{(first >> 32) + 1})"))
             continue
         top.value[key] = value
-        top.children[key] = positions
-        top.keys[key] = top.key_pos
+        top.children[key] = _entry(top.key_pos, positions)
     event = get()
     if not isinstance(event, StreamEndEvent):
         raise _Stop(event.start_mark, "a second YAML document ('---'): a file holds one document")
@@ -358,14 +371,14 @@ def _merge(frame: _Frame, problems: list) -> None:
         else:
             problems.append((key_pos, "a merge key '<<' takes a mapping or a list of mappings "
                                       "(e.g. '<<: *defaults')"))
-    value, children, keys = {}, {}, {}
+    value, children = {}, {}
     for source, positions in sources:
         for key, item in source.items():
             if key not in value:
-                value[key], children[key], keys[key] = item, positions[1][key], positions[2][key]
+                value[key], children[key] = item, positions[1][key]
     for key, item in frame.value.items():
-        value[key], children[key], keys[key] = item, frame.children[key], frame.keys[key]
-    frame.value, frame.children, frame.keys = value, children, keys
+        value[key], children[key] = item, frame.children[key]
+    frame.value, frame.children = value, children
 
 
 # ---- reading -------------------------------------------------------------------------------
