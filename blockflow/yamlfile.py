@@ -49,7 +49,7 @@ MAX_BYTES_ENV = "BLOCKFLOW_YAML_MAX_BYTES"
 DEFAULT_MAX_BYTES = 16 * 2**20
 MAX_DEPTH = 64
 MAX_ALIAS_VALUES = 100_000
-_PYTHON_RETRY_BYTES = 2 * 2**20
+_PYTHON_RETRY_BYTES = 256 * 2**10
 """A syntax error found by libyaml is parsed again by PyYAML's parser (whose messages say
 what was expected and what was found) in files up to this size."""
 

@@ -196,3 +196,14 @@ def test_a_world_file_with_a_syntax_error_is_positioned_by_validate(tmp_path):
     assert done.returncode == 1
     assert done.stderr.strip() == (f"{worlds / 'w.yaml'}:3:1: YAML syntax error: expected ',' or "
                                    f"']', but got '<scalar>' (while parsing a flow sequence at line 2)")
+
+
+def test_a_syntax_error_in_a_large_file_keeps_libyamls_message():
+    """Above 256 KiB a syntax error is not parsed again by the (slow) pure-Python parser."""
+    if not yamlfile.HAVE_LIBYAML:
+        pytest.skip("PyYAML without libyaml")
+    lines = [f"k{i}: {{type: gain, params: {{k: 1.0}}}}" for i in range(8000)]
+    text = "\n".join(lines) + "\nbad: [1\nafter: 2\n"
+    assert len(text) > 256 * 2**10
+    assert problems(text) == ["t.yaml:8002:6: YAML syntax error: did not find expected ',' or "
+                              "']' (while parsing a flow sequence at line 8001)"]
