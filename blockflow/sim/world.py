@@ -16,10 +16,16 @@ import math
 from pathlib import Path
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from ..errors import ConfigError, Problem
+
 Point = tuple[float, float]
+
+
+class WorldFileError(ConfigError, ValueError):
+    """A problem in a world file, at its FILE:LINE:COL (a ConfigError, as a graph's); a
+    ValueError too, for callers that catch that."""
 
 
 class Box(BaseModel):
@@ -89,12 +95,21 @@ class World:
 
     @classmethod
     def from_file(cls, path: str | Path) -> "World":
-        path = Path(path)
-        with open(path) as f:
-            data = yaml.safe_load(f)
-        if data is not None and not isinstance(data, dict):
-            raise ValueError(f"{path}: a world file is a mapping with walls/boxes/segments")
-        return cls.from_dict(data, str(path))
+        """Read a world file with the graph files' loader: a problem in it (YAML syntax, a
+        limit, a bad value) is a ConfigError at its FILE:LINE:COL."""
+        from ..spec import validate
+        from ..yamlfile import read
+        try:
+            doc = read(path)
+        except ConfigError as error:
+            raise WorldFileError(error.problems) from None
+        if doc.data is not None and not isinstance(doc.data, dict):
+            raise WorldFileError([Problem(doc.mark(()), "a world file is a mapping with "
+                                                "walls/boxes/segments")])
+        spec, problems = validate(WorldSpec, doc.data or {}, doc, context="world: ")
+        if spec is None:
+            raise WorldFileError(problems)
+        return cls.from_spec(spec)
 
     def cast(self, x: float, y: float, angles) -> np.ndarray:
         """Distance in m from (x, y) along each world angle to the first segment; inf if none.
