@@ -12,7 +12,7 @@ Runs used by one file only stay there, in module-scoped fixtures. Marks (pyproje
 the wall clock (a run with clock 'wall', a subprocess); every test runs by default, so
 `python -m pytest -m "not slow and not wall"` is the quick loop while editing.
 
-The suite runs on every core (pytest-xdist, `-n auto --dist loadgroup` in pyproject.toml;
+The suite runs on every core (pytest-xdist, `-n auto --dist loadgroup --no-loadscope-reorder` in pyproject.toml;
 `-n 0` runs it in one process). Each test file goes to one worker, so its module-scoped
 runs run once, and the files sharing one of the session's runs go to the same worker.
 """
@@ -30,15 +30,20 @@ SESSION_RUNS = ("sim_everything", "rod_removed")
 
 
 def pytest_collection_modifyitems(items):
-    """Group the tests for xdist's loadgroup: by file, the files sharing a session run as one."""
-    runs_of: dict[str, set[str]] = {}
+    """Group the tests for xdist's loadgroup: by file, the files sharing a session run as
+    one; the groups with the most `slow` tests first (the workers take groups in this order,
+    so the long ones do not come last)."""
+    runs_of: dict = {}
     for item in items:
         runs_of.setdefault(item.path, set()).update(
             run for run in SESSION_RUNS if run in item.fixturenames)
+    slow: dict[str, int] = {}
     for item in items:
         runs = sorted(runs_of[item.path])
-        group = runs[0] if runs else str(item.path.relative_to(ROOT))
-        item.add_marker(pytest.mark.xdist_group(group))
+        item.group = runs[0] if runs else str(item.path.relative_to(ROOT))
+        item.add_marker(pytest.mark.xdist_group(item.group))
+        slow[item.group] = slow.get(item.group, 0) + (item.get_closest_marker("slow") is not None)
+    items.sort(key=lambda item: -slow[item.group])
 
 
 @pytest.fixture(scope="session")
