@@ -422,7 +422,9 @@ def _syntax_problem(text: str, path: str, error: yaml.YAMLError, max_depth: int,
             _compose(Loader(text), max_depth, max_alias_values, [])
         except yaml.YAMLError as python_error:
             error, from_c = python_error, False
-        except (_Stop, RecursionError):
+        except _Stop as stop:       # our own cap, before libyaml's (0.2.6 stops at depth 1000)
+            return Problem(Doc(path, None)._mark(stop.pos), stop.message)
+        except RecursionError:
             pass
     if isinstance(error, yaml.reader.ReaderError):
         offset = error.position
