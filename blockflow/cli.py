@@ -302,7 +302,7 @@ def cmd_safety(args) -> int:
 
 def _levels_file(path: str) -> str:
     """A levels file as is; a graph file (`blockflow: 1`) → the file its `safety:` names."""
-    from .errors import Mark, Problem
+    from .errors import Problem
     from .yamlfile import read
 
     doc = read(path)

@@ -14,7 +14,7 @@ import numpy as np
 from . import registry, stamps
 from .digraph import Digraph, find_cycle, strongly_connected, topological_order
 from .block import Block, PortSpec, instantiate
-from .errors import ConfigError, Mark, Problems, did_you_mean
+from .errors import ConfigError, Problems, did_you_mean
 from .load import FlatBlock, LoadedGraph, Source, contains_undefined, load
 from .signal import Signal
 from .spec import DomainSpec, validate

@@ -9,7 +9,8 @@ import numpy as np
 from pydantic import Field
 
 from ..block import Block, BlockParams, Input, Output, action
-from ..blocks.omnimobot.hall import ADC_MAX, ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, MAGNET, Quad
+from ..blocks.omnimobot.hall import Quad
+from ..blocks.omnimobot.robot import ADC_MAX, ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, MAGNET
 from ..registry import register
 
 

@@ -9,7 +9,9 @@ import time
 import numpy as np
 import pytest
 
-from blockflow.io.urg.driver import UrgDriver, make_scan, parse_port_spec
+from blockflow.io.urg.driver import UrgDriver
+from blockflow.io.urg.scan import make_scan
+from blockflow.io.urg.transport import parse_port_spec
 from blockflow.sim.urg import SimClock, UrgEmulator
 from blockflow.sim.world import World
 

@@ -25,7 +25,7 @@ from pydantic import Field, field_validator
 from ...block import Block, BlockParams, Input, Output, PortSpec
 from ...registry import register
 from ...units import Seconds
-from .robot import PHI_LS, SCANNER_OFFSET  # noqa: F401  (exported here before)
+from .robot import PHI_LS, SCANNER_OFFSET
 
 
 class CollisionDetectionParams(BlockParams):

@@ -10,20 +10,18 @@ subtracted. The rod's magnet raises the sum of the four readings above 8400 coun
 never gets there, there is no rod (4.3.1.1). The balanced real rod read 0.024 rad too low in
 y, so the calibration adds 0.024 rad to phi_y (4.5.1).
 
-`hall_sensor_sim` turns true angles into counts (the inverse of (0-6), split symmetrically
-between the two sensors of an axis); `hall_calibration` turns counts into angles. Their
-defaults agree: the simulated rod reads 0.024 rad low in y and the calibration corrects it.
+`hall_sensor_sim` (`blockflow.sim.hall_board`) turns true angles into counts (the inverse
+of (0-6), split symmetrically between the two sensors of an axis); `hall_calibration` turns
+counts into angles. Their defaults agree: the simulated rod reads 0.024 rad low in y and the calibration corrects it.
 """
 
 from __future__ import annotations
 
-import numpy as np
 from pydantic import Field
 
-from ...block import Block, BlockParams, Input, Output, action
+from ...block import Block, BlockParams, Input, Output
 from ...registry import register
-from .robot import (ADC_MAX, ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, LIMIT_ANGLE,  # noqa: F401
-                    MAGNET, PRESENCE_SUM, SENSOR_LIMITS)
+from .robot import ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, PRESENCE_SUM, SENSOR_LIMITS
 
 Quad = tuple[float, float, float, float]
 

@@ -25,13 +25,12 @@ the rod itself by the angle for the window.
 from __future__ import annotations
 
 import math
-from typing import Literal
 
 from pydantic import Field
 
 from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
-from ...units import Seconds, to_ns
+from ...units import Seconds
 from .drive import clamp
 from .robot import G, ROD_D, ROD_J, ROD_L, ROD_M
 

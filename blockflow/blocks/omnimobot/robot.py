@@ -1,8 +1,8 @@
 """The OmniMoBot's numbers (reference/OMNIMOBOT.md, thesis ch. 2, 4 and Table 5).
 
 Block parameter models take their defaults from here, so a graph states only what differs.
-Axes 0..2 drive the wheels, 3..5 steer them. The modules that used to define some of these
-(pendulum: ROD_*, hall: the board's, laser: SCANNER_MOUNT) still export them.
+Axes 0..2 drive the wheels, 3..5 steer them. Import them from here (the blocks and the
+simulation's plants do).
 """
 
 import math

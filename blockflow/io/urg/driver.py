@@ -23,9 +23,9 @@ from collections.abc import Callable
 
 from .clock import WALL_CLOCK
 from .client import DriverStats, ScipClient, ScipTimeout, connect
-from .scan import Scan, make_scan  # noqa: F401 - part of the driver's interface
+from .scan import Scan
 from .scip import ChecksumError, FrameError, ScipError, StatusError, TruncatedError
-from .transport import DEFAULT_BAUDRATE, Disconnected, open_transport, parse_port_spec  # noqa: F401
+from .transport import DEFAULT_BAUDRATE, Disconnected, open_transport
 
 log = logging.getLogger(__name__)
 
