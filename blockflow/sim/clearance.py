@@ -39,7 +39,7 @@ class WorldClearance(Block):
     """
 
     class Params(BlockParams):
-        world: str = Field(description="world file (blockflow/io/world.py format), as the "
+        world: str = Field(description="world file (blockflow/sim/world.py format), as the "
                            "laser emulator's")
         min_distance: float = Field(0.4, ge=0, description="r [m]: the summary says whether "
                                     "the robot kept it")

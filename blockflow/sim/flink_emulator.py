@@ -1,8 +1,8 @@
 """An emulated fLink FPGA: a register image in a regular file, plus the hardware's side.
 
 `FlinkDevice` takes a regular file for a register image of the FPGA's address space (see
-`flink`), so a graph runs against the emulator by pointing its fLink blocks' `device:` at the
-image file. `FlinkEmulator` writes the image with the subdevice headers and plays the
+`blockflow.io.flink.device`), so a graph runs against the emulator by pointing its fLink
+blocks' `device:` at the image file. `FlinkEmulator` writes the image with the subdevice headers and plays the
 hardware: it sets counter values, input pins and ADC readings, and reads back what the
 software wrote (PWM periods and high times, output pins, directions). Both sides go through
 pread/pwrite on the same file.
@@ -11,7 +11,8 @@ The image is passive: the FPGA's own behaviour (an output latch separate from th
 write-only-where-output) is not modelled, so the emulator's pin changes and a block's writes
 must not interleave inside one tick — tests drive them in turn.
 
-`python -m blockflow.io.flink_emulator IMAGE` writes the OmniMoBot's image to IMAGE.
+`blockflow emulate flink IMAGE` (or `python -m blockflow.sim.flink_emulator IMAGE`) writes the
+OmniMoBot's image to IMAGE.
 """
 
 from __future__ import annotations
@@ -156,7 +157,7 @@ def _put(image: bytearray, offset: int, value: int) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m blockflow.io.flink_emulator",
+        prog="blockflow emulate flink",
         description="Write the OmniMoBot's emulated fLink register image; point the fLink "
                     "blocks' 'device:' at it.")
     parser.add_argument("image", help="the file to write")

@@ -1,5 +1,5 @@
 # A 6 m x 4 m room with two boxes; the robot starts at the origin facing +x.
-# Units: m, rad; world frame {G}. Format: blockflow/io/world.py.
+# Units: m, rad; world frame {G}. Format: blockflow/sim/world.py.
 walls:
   - [[-2.0, -2.0], [4.0, -2.0], [4.0, 2.0], [-2.0, 2.0], [-2.0, -2.0]]
 boxes:

@@ -5,7 +5,7 @@
 # issue-4 figures of tests/test_sim.py compare the turning and the straight square to 3 mm,
 # and the scanner, turning with the robot, sees the boxes differently in the two runs).
 # Obstacles on the path: tests/test_sim_avoidance.py, or --set laser.world=...
-# Units: m, rad; world frame {G}. Format: blockflow/io/world.py.
+# Units: m, rad; world frame {G}. Format: blockflow/sim/world.py.
 walls:
   - [[-2.0, -2.0], [3.0, -2.0], [3.0, 2.8], [-2.0, 2.8], [-2.0, -2.0]]
 boxes:

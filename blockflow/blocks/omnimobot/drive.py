@@ -1,7 +1,8 @@
 """Drive control in joint space (thesis 2.5.2.3, Fig. 22/59): joint controller, motor model,
 voltage to PWM, encoder.
 
-Axis order everywhere: 0..2 drive the wheels, 3..5 steer them (`blockflow.omnimobot`).
+Axis order everywhere: 0..2 drive the wheels, 3..5 steer them
+(`blockflow.blocks.omnimobot.robot`).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The OmniMoBot's FPGA I/O as blocks: PWM, encoder counters, digital in/out, analog in.
 
 Every block names its fLink device (`/dev/flink0` on the robot; a register image file from
-`flink_emulator` elsewhere) and finds its subdevice by `unique_id`, or else as the
+`blockflow.sim.flink_emulator` elsewhere) and finds its subdevice by `unique_id`, or else as the
 `index`-th subdevice of its function. `setup()` only checks the params; the device is opened
 in `start()` (so `blockflow validate` never touches hardware) and released in `close()`.
 Sources stamp their outputs with the tick time t at which they read the hardware.

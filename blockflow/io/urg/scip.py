@@ -1,8 +1,9 @@
 """SCIP 2.0 wire format of the Hokuyo URG scanners: checksums, encodings, framing, replies.
 
-Pure functions and small parsers without I/O, shared by the driver (`urg_driver`) and the
-emulator (`urg_emulator`). Source: Hokuyo's SCIP 2.0 specification C-42-03320B, as summarised
-with its edge cases in `shared/reference/scip/SCIP2.md` ([S-n] = page n of the specification).
+Pure functions and small parsers without I/O, shared by the driver (`blockflow.io.urg`) and
+the emulator (`blockflow.sim.urg`). Source: Hokuyo's SCIP 2.0 specification C-42-03320B, as
+summarised with its edge cases in `shared/reference/scip/SCIP2.md` ([S-n] = page n of the
+specification).
 
 Wire format [S-9]: the host sends ``CMD params[;tag]`` + LF (or CR, or CRLF). A reply is the
 echo of that line + LF, a status line (2 characters + checksum) + LF, payload lines, and an
