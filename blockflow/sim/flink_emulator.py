@@ -2,10 +2,10 @@
 
 `FlinkDevice` takes a regular file for a register image of the FPGA's address space (see
 `blockflow.io.flink.device`), so a graph runs against the emulator by pointing its fLink
-blocks' `device:` at the image file. `FlinkEmulator` writes the image with the subdevice headers and plays the
-hardware: it sets counter values, input pins and ADC readings, and reads back what the
-software wrote (PWM periods and high times, output pins, directions). Both sides go through
-pread/pwrite on the same file.
+blocks' `device:` at the image file. `FlinkEmulator` writes the image with the subdevice
+headers and plays the hardware: it sets counter values, input pins and ADC readings, and
+reads back what the software wrote (PWM periods and high times, output pins, directions). Both
+sides go through pread/pwrite on the same file.
 
 The image is passive: the FPGA's own behaviour (an output latch separate from the input pins,
 write-only-where-output) is not modelled, so the emulator's pin changes and a block's writes

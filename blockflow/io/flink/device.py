@@ -33,7 +33,8 @@ thesis, 4.3.3, found exactly that race: digital inputs read "true" that were not
 FPGA's address space: the subdevices one after another, each with the headers above (see
 `blockflow.sim.flink_emulator`). Enumeration then walks the headers as the driver's
 `scan_for_subdevices` does, a subdevice's offsets count from its base address, and every
-register goes through the same pread/pwrite encoding as on the robot. Only the two ioctls are the driver's alone.
+register goes through the same pread/pwrite encoding as on the robot. Only the two ioctls are
+the driver's alone.
 """
 
 from __future__ import annotations
