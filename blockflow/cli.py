@@ -79,11 +79,10 @@ def cmd_run(args) -> int:
               file=sys.stderr)
         return EXIT_INVALID
     executor = Executor(graph)
-    fastest = min(d.period_ns for d in graph.domains.values())
     references = list(graph.loaded.spec.record) + list(args.record or ())
     for reference in references:
         try:
-            executor.record(reference, int(duration * 1e9 // fastest) + 2)
+            executor.record(reference)
         except KeyError as error:
             print(f"blockflow: --record {reference}: {error.args[0]}", file=sys.stderr)
             return EXIT_INVALID

@@ -87,10 +87,9 @@ class TickStats:
 class Recorder:
     """Keeps every tick's value of a signal: appended to Python lists in the tick (a float,
     or a vector's `tolist()`: ~0.4 µs, where stores into preallocated numpy rows cost ~2 µs),
-    turned into arrays (`values` (N, *shape), `times`, `stamps`) when they are read.
-    (`capacity` is accepted for older callers; the lists grow as needed.)"""
+    turned into arrays (`values` (N, *shape), `times`, `stamps`) when they are read."""
 
-    def __init__(self, signal: Signal, capacity: int = 0):
+    def __init__(self, signal: Signal):
         self.signal = signal
         self.shape = np.shape(signal.value)
         self._values: list = []
@@ -199,13 +198,13 @@ class Executor:
             graph.safety.bind(self)      # overruns and block errors become safety faults
 
     # ---- set-up ------------------------------------------------------------------------
-    def record(self, reference: str, capacity: int = 1024) -> Recorder:
+    def record(self, reference: str) -> Recorder:
         """Record output 'block.port' after every tick of its block's domain."""
         if reference in self.recorders:
             return self.recorders[reference]
         signal = self.graph.signal(reference)
         domain = self.graph.domains[self.graph.domain_of[signal.name.rpartition(".")[0]]]
-        recorder = Recorder(signal, capacity)
+        recorder = Recorder(signal)
         domain.calls.append(recorder.record)
         self.recorders[reference] = recorder
         return recorder
@@ -442,8 +441,6 @@ def simulate(path: str, duration: float | None = None, overrides: dict | None = 
     if duration is None:
         raise ValueError(f"{path}: no duration given and none in 'run: duration:'")
     executor = Executor(graph)
-    fastest = min(d.period_ns for d in graph.domains.values())
-    capacity = int(duration * 1e9 // fastest) + 2
     for reference in [*graph.loaded.spec.record, *record]:
-        executor.record(reference, capacity)
+        executor.record(reference)
     return executor.run(duration, clock)

@@ -166,7 +166,7 @@ def test_a_handled_block_error_lets_the_rest_of_the_tick_run(tmp_path):
     executor = Executor(build_file(str(graph_file)))
     failures = []
     executor.on_error.append(lambda domain, name, error: failures.append(name) or True)
-    executor.record("after.y", 16)
+    executor.record("after.y")
     result = executor.run(0.009)                     # 10 ticks
     assert result.error is None
     # bomb fails from tick 4 on, again from tick 6 on; both are reported in every tick
@@ -188,7 +188,7 @@ def test_planned_stamps_equal_the_per_block_path(path):
         executor = Executor(graph)
         for block in graph.blocks.values():
             for signal in block.output_signals:
-                executor.record(signal.name, 2048)
+                executor.record(signal.name)
         result = executor.run(0.3, "sim")
         assert result.error is None, result.error
         return {name: result.stamps(name) for name in result.recorders}

@@ -187,7 +187,7 @@ def test_the_rejected_alternatives(wall_world):
         domain.calls = [call for call in domain.calls if getattr(call, "__self__", None)
                         is not point]
     executor = Executor(graph)
-    executor.record(FALLEN, 8600)
+    executor.record(FALLEN)
     centre = executor.run(8.5, "sim")
     assert centre.error is None and fell(centre)
     # (2) from the tip setpoint with V_max = 2 m/s: the rod stays up, but the base, leading

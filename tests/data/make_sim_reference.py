@@ -29,11 +29,9 @@ def record_everything(graph_path: str, duration: float | None = None, overrides=
     if duration is None:
         duration = graph.loaded.spec.run.duration
     executor = Executor(graph)
-    fastest = min(d.period_ns for d in graph.domains.values())
-    capacity = int(duration * 1e9 // fastest) + 2
     for block in graph.blocks.values():
         for signal in block.output_signals:
-            executor.record(signal.name, capacity)
+            executor.record(signal.name)
     return executor.run(duration, "sim")
 
 

@@ -332,7 +332,7 @@ def test_graph_runs_against_the_emulator(tmp_path, fpga):
     executor.on_tick.append(lambda domain, t: seen.append(
         (t, fpga.pin(3), fpga.pin(5), fpga.pwm_hightime(0), fpga.pwm_hightime(1))))
     for reference in ("buttons.approval", "encoders.counts", "hall.counts"):
-        executor.record(reference, 16)
+        executor.record(reference)
     result = executor.run(0.01)
     _, approval = result.signal("buttons.approval")
     assert approval.tolist() == [1.0] * 5

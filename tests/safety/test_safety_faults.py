@@ -20,7 +20,7 @@ def run(overrides, duration, clock="sim"):
     graph = build_file(FAULTS, overrides)
     executor = Executor(graph)
     for reference in RECORD:
-        executor.record(reference, 4096)
+        executor.record(reference)
     return executor.run(duration, clock), graph.safety
 
 
@@ -62,7 +62,7 @@ def test_an_exception_in_a_block_is_a_fault_and_the_relay_keeps_the_power_off():
     graph = build_file(FAULTS, {"fail_at": 100})
     executor = Executor(graph)
     for reference in RECORD:
-        executor.record(reference, 4096)
+        executor.record(reference)
     safety = graph.safety
     resumed = []
 
