@@ -1,4 +1,4 @@
-"""The balanced rod: its plant (2-59, 2-60/2-62) and its cascaded tip/angle control (2.7.3).
+"""The balanced rod: its equations (2-59 .. 2-62) and its cascaded tip/angle control (2.7.3).
 
 The rod stands with its point on the platform and tilts by phi_x, phi_y (rad, positive
 towards +x, +y of {G}); both axes obey (2-59) independently, driven by the base's
@@ -12,14 +12,8 @@ with r = sqrt(J / m) the rod's radius of gyration (2-58). Rod numbers from the m
 (Appendix A II): d = 0.08 m, J = 0.00038 kg m^2, m = 0.037 kg, l = 0.324 m.
 
 The stage functions below are plain float functions so that each stage can be checked by
-hand; the blocks apply them per axis.
-
-The thesis's disturbance (3.2: "a step of 0.1 rad at t = 5 s for 0.24 s", simulating a tap)
-comes from a "Disruption" block beside the "Pendulum" subsystem, whose only input is the
-base acceleration (3.1, Fig. 35); so by default the pulse is added to the angle the Hall
-board sees (`mode: measured`): the controller reacts to a tilt that is not there and so
-really tilts the rod, which is then seen when the pulse ends. `mode: state` instead pushes
-the rod itself by the angle for the window.
+hand; `pendulum_control` applies them per axis. The simulated rod that integrates (2-59),
+`pendulum_plant`, and the thesis's disturbance (3.2) are in `blockflow.sim.pendulum_plant`.
 """
 
 from __future__ import annotations
