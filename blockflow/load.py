@@ -27,6 +27,8 @@ if TYPE_CHECKING:
 
 SUBSYSTEM = "subsystem"
 EXPOSED_INPUTS = "in"
+
+
 class _Undefined:
     """Stands in for a `${...}` that could not be resolved (reported once, where written)."""
 

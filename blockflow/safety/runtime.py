@@ -76,7 +76,6 @@ class IgnoredEvent:
         return f"{self.t:10.4f} s  {self.event} ({self.origin}) ignored in {self.level}: {self.reason}"
 
 
-
 # ---- the levels as the tick reads them ------------------------------------------------
 
 class CompiledLevel:

@@ -70,7 +70,6 @@ class WatchdogRelay(Block):
         return {"power": "on" if self.power.value else "off"}
 
 
-
 class ScriptStep(BlockParams):
     """One thing the operator does at time `at`: press a button for `hold` seconds, set
     buttons to values, or type an operator command (an event marked `operator: true`)."""

@@ -79,7 +79,6 @@ class Disturbance(BlockParams):
         "dynamics (2-59) and every output see it")
 
 
-
 @register("pendulum_plant")
 class PendulumPlant(Block):
     """The rod in x and y (2-59) driven by the base's true acceleration in {G}; tip (2-60).

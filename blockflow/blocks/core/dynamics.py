@@ -118,6 +118,7 @@ class _HeldState(Block):
         self._out[...] = self._state
         self.y.timestamp = t if self._stamp is None else self._stamp
 
+
 @register("integrator")
 class Integrator(_HeldState):
     """Forward Euler: y_k = x_k, x_{k+1} = clamp(x_k + u_k · dt, lower, upper).
@@ -171,7 +172,6 @@ class Integrator(_HeldState):
             self._lower, self._upper = full(self._lower, shape), full(self._upper, shape)
         self.reset()
 
-
     def update(self, t):
         u, hold = self.u, self.reset_in
         if hold.value:
@@ -184,7 +184,6 @@ class Integrator(_HeldState):
                 x = self._upper
         self._state = x
         self._stamp = u.timestamp if u.timestamp > hold.timestamp else hold.timestamp
-
 
     def update_array(self, t):
         u, hold, state = self.u, self.reset_in, self._state
@@ -215,12 +214,10 @@ class UnitDelay(_HeldState):
             self._out = self.y.value
         self.reset()
 
-
     def update(self, t):
         u = self.u
         self._state = u.value
         self._stamp = u.timestamp
-
 
     def update_array(self, t):
         u = self.u

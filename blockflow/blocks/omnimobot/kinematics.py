@@ -24,7 +24,6 @@ Axes = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 class CasterGeometry(BlockParams):
     """The caster parameters every kinematics block shares (defaults: the OmniMoBot)."""
 
-
     wheel_radius: float = Field(robot.WHEEL_RADIUS, gt=0, description="R [m]")
     eccentricity: float = Field(robot.ECCENTRICITY, gt=0,
                                 description="d [m], steering axis to contact point")

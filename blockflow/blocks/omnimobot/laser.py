@@ -19,7 +19,6 @@ from ...registry import register
 from ...units import Seconds
 
 
-
 class ObstacleBuffer:
     """One published set of obstacles; never changed after publishing.
 

@@ -72,7 +72,6 @@ class FlinkBlock(Block):
             sub.close()
 
 
-
 def _no_duplicates(values, what: str) -> None:
     seen = set()
     for value in values:

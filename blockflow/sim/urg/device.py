@@ -60,7 +60,6 @@ PARAM_LENGTHS = {"VV": 0, "PP": 0, "II": 0, "BM": 0, "QT": 0, "RS": 0, "SCIP2.0"
                  "CR": 2, "TM": 1, "SS": 6, "GD": 10, "GS": 10, "MD": 13, "MS": 13}
 
 
-
 def group_values(raw: np.ndarray, cluster: int) -> np.ndarray:
     """Values sent for `raw` grouped by `cluster`: the minimum valid value of each group,
     or the group's first code when all its values are error codes."""

@@ -17,6 +17,7 @@ from collections import deque
 from ...io.urg.scip import LineSplitter
 from ...io.urg.transport import Disconnected
 
+
 class PtyLink:
     """The master side of a pseudo-terminal; the emulator keeps the slave open too, so a
     client may close and reopen the path without the master seeing a hang-up."""
