@@ -10,16 +10,15 @@ import math
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from ...block import Block, Output
+from ...block import Block, BlockParams, Output
 from ...registry import register
 
 log = logging.getLogger(__name__)
 
 
-class ScanParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class ScanParams(BlockParams):
     start: int = Field(44, ge=0, le=768, description="first step (URG-04LX: 44)")
     end: int = Field(725, ge=0, le=768, description="last step (URG-04LX: 725)")
     cluster: int = Field(1, ge=1, le=99, description="steps per value")
