@@ -17,6 +17,7 @@ from pydantic import Field
 from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
 from ...units import Seconds
+from .robot import SCANNER_OFFSET
 
 
 class ObstacleBuffer:
@@ -60,7 +61,7 @@ class TransitionParams(BlockParams):
                                  description="[rad] the scanner's field, centred on x of {S}")
     memory_radius: float = Field(1.5, gt=0, description="[m] unseen obstacles farther than "
                                  "this from the centre are forgotten")
-    scanner_offset: tuple[float, float] = Field((0.2075, 0.0), description="^S'P_OS [m] (4-6)")
+    scanner_offset: tuple[float, float] = Field(SCANNER_OFFSET, description="^S'P_OS [m] (4-6)")
 
 
 @register("transition_laser_data")
