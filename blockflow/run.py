@@ -8,8 +8,9 @@
 
 A tick of a domain is one pass over its pre-built call list (graph.Domain.calls), run as
 straight-line code generated when the run starts (`straight_line`: a Python loop over the
-list costs ~15 ns a call more); the executor adds nothing per block. An overrun (a tick longer than its period, wall clock
-only) is counted and reported to every `on_overrun` listener (the safety system).
+list costs ~15 ns a call more); the executor adds nothing per block. An overrun (a tick
+longer than its period, wall clock only) is counted and reported to every `on_overrun`
+listener (the safety system).
 """
 
 from __future__ import annotations
