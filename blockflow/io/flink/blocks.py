@@ -1,9 +1,10 @@
 """The OmniMoBot's FPGA I/O as blocks: PWM, encoder counters, digital in/out, analog in.
 
 Every block names its fLink device (`/dev/flink0` on the robot; a register image file from
-`blockflow.sim.flink_emulator` elsewhere) and finds its subdevice by `unique_id`, or else as the
-`index`-th subdevice of its function. `setup()` only checks the params; the device is opened
-in `start()` (so `blockflow validate` never touches hardware) and released in `close()`.
+`blockflow.sim.flink_emulator` elsewhere) and finds its subdevice by `unique_id`, or else as
+the `index`-th subdevice of its function. `setup()` only checks the params; the device is
+opened in `start()` (so `blockflow validate` never touches hardware) and released in
+`close()`.
 Sources stamp their outputs with the tick time t at which they read the hardware.
 
 Channel assignments are the emulator's and the defaults here; the thesis does not list the
