@@ -70,7 +70,8 @@ class InverseJacobi(Block):
     twist = Input(3, doc="robot twist (vx, vy, w) in the frame of param `frame`", unit="m/s, rad/s")
     phi_lr = Input(3, doc="steering angles of wheels 1..3 against {L}", unit="rad")
     phi_gl = Input((), default=0.0, doc="heading of {L} in {G} (frame: global)", unit="rad")
-    qd = Output(6, doc="wheel rates 1..3, steering rates 1..3", unit="rad/s")
+    # stamps itself: frame local ignores phi_gl and its stamp even when it is wired
+    qd = Output(6, doc="wheel rates 1..3, steering rates 1..3", unit="rad/s", stamp="self")
 
     def setup(self):
         p = self.p
@@ -165,8 +166,6 @@ class DirectJacobi(Block):
         v = self.slip.value
         v[0], v[1], v[2] = slip
         self.state.value = float(state)
-        ts = max(self.qd.timestamp, self.phi_lr.timestamp)
-        self.twist.timestamp = self.slip.timestamp = self.state.timestamp = ts
 
 
 @register("local_to_global")
@@ -181,7 +180,6 @@ class LocalToGlobal(Block):
     def step(self, t):
         vx, vy, w = self.twist.value.tolist()
         self.out.value[...] = km.local_to_global(vx, vy, w, float(self.phi_gl.value))
-        self.out.timestamp = max(self.twist.timestamp, self.phi_gl.timestamp)
 
 
 @register("global_to_local")
@@ -196,7 +194,6 @@ class GlobalToLocal(Block):
     def step(self, t):
         vx, vy, w = self.twist.value.tolist()
         self.out.value[...] = km.global_to_local(vx, vy, w, float(self.phi_gl.value))
-        self.out.timestamp = max(self.twist.timestamp, self.phi_gl.timestamp)
 
 
 @register("odometry")
@@ -232,7 +229,7 @@ class Odometry(Block):
         """Back to `initial_pose`; the next sample starts the clock."""
         self._x, self._y, self._phi = (float(v) for v in self.p.initial_pose)
         self._last = None
-        self._write(self.pose.timestamp)
+        self._write()
 
     @action
     def set_pose(self, x: float = 0.0, y: float = 0.0, phi: float | None = 0.0):
@@ -241,7 +238,7 @@ class Odometry(Block):
         self._x, self._y = float(x), float(y)
         if phi is not None:
             self._phi = float(phi)
-        self._write(self.pose.timestamp)
+        self._write()
 
     def step(self, t):
         ts = self.twist.timestamp
@@ -257,14 +254,11 @@ class Odometry(Block):
                 if self._wrap:
                     self._phi = (self._phi + math.pi) % (2 * math.pi) - math.pi
         self._last = ts
-        self._write(ts)
+        self._write()
         v = self.twist_g.value
         v[0], v[1], v[2] = km.local_to_global(vx, vy, w, self._phi)
-        self.twist_g.timestamp = ts
 
-    def _write(self, ts):
+    def _write(self):
         pose = self.pose
         pose.value[0], pose.value[1], pose.value[2] = self._x, self._y, self._phi
-        pose.timestamp = ts
         self.phi_gl.value = self._phi
-        self.phi_gl.timestamp = ts
