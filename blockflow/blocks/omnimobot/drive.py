@@ -153,8 +153,6 @@ class JointController(Block):
         self.q_soll.value[...] = setpoint
         dt = self.dt
         self._setpoint = [sp + r * dt for sp, r in zip(setpoint, rate)]
-        stamp = max(self.qd_soll.timestamp, self.q.timestamp, self.qd.timestamp)
-        self.tau.timestamp = self.q_soll.timestamp = stamp
 
     @action
     def reset(self):
@@ -193,8 +191,6 @@ class MotorModel(Block):
                                    for tau, inv, emf, qd in zip(self.tau.value.tolist(),
                                                                 self._inv_gear, self._emf,
                                                                 self.qd.value.tolist())]
-        stamp = self.tau.timestamp
-        self.voltage.timestamp = stamp if stamp > self.qd.timestamp else self.qd.timestamp
 
 
 # ---------------------------------------------------------------------------------------
@@ -225,7 +221,6 @@ class VoltageToPwm(Block):
             b.append(positive_part(-d))
         self.duty_a.value[...] = a
         self.duty_b.value[...] = b
-        self.duty_a.timestamp = self.duty_b.timestamp = self.voltage.timestamp
 
 
 # ---------------------------------------------------------------------------------------
@@ -281,7 +276,6 @@ class Encoder(Block):
         if self._last_stamp is None:
             self._previous = counts.tolist()
             self._last_stamp = stamp
-            self.q.timestamp = self.qd.timestamp = stamp
             return
         if stamp == self._last_stamp and self._by_stamps:
             return
@@ -305,4 +299,3 @@ class Encoder(Block):
             self.qd.value[...] = [r * w + d * rest for r, d in zip(self.qd.value.tolist(), rate)]
         else:
             self.qd.value[...] = rate
-        self.q.timestamp = self.qd.timestamp = stamp
