@@ -96,8 +96,6 @@ class CollisionDetection(Block):
             kept *= (np.maximum(dist - self.p.tangent_tolerance, 0.0) / dist)[:, None]
         out[:n] = kept
         self.count.value = float(n)
-        self.obstacles.timestamp = self.count.timestamp = max(self.ranges.timestamp,
-                                                              self.angles.timestamp)
 
     def summary(self):
         return {"dropped_obstacles": self.dropped}
@@ -238,9 +236,6 @@ class SafetyVelocityDesired(Block):
         out = self.velocity.value
         out[...] = command
         n = min(int(self.count.value), self._rows)
-        self.velocity.timestamp = self.nearest.timestamp = max(
-            self.command.timestamp, self.obstacles.timestamp, self.count.timestamp,
-            self.age.timestamp, self.offset.timestamp)
         if self.age.value > self.p.max_age:
             out[0] = out[1] = 0.0
             self.stale_ticks += 1
@@ -365,10 +360,8 @@ class _ScannerFrame(Block):
         if self._global:
             phi = self.p.phi_ls + self.pose.value.item(2)
             c, s = math.cos(phi), math.sin(phi)
-            self.y.timestamp = max(self.u.timestamp, self.pose.timestamp)
         else:
             c, s = self._c, self._s
-            self.y.timestamp = self.u.timestamp
         s *= self.sign
         ux, uy = u.item(0), u.item(1)
         y[0] = c * ux + s * uy
@@ -409,6 +402,7 @@ class CommandedPoint(Block):
     """
 
     Params = CommandedPointParams
+    stamp = "self"        # the inputs it used: `select` alone when it gives P
     pose = Input(3, doc="robot pose in {G}: x, y, phi_GL", unit="m, m, rad")
     point = Input(2, doc="the point in {G}, e.g. the tip setpoint", unit="m")
     select = Input((), doc=">= 0.5: the point; else the robot centre (e.g. balancing)")
