@@ -65,4 +65,3 @@ class Rotate(Block):
         x, y = u.value.tolist()
         out = self._out
         out[0], out[1] = rotate(x, y, rotation(phi))
-        self.y.timestamp = u.timestamp if u.timestamp > angle.timestamp else angle.timestamp

@@ -67,5 +67,3 @@ class HallCalibration(Block):
         self.rod_present.value = 1.0 if n1 + n2 + n3 + n4 >= self.p.presence_sum else 0.0
         l1, l2, l3, l4 = self._limits
         self.angle_ok.value = 1.0 if (n1 >= l1 and n2 >= l2 and n3 >= l3 and n4 >= l4) else 0.0
-        ts = self.counts.timestamp
-        self.phi.timestamp = self.rod_present.timestamp = self.angle_ok.timestamp = ts

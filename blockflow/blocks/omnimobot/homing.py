@@ -82,7 +82,6 @@ class Homing(Block):
 
     def step(self, t):
         np.multiply(self.tau.value, self._mask, out=self.tau_out.value)
-        self.tau_out.timestamp = self.tau.timestamp
 
 
 @register("offset")
@@ -125,4 +124,3 @@ class Offset(Block):
 
     def step(self, t):
         np.add(self.q.value, self.offsets, out=self.out.value)
-        self.out.timestamp = self.q.timestamp

@@ -94,6 +94,7 @@ class TransitionLaserData(Block):
     """
 
     transition = True
+    stamp = "self"        # the newer of velocity's and the taken scan's (laser domain) stamps
     source_inputs = ("detected", "detected_count")
     """The inputs that live in the source (laser) domain; `write` reads them."""
 

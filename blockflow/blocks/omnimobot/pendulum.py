@@ -146,6 +146,7 @@ class PendulumControl(Block):
                                               "command stays within ± this of base_vel per "
                                               "axis [m/s]; None: off")
 
+    stamp = "self"        # base_vel's stamp counts only with velocity_window (its value too)
     base_pos = Input(None, unit="m", doc="base position in {G} from odometry: (x, y) or the "
                      "pose (x, y, phi_GL); x and y are used")
     phi = Input(2, unit="rad", doc="measured rod angles (x, y)")
