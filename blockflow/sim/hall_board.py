@@ -69,8 +69,6 @@ class HallSensorSim(Block):
         for i in range(4):
             c = round(raw[i] + lift + noise[i])        # nearest count (half to even)
             n[i] = 0.0 if c < 0 else (ADC_MAX if c > ADC_MAX else float(c))
-        stamp = self.phi.timestamp
-        self.counts.timestamp = stamp if stamp > self.present.timestamp else self.present.timestamp
 
 
 NOISE_BATCH = 256

@@ -20,7 +20,7 @@ class WatchdogRelay(Block):
     `power` carries watchdog's (set by the block).
     """
 
-    stamp = "self"
+    stamp = "self"        # conditional: y from u alone while on; power from watchdog alone
 
     class Params(BlockParams):
         timeout: Seconds = Field(0.02, description="watchdog timeout in s: power drops when the "

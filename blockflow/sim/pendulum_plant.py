@@ -114,6 +114,7 @@ class PendulumPlant(Block):
     present = Output((), doc="1.0 while the rod stands on the robot")
 
     feedthrough = False
+    stamp = "clock"       # measurements of the state at the tick's time t
 
     def setup(self):
         p = self.p
@@ -181,8 +182,6 @@ class PendulumPlant(Block):
         tip[0], tip[1] = l * math.sin(phx), l * math.sin(phy)
         self.fallen.value = 1.0 if self._fallen else 0.0
         self.present.value = 1.0 if self._present else 0.0
-        for signal in self.output_signals:
-            signal.timestamp = t
 
     def update(self, t):
         if not self._present or self._fallen:

@@ -310,6 +310,7 @@ class RobotPlant(Block):
     """
 
     feedthrough = False
+    stamp = "clock"       # measurements of the state at the tick's time t
 
     class Params(BlockParams):
         wheel_radius: float = Field(robot.WHEEL_RADIUS, gt=0, description="R [m]")
@@ -473,8 +474,6 @@ class RobotPlant(Block):
             v[i] = 1.0 if (steering[i] - angle) % TWO_PI < window else 0.0
         self.voltage.value[...] = self._voltage
         self.current.value[...] = self._current
-        for sig in self.output_signals:
-            sig.timestamp = t
 
     def _contacts_at(self, t) -> Constants:
         """The constants with the contacts (sliding flags, rolling radii) at time t."""

@@ -102,7 +102,7 @@ class _HeldState(Block):
     `_state` and `_stamp` in `update`."""
 
     feedthrough = False
-    stamp = "self"
+    stamp = "self"        # held state: the stamp of the inputs the state came from
 
     @action
     def reset(self):

@@ -95,7 +95,7 @@ class Switch(Block):
     Timestamp: the selected input's (and the `index` input's, if newer), set by the block.
     """
 
-    stamp = "self"
+    stamp = "self"        # the selected input's, not the newest of all inputs
 
     class Params(BlockParams):
         n: int = Field(2, ge=1, description="number of inputs u0..u{n-1}")

@@ -18,7 +18,7 @@ class Transition(Block):
     """
 
     transition = True
-    stamp = "self"
+    stamp = "self"        # the published sample's stamp (source domain), not this tick's
     u = Input(None)
     y = Output(like="u")
 
