@@ -42,6 +42,7 @@ class ScanBlock(Block):
     delivered scans, `failures` the lost ones."""
 
     Params = ScanParams
+    stamp = "self"      # the scan's own time (device: host receive time; sim: its tick)
     ranges = Output(lambda p: (value_count(p),), doc="distance per ray, NaN: none", unit="m")
     angles = Output(lambda p: (value_count(p),), doc="ray angle in {S}, CCW", unit="rad")
 
