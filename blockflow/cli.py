@@ -13,6 +13,7 @@ import textwrap
 
 from . import __version__
 from .errors import ConfigError
+from .units import format_seconds
 
 EXIT_OK, EXIT_INVALID, EXIT_FAILED = 0, 1, 2
 
@@ -52,7 +53,7 @@ def cmd_validate(args) -> int:
             print(error, file=sys.stderr)
             status = EXIT_INVALID
             continue
-        counts = ", ".join(f"{name} {len(d.order)} blocks @ {d.period * 1e3:g} ms"
+        counts = ", ".join(f"{name} {len(d.order)} blocks @ {format_seconds(d.period)}"
                            for name, d in graph.domains.items())
         print(f"{path}: ok ({counts})")
     return status
@@ -335,7 +336,7 @@ def _positive_seconds(text: str) -> float:
     from .units import parse_seconds
 
     try:
-        seconds = parse_seconds(text)
+        seconds = parse_seconds(text, frequency=False)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
     if seconds <= 0:

@@ -7,7 +7,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .errors import Mark, Problem, did_you_mean
-from .units import Seconds
+from .units import Duration, Period
 from .yamlfile import Doc
 
 
@@ -18,7 +18,7 @@ class Strict(BaseModel):
 class DomainSpec(Strict):
     """A time domain: blocks in it run once per period."""
 
-    period: Seconds = Field(description="tick period, e.g. 1ms, 2.5ms, 400Hz")
+    period: Period = Field(description="tick period, e.g. 1ms, 2.5ms, 400Hz")
     priority: int | None = Field(None, ge=1, le=99,
                                  description="SCHED_FIFO priority on the wall clock (Linux)")
     cpu: int | None = Field(None, ge=0, description="pin the domain's thread to this CPU")
@@ -43,7 +43,7 @@ class BlockSpec(Strict):
 
 
 class RunSpec(Strict):
-    duration: Seconds | None = Field(None, gt=0)
+    duration: Duration | None = Field(None, gt=0)
     clock: Literal["sim", "wall"] = "sim"
 
 

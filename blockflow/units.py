@@ -1,7 +1,14 @@
-"""Durations and frequencies with units: `2.5ms`, `1 ms`, `400Hz`, `5s`, or plain seconds."""
+"""Durations and frequencies with units: `2.5ms`, `1 ms`, `400Hz`, `5s`, or plain seconds.
+
+A bare number is read as seconds. Every value must be finite and at most a year
+(`MAX_SECONDS`): a period or timeout of 1e300 s is a typo, and would overflow the
+nanosecond clock. A `Period` may be written as a frequency (`400Hz` stands for 2.5 ms);
+a `Duration` (a run length, a timeout, a time of an event) may not: `1kHz` is refused there.
+"""
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Annotated
 
@@ -10,34 +17,76 @@ from pydantic import BeforeValidator
 _UNITS_S = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9, "min": 60.0}
 _PATTERN = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([a-zA-Zµ]*)\s*$")
 
+MAX_SECONDS = 366 * 86400.0
+"""The longest duration or period accepted (a year): longer ones are typos."""
 
-def parse_seconds(value) -> float:
+
+def _checked(seconds: float, value) -> float:
+    if not math.isfinite(seconds):
+        raise ValueError(f"a duration must be finite, got {value!r}")
+    if abs(seconds) > MAX_SECONDS:
+        raise ValueError(f"{value!r} is {seconds:g} s, more than a year (the longest accepted)")
+    return seconds
+
+
+def parse_seconds(value, *, frequency: bool = True) -> float:
     """A duration in seconds from a number (seconds) or a string with a unit.
 
-    A frequency (`400Hz`, `1kHz`) stands for its period.
+    With `frequency`, a frequency (`400Hz`, `1kHz`) stands for its period; without, it is
+    refused (a run length of `1kHz` is a mistake, not 1 ms).
     """
+    example = "'2.5ms' or '400Hz'" if frequency else "'2.5ms' or '10s'"
     if isinstance(value, bool):
-        raise ValueError(f"expected a duration such as '2.5ms' or '400Hz', got {value!r}")
-    if isinstance(value, (int, float)):
+        raise ValueError(f"expected a duration such as {example}, got {value!r}")
+    if isinstance(value, int):
+        if abs(value) > MAX_SECONDS:
+            raise ValueError(f"{value!r} s is more than a year (the longest accepted)")
         return float(value)
+    if isinstance(value, float):
+        return _checked(value, value)
     if not isinstance(value, str):
-        raise ValueError(f"expected a duration such as '2.5ms' or '400Hz', got {value!r}")
+        raise ValueError(f"expected a duration such as {example}, got {value!r}")
     match = _PATTERN.match(value)
     if not match:
-        raise ValueError(f"expected a duration such as '2.5ms' or '400Hz', got {value!r}")
+        raise ValueError(f"expected a duration such as {example}, got {value!r}")
     number, unit = float(match.group(1)), match.group(2)
     if unit in ("", *_UNITS_S):
-        return number * _UNITS_S.get(unit, 1.0)
+        return _checked(number * _UNITS_S.get(unit, 1.0), value)
     if unit.lower() in ("hz", "khz"):
+        if not frequency:
+            raise ValueError(f"{value!r} is a frequency; a duration is meant here "
+                             f"(write it with s, ms, us or ns, e.g. '1ms')")
         if number <= 0:
             raise ValueError(f"frequency must be positive, got {value!r}")
-        return 1.0 / (number * (1000.0 if unit.lower() == "khz" else 1.0))
-    raise ValueError(f"unknown unit {unit!r} in {value!r} (use s, ms, us, ns, Hz or kHz)")
+        return _checked(1.0 / (number * (1000.0 if unit.lower() == "khz" else 1.0)), value)
+    units = "s, ms, us, ns, Hz or kHz" if frequency else "s, ms, us or ns"
+    raise ValueError(f"unknown unit {unit!r} in {value!r} (use {units})")
+
+
+def parse_duration(value) -> float:
+    """A duration in seconds (`parse_seconds` without frequencies)."""
+    return parse_seconds(value, frequency=False)
+
+
+def format_seconds(seconds: float) -> str:
+    """A period or duration as read, for messages: `2.5 ms`, `170 ms`, `1000 s` (so a bare
+    `period: 1000`, which is seconds, shows as such)."""
+    if abs(seconds) < 1.0:
+        return f"{seconds * 1e3:g} ms"
+    return f"{seconds:g} s"
 
 
 def to_ns(seconds: float) -> int:
     return int(round(seconds * 1e9))
 
 
-Seconds = Annotated[float, BeforeValidator(parse_seconds)]
-"""A pydantic field type: a duration in seconds, written with or without a unit."""
+Period = Annotated[float, BeforeValidator(parse_seconds)]
+"""A pydantic field type: a period in seconds, written with or without a unit, or as a
+frequency (`400Hz`)."""
+
+Duration = Annotated[float, BeforeValidator(parse_duration)]
+"""A pydantic field type: a duration in seconds, written with or without a unit; a
+frequency is refused."""
+
+Seconds = Duration
+"""A duration (the older name of `Duration`)."""

@@ -429,15 +429,25 @@ def _level(name: str, lspec: LevelSpec, spec: LevelsSpec, doc: Doc, base: tuple,
                  event_marks, entry, timeout, doc.mark(base))
 
 
+_MAX_EXACT = 2 ** 53
+"""The largest integer a float holds exactly: an output written as a larger one is a typo."""
+
+
+def _number(value) -> bool:
+    """A finite number an output can take (a float64 holds an int up to 2**53 exactly)."""
+    if isinstance(value, int):
+        return abs(value) <= _MAX_EXACT
+    return isinstance(value, float) and bool(np.isfinite(value))
+
+
 def _rule(rule, mark: Mark) -> Rule | None:
     if rule in (LEAVE, TOGGLE):
         return Rule(rule, None, mark)
     if isinstance(rule, bool):
         return Rule("value", 1.0 if rule else 0.0, mark)
-    if isinstance(rule, (int, float)) and np.isfinite(rule):
+    if _number(rule):
         return Rule("value", float(rule), mark)
-    if isinstance(rule, list) and rule and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in rule):
+    if isinstance(rule, list) and rule and all(_number(v) and not isinstance(v, bool) for v in rule):
         return Rule("value", np.array(rule, dtype=float), mark)
     return None
 

@@ -17,7 +17,7 @@ from ..io.urg.block import ScanBlock, ScanParams
 from ..io.urg.scip import ScipError
 from ..io.urg.transport import DEFAULT_BAUDRATE
 from ..registry import register
-from ..units import Seconds
+from ..units import Period
 
 log = logging.getLogger(__name__)
 
@@ -29,7 +29,7 @@ class LaserScannerSimParams(ScanParams):
                                               "{L}: x, y [m], heading [rad]")
     noise_mm: float = Field(0.0, ge=0, description="range noise, standard deviation [mm]")
     seed: int | None = Field(0, description="noise seed")
-    scan_period: Seconds = Field(0.1, gt=0, description="time per revolution (URG-04LX: "
+    scan_period: Period = Field(0.1, gt=0, description="time per revolution (URG-04LX: "
                                  "100 ms); simulated, so it costs no time")
 
 
