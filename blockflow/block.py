@@ -63,7 +63,7 @@ class BlockParams(BaseModel):
     validator is built when the type is first used, not when its module is imported (a
     library module defines several blocks; a graph uses a few)."""
 
-    model_config = ConfigDict(extra="forbid", defer_build=True)
+    model_config = ConfigDict(extra="forbid", defer_build=True, allow_inf_nan=False)
 
 
 NoParams = BlockParams

@@ -114,3 +114,34 @@ def test_the_run_duration_on_the_command_line(duration, message, capsys):
     err = capsys.readouterr().err
     assert message in err
     assert "Traceback" not in err
+
+
+def graph_with(tmp_path, blocks: str):
+    path = tmp_path / "g.yaml"
+    path.write_text("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n" + blocks)
+    return path
+
+
+def test_a_limit_may_be_infinite(tmp_path):
+    from blockflow.graph import build_file
+
+    path = graph_with(tmp_path, "  c: {type: constant, params: {value: [-5, 5]}}\n"
+                                "  s:\n    type: saturation\n"
+                                "    params: {lower: [0, -.inf], upper: .inf}\n"
+                                "    inputs: {u: c.y}\n"
+                                "  r:\n    type: rate_limiter\n"
+                                "    params: {rising: .inf, falling: 1}\n"
+                                "    inputs: {u: c.y}\n")
+    graph = build_file(str(path))
+    block = graph.blocks["s"]
+    block.step(0)
+    assert list(block.y.value) == [0.0, 5.0]
+
+
+def test_a_nan_start_pose_is_refused_at_validation(tmp_path, capsys):
+    path = graph_with(tmp_path, "  p:\n    type: robot_plant\n"
+                                "    params: {initial_pose: [0, .nan, 0]}\n")
+    assert main(["validate", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"{path}:6:32: block 'p' (robot_plant): params: initial_pose.1: "
+                          f"Input should be a finite number")

@@ -18,8 +18,8 @@ from pydantic import Field, model_validator
 from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
 from ...units import Seconds
-from .shapes import ScalarOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
-    full, shape_of
+from .shapes import LimitOrList, ScalarOrList, as_value, broadcast_param, check_same_shapes, \
+    check_shape, full, shape_of
 
 
 # ---- shared pieces ---------------------------------------------------------------------
@@ -402,9 +402,9 @@ class RateLimiter(Block):
     """
 
     class Params(BlockParams):
-        rising: ScalarOrList = Field(description="largest increase per second (> 0)")
-        falling: ScalarOrList | None = Field(
-            None, description="largest decrease per second (> 0); omitted: = rising")
+        rising: LimitOrList = Field(description="largest increase per second (> 0; .inf: none)")
+        falling: LimitOrList | None = Field(
+            None, description="largest decrease per second (> 0; .inf: none); omitted: = rising")
         initial: ScalarOrList | None = Field(None, description="output before the first tick")
 
         @model_validator(mode="after")

@@ -14,7 +14,7 @@ from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, Input, Output, PortSpec
 from ...registry import register
-from .shapes import ScalarOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
+from .shapes import LimitOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
     divide, full, shape_of
 
 
@@ -185,8 +185,9 @@ class Saturation(Block):
     """y = min(max(u, lower), upper); the limits are scalars or one per element."""
 
     class Params(BlockParams):
-        lower: ScalarOrList = Field(description="lower limit (scalar or per element)")
-        upper: ScalarOrList = Field(description="upper limit (scalar or per element)")
+        lower: LimitOrList = Field(description="lower limit (scalar or per element; -.inf: "
+                                   "none)")
+        upper: LimitOrList = Field(description="upper limit (scalar or per element; .inf: none)")
 
         @model_validator(mode="after")
         def _ordered(self):

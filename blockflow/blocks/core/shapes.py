@@ -7,11 +7,27 @@ numpy float arrays; `as_value` turns a parameter into the one or the other.
 from __future__ import annotations
 
 import math
+from typing import Annotated
 
 import numpy as np
+from pydantic import AfterValidator, AllowInfNan
 
 ScalarOrList = float | list[float]
-"""A parameter that is a scalar or one value per element of a vector."""
+"""A parameter that is a scalar or one value per element of a vector (finite: block
+params refuse inf and nan unless they declare otherwise)."""
+
+
+def _not_nan(x: float) -> float:
+    if math.isnan(x):
+        raise ValueError("a limit must be a number or ±inf (.inf, -.inf for none), not nan")
+    return x
+
+
+Limit = Annotated[float, AllowInfNan(True), AfterValidator(_not_nan)]
+"""A limit: a number, or `.inf` / `-.inf` for "no limit" on that side (nan is refused)."""
+
+LimitOrList = Limit | list[Limit]
+"""A limit that is a scalar or one per element of a vector; each may be ±inf."""
 
 
 def as_value(x):
