@@ -12,7 +12,7 @@ from .yamlfile import Doc
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class DomainSpec(Strict):

@@ -63,7 +63,8 @@ def test_a_level_timeout_is_a_finite_duration(tmp_path, after, message):
     assert error == f"levels.yaml:18:22: levels.B.timeout.after: Value error, {message}"
 
 
-@pytest.mark.parametrize("value", ["99999999999999999999999", ".nan", "-.inf", "[0, .inf]"])
+@pytest.mark.parametrize("value", ["99999999999999999999999", ".nan", "-.inf", "[0, .inf]",
+                                   "[0, 99999999999999999999999]"])
 def test_a_level_output_is_a_finite_number(tmp_path, value):
     error = levels_error(tmp_path, "outputs: {led: 1}", "outputs: {led: " + value + "}")
     assert error.startswith("levels.yaml:12:20: level 'A': output 'led': expected a number, ")

@@ -29,7 +29,7 @@ class WorldFileError(ConfigError, ValueError):
 
 
 class Box(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     center: Point = Field(description="centre of the rectangle in m")
     size: Point = Field(description="extent along its own x and y in m")
     angle: float = Field(0.0, description="rotation about the centre in rad, CCW")
@@ -50,7 +50,7 @@ class Box(BaseModel):
 
 
 class WorldSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     walls: list[list[Point]] = Field(default_factory=list, description="polylines in m")
     boxes: list[Box] = Field(default_factory=list)
     segments: list[tuple[Point, Point]] = Field(default_factory=list, description="in m")
