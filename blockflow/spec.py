@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -100,14 +101,28 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
             if message not in merged[key][1]:
                 merged[key][1].append(message)
         else:
-            merged[key] = (mark, [message])
+            merged[key] = (mark, [message], loc)
     problems = []
-    for (mark, where), (_, messages) in merged.items():
+    for (mark, where), (_, messages, loc) in merged.items():
         text = "; or ".join(messages)
         if messages and not messages[0].startswith(("unknown key", "missing required")) and where:
             text = f"{where}: {text}"
+            text += _reference_note(_at(data, loc))
         problems.append(Problem(mark, f"{context}{text}"))
     return problems
+
+
+_WHOLE_REFERENCE = re.compile(r"^\s*\$\{\s*([^}]+?)\s*\}\s*$")
+
+
+def _reference_note(raw) -> str:
+    """` (the value of ${name})` when the bad value was written as a parameter reference, so
+    the message says which parameter to fix (it may come from `--set` or a parent file)."""
+    if isinstance(raw, str):
+        match = _WHOLE_REFERENCE.match(raw)
+        if match:
+            return f" (the value of ${{{match.group(1)}}})"
+    return ""
 
 
 def _at(data, path: tuple):

@@ -146,3 +146,19 @@ def test_a_nan_start_pose_is_refused_at_validation(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith(f"{path}:6:32: block 'p' (robot_plant): params: initial_pose.1: "
                           f"Input should be a finite number")
+
+
+def test_a_bad_value_from_a_reference_names_the_parameter(tmp_path, capsys):
+    path = tmp_path / "g.yaml"
+    path.write_text("blockflow: 1\nparams:\n  k: .nan\n  rate: 1ms\n"
+                    "domains: {control: {period: \"${rate}\"}}\nblocks:\n"
+                    "  c: {type: constant, params: {value: 1}}\n"
+                    "  g: {type: gain, params: {k: \"${k}\"}, inputs: {u: c.y}}\n")
+    assert main(["validate", str(path)]) == 1
+    assert capsys.readouterr().err == (
+        f"{path}:8:31: block 'g' (gain): params: k: Input should be a finite number; or Input "
+        f"should be a valid list (the value of ${{k}})\n")
+    assert main(["validate", "--set", "k=2", "--set", "rate=1e300", str(path)]) == 1
+    assert capsys.readouterr().err == (
+        f"{path}:5:29: domains.control.period: Value error, '1e300' is 1e+300 s, more than a "
+        f"year (the longest accepted) (the value of ${{rate}})\n")
