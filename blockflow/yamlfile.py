@@ -324,8 +324,9 @@ def _compose(parser, max_depth: int, max_alias_values: int, problems: list):
             aliased += size
             if aliased > max_alias_values:
                 raise _Stop(event.start_mark,
-                            f"alias '*{name}' expands to {size:,} values: aliases may add at "
-                            f"most {max_alias_values:,} in one file (an alias bomb?)")
+                            f"alias '*{name}' ({size:,} values) brings what aliases add to "
+                            f"this file to {aliased:,} values, more than the "
+                            f"{max_alias_values:,} allowed (an alias bomb?)")
             if not isinstance(positions, int):
                 value = _copy(value)
         else:                                    # pragma: no cover - nothing else in a document

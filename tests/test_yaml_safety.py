@@ -34,8 +34,8 @@ def test_an_alias_bomb_fails_at_the_alias_that_exceeds_the_cap():
     text = billion_laughs()
     assert len(text) < 600
     assert problems(text, "bomb.yaml") == [
-        "bomb.yaml:6:10: alias '*a4' expands to 66,430 values: aliases may add at most 100,000 "
-        "in one file (an alias bomb?)"]
+        "bomb.yaml:6:10: alias '*a4' (66,430 values) brings what aliases add to this file to "
+        "141,148 values, more than the 100,000 allowed (an alias bomb?)"]
 
 
 def test_the_alias_cap_is_a_loader_argument_and_aliases_under_it_work():
@@ -46,8 +46,8 @@ def test_the_alias_cap_is_a_loader_argument_and_aliases_under_it_work():
     assert doc.data["base"]["n"] == [1, 2]
     assert str(doc.mark(("copy", "k"))) == "t.yaml:1:14"   # where the value is written
     assert problems(text, max_alias_values=3) == [
-        "t.yaml:2:7: alias '*b' expands to 5 values: aliases may add at most 3 in one file "
-        "(an alias bomb?)"]
+        "t.yaml:2:7: alias '*b' (5 values) brings what aliases add to this file to 5 values, "
+        "more than the 3 allowed (an alias bomb?)"]
 
 
 def test_deep_nesting_is_an_error_not_a_crash():

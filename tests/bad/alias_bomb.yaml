@@ -13,4 +13,4 @@ params:
   i: &i [*h,*h,*h,*h,*h,*h,*h,*h,*h]
 blocks:
   k: {type: constant, params: {value: "${i}"}}
-# expect: 10:10: alias '*e' expands to 66,430 values: aliases may add at most 100,000 in one file (an alias bomb?)
+# expect: 10:10: alias '*e' (66,430 values) brings what aliases add to this file to 141,148 values, more than the 100,000 allowed (an alias bomb?)
