@@ -16,6 +16,15 @@ from __future__ import annotations
 from .kernel import kernel, vector
 
 
+@kernel
+def shifted(x, a, k):
+    """x + a k, a new vector (an RK4 stage's state)."""
+    out = vector(len(x))
+    for i in range(len(x)):
+        out[i] = x[i] + a * k[i]
+    return out
+
+
 def rk4(rates):
     """The kernel `step(x, u, c, h, steps)`: `steps` RK4 steps of h of dx/dt = rates(x, u, c).
     Call it from the plant's own kernel (numba caches that one, keyed by the plant's file)."""
@@ -28,18 +37,9 @@ def rk4(rates):
         sixth = h / 6.0
         for _ in range(steps):
             k1 = f(x, u, c)
-            x2 = vector(n)
-            for i in range(n):
-                x2[i] = x[i] + half * k1[i]
-            k2 = f(x2, u, c)
-            x3 = vector(n)
-            for i in range(n):
-                x3[i] = x[i] + half * k2[i]
-            k3 = f(x3, u, c)
-            x4 = vector(n)
-            for i in range(n):
-                x4[i] = x[i] + h * k3[i]
-            k4 = f(x4, u, c)
+            k2 = f(shifted(x, half, k1), u, c)
+            k3 = f(shifted(x, half, k2), u, c)
+            k4 = f(shifted(x, h, k3), u, c)
             x_next = vector(n)
             for i in range(n):
                 x_next[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
