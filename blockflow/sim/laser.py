@@ -14,6 +14,7 @@ from pydantic import Field
 from ..block import Input
 from ..blocks.omnimobot.robot import SCANNER_MOUNT
 from ..io.urg.block import ScanBlock, ScanParams
+from ..io.urg.client import connect
 from ..io.urg.scip import ScipError
 from ..io.urg.transport import DEFAULT_BAUDRATE
 from ..registry import register
@@ -82,7 +83,6 @@ class LaserScannerSim(ScanBlock):
     def _scan_here(self, t):
         """Move the sensor to this tick's pose and read one scan taken there; None on
         failure (counted; the next tick reconnects)."""
-        from ..io.urg.client import connect
         p = self.p
         self._clock.advance_to(t * 1e-9)
         try:
