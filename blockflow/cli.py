@@ -1,4 +1,5 @@
-"""Command line: blockflow validate | run | blocks | safety | emulate (also `python -m blockflow`)."""
+"""Command line: blockflow validate | run | graph | plot | blocks | safety | emulate (also
+`python -m blockflow`)."""
 
 from __future__ import annotations
 
@@ -107,6 +108,31 @@ def cmd_run(args) -> int:
         verb = "raised" if ticks else "could not start:"
         print(f"error: {where} {verb} {type(result.error).__name__}: {result.error}", file=sys.stderr)
         return EXIT_FAILED
+    return EXIT_OK
+
+
+def cmd_graph(args) -> int:
+    from .graph import build_file
+
+    try:
+        from . import diagram
+    except ImportError as error:
+        print(f"blockflow graph needs the graphviz package ({error}): pip install "
+              f"'blockflow[plot]'", file=sys.stderr)
+        return EXIT_FAILED
+    with _no_gc():
+        graph = build_file(args.file, _overrides(args.set))
+    dot = diagram.diagram(graph, args.depth)
+    if not args.output:
+        print(dot.source, end="")
+        return EXIT_OK
+    written, wanted = diagram.write(dot, args.output)
+    if not wanted:
+        print(f"blockflow: no graphviz program 'dot' to draw {args.output}: wrote {written}; "
+              f"{diagram.INSTALL}; then: dot -T{args.output.rpartition('.')[2]} {written} "
+              f"-o {args.output}", file=sys.stderr)
+        return EXIT_FAILED
+    print(f"{args.file}: diagram written to {written}")
     return EXIT_OK
 
 
@@ -372,6 +398,21 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--safety-socket", metavar="PATH",
                    help="serve safety operator commands on this UNIX socket, one per line")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("graph", help="draw a graph's block diagram (graphviz)",
+                       description="Draw the block diagram: one cluster per subsystem, nodes "
+                                   "coloured by time domain, edges labelled with ports and "
+                                   "shapes, domain transitions and safety-gated inputs marked.")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--output", "-o", metavar="OUT.svg|.png|.pdf|.dot",
+                   help="the file to write, its format by its extension (default: the dot "
+                        "source on stdout)")
+    p.add_argument("--depth", type=int, metavar="N",
+                   help="open N levels of subsystems; deeper ones are one node each "
+                        "(default: all)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override a parameter of the params: section")
+    p.set_defaults(func=cmd_graph)
 
     p = sub.add_parser("blocks", help="list the block library or describe one block",
                        description="List block types, or show one type's ports and params.")

@@ -1,0 +1,116 @@
+"""`blockflow graph`: the block diagram (blockflow/diagram.py), checked in the SVG that the
+graphviz program `dot` draws (clusters and nodes by their titles) and in the dot source."""
+
+import os
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from blockflow import diagram
+from blockflow.cli import main
+from blockflow.graph import build_file
+
+ROOT = Path(__file__).resolve().parents[1]
+SIM = str(ROOT / "graphs" / "sim.yaml")
+NESTED = str(ROOT / "tests" / "graphs" / "nested.yaml")
+SVG = "{http://www.w3.org/2000/svg}"
+needs_dot = pytest.mark.skipif(shutil.which("dot") is None,
+                               reason="no graphviz program 'dot' (.ci/run installs it)")
+
+
+@pytest.fixture(scope="module")
+def sim_graph():
+    return build_file(SIM)
+
+
+def titles(svg: str, kind: str) -> list[str]:
+    """The titles of the SVG's groups of class `kind` ('cluster', 'node'): graphviz writes a
+    cluster's or a node's name there."""
+    root = ET.fromstring(svg)
+    return [group.find(f"{SVG}title").text for group in root.iter(f"{SVG}g")
+            if group.get("class") == kind]
+
+
+@needs_dot
+@pytest.mark.slow
+def test_sim_svg_has_one_cluster_per_subsystem_and_one_node_per_block(sim_graph, tmp_path):
+    out = tmp_path / "sim.svg"
+    assert main(["graph", SIM, "-o", str(out)]) == 0
+    svg = out.read_text()
+    clusters = [t for t in titles(svg, "cluster") if t.startswith(diagram.SUBSYSTEM_CLUSTER)]
+    assert sorted(clusters) == sorted(diagram.SUBSYSTEM_CLUSTER + name for name in
+                                      ("control", "control.avoidance", "control.pendulum",
+                                       "control.robot_control"))
+    nodes = [t for t in titles(svg, "node") if not t.startswith("legend_")]
+    assert sorted(nodes) == sorted(sim_graph.blocks)          # the safety system too
+    assert "safety" in nodes and "control.pendulum.hall" in nodes
+    legend = [t for t in titles(svg, "node") if t.startswith("legend_")]
+    assert {"legend_control", "legend_laser"} <= set(legend)
+
+
+def test_depth_collapses_subsystems_into_one_node(sim_graph):
+    source = diagram.diagram(sim_graph, depth=0).source
+    assert f'"{diagram.SUBSYSTEM_CLUSTER}control"' not in source
+    assert '"control" [' in source or "\tcontrol [" in source
+    assert "control.odometry" not in source
+    once = diagram.diagram(sim_graph, depth=1).source
+    assert f'"{diagram.SUBSYSTEM_CLUSTER}control"' in once
+    assert f'"{diagram.SUBSYSTEM_CLUSTER}control.pendulum"' not in once
+    assert '"control.pendulum" [' in once and '"control.odometry" [' in once
+    assert "control.pendulum.hall" not in once
+
+
+def test_domains_transitions_and_gates_are_marked(sim_graph):
+    dot = diagram.diagram(sim_graph)
+    source = dot.source
+    control, laser = diagram.PALETTE[0], diagram.PALETTE[1]
+    lines = {line.split(" [")[0].strip().strip('"'): line for line in dot.body
+             if " [" in line and "->" not in line}
+    assert f'fillcolor="{laser}"' in lines["laser"]
+    assert f'fillcolor="{laser}"' in lines["control.avoidance.detection"]
+    assert f'fillcolor="{control}"' in lines["plant"]
+    assert "shape=cds" in lines["laser_pose"]                      # transitions
+    assert "shape=cds" in lines["control.avoidance.obstacles"]
+    assert "shape=octagon" in lines["safety"]
+    gated = [line for line in dot.body if line.strip().startswith("safety ->")
+             and "(gated)" in line]
+    assert {line.split("->")[1].split("[")[0].strip() for line in gated} == {"plant", "relay"}
+    assert not any(line.strip().startswith('"control.robot_control.pwm" -> plant')
+                   for line in dot.body)       # the plant reads the gate, not the controller
+    assert "control → laser" in source and "laser → control" in source
+    assert "pose→u [3]" in source                                # ports and shape
+
+
+def test_dot_output_and_stdout(tmp_path, capsys):
+    out = tmp_path / "nested.dot"
+    assert main(["graph", NESTED, "-o", str(out)]) == 0
+    text = out.read_text()
+    assert text.startswith("digraph") and "rankdir=LR" in text
+    assert f'"{diagram.SUBSYSTEM_CLUSTER}outer"' in text
+    capsys.readouterr()
+    assert main(["graph", NESTED]) == 0
+    assert capsys.readouterr().out == text
+
+
+def test_unknown_extension_is_refused(tmp_path, capsys):
+    assert main(["graph", NESTED, "-o", str(tmp_path / "x.jpeg")]) == 2
+    assert "the extension picks the format" in capsys.readouterr().err
+
+
+@pytest.mark.wall
+def test_without_dot_it_writes_the_dot_file_and_says_how_to_install(tmp_path):
+    """A PATH without the graphviz programs: the .dot is written beside the asked-for file."""
+    env = dict(os.environ, PATH=str(tmp_path / "empty"), PYTHONPATH=str(ROOT))
+    out = tmp_path / "nested.svg"
+    done = subprocess.run([sys.executable, "-m", "blockflow", "graph", NESTED, "-o", str(out)],
+                          env=env, capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    assert not out.exists()
+    dot = tmp_path / "nested.dot"
+    assert dot.read_text().startswith("digraph")
+    assert "no graphviz program 'dot'" in done.stderr and "apt-get install graphviz" in done.stderr
+    assert f"dot -Tsvg {dot} -o {out}" in done.stderr
