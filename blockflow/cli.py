@@ -82,6 +82,12 @@ def cmd_run(args) -> int:
         return EXIT_INVALID
     executor = Executor(graph)
     references = list(graph.loaded.spec.record) + list(args.record or ())
+    if args.plots:
+        if not graph.loaded.spec.plots:
+            print(f"blockflow: --plots: {args.file} declares no figures (plots:)", file=sys.stderr)
+            return EXIT_INVALID
+        from .plot import recorded
+        references += recorded(graph, graph.loaded.spec.plots)
     for reference in references:
         try:
             executor.record(reference)
@@ -102,6 +108,10 @@ def cmd_run(args) -> int:
     if args.output:
         result.save(args.output)
         print(f"recordings saved to {args.output}")
+    if args.plots:
+        from . import plot
+        written = plot.write_figures(graph.loaded.spec.plots, plot.from_result(result), args.plots)
+        print(f"figures written: {', '.join(written)}")
     if result.error is not None:
         where = f"block '{result.failed_block}'" if result.failed_block else "a block"
         ticks = sum(s["ticks"] for s in result.stats.values())
@@ -134,6 +144,81 @@ def cmd_graph(args) -> int:
         return EXIT_FAILED
     print(f"{args.file}: diagram written to {written}")
     return EXIT_OK
+
+
+def cmd_plot(args) -> int:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError as error:
+        print(f"blockflow plot needs matplotlib ({error}): pip install 'blockflow[plot]'",
+              file=sys.stderr)
+        return EXIT_FAILED
+    from . import plot
+
+    groups = [[s.strip() for s in text.split(",") if s.strip()] for text in args.signals or ()]
+    graph_file = args.graph or (args.rec if args.rec.endswith((".yaml", ".yml")) else None)
+    plots, aliases = {}, {}
+    if graph_file:
+        from .load import load
+        loaded = load(graph_file, _overrides(args.set))
+        plots = loaded.spec.plots
+    if args.figure:
+        if args.figure not in plots:
+            from .errors import did_you_mean
+            known = ", ".join(plots) or "none"
+            print(f"blockflow: no figure '{args.figure}'{did_you_mean(args.figure, plots)}"
+                  f" in {graph_file or '(no graph: give --graph FILE)'}; figures: {known}",
+                  file=sys.stderr)
+            return EXIT_INVALID
+        spec, name = plots[args.figure], args.figure
+    elif groups:
+        spec, name = plot.signals_spec(groups), "signals"
+    else:
+        print(f"blockflow: say what to plot: --figure NAME (figures: {', '.join(plots) or 'none'})"
+              f" or --signals a,b", file=sys.stderr)
+        return EXIT_INVALID
+    output = args.output or f"{name}.png"
+    if graph_file:
+        aliases = plot.flat_names(loaded, {name: spec})
+    if args.rec.endswith((".yaml", ".yml")):
+        data = _run_for_plot(args, spec)
+        if data is None:
+            return EXIT_FAILED
+    else:
+        data = plot.read(args.rec)
+    try:
+        plot.save(plot.figure(data, spec, name, aliases), output)
+    except KeyError as error:
+        print(f"blockflow: {error.args[0]}", file=sys.stderr)
+        return EXIT_INVALID
+    print(f"figure written to {output}")
+    return EXIT_OK
+
+
+def _run_for_plot(args, spec):
+    """`blockflow plot GRAPH.yaml`: run the graph on the simulated clock, recording what the
+    figure draws (with its own record: list), and return the data (None: it failed)."""
+    from . import plot
+    from .graph import build_file
+    from .run import Executor
+
+    with _no_gc():
+        graph = build_file(args.rec, _overrides(args.set))
+    duration = args.duration or graph.loaded.spec.run.duration or 10.0
+    executor = Executor(graph)
+    for reference in plot.recorded(graph, {"figure": spec}):
+        try:
+            executor.record(reference)
+        except KeyError as error:
+            print(f"blockflow: {reference}: {error.args[0]}", file=sys.stderr)
+            return None
+    print(f"running {args.rec} for {duration:g} s on the sim clock ...", flush=True)
+    result = executor.run(duration, "sim")
+    if result.error is not None:
+        print(f"error: block '{result.failed_block}' raised {type(result.error).__name__}: "
+              f"{result.error}", file=sys.stderr)
+        return None
+    return plot.from_result(result)
 
 
 def _safety_console(safety, socket_path):
@@ -201,7 +286,7 @@ subsystem  (built into the loader: include another graph file as one block)
 
   Inside, `${name}` sees the file's own params, then the including file's; `${file_dir}` is
   the folder of the file it is written in. An included file may not declare domains,
-  safety: or record: (they belong to the top-level graph), nor include itself.
+  safety:, record: or plots: (they belong to the top-level graph), nor include itself.
 """
 
 
@@ -397,7 +482,30 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--output", "-o", metavar="FILE.npz", help="save the recordings to this file")
     p.add_argument("--safety-socket", metavar="PATH",
                    help="serve safety operator commands on this UNIX socket, one per line")
+    p.add_argument("--plots", metavar="DIR",
+                   help="after the run, draw the graph's figures (plots:) as DIR/NAME.png")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("plot", help="draw a figure of a run (matplotlib)",
+                       description="Draw a figure: one subplot per group, setpoints dashed, "
+                                   "time in s, units on the axes, the safety levels shaded. "
+                                   "REC: a recording (.npz of 'run -o'), or a graph file, "
+                                   "which is run on the simulated clock first.")
+    p.add_argument("rec", metavar="REC")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--figure", metavar="NAME", help="a figure of the graph's plots: section")
+    what.add_argument("--signals", action="append", metavar="A,B",
+                      help="one subplot of these signals (block.port, block.port[i]); "
+                           "repeat for more subplots")
+    p.add_argument("--graph", metavar="FILE",
+                   help="the graph whose plots: names the figures (REC a recording)")
+    p.add_argument("--output", "-o", metavar="OUT.png|.svg|.pdf",
+                   help="the file to write (default: NAME.png)")
+    p.add_argument("--duration", type=_positive_seconds, metavar="SECONDS",
+                   help="REC a graph: how long to run it (default: its run: duration)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="REC a graph: override a parameter of its params: section")
+    p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("graph", help="draw a graph's block diagram (graphviz)",
                        description="Draw the block diagram: one cluster per subsystem, nodes "

@@ -103,6 +103,10 @@ def build(loaded: LoadedGraph, *, safety: bool = True, stamps_per_block: bool = 
                                     plan.gates if plan else {})
     problems.raise_if_any()
     extra = plan.attach(graph) if plan else None
+    if loaded.spec.plots:
+        from .plot import check           # the figures' signals, against the built graph
+        check(graph, problems)
+        problems.raise_if_any()
     _order(nodes, connections, graph.blocks, domains, extra)
     _stamp(nodes, graph.blocks, connected, domains, stamps_per_block)
     return graph

@@ -360,7 +360,7 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
     if spec is None:
         return None
     if parent is not None:
-        for key in ("domains", "safety", "record"):
+        for key in ("domains", "safety", "record", "plots"):
             if getattr(spec, key):
                 problems.add(doc.key_mark((key,)),
                              f"'{key}' belongs in the top-level graph, not in a subsystem file")

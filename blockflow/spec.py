@@ -5,7 +5,8 @@ from __future__ import annotations
 import re
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
+                      model_validator)
 
 from .errors import Mark, Problem, did_you_mean
 from .units import Duration, Period
@@ -48,6 +49,36 @@ class RunSpec(Strict):
     clock: Literal["sim", "wall"] = "sim"
 
 
+class PlotGroup(Strict):
+    """One subplot of a figure: signals over time (setpoints dashed), or paths in the plane.
+    A signal is 'block.port' (every component), 'block.port[i]' or 'block.port.NAME'."""
+
+    title: str = ""
+    signals: list[str] = Field(default_factory=list, description="over time, solid")
+    setpoints: list[str] = Field(default_factory=list, description="over time, dashed")
+    paths: list[tuple[str, str]] = Field(default_factory=list,
+                                         description="(x, y) signal pairs drawn in the plane")
+    world: str | None = Field(None, description="a world file whose walls and boxes are "
+                                                "drawn with the paths")
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        over_time = bool(self.signals or self.setpoints)
+        if over_time == bool(self.paths):
+            raise ValueError("a plot group has signals/setpoints (over time) or paths (in the "
+                             "plane), not both and not neither")
+        if self.world is not None and not self.paths:
+            raise ValueError("world: goes with paths")
+        return self
+
+
+class PlotSpec(Strict):
+    """A figure: one subplot per group (`blockflow plot --figure NAME`, `run --plots DIR`)."""
+
+    title: str = ""
+    groups: list[PlotGroup] = Field(min_length=1)
+
+
 class GraphSpec(Strict):
     blockflow: Literal[1] = Field(description="format version")
     name: str = ""
@@ -58,6 +89,8 @@ class GraphSpec(Strict):
     run: RunSpec = Field(default_factory=RunSpec)
     record: list[str] = Field(default_factory=list,
                               description="signals 'block.port' recorded every tick")
+    plots: dict[str, PlotSpec] = Field(default_factory=dict,
+                                       description="the graph's standard figures by name")
     blocks: dict[str, BlockSpec] = Field(default_factory=dict)
     inputs: list[str] = Field(default_factory=list,
                               description="subsystem: exposed inputs, used inside as 'in.NAME'")

@@ -74,6 +74,39 @@ safety: ../safety/sim.yaml     # Fig. 61: the operator panel below walks it up t
 run: {duration: 23s, clock: sim}
 record: [scenario.tip, scenario.tip_error, control.tip_ref, control.tip, rod.phi, control.phi,
          plant.pose, control.pose, control.twist_command]
+plots:                         # blockflow run graphs/sim.yaml --plots DIR; blockflow plot
+  tip:                         # Fig. 44/45: the tip's setpoint and the tip, x and y
+    title: "rod tip in {G}: setpoint, from odometry and the measured angle (2-60), true"
+    groups:
+      - {title: x, setpoints: ["control.tip_ref[0]"], signals: ["control.tip[0]", "scenario.tip[0]"]}
+      - {title: y, setpoints: ["control.tip_ref[1]"], signals: ["control.tip[1]", "scenario.tip[1]"]}
+  velocity:                    # Fig. 46: the base's velocity, commanded and true
+    title: "base velocity in {G}: the command to the robot control, the plant's true twist"
+    groups:
+      - {title: x, setpoints: ["control.twist_command[0]"], signals: ["plant.twist[0]"]}
+      - {title: y, setpoints: ["control.twist_command[1]"], signals: ["plant.twist[1]"]}
+  angles:                      # the rod: measured (the Hall board, turned into {G}) and true
+    title: "rod angles in {G}: measured by the Hall board (its {L} angles turned, 2-15), true"
+    groups:
+      - {title: x, signals: ["control.pendulum.tilt.y[0]", "rod.phi[0]"]}
+      - {title: y, signals: ["control.pendulum.tilt.y[1]", "rod.phi[1]"]}
+  path:                        # the square in the room, with the laser's world
+    title: "paths in the plane {G}: the base (true), the tip setpoint, the tip (true)"
+    groups:
+      - paths: [["plant.pose[0]", "plant.pose[1]"], ["control.tip_ref[0]", "control.tip_ref[1]"],
+                ["scenario.tip[0]", "scenario.tip[1]"]]
+        world: ${laser.world}
+  duties:                      # the PWM duty cycles at the plant, after the safety gates
+    title: "duty cycles at the motors (safety-gated)"
+    groups:
+      - {title: "drive motors (joints 0..2), duty_a: positive direction",
+         signals: ["safety.duty_a[0]", "safety.duty_a[1]", "safety.duty_a[2]"]}
+      - {title: "drive motors, duty_b: negative direction",
+         signals: ["safety.duty_b[0]", "safety.duty_b[1]", "safety.duty_b[2]"]}
+      - {title: "steering motors (joints 3..5), duty_a",
+         signals: ["safety.duty_a[3]", "safety.duty_a[4]", "safety.duty_a[5]"]}
+      - {title: "steering motors, duty_b",
+         signals: ["safety.duty_b[3]", "safety.duty_b[4]", "safety.duty_b[5]"]}
 blocks:
   # ---- in place of the joystick: the scripted trajectory -------------------------------
   trajectory:

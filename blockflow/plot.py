@@ -1,0 +1,408 @@
+"""Figures of a run (`blockflow plot`, `blockflow run --plots DIR`), drawn with matplotlib.
+
+The data a figure is drawn from (`RunData`, the shape `blockflow.record.read` returns):
+`frames`, one pandas DataFrame per time domain with a column `t` (seconds since the run's
+start) and one column per signal component (`block.port` for a scalar, `block.port.NAME`
+or `block.port.0`, `.1` … for a vector's components); `units` by column; `levels`, the
+safety level changes as (t, level name). `from_result` makes it from a finished in-process
+run, `read` from a recording file.
+
+A figure (`spec.PlotSpec`, a graph's `plots:` section) has one subplot per group: signals
+over time (setpoints dashed, actual values solid; time in s, units on the axis, the safety
+levels as shaded, named spans) or (x, y) paths in the plane with a world's walls and boxes.
+A signal is written `block.port` (all its components), `block.port[i]` or `block.port.NAME`;
+`check` holds every reference of a graph's figures to the built graph (FILE:LINE:COL).
+
+matplotlib is imported only when a figure is drawn, without pyplot (no backend, no screen:
+`Figure.savefig` renders with Agg).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+FORMATS = ("png", "svg", "pdf")
+_INDEXED = re.compile(r"^(?P<base>.+)\[(?P<index>\d+)\]$")
+
+
+@dataclass
+class RunData:
+    """A run's recorded signals as tables (see the module docstring)."""
+
+    frames: dict
+    """Time domain → pandas.DataFrame with `t` [s] and a column per signal component."""
+    units: dict[str, str] = field(default_factory=dict)
+    levels: list[tuple[float, str]] = field(default_factory=list)
+    """The safety level changes: (t [s], the level entered), the start level at the start."""
+    events: list = field(default_factory=list)
+    meta: dict = field(default_factory=dict)
+
+
+# ---- references --------------------------------------------------------------------------
+
+def parse(reference: str) -> tuple[str, int | None]:
+    """'plant.pose[1]' → ('plant.pose', 1); 'rod.phi' → ('rod.phi', None)."""
+    match = _INDEXED.match(reference.strip())
+    if match:
+        return match.group("base"), int(match.group("index"))
+    return reference.strip(), None
+
+
+def group_references(group) -> list[tuple[str, tuple]]:
+    """(reference, its key path inside the group) for every signal a group draws."""
+    found = [(ref, (key, i)) for key in ("signals", "setpoints")
+             for i, ref in enumerate(getattr(group, key))]
+    found += [(ref, ("paths", i, k)) for i, pair in enumerate(group.paths)
+              for k, ref in enumerate(pair)]
+    return found
+
+
+def signal_of(graph, reference: str) -> tuple[object, int | None]:
+    """The graph's output Signal a reference draws and the component index (None: all);
+    KeyError with the reason when there is none."""
+    base, index = parse(reference)
+    try:
+        return graph.signal(base), index
+    except KeyError as error:
+        head, _, name = base.rpartition(".")
+        try:
+            signal = graph.signal(head) if head.count(".") >= 1 else None
+        except KeyError:
+            signal = None
+        if signal is None:
+            raise KeyError(error.args[0]) from None
+        raise KeyError(f"'{head}' names no component '{name}' (write {head}[i])") from None
+
+
+def recorded(graph, plots: dict) -> list[str]:
+    """The 'block.port' signals the figures draw (to record for them)."""
+    names = []
+    for plot in plots.values():
+        for group in plot.groups:
+            for reference, _ in group_references(group):
+                name = parse(reference)[0]
+                try:
+                    graph.signal(name)
+                except KeyError:
+                    name = name.rpartition(".")[0]
+                if name not in names:
+                    names.append(name)
+    return names
+
+
+def check(graph, problems) -> None:
+    """Every signal of the graph's `plots:` names an output (and an existing component),
+    a path's x and y are single components, a world file reads: else FILE:LINE:COL."""
+    loaded = graph.loaded
+    for name, plot in loaded.spec.plots.items():
+        for g, group in enumerate(plot.groups):
+            where = ("plots", name, "groups", g)
+            for reference, path in group_references(group):
+                mark = loaded.doc.mark(where + path)
+                if graph.safety is None and reference.startswith("safety."):
+                    continue              # built without its safety system
+                try:
+                    signal, index = signal_of(graph, reference)
+                except KeyError as error:
+                    problems.add(mark, f"plot '{name}': '{reference}': {error.args[0]}")
+                    continue
+                shape = signal.shape
+                if index is not None and (len(shape) != 1 or index >= shape[0]):
+                    problems.add(mark, f"plot '{name}': '{reference}': no component {index} "
+                                       f"(the signal has {_shape_text(shape)})")
+                elif path[0] == "paths" and index is None and shape != ():
+                    problems.add(mark, f"plot '{name}': '{reference}': a path's x and y are "
+                                       f"single components (write {reference}[i]; the signal "
+                                       f"has {_shape_text(shape)})")
+            if group.world is not None:
+                _check_world(group.world, loaded.doc.mark(where + ("world",)), name, problems)
+
+
+def _check_world(path: str, mark, name: str, problems) -> None:
+    from .errors import ConfigError
+    from .sim.world import World
+
+    if not os.path.isfile(path):
+        problems.add(mark, f"plot '{name}': world file not found: {path}")
+        return
+    try:
+        World.from_file(path)
+    except ConfigError as error:
+        problems.extend(error)
+
+
+def _shape_text(shape) -> str:
+    return "a scalar" if shape == () else f"shape {tuple(shape)}"
+
+
+# ---- the data of a run ---------------------------------------------------------------------
+
+def from_result(result) -> RunData:
+    """The adapter from a finished in-process run (`run.Result`): its recorded signals, one
+    frame per time domain, component columns, the ports' units, the safety level changes."""
+    import pandas as pd
+
+    graph = result.graph
+    if not result.recorders:
+        return RunData({})
+    origin = min((int(rec.times[0]) for rec in result.recorders.values() if rec.count),
+                 default=0)
+    tables: dict[str, dict] = {}
+    units: dict[str, str] = {}
+    for reference, recorder in result.recorders.items():
+        times, values = result.signal(reference)
+        block, _, port = recorder.signal.name.rpartition(".")
+        domain = graph.domain_of.get(block, "")
+        table = tables.setdefault(domain, {"t": (recorder.times[:recorder.count] - origin) * 1e-9})
+        if len(table["t"]) != len(times):
+            table = tables.setdefault(f"{domain}:{reference}",
+                                      {"t": (recorder.times[:recorder.count] - origin) * 1e-9})
+        names = _components(reference, recorder.shape, _port(graph, block, port))
+        for (column, unit), series in zip(names, values.reshape(len(times), -1).T):
+            table[column] = series
+            if unit:
+                units[column] = unit
+    levels = []
+    if graph.safety is not None:
+        safety = graph.safety
+        levels = [(0.0, safety.levels.start)]
+        levels += [(max(0.0, change.t - origin * 1e-9), change.target) for change in safety.log]
+    frames = {name: pd.DataFrame(columns) for name, columns in tables.items()}
+    return RunData(frames, units, levels, meta={"graph": graph.loaded.path})
+
+
+def _port(graph, block: str, port: str):
+    instance = graph.blocks.get(block)
+    try:
+        outputs = type(instance).ports(instance.p)[1]
+    except Exception:                  # the safety system: no declared ports
+        return None
+    return next((spec for spec in outputs if spec.name == port), None)
+
+
+def _components(reference: str, shape: tuple, spec) -> list[tuple[str, str]]:
+    """(column, unit) per component: `reference` for a scalar, `reference.NAME` (a port's
+    `components`, when it names them) or `reference.i`; a port unit 'm, m, rad' is split."""
+    unit = getattr(spec, "unit", "") or ""
+    if shape == ():
+        return [(reference, unit)]
+    count = int(np.prod(shape))
+    names = list(getattr(spec, "components", None) or range(count))
+    parts = [part.strip() for part in unit.split(",")]
+    units = parts if len(parts) == count else [unit if "," not in unit else ""] * count
+    return [(f"{reference}.{name}", u) for name, u in zip(names, units)]
+
+
+def read(path: str) -> RunData:
+    """A recording file: what `blockflow.record.read` reads (issue 12's recording), else
+    the `.npz` of `blockflow run -o` (no units, domains or levels in it)."""
+    if path.endswith(".npz"):
+        return read_npz(path)
+    try:
+        from .record import read as read_recording
+    except ImportError:
+        raise ValueError(f"{path}: cannot read this recording (a .npz from 'blockflow run -o', "
+                         f"or a graph file to run)") from None
+    return read_recording(path)
+
+
+def read_npz(path: str) -> RunData:
+    """`blockflow run -o rec.npz`: arrays NAME and NAME:t [ns]; one frame per distinct time
+    array (the domains are not stored), components as NAME.0, NAME.1 …"""
+    import pandas as pd
+
+    with np.load(path) as data:
+        arrays = {name: data[name] for name in data.files}
+    names = [name for name in arrays if not name.endswith(":t")]
+    origin = min((int(arrays[f"{n}:t"][0]) for n in names if len(arrays[f"{n}:t"])), default=0)
+    tables: list[tuple[np.ndarray, dict]] = []
+    for name in names:
+        times = arrays[f"{name}:t"]
+        table = next((columns for t, columns in tables if np.array_equal(t, times)), None)
+        if table is None:
+            table = {"t": (times - origin) * 1e-9}
+            tables.append((times, table))
+        values = arrays[name]
+        for (column, _), series in zip(_components(name, values.shape[1:], None),
+                                       values.reshape(len(times), -1).T):
+            table[column] = series
+    frames = {f"domain {i + 1}": pd.DataFrame(columns) for i, (_, columns) in enumerate(tables)}
+    return RunData(frames, meta={"file": path})
+
+
+def flat_names(loaded, plots: dict) -> dict[str, str]:
+    """A figure's signal as the top file names it (`control.tip_ref`, a subsystem's output)
+    → the leaf block's output (`control.tip_setpoint.y`), for recordings that name it so."""
+    names = {}
+    for plot in plots.values():
+        for group in plot.groups:
+            for reference, _ in group_references(group):
+                base = parse(reference)[0]
+                if base.rpartition(".")[0] in loaded.blocks:
+                    continue
+                try:
+                    names[base] = str(loaded.resolve(base))
+                except KeyError:
+                    pass
+    return names
+
+
+def columns(data: RunData, reference: str, aliases: dict | None = None) -> list[tuple[str, str]]:
+    """(frame, column) of each component a reference draws (under its own name, else under
+    `aliases[name]`); KeyError when it is not recorded."""
+    base, index = parse(reference)
+    if aliases and base in aliases and not _recorded(data, base):
+        base = aliases[base]
+    for frame_name, frame in data.frames.items():
+        if base in frame.columns and index is None:
+            return [(frame_name, base)]
+        parts = [c for c in frame.columns if c.startswith(base + ".")]
+        if parts:
+            if index is None:
+                return [(frame_name, c) for c in parts]
+            if index < len(parts):
+                return [(frame_name, parts[index])]
+    recorded = sorted({c.rpartition(".")[0] if "." in c else c for f in data.frames.values()
+                       for c in f.columns if c != "t"})
+    raise KeyError(f"'{reference}' is not in the recording (it has: {', '.join(recorded)})")
+
+
+def _recorded(data: RunData, base: str) -> bool:
+    return any(base in f.columns or any(c.startswith(base + ".") for c in f.columns)
+               for f in data.frames.values())
+
+
+# ---- figures -----------------------------------------------------------------------------
+
+def figure(data: RunData, spec, name: str = "", aliases: dict | None = None):
+    """The matplotlib Figure of a `spec.PlotSpec`: one subplot per group (`aliases`: see
+    `flat_names`)."""
+    from matplotlib.figure import Figure
+
+    groups = spec.groups
+    plane = [bool(g.paths) for g in groups]
+    heights = [3.0 if p else 1.0 for p in plane]
+    fig = Figure(figsize=(10, 1.2 + sum(2.4 * h for h in heights)), layout="constrained")
+    grid = fig.add_gridspec(len(groups), 1, height_ratios=heights)
+    time_axes = []
+    for i, group in enumerate(groups):
+        share = time_axes[0] if time_axes and not plane[i] else None
+        ax = fig.add_subplot(grid[i], sharex=share)
+        if plane[i]:
+            _plane(ax, data, group, aliases)
+        else:
+            _over_time(ax, data, group, aliases)
+            time_axes.append(ax)
+        if group.title:
+            ax.set_title(group.title, fontsize=10, loc="left")
+    for k, ax in enumerate(time_axes):
+        _levels(ax, data, names=(k == 0))
+        if k < len(time_axes) - 1:
+            ax.tick_params(labelbottom=False)
+    if time_axes:
+        time_axes[-1].set_xlabel("t [s]")
+    fig.suptitle(spec.title or name, fontsize=12)
+    return fig
+
+
+def signals_spec(groups: list[list[str]], title: str = ""):
+    """A PlotSpec of ad-hoc groups (`blockflow plot --signals a,b --signals c`)."""
+    from .spec import PlotGroup, PlotSpec
+
+    return PlotSpec(title=title, groups=[PlotGroup(title=", ".join(g), signals=g)
+                                         for g in groups])
+
+
+def _over_time(ax, data: RunData, group, aliases) -> None:
+    units = []
+    for style, references in (("--", group.setpoints), ("-", group.signals)):
+        for reference in references:
+            for frame, column in columns(data, reference, aliases):
+                table = data.frames[frame]
+                label = column + (" (setpoint)" if style == "--" else "")
+                ax.plot(table["t"].to_numpy(), table[column].to_numpy(), style, label=label,
+                        linewidth=1.0)
+                unit = data.units.get(column, "")
+                if unit and unit not in units:
+                    units.append(unit)
+    ax.set_ylabel(f"[{', '.join(units)}]" if units else "")
+    ax.grid(True, linewidth=0.3)
+    ax.legend(fontsize=7, loc="best")
+
+
+def _plane(ax, data: RunData, group, aliases) -> None:
+    units = []
+    if group.world is not None:
+        from .sim.world import World
+        segments = World.from_file(group.world).segments
+        for x1, y1, x2, y2 in segments:
+            ax.plot([x1, x2], [y1, y2], color="0.3", linewidth=1.5)
+        ax.plot([], [], color="0.3", linewidth=1.5, label=f"world ({os.path.basename(group.world)})")
+    for x_ref, y_ref in group.paths:
+        (fx, cx), = columns(data, x_ref, aliases)
+        (fy, cy), = columns(data, y_ref, aliases)
+        if fx != fy:
+            raise ValueError(f"path ({x_ref}, {y_ref}): x and y are recorded in different "
+                             f"time domains ({fx}, {fy})")
+        table = data.frames[fx]
+        x, y = table[cx].to_numpy(), table[cy].to_numpy()
+        bx, by = cx.rpartition(".")[0], cy.rpartition(".")[0]
+        line, = ax.plot(x, y, linewidth=1.0, label=bx if bx == by else f"({cx}, {cy})")
+        if len(x):
+            ax.plot(x[:1], y[:1], "o", color=line.get_color(), markersize=4)
+            ax.plot(x[-1:], y[-1:], "s", color=line.get_color(), markersize=4)
+        units += [data.units.get(cx, ""), data.units.get(cy, "")]
+    ux = units[0] if units else ""
+    uy = units[1] if len(units) > 1 else ""
+    ax.set_xlabel(f"x [{ux}]" if ux else "x")
+    ax.set_ylabel(f"y [{uy}]" if uy else "y")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, linewidth=0.3)
+    ax.legend(fontsize=7, loc="best", title="o start, □ end", title_fontsize=7)
+
+
+def level_spans(data: RunData) -> list[tuple[float, float, str]]:
+    """(start, end, level name) of every safety level the run was in, to the data's end."""
+    end = max((float(f["t"].iloc[-1]) for f in data.frames.values() if len(f)), default=0.0)
+    levels = sorted(data.levels, key=lambda item: item[0])
+    return [(t, levels[i + 1][0] if i + 1 < len(levels) else end, name)
+            for i, (t, name) in enumerate(levels) if t <= end]
+
+
+def _levels(ax, data: RunData, names: bool) -> None:
+    from matplotlib.colors import TABLEAU_COLORS
+    from matplotlib.transforms import blended_transform_factory
+
+    palette = list(TABLEAU_COLORS.values())
+    colour: dict[str, str] = {}
+    on_top = blended_transform_factory(ax.transData, ax.transAxes)
+    for start, end, level in level_spans(data):
+        c = colour.setdefault(level, palette[len(colour) % len(palette)])
+        ax.axvspan(start, end, color=c, alpha=0.12, linewidth=0)
+        if names:
+            ax.text(start, 0.98, f" {level}", transform=on_top, rotation=90, va="top",
+                    ha="left", fontsize=6, color=c)
+
+
+def write_figures(plots: dict, data: RunData, directory: str, extension: str = "png",
+                  aliases: dict | None = None) -> list[str]:
+    """Every figure of a graph's `plots:` as DIRECTORY/NAME.EXT; the files written."""
+    os.makedirs(directory, exist_ok=True)
+    written = []
+    for name, spec in plots.items():
+        path = os.path.join(directory, f"{name}.{extension}")
+        save(figure(data, spec, name, aliases), path)
+        written.append(path)
+    return written
+
+
+def save(fig, path: str) -> None:
+    extension = os.path.splitext(path)[1].lstrip(".").lower()
+    if extension not in FORMATS:
+        raise ValueError(f"{path}: the extension picks the format: one of "
+                         f"{', '.join('.' + f for f in FORMATS)}")
+    fig.savefig(path, dpi=120)
