@@ -108,7 +108,8 @@ def check(graph, problems) -> None:
                 try:
                     signal, index = signal_of(graph, reference)
                 except KeyError as error:
-                    problems.add(mark, f"plot '{name}': '{reference}': {error.args[0]}")
+                    reason = str(error.args[0]).removeprefix(f"'{parse(reference)[0]}': ")
+                    problems.add(mark, f"plot '{name}': '{reference}': {reason}")
                     continue
                 shape = signal.shape
                 if index is not None and (len(shape) != 1 or index >= shape[0]):

@@ -89,13 +89,13 @@ class GraphSpec(Strict):
     run: RunSpec = Field(default_factory=RunSpec)
     record: list[str] = Field(default_factory=list,
                               description="signals 'block.port' recorded every tick")
-    plots: dict[str, PlotSpec] = Field(default_factory=dict,
-                                       description="the graph's standard figures by name")
     blocks: dict[str, BlockSpec] = Field(default_factory=dict)
     inputs: list[str] = Field(default_factory=list,
                               description="subsystem: exposed inputs, used inside as 'in.NAME'")
     outputs: dict[str, str] = Field(default_factory=dict,
                                     description="subsystem: exposed outputs NAME: block.port")
+    plots: dict[str, PlotSpec] = Field(default_factory=dict,
+                                       description="the graph's standard figures by name")
 
 
 def validate(model: type[BaseModel], data: Any, doc: Doc, base: tuple = (),
