@@ -142,19 +142,19 @@ def _shape_text(shape) -> str:
 
 # ---- the data of a run ---------------------------------------------------------------------
 
-def from_result(result) -> RunData:
-    """The adapter from a finished in-process run (`run.Result`): its recorded signals, one
-    frame per time domain, component columns, the ports' units, the safety level changes."""
+def from_result(result, only=None) -> RunData:
+    """The adapter from a finished in-process run (`run.Result`): its recorded signals (or
+    those named in `only`), one frame per time domain, component columns, the ports' units,
+    the safety level changes."""
     import pandas as pd
 
     graph = result.graph
-    if not result.recorders:
-        return RunData({})
-    origin = min((int(rec.times[0]) for rec in result.recorders.values() if rec.count),
-                 default=0)
+    recorders = {name: rec for name, rec in result.recorders.items()
+                 if only is None or name in only}
+    origin = min((int(rec.times[0]) for rec in recorders.values() if rec.count), default=0)
     tables: dict[str, dict] = {}
     units: dict[str, str] = {}
-    for reference, recorder in result.recorders.items():
+    for reference, recorder in recorders.items():
         times, values = result.signal(reference)
         block, _, port = recorder.signal.name.rpartition(".")
         domain = graph.domain_of.get(block, "")
@@ -168,10 +168,10 @@ def from_result(result) -> RunData:
             if unit:
                 units[column] = unit
     levels = []
-    if graph.safety is not None:
-        safety = graph.safety
-        levels = [(0.0, safety.levels.start)]
-        levels += [(max(0.0, change.t - origin * 1e-9), change.target) for change in safety.log]
+    if graph.safety is not None:            # the start level, then every change
+        log = graph.safety.log
+        levels = [(0.0, log[0].source if log else graph.safety.level.label)]
+        levels += [(max(0.0, change.t - origin * 1e-9), change.target) for change in log]
     frames = {name: pd.DataFrame(columns) for name, columns in tables.items()}
     return RunData(frames, units, levels, meta={"graph": graph.loaded.path})
 
@@ -267,7 +267,7 @@ def columns(data: RunData, reference: str, aliases: dict | None = None) -> list[
                 return [(frame_name, c) for c in parts]
             if index < len(parts):
                 return [(frame_name, parts[index])]
-    recorded = sorted({c.rpartition(".")[0] if "." in c else c for f in data.frames.values()
+    recorded = sorted({re.sub(r"\.\d+$", "", c) for f in data.frames.values()
                        for c in f.columns if c != "t"})
     raise KeyError(f"'{reference}' is not in the recording (it has: {', '.join(recorded)})")
 

@@ -1,0 +1,162 @@
+"""Figures of a run (blockflow/plot.py, `blockflow plot`, `blockflow run --plots`): the data
+adapter's tables, and the figures' axes, labels and lines as matplotlib objects (no pixels)."""
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from blockflow import plot
+from blockflow.cli import main
+from blockflow.load import load
+from blockflow.run import simulate
+from blockflow.sim.world import World
+
+ROOT = Path(__file__).resolve().parents[1]
+SIM = str(ROOT / "graphs" / "sim.yaml")
+EXAMPLE = str(ROOT / "graphs" / "example.yaml")
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def sim_data(sim_everything):
+    """sim.yaml's run (every output recorded under its flat name): what its figures draw."""
+    loaded = sim_everything.graph.loaded
+    names = set(plot.recorded(sim_everything.graph, loaded.spec.plots))
+    flat = plot.flat_names(loaded, loaded.spec.plots)
+    only = {flat.get(name, name) for name in names}
+    return plot.from_result(sim_everything, only=only), flat
+
+
+def test_the_adapter_makes_one_table_per_domain_with_component_columns(sim_everything):
+    data = plot.from_result(sim_everything, only={"plant.pose", "rod.fallen", "laser.ranges"})
+    assert set(data.frames) == {"control", "laser"}
+    control = data.frames["control"]
+    assert list(control.columns) == ["t", "plant.pose.0", "plant.pose.1", "plant.pose.2",
+                                     "rod.fallen"]
+    assert control["t"].iloc[0] == 0.0 and control["t"].iloc[1] == pytest.approx(1e-3)
+    assert len(control) == 23001                              # 23 s at 1 ms, both ends
+    assert data.units["plant.pose.0"] == "m" and data.units["plant.pose.2"] == "rad"
+    t, pose = sim_everything.signal("plant.pose")
+    assert np.array_equal(control["plant.pose.1"].to_numpy(), pose[:, 1])
+    laser = data.frames["laser"]
+    assert laser["t"].iloc[1] == pytest.approx(0.17) and laser.shape[1] == 1 + 682
+    assert data.units["laser.ranges.0"] == "m"
+
+
+def test_the_adapter_takes_the_safety_levels(sim_data):
+    data, _ = sim_data
+    levels = [name for _, name in data.levels]
+    assert levels[0].startswith("Off") and levels[-1].startswith("Drive_joystick_Pendulum")
+    spans = plot.level_spans(data)
+    assert spans[-1][1] == pytest.approx(23.0) and spans[-1][0] == pytest.approx(3.0)
+    assert all(a[1] == b[0] for a, b in zip(spans, spans[1:]))   # back to back
+
+
+def test_sim_tip_figure_overlays_setpoint_and_actual_with_units_and_levels(sim_data):
+    data, flat = sim_data
+    spec = load(SIM).spec.plots["tip"]
+    fig = plot.figure(data, spec, "tip", flat)
+    axes = fig.get_axes()
+    assert len(axes) == 2
+    assert [ax.get_title(loc="left") for ax in axes] == ["x", "y"]
+    assert [ax.get_ylabel() for ax in axes] == ["[m]", "[m]"]
+    assert axes[0].get_xlabel() == "" and axes[1].get_xlabel() == "t [s]"
+    lines = axes[0].get_lines()
+    assert [line.get_label() for line in lines] == ["control.tip_setpoint.y.0 (setpoint)",
+                                                    "control.pendulum.control.tip.0",
+                                                    "scenario.tip.0"]
+    assert lines[0].get_linestyle() == "--" and lines[2].get_linestyle() == "-"
+    assert lines[2].get_xdata()[-1] == pytest.approx(23.0)
+    names = [text.get_text().strip() for text in axes[0].texts]
+    assert names == [name for _, name in data.levels]          # the spans' names, on top
+    assert not axes[1].texts
+    assert len(axes[1].patches) == len(data.levels)             # the spans, shaded
+
+
+def test_sim_path_figure_draws_the_paths_in_the_plane_with_the_world(sim_data):
+    data, flat = sim_data
+    spec = load(SIM).spec.plots["path"]
+    fig = plot.figure(data, spec, "path", flat)
+    ax, = fig.get_axes()
+    assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
+    assert ax.get_aspect() == 1.0
+    world = World.from_file(spec.groups[0].world)
+    walls = [line for line in ax.get_lines() if line.get_color() == "0.3" and
+             len(line.get_xdata()) == 2]
+    assert len(walls) == len(world.segments) == 4 + 4 * 4          # the room, four boxes
+    assert [tuple(w.get_xydata().ravel()) for w in walls] == [tuple(s) for s in world.segments]
+    legend = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert legend == ["world (sim_world.yaml)", "plant.pose", "control.tip_setpoint.y",
+                      "scenario.tip"]
+    base = next(line for line in ax.get_lines() if line.get_label() == "plant.pose")
+    assert np.ptp(base.get_xdata()) > 0.7 and np.ptp(base.get_ydata()) > 0.7   # the square
+
+
+def test_every_figure_of_sim_yaml_draws_one_subplot_per_group(sim_data, tmp_path):
+    data, flat = sim_data
+    plots = load(SIM).spec.plots
+    assert set(plots) == {"tip", "velocity", "angles", "path", "duties"}
+    for name, spec in plots.items():
+        fig = plot.figure(data, spec, name, flat)
+        assert len(fig.get_axes()) == len(spec.groups), name
+        assert fig.get_suptitle() == spec.title
+    written = plot.write_figures(plots, data, str(tmp_path), "png", flat)
+    assert [Path(p).name for p in written] == [f"{name}.png" for name in plots]
+    assert all(Path(p).read_bytes()[:8] == PNG for p in written)
+
+
+@pytest.mark.slow
+def test_run_with_plots_writes_the_figures(tmp_path, capsys):
+    out = tmp_path / "figures"
+    assert main(["run", SIM, "--duration", "3.5", "--plots", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        f"{name}.png" for name in ("tip", "velocity", "angles", "path", "duties"))
+    assert (out / "tip.png").read_bytes()[:8] == PNG
+    assert f"figures written: {out / 'tip.png'}" in capsys.readouterr().out
+
+
+def test_run_with_plots_needs_figures(tmp_path, capsys):
+    assert main(["run", EXAMPLE, "--duration", "0.01", "--plots", str(tmp_path)]) == 1
+    assert "declares no figures" in capsys.readouterr().err
+
+
+def test_plot_a_recording_and_a_graph(tmp_path, capsys):
+    rec = tmp_path / "rec.npz"
+    assert main(["run", EXAMPLE, "--duration", "2", "--record", "setpoint.y",
+                 "-o", str(rec)]) == 0
+    data = plot.read(str(rec))
+    assert list(data.frames["domain 1"].columns) == ["t", "position.y", "setpoint.y"]
+    svg = tmp_path / "step.svg"
+    assert main(["plot", str(rec), "--signals", "setpoint.y,position.y", "--signals",
+                 "position.y", "-o", str(svg)]) == 0
+    root = ET.fromstring(svg.read_text())
+    assert root.tag == "{http://www.w3.org/2000/svg}svg"
+    fig = plot.figure(data, plot.signals_spec([["setpoint.y", "position.y"], ["position.y"]]))
+    assert len(fig.get_axes()) == 2
+    assert [line.get_label() for line in fig.get_axes()[0].get_lines()] == ["setpoint.y",
+                                                                            "position.y"]
+    capsys.readouterr()
+    assert main(["plot", str(rec), "--signals", "velocity.y", "-o", str(svg)]) == 1
+    assert "'velocity.y' is not in the recording (it has: position.y, setpoint.y)" in \
+        capsys.readouterr().err
+    pdf = tmp_path / "run.pdf"                 # a graph file: run first, then drawn
+    assert main(["plot", EXAMPLE, "--duration", "1", "--signals", "velocity.y",
+                 "-o", str(pdf)]) == 0
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+
+
+def test_plot_names_the_figures_it_knows(capsys):
+    assert main(["plot", SIM, "--figure", "tipp"]) == 1
+    err = capsys.readouterr().err
+    assert "no figure 'tipp' (did you mean 'tip'?)" in err and "figures: tip, velocity" in err
+    assert main(["plot", EXAMPLE]) == 1
+    assert "say what to plot" in capsys.readouterr().err
+
+
+def test_the_plot_format_is_the_extension(tmp_path):
+    result = simulate(EXAMPLE, duration=0.1)
+    fig = plot.figure(plot.from_result(result), plot.signals_spec([["position.y"]]))
+    with pytest.raises(ValueError, match="the extension picks the format"):
+        plot.save(fig, str(tmp_path / "x.jpg"))
