@@ -11,7 +11,8 @@ from blockflow.cli import main
 REPO = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("command", [[], ["validate"], ["run"], ["blocks"], ["safety"], ["emulate"]])
+@pytest.mark.parametrize("command", [[], ["validate"], ["run"], ["graph"], ["plot"], ["blocks"],
+                                     ["safety"], ["emulate"]])
 def test_help_on_every_command(command, capsys):
     with pytest.raises(SystemExit) as exit_:
         main([*command, "--help"])
