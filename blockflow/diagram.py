@@ -118,7 +118,9 @@ def _node_attrs(graph, node: str, tree: dict, domains: dict[str, set], colours) 
         attrs["gradientangle"] = "90"
     if node in tree:                                   # a collapsed subsystem
         count = sum(len(blocks) for blocks in domains.values())
-        attrs.update(label=f"{local}\nsubsystem ({tree[node]['file']}, {count} blocks)",
+        split = (": " + ", ".join(f"{len(blocks)} {d}" for d, blocks in domains.items())
+                 if len(domains) > 1 else "")
+        attrs.update(label=f"{local}\nsubsystem {tree[node]['file']}\n{count} blocks{split}",
                      shape="box3d", style="filled")
         return attrs
     block = graph.blocks[node]

@@ -108,13 +108,21 @@ def test_every_figure_of_sim_yaml_draws_one_subplot_per_group(sim_data, tmp_path
 
 
 @pytest.mark.slow
-def test_run_with_plots_writes_the_figures(tmp_path, capsys):
-    out = tmp_path / "figures"
-    assert main(["run", SIM, "--duration", "3.5", "--plots", str(out)]) == 0
+def test_run_with_plots_writes_the_figures_and_a_recording_draws_them(tmp_path, capsys):
+    out, rec = tmp_path / "figures", tmp_path / "rec.npz"
+    assert main(["run", SIM, "--duration", "3.5", "--plots", str(out), "-o", str(rec)]) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted(
         f"{name}.png" for name in ("tip", "velocity", "angles", "path", "duties"))
     assert (out / "tip.png").read_bytes()[:8] == PNG
     assert f"figures written: {out / 'tip.png'}" in capsys.readouterr().out
+    svg = tmp_path / "tip.svg"                 # the file's record: list has the tip's signals
+    assert main(["plot", str(rec), "--graph", SIM, "--figure", "tip", "-o", str(svg)]) == 0
+    assert ET.fromstring(svg.read_text()).tag == "{http://www.w3.org/2000/svg}svg"
+    data = plot.read(str(rec))
+    fig = plot.figure(data, load(SIM).spec.plots["tip"], "tip")
+    assert [line.get_label() for line in fig.get_axes()[1].get_lines()] == [
+        "control.tip_ref.1 (setpoint)", "control.tip.1", "scenario.tip.1"]
+    assert fig.get_axes()[1].get_lines()[0].get_xdata()[-1] == pytest.approx(3.5)
 
 
 def test_run_with_plots_needs_figures(tmp_path, capsys):
