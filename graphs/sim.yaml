@@ -138,6 +138,11 @@ blocks:
     inputs: {pose: plant.pose}
   scenario:
     type: scenario
-    params: {disturbance: "${disturbance}", start: "${rod.placed_at}"}
+    params:
+      disturbance: "${disturbance}"
+      start: "${rod.placed_at}"
+      # tip error figures per phase (see the description): at rest, the tap and its
+      # recovery, the square (and the rest after it, to the end)
+      phases: {rest: "${rod.placed_at}", tap: 8s, square: 11s}
     inputs: {tip_ref: control.tip_ref, pose: plant.pose, rod_tip: rod.tip, phi: rod.phi,
              fallen: rod.fallen, heading: control.pose}

@@ -161,16 +161,16 @@ def test_the_robot_stays_within_half_a_metre(rest):
     excursion = np.hypot(pose[:, 0], pose[:, 1])
     assert excursion.max() < 0.5
     assert excursion[-1000:].max() < 0.02             # and is back home at the end
-    assert rest.blocks["scenario"].summary()["max excursion [m]"] == pytest.approx(
+    assert rest.blocks["scenario"].metrics()["max_excursion_m"] == pytest.approx(
         excursion.max())
 
 
 @pytest.mark.slow
 def test_the_run_summary_reads_like_a_report(rest):
     text = format_summary(rest.result)       # the run's times: balancing from 3 s
-    for line in ("duration [s]: 20", "max |tip error| [m]:", "max |phi| [rad]:",
+    for line in ("duration_s: 20", "max_tip_error_m:", "rms_tip_error_square_m:", "max_phi_rad:",
                  "disturbance: at 8 s, recovered (|phi| < 0.01 rad for 1 s) at 9.",
-                 "rod: stayed up", "run p50/p99/max"):
+                 "recovery: recovered", "rod: stayed up", "run p50/p99/max"):
         assert line in text, text
 
 
@@ -295,12 +295,13 @@ def test_without_anti_windup_the_tap_topples_the_rod_and_the_robot_stops():
                  overrides={"pendulum.velocity_window": None})
     t, fallen = result.signal(FALLEN)
     assert 5.0 < t[np.argmax(fallen)] < 5.3
-    assert result.blocks["scenario"].summary()["rod"].startswith("fell at 8.")   # 3 + 5
+    figures = result.blocks["scenario"].metrics()
+    assert figures["rod"] == "fell" and 5.0 < figures["time_to_fall_s"] < 5.3   # from 3 s
     lost = t >= 5.3                                   # lying at 0.5 rad, the pulse over
     assert result.signal(ok)[1][lost].max() == 0.0
     assert np.all(result.signal(COMMAND)[1][lost] == 0.0)
     assert np.abs(result.signal("plant.twist")[1][t > 6.0]).max() < 0.01
-    assert result.blocks["scenario"].summary()["max excursion [m]"] < 0.2
+    assert figures["max_excursion_m"] < 0.2
 
 
 @pytest.mark.slow

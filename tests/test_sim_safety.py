@@ -199,7 +199,7 @@ def test_blockflow_run_prints_each_level_change_and_lists_them_in_the_summary(ca
         assert f"s  {source} ({line}" in summary, line
     assert "safety:     3.0000 s  Drive_joystick (420) -> Drive_joystick_Pendulum (440)" in live
     assert "  level: Drive_joystick_Pendulum (440)\n" in summary
-    assert "scenario:\n  from [s]: 3\n  duration [s]: 0.1\n" in summary
+    assert "scenario:\n  start_s: 3\n  duration_s: 0.1\n" in summary
 
 
 def test_the_summary_of_the_estop_run_ends_in_emergency(estop):

@@ -1,10 +1,14 @@
-"""Scoring a balancing run on the simulated robot (thesis 3.2): the figures a person reads.
+"""Scoring a balancing run on the simulated robot (thesis 3.2): the figures a person reads,
+and a sweep compares.
 
 `scenario` watches the true signals of the simulation (not the controller's estimates): the
 tip setpoint, the robot's true pose, the rod's tip relative to the base and its true angles.
-It outputs the true tip in {G} (2-60) and the tip error, and its `summary()` gives the run's
-figures: duration, max and RMS |tip error|, max |phi|, whether and when the disturbance was
-recovered, the robot's largest excursion from its start, and whether the rod fell.
+It outputs the true tip in {G} (2-60) and the tip error. Its figures are named metrics
+(METRICS: name, unit, meaning), one flat dict of name → float or str: `Scenario.metrics()`
+for one block, `metrics(blocks)` for every scenario block of a run, keyed
+`BLOCK.NAME` (`scenario.rms_tip_error_square_m`). The run summary (`summary()`), a JSON
+summary and `blockflow sweep` all read that dict; a figure that does not apply is nan (a
+float) or says why (a str), so every run of a graph has the same columns.
 
 Under the safety levels the robot first homes and is approved; balancing starts when the rod
 is put on, and the controller's {G} starts there: the levels reset the tip setpoint and move
@@ -18,33 +22,69 @@ from __future__ import annotations
 
 import math
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from ..block import Block, BlockParams, Input, Output, action
 from ..registry import register
 from ..units import Seconds, to_ns
 from .pendulum_plant import Disturbance
 
+NAN = float("nan")
+
+# the recovery's outcome (metric `recovery`)
+RECOVERED, NOT_RECOVERED, NO_EXCURSION = "recovered", "not recovered", "no excursion"
+AFTER_THE_RUN, NO_DISTURBANCE = "after the end of the run", "no disturbance"
+STAYED_UP, FELL = "stayed up", "fell"
+
+METRICS: dict[str, tuple[str, str]] = {
+    # name: (unit, meaning); PHASE stands for each declared phase's name
+    "start_s": ("s", "the start of the figures (`start`; else the first tick)"),
+    "duration_s": ("s", "from the start to the last tick"),
+    "max_tip_error_m": ("m", "max |tip_ref - tip| from the start"),
+    "rms_tip_error_m": ("m", "RMS |tip_ref - tip| from the start"),
+    "max_tip_error_PHASE_m": ("m", "max |tip error| in the phase (nan: no tick in it)"),
+    "rms_tip_error_PHASE_m": ("m", "RMS |tip error| in the phase (nan: no tick in it)"),
+    "max_phi_rad": ("rad", "max |phi| (either axis) of the true rod"),
+    "rms_phi_rad": ("rad", "RMS of max(|phi_x|, |phi_y|)"),
+    "max_phi_fraction": ("1", "max |phi| / fall angle: the margin to a fall is 1 minus it"),
+    "max_excursion_m": ("m", "the base's largest distance from its start position"),
+    "disturbance_s": ("s", "the disturbance's start (nan: none)"),
+    "peak_phi_after_disturbance_rad": ("rad", "max |phi| from the disturbance on (nan: none "
+                                              "or after the run)"),
+    "recovery": ("", f"{RECOVERED}, {NOT_RECOVERED}, {NO_EXCURSION} (|phi| never reached "
+                     f"`excursion`), {AFTER_THE_RUN} or {NO_DISTURBANCE}"),
+    "recovery_time_s": ("s", "from the disturbance to the start of the calm stretch (nan: "
+                             "not recovered)"),
+    "rod": ("", f"{STAYED_UP} or {FELL}"),
+    "time_to_fall_s": ("s", "from the start to the fall (nan: stayed up)"),
+}
+"""The scenario's figures: name → (unit, meaning). The unit ends the name."""
+
 
 @register("scenario")
 class Scenario(Block):
-    """tip = R(−a) (pose_xy − origin + rod_tip) (2-60), tip_error = |tip_ref − tip|; run
-    figures in summary(). With `start`, in the first tick at or after `start`: origin := the
-    base's true position, a := its true heading (pose[2]; 0 for an (x, y) pose) minus the
-    controller's `heading` (the controller's {G} axes, seen in the plant's); 0 before it;
-    the figures count from that tick on. Without: origin 0, a 0, figures from the first tick.
+    """tip = R(−a) (pose_xy − origin + rod_tip) (2-60), tip_error = |tip_ref − tip|; the run's
+    figures in metrics() (METRICS). With `start`, in the first tick at or after `start`:
+    origin := the base's true position, a := its true heading (pose[2]; 0 for an (x, y) pose)
+    minus the controller's `heading` (the controller's {G} axes, seen in the plant's); 0
+    before it; the figures count from that tick on. Without: origin 0, a 0, figures from the
+    first tick.
 
-    Recovery (3.2): from the disturbance's start on, the disturbance counts as recovered at
-    the start of the first stretch in which |phi| (either axis) stays below `threshold` for
-    `hold` seconds; the recovery time is that start minus the disturbance's start. A fallen
-    rod never counts as recovered. The excursion is the largest distance of the base from
-    the origin.
+    Recovery (3.2) needs a real excursion: from the disturbance's start on, |phi| (either
+    axis) must first reach `excursion` (else: no excursion, a failed scenario); after that,
+    the disturbance counts as recovered at the start of the first stretch in which |phi|
+    stays below `threshold` for `hold` seconds; the recovery time is that start minus the
+    disturbance's start. A fallen rod never counts as recovered. The excursion of the base
+    is its largest distance from the origin. `phases` name the parts of the run (each from
+    its start to the next one's, the last to the end): tip error figures per phase.
     """
 
     class Params(BlockParams):
         disturbance: Disturbance | None = Field(None, description="the rod's disturbance "
                                                 "(pendulum_plant's param; its start is used); "
                                                 "null: none")
+        excursion: float = Field(0.05, gt=0, description="|phi| the disturbance must reach "
+                                 "for a recovery to count [rad] (the thesis's tap: 0.15)")
         threshold: float = Field(0.01, gt=0, description="|phi| below this counts as "
                                  "balanced again [rad] (issue 4: 0.01)")
         hold: Seconds = Field(1.0, gt=0, description="how long |phi| must stay below the "
@@ -52,6 +92,24 @@ class Scenario(Block):
         start: Seconds | None = Field(None, ge=0, description="the start of balancing [s]: "
                                       "figures count from here, positions relative to the "
                                       "base here; null: from the first tick, as the plant's")
+        phases: dict[str, Seconds] = Field({}, description="name: start [s] of each phase of "
+                                           "the run, in order (each lasts to the next's "
+                                           "start, the last to the end); {}: none")
+        fall_angle: float = Field(0.5, gt=0, description="|phi| at which the rod falls [rad] "
+                                  "(pendulum_plant's fall_limit), for max_phi_fraction")
+
+        @field_validator("phases")
+        @classmethod
+        def _in_order(cls, phases):
+            for name in phases:
+                if not name.isidentifier():
+                    raise ValueError(f"phase name {name!r} must be an identifier (it names "
+                                     f"metrics)")
+            starts = list(phases.values())
+            if starts != sorted(starts):
+                raise ValueError(f"phases must be in the order of their starts, got "
+                                 f"{', '.join(f'{n}: {t:g} s' for n, t in phases.items())}")
+            return phases
 
     tip_ref = Input(2, unit="m", doc="tip setpoint (x, y) in {G}")
     pose = Input(None, unit="m", doc="the base's true position: (x, y) or pose (x, y, phi)")
@@ -70,19 +128,30 @@ class Scenario(Block):
         self._hold_ns = to_ns(self.p.hold)
         self._start_ns = 0 if self.p.start is None else to_ns(self.p.start)
         self._relative = self.p.start is not None
+        self._phase_names = list(self.p.phases)
+        # the boundaries: phase i from _bounds[i] to _bounds[i + 1]; the last to the end
+        self._bounds = [to_ns(t) for t in self.p.phases.values()] + [1 << 62]
         self.reset()
 
     @action
     def reset(self):
         self._ticks = 0
         self._t_first = self._t_last = None
-        self._max_err = self._sum_err2 = self._max_phi = self._max_excursion = 0.0
+        self._max_err = self._sum_err2 = self._max_phi = self._sum_phi2 = 0.0
+        self._max_excursion = 0.0
         self._origin = None
         self._ox = self._oy = 0.0
         self._cos, self._sin = 1.0, 0.0
-        self._below_since = None         # start of the current calm stretch after the push
+        self._excursion_at = None        # first tick with |phi| >= excursion after the push
+        self._peak_after = 0.0           # max |phi| from the push on
+        self._below_since = None         # start of the current calm stretch after that
         self._recovered_at = None
         self._fallen_at = None
+        n = len(self._phase_names)
+        self._phase = -1                 # the current phase (-1: before the first)
+        self._phase_ticks = [0] * n
+        self._phase_max = [0.0] * n
+        self._phase_sum2 = [0.0] * n
 
     def step(self, t):
         pose = self.pose.value.tolist()
@@ -114,24 +183,41 @@ class Scenario(Block):
         self._ticks += 1
         if err > self._max_err:
             self._max_err = err
-        self._sum_err2 += err * err
+        err2 = err * err
+        self._sum_err2 += err2                     # a nan error stays in the sum: non-finite
+        k = self._phase
+        while t >= self._bounds[k + 1]:
+            k += 1
+        if k >= 0:
+            self._phase = k
+            self._phase_ticks[k] += 1
+            self._phase_sum2[k] += err2
+            if err > self._phase_max[k]:
+                self._phase_max[k] = err
         p0, p1 = self.phi.value.tolist()
         tilt = abs(p0) if abs(p0) > abs(p1) else abs(p1)
         if tilt > self._max_phi:
             self._max_phi = tilt
+        self._sum_phi2 += tilt * tilt
         excursion = math.hypot(dx + self._ox - self._origin[0], dy + self._oy - self._origin[1])
         if excursion > self._max_excursion:
             self._max_excursion = excursion
         if self._fallen_at is None and self.fallen.value >= 0.5:
             self._fallen_at = t
         dist = self._dist_ns
-        if dist is not None and t >= dist and self._recovered_at is None:
-            if tilt >= self.p.threshold or self._fallen_at is not None:
-                self._below_since = None
-            elif self._below_since is None:
-                self._below_since = t
-            elif t - self._below_since >= self._hold_ns:
-                self._recovered_at = self._below_since
+        if dist is not None and t >= dist:
+            if tilt > self._peak_after:
+                self._peak_after = tilt
+            if self._excursion_at is None:
+                if tilt >= self.p.excursion:
+                    self._excursion_at = t
+            elif self._recovered_at is None:
+                if tilt >= self.p.threshold or self._fallen_at is not None:
+                    self._below_since = None
+                elif self._below_since is None:
+                    self._below_since = t
+                elif t - self._below_since >= self._hold_ns:
+                    self._recovered_at = self._below_since
 
     # ---- figures -------------------------------------------------------------------------
     @property
@@ -141,29 +227,74 @@ class Scenario(Block):
             return None
         return (self._recovered_at - self._dist_ns) * 1e-9
 
-    def summary(self):
+    def recovery(self) -> str:
+        """The disturbance's outcome: one of RECOVERED … NO_DISTURBANCE."""
+        if self._dist_ns is None:
+            return NO_DISTURBANCE
+        if self._recovered_at is not None:
+            return RECOVERED
+        if self._t_last is None or self._t_last < self._dist_ns:
+            return AFTER_THE_RUN
+        return NOT_RECOVERED if self._excursion_at is not None else NO_EXCURSION
+
+    def metrics(self) -> dict[str, float | str]:
+        """The run's figures (METRICS), by name; {} before the first counted tick."""
         if not self._ticks:
             return {}
         n = self._ticks
-        figures = {} if not self._relative else {"from [s]": self._t_first * 1e-9}
+        figures: dict[str, float | str] = {
+            "start_s": self._t_first * 1e-9,
+            "duration_s": (self._t_last - self._t_first) * 1e-9,
+            "max_tip_error_m": self._max_err,
+            "rms_tip_error_m": math.sqrt(self._sum_err2 / n),
+        }
+        for name, ticks, peak, sum2 in zip(self._phase_names, self._phase_ticks,
+                                           self._phase_max, self._phase_sum2):
+            figures[f"max_tip_error_{name}_m"] = peak if ticks else NAN
+            figures[f"rms_tip_error_{name}_m"] = math.sqrt(sum2 / ticks) if ticks else NAN
+        recovery = self.recovery()
+        started = recovery not in (NO_DISTURBANCE, AFTER_THE_RUN)
         figures.update({
-            "duration [s]": (self._t_last - self._t_first) * 1e-9,
-            "max |tip error| [m]": self._max_err,
-            "rms tip error [m]": math.sqrt(self._sum_err2 / n),
-            "max |phi| [rad]": self._max_phi,
-            "max excursion [m]": self._max_excursion,
+            "max_phi_rad": self._max_phi,
+            "rms_phi_rad": math.sqrt(self._sum_phi2 / n),
+            "max_phi_fraction": self._max_phi / self.p.fall_angle,
+            "max_excursion_m": self._max_excursion,
+            "disturbance_s": NAN if self._dist_ns is None else self._dist_ns * 1e-9,
+            "peak_phi_after_disturbance_rad": self._peak_after if started else NAN,
+            "recovery": recovery,
+            "recovery_time_s": NAN if self._recovered_at is None else self.recovery_time,
+            "rod": STAYED_UP if self._fallen_at is None else FELL,
+            "time_to_fall_s": (NAN if self._fallen_at is None
+                               else (self._fallen_at - self._t_first) * 1e-9),
         })
-        if self._dist_ns is not None:
-            at = self._dist_ns * 1e-9
-            if self._recovered_at is not None:
-                figures["disturbance"] = (f"at {at:g} s, recovered (|phi| < "
-                                          f"{self.p.threshold:g} rad for {self.p.hold:g} s) at "
+        return figures
+
+    def summary(self):
+        """The metrics (their names carry the units), and the disturbance in a sentence."""
+        figures = self.metrics()
+        if figures and self._dist_ns is not None:
+            at = f"at {self._dist_ns * 1e-9:g} s, "
+            recovery = figures["recovery"]
+            if recovery == RECOVERED:
+                figures["disturbance"] = (f"{at}recovered (|phi| < {self.p.threshold:g} rad "
+                                          f"for {self.p.hold:g} s) at "
                                           f"{self._recovered_at * 1e-9:.3f} s, "
                                           f"{self.recovery_time:.3f} s later")
-            elif self._t_last < self._dist_ns:
-                figures["disturbance"] = f"at {at:g} s, after the end of the run"
+            elif recovery == NO_EXCURSION:
+                figures["disturbance"] = (f"{at}NO EXCURSION (|phi| stayed below "
+                                          f"{self.p.excursion:g} rad): nothing to recover from")
+            elif recovery == NOT_RECOVERED:
+                figures["disturbance"] = f"{at}NOT recovered"
             else:
-                figures["disturbance"] = f"at {at:g} s, NOT recovered"
-        figures["rod"] = ("fell at %.3f s" % (self._fallen_at * 1e-9)
-                          if self._fallen_at is not None else "stayed up")
+                figures["disturbance"] = f"{at}{recovery}"
         return figures
+
+
+def metrics(blocks) -> dict[str, float | str]:
+    """Every scenario block's metrics, keyed BLOCK.NAME (`scenario.rms_tip_error_m`):
+    `blocks` is a run's Result.blocks (or a graph's)."""
+    figures = {}
+    for name, block in blocks.items():
+        if isinstance(block, Scenario):
+            figures.update({f"{name}.{key}": value for key, value in block.metrics().items()})
+    return figures
