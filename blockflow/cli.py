@@ -1,4 +1,4 @@
-"""Command line: blockflow validate | run | blocks | safety | emulate (also `python -m blockflow`)."""
+"""Command line: blockflow validate | run | blocks | safety | emulate | sweep (also `python -m blockflow`)."""
 
 from __future__ import annotations
 
@@ -391,6 +391,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("device", choices=("urg", "flink"))
     p.add_argument("rest", nargs=argparse.REMAINDER, help="arguments for the emulator")
     p.set_defaults(func=cmd_emulate)
+
+    from .sweep.command import add_parser as add_sweep       # blockflow/sweep/command.py
+    add_sweep(sub)
     return main
 
 

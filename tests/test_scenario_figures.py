@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from blockflow.run import simulate
-from blockflow.sim.scenario import METRICS, metrics
+from blockflow.sim.scenario import METRICS, metric_kinds, metrics
 
 from pathlib import Path
 
@@ -72,6 +72,8 @@ def test_every_metric_is_declared_with_its_unit(tapped):
         assert isinstance(value, str) == (unit == ""), name
         if unit not in ("", "1"):
             assert name.endswith(f"_{unit}"), name
+    # their names and kinds are known before the run (a sweep's columns)
+    assert {n: type(v) for n, v in metrics(tapped.blocks).items()} == metric_kinds(tapped.blocks)
     # the run summary reads the same dict (and adds the sentence)
     summary = tapped.blocks["scenario"].summary()
     assert {k: v for k, v in summary.items() if k != "disturbance"} == m

@@ -59,6 +59,9 @@ METRICS: dict[str, tuple[str, str]] = {
     "time_to_fall_s": ("s", "from the start to the fall (nan: stayed up)"),
 }
 """The scenario's figures: name → (unit, meaning). The unit ends the name."""
+FINITE = ("duration_s", "rms_tip_error_m", "rms_phi_rad", "max_excursion_m")
+"""Figures that are finite in every run that computed finite values (sums over every tick:
+a nan or inf anywhere stays in them); the others may be nan where they do not apply."""
 
 
 @register("scenario")
@@ -237,6 +240,16 @@ class Scenario(Block):
             return AFTER_THE_RUN
         return NOT_RECOVERED if self._excursion_at is not None else NO_EXCURSION
 
+    def metric_kinds(self) -> dict[str, type]:
+        """Every metric's name → float or str, in the order of metrics() (known before the
+        run: a sweep's columns)."""
+        kinds = {}
+        for key, (unit, _) in METRICS.items():
+            for name in ([key.replace("PHASE", p) for p in self._phase_names]
+                         if "PHASE" in key else [key]):
+                kinds[name] = str if unit == "" else float
+        return kinds
+
     def metrics(self) -> dict[str, float | str]:
         """The run's figures (METRICS), by name; {} before the first counted tick."""
         if not self._ticks:
@@ -298,3 +311,12 @@ def metrics(blocks) -> dict[str, float | str]:
         if isinstance(block, Scenario):
             figures.update({f"{name}.{key}": value for key, value in block.metrics().items()})
     return figures
+
+
+def metric_kinds(blocks) -> dict[str, type]:
+    """The names of metrics(blocks), with their kind (float or str), before a run."""
+    kinds = {}
+    for name, block in blocks.items():
+        if isinstance(block, Scenario):
+            kinds.update({f"{name}.{key}": kind for key, kind in block.metric_kinds().items()})
+    return kinds

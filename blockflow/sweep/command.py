@@ -1,0 +1,96 @@
+"""`blockflow sweep FILE`: FILE is a graph file (what varies: `--vary`) or a sweep file
+(`sweep:`, see plan.SweepFile); the options add to (`--vary`) or replace the file's."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "sweep", help="run a graph many times with varied parameters (on Dask)",
+        description="Run a graph once per combination of varied values (or Monte Carlo "
+                    "sample), on a local Dask cluster or on one at --scheduler; write one "
+                    "row per run (values, status, the scenario's metrics) into a Parquet "
+                    "folder; a rerun with the same -o runs only the missing runs.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="SPEC: a,b,c | a:b:n (linear) | log:a:b:n | normal(mu,sigma) | uniform(a,b)\n"
+               "e.g. blockflow sweep graphs/sim.yaml --vary pendulum.tip.f0=log:0.3:2:5 "
+               "--vary pendulum.angle.f0=2:5:4 -o gains.parquet --plot gains.png")
+    p.add_argument("file", metavar="FILE", help="a graph file, or a sweep file (sweep:)")
+    p.add_argument("--vary", action="append", metavar="PATH=SPEC",
+                   help="a parameter path (as --set takes it) and its values")
+    p.add_argument("--samples", type=int, metavar="N", help="Monte Carlo samples")
+    p.add_argument("--seed", type=int, metavar="S", help="Monte Carlo seed (default 0)")
+    p.add_argument("--metric", action="append", metavar="NAME",
+                   help="a metric column (fnmatch pattern; default: every scenario figure)")
+    from ..cli import _positive_seconds
+    p.add_argument("--duration", type=_positive_seconds, metavar="SECONDS",
+                   help="each run's length (default: the graph's run: duration)")
+    p.add_argument("-o", "--output", default="sweep.parquet", metavar="FOLDER",
+                   help="the results: a Parquet folder of part files (default sweep.parquet)")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the results (a heat map for two "
+                                                       "varied values)")
+    p.add_argument("--plot-metric", metavar="NAME", help="the metric to draw")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="local worker processes (default: the core count)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                   help="run on this Dask cluster instead of a local one")
+    p.set_defaults(func=main)
+
+
+def main(args) -> int:
+    from ..cli import EXIT_FAILED, EXIT_INVALID, EXIT_OK
+    from . import engine, results
+    from .plan import Plan, file_vary, parse_vary, read_sweep_file
+    from .plot import plot
+
+    spec = read_sweep_file(args.file)
+    try:
+        vary = file_vary(spec, args.file) if spec else {}
+        vary.update(parse_vary(args.vary))
+    except ValueError as error:
+        print(f"blockflow: {error}", file=sys.stderr)
+        return EXIT_INVALID
+    if not vary and not (spec and spec.cases):
+        print("blockflow: nothing varies: give --vary PATH=SPEC (or a sweep file)",
+              file=sys.stderr)
+        return EXIT_INVALID
+    try:
+        plan = Plan(spec.graph if spec else args.file, vary, spec.cases if spec else {},
+                    args.samples or (spec.samples if spec else 1),
+                    args.seed if args.seed is not None else (spec.seed if spec else 0))
+        sweep = engine.prepare(plan, plan.graph,
+                               args.duration or (spec.duration if spec else None),
+                               args.metric or (spec.metrics if spec else []))
+    except ValueError as error:
+        print(f"blockflow: {error}", file=sys.stderr)
+        return EXIT_INVALID
+    where = args.scheduler or f"a local cluster of {args.workers or 'one worker per core'}"
+    print(f"sweep of {plan.graph}: {len(plan.runs)} runs of {sweep.duration:g} s on {where}",
+          flush=True)
+
+    def progress(row, done, total):
+        figure = next((f"{n} {row[n]:.4g}" for n in sweep.metrics if n.endswith(
+            ".rms_tip_error_m") and isinstance(row.get(n), float)), "")
+        values = " ".join(f"{p}={row[p]}" for p in plan.names)
+        case = f"[{row['case']}] " if row["case"] else ""
+        print(f"[{done}/{total}] {case}{values}: {row['status']} {figure} "
+              f"({row.get('wall_s') or 0:.2f} s)".rstrip(), flush=True)
+
+    try:
+        outcome = engine.run(sweep, args.output, args.workers, args.scheduler, progress)
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished runs are in {args.output}; the same command "
+              f"resumes", file=sys.stderr)
+        return EXIT_FAILED
+    counts = ", ".join(f"{n} {s}" for s, n in sorted(outcome.statuses.items()))
+    print(f"ran {outcome.ran} runs ({counts or 'none'}), skipped {outcome.skipped} already "
+          f"in {args.output}")
+    if args.plot:
+        metric = plot(results.read(args.output), sweep, args.plot,
+                      args.plot_metric or (spec.plot.metric if spec else None),
+                      spec.plot.marks if spec else None)
+        print(f"plot of {metric}: {args.plot}")
+    return EXIT_OK

@@ -1,0 +1,148 @@
+"""A sweep's runs on Dask: a `distributed.LocalCluster` of worker processes on this machine
+(`workers`, default the core count), or an existing cluster at `scheduler`
+(`dask scheduler` on one machine, `dask worker tcp://HOST:8786` on each of the others).
+
+Each run is one task (`task.run_one`) that carries the graph's files as text; a task whose
+worker is lost is run again elsewhere (Dask's `retries`), and one that cannot be run at all
+becomes a `lost` row (a resume runs it again). Rows stream into the results folder as the
+runs finish, in the order they finish; runs already there are skipped (resume).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fnmatch
+import logging
+import os
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from ..errors import did_you_mean
+from . import results
+from .files import GraphFiles, graph_files
+from .plan import Plan, run_key
+from .task import LOST, run_one
+
+RETRIES = 2
+"""How often Dask runs a task again when its worker is lost."""
+
+
+@dataclass
+class Sweep:
+    """A plan made ready to run: its graph's files, duration, metrics and schema."""
+
+    plan: Plan
+    graph: str
+    duration: float
+    metrics: dict[str, type]
+    files: GraphFiles
+    schema: object = field(repr=False)
+
+    @property
+    def graph_name(self) -> str:
+        return self.files.top
+
+
+def prepare(plan: Plan, graph: str, duration: float | None = None,
+            metrics: list[str] | tuple = ()) -> Sweep:
+    """Check the plan against the graph here, before any worker: the graph builds, every
+    varied path is one of its parameters (ConfigError at --set otherwise), the metric names
+    (fnmatch patterns: `scenario.rms_*`) exist. Default duration: the graph's run: duration."""
+    from ..graph import build_file
+    from ..load import load
+    from ..sim.scenario import metric_kinds
+
+    built = build_file(graph)
+    first = {}
+    for run in plan.runs:                        # every path once, with a value it takes
+        first.update({p: v for p, v in run["overrides"].items() if p not in first})
+    load(graph, first)
+    if duration is None:
+        duration = built.loaded.spec.run.duration
+    if duration is None:
+        raise ValueError(f"{graph}: no --duration and no 'run: duration:'")
+    kinds = metric_kinds(built.blocks)
+    if not kinds:
+        raise ValueError(f"{graph} has no scenario block: a sweep has nothing to measure")
+    chosen = dict(kinds) if not metrics else {}
+    for pattern in metrics:
+        found = {n: k for n, k in kinds.items() if fnmatch.fnmatchcase(n, pattern)}
+        if not found:
+            raise ValueError(f"--metric {pattern}: no such metric"
+                             f"{did_you_mean(pattern, list(kinds))}; the metrics: "
+                             f"{', '.join(kinds)}")
+        chosen.update(found)
+    varied: dict[str, list] = {}
+    for run in plan.runs:
+        for path, value in run["overrides"].items():
+            varied.setdefault(path, []).append(value)
+    files = graph_files(graph)
+    return Sweep(plan, graph, float(duration), chosen, files, results.schema(varied, chosen))
+
+
+@dataclass
+class Outcome:
+    total: int
+    skipped: int
+    statuses: Counter = field(default_factory=Counter)
+
+    @property
+    def ran(self) -> int:
+        return sum(self.statuses.values())
+
+
+@contextlib.contextmanager
+def client(workers: int | None = None, scheduler: str | None = None):
+    """A Dask client: of the cluster at `scheduler`, else of a LocalCluster of `workers`
+    single-threaded worker processes (a simulation holds the GIL: one per process)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        with Client(scheduler, timeout="30s") as dask:
+            yield dask
+        return
+    with LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                      processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as dask:
+        yield dask
+
+
+def run(sweep: Sweep, output: str, workers: int | None = None, scheduler: str | None = None,
+        progress: Callable[[dict, int, int], None] | None = None,
+        flush_s: float = 2.0) -> Outcome:
+    """Run the sweep's runs not yet in `output` (a results folder) and write their rows."""
+    from distributed import as_completed
+
+    done = results.done(output, sweep.schema, sweep.graph_name, sweep.duration)
+    todo = [run for run in sweep.plan.runs if run_key(run) not in done]
+    outcome = Outcome(len(sweep.plan.runs), len(sweep.plan.runs) - len(todo))
+    if not todo:
+        return outcome
+    parts = results.Parts(output, sweep.schema, flush_s)
+    names = list(sweep.metrics)
+    futures = {}
+    try:
+        with client(workers, scheduler) as dask:
+            for i, run in enumerate(todo):
+                future = dask.submit(run_one, sweep.files, run["overrides"], sweep.duration, names,
+                                     key=f"blockflow-run-{sweep.files.digest[:8]}-{i}-"
+                                         f"{os.urandom(4).hex()}",
+                                     pure=False, retries=RETRIES)
+                futures[future] = run
+            for future in as_completed(futures):
+                run = futures.pop(future)
+                try:
+                    row = future.result()
+                except Exception as error:           # its workers died every time
+                    row = {"status": LOST, "message": f"{type(error).__name__}: {error}"}
+                row.update(run=run_key(run), case=run["case"], sample=run["sample"],
+                           graph=sweep.graph_name, duration_s=sweep.duration)
+                row.update(run["overrides"])
+                parts.add(row)
+                outcome.statuses[row["status"]] += 1
+                if progress is not None:
+                    progress(row, outcome.skipped + outcome.ran, outcome.total)
+    finally:
+        parts.flush()
+    return outcome
