@@ -74,7 +74,8 @@ def main(args) -> int:
     def progress(row, done, total):
         figure = next((f"{n} {row[n]:.4g}" for n in sweep.metrics if n.endswith(
             ".rms_tip_error_m") and isinstance(row.get(n), float)), "")
-        values = " ".join(f"{p}={row[p]}" for p in plan.names)
+        values = " ".join(f"{p}={row[p]:g}" if isinstance(row[p], float) else f"{p}={row[p]}"
+                          for p in plan.names)
         case = f"[{row['case']}] " if row["case"] else ""
         print(f"[{done}/{total}] {case}{values}: {row['status']} {figure} "
               f"({row.get('wall_s') or 0:.2f} s)".rstrip(), flush=True)

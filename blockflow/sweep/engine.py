@@ -14,11 +14,14 @@ import contextlib
 import fnmatch
 import logging
 import os
+import signal
+import threading
+import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from ..errors import did_you_mean
+from ..errors import ConfigError, did_you_mean
 from . import results
 from .files import GraphFiles, graph_files
 from .plan import Plan, run_key
@@ -47,7 +50,8 @@ class Sweep:
 def prepare(plan: Plan, graph: str, duration: float | None = None,
             metrics: list[str] | tuple = ()) -> Sweep:
     """Check the plan against the graph here, before any worker: the graph builds, every
-    varied path is one of its parameters (ConfigError at --set otherwise), the metric names
+    varied path is one of its parameters (ConfigError at --set otherwise; a value that does
+    not fit is its run's row), the metric names
     (fnmatch patterns: `scenario.rms_*`) exist. Default duration: the graph's run: duration."""
     from ..graph import build_file
     from ..load import load
@@ -57,7 +61,9 @@ def prepare(plan: Plan, graph: str, duration: float | None = None,
     first = {}
     for run in plan.runs:                        # every path once, with a value it takes
         first.update({p: v for p, v in run["overrides"].items() if p not in first})
-    load(graph, first)
+    unknown = [p for p in load(graph, first).problems if p.mark.path == "--set"]
+    if unknown:                                  # a value that does not fit: that run's row
+        raise ConfigError(unknown)
     if duration is None:
         duration = built.loaded.spec.run.duration
     if duration is None:
@@ -122,27 +128,58 @@ def run(sweep: Sweep, output: str, workers: int | None = None, scheduler: str | 
     parts = results.Parts(output, sweep.schema, flush_s)
     names = list(sweep.metrics)
     futures = {}
-    try:
-        with client(workers, scheduler) as dask:
+    with _interrupt() as interrupted, client(workers, scheduler) as dask:
+        try:
             for i, run in enumerate(todo):
-                future = dask.submit(run_one, sweep.files, run["overrides"], sweep.duration, names,
-                                     key=f"blockflow-run-{sweep.files.digest[:8]}-{i}-"
-                                         f"{os.urandom(4).hex()}",
+                future = dask.submit(run_one, sweep.files, run["overrides"], sweep.duration,
+                                     names, key=f"blockflow-run-{sweep.files.digest[:8]}-{i}-"
+                                                f"{os.urandom(4).hex()}",
                                      pure=False, retries=RETRIES)
                 futures[future] = run
-            for future in as_completed(futures):
-                run = futures.pop(future)
-                try:
-                    row = future.result()
-                except Exception as error:           # its workers died every time
-                    row = {"status": LOST, "message": f"{type(error).__name__}: {error}"}
-                row.update(run=run_key(run), case=run["case"], sample=run["sample"],
-                           graph=sweep.graph_name, duration_s=sweep.duration)
-                row.update(run["overrides"])
-                parts.add(row)
-                outcome.statuses[row["status"]] += 1
-                if progress is not None:
-                    progress(row, outcome.skipped + outcome.ran, outcome.total)
-    finally:
-        parts.flush()
+            finished = as_completed(futures)
+            while not finished.is_empty():
+                if interrupted.is_set():
+                    raise KeyboardInterrupt
+                if not finished.has_ready():
+                    time.sleep(POLL_S)
+                    continue
+                for future in finished.next_batch(block=False):
+                    row = _row(future, futures.pop(future), sweep)
+                    parts.add(row)
+                    outcome.statuses[row["status"]] += 1
+                    if progress is not None:
+                        progress(row, outcome.skipped + outcome.ran, outcome.total)
+        finally:
+            parts.flush()
+            dask.cancel(list(futures))
     return outcome
+
+
+POLL_S = 0.02
+"""How often the client looks for finished runs (and a Ctrl-C)."""
+
+
+def _row(future, run: dict, sweep: Sweep) -> dict:
+    try:
+        row = future.result()
+    except Exception as error:                   # its workers died every time
+        row = {"status": LOST, "message": f"{type(error).__name__}: {error}"}
+    row.update(run=run_key(run), case=run["case"], sample=run["sample"],
+               graph=sweep.graph_name, duration_s=sweep.duration)
+    row.update(run["overrides"])
+    return row
+
+
+@contextlib.contextmanager
+def _interrupt():
+    """Ctrl-C sets an event (the loop above stops at its next look) instead of raising
+    wherever the main thread happens to be (Dask's callbacks swallow it there)."""
+    event = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield event
+        return
+    previous = signal.signal(signal.SIGINT, lambda *_: event.set())
+    try:
+        yield event
+    finally:
+        signal.signal(signal.SIGINT, previous)

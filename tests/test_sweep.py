@@ -1,0 +1,222 @@
+"""blockflow sweep (issue 14): value specs and plans by hand, and whole sweeps of 1 s runs
+of graphs/balance.yaml on Dask: a LocalCluster of 2 workers, the same sweep on a `dask
+scheduler` and a `dask worker` started here (on 127.0.0.1), and a resume after Ctrl-C."""
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from blockflow.cli import main
+from blockflow.errors import ConfigError
+from blockflow.sweep import engine, results
+from blockflow.sweep.files import graph_files, materialize
+from blockflow.sweep.plan import Draw, Plan, parse_spec, read_sweep_file, run_key
+
+ROOT = Path(__file__).resolve().parents[1]
+GRAPH = str(ROOT / "graphs" / "balance.yaml")
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+# 2 x 2: the tip gain x the tap's size, the tap on the rod itself at 0.2 s; of the four,
+# the best gains with the 0.3 rad tap topple the rod (max |phi| 0.26 and 0.35 in the others)
+GRID = ["--vary", "pendulum.tip.f0=0.91514,0.5", "--vary", "disturbance.angle=[0.2, 0],[0.3, 0]",
+        "--vary", "disturbance.start=0.2", "--vary", "disturbance.mode=state",
+        "--duration", "1s"]
+FALLS = (0.91514, "[0.3, 0]")
+
+
+# ---- specs and plans -------------------------------------------------------------------------
+def test_value_specs():
+    assert parse_spec("1,2.5,x") == [1, 2.5, "x"]
+    assert parse_spec("{f0: 1, D: 0.7},{f0: 2}") == [{"f0": 1, "D": 0.7}, {"f0": 2}]
+    assert parse_spec("[0.1, 0],[0.2, 0]") == [[0.1, 0], [0.2, 0]]
+    assert parse_spec("0:1:5") == [0.0, 0.25, 0.5, 0.75, 1.0]
+    assert parse_spec("log:0.1:10:3") == pytest.approx([0.1, 1.0, 10.0])
+    assert parse_spec("normal(1, 0.5)") == Draw("normal", 1.0, 0.5)
+    assert parse_spec("uniform(-1,1)") == Draw("uniform", -1.0, 1.0)
+    for bad, message in [("log:0:1:3", "a, b > 0"), ("0:1:0", "whole number"),
+                         ("normal(1,0)", "sigma"), ("uniform(2,1)", "b > a"),
+                         ("0:x:3", "not a number"), ("log:1:2", "three parts")]:
+        with pytest.raises(ValueError, match=message):
+            parse_spec(bad)
+
+
+def test_a_plan_crosses_cases_values_and_samples():
+    plan = Plan("g.yaml", {"a": [1, 2], "b": Draw("uniform", 0.0, 1.0)},
+                cases={"x": {"c": 0}, "y": {}}, samples=3, seed=7)
+    assert len(plan.runs) == 2 * 2 * 3
+    draws = np.random.default_rng(7).uniform(0.0, 1.0, 3).tolist()
+    assert [r["overrides"]["b"] for r in plan.runs[:3]] == draws     # the same per value
+    assert plan.runs[0] == {"case": "x", "sample": 0, "overrides": {"c": 0, "a": 1, "b": draws[0]}}
+    assert plan.runs[-1]["case"] == "y" and "c" not in plan.runs[-1]["overrides"]
+    assert len({run_key(r) for r in plan.runs}) == len(plan.runs)
+    assert Plan("g", {"a": [1, 2]}).scale("a") == "linear"
+    assert Plan("g", {"a": parse_spec("log:1:100:3")}).scale("a") == "log"
+    with pytest.raises(ValueError, match="Monte Carlo"):
+        Plan("g", {"a": [1, 2]}, samples=5)
+
+
+def test_a_sweep_file_is_checked_where_written(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("sweep:\n  graph: g.yaml\n  vary: {a: '1:2:3'}\n  sampels: 3\n")
+    with pytest.raises(ConfigError, match=r"s.yaml:4:3: .*unknown key 'sampels'"):
+        read_sweep_file(str(path))
+    path.write_text("sweep:\n  graph: sub/g.yaml\n  vary: {a: '1:2:3', b: [1, 2]}\n")
+    spec = read_sweep_file(str(path))
+    assert spec.graph == str(tmp_path / "sub" / "g.yaml")
+    assert read_sweep_file(GRAPH) is None                          # a graph file
+
+
+def test_the_graph_travels_as_text():
+    files = graph_files(str(ROOT / "graphs" / "sim.yaml"))
+    assert files.top == "graphs/sim.yaml"
+    assert set(files.texts) == {"graphs/sim.yaml", "graphs/control/control_system.yaml",
+                                "graphs/control/avoidance.yaml", "graphs/control/pendulum_control.yaml",
+                                "graphs/control/robot_control.yaml", "safety/sim.yaml",
+                                "graphs/worlds/sim_world.yaml"}
+    folder = materialize(files)
+    assert (Path(folder) / "safety" / "sim.yaml").read_text() == (ROOT / "safety" / "sim.yaml").read_text()
+    assert materialize(files) == folder
+
+
+def test_bad_paths_and_metrics_stop_the_sweep_before_it_runs(tmp_path, capsys):
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", GRAPH, "--vary", "pendulum.tip.f00=1,2", "-o", str(out)]) == 1
+    assert "no parameter 'pendulum.tip.f00'" in capsys.readouterr().err
+    assert main(["sweep", GRAPH, "--vary", "pendulum.tip.f0=1,2", "--metric", "scenario.rms",
+                 "-o", str(out)]) == 1
+    assert "--metric scenario.rms: no such metric" in capsys.readouterr().err
+    assert not out.exists()
+
+
+# ---- whole sweeps ------------------------------------------------------------------------------
+def rows(folder):
+    table = results.read(str(folder))
+    return sorted(table.to_pylist(), key=lambda r: r["run"])
+
+
+@pytest.fixture(scope="module")
+def local(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local") / "results.parquet"
+    assert main(["sweep", GRAPH, *GRID, "--workers", "2", "-o", str(out)]) == 0
+    return out
+
+
+@pytest.mark.slow
+def test_a_local_sweep_writes_one_row_per_run(local):
+    got = rows(local)
+    assert len(got) == 4
+    assert {(r["pendulum.tip.f0"], json.loads(r["disturbance.angle"]) == [0.3, 0])
+            for r in got} == {(f, big) for f in (0.91514, 0.5) for big in (False, True)}
+    for r in got:
+        falls = (r["pendulum.tip.f0"], r["disturbance.angle"]) == (FALLS[0], "[0.3, 0]")
+        assert r["status"] == ("fallen" if falls else "ok"), r
+        assert (r["scenario.rod"] == "fell") == falls
+        assert r["duration_s"] == 1.0 and r["scenario.duration_s"] == pytest.approx(1.0)
+        assert math.isfinite(r["scenario.rms_tip_error_m"]) and r["scenario.max_phi_rad"] > 0.1
+        if falls:
+            assert "the rod fell" in r["message"] and r["scenario.max_phi_fraction"] == 1.0
+    # the schema: every metric of the scenario, floats and strings, in every part file
+    schema = pq.read_schema(results.parts(str(local))[0])
+    assert schema.field("scenario.rms_tip_error_square_m").type == "double"
+    assert schema.field("scenario.recovery").type == "string"
+
+
+@pytest.mark.slow
+def test_a_failing_run_is_a_row_with_its_status(tmp_path):
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", GRAPH, "--vary", "hall.noise=0.5,-1", "--duration", "0.2",
+                 "--workers", "1", "--metric", "scenario.rms_*", "-o", str(out)]) == 0
+    bad, good = sorted(rows(out), key=lambda r: r["hall.noise"])
+    assert bad["status"] == "invalid" and "balance.yaml:" in bad["message"], bad
+    assert "noise" in bad["message"] and bad["scenario.rms_tip_error_m"] is None
+    assert good["status"] == "ok" and good["scenario.rms_tip_error_m"] > 0
+    assert set(good) >= {"scenario.rms_tip_error_rest_m"} and "scenario.rod" not in good
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+@pytest.mark.wall
+def test_the_same_sweep_on_a_dask_scheduler_gives_the_same_results(local, tmp_path):
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    procs = [subprocess.Popen([*dask, "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], env=ENV, cwd=tmp_path,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)]
+    try:
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nworkers", "1",
+             "--nthreads", "1", "--no-dashboard"], env=ENV, cwd=tmp_path,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True))
+        out = tmp_path / "remote.parquet"
+        assert main(["sweep", GRAPH, *GRID, "--scheduler", address, "-o", str(out)]) == 0
+    finally:
+        for proc in reversed(procs):
+            os.killpg(proc.pid, signal.SIGTERM)
+        for proc in procs:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+    here, there = rows(local), rows(out)
+    assert len(there) == 4
+    for a, b in zip(here, there):
+        assert a["worker"] != b["worker"]
+        for key in (set(a) - {"wall_s", "worker"}):
+            same = a[key] == b[key] or (isinstance(a[key], float) and math.isnan(a[key])
+                                        and math.isnan(b[key]))
+            assert same, (key, a[key], b[key])
+
+
+@pytest.mark.slow
+@pytest.mark.wall
+def test_an_interrupted_sweep_resumes_with_the_missing_runs_only(tmp_path, capsys):
+    out = tmp_path / "r.parquet"
+    args = ["sweep", GRAPH, "--vary", "pendulum.tip.f0=0.6:0.9:6", "--duration", "1",
+            "--workers", "1", "-o", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "blockflow", *args], env=ENV, cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    try:
+        for line in proc.stdout:              # the first finished run: Ctrl-C
+            if line.startswith("[1/6]"):
+                proc.send_signal(signal.SIGINT)
+                break
+        rest = proc.communicate(timeout=120)[0]
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 2 and "interrupted" in rest, rest
+    first = rows(out)
+    assert 1 <= len(first) < 6
+    capsys.readouterr()
+    assert main(args) == 0
+    said = capsys.readouterr().out
+    assert f"ran {6 - len(first)} runs" in said and f"skipped {len(first)} already" in said
+    final = rows(out)
+    assert len(final) == 6 and len({r["run"] for r in final}) == 6
+    assert sorted(r["pendulum.tip.f0"] for r in final) == pytest.approx(np.linspace(0.6, 0.9, 6))
+    kept = {r["run"]: r for r in final}
+    for r in first:                            # the runs done before are kept, not redone
+        assert kept[r["run"]]["wall_s"] == r["wall_s"]
+    # once complete, the same command runs nothing
+    assert main(args) == 0
+    assert "ran 0 runs (none), skipped 6" in capsys.readouterr().out
