@@ -89,9 +89,27 @@ def main(args) -> int:
     counts = ", ".join(f"{n} {s}" for s, n in sorted(outcome.statuses.items()))
     print(f"ran {outcome.ran} runs ({counts or 'none'}), skipped {outcome.skipped} already "
           f"in {args.output}")
+    if plan.cases and not plan.vary:
+        print(compare(results.read(args.output), list(plan.cases), list(sweep.metrics)))
     if args.plot:
         metric = plot(results.read(args.output), sweep, args.plot,
                       args.plot_metric or (spec.plot.metric if spec else None),
                       spec.plot.marks if spec else None)
         print(f"plot of {metric}: {args.plot}")
     return EXIT_OK
+
+
+def compare(table, cases: list[str], metrics: list[str]) -> str:
+    """The cases side by side: one line per metric, one column per case."""
+    by_case = {row["case"]: row for row in table.to_pylist()}
+    width = max(len(m) for m in metrics)
+    cells = [[_cell(by_case.get(case, {}).get(m)) for case in cases] for m in ["status", *metrics]]
+    widths = [max(len(case), *(len(row[i]) for row in cells)) for i, case in enumerate(cases)]
+    lines = [" " * width + "".join(f"  {case:>{w}}" for case, w in zip(cases, widths))]
+    for name, row in zip(["status", *metrics], cells):
+        lines.append(f"{name:<{width}}" + "".join(f"  {c:>{w}}" for c, w in zip(row, widths)))
+    return "\n".join(lines)
+
+
+def _cell(value) -> str:
+    return "" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
