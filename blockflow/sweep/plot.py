@@ -118,6 +118,9 @@ def _heat_map(plt, rows, plan, metric, marks):
                          facecolors="white", edgecolors="black", label=label, zorder=4)
     axes.set_xscale(plan.scale(x_name))
     axes.set_yscale(plan.scale(y_name))
+    for axis, values in ((axes.xaxis, xs), (axes.yaxis, ys)):   # the grid's own values
+        axis.set_ticks(values, [f"{v:.3g}" for v in values])
+        axis.set_ticks([], minor=True)
     axes.set_xlabel(x_name)
     axes.set_ylabel(y_name)
     axes.set_title(f"{metric} ({sum(map(lambda r: _ok(r, metric), rows))} of {len(rows)} "
