@@ -220,3 +220,33 @@ def test_an_interrupted_sweep_resumes_with_the_missing_runs_only(tmp_path, capsy
     # once complete, the same command runs nothing
     assert main(args) == 0
     assert "ran 0 runs (none), skipped 6" in capsys.readouterr().out
+
+
+def test_plots_of_a_map_and_of_monte_carlo(tmp_path):
+    import pyarrow as pa
+
+    from blockflow.sweep.plot import _thesis_marks, plot
+
+    def table(sweep, status_of):
+        rows = []
+        for k, run in enumerate(sweep.plan.runs):
+            row = {"run": run_key(run), "status": status_of(k),
+                   "scenario.rms_tip_error_m": 0.01 * (k + 1), **run["overrides"]}
+            rows.append({f.name: results.cell(row.get(f.name), f.type) for f in sweep.schema})
+        return pa.Table.from_pylist(rows, schema=sweep.schema)
+
+    plan = Plan(GRAPH, {"pendulum.tip.f0": parse_spec("log:0.3:1.5:3"),
+                        "pendulum.angle.f0": [2.0, 3.0]})
+    sweep = engine.prepare(plan, GRAPH, 1.0)
+    png = tmp_path / "map.png"
+    assert plot(table(sweep, lambda k: "fallen" if k == 0 else "ok"), sweep, str(png)) == \
+        "scenario.rms_tip_error_m"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert _thesis_marks(plan.names) == {
+        "first guess (3.2.1, D 0.7)": {"pendulum.tip.f0": 0.159, "pendulum.angle.f0": 1.59},
+        "best simulation (3.2.2)": {"pendulum.tip.f0": 0.91514, "pendulum.angle.f0": 3.1831}}
+    plan = Plan(GRAPH, {"hall.noise": parse_spec("normal(0.5,0.1)")}, samples=20, seed=1)
+    sweep = engine.prepare(plan, GRAPH, 1.0)
+    assert plot(table(sweep, lambda k: "ok"), sweep, str(png), "scenario.max_phi_rad")
+    with pytest.raises(ValueError, match="not a float metric"):
+        plot(table(sweep, lambda k: "ok"), sweep, str(png), "scenario.recovery")

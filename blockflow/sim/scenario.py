@@ -87,7 +87,8 @@ class Scenario(Block):
                                                 "(pendulum_plant's param; its start is used); "
                                                 "null: none")
         excursion: float = Field(0.05, gt=0, description="|phi| the disturbance must reach "
-                                 "for a recovery to count [rad] (the thesis's tap: 0.15)")
+                                 "for a recovery to count [rad] (the thesis's tap: ~0.15 "
+                                 "on graphs/sim.yaml)")
         threshold: float = Field(0.01, gt=0, description="|phi| below this counts as "
                                  "balanced again [rad] (issue 4: 0.01)")
         hold: Seconds = Field(1.0, gt=0, description="how long |phi| must stay below the "

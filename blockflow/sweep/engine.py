@@ -108,7 +108,7 @@ def client(workers: int | None = None, scheduler: str | None = None):
         with Client(scheduler, timeout="30s") as dask:
             yield dask
         return
-    with LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+    with LocalCluster(n_workers=workers or len(os.sched_getaffinity(0)), threads_per_worker=1,
                       processes=True, dashboard_address=None,
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as dask:
         yield dask

@@ -4,8 +4,10 @@
 subsystem files (nested), its safety levels file and the data files its blocks' params name
 (worlds): {path relative to their common folder: text}. On a worker `materialize` writes
 them once per process into a folder named by their digest (the same files: the same
-folder), so `${file_dir}`, `file:` and `safety:` resolve there as they did at home. A path
-written absolute in a file stays absolute (it must exist on the worker too).
+folder, kept in the temporary folder for the next sweep of the same files), so
+`${file_dir}`, `file:` and `safety:` resolve there as they did at home. A path written
+absolute in a file stays absolute (it must exist on the worker too); a varied value naming
+another file is not carried.
 """
 
 from __future__ import annotations
