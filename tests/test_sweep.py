@@ -82,10 +82,15 @@ def test_the_graph_travels_as_text():
     assert set(files.texts) == {"graphs/sim.yaml", "graphs/control/control_system.yaml",
                                 "graphs/control/avoidance.yaml", "graphs/control/pendulum_control.yaml",
                                 "graphs/control/robot_control.yaml", "safety/sim.yaml",
+                                "safety/levels.yaml",          # safety/sim.yaml extends it
                                 "graphs/worlds/sim_world.yaml"}
     folder = materialize(files)
     assert (Path(folder) / "safety" / "sim.yaml").read_text() == (ROOT / "safety" / "sim.yaml").read_text()
     assert materialize(files) == folder
+    # the copy alone is the whole graph: it builds there, its world from there too
+    from blockflow.graph import build_file
+    graph = build_file(str(Path(folder) / files.top))
+    assert graph.blocks["laser"].p.world.startswith(folder)
 
 
 def test_bad_paths_and_metrics_stop_the_sweep_before_it_runs(tmp_path, capsys):

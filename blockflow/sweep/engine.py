@@ -51,8 +51,8 @@ def prepare(plan: Plan, graph: str, duration: float | None = None,
             metrics: list[str] | tuple = ()) -> Sweep:
     """Check the plan against the graph here, before any worker: the graph builds, every
     varied path is one of its parameters (ConfigError at --set otherwise; a value that does
-    not fit is its run's row), the metric names
-    (fnmatch patterns: `scenario.rms_*`) exist. Default duration: the graph's run: duration."""
+    not fit is only its run's row), the metric names (fnmatch patterns: `scenario.rms_*`)
+    exist. Default duration: the graph's run: duration."""
     from ..graph import build_file
     from ..load import load
     from ..sim.scenario import metric_kinds
@@ -62,7 +62,7 @@ def prepare(plan: Plan, graph: str, duration: float | None = None,
     for run in plan.runs:                        # every path once, with a value it takes
         first.update({p: v for p, v in run["overrides"].items() if p not in first})
     unknown = [p for p in load(graph, first).problems if p.mark.path == "--set"]
-    if unknown:                                  # a value that does not fit: that run's row
+    if unknown:                                  # a path the graph does not have
         raise ConfigError(unknown)
     if duration is None:
         duration = built.loaded.spec.run.duration
@@ -172,13 +172,20 @@ def _row(future, run: dict, sweep: Sweep) -> dict:
 
 @contextlib.contextmanager
 def _interrupt():
-    """Ctrl-C sets an event (the loop above stops at its next look) instead of raising
-    wherever the main thread happens to be (Dask's callbacks swallow it there)."""
+    """The first Ctrl-C sets an event (the loop above stops at its next look) instead of
+    raising wherever the main thread happens to be (Dask's callbacks swallow it there); a
+    second one raises at once."""
     event = threading.Event()
     if threading.current_thread() is not threading.main_thread():
         yield event
         return
-    previous = signal.signal(signal.SIGINT, lambda *_: event.set())
+
+    def interrupted(*_):
+        if event.is_set():
+            raise KeyboardInterrupt
+        event.set()
+
+    previous = signal.signal(signal.SIGINT, interrupted)
     try:
         yield event
     finally:

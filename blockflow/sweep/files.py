@@ -1,8 +1,8 @@
 """A graph's files as text, so that a worker needs no shared file system.
 
 `graph_files` collects, through the loader, every file a graph names: the top file, its
-subsystem files (nested), its safety levels file and the data files its blocks' params name
-(worlds): {path relative to their common folder: text}. On a worker `materialize` writes
+subsystem files (nested), its safety levels file (and the ones it `extends:`) and the data
+files its blocks' params name (worlds): {path relative to their common folder: text}. On a worker `materialize` writes
 them once per process into a folder named by their digest (the same files: the same
 folder, kept in the temporary folder for the next sweep of the same files), so
 `${file_dir}`, `file:` and `safety:` resolve there as they did at home. A path written
@@ -42,7 +42,7 @@ def graph_files(path: str) -> GraphFiles:
 
     scopes(loaded.scope)
     if loaded.safety_path:
-        paths.append(loaded.safety_path)
+        paths.extend(_levels_chain(loaded.safety_path))
     for block in loaded.blocks.values():
         paths.extend(_data_files(block.spec.params))
     paths = list(dict.fromkeys(os.path.abspath(p) for p in paths))
@@ -53,6 +53,20 @@ def graph_files(path: str) -> GraphFiles:
             texts[os.path.relpath(name, root)] = handle.read()
     digest = hashlib.sha256(repr(sorted(texts.items())).encode()).hexdigest()
     return GraphFiles(os.path.relpath(os.path.abspath(path), root), texts, digest)
+
+
+def _levels_chain(path: str) -> list[str]:
+    """A levels file and the files it `extends:`, in turn (blockflow.safety.spec)."""
+    from ..yamlfile import read
+
+    chain = []
+    while path is not None and path not in chain:
+        chain.append(path)
+        data = read(path).data
+        base = data.get("extends") if isinstance(data, dict) else None
+        path = os.path.normpath(os.path.join(os.path.dirname(path), base)) \
+            if isinstance(base, str) else None
+    return chain
 
 
 def _data_files(value) -> list[str]:
