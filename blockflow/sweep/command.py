@@ -10,9 +10,9 @@ import sys
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "sweep", help="run a graph many times with varied parameters (on Dask)",
-        description="Run a graph once per combination of varied values (or Monte Carlo "
-                    "sample), on a local Dask cluster or on one at --scheduler; write one "
-                    "row per run (values, status, the scenario's metrics) into a Parquet "
+        description="Run a graph once per combination of varied values (or Monte Carlo\n"
+                    "sample), on a local Dask cluster or on one at --scheduler; write one\n"
+                    "row per run (values, status, the scenario's metrics) into a Parquet\n"
                     "folder; a rerun with the same -o runs only the missing runs.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="SPEC: a,b,c | a:b:n (linear) | log:a:b:n | normal(mu,sigma) | uniform(a,b)\n"
@@ -76,8 +76,8 @@ def main(args) -> int:
             ".rms_tip_error_m") and isinstance(row.get(n), float)), "")
         values = " ".join(f"{p}={row[p]:g}" if isinstance(row[p], float) else f"{p}={row[p]}"
                           for p in plan.names)
-        case = f"[{row['case']}] " if row["case"] else ""
-        print(f"[{done}/{total}] {case}{values}: {row['status']} {figure} "
+        what = " ".join(filter(None, [f"[{row['case']}]" if row["case"] else "", values]))
+        print(f"[{done}/{total}] {what}: {row['status']} {figure} "
               f"({row.get('wall_s') or 0:.2f} s)".rstrip(), flush=True)
 
     try:
