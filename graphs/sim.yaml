@@ -143,6 +143,6 @@ blocks:
       start: "${rod.placed_at}"
       # tip error figures per phase (see the description): at rest, the tap and its
       # recovery, the square (and the rest after it, to the end)
-      phases: {rest: "${rod.placed_at}", tap: 8s, square: 11s}
+      phases: {rest: 0s, tap: 8s, square: 11s}   # (figures count from the start, 3 s)
     inputs: {tip_ref: control.tip_ref, pose: plant.pose, rod_tip: rod.tip, phi: rod.phi,
              fallen: rod.fallen, heading: control.pose}
