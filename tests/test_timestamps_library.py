@@ -62,7 +62,9 @@ ELSEWHERE = {
 }
 CORE = {"constant", "step", "profile", "gain", "sum", "product", "mux", "demux", "saturation",
         "switch", "integrator", "differentiator", "unit_delay", "lowpass", "pd", "rate_limiter",
-        "transition"}
+        "transition",
+        # tests/blocks/test_timestamps.py (the core modules)
+        "transfer_function", "discrete_transfer_function", "state_space", "highpass"}
 
 
 @pytest.mark.parametrize("type_name, params, values, sources", CASES,

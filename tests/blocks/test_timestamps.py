@@ -34,9 +34,15 @@ CASES = [
     ("rate_limiter", {"rising": 1}, {"u": [1, 2]}, ["u"]),
     ("integrator", {"initial": [0, 0]}, {"u": [1, 2], "reset_in": 0.0}, ["u", "reset_in"]),
     ("unit_delay", {"initial": 1}, {"u": 2.0}, ["u"]),
+    ("lowpass", {"cutoff": 5, "order": 2}, {"u": [1.0, 2.0]}, ["u"]),
+    ("transfer_function", {"num": [1], "den": [1, 1]}, {"u": 1.0}, ["u"]),
+    ("discrete_transfer_function", {"num": [1], "den": [1, -0.5]}, {"u": [1.0, 2.0]}, ["u"]),
+    ("state_space", {"A": [[0, 1], [-1, -1]], "B": [[0, 1], [1, 0]], "C": [[1, 0]]},
+     {"u": [1.0, 2.0]}, ["u"]),
+    ("highpass", {"cutoff": 5}, {"u": 1.0}, ["u"]),
 ]
 
-OWN_MODULES = {"sources", "math", "routing", "dynamics"}
+OWN_MODULES = {"sources", "math", "routing", "dynamics", "linear"}
 
 
 def stamp_inputs(inputs, offset):

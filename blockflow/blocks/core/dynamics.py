@@ -261,7 +261,9 @@ class Lowpass(Block):
 
     Give `alpha`, or `tau` (α = 1 − exp(−dt/τ), exact for a sampled RC filter), or `cutoff`
     (τ = 1 / (2π f_c)). The thesis's encoder filter (0-7), w = (99 w_old + w_new) / 100, is
-    alpha = 0.01.
+    alpha = 0.01. `order: 2` is ω²/(s² + 2ζωs + ω²), ω = 2π cutoff (or 1/τ), ζ = `damping`,
+    discretised by tustin prewarped at the corner (see highpass), starting settled at
+    `initial`.
     """
 
     class Params(BlockParams):
@@ -269,6 +271,9 @@ class Lowpass(Block):
         tau: Seconds | None = Field(None, gt=0.0, description="time constant [s]")
         cutoff: float | None = Field(None, gt=0.0, description="cut-off frequency [Hz]")
         initial: ScalarOrList = Field(0.0, description="state before the first input")
+        order: Literal[1, 2] = Field(1, description="1, or 2 (by cutoff or tau and damping)")
+        damping: float | None = Field(None, gt=0.0, description="order 2: damping ratio ζ "
+                                      "(> 0; default 0.707, Butterworth)")
 
         @model_validator(mode="after")
         def _one_of(self):
@@ -276,6 +281,10 @@ class Lowpass(Block):
             if len(given) != 1:
                 raise ValueError("give exactly one of alpha, tau or cutoff"
                                  + (f" (got {', '.join(given)})" if given else ""))
+            if self.order == 2 and self.alpha is not None:
+                raise ValueError("order 2 is given by cutoff or tau (and damping), not alpha")
+            if self.order == 1 and self.damping is not None:
+                raise ValueError("damping applies to order 2 only")
             return self
 
     u = Input(None)
@@ -283,16 +292,34 @@ class Lowpass(Block):
 
     def setup(self):
         p = self.p
+        self._initial = broadcast_param(self, "initial", as_value(p.initial), self.u.shape)
+        if p.order == 2:
+            self._setup_second_order()
+            return
         if p.alpha is not None:
             self.alpha = p.alpha
         else:
             tau = p.tau if p.tau is not None else 1.0 / (2.0 * math.pi * p.cutoff)
             self.alpha = 1.0 - math.exp(-self.dt / tau)
-        self._initial = broadcast_param(self, "initial", as_value(p.initial), self.u.shape)
         if self.u.shape != ():
             self._out = self.y.value
             self._difference = np.zeros(self.u.shape)
             self._alpha = full(self.alpha, self.u.shape)
+        self.reset()
+
+    def _setup_second_order(self):
+        from .linear import Lti, filter_matrices
+        p = self.p
+        cutoff = p.cutoff if p.cutoff is not None else 1.0 / (2.0 * math.pi * p.tau)
+        damping = math.sqrt(0.5) if p.damping is None else p.damping
+        lanes = int(np.prod(self.u.shape)) if self.u.shape != () else 0
+        self.lti = Lti(filter_matrices("lowpass", 2, cutoff, damping, self.dt), lanes=lanes)
+        if self.u.shape == ():
+            self.step = self._step_lti
+        else:
+            self._out = self.y.value
+            self.step = self._step_lti_array
+        self.reset = self._reset_lti
         self.reset()
 
     @action
@@ -302,6 +329,22 @@ class Lowpass(Block):
             self.y.value = self._initial
         else:
             self._out[...] = self._initial
+
+    def _reset_lti(self):
+        """Order 2: settled at `initial` (the state a constant input `initial` holds)."""
+        lti = self.lti
+        values = np.broadcast_to(self._initial, self.u.shape).ravel().tolist() or [self._initial]
+        lti.x = [lti.steady_state(v) for v in values]
+        if self.u.shape == ():
+            self.y.value = self._initial
+        else:
+            self._out[...] = self._initial
+
+    def _step_lti(self, t):
+        self.y.value = self.lti.scalar(self.u.value)
+
+    def _step_lti_array(self, t):
+        self.lti.vector(self.u.value, self._out)
 
     def step(self, t):
         y = self.y
