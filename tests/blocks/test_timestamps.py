@@ -40,9 +40,11 @@ CASES = [
     ("state_space", {"A": [[0, 1], [-1, -1]], "B": [[0, 1], [1, 0]], "C": [[1, 0]]},
      {"u": [1.0, 2.0]}, ["u"]),
     ("highpass", {"cutoff": 5}, {"u": 1.0}, ["u"]),
+    ("pid", {"kp": 1, "ki": 1}, {"ref": 1.0, "actual": 0.5, "track": 0.0, "enable": 1.0},
+     ["ref", "actual", "track", "enable"]),
 ]
 
-OWN_MODULES = {"sources", "math", "routing", "dynamics", "linear"}
+OWN_MODULES = {"sources", "math", "routing", "dynamics", "linear", "pid"}
 
 
 def stamp_inputs(inputs, offset):
