@@ -64,7 +64,8 @@ CORE = {"constant", "step", "profile", "gain", "sum", "product", "mux", "demux",
         "switch", "integrator", "differentiator", "unit_delay", "lowpass", "pd", "rate_limiter",
         "transition",
         # tests/blocks/test_timestamps.py (the core modules)
-        "transfer_function", "discrete_transfer_function", "state_space", "highpass", "pid"}
+        "transfer_function", "discrete_transfer_function", "state_space", "highpass", "pid",
+        "sine", "ramp", "chirp", "pulse", "clock", "noise", "from_file"}
 
 
 @pytest.mark.parametrize("type_name, params, values, sources", CASES,

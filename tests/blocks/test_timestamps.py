@@ -2,12 +2,15 @@
 input it was computed from; sources carry the clock time t; blocks that are not feedthrough
 (integrator, unit delay) carry the stamp of the inputs their state came from (t before any)."""
 
+from pathlib import Path
+
 import pytest
 
 from blockflow import registry
 from blockflow.block import make
 
 MS = 1_000_000
+DATA = Path(__file__).resolve().parents[1] / "data"
 T = 50 * MS                      # the clock: newer than every input stamp below
 
 # type, params, {input: value}, the inputs the output is computed from (None: a source)
@@ -40,6 +43,13 @@ CASES = [
     ("state_space", {"A": [[0, 1], [-1, -1]], "B": [[0, 1], [1, 0]], "C": [[1, 0]]},
      {"u": [1.0, 2.0]}, ["u"]),
     ("highpass", {"cutoff": 5}, {"u": 1.0}, ["u"]),
+    ("sine", {"frequency": 1}, {}, None),
+    ("ramp", {}, {}, None),
+    ("chirp", {"f0": 1, "f1": 2, "duration": 1}, {}, None),
+    ("pulse", {"period": 1}, {}, None),
+    ("clock", {}, {}, None),
+    ("noise", {"std": 1, "shape": 2}, {}, None),
+    ("from_file", {"file": str(DATA / "two_signals.csv")}, {}, None),
     ("pid", {"kp": 1, "ki": 1}, {"ref": 1.0, "actual": 0.5, "track": 0.0, "enable": 1.0},
      ["ref", "actual", "track", "enable"]),
 ]

@@ -1,20 +1,30 @@
-"""Sources: constant, step, piecewise-linear profile. Their outputs carry the clock time t.
+"""Sources: constant, step, profile, sine, ramp, chirp, pulse, noise, clock, from_file.
+Their outputs carry the clock time t.
 
-Step and profile count time from their first tick (t = 0 on the simulated clock; the wall
-clock's t is monotonic time) and restart on the `reset` action.
+All but constant count time τ from their first tick (t = 0 on the simulated clock; the wall
+clock's t is monotonic time) and restart on the `reset` action (noise: its seed's sequence
+from the start). Each waveform is a kernel, a module-level function of τ (seconds, or ns for
+pulse) and its constants (`blockflow.sim.kernel`).
 """
 
 from __future__ import annotations
 
+import csv
+import math
+import os
 from bisect import bisect_right
+from collections.abc import Callable
+from typing import Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, Output, action
 from ...registry import register
-from ...units import Seconds, to_ns
+from ...sim.kernel import kernel
+from ...units import Duration, Period, Seconds, to_ns
 from .shapes import ScalarOrList, as_value, shape_of
+from .tables import CLIP, LINEAR, PREVIOUS, interp1
 
 
 @register("constant")
@@ -181,3 +191,328 @@ class Profile(Block):
         else:
             np.multiply(self._slopes[i], since, out)
             np.add(out, self._rows[i], out)
+
+
+# ---- waveforms ------------------------------------------------------------------------
+
+class _Timed(Block):
+    """A source of τ = time since its first tick (or the last reset), in s."""
+
+    @action
+    def reset(self):
+        """Restart: the next tick is τ = 0."""
+        self._origin = None
+
+    def setup(self):
+        self.reset()
+
+    def tau_ns(self, t: int) -> int:
+        if self._origin is None:
+            self._origin = t
+        return t - self._origin
+
+
+@kernel
+def sine_value(amplitude, omega, phase, offset, tau):
+    """y = offset + amplitude · sin(ω τ + phase)."""
+    return offset + amplitude * math.sin(omega * tau + phase)
+
+
+@register("sine")
+class Sine(_Timed):
+    """y = offset + amplitude · sin(2π f τ + phase), τ = time since the first tick [s]."""
+
+    class Params(BlockParams):
+        amplitude: float = Field(1.0, description="amplitude")
+        frequency: float = Field(gt=0.0, description="frequency [Hz]")
+        phase: float = Field(0.0, description="phase at τ = 0 [rad]")
+        offset: float = Field(0.0, description="added constant")
+
+    y = Output((), doc="the sine")
+
+    def step(self, t):
+        p = self.p
+        self.y.value = sine_value(p.amplitude, 2.0 * math.pi * p.frequency, p.phase, p.offset,
+                                  self.tau_ns(t) * 1e-9)
+
+
+@kernel
+def ramp_value(slope, start, initial, tau):
+    """y = initial for τ < start, initial + slope (τ − start) from then on."""
+    return initial if tau < start else initial + slope * (tau - start)
+
+
+@register("ramp")
+class Ramp(_Timed):
+    """y = initial + slope · max(0, τ − start), τ = time since the first tick [s]."""
+
+    class Params(BlockParams):
+        slope: float = Field(1.0, description="rate of rise [per s]")
+        start: Duration = Field(0.0, ge=0.0, description="time the ramp starts [s]")
+        initial: float = Field(0.0, description="value before the start")
+
+    y = Output((), doc="the ramp")
+
+    def step(self, t):
+        p = self.p
+        self.y.value = ramp_value(p.slope, p.start, p.initial, self.tau_ns(t) * 1e-9)
+
+
+@kernel
+def chirp_value(f0, f1, t1, logarithmic, amplitude, offset, phase, tau):
+    """y = offset + amplitude · cos(φ(τ) + phase), the instantaneous frequency going from f0
+    at τ = 0 to f1 at τ = t1 (and on): linear φ = 2π (f0 τ + (f1 − f0) τ² / (2 t1));
+    logarithmic φ = 2π f0 t1 ((f1/f0)^(τ/t1) − 1) / ln(f1/f0) (scipy.signal.chirp's)."""
+    if logarithmic and f0 != f1:
+        beta = t1 / math.log(f1 / f0)
+        angle = 2.0 * math.pi * beta * f0 * (math.pow(f1 / f0, tau / t1) - 1.0)
+    else:
+        angle = 2.0 * math.pi * (f0 * tau + 0.5 * (f1 - f0) / t1 * tau * tau)
+    return offset + amplitude * math.cos(angle + phase)
+
+
+@register("chirp")
+class Chirp(_Timed):
+    """A swept sine, y = offset + amplitude · cos(φ(τ) + phase), from f0 at τ = 0 to f1 at
+    τ = duration, linear or logarithmic in frequency (scipy.signal.chirp's φ; it sweeps on
+    after the duration)."""
+
+    class Params(BlockParams):
+        f0: float = Field(gt=0.0, description="frequency at τ = 0 [Hz]")
+        f1: float = Field(gt=0.0, description="frequency at τ = duration [Hz]")
+        duration: Duration = Field(gt=0.0, description="the sweep's duration [s]")
+        sweep: Literal["linear", "logarithmic"] = Field("linear", description="linear or "
+                                                        "logarithmic in frequency")
+        amplitude: float = Field(1.0, description="amplitude")
+        offset: float = Field(0.0, description="added constant")
+        phase: float = Field(0.0, description="phase [rad] (0: a cosine)")
+
+    y = Output((), doc="the swept sine")
+
+    def step(self, t):
+        p = self.p
+        self.y.value = chirp_value(p.f0, p.f1, p.duration, p.sweep == "logarithmic",
+                                   p.amplitude, p.offset, p.phase, self.tau_ns(t) * 1e-9)
+
+
+@kernel
+def pulse_value(period, width, delay, low, high, tau):
+    """high while (τ − delay) mod period < width (τ >= delay), else low; times in ns."""
+    if tau < delay:
+        return low
+    return high if (tau - delay) % period < width else low
+
+
+@register("pulse")
+class Pulse(_Timed):
+    """A pulse train (a square wave at duty 0.5): y = high for the first duty · period of
+    every period from `delay` on, else low; τ in integer ns (no drift over long runs)."""
+
+    class Params(BlockParams):
+        period: Period = Field(gt=0.0, description="period [s] (or a frequency, 2Hz)")
+        duty: float = Field(0.5, gt=0.0, lt=1.0, description="fraction of the period at high")
+        delay: Duration = Field(0.0, ge=0.0, description="time of the first rising edge [s]")
+        low: float = Field(0.0, description="value between pulses")
+        high: float = Field(1.0, description="value during a pulse")
+
+    y = Output((), doc="the pulse train")
+
+    def setup(self):
+        p = self.p
+        self._period = to_ns(p.period)
+        self._width = int(round(self._period * p.duty))
+        self._delay = to_ns(p.delay)
+        self.reset()
+
+    def step(self, t):
+        p = self.p
+        self.y.value = pulse_value(self._period, self._width, self._delay, p.low, p.high,
+                                   self.tau_ns(t))
+
+
+@register("clock")
+class Clock(_Timed):
+    """y = τ, the time since the first tick (or the last reset) [s]."""
+
+    y = Output((), doc="time since the first tick", unit="s")
+
+    def step(self, t):
+        self.y.value = self.tau_ns(t) * 1e-9
+
+
+# ---- noise ------------------------------------------------------------------------------
+
+BATCH = 1024
+"""Noise draws taken from the generator at once (a whole batch costs what ~3 single draws do)."""
+
+
+@register("noise")
+class Noise(Block):
+    """Gaussian noise, seeded: y_k = mean + σ z_k, z_k the standard normal draws of
+    numpy.random.default_rng(seed) in order. White: σ = `std`. Band-limited white noise of
+    power spectral density P (`power`, as Simulink's): σ = √(P / dt), flat up to the Nyquist
+    frequency of the domain. `shape` gives vector noise (independent elements). Reset
+    restarts the seed's sequence."""
+
+    class Params(BlockParams):
+        seed: int = Field(0, ge=0, description="the generator's seed (a run repeats with it)")
+        mean: float = Field(0.0, description="mean")
+        std: float | None = Field(None, ge=0.0, description="white: standard deviation")
+        power: float | None = Field(None, ge=0.0, description="band-limited: power spectral "
+                                    "density [unit²/Hz]; σ = √(power / dt)")
+        shape: int | None = Field(None, ge=1, description="vector noise of this many elements")
+
+        @model_validator(mode="after")
+        def _one_of(self):
+            if (self.std is None) == (self.power is None):
+                raise ValueError("give std (white) or power (band-limited), one of them")
+            return self
+
+    y = Output(lambda p: () if p.shape is None else (p.shape,), doc="the noise")
+
+    def setup(self):
+        p = self.p
+        self.sigma = p.std if p.std is not None else math.sqrt(p.power / self.dt)
+        self._shape = () if p.shape is None else (p.shape,)
+        if self._shape:
+            self._out = self.y.value
+        self.reset()
+
+    @action
+    def reset(self):
+        """The seed's sequence from its start."""
+        self._rng = np.random.default_rng(self.p.seed)
+        self._next = BATCH
+
+    def _draw(self):
+        if self._next == BATCH:
+            z = self._rng.standard_normal((BATCH, *self._shape))
+            self._batch = self.p.mean + self.sigma * z
+            self._values = self._batch.tolist() if not self._shape else self._batch
+            self._next = 0
+        value = self._values[self._next]
+        self._next += 1
+        return value
+
+    def step(self, t):
+        self.y.value = self._draw()
+
+    def step_array(self, t):
+        self._out[:] = self._draw()
+
+
+# ---- from_file --------------------------------------------------------------------------
+
+def read_csv(path: str) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """A CSV with a header `t,<name>,...` (t in seconds, non-decreasing): (names, times,
+    values: one row per time)."""
+    with open(path, newline="", encoding="utf-8") as handle:
+        rows = list(csv.reader(handle))
+    if not rows or not rows[0] or rows[0][0].strip() != "t":
+        raise ValueError(f"{path}: the first line must be a header 't,<name>,...'")
+    names = [name.strip() for name in rows[0][1:]]
+    if not names:
+        raise ValueError(f"{path}: the header names no signal after 't'")
+    body = [row for row in rows[1:] if row]
+    for number, row in enumerate(body, start=2):
+        if len(row) != len(names) + 1:
+            raise ValueError(f"{path}: line {number}: every row must have {len(names) + 1} "
+                             f"numbers, got {len(row)}")
+    try:
+        data = np.array([[float(v) for v in row] for row in body], dtype=float)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
+    if data.ndim != 2 or data.shape[0] == 0 or data.shape[1] != len(names) + 1:
+        raise ValueError(f"{path}: every row must have {len(names) + 1} numbers")
+    return names, data[:, 0], data[:, 1:]
+
+
+READERS: dict[str, Callable[[str], tuple[list[str], np.ndarray, np.ndarray]]] = {
+    ".csv": read_csv}
+"""File suffix → reader (path → names, times [s], values a row per time). The extension
+point for recordings: a reader of the recording format registers its suffix here."""
+
+_read_cache: dict = {}
+
+
+def read_signals(path: str):
+    """The file's (names, times, values) by its reader, read once per path and mtime."""
+    suffix = os.path.splitext(path)[1].lower()
+    reader = READERS.get(suffix)
+    if reader is None:
+        raise ValueError(f"{path}: no reader for '{suffix}' files (known: "
+                         f"{', '.join(sorted(READERS))})")
+    if not os.path.isfile(path):
+        raise ValueError(f"file not found: {path}")
+    key = (path, os.path.getmtime(path))
+    if key not in _read_cache:
+        names, times, values = reader(path)
+        if np.any(np.diff(times) < 0) or not np.all(np.isfinite(times)):
+            raise ValueError(f"{path}: the times must be finite and non-decreasing")
+        _read_cache[key] = names, times, values
+    return _read_cache[key]
+
+
+def _columns(p) -> list[int]:
+    names = read_signals(p.file)[0]
+    if p.columns is None:
+        return list(range(len(names)))
+    missing = [c for c in p.columns if c not in names]
+    if missing:
+        raise ValueError(f"{p.file} has no column {', '.join(map(repr, missing))} "
+                         f"(it has {', '.join(names)})")
+    return [names.index(c) for c in p.columns]
+
+
+@register("from_file")
+class FromFile(_Timed):
+    """A recorded signal replayed: y(τ) interpolated in the file's (t, values) rows, τ = time
+    since the first tick [s]; linear between rows or the previous row's value; before the
+    first and after the last row the end values. One column: a scalar, several: a vector.
+
+    Formats by suffix (`READERS`): CSV with a header `t,<name>,...` now; a relative path is
+    relative to the working directory (write `${file_dir}/data.csv` for the graph's folder).
+    """
+
+    class Params(BlockParams):
+        file: str = Field(description="the file (CSV with a header 't,<name>,...')")
+        columns: list[str] | None = Field(None, min_length=1, description="the columns to "
+                                          "play, in this order (omitted: all)")
+        interpolation: Literal["linear", "previous"] = Field("linear", description="between "
+                                                             "rows: linear or hold")
+        repeat: bool = Field(False, description="replay with the period of the file's span")
+
+    @classmethod
+    def ports(cls, params):
+        from ...block import PortSpec
+        n = len(_columns(params))
+        return [], [PortSpec("y", () if n == 1 else (n,), doc="the file's signals")]
+
+    def setup(self):
+        p = self.p
+        _, times, values = read_signals(p.file)
+        columns = _columns(p)
+        self._times = times.tolist()
+        self._table = values[:, columns].ravel().tolist()
+        self._n = len(columns)
+        self._span = times[-1] - times[0]
+        if p.repeat and self._span <= 0:
+            raise ValueError(f"{p.file}: repeat needs rows spanning a time")
+        self._mode = LINEAR if p.interpolation == "linear" else PREVIOUS
+        if self._n > 1:
+            self._out = self.y.value
+        self.reset()
+
+    def _time(self, t):
+        tau = self.tau_ns(t) * 1e-9
+        if self.p.repeat and tau > self._times[0]:
+            tau = self._times[0] + (tau - self._times[0]) % self._span
+        return tau
+
+    def step(self, t):
+        self.y.value = interp1(self._times, self._table, 1, 0, self._time(t), self._mode, CLIP)
+
+    def step_array(self, t):
+        tau, out = self._time(t), self._out
+        for i in range(self._n):
+            out[i] = interp1(self._times, self._table, self._n, i, tau, self._mode, CLIP)
