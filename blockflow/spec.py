@@ -96,6 +96,9 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
         else:
             mark = doc.mark(path)
             message = item["msg"]
+            column = getattr(item.get("ctx", {}).get("error"), "column", None)
+            if column is not None:           # an error inside a formula: at its character
+                mark = _inside(mark, _at(data, loc), column)
         key = (mark, where if item["type"] not in ("extra_forbidden", "missing") else message)
         if key in merged:
             if message not in merged[key][1]:
@@ -123,6 +126,19 @@ def _reference_note(raw) -> str:
         if match:
             return f" (the value of ${{{match.group(1)}}})"
     return ""
+
+
+def _inside(mark: Mark, written, column: int) -> Mark:
+    """The mark of character `column` (1-based) of the one-line string `written` at `mark`,
+    plain or quoted as the file has it (else `mark`: an escape, a folded or a substituted
+    value)."""
+    import linecache
+    line = linecache.getline(mark.path, mark.line)
+    start = mark.col - 1
+    quoted = int(line[start:start + 1] in ("'", '"'))
+    if not isinstance(written, str) or not line[start + quoted:].startswith(written[:column]):
+        return mark
+    return Mark(mark.path, mark.line, mark.col + quoted + column - 1)
 
 
 def _at(data, path: tuple):

@@ -65,7 +65,9 @@ CORE = {"constant", "step", "profile", "gain", "sum", "product", "mux", "demux",
         "transition",
         # tests/blocks/test_timestamps.py (the core modules)
         "transfer_function", "discrete_transfer_function", "state_space", "highpass", "pid",
-        "sine", "ramp", "chirp", "pulse", "clock", "noise", "from_file"}
+        "sine", "ramp", "chirp", "pulse", "clock", "noise", "from_file",
+        "dead_zone", "quantizer", "backlash", "relay", "lookup_table", "lookup_table_2d",
+        "zero_order_hold", "moving_average", "min", "max", "abs", "expression"}
 
 
 @pytest.mark.parametrize("type_name, params, values, sources", CASES,

@@ -50,11 +50,23 @@ CASES = [
     ("clock", {}, {}, None),
     ("noise", {"std": 1, "shape": 2}, {}, None),
     ("from_file", {"file": str(DATA / "two_signals.csv")}, {}, None),
+    ("dead_zone", {"lower": -1, "upper": 1}, {"u": [2.0, 0.0]}, ["u"]),
+    ("quantizer", {"interval": 0.5}, {"u": 1.2}, ["u"]),
+    ("backlash", {"width": 1}, {"u": 2.0}, ["u"]),
+    ("relay", {"on": 1, "off": 0}, {"u": 2.0}, ["u"]),
+    ("lookup_table", {"breakpoints": [0, 1], "values": [0, 2]}, {"u": 0.5}, ["u"]),
+    ("lookup_table_2d", {"rows": [0, 1], "columns": [0, 1], "table": [[0, 1], [1, 2]]},
+     {"u": 0.5, "v": 0.5}, ["u", "v"]),
+    ("moving_average", {"window": 3}, {"u": [1.0, 2.0]}, ["u"]),
+    ("min", {"n": 3}, {"u0": 1, "u1": 2, "u2": 3}, ["u0", "u1", "u2"]),
+    ("max", {}, {"u0": [1, 2], "u1": [3, 0]}, ["u0", "u1"]),
+    ("abs", {}, {"u": -1.0}, ["u"]),
+    ("expression", {"formula": "a * b + c"}, {"a": 1, "b": 2, "c": 3}, ["a", "b", "c"]),
     ("pid", {"kp": 1, "ki": 1}, {"ref": 1.0, "actual": 0.5, "track": 0.0, "enable": 1.0},
      ["ref", "actual", "track", "enable"]),
 ]
 
-OWN_MODULES = {"sources", "math", "routing", "dynamics", "linear", "pid"}
+OWN_MODULES = {"sources", "math", "routing", "dynamics", "linear", "pid", "nonlinear"}
 
 
 def stamp_inputs(inputs, offset):
@@ -88,7 +100,20 @@ def test_output_timestamp_rule(type_name, params, values, sources):
         assert output.timestamp == max(stamps[name] for name in sources), output.name
 
 
+def test_zero_order_hold_keeps_the_held_samples_stamp():
+    """Covered here rather than by the rule above: its output is the held sample (stamp
+    'self'), taken on the first tick and every `period` after."""
+    block, inputs = make("zero_order_hold", {"period": "2ms"}, u=1.0)
+    inputs["u"].timestamp = 7 * MS
+    block.step(T)
+    inputs["u"].timestamp = 9 * MS
+    block.step(T + MS)
+    assert block.y.timestamp == 7 * MS
+    block.step(T + 2 * MS)
+    assert block.y.timestamp == 9 * MS
+
+
 def test_every_core_block_is_covered():
     own = {name for name, cls in registry.all_types().items()
            if cls.__module__.rsplit(".", 1)[-1] in OWN_MODULES}
-    assert own == {case[0] for case in CASES}
+    assert own == {case[0] for case in CASES} | {"zero_order_hold"}
