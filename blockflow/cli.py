@@ -215,7 +215,8 @@ def cmd_blocks(args) -> int:
     if not args.type:
         width = max(len(name) for name in [*types, SUBSYSTEM])
         columns = max(60, min(shutil.get_terminal_size((100, 24)).columns, 120))
-        wrap = textwrap.TextWrapper(width=columns, initial_indent="", subsequent_indent=" " * (width + 4))
+        wrap = textwrap.TextWrapper(width=columns, initial_indent="", subsequent_indent=" " * (width + 4),
+                                    break_on_hyphens=False)
 
         def entry(name, text):
             return wrap.fill(f"  {name:<{width}}  {text}")

@@ -359,6 +359,9 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
     problems.items.extend(found)
     if spec is None:
         return None
+    if spec.imports:
+        from .imports import import_blocks
+        problems.items.extend(import_blocks(spec.imports, path, doc))
     if parent is not None:
         for key in ("domains", "safety", "record"):
             if getattr(spec, key):

@@ -55,6 +55,9 @@ class GraphSpec(Strict):
     params: dict[str, Any] = Field(default_factory=dict)
     domains: dict[str, DomainSpec] = Field(default_factory=dict)
     safety: str | None = None
+    imports: list[str] = Field(default_factory=list,
+                               description="Python modules or files (relative to this file) "
+                               "whose @register blocks the graph uses")
     run: RunSpec = Field(default_factory=RunSpec)
     record: list[str] = Field(default_factory=list,
                               description="signals 'block.port' recorded every tick")

@@ -1,0 +1,2 @@
+"""Defines no block."""
+VALUE = 1
