@@ -212,6 +212,11 @@ def cmd_blocks(args) -> int:
     from .load import SUBSYSTEM
 
     types = registry.all_types()
+    if getattr(args, "markdown", False):
+        from .blockdoc import markdown
+        library = {n: c for n, c in types.items() if c.__module__.startswith("blockflow.")}
+        print(markdown(library, FIELDS), end="")
+        return EXIT_OK
     if not args.type:
         width = max(len(name) for name in [*types, SUBSYSTEM])
         columns = max(60, min(shutil.get_terminal_size((100, 24)).columns, 120))
@@ -377,6 +382,8 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("blocks", help="list the block library or describe one block",
                        description="List block types, or show one type's ports and params.")
     p.add_argument("type", nargs="?", metavar="TYPE")
+    p.add_argument("--markdown", action="store_true",
+                   help="the library's reference as Markdown (docs/blocks.md)")
     p.set_defaults(func=cmd_blocks)
 
     p = sub.add_parser("safety", help="print a safety levels file as a table or a graph",

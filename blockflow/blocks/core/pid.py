@@ -75,12 +75,22 @@ def pid_step(k, s, r, y, track, enable):
 
 @register("pid")
 class PID(Block):
-    """u = clamp(kp (b r − y) + ki ∫e + kd d/dt (c r − y) / (1 + T_f s)), e = r − y, in the
-    parallel or the ideal form, with anti-windup, tracking and bumpless transfer (module doc
-    of blockflow.blocks.core.pid for the difference equations).
+    """u = clamp(kp (b r − y) + ki ∫e + kd s/(1 + T_f s) (c r − y)), e = r − y, in the
+    parallel form kp + ki/s + kd s/(1 + T_f s) or the ideal kp (1 + 1/(ti s) + td s/(1 + T_f s)).
 
-    The action `reset` (a safety entry action) sets the integral back to `initial` and forgets
-    the derivative's last sample.
+    Per tick (Åström & Hägglund, Advanced PID Control, 13.6), with w = c r − y (c = 1:
+    derivative on the error, 0: on the measurement):
+
+        P_k = kp (b r_k − y_k)
+        D_k = (T_f D_{k−1} + kd (w_k − w_{k−1})) / (T_f + dt),   D_0 = 0
+        v_k = P_k + I_k + D_k,   u_k = clamp(v_k, lower, upper)
+        I_{k+1} = I_k + ki dt e_k   (+ dt/T_t (u_k − v_k) for back_calculation)
+
+    `clamping` skips the integration while v is beyond a limit and ki e drives it further.
+    The filter: T_f = `tf`, or T_d / N (`n`, T_d = kd / kp), else 0. While `enable` is 0,
+    u_k = clamp(track_k) and I_{k+1} = u_k − P_k − D_k: enabling again continues from the
+    tracked output without a jump (bumpless). The action `reset` (a safety entry action)
+    sets the integral back to `initial` and forgets the derivative's last sample.
     """
 
     class Params(BlockParams):
