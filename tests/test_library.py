@@ -17,7 +17,12 @@ def test_the_library_is_complete():
                 "odometry", "joint_controller", "motor_model", "voltage_to_pwm", "encoder",
                 "homing", "offset", "robot_plant",
                 "pendulum_plant", "hall_sensor_sim", "hall_calibration", "pendulum_control",
-                "trajectory"}
+                "trajectory",
+                # issue 15: the blocks a control engineer reaches for first
+                "transfer_function", "discrete_transfer_function", "state_space", "highpass",
+                "pid", "sine", "ramp", "chirp", "pulse", "noise", "clock", "from_file",
+                "dead_zone", "quantizer", "backlash", "relay", "lookup_table", "lookup_table_2d",
+                "zero_order_hold", "moving_average", "min", "max", "abs", "expression"}
     assert expected <= set(LIBRARY), sorted(expected - set(LIBRARY))
 
 
