@@ -6,6 +6,7 @@ import os
 import select
 import subprocess
 import sys
+import termios
 import time
 import tty
 from pathlib import Path
@@ -324,12 +325,26 @@ def read_replies(fd, n, timeout=3.0) -> bytes:
     return buf
 
 
+def set_rate(fd, rate):
+    """Set the pty's bit rate as a serial client does (termios, both directions)."""
+    attrs = termios.tcgetattr(fd)
+    attrs[4] = attrs[5] = getattr(termios, f"B{rate}")
+    termios.tcsetattr(fd, termios.TCSANOW, attrs)
+
+
+def open_pty(path, rate=19200):
+    """The client's end of the emulator's pty, raw, at `rate` (the unit's power-on 19200)."""
+    fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
+    tty.setraw(fd)
+    set_rate(fd, rate)
+    return fd
+
+
 @pytest.mark.wall
 def test_over_a_pty_several_commands_in_one_write_and_crlf():
     emu = UrgEmulator(serial="H0706400")
     path = emu.serve_pty()
-    fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
-    tty.setraw(fd)
+    fd = open_pty(path)
     try:
         os.write(fd, b"\nVV\r\nPP\rBM;x\n")          # bare LF, CRLF, CR, LF in one write
         got = read_replies(fd, 3)
@@ -356,8 +371,7 @@ def test_main_help_and_cli_process():
     try:
         path = proc.stdout.readline().strip()
         assert path.startswith("/dev/")
-        fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
-        tty.setraw(fd)
+        fd = open_pty(path)
         os.write(fd, b"PP\n")
         assert read_replies(fd, 1) == REAL[b"PP"]
         os.close(fd)

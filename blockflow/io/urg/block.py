@@ -14,6 +14,7 @@ from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, Output
 from ...registry import register
+from ...units import Duration
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +76,8 @@ class LaserScannerParams(ScanParams):
     port: str = Field("/dev/ttyPSC1", description="the scanner: a serial device or pty, or "
                       "'host:port' (TCP)")
     baudrate: int = Field(115200, description="serial bit rate to switch to with SS")
+    max_age: Duration = Field(0.5, gt=0, description="the oldest scan that is still fresh "
+                              "(output `fresh`; 115200 baud: a full MD scan every 200 ms)")
 
 
 @register("laser_scanner")
@@ -86,15 +89,28 @@ class LaserScanner(ScanBlock):
     clock; the scan was measured earlier (transmission takes ~150-185 ms), which
     `transition_laser_data` accounts for with its `scan_latency`. Nothing raises into the
     tick: a lost or corrupt scan is counted by the driver (summary) and the last one stays.
+
+    `age` says how old the newest scan is (s since its last byte came; since `start` before
+    the first) and `fresh` is 1 while that is at most `max_age`, else 0: a safety levels
+    file checks it as an input, so that a scanner silent for longer raises its event::
+
+        inputs:  {laser_fresh: {source: laser.fresh}}      # true: value > 0.5
+        levels:  {Drive_joystick: {inputs: {laser_fresh: {check: true, event: Laser_silent}}}}
     """
 
     Params = LaserScannerParams
+    age = Output(doc="time since the newest scan arrived (since start before the first)",
+                 unit="s", stamp="clock")
+    fresh = Output(doc="1 while age <= max_age, else 0 (a safety input: scanner silent)",
+                   stamp="clock")
 
     def setup(self):
         if self.p.port.strip().startswith("emulator:"):
             raise ValueError(f"port {self.p.port!r}: the emulated scanner is its own block: "
                              "type: laser_scanner_sim, params: {world: <world file>}")
         super().setup()
+        self.age.value = 0.0
+        self.fresh.value = 0.0
         self._driver = None
         self._last_seq = -1
 
@@ -106,11 +122,17 @@ class LaserScanner(ScanBlock):
 
     def step(self, t):
         driver = self._driver
-        scan = driver.latest() if driver is not None else None
+        if driver is None:
+            return
+        scan = driver.latest(None)
+        now_ns = round(driver.clock.now() * 1e9)
+        since = round(driver.started_at * 1e9) if scan is None else scan.host_time_ns
+        age = max(now_ns - since, 0)
         if scan is not None and scan.seq != self._last_seq:
             self._last_seq = scan.seq
-            age = round(driver.clock.now() * 1e9) - scan.host_time_ns
-            self.deliver(scan, t - max(age, 0))
+            self.deliver(scan, t - age)
+        self.age.value = age * 1e-9
+        self.fresh.value = 1.0 if age * 1e-9 <= self.p.max_age else 0.0
 
     def close(self):
         if self._driver is not None:

@@ -5,8 +5,13 @@
 
 `ScipClient.request` sends a command and returns the reply whose echo matches it; other
 replies that arrive meanwhile (leftover MD scans, stale data) are discarded and counted.
-Errors raise ScipError subclasses: ScipTimeout, Disconnected, ChecksumError, FrameError,
-StatusError. Timeouts run on the injected clock (`clock.WALL_CLOCK` by default).
+The framer resynchronises on the echo of the command awaited (and of a running MD/MS
+stream), so a truncated or garbled reply never takes the next one with it. A scan is data
+only if it has exactly the values asked for, each a distance DMIN..DMAX of the PP reply or
+an error code (`scip.check_scan_values`). Errors raise ScipError subclasses: ScipTimeout,
+Disconnected, ChecksumError, FrameError (TruncatedError), InvalidScan (WrongLengthError,
+OutOfRangeError), StatusError. Timeouts run on the injected clock (`clock.WALL_CLOCK` by
+default).
 """
 
 from __future__ import annotations
@@ -19,9 +24,9 @@ from dataclasses import dataclass
 from .clock import WALL_CLOCK
 from .scan import Scan, make_scan
 from .scip import (URG04LX_PARAMETERS, ChecksumError, FrameError, Framer, Reply, ScipError,
-                   StatusError, TruncatedError, check_line, decode, format_command,
-                   parse_keyvalues, parse_scan_payload, reply_from_lines, scan_message_bytes,
-                   scan_params, scan_value_count)
+                   StatusError, check_line, check_scan_values, decode, echo_pattern,
+                   format_command, parse_keyvalues, parse_scan_payload, reply_from_lines,
+                   scan_message_bytes, scan_params, scan_value_count, stream_echo_pattern)
 from .transport import FALLBACK_BAUDRATES, Disconnected
 
 log = logging.getLogger(__name__)
@@ -45,6 +50,14 @@ class DriverStats:
     checksum_errors: int = 0
     malformed: int = 0
     truncated: int = 0
+    incomplete: int = 0
+    """Replies that never ended (a request's timeout dropped what had come of them)."""
+    wrong_length: int = 0
+    """Scans with more or fewer values than asked for (`scip.WrongLengthError`)."""
+    out_of_range: int = 0
+    """Scans with a value outside DMIN..DMAX that is no error code (`scip.OutOfRangeError`)."""
+    resyncs: int = 0
+    """Times the framer found an echo before the previous reply's end (`scip.Framer`)."""
     status_errors: int = 0
     discarded: int = 0
     repeats: int = 0
@@ -56,8 +69,10 @@ class DriverStats:
 
     @property
     def dropped(self) -> int:
-        """Replies dropped as corrupt (bad checksum, malformed or truncated)."""
-        return self.checksum_errors + self.malformed + self.truncated
+        """Replies dropped as corrupt: bad checksum, malformed, truncated, never ended, or
+        scans of the wrong length or with values out of range."""
+        return (self.checksum_errors + self.malformed + self.truncated + self.incomplete
+                + self.wrong_length + self.out_of_range)
 
 
 # ------------------------------------------------------------------ synchronous client
@@ -78,7 +93,10 @@ class ScipClient:
         self.framer = Framer()
         self._pending: deque[Reply] = deque()
         self.parameters_info: dict[str, str] = dict(URG04LX_PARAMETERS)
+        self.limits = self._limits()
+        """(DMIN, DMAX) in mm: the distances the device measures (its PP reply)."""
         self._stream: tuple[bytes, int, int, int, int] | None = None
+        self._stream_echo: tuple[bytes, ...] = ()
 
     # -------------------------------------------------------------- plumbing
     def send(self, line: bytes) -> None:
@@ -94,7 +112,7 @@ class ScipClient:
                 now = round(self.clock.now() * 1e9)
                 st, f = self.stats, self.framer
                 st.bytes_received += len(data)
-                before = (f.replies, f.split_replies, f.multi_reply_reads)
+                before = (f.replies, f.split_replies, f.multi_reply_reads, f.resyncs)
                 for lines in f.feed(data):
                     try:
                         self._pending.append(reply_from_lines(lines, now))
@@ -104,6 +122,7 @@ class ScipClient:
                 st.replies += f.replies - before[0]
                 st.split_replies += f.split_replies - before[1]
                 st.multi_reply_reads += f.multi_reply_reads - before[2]
+                st.resyncs += f.resyncs - before[3]
                 continue
             if self.clock.now() >= deadline:
                 return None
@@ -113,11 +132,15 @@ class ScipClient:
         """Send `name+params[;tag]` and return its reply (status verified, in `ok` unless None)."""
         line = format_command(name, params, tag)
         echo = line[:-1]
+        self.framer.await_echoes(echo_pattern(echo), *self._stream_echo)
         self.send(line)
         deadline = self.clock.now() + (self.reply_timeout if timeout is None else timeout)
         while True:
             reply = self.next_reply(deadline)
             if reply is None:
+                if self.framer.pending:     # a reply that never ended: not the next one's
+                    self.stats.incomplete += 1
+                    self.framer.reset()
                 raise ScipTimeout(f"no reply to {echo.decode()!r}")
             if reply.echo != echo:
                 self.stats.discarded += 1
@@ -137,7 +160,7 @@ class ScipClient:
         means SCIP 1.1, '0E' means time-adjust mode. Then SS<baudrate> on a serial line.
         """
         self.send(b"\n")
-        self._stream = None
+        self._stream, self._stream_echo = None, ()
         reply = self.request("QT", ok=None)
         status = reply.check_status()
         found = "scip2"
@@ -167,7 +190,18 @@ class ScipClient:
     def parameters(self) -> dict[str, str]:
         info = parse_keyvalues(self.request("PP").payload)
         self.parameters_info.update(info)
+        self.limits = self._limits()
         return info
+
+    def _limits(self) -> tuple[int, int]:
+        """(DMIN, DMAX) of the PP reply; the URG-04LX's if it gave none that are numbers."""
+        try:
+            dmin, dmax = int(self.parameters_info["DMIN"]), int(self.parameters_info["DMAX"])
+        except (KeyError, ValueError):
+            dmin, dmax = 0, 0
+        if not 0 < dmin <= dmax:
+            dmin, dmax = int(URG04LX_PARAMETERS["DMIN"]), int(URG04LX_PARAMETERS["DMAX"])
+        return dmin, dmax
 
     def status_info(self) -> dict[str, str]:
         return parse_keyvalues(self.request("II").payload)
@@ -178,12 +212,12 @@ class ScipClient:
 
     def laser_off(self) -> str:
         """QT: laser off, MD/MS stopped."""
-        self._stream = None
+        self._stream, self._stream_echo = None, ()
         return self.request("QT").status
 
     def reset(self) -> str:
         """RS: laser off, motor speed, bit rate and timer back to defaults."""
-        self._stream = None
+        self._stream, self._stream_echo = None, ()
         return self.request("RS").status
 
     def set_motor_speed(self, level: int) -> str:
@@ -192,7 +226,7 @@ class ScipClient:
 
     def device_time(self) -> int:
         """The device timer in ms, via TM0 / TM1 / TM2 (the laser goes off)."""
-        self._stream = None
+        self._stream, self._stream_echo = None, ()
         self.request("TM", "0", ok=("00", "02"))
         try:
             reply = self.request("TM", "1")
@@ -211,9 +245,7 @@ class ScipClient:
     def _to_scan(self, reply: Reply, nchars: int, start: int, end: int, cluster: int,
                  seq: int) -> Scan:
         ts, raw = parse_scan_payload(reply.payload, nchars)
-        n = scan_value_count(start, end, cluster)
-        if len(raw) not in (n, (end - start + 1) // max(cluster, 1)):
-            raise TruncatedError(f"scan has {len(raw)} values, expected {n}")
+        check_scan_values(raw, scan_value_count(start, end, cluster), *self.limits)
         front, resolution = self._front()
         return make_scan(raw, start=start, end=end, cluster=cluster,
                          host_time_ns=reply.host_time_ns, device_time_ms=ts, front=front,
@@ -233,8 +265,11 @@ class ScipClient:
         """MD (3-char) or MS (2-char): scans until QT (count 0) or `count` scans."""
         name = {3: "MD", 2: "MS"}[encoding]
         params = scan_params(start, end, cluster) + f"{int(interval):01d}{int(count):02d}"
+        self._stream_echo = ()
         self.request(name, params)
         self._stream = ((name + params[:11]).encode(), start, end, max(cluster, 1), encoding)
+        self._stream_echo = (stream_echo_pattern((name + params).encode()),)
+        self.framer.await_echoes(*self._stream_echo)
 
     def read_scan(self, deadline: float, seq: int = 0) -> Scan | None:
         """The next MD/MS scan of the running stream, or None at `deadline`.

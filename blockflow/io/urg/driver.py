@@ -3,12 +3,16 @@
     drv = UrgDriver("/dev/ttyACM0")           # or a pty path, or "192.168.0.10:10940"
     drv.start()                               # background thread: connect, handshake, scan
     scan = drv.latest()                       # newest complete Scan, or None
+    drv.age()                                 # its age in s (None before the first)
+    drv.latest(max_age=0.5)                   # None when the newest is older than 0.5 s
     drv.stats                                 # counters (checksum errors, timeouts, …)
     drv.close()
 
 `UrgDriver` never raises into the caller once started: a bad checksum, a truncated or
-malformed reply, a silent device or a lost connection is logged and counted, the reply is
-dropped, and on a timeout or disconnect the connection is re-established. Underneath it is
+malformed reply, a scan of the wrong length or with values the device cannot measure, a
+silent device or a lost connection is logged and counted (per cause, `client.DriverStats`),
+the reply is dropped, and on a timeout or disconnect the connection is re-established.
+Meanwhile the last scan stays, and `age()` says how old it is. Underneath it is
 the synchronous `client.ScipClient`; its timeouts and the reconnect back-off run on the
 injected clock (a simulated one in tests: `blockflow.sim.urg.clock.SimClock`).
 """
@@ -24,7 +28,7 @@ from collections.abc import Callable
 from .clock import WALL_CLOCK
 from .client import DriverStats, ScipClient, ScipTimeout, connect
 from .scan import Scan
-from .scip import ChecksumError, FrameError, ScipError, StatusError, TruncatedError
+from .scip import ChecksumError, FrameError, InvalidScan, ScipError, StatusError, TruncatedError
 from .transport import DEFAULT_BAUDRATE, Disconnected, open_transport
 
 log = logging.getLogger(__name__)
@@ -44,7 +48,7 @@ class UrgDriver:
     clock: `now()` in s and `sleep(s, until)` (default WALL_CLOCK): Scan.host_time_ns, the
     timeouts and the back-off. open_line(baudrate): how the line is opened (default:
     `transport.open_transport(port_spec, baudrate)`; the emulator's `open_link` for a line
-    in memory).
+    in memory). max_age: the default of `latest(max_age=...)` (None: any age).
     """
 
     def __init__(self, port_spec: str, start: int = 44, end: int = 725, cluster: int = 1,
@@ -52,7 +56,7 @@ class UrgDriver:
                  period: float = 0.0, baudrate: int = DEFAULT_BAUDRATE,
                  timeout: float | None = None, reply_timeout: float = 1.0,
                  clock=WALL_CLOCK, open_line: Callable[[int], object] | None = None,
-                 on_scan: Callable[[Scan], None] | None = None):
+                 on_scan: Callable[[Scan], None] | None = None, max_age: float | None = None):
         if encoding not in (2, 3):
             raise ValueError(f"encoding must be 2 or 3 characters, got {encoding}")
         if mode not in ("continuous", "single"):
@@ -76,6 +80,9 @@ class UrgDriver:
         self.clock = clock
         self.open_line = open_line or (lambda rate: open_transport(port_spec, rate))
         self.on_scan = on_scan
+        self.max_age = max_age
+        self.started_at: float | None = None
+        """Clock time of `start()` (s)."""
         self.info: dict[str, dict[str, str]] = {}
         self._stats = DriverStats()
         self._latest: Scan | None = None
@@ -90,14 +97,29 @@ class UrgDriver:
     # -------------------------------------------------------------- consumer side
     def start(self) -> "UrgDriver":
         if self._thread is None:
+            self.started_at = self.clock.now()
             self._thread = threading.Thread(target=self._run, name=f"urg-{self.port_spec}",
                                             daemon=True)
             self._thread.start()
         return self
 
-    def latest(self) -> Scan | None:
-        """The newest complete scan (an immutable object), or None before the first."""
-        return self._latest
+    def latest(self, max_age: float | None = ...) -> Scan | None:
+        """The newest complete scan (an immutable object), or None before the first or when
+        it is older than max_age s (default: the driver's `max_age`; None: any age)."""
+        scan = self._latest
+        limit = self.max_age if max_age is ... else max_age
+        if scan is not None and limit is not None and self._age(scan) > limit:
+            return None
+        return scan
+
+    def age(self) -> float | None:
+        """Seconds on the driver's clock since the newest scan's last byte arrived (None
+        before the first): it grows while the device is silent or the line is down."""
+        scan = self._latest
+        return None if scan is None else self._age(scan)
+
+    def _age(self, scan: Scan) -> float:
+        return max(self.clock.now() - scan.host_time_ns * 1e-9, 0.0)
 
     def wait_for_scan(self, timeout: float = 2.0, newer_than: int = 0) -> Scan | None:
         """Block until a scan with seq > newer_than exists (or `timeout` s on the wall clock:
@@ -218,7 +240,7 @@ class UrgDriver:
                     scan = client.read_scan(self.clock.now() + 0.1, self._seq + 1)
                 else:
                     scan = client.get_scan(self.start_step, self.end_step, self.cluster,
-                                           self.encoding, timeout=timeout, seq=self._seq + 1)
+                                           self.encoding, seq=self._seq + 1)
             except ChecksumError as exc:
                 st.checksum_errors += 1
                 self._note(f"dropped scan: {exc}")
@@ -230,6 +252,15 @@ class UrgDriver:
             except FrameError as exc:
                 st.malformed += 1
                 self._note(f"dropped scan: {exc}")
+                scan = None
+            except InvalidScan as exc:   # counted by cause: wrong_length, out_of_range
+                setattr(st, exc.cause, getattr(st, exc.cause) + 1)
+                self._note(f"dropped scan: {exc}")
+                scan = None
+            except ScipTimeout as exc:
+                if self.mode != "single":
+                    raise
+                self._note(f"no reply to GD: {exc}")   # reconnect only after `timeout`
                 scan = None
             except StatusError as exc:
                 self._note(str(exc))

@@ -57,6 +57,25 @@ class TruncatedError(FrameError):
     """A reply lacks bytes: a short data block or fewer values than requested."""
 
 
+class InvalidScan(ScipError):
+    """A scan that framed and summed correctly but cannot be what the device measured; its
+    `cause` names the driver's counter (`client.DriverStats`)."""
+
+    cause = "invalid"
+
+
+class WrongLengthError(InvalidScan):
+    """A scan with more or fewer values than were asked for."""
+
+    cause = "wrong_length"
+
+
+class OutOfRangeError(InvalidScan):
+    """A scan with a value that is neither a distance the device measures nor an error code."""
+
+    cause = "out_of_range"
+
+
 class StatusError(ScipError):
     """The device answered a command with an error status."""
 
@@ -319,6 +338,22 @@ def parse_keyvalues(lines: list[bytes]) -> dict[str, str]:
     return info
 
 
+def check_scan_values(values: np.ndarray, count: int, dmin: int, dmax: int) -> np.ndarray:
+    """`values` if they are a scan as asked: exactly `count` values, each a distance
+    dmin..dmax mm (the PP reply's DMIN, DMAX) or an error code 0..19 [S-12]; else
+    WrongLengthError or OutOfRangeError. The 6-bit line sums miss swapped characters and
+    lines; most such swaps give a value outside the device's range, which this catches."""
+    if len(values) != count:
+        raise WrongLengthError(f"scan has {len(values)} values, expected {count}")
+    if len(values) and (values.max() > dmax or dmin > ERROR_CODE_LIMIT):
+        bad = np.flatnonzero((values > dmax) | ((values >= ERROR_CODE_LIMIT) & (values < dmin)))
+        if len(bad):
+            raise OutOfRangeError(f"{len(bad)} value(s) outside {dmin}..{dmax} mm and not an "
+                                  f"error code (0..{ERROR_CODE_LIMIT - 1}): "
+                                  f"{int(values[bad[0]])} at index {int(bad[0])}")
+    return values
+
+
 def parse_scan_payload(payload: list[bytes], nchars: int) -> tuple[int, np.ndarray]:
     """(device timestamp in ms, decoded values) of a GD/GS/MD/MS reply's payload."""
     if not payload:
@@ -333,39 +368,84 @@ def parse_scan_payload(payload: list[bytes], nchars: int) -> tuple[int, np.ndarr
 
 # ---------------------------------------------------------------- framing
 
+def echo_pattern(echo: bytes) -> bytes:
+    """The regular expression of the echo of command line `echo` (without its LF)."""
+    return re.escape(echo)
+
+
+def stream_echo_pattern(echo: bytes) -> bytes:
+    """The echo of every message of the MD/MS stream started by `echo`: its 2 characters
+    after the 13th count the scans left [S-11], the rest (and the `;tag`) stay."""
+    body, sep, tag = echo.partition(b";")
+    return re.escape(body[:13]) + rb"[0-9]{2}" + (re.escape(b";" + tag) if sep else b"")
+
+
+def is_status_line(line: bytes) -> bool:
+    """A reply's second line: 2 characters and their sum, or SCIP 1.1's single character."""
+    return len(line) == 1 or (len(line) == 3 and line[2] == checksum(line[:2]))
+
+
 class Framer:
     """Cut a byte stream into replies: lines up to an empty line (LF LF).
 
-    Feed it whatever each read returned; it returns the complete replies, as lists of lines
-    without their LF. A reply may span many reads and a read may hold many replies; a
-    corrupted reply never swallows the next one, since framing restarts at every empty line.
-    Counters: `replies`, `split_replies` (replies that took more than one read),
-    `multi_reply_reads` (reads that completed more than one reply), `overflows`.
+    Feed it whatever each read returned; it returns the replies, as lists of lines without
+    their LF. A reply may span many reads and a read may hold many replies. A bad reply
+    never swallows the next one: framing restarts at every empty line, and at the echo of
+    every command the caller awaits (`await_echoes`): a line that is, or ends in, such an
+    echo and is followed by a status line starts a new reply even when the previous reply
+    lost its end (truncated, or garbage in place of its LF LF). What came before it is
+    returned as a reply of its own, which then fails to decode (counted by the caller).
+    Counters: `replies` (ended by an empty line), `resyncs` (cut at an echo),
+    `split_replies` (took more than one read), `multi_reply_reads`, `overflows`.
     """
 
     MAX_LINE = 4096
     MAX_LINES = 256
+    KEEP = 64
+    """Bytes of an overlong partial line kept (an echo may begin in them)."""
 
     def __init__(self):
         self._buf = bytearray()
         self._lines: list[bytes] = []
         self._feeds = 0
         self._start: int | None = None
+        self._echo = None                 # compiled: an awaited echo at a line's end
+        self._names: tuple[bytes, ...] = ()
+        self._cut: tuple[int, int] | None = None   # (line, offset) of an echo just seen
         self.replies = 0
+        self.resyncs = 0
         self.split_replies = 0
         self.multi_reply_reads = 0
         self.overflows = 0
 
+    def await_echoes(self, *patterns: bytes) -> None:
+        """Resynchronise on these echoes (`echo_pattern`, `stream_echo_pattern`) from now on,
+        in place of those awaited before."""
+        if not patterns:
+            self._echo, self._names = None, ()
+            return
+        self._echo = re.compile(rb"(?:" + rb"|".join(patterns) + rb")\Z")
+        self._names = tuple({p[:2] for p in patterns})   # command names: never escaped
+
     def reset(self) -> None:
-        """Drop any partial reply (after a reconnect)."""
+        """Drop any partial reply (after a reconnect or a timeout)."""
         self._buf.clear()
         self._lines = []
         self._start = None
+        self._cut = None
 
     @property
     def pending(self) -> int:
         """Bytes of an incomplete reply held."""
         return len(self._buf) + sum(len(x) + 1 for x in self._lines)
+
+    def _echo_at(self, line: bytes) -> int:
+        """Where an awaited echo that ends `line` begins; -1 if none does."""
+        for name in self._names:
+            if name in line:
+                m = self._echo.search(line)
+                return m.start() if m else -1
+        return -1
 
     def feed(self, data: bytes) -> list[list[bytes]]:
         self._feeds += 1
@@ -382,25 +462,40 @@ class Framer:
             del buf[:cut]
         else:
             pieces = ()
+        lines = self._lines
         for line in pieces:
-            if line:
-                self._lines.append(line)
-                if len(self._lines) > self.MAX_LINES:
-                    self.overflows += 1
-                    self._lines = []
+            if not line:
+                self._cut = None
+                if lines:
+                    out.append(lines)
+                    self._lines = lines = []
+                    self.replies += 1
+                    if self._start != self._feeds:
+                        self.split_replies += 1
+                    self._start = self._feeds
                 continue
-            if self._lines:
-                out.append(self._lines)
-                self._lines = []
-                self.replies += 1
-                if self._start != self._feeds:
-                    self.split_replies += 1
-                self._start = self._feeds
+            if self._cut is not None:
+                i, at = self._cut
+                self._cut = None
+                if is_status_line(line):     # an echo and its status: a reply begins there
+                    broken = lines[:i] + ([lines[i][:at]] if at else [])
+                    out.append(broken)
+                    self.resyncs += 1
+                    self._lines = lines = [lines[i][at:]]
+            if self._names:
+                at = self._echo_at(line)
+                if at > 0 or (at == 0 and lines):
+                    self._cut = (len(lines), at)
+            lines.append(line)
+            if len(lines) > self.MAX_LINES:
+                self.overflows += 1
+                self._lines = lines = []
+                self._cut = None
         if not self._lines and not self._buf:
             self._start = None
         if len(self._buf) > self.MAX_LINE:
             self.overflows += 1
-            self._buf.clear()
+            del self._buf[:-self.KEEP]
         if len(out) > 1:
             self.multi_reply_reads += 1
         return out

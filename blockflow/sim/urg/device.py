@@ -23,6 +23,9 @@ Choices where no source says what a real unit does (see SCIP2.md):
   115200 baud): a scan that falls due while the previous one is still being sent is skipped
   and does not count towards the remaining scans.
 - CR changes no timing; the emulated motor always turns at 600 rpm.
+- A scan is measured once: every request for it (GD again before the next scan is complete,
+  or GD during MD) gets the same values, as a real unit returns the same data for the same
+  timestamp; the last `SCANS_KEPT` scans are kept.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import heapq
 import itertools
 import math
 import threading
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -55,6 +59,9 @@ NOISE_CODES = (0, 7, 10)
 BAUDRATES_SUPPORTED = (19200, 57600, 115200)
 BAUDRATES_KNOWN = (19200, 38400, 57600, 115200, 250000, 500000, 750000)
 """SS accepts these 6-digit rates [S-16]; 38400 and above 115200 are not URG-04LX rates (04)."""
+
+SCANS_KEPT = 8
+"""Measured scans kept for repeated requests (a GD is answered from the latest complete one)."""
 
 PARAM_LENGTHS = {"VV": 0, "PP": 0, "II": 0, "BM": 0, "QT": 0, "RS": 0, "SCIP2.0": 0,
                  "CR": 2, "TM": 1, "SS": 6, "GD": 10, "GS": 10, "MD": 13, "MS": 13}
@@ -86,6 +93,8 @@ class Faults:
     truncate_every: int = 0
     silent_until: float = 0.0
     """Clock time (s) until which the device neither reads nor sends (a hung unit)."""
+    mutate: Callable[[bytes], bytes] | None = None
+    """Applied to every scan reply's bytes as sent (tests: garbled bytes on the wire)."""
 
 
 @dataclass
@@ -133,6 +142,7 @@ class UrgDevice:
         self._seq = itertools.count()
         self._cmd_due = 0.0
         self._scan_replies = 0
+        self._scans: OrderedDict[int, np.ndarray] = OrderedDict()   # scan index -> raw
         self.commands = 0
         self.scans_sent = 0
         self.scans_skipped = 0
@@ -381,17 +391,27 @@ class UrgDevice:
                               self._next_scan(self._cmd_due))
 
     # -------------------------------------------------------------- scans
+    def _scan_raw(self, k: int, ts: int) -> np.ndarray:
+        """The raw values of scan k (steps 0..768), measured at its first request."""
+        raw = self._scans.get(k)
+        if raw is None:
+            t_front = self._scan_start(k) + FRONT / ARES * self.scan_period
+            raw = self._scans[k] = np.asarray(self.measure(ts, t_front), dtype=np.int64)
+            if len(self._scans) > SCANS_KEPT:
+                self._scans.popitem(last=False)
+        return raw
+
     def _scan_producer(self, echo, status, k, start, end, cluster, nchars):
         def produce() -> bytes:
             ts = self.timestamp(self._scan_start(k))
-            t_front = self._scan_start(k) + FRONT / ARES * self.scan_period
-            raw = np.asarray(self.measure(ts, t_front), dtype=np.int64)
+            raw = self._scan_raw(k, ts)
             values = group_values(raw[start:end + 1], cluster)
             if nchars == 2:
                 values = np.where(values > 4095, CODE_NO_ECHO, values)
             payload = scan_payload(ts, values, nchars)
             self.scans_sent += 1
-            return format_reply(echo, status, self._inject(payload))
+            data = format_reply(echo, status, self._inject(payload))
+            return data if self.faults.mutate is None else self.faults.mutate(data)
         return produce
 
     def _inject(self, payload: list[bytes]) -> list[bytes]:

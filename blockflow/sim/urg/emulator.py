@@ -14,6 +14,12 @@ In-process (tests, simulation)::
     emu = UrgEmulator(world, clock=SimClock())
     client, _ = connect(emu.open_link, 115200, clock=emu.clock)   # a line in memory
 
+Over a pty the emulator honours the bit rate the client set on it (termios): commands sent
+at a rate other than the unit's are not understood and its answers arrive as line noise
+(`links.line_noise`), until both sides agree; `SS` switches the unit's rate after its `00`
+reply, as on the device. So a client must find the rate (19200 at power-on) and negotiate
+with SS, as Hokuyo's library and `blockflow.io.urg.client.connect` do. TCP has no rate.
+
 Measurements, where no source says what a real unit does (see SCIP2.md): no echo within
 20..5600 mm → 0 (as the real unit reports over open space); steps outside 44..725 → 19
 ("non-measurable step"); in 2-character encoding, distances above 4095 → 0.
@@ -35,7 +41,7 @@ from ...io.urg.scip import ERROR_CODE_LIMIT, URG04LX_MAX_STEP, LineSplitter
 from ..world import World
 from .device import (AMAX, AMIN, CODE_NO_ECHO, CODE_NOT_MEASURABLE, DMAX, DMIN, FRONT,
                      NOISE_CODES, SCAN_PERIOD, STEP_ANGLE, Faults, UrgDevice, group_values)
-from .links import MemoryLink, PtyLink, TcpLink
+from .links import MemoryLink, PtyLink, TcpLink, line_noise
 from .raycast import FanCaster
 
 DEFAULT_TCP_PORT = 10940
@@ -278,6 +284,9 @@ class UrgEmulator:
                     data = link.recv()
                     if data is None:
                         break
+                    host = link.host_baudrate()
+                    if data and host is not None and host != line_baud:
+                        data = b""          # sent at another rate: noise to the unit's UART
                     if data and not silent:
                         now = self.clock.now()
                         for line in splitter.feed(data):
@@ -292,15 +301,20 @@ class UrgEmulator:
                         marks.append((queued, new_baud))
                 if not tx:
                     continue
+                if self.wire_speed and now < line_free - 0.0005:
+                    continue
+                # up to the next change of rate, in CHUNKs at wire speed
+                n = min(len(tx), marks[0][0] - sent if marks else len(tx),
+                        self.CHUNK if self.wire_speed else len(tx))
+                host = link.host_baudrate()
+                if host is not None and host != line_baud:    # the client reads noise
+                    link.send(line_noise(bytes(tx[:n]), line_baud, host))
+                else:
+                    n = link.send(bytes(tx[:n]))
                 if self.wire_speed:
-                    if now < line_free - 0.0005:
-                        continue
-                    n = link.send(bytes(tx[:self.CHUNK]))
                     # keep the average rate exact: catch up on small scheduling delays
                     start = line_free if now - line_free < 0.005 else now
                     line_free = start + n * 10.0 / line_baud
-                else:
-                    n = link.send(bytes(tx))
                 del tx[:n]
                 sent += n
                 self.bytes_sent += n

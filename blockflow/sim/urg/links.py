@@ -1,7 +1,9 @@
 """How the emulated URG-04LX is reached: a pseudo-terminal, TCP, or a line in memory.
 
 `PtyLink` and `TcpLink` are the device's ends of real interfaces, served on the wall clock by
-`emulator.UrgEmulator` (a client opens the pty's path or connects). `MemoryLink` is the
+`emulator.UrgEmulator` (a client opens the pty's path or connects). A pty carries the bit
+rate its client set (termios, e.g. pyserial's `baudrate`): `PtyLink.host_baudrate` reads it,
+and the emulator garbles what crosses at a rate other than the device's (`line_noise`). `MemoryLink` is the
 host's end of a serial line to a device in the same process: a transport for
 `blockflow.io.urg.client.ScipClient`, which then reads as soon as bytes are due and waits
 only on the (simulated) clock.
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import os
 import socket
+import termios
 import tty
 from collections import deque
 
@@ -18,9 +21,27 @@ from ...io.urg.scip import LineSplitter
 from ...io.urg.transport import Disconnected
 
 
+TERMIOS_RATES = {getattr(termios, f"B{rate}"): rate for rate in (
+    1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 921600)
+    if hasattr(termios, f"B{rate}")}
+"""termios speed constants → bits per second (others, e.g. BOTHER: 0, matching no rate)."""
+
+
+def line_noise(data: bytes, sent_at: int, read_at: int) -> bytes:
+    """What a UART reading at `read_at` bit/s makes of `data` sent at `sent_at`: about as
+    many bytes as fit in the same time, all with the top bit set (framing errors), so never
+    a line end and nothing a SCIP parser can take for text."""
+    if not data:
+        return b""
+    n = max(1, round(len(data) * read_at / sent_at)) if sent_at else len(data)
+    return bytes(0x80 | (data[i * len(data) // n] ^ 0x55) for i in range(n))
+
+
 class PtyLink:
     """The master side of a pseudo-terminal; the emulator keeps the slave open too, so a
-    client may close and reopen the path without the master seeing a hang-up."""
+    client may close and reopen the path without the master seeing a hang-up. A new pty
+    runs at 38400 (termios' default), which no URG-04LX rate matches: a client must set
+    19200 (the power-on rate) or whatever the device was switched to with SS."""
 
     def __init__(self):
         self.master, self.slave = os.openpty()
@@ -31,6 +52,13 @@ class PtyLink:
 
     def fileno(self):
         return self.master
+
+    def host_baudrate(self) -> int:
+        """The bit rate the client set on the pty (its output speed; 0: none known)."""
+        try:
+            return TERMIOS_RATES.get(termios.tcgetattr(self.slave)[5], 0)
+        except termios.error:
+            return 0
 
     def recv(self) -> bytes | None:
         try:
@@ -67,6 +95,11 @@ class TcpLink:
 
     def fileno(self):
         return self.sock.fileno() if not self.closed else -1
+
+    @staticmethod
+    def host_baudrate() -> None:
+        """TCP has no bit rate."""
+        return None
 
     def recv(self) -> bytes | None:
         try:
