@@ -192,3 +192,126 @@ def test_line_splitter_accepts_lf_cr_and_crlf():
     s = scip.LineSplitter()
     assert s.feed(b"VV\nPP\rII\r\nB") == [b"VV", b"PP", b"II", b""]
     assert s.feed(b"M\n") == [b"BM"]
+
+
+# ------------------------------------------------------------------ resynchronising, scan checks
+
+CAPTURE_B = (reference_dir() / "urg04lx_ug01_gd_capture.txt").read_bytes().split(b"\n", 2)[2]
+GD_ECHO = b"GD0044072501"
+
+
+def real_gd_replies() -> list[bytes]:
+    """The two real full-scan GD replies: the URG-04LX session's and the UG01 capture's."""
+    session = b"\n".join(session_replies()[-1]) + b"\n\n"
+    assert session.startswith(GD_ECHO) and CAPTURE_B.startswith(GD_ECHO)
+    return [session, CAPTURE_B]
+
+
+def framed(stream: bytes, *echoes: bytes, pieces: int = 1) -> list[list[bytes]]:
+    f = scip.Framer()
+    f.await_echoes(*(scip.echo_pattern(e) for e in echoes))
+    step = -(-len(stream) // pieces)
+    return [r for i in range(0, len(stream), step) for r in f.feed(stream[i:i + step])]
+
+
+def decoded(lines: list[bytes], count: int = 682) -> np.ndarray:
+    reply = scip.reply_from_lines(lines)
+    if reply.check_status() != "00":
+        raise scip.StatusError("GD", reply.status)
+    _, values = scip.parse_scan_payload(reply.payload, 3)
+    return scip.check_scan_values(values, count, 20, 5600)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_a_reply_truncated_anywhere_never_swallows_the_next_scan(which):
+    # every cut of a real GD reply (its first k bytes, then the line falls silent) followed by
+    # the next GD's reply: the framer cuts at the next echo, so the good scan comes out whole
+    # (on main it did so only when the cut left the empty line: in half the cases)
+    good = real_gd_replies()[which]
+    truth = decoded(scip.Framer().feed(good)[0])
+    for k in range(1, len(good) - 1):
+        out = framed(good[:k] + good, GD_ECHO, pieces=1 + k % 3)
+        assert np.array_equal(decoded(out[-1]), truth), k
+        for bad in out[:-1]:      # what came of the cut one: no scan, unless it lost no data
+            try:
+                values = decoded(bad)
+            except scip.ScipError:
+                continue
+            assert k >= len(good) - 2 and np.array_equal(values, truth), k
+
+
+def test_random_bytes_in_place_of_a_replys_end_do_not_take_the_next():
+    rng = np.random.default_rng(5)
+    good = real_gd_replies()[1]
+    truth = decoded(scip.Framer().feed(good)[0])
+    for _ in range(300):
+        k = int(rng.integers(1, len(good)))
+        noise = rng.integers(0, 256, int(rng.integers(1, 200)), dtype=np.uint8).tobytes()
+        out = framed(good[:k] + noise.replace(b"\n", b"") + good, GD_ECHO)
+        assert np.array_equal(decoded(out[-1]), truth)
+
+
+def test_an_echo_inside_the_data_without_a_status_after_it_is_data():
+    # a data line may end in the awaited echo's characters (both are 0x30..0x6F); only an echo
+    # followed by a status line starts a reply
+    values = np.array([scip.decode(b"0VV")] * 30)            # ...0VV0VV...: "VV" everywhere
+    reply = scip.format_reply(GD_ECHO, "00", scip.scan_payload(7, values, 3))
+    out = framed(reply, b"VV")
+    assert len(out) == 1 and decoded(out[0], 30).tolist() == values.tolist()
+
+
+def test_a_scan_one_value_short_is_refused_though_its_sums_are_right():
+    # steps 0..768 in groups of 3: 257 values (the last group holds step 768 alone); 256 with
+    # correct checksums is not the scan asked for
+    count = scip.scan_value_count(0, 768, 3)
+    assert count == 257
+    values = np.full(256, 1000)
+    reply = scip.format_reply(b"GD0000076803", "00", scip.scan_payload(7, values, 3))
+    lines = scip.reply_from_lines(scip.Framer().feed(reply)[0])
+    _, got = scip.parse_scan_payload(lines.payload, 3)           # the sums all pass
+    with pytest.raises(scip.WrongLengthError, match="256 values, expected 257"):
+        scip.check_scan_values(got, count, 20, 5600)
+    with pytest.raises(scip.WrongLengthError):
+        scip.check_scan_values(np.full(258, 1000), count, 20, 5600)
+
+
+def test_values_outside_dmin_dmax_that_are_no_error_code_are_refused():
+    ok = np.array([0, 7, 19, 20, 5600])                      # codes 0..19, DMIN, DMAX
+    assert scip.check_scan_values(ok, 5, 20, 5600) is ok
+    with pytest.raises(scip.OutOfRangeError, match="5601 at index 1"):
+        scip.check_scan_values(np.array([20, 5601, 7]), 3, 20, 5600)
+    with pytest.raises(scip.OutOfRangeError, match="258000"):
+        scip.check_scan_values(np.array([258000]), 1, 20, 5600)   # 258 m: 3 chars hold it
+    # a unit whose PP says DMIN:60: 20..59 are neither distances nor codes
+    with pytest.raises(scip.OutOfRangeError, match="45 at index 0"):
+        scip.check_scan_values(np.array([45, 100]), 2, 60, 5600)
+
+
+def test_swapped_characters_pass_the_sums_and_are_caught_by_the_range():
+    # the 6-bit sum of a line does not change when two of its characters swap: a value's
+    # leading character swapped with the next gives ~64x the distance, outside 20..5600
+    good = bytearray(real_gd_replies()[0])
+    lines = good.split(b"\n")
+    i = 3 + 10                                   # a data line in the middle of the scan
+    first = -(10 * 64) % 3                       # where its first whole value begins
+    j = sum(len(x) + 1 for x in lines[:i]) + first + 3 * 5   # the 6th whole one's 1st char
+    good[j], good[j + 1] = good[j + 1], good[j]
+    assert good[j] != good[j + 1]
+    reply = scip.reply_from_lines(scip.Framer().feed(bytes(good))[0])
+    _, values = scip.parse_scan_payload(reply.payload, 3)       # every sum still right
+    with pytest.raises(scip.OutOfRangeError):
+        scip.check_scan_values(values, 682, 20, 5600)
+
+
+def test_checksum_valid_garbage_is_no_scan():
+    # random characters of the encoding range with correct sums on every line: a 3-character
+    # value is 0..262143, so 682 of them never all land in 20..5600 or the codes
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        data = (rng.integers(0x30, 0x70, 682 * 3, dtype=np.uint8)).tobytes()
+        payload = [scip.with_sum(scip.encode(7, 4))] + scip.data_lines(data)
+        reply = scip.reply_from_lines(scip.Framer().feed(
+            scip.format_reply(GD_ECHO, "00", payload))[0])
+        _, values = scip.parse_scan_payload(reply.payload, 3)
+        with pytest.raises(scip.OutOfRangeError):
+            scip.check_scan_values(values, 682, 20, 5600)
