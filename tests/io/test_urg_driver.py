@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 
+from blockflow.io.urg import scip
 from blockflow.io.urg.driver import UrgDriver
 from blockflow.io.urg.scan import make_scan
 from blockflow.io.urg.transport import parse_port_spec
@@ -317,3 +318,152 @@ def test_make_scan_error_codes_and_port_specs():
         UrgDriver("/dev/null", encoding=4)
     with pytest.raises(ValueError, match="step range"):
         UrgDriver("/dev/null", start=500, end=100)
+
+
+# ---- garbled bytes on the wire, the age of the latest scan ----------------------------------
+
+def _values(data: bytes) -> tuple[int, np.ndarray]:
+    reply = scip.reply_from_lines(scip.Framer().feed(data)[0])
+    return scip.parse_scan_payload(reply.payload, 3)
+
+
+def _rebuilt(data: bytes, values) -> bytes:
+    """The MD scan message `data` with other values, every checksum right."""
+    ts, _ = _values(data)
+    return scip.format_reply(data.split(b"\n", 1)[0], "99", scip.scan_payload(ts, values, 3))
+
+
+def _swapped(data: bytes) -> bytes:
+    """Two characters of one value swapped inside a data line: every sum stays right, the
+    value leaves 20..5600 mm."""
+    lines = data.split(b"\n")
+    for i in range(3 + 15, len(lines) - 2):
+        offset = (i - 3) * 64
+        for p in range(-offset % 3, 63, 3):
+            line = bytearray(lines[i])
+            line[p], line[p + 1] = line[p + 1], line[p]
+            if line != lines[i] and scip.decode(bytes(line[p:p + 3])) > 5600:
+                assert scip.check_line(bytes(line))          # the sum does not see it
+                lines[i] = bytes(line)
+                return b"\n".join(lines)
+    raise AssertionError("no value to swap")
+
+
+def garbler(seed: int):
+    """Mutations of scan messages as sent: (kind, function)."""
+    rng = np.random.default_rng(seed)
+
+    def noise(n):
+        return rng.integers(0, 256, n, dtype=np.uint8).tobytes()
+    return [
+        ("one value short", lambda d: _rebuilt(d, _values(d)[1][:-1])),
+        ("6 m", lambda d: _rebuilt(d, np.where(np.arange(682) == 100, 6000, _values(d)[1]))),
+        ("swapped characters", _swapped),
+        ("cut", lambda d: d[:int(rng.integers(1, len(d) - 2))]),
+        ("random end", lambda d: d[:int(rng.integers(1, len(d)))] + noise(200).replace(b"\n", b"")),
+        ("inserted bytes", lambda d: (lambda p: d[:p] + noise(int(rng.integers(1, 40))) + d[p:])(
+            int(rng.integers(20, len(d) - 2)))),
+    ]
+
+
+@pytest.mark.wall
+def test_garbled_bytes_on_a_pty_never_become_a_scan_nor_cost_the_next(emulator):
+    # the emulator writes every other scan message garbled into the pty (the driver reads it
+    # through pyserial as from the device): a scan one value short or with a 6 m value (right
+    # checksums both), two characters swapped (the 6-bit sums do not see it), a cut message
+    # (no end), random bytes in place of its end, bytes inserted. None is delivered, each is
+    # counted, and the clean scan after each arrives.
+    emu = emulator(WALL, scan_period=0.02)
+    kinds = garbler(7)
+    sent = []                                 # (device timestamp, kind or None), as sent
+
+    def mutate(data):
+        ts, _ = _values(data)
+        n = len(sent)
+        kind = kinds[(n // 2) % len(kinds)] if n % 2 and n < 2 * 60 else None
+        sent.append((ts, kind and kind[0]))
+        return data if kind is None else kind[1](data)
+
+    emu.faults.mutate = mutate
+    seen = []
+    with UrgDriver(emu.serve_pty(), on_scan=seen.append) as drv:
+        eventually(lambda: len(sent) > 2 * 60 + 4 and seen and seen[-1].device_time_ms
+                   > sent[2 * 60 + 1][0], timeout=30)
+        stats = drv.stats
+    kind_of = dict(sent)
+    got = [s.device_time_ms for s in seen]
+    assert all(kind_of[t] is None for t in got)                 # nothing garbled delivered
+    for s in seen:
+        assert np.array_equal(s.raw, emu.expected(s.device_time_ms, 44, 725))
+    clean = [t for t, k in sent if k is None and got[0] <= t <= got[-1]]
+    assert got == clean                                         # and no clean scan lost
+    assert stats.wrong_length == 10 and stats.out_of_range == 20
+    assert stats.dropped >= 60 and stats.connects == 1 and stats.timeouts == 0
+
+
+def test_after_a_hang_up_latest_says_how_old_it_is(emulator):
+    emu = sim(emulator, WALL)
+    seen = []
+    hook = fault_after(2, lambda: emu.go_silent(1e6))        # hung for good after scan 2
+    with on_sim(emu, max_age=1.0, on_scan=lambda s: (seen.append(s), hook(s))) as drv:
+        eventually(lambda: drv.stats.timeouts >= 2)
+        age = drv.age()
+        stale, fresh_only = drv.latest(None), drv.latest()
+        stats = drv.stats
+    assert len(seen) == 2 and stale is seen[-1]
+    assert age > 1.0 and fresh_only is None                   # older than max_age: None
+    assert age == pytest.approx(emu.clock.now() - stale.host_time_ns / 1e9, abs=0.5)
+    assert stats.scans == 2
+
+
+def test_the_age_of_a_fresh_scan_is_its_time_since_arrival(emulator):
+    emu = sim(emulator, WALL)
+    with on_sim(emu, max_age=1.0) as drv:
+        scan = drv.wait_for_scan(5)
+        assert drv.latest() is not None and drv.age() is not None
+    assert drv.age() >= 0 and drv.latest(max_age=None) is not None
+    assert UrgDriver("memory").age() is None and UrgDriver("memory").latest() is None
+
+
+@pytest.mark.wall
+def test_the_driver_negotiates_the_bit_rate_of_the_pty(emulator):
+    # the emulated unit powers on at 19200 and understands nothing at another rate: the driver
+    # finds it at 19200 (after no answer at 115200), switches both with SS115200
+    import termios
+    emu = emulator(WALL, scan_period=0.02, baudrate=19200)
+    path = emu.serve_pty()
+    with UrgDriver(path, baudrate=115200) as drv:
+        scan = drv.wait_for_scan(8)
+        assert scan is not None, drv.last_error
+        speed = termios.tcgetattr(emu._link.slave)[5]
+        stats = drv.stats
+    assert speed == termios.B115200 and emu.device.baudrate == 115200
+    assert drv.info["II"]["SBPS"] == "115200[bps]"
+    assert stats.connects == 1 and stats.connect_failures + stats.timeouts == 0
+
+
+@pytest.mark.wall
+def test_laser_scanner_fresh_goes_false_when_the_unit_stops_answering(emulator):
+    # the block's `fresh` (a safety levels file's input) is 1 while scans come and drops to
+    # 0 once the newest is older than max_age; `age` keeps growing; the last scan stays
+    from blockflow.block import make
+    emu = emulator(WALL, scan_period=0.02)
+    block, _ = make("laser_scanner", {"port": emu.serve_pty(), "max_age": "300ms"}, dt=0.17)
+    block.start()
+    try:
+        def ticked(condition):
+            def check():
+                block.step(time.monotonic_ns())
+                return condition()
+            return check
+        eventually(ticked(lambda: block.fresh.value == 1.0 and block.scans >= 1), 15)
+        assert 0 <= block.age.value <= 0.3
+        emu.go_silent(1e6)
+        eventually(ticked(lambda: block.fresh.value == 0.0), 15)
+        scans, ranges = block.scans, block.ranges.value.copy()
+        eventually(ticked(lambda: block.age.value > 0.6), 15)
+        assert block.fresh.value == 0.0 and block.scans == scans
+        assert np.array_equal(block.ranges.value, ranges, equal_nan=True)
+        assert block.age.timestamp > block.ranges.timestamp
+    finally:
+        block.close()
