@@ -313,7 +313,45 @@ def test_corrupt_and_truncate_faults():
         scip.parse_scan_payload(scip.reply_from_lines(scip.Framer().feed(data)[0]).payload, 3)
 
 
+def test_repeated_requests_for_one_scan_get_the_same_data():
+    # a real unit answers a GD asked again before the next scan is complete with the same
+    # data (the same timestamp); with noise the emulator used to draw anew for each
+    emu = UrgEmulator(World([(2.0, -10.0, 2.0, 10.0)]), noise_mm=10, seed=2, error_rate=0.05,
+                      clock=SimClock())
+    dev = emu.device
+    ask(dev, b"BM")
+    first = ask(dev, b"GD0044072501", at=0.25, until=0.25)
+    emu.set_pose(0.5, 0.0, 0.0)                   # moved after the scan: it stays as measured
+    again = ask(dev, b"GD0044072501", at=0.26, until=0.26)
+    part = ask(dev, b"GD0700072502", at=0.27, until=0.27)   # a part of it, grouped by 2
+    assert first == again and _scan(first)[0] == 100
+    ts, values = _scan(part)
+    assert ts == 100 and values.tolist() == group_values(_scan(first)[1][656:], 2).tolist()
+    dev.receive(b"MD0044072501001", 0.27)         # a scan begun after it: 0.3 s, new noise
+    later = [d for d, _ in dev.due(0.5) if d.startswith(b"MD") and b"\n99b\n" in d]
+    assert _scan(later[0])[0] == 300 and not np.array_equal(_scan(later[0])[1], _scan(first)[1])
+
+
+def _scan(data: bytes):
+    return scip.parse_scan_payload(scip.reply_from_lines(scip.Framer().feed(data)[0]).payload, 3)
+
+
+def test_line_noise_is_never_text():
+    from blockflow.sim.urg.links import line_noise
+    data = REAL[b"GD0044072501"]
+    for sent, read in ((19200, 115200), (115200, 19200), (57600, 19200)):
+        noise = line_noise(data, sent, read)
+        assert len(noise) == round(len(data) * read / sent)      # as many as fit in the time
+        assert min(noise) >= 0x80 and b"\n" not in noise
+
+
 # ------------------------------------------------------------------ over a pty
+
+def read_some(fd, timeout=0.05) -> bytes:
+    """What arrives within `timeout` s."""
+    r, _, _ = select.select([fd], [], [], timeout)
+    return os.read(fd, 65536) if r else b""
+
 
 def read_replies(fd, n, timeout=3.0) -> bytes:
     buf = b""
@@ -390,3 +428,42 @@ def test_main_help_and_cli_process():
     finally:
         proc.terminate()
         assert proc.wait(5) == 0
+
+
+@pytest.mark.wall
+def test_over_a_pty_the_unit_hears_and_answers_only_at_its_bit_rate():
+    # the emulated unit powers on at 19200 (RS-232 default): a client at another rate is not
+    # understood; SS switches the unit after its reply, and its answers to a client still at
+    # the old rate arrive as line noise, until the client follows
+    emu = UrgEmulator(serial="H0706400", baudrate=19200)
+    fd = open_pty(emu.serve_pty(), 115200)
+    try:
+        os.write(fd, b"VV\n")                       # at 115200: noise to a 19200 UART
+        deadline = time.monotonic() + 5
+        while emu.bytes_misheard < 3 and time.monotonic() < deadline:   # read, not heard
+            time.sleep(0.001)
+        assert emu.bytes_misheard == 3
+        set_rate(fd, 19200)
+        os.write(fd, b"PP\n")
+        assert read_replies(fd, 1) == REAL[b"PP"]    # nothing came of the VV
+        # BM, SS057600 and II in one write: the II reply leaves after the switch to 57600
+        os.write(fd, b"BM\nSS057600\nII\n")
+        clean = b"BM\n00P\n\nSS057600\n00P\n\n"
+        # the real unit's II (laser on) with SBPS:57600[bps] for its default 19200
+        ii = len(REAL[b"II"]) - len(b"19200[bps]<-Default setting by user") + len(b"57600[bps]")
+        buf = b""
+        deadline = time.monotonic() + 5
+        while len(buf) < len(clean) + 1 and time.monotonic() < deadline:
+            buf += read_some(fd)
+        assert buf.startswith(clean)
+        while len(buf) < len(clean) + round(ii / 3) and time.monotonic() < deadline:
+            buf += read_some(fd)
+        noise = buf[len(clean):]
+        assert len(noise) == round(ii * 19200 / 57600) and min(noise) >= 0x80
+        assert emu.device.baudrate == 57600
+        set_rate(fd, 57600)                          # the client follows: understood again
+        os.write(fd, b"VV\n")
+        assert read_replies(fd, 1) == REAL[b"VV"]
+    finally:
+        os.close(fd)
+        emu.close()

@@ -101,6 +101,8 @@ class UrgEmulator:
         self.path: str | None = None
         self.port: int | None = None
         self.bytes_sent = 0
+        self.bytes_misheard = 0
+        """Bytes the client sent at a bit rate other than the unit's (not understood)."""
         self.connections = 0
 
     # -------------------------------------------------------------- world and truth
@@ -286,6 +288,7 @@ class UrgEmulator:
                         break
                     host = link.host_baudrate()
                     if data and host is not None and host != line_baud:
+                        self.bytes_misheard += len(data)
                         data = b""          # sent at another rate: noise to the unit's UART
                     if data and not silent:
                         now = self.clock.now()
