@@ -3,6 +3,11 @@ and the laser domain's cost per tick in graphs/sim.yaml.
 
     python bench/laser_wire.py [--n 8] [--baud 115200]
     python bench/laser_wire.py --tick-only [--rounds 5] [--compare-with OTHER_CHECKOUT]
+    python bench/laser_wire.py --negotiate-only
+
+Negotiation: the emulated unit powers on at 19200 and, over the pty, hears and answers only
+at its own rate (as the RS-232 unit does); the driver asking for 115200 finds it at 19200 and
+switches both sides with SS, one that stays at 19200 gets a full MD scan per ~1.1 s.
 
 The emulator paces its output at 10 bits per byte (8N1). Expected for a full 44..725 scan in
 3-character encoding (GD): 2134 bytes, 2134 · 10 / 115200 = 185.2 ms on the wire; MD messages
@@ -106,6 +111,30 @@ def continuous(baud: int, seconds: float, encoding: int, cluster: int) -> None:
         emu.close()
 
 
+def negotiated(seconds: float) -> None:
+    for want in (19200, 115200):
+        emu = UrgEmulator(ROOM, wire_speed=True, baudrate=19200)
+        stamps = []
+        try:
+            t0 = time.monotonic()
+            drv = UrgDriver(emu.serve_pty(), baudrate=want,
+                            on_scan=lambda s: stamps.append((s.device_time_ms, time.monotonic())))
+            with drv:
+                drv.wait_for_scan(10)
+                first = time.monotonic() - t0
+                time.sleep(seconds)
+                stats = drv.stats
+            periods = [b[0] - a[0] for a, b in zip(stamps, stamps[1:])]
+            print(f"unit powered on at 19200, driver asks {want}: unit now at "
+                  f"{emu.device.baudrate}, first scan after {first:.2f} s, then a full MD scan "
+                  f"every {statistics.mean(periods) if periods else float('nan'):.0f} ms "
+                  f"(device clock; {len(stamps)} scans in all); "
+                  f"bytes misheard by the unit {emu.bytes_misheard}, handshake timeouts "
+                  f"{stats.connect_failures + stats.timeouts}")
+        finally:
+            emu.close()
+
+
 TICK_PROBE = """
 import json, sys, time
 from blockflow.graph import build_file
@@ -157,7 +186,11 @@ def main(argv=None) -> int:
     p.add_argument("--rounds", type=int, default=5, help="runs of the laser-tick figure")
     p.add_argument("--compare-with", type=Path, help="another checkout to measure alike")
     p.add_argument("--tick-only", action="store_true", help="only the laser-tick figure")
+    p.add_argument("--negotiate-only", action="store_true", help="only the bit-rate figure")
     args = p.parse_args(argv)
+    if args.negotiate_only:
+        negotiated(3.0)
+        return 0
     laser_tick(args.rounds, args.compare_with)
     if args.tick_only:
         return 0
@@ -165,6 +198,7 @@ def main(argv=None) -> int:
     single_scans(args.baud, max(args.n // 2, 2), 2)
     for encoding, cluster in ((3, 1), (2, 1), (3, 2)):
         continuous(args.baud, 1.5, encoding, cluster)
+    negotiated(3.0)
     return 0
 
 

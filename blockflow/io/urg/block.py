@@ -92,10 +92,16 @@ class LaserScanner(ScanBlock):
 
     `age` says how old the newest scan is (s since its last byte came; since `start` before
     the first) and `fresh` is 1 while that is at most `max_age`, else 0: a safety levels
-    file checks it as an input, so that a scanner silent for longer raises its event::
+    file checks it as an input, so that a scanner silent for longer raises its event. The
+    safety system runs in the control domain, so the graph passes it through a transition
+    (`blockflow validate` says so otherwise)::
 
-        inputs:  {laser_fresh: {source: laser.fresh}}      # true: value > 0.5
-        levels:  {Drive_joystick: {inputs: {laser_fresh: {check: true, event: Laser_silent}}}}
+        laser_fresh: {type: transition, domain: control, inputs: {u: laser.fresh}}  # graph
+        inputs: {laser_fresh: {source: laser_fresh.y}}      # levels file; true: value > 0.5
+        levels: {Drive_joystick: {inputs: {laser_fresh: {check: true, event: Laser_silent}}}}
+
+    (fresh is computed in the laser domain's ticks: it goes 0 within max_age + one laser
+    period of the last scan.)
     """
 
     Params = LaserScannerParams

@@ -33,7 +33,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="random seed for noise and errors")
     p.add_argument("--wire-speed", action="store_true",
                    help="pace output at the current bit rate (115200 baud: ~185 ms per full scan)")
-    p.add_argument("--baud", type=int, default=19200, help="power-on bit rate (default 19200)")
+    p.add_argument("--baud", type=int, default=19200,
+                   help="power-on bit rate (default 19200); over the pty the unit hears and "
+                   "answers only at its rate: a client sets it on the pty and may switch it "
+                   "with SS, as on the RS-232 unit")
     p.add_argument("--scip1", action="store_true", help="start in SCIP 1.1 (as after power-up)")
     p.add_argument("--corrupt-every", type=int, default=0, metavar="N",
                    help="give every Nth scan reply a bad checksum")
