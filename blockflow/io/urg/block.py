@@ -150,5 +150,6 @@ class LaserScanner(ScanBlock):
         if self._driver is not None:
             stats = self._driver.stats
             out.update(checksum_errors=stats.checksum_errors, dropped=stats.dropped,
+                       wrong_length=stats.wrong_length, out_of_range=stats.out_of_range,
                        timeouts=stats.timeouts, disconnects=stats.disconnects)
         return out
