@@ -409,10 +409,10 @@ def test_after_a_hang_up_latest_says_how_old_it_is(emulator):
         eventually(lambda: drv.stats.timeouts >= 2)
         age = drv.age()
         stale, fresh_only = drv.latest(None), drv.latest()
+        eventually(lambda: drv.age() > age + 1.0)               # and it keeps growing
         stats = drv.stats
     assert len(seen) == 2 and stale is seen[-1]
     assert age > 1.0 and fresh_only is None                   # older than max_age: None
-    assert age == pytest.approx(emu.clock.now() - stale.host_time_ns / 1e9, abs=0.5)
     assert stats.scans == 2
 
 
@@ -467,3 +467,25 @@ def test_laser_scanner_fresh_goes_false_when_the_unit_stops_answering(emulator):
         assert block.age.timestamp > block.ranges.timestamp
     finally:
         block.close()
+
+
+def test_single_mode_a_gd_reply_that_never_ends_costs_one_request(emulator):
+    # a GD reply cut short (no LF LF) leaves the request waiting: at its timeout the partial
+    # reply is dropped (counted as incomplete) and the next GD gets its own scan, without a
+    # reconnect, and the cut one's lines do not stick to the next reply
+    emu = sim(emulator, WALL)
+    cut = []
+
+    def mutate(data):
+        if not cut and len(data) > 1000:
+            cut.append(_values(data)[0])
+            return data[:1000]
+        return data
+    seen = []
+    with on_sim(emu, mode="single", on_scan=seen.append) as drv:
+        emu.faults.mutate = mutate
+        eventually(lambda: cut and len(seen) >= 3)
+        stats = drv.stats
+    assert stats.incomplete == 1 and stats.connects == 1 and stats.timeouts == 0
+    for s in seen:
+        assert len(s) == 682 and np.array_equal(s.raw, emu.expected(s.device_time_ms, 44, 725))

@@ -228,7 +228,8 @@ class UrgDriver:
             return self.timeout
         t = client.data_timeout(self.start_step, self.end_step, self.cluster, self.encoding,
                                 self.interval)
-        return t + (self.period if self.mode == "single" else 0.0)
+        # single: a GD waits up to t for its reply; one lost reply is no reason to reconnect
+        return 2 * t + self.period if self.mode == "single" else t
 
     def _read_loop(self, client: ScipClient) -> None:
         st = self._stats
