@@ -489,3 +489,25 @@ def test_single_mode_a_gd_reply_that_never_ends_costs_one_request(emulator):
     assert stats.incomplete == 1 and stats.connects == 1 and stats.timeouts == 0
     for s in seen:
         assert len(s) == 682 and np.array_equal(s.raw, emu.expected(s.device_time_ms, 44, 725))
+
+
+def test_a_scan_of_256_of_257_values_is_not_delivered(emulator):
+    # steps 0..768 in groups of 3 are 257 values; the unit sends one scan with the last one
+    # missing, every checksum right: dropped as wrong_length, the next delivered
+    emu = sim(emulator, WALL)
+    short = []
+
+    def mutate(data):
+        ts, values = _values(data)
+        if not short and len(values) == 257:
+            short.append(ts)
+            return scip.format_reply(data.split(b"\n", 1)[0], "99",
+                                     scip.scan_payload(ts, values[:256], 3))
+        return data
+    emu.faults.mutate = mutate
+    seen = []
+    with on_sim(emu, start=0, end=768, cluster=3, on_scan=seen.append) as drv:
+        eventually(lambda: short and len(seen) >= 2)
+        stats = drv.stats
+    assert stats.wrong_length == 1 and short[0] not in [s.device_time_ms for s in seen]
+    assert all(len(s) == 257 for s in seen)
