@@ -324,15 +324,15 @@ def main(argv=None) -> int:
             stats[field] += getattr(r.client.stats, field, 0)
     print(f"laser fuzz: {args.frames} mutated frames (each between two good scans), "
           f"seed {args.seed}, {elapsed:.1f} s")
-    print(f"  sources: 2 real URG-04LX GD replies; emulated MD and MS streams "
-          f"(400 scans each, sim_world.yaml, 10 mm noise, 1 % error codes)")
+    print("  sources: 2 real URG-04LX GD replies; emulated MD and MS streams "
+          "(400 scans each, sim_world.yaml, 10 mm noise, 1 % error codes)")
     print("outcome of the mutated frame B':")
     for k in ("B dropped", "B intact, delivered", "B garbled, delivered"):
         print(f"  {k:<24} {outcome[k]:>7}")
     print("  dropped, by the cause the client raised (a frame may raise more than once):")
     for k, v in sorted(raised.items(), key=lambda kv: -kv[1]):
         print(f"    {k:<22} {v:>7}")
-    print(f"    and counted without raising: " + ", ".join(f"{k} {v}" for k, v in stats.items()))
+    print("    and counted without raising: " + ", ".join(f"{k} {v}" for k, v in stats.items()))
     print("must be 0:")
     print(f"  delivered scans of the wrong length          {wrong_length}")
     print(f"  delivered scans with values out of range     {out_of_range}")

@@ -420,8 +420,9 @@ def test_the_age_of_a_fresh_scan_is_its_time_since_arrival(emulator):
     emu = sim(emulator, WALL)
     with on_sim(emu, max_age=1.0) as drv:
         scan = drv.wait_for_scan(5)
-        assert drv.latest() is not None and drv.age() is not None
-    assert drv.age() >= 0 and drv.latest(max_age=None) is not None
+        assert scan is not None and drv.latest() is not None    # scans keep coming: fresh
+        assert 0 <= drv.age() <= 1.0
+    assert drv.latest(max_age=None) is not None
     assert UrgDriver("memory").age() is None and UrgDriver("memory").latest() is None
 
 
