@@ -139,12 +139,10 @@ def visible(bad: bytes, good: bytes) -> bool:
     lb, lg = bad.split(b"\n"), good.split(b"\n")
     if len(lb) != len(lg) or [len(x) for x in lb] != [len(x) for x in lg] or lb[0] != lg[0]:
         return True
-    for line in lb[1:-2]:
-        if line[-1] != scip.checksum(line[:-1]):
-            return True
-        if any(not 0x30 <= c < 0x70 for c in line[:-1]) and line is not lb[1]:
-            return True
-    return False
+    summed = lb[1:-2]                        # status, timestamp, data lines
+    if any(line[-1] != scip.checksum(line[:-1]) for line in summed):
+        return True
+    return any(not 0x30 <= c < 0x70 for line in summed[1:] for c in line[:-1])
 
 
 # ------------------------------------------------------------------ the client's side
@@ -211,11 +209,8 @@ class Reader:
                 got += self._one(lambda: self.client.get_scan(44, 725, 1, 3))
         else:
             self.transport.queue(b"".join(frames))
-            while self.transport.reads or self.client.framer.pending or self.client._pending:
+            while self.transport.reads or self.client._pending:   # until all is read
                 got += self._one(lambda: self.client.read_scan(self.clock.now() + 0.05))
-                if not self.transport.reads and not self.client._pending:
-                    got += self._one(lambda: self.client.read_scan(self.clock.now() + 0.05))
-                    break
         return got
 
     def _one(self, read) -> list:
