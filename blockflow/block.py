@@ -43,6 +43,7 @@ Contract:
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -56,6 +57,9 @@ ShapeSpec = Shape | None
 
 STAMPS = ("newest", "clock", "self")
 """The timestamp policies of an output (see `blockflow.stamps`)."""
+
+COMPONENT = re.compile(r"[a-z][a-z0-9_]*")
+"""A vector port's component name (`x`, `phi`, `wdot`): a field name in recordings."""
 
 
 class BlockParams(BaseModel):
@@ -71,13 +75,19 @@ NoParams = BlockParams
 
 
 class Port:
-    """A port declaration on a Block class."""
+    """A port declaration on a Block class. `unit`: one unit, or one per component separated
+    by ", " ("m, m, rad"); `components`: the names of a vector's components (("x", "y",
+    "phi")), the field names of its recording (else 0, 1, ...)."""
 
     def __init__(self, shape: ShapeSpec | int | Callable[[Any], Shape] = (), *,
                  like: str | None = None, doc: str = "", unit: str = "", default=None,
-                 stamp: str | None = None):
+                 stamp: str | None = None, components: tuple[str, ...] | None = None):
         if stamp is not None and stamp not in STAMPS:
             raise ValueError(f"stamp must be one of {', '.join(STAMPS)}, got {stamp!r}")
+        for name in components or ():
+            if not COMPONENT.fullmatch(name):
+                raise ValueError(f"component name {name!r}: lower-case letters, digits, _")
+        self.components = tuple(components) if components else None
         self.shape = shape
         self.default = default
         self.like = like
@@ -96,7 +106,7 @@ class Port:
         if self.like is not None:
             shape = None
         return PortSpec(self.name, None if shape is None else tuple(shape), self.like,
-                        self.doc, self.unit, self.default, self.stamp)
+                        self.doc, self.unit, self.default, self.stamp, self.components)
 
 
 class Input(Port):
@@ -114,13 +124,15 @@ class Output(Port):
 class PortSpec:
     """A port resolved for one block instance: name, shape (None = any), like, doc."""
 
-    __slots__ = ("name", "shape", "like", "doc", "unit", "default", "stamp")
+    __slots__ = ("name", "shape", "like", "doc", "unit", "default", "stamp", "components")
 
     def __init__(self, name: str, shape: ShapeSpec, like: str | None = None, doc: str = "",
-                 unit: str = "", default=None, stamp: str | None = None):
+                 unit: str = "", default=None, stamp: str | None = None,
+                 components: tuple[str, ...] | None = None):
         self.name, self.shape, self.like, self.doc, self.unit = name, shape, like, doc, unit
         self.default = default
         self.stamp = stamp
+        self.components = components
 
     def __repr__(self):
         return f"PortSpec({self.name!r}, {self.shape!r}, like={self.like!r})"

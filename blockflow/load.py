@@ -267,8 +267,8 @@ def load(path: str, overrides: dict[str, Any] | None = None) -> LoadedGraph:
             else:
                 block.bad_inputs.add(port)
     record = []
-    for i, text in enumerate(top.spec.record):
-        source = resolve_source(top, text, top.doc.mark(("record", i)), problems)
+    for text, _, where in top.spec.recorded():
+        source = resolve_source(top, text, top.doc.mark(where), problems)
         if source is not None:
             record.append(source)
     safety_path = safety = None

@@ -29,7 +29,7 @@ import numpy as np
 
 from .block import Block
 from .graph import Domain, Graph, build_file
-from .signal import Signal
+from .record import Recording, SignalView
 
 SPIN_NS = 200_000          # wall clock: busy-wait the last 0.2 ms before a deadline
 STATS_WINDOW = 1 << 16     # percentiles over the last 65,536 ticks of a domain
@@ -85,64 +85,6 @@ class TickStats:
         }
 
 
-class Recorder:
-    """Keeps every tick's value of a signal: appended to Python lists in the tick (a float,
-    or a vector's `tolist()`: ~0.4 µs, where stores into preallocated numpy rows cost ~2 µs),
-    turned into arrays (`values` (N, *shape), `times`, `stamps`) when they are read."""
-
-    def __init__(self, signal: Signal):
-        self.signal = signal
-        self.shape = np.shape(signal.value)
-        self._values: list = []
-        self._times: list[int] = []
-        self._stamps: list[int] = []
-        self._arrays = None
-        self.record = self._record_scalar if self.shape == () else self._record_array
-        """The per-tick call (the executor puts this one in the domain's call list)."""
-
-    @property
-    def count(self) -> int:
-        return len(self._times)
-
-    def __call__(self, t: int) -> None:
-        self.record(t)
-
-    def _record_scalar(self, t: int) -> None:
-        signal = self.signal
-        self._values.append(float(signal.value))
-        self._times.append(t)
-        self._stamps.append(signal.timestamp)
-        self._arrays = None
-
-    def _record_array(self, t: int) -> None:
-        signal = self.signal
-        value = signal.value
-        self._values.append(value.tolist() if isinstance(value, np.ndarray)
-                            else np.asarray(value, dtype=float).tolist())
-        self._times.append(t)
-        self._stamps.append(signal.timestamp)
-        self._arrays = None
-
-    def _materialize(self):
-        if self._arrays is None:
-            values = np.array(self._values, dtype=float).reshape((len(self._values), *self.shape))
-            self._arrays = (values, np.array(self._times, dtype=np.int64),
-                            np.array(self._stamps, dtype=np.int64))
-        return self._arrays
-
-    @property
-    def values(self) -> np.ndarray:
-        return self._materialize()[0]
-
-    @property
-    def times(self) -> np.ndarray:
-        return self._materialize()[1]
-
-    @property
-    def stamps(self) -> np.ndarray:
-        return self._materialize()[2]
-
-
 @dataclass
 class Result:
     """What a run leaves: the blocks, the recordings, the statistics, why it stopped."""
@@ -150,10 +92,16 @@ class Result:
     graph: Graph
     duration: float
     stats: dict[str, dict]
-    recorders: dict[str, Recorder]
+    recorders: dict[str, SignalView]
     error: BaseException | None = None
     failed_block: str | None = None
     wall_time: float = 0.0
+    recording: Recording | None = None
+    stopped_by: str | None = None
+    """Why the run ended early: 'SIGINT', 'SIGTERM', 'stop' (None: it ran its duration)."""
+    simulated: float = 0.0
+    """The time the clock reached, in s (less than `duration` when stopped early)."""
+    clock: str = "sim"
 
     @property
     def blocks(self) -> dict[str, Block]:
@@ -188,7 +136,8 @@ class Executor:
         self.graph = graph
         self.domains = list(graph.domains.values())
         self.stats = {d.name: TickStats(d.period_ns) for d in self.domains}
-        self.recorders: dict[str, Recorder] = {}
+        self.recording = Recording(graph)
+        self.stopped_by: str | None = None
         self.on_overrun: list[Callable[[Domain, int, int], None]] = []
         self.on_error: list[Callable[[Domain, str | None, BaseException], bool]] = []
         self.on_tick: list[Callable[[Domain, int], None]] = []
@@ -199,42 +148,91 @@ class Executor:
             graph.safety.bind(self)      # overruns and block errors become safety faults
 
     # ---- set-up ------------------------------------------------------------------------
-    def record(self, reference: str) -> Recorder:
-        """Record output 'block.port' after every tick of its block's domain."""
-        if reference in self.recorders:
-            return self.recorders[reference]
-        signal = self.graph.signal(reference)
-        domain = self.graph.domains[self.graph.domain_of[signal.name.rpartition(".")[0]]]
-        recorder = Recorder(signal)
-        domain.calls.append(recorder.record)
-        self.recorders[reference] = recorder
-        return recorder
+    @property
+    def recorders(self) -> dict[str, SignalView]:
+        return self.recording.views
 
-    def stop(self) -> None:
-        """Ask the run to end after the current ticks (thread-safe)."""
+    def record(self, reference: str, every: int = 1) -> SignalView:
+        """Record output 'block.port' after every `every`-th tick of its block's domain (in
+        memory, or to the file `record_to` names)."""
+        view, group = self.recording.add(reference, every)
+        if group is not None:
+            self.graph.domains[group.domain].calls.append(group.tick)
+        return view
+
+    def record_to(self, path: str, flush: float = 1.0, meta: dict | None = None) -> None:
+        """Stream the recorded signals to this MCAP file (`blockflow.record`)."""
+        self.recording.to_file(path, flush, meta)
+
+    def stop(self, reason: str = "stop") -> None:
+        """Ask the run to end at the next tick boundary (thread-safe; a signal handler may
+        call it): every domain stops, the gated outputs go to their safe values."""
+        if self.stopped_by is None:
+            self.stopped_by = reason
         self._stop.set()
 
     # ---- running -----------------------------------------------------------------------
     def run(self, duration: float, clock: str = "sim") -> Result:
+        """Run for `duration` s; when it ends (its time, a block's error, `stop`): the domains
+        stop first, then the gated outputs go to their safe values (after a `stop`), the
+        recording is closed, the blocks are closed."""
         started = time.perf_counter()
         if clock not in ("sim", "wall"):
             raise ValueError(f"unknown clock {clock!r} (sim or wall)")
+        self.recording.open(clock)
+        self._origin = 0
         try:
             if self._start_blocks():
                 with _collector_out_of_the_ticks():
                     if clock == "sim":
+                        self.recording.begin(0)
                         self._run_sim(int(round(duration * 1e9)))
                     else:
+                        self._origin = time.monotonic_ns() + 2_000_000
+                        self.recording.begin(self._origin)
                         self._run_wall(duration)
         finally:
             wall = time.perf_counter() - started
+            if self.stopped_by is not None:
+                self._safe_outputs()
+            self.recording.close({"stopped_by": self.stopped_by or "", "wall_time_s": wall,
+                                  "error": "" if self.error is None else repr(self.error)})
             for block in self.graph.blocks.values():
                 try:
                     block.close()
                 except Exception as error:  # closing must not lose the result
                     print(f"warning: closing block '{block.name}' failed: {error}", file=sys.stderr)
+        reached = max(((s.last_start or 0) - self._origin for s in self.stats.values()
+                       if s.ticks), default=0) * 1e-9
         return Result(self.graph, duration, {n: s.summary() for n, s in self.stats.items()},
-                      self.recorders, self.error, self.failed_block, wall)
+                      self.recorders, self.error, self.failed_block, wall, self.recording,
+                      self.stopped_by, reached, clock)
+
+    def _safe_outputs(self) -> None:
+        """After the last tick of every domain: each gated output takes its value in the
+        start level (the safe one: motors off, watchdog still) and the blocks it drives step
+        once more, so the value reaches the devices; no domain runs after this."""
+        safety = self.graph.safety
+        if safety is None:
+            return
+        from .safety.runtime import write_value
+
+        start = safety.levels.levels[safety.levels.start]
+        targets = []
+        for name, gate in safety.plan.outputs.items():
+            rule = start.outputs[name]
+            write_value(gate.signal, rule.value if rule.kind == "value" else 0.0)
+            if gate.target is not None and gate.target[0] not in targets:
+                targets.append(gate.target[0])
+        for name in targets:
+            block = self.graph.blocks[name]
+            stats = self.stats[self.graph.domain_of[name]]
+            t = (stats.last_start or 0) + stats.period_ns
+            try:
+                block.step(t)
+            except Exception as error:
+                print(f"warning: block '{name}' did not take its safe value: "
+                      f"{type(error).__name__}: {error}", file=sys.stderr)
 
     def _start_blocks(self) -> bool:
         """Open devices and threads; a block that cannot start ends the run before a tick."""
@@ -309,8 +307,6 @@ class Executor:
     def _run_wall(self, duration: float) -> None:
         threads = [threading.Thread(target=self._domain_thread, args=(d,), name=d.name, daemon=True)
                    for d in self.domains]
-        origin = time.monotonic_ns() + 2_000_000
-        self._origin = origin
         try:
             for thread in threads:
                 thread.start()
@@ -442,6 +438,8 @@ def simulate(path: str, duration: float | None = None, overrides: dict | None = 
     if duration is None:
         raise ValueError(f"{path}: no duration given and none in 'run: duration:'")
     executor = Executor(graph)
-    for reference in [*graph.loaded.spec.record, *record]:
+    for reference, every, _ in graph.loaded.spec.recorded():
+        executor.record(reference, every)
+    for reference in record:
         executor.record(reference)
     return executor.run(duration, clock)

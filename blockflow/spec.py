@@ -48,6 +48,22 @@ class RunSpec(Strict):
     clock: Literal["sim", "wall"] = "sim"
 
 
+class RecordEntry(Strict):
+    """A recorded signal with its decimation."""
+
+    signal: str = Field(description="the output 'block.port'")
+    every: int = Field(1, ge=1, description="record every N-th tick of its domain")
+
+
+class RecordSpec(Strict):
+    """The `record:` section as a mapping: the file, how often it is flushed, the signals."""
+
+    file: str | None = Field(None, description="the recording (.mcap), relative to the "
+                                               "current directory; `-o` overrides it")
+    flush: Duration = Field(1.0, gt=0, description="write a chunk at least this often")
+    signals: list[str | RecordEntry] = Field(default_factory=list)
+
+
 class GraphSpec(Strict):
     blockflow: Literal[1] = Field(description="format version")
     name: str = ""
@@ -56,13 +72,23 @@ class GraphSpec(Strict):
     domains: dict[str, DomainSpec] = Field(default_factory=dict)
     safety: str | None = None
     run: RunSpec = Field(default_factory=RunSpec)
-    record: list[str] = Field(default_factory=list,
-                              description="signals 'block.port' recorded every tick")
+    record: list[str | RecordEntry] | RecordSpec = Field(
+        default_factory=list, description="signals 'block.port' recorded every tick (or "
+                                          "{signal, every}), or {file, flush, signals}")
     blocks: dict[str, BlockSpec] = Field(default_factory=dict)
     inputs: list[str] = Field(default_factory=list,
                               description="subsystem: exposed inputs, used inside as 'in.NAME'")
     outputs: dict[str, str] = Field(default_factory=dict,
                                     description="subsystem: exposed outputs NAME: block.port")
+
+
+    def recorded(self) -> list[tuple[str, int, tuple]]:
+        """(signal, every, key path in the file) of every entry of `record:`."""
+        spec = self.record
+        entries, base = (spec.signals, ("record", "signals")) if isinstance(spec, RecordSpec) \
+            else (spec, ("record",))
+        return [(e, 1, base + (i,)) if isinstance(e, str) else (e.signal, e.every, base + (i, "signal"))
+                for i, e in enumerate(entries)]
 
 
 def validate(model: type[BaseModel], data: Any, doc: Doc, base: tuple = (),

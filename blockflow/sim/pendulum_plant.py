@@ -104,11 +104,12 @@ class PendulumPlant(Block):
 
     accel = Input(None, unit="m/s^2", doc="the base's true acceleration in {G}: (x, y) or "
                   "(x, y, w_dot) as the robot plant gives it; x and y are used")
-    phi = Output(2, unit="rad", doc="the rod's true angles (x, y)")
+    phi = Output(2, unit="rad", doc="the rod's true angles (x, y)", components=("x", "y"))
     phi_sensed = Output(2, unit="rad", doc="the angles the Hall board sees (phi + a "
                         "'measured' disturbance)")
     phi_d = Output(2, unit="rad/s", doc="angular rates")
-    tip = Output(2, unit="m", doc="tip relative to the base in {G}: l sin phi (2-60)")
+    tip = Output(2, unit="m", doc="tip relative to the base in {G}: l sin phi (2-60)",
+                 components=("x", "y"))
     fallen = Output((), doc="1.0 once |phi| passed fall_limit (latched)")
     present = Output((), doc="1.0 while the rod stands on the robot")
 

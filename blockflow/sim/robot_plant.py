@@ -361,9 +361,12 @@ class RobotPlant(Block):
     power = Input((), default=1.0, doc="motor power: 1 on, 0 off (safety relay)")
 
     counts = Output(6, doc="encoder counters", unit="counts")
-    pose = Output(3, doc="true pose x, y, phi_GL in {G}", unit="m, m, rad")
-    twist = Output(3, doc="true twist vx, vy, w in {G}", unit="m/s, m/s, rad/s")
-    accel = Output(3, doc="true base acceleration ax, ay, wdot in {G}", unit="m/s^2, rad/s^2")
+    pose = Output(3, doc="true pose x, y, phi_GL in {G}", unit="m, m, rad",
+                  components=("x", "y", "phi"))
+    twist = Output(3, doc="true twist vx, vy, w in {G}", unit="m/s, m/s, rad/s",
+                   components=("vx", "vy", "w"))
+    accel = Output(3, doc="true base acceleration ax, ay, wdot in {G}",
+                   unit="m/s^2, m/s^2, rad/s^2", components=("ax", "ay", "wdot"))
     phi_lr = Output(3, doc="true steering angles", unit="rad")
     qd = Output(6, doc="true joint rates", unit="rad/s")
     homing_sensor = Output(3, doc="1.0 while a steering axis is at its sensor")

@@ -61,7 +61,8 @@ class Scenario(Block):
                     "its pose (x, y, phi_GL); used at `start`; unconnected: 0")
     fallen = Input((), default=0.0, doc="1.0 once the rod fell")
     # stamped by the block: the newest of pose, rod_tip and tip_ref (not phi, heading, fallen)
-    tip = Output(2, unit="m", doc="the true tip in {G} (2-60)", stamp="self")
+    tip = Output(2, unit="m", doc="the true tip in {G} (2-60)", stamp="self",
+                 components=("x", "y"))
     tip_error = Output((), unit="m", doc="|tip_ref − tip|", stamp="self")
 
     def setup(self):

@@ -47,7 +47,7 @@ class HallCalibration(Block):
                              "0.4 rad); measure them on the real robot")
 
     counts = Input(4, unit="counts", doc="ADC readings of S1..S4")
-    phi = Output(2, unit="rad", doc="rod angles (x, y)")
+    phi = Output(2, unit="rad", doc="rod angles (x, y)", components=("x", "y"))
     rod_present = Output((), doc="1.0 when the counts' sum reaches presence_sum")
     angle_ok = Output((), doc="1.0 when every sensor is at or above its limit")
 

@@ -126,7 +126,8 @@ class DirectJacobi(Block):
 
     qd = Input(6, doc="wheel rates 1..3, steering rates 1..3", unit="rad/s")
     phi_lr = Input(3, doc="steering angles of wheels 1..3 against {L}", unit="rad")
-    twist = Output(3, doc="robot twist (vx, vy, w) in {L}", unit="m/s, rad/s")
+    twist = Output(3, doc="robot twist (vx, vy, w) in {L}", unit="m/s, m/s, rad/s",
+                   components=("vx", "vy", "w"))
     slip = Output(3, doc="1.0 for each wheel flagged as slipping")
     state = Output((), doc="motion state 1..8 of 2.2.1")
 
@@ -174,7 +175,8 @@ class LocalToGlobal(Block):
     Params = NoParams
     twist = Input(3, doc="twist (vx, vy, w) in {L}", unit="m/s, rad/s")
     phi_gl = Input((), doc="heading of {L} in {G}", unit="rad")
-    out = Output(3, doc="twist (vx, vy, w) in {G}", unit="m/s, rad/s")
+    out = Output(3, doc="twist (vx, vy, w) in {G}", unit="m/s, m/s, rad/s",
+                 components=("vx", "vy", "w"))
 
     def step(self, t):
         vx, vy, w = self.twist.value.tolist()
@@ -188,7 +190,8 @@ class GlobalToLocal(Block):
     Params = NoParams
     twist = Input(3, doc="twist (vx, vy, w) in {G}", unit="m/s, rad/s")
     phi_gl = Input((), doc="heading of {L} in {G}", unit="rad")
-    out = Output(3, doc="twist (vx, vy, w) in {L}", unit="m/s, rad/s")
+    out = Output(3, doc="twist (vx, vy, w) in {L}", unit="m/s, m/s, rad/s",
+                 components=("vx", "vy", "w"))
 
     def step(self, t):
         vx, vy, w = self.twist.value.tolist()
@@ -215,9 +218,11 @@ class Odometry(Block):
         wrap: bool = Field(False, description="wrap phi_GL into [-pi, pi) (default: continuous)")
 
     twist = Input(3, doc="robot twist (vx, vy, w) in {L}", unit="m/s, rad/s")
-    pose = Output(3, doc="pose (x, y, phi_GL) in {G}", unit="m, m, rad")
+    pose = Output(3, doc="pose (x, y, phi_GL) in {G}", unit="m, m, rad",
+                  components=("x", "y", "phi"))
     phi_gl = Output((), doc="heading phi_GL of the pose", unit="rad")
-    twist_g = Output(3, doc="input twist rotated into {G}", unit="m/s, rad/s")
+    twist_g = Output(3, doc="input twist rotated into {G}", unit="m/s, m/s, rad/s",
+                     components=("vx", "vy", "w"))
 
     def setup(self):
         self._wrap = self.p.wrap

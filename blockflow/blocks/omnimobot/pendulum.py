@@ -150,8 +150,9 @@ class PendulumControl(Block):
     enable = Input((), default=1.0, doc="0: no rod — command 0, integrator reset")
     velocity = Output(2, unit="m/s", doc="velocity command (x, y) in {G}")
     twist = Output(3, unit="m/s, m/s, rad/s", doc="(velocity x, velocity y, w) in {G} for the "
-                   "robot control; all 0 when disabled")
-    tip = Output(2, unit="m", doc="tip position from odometry and angle (2-60)")
+                   "robot control; all 0 when disabled", components=("vx", "vy", "w"))
+    tip = Output(2, unit="m", doc="tip position from odometry and angle (2-60)",
+                 components=("x", "y"))
     phi_ref = Output(2, unit="rad", doc="desired rod angles (2-61)")
     accel = Output(2, unit="m/s^2", doc="commanded base acceleration (2-59 solved)")
 
