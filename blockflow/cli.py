@@ -6,13 +6,17 @@ import argparse
 import contextlib
 import gc
 import os
+import json
 import re
 import shutil
+import signal
 import sys
 import textwrap
+import threading
 
 from . import __version__
 from .errors import ConfigError
+from .progress import Monitor
 from .units import format_seconds
 
 EXIT_OK, EXIT_INVALID, EXIT_FAILED = 0, 1, 2
@@ -59,10 +63,33 @@ def cmd_validate(args) -> int:
     return status
 
 
+EXIT_STOPPED = 130
+"""SIGINT or SIGTERM ended the run (128 + 2, as shells report Ctrl-C)."""
+
+
+def _recorded_args(values: list[str] | None) -> list[tuple[str, int]]:
+    """`--record a,b --record c@10`: (signal, every) pairs."""
+    pairs = []
+    for value in values or ():
+        for item in filter(None, (part.strip() for part in value.split(","))):
+            name, _, every = item.partition("@")
+            try:
+                count = int(every) if every else 1
+            except ValueError:
+                count = 0
+            if count < 1:
+                raise SystemExit(f"blockflow: --record {item}: after @ a number of ticks >= 1")
+            pairs.append((name, count))
+    return pairs
+
+
 def cmd_run(args) -> int:
     from .graph import build_file
+    from .record import file_format
     from .run import Executor
+    from .spec import RecordSpec
 
+    extra = _recorded_args(args.record)
     try:
         with _no_gc():
             graph = build_file(args.file, _overrides(args.set))
@@ -70,44 +97,94 @@ def cmd_run(args) -> int:
         print(error, file=sys.stderr)
         print(f"{args.file}: not started: the graph is invalid", file=sys.stderr)
         return EXIT_INVALID
-    run_spec = graph.loaded.spec.run
+    spec = graph.loaded.spec
+    run_spec = spec.run
     duration = args.duration if args.duration is not None else run_spec.duration
     clock = args.clock or run_spec.clock
     if duration is None:
         duration = 10.0
-    if args.output and not os.access(os.path.dirname(os.path.abspath(args.output)), os.W_OK):
-        print(f"blockflow: --output {args.output}: its folder does not exist or is not writable",
-              file=sys.stderr)
+    record = spec.record if isinstance(spec.record, RecordSpec) else RecordSpec()
+    output = args.output or record.file
+    if extra and not output:
+        print("blockflow: --record needs a file to record to: -o FILE.mcap (or record: {file:} "
+              "in the graph)", file=sys.stderr)
         return EXIT_INVALID
-    executor = Executor(graph)
-    references = list(graph.loaded.spec.record) + list(args.record or ())
-    for reference in references:
+    if output:
         try:
-            executor.record(reference)
-        except KeyError as error:
-            print(f"blockflow: --record {reference}: {error.args[0]}", file=sys.stderr)
+            fmt = file_format(output)
+        except ValueError as error:
+            print(f"blockflow: --output {error}", file=sys.stderr)
             return EXIT_INVALID
-    print(f"running {args.file} for {duration:g} s on the {clock} clock ...", flush=True)
-    server = _safety_console(graph.safety, args.safety_socket) if graph.safety else None
-    try:
-        result = executor.run(duration, clock)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return EXIT_FAILED
-    finally:
-        if server is not None:
-            server.close()
-    print(format_summary(result))
-    if args.output:
-        result.save(args.output)
-        print(f"recordings saved to {args.output}")
+        if not os.access(os.path.dirname(os.path.abspath(output)), os.W_OK):
+            print(f"blockflow: --output {output}: its folder does not exist or is not writable",
+                  file=sys.stderr)
+            return EXIT_INVALID
+    executor = Executor(graph)
+    if output:
+        for reference, every in [(r, e) for r, e, _ in spec.recorded()] + extra:
+            try:
+                executor.record(reference, every)
+            except KeyError as error:
+                print(f"blockflow: --record {reference}: {error.args[0]}", file=sys.stderr)
+                return EXIT_INVALID
+        if fmt == "mcap":
+            executor.record_to(output, args.flush or record.flush,
+                               {"command": " ".join(["blockflow", *sys.argv[1:]]),
+                                "duration_s": duration, "set": json.dumps(args.set or [])})
+    quiet = args.summary == "json"        # stdout is the JSON; what is said goes to stderr
+    say = sys.stderr if quiet else sys.stdout
+    with contextlib.redirect_stdout(say):
+        print(f"running {args.file} for {duration:g} s on the {clock} clock ...", flush=True)
+        server = _safety_console(graph.safety, args.safety_socket) if graph.safety else None
+        monitor = Monitor(executor, duration, clock).start()
+        handlers = _stop_on_signals(executor)
+        try:
+            result = executor.run(duration, clock)
+        finally:
+            _restore(handlers)
+            monitor.stop()
+            if server is not None:
+                server.close()
+    print(format_summary(result, as_json=quiet))
+    if output and fmt == "npz":
+        result.save(output)
+    if output:
+        print(f"recording: {output}", file=say)
+    status = EXIT_OK
+    report = result.recording.report() if result.recording else {}
+    if report.get("error") is not None:
+        print(f"error: the recording {output} failed: {report['error']}; what was written before "
+              f"reads back", file=sys.stderr)
+        status = EXIT_FAILED
     if result.error is not None:
         where = f"block '{result.failed_block}'" if result.failed_block else "a block"
         ticks = sum(s["ticks"] for s in result.stats.values())
         verb = "raised" if ticks else "could not start:"
         print(f"error: {where} {verb} {type(result.error).__name__}: {result.error}", file=sys.stderr)
         return EXIT_FAILED
-    return EXIT_OK
+    if result.stopped_by in ("SIGINT", "SIGTERM"):
+        print(f"stopped by {result.stopped_by} at {result.simulated:.3f} s", file=sys.stderr)
+        return EXIT_STOPPED
+    return status
+
+
+def _stop_on_signals(executor) -> dict:
+    """SIGINT and SIGTERM end the run at a tick boundary (`Executor.stop`); a full disk
+    under a file size limit is an error of the write (EFBIG), not a signal that kills."""
+    handlers = {}
+    if threading.current_thread() is not threading.main_thread():
+        return handlers
+    for number in (signal.SIGINT, signal.SIGTERM):
+        handlers[number] = signal.signal(
+            number, lambda n, frame: executor.stop(signal.Signals(n).name))
+    if hasattr(signal, "SIGXFSZ"):
+        handlers[signal.SIGXFSZ] = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    return handlers
+
+
+def _restore(handlers: dict) -> None:
+    for number, handler in handlers.items():
+        signal.signal(number, handler)
 
 
 def _safety_console(safety, socket_path):
@@ -122,27 +199,21 @@ def _safety_console(safety, socket_path):
     return channel.serve(safety, socket_path) if socket_path else None
 
 
-def format_summary(result) -> str:
-    lines = [f"ran {result.duration:g} s simulated/real in {result.wall_time:.2f} s wall time"
-             + (f" ({result.duration / result.wall_time:.1f}x real time)" if result.wall_time else "")]
-    lines.append(f"{'domain':<12}{'ticks':>8}{'period':>10}{'jitter p50/p99/max':>24}"
-                 f"{'run p50/p99/max':>24}{'overruns':>10}")
-    for name, s in result.stats.items():
-        lines.append(
-            f"{name:<12}{s['ticks']:>8}{s['period_mean_us'] / 1e3:>8.3f}ms"
-            f"{s['jitter_p50_us']:>9.1f}/{s['jitter_p99_us']:.1f}/{s['jitter_max_us']:.1f} us"
-            f"{s['run_p50_us']:>9.1f}/{s['run_p99_us']:.1f}/{s['run_max_us']:.1f} us"
-            f"{s['overruns']:>10}")
-    for name, block in result.blocks.items():
-        figures = block.summary()
-        if figures:
-            lines.append(f"{name}:")
-            lines.extend(f"  {key}: {_fmt(value)}" for key, value in figures.items())
-    return "\n".join(lines)        # the safety system is one of the blocks
+def format_summary(result, as_json: bool = False) -> str:
+    """The run's summary: what ran and how long, a table of the domains' timing (jitter on
+    the wall clock only), warnings, the recording, then each block's figures. `as_json`:
+    the same as JSON, for scripts."""
+    from .summary import summary_json, summary_text
+
+    return summary_json(result) if as_json else summary_text(result)
 
 
-def _fmt(value) -> str:
-    return f"{value:.4g}" if isinstance(value, float) else str(value)
+def cmd_export(args) -> int:
+    from .record import export
+
+    for path in export(args.recording, args.to, args.output):
+        print(path)
+    return EXIT_OK
 
 
 FIELDS = (("core", "blockflow.blocks.core", "generic blocks: sources, math, dynamics, routing"),
@@ -366,12 +437,27 @@ def parser() -> argparse.ArgumentParser:
                    help="simulated (deterministic, fast) or wall (real-time) clock")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="override a parameter of the params: section")
-    p.add_argument("--record", action="append", metavar="BLOCK.PORT",
-                   help="record this output every tick (with --output)")
-    p.add_argument("--output", "-o", metavar="FILE.npz", help="save the recordings to this file")
+    p.add_argument("--record", action="append", metavar="BLOCK.PORT[@N],...",
+                   help="record these outputs (every N-th tick) besides the file's record: list "
+                        "(needs --output)")
+    p.add_argument("--output", "-o", metavar="FILE.mcap",
+                   help="stream the recording to this file (.mcap; .npz: arrays at the end)")
+    p.add_argument("--flush", type=_positive_seconds, metavar="SECONDS",
+                   help="write the recording at least this often (default: record: flush:, 1 s)")
+    p.add_argument("--summary", choices=("text", "json"), default="text",
+                   help="the summary as text or as JSON (stdout; the rest goes to stderr)")
     p.add_argument("--safety-socket", metavar="PATH",
                    help="serve safety operator commands on this UNIX socket, one per line")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("export", help="a recording's tables as parquet or csv files",
+                       description="Write one table per time domain (and the safety events) "
+                                   "of an .mcap recording: OUT.DOMAIN.parquet|csv.")
+    p.add_argument("recording", metavar="REC.mcap")
+    p.add_argument("--to", choices=("parquet", "csv"), required=True)
+    p.add_argument("--output", "-o", metavar="OUT",
+                   help="the tables' path prefix (default: the recording's without .mcap)")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("blocks", help="list the block library or describe one block",
                        description="List block types, or show one type's ports and params.")

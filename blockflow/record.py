@@ -95,7 +95,7 @@ class SignalInfo:
     """Its columns in the group's value rows."""
 
 
-def describe(graph, signal: Signal, domain: str, every: int) -> SignalInfo:
+def describe(graph, signal: Signal, domain: str, every: int, name: str | None = None) -> SignalInfo:
     """Columns, units and field names of a signal from its port's declaration (an output
     `like` an input takes the names and units of the signal feeding that input)."""
     size = int(np.prod(signal.shape)) if signal.shape else 1
@@ -105,13 +105,14 @@ def describe(graph, signal: Signal, domain: str, every: int) -> SignalInfo:
     units = [u.strip() for u in unit.split(",")] if unit else [""]
     if len(units) != size:
         units = [unit] * size
+    name = name or signal.name
     if signal.shape == ():
-        columns, fields = [signal.name], None
+        columns, fields = [name], None
     elif components:
-        columns, fields = [f"{signal.name}.{c}" for c in components], list(components)
+        columns, fields = [f"{name}.{c}" for c in components], list(components)
     else:
-        columns, fields = [f"{signal.name}.{i}" for i in range(size)], None
-    return SignalInfo(signal.name, signal, domain, every, size, columns, units, fields, doc)
+        columns, fields = [f"{name}.{i}" for i in range(size)], None
+    return SignalInfo(name, signal, domain, every, size, columns, units, fields, doc)
 
 
 def _port_meta(graph, name: str, depth: int = 0):
@@ -318,11 +319,9 @@ class Recording:
         new = group is None
         if new:
             group = self.groups[key] = Group(domain, int(every), self.graph.domains[domain].period_ns)
-        info = describe(self.graph, signal, domain, int(every))
+        info = describe(self.graph, signal, domain, int(every), reference)
         group.infos.append(info)
         view = self.views[reference] = SignalView(group, info)
-        if signal.name != reference:
-            self.views.setdefault(signal.name, view)
         return view, group if new else None
 
     def to_file(self, path: str, flush: float = FLUSH_S, meta: dict | None = None) -> None:
@@ -842,6 +841,9 @@ def read(path: str) -> Recorded:
                     messages([record])
         except (McapError, struct.error, ValueError, zlib.error, zstandard.ZstdError):
             pass                  # a record written in part (a crash): the end of what is readable
+        if complete:                         # and the summary and footer after it
+            handle.seek(-len(MAGIC), os.SEEK_END)
+            complete = handle.tell() > len(MAGIC) and handle.read() == MAGIC
     start_unix = int(metadata.get("blockflow", {}).get("start_unix_ns", 0))
     result = Recorded(truncated=not complete)
     by_group: dict[str, list[Channel]] = {}

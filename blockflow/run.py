@@ -102,6 +102,8 @@ class Result:
     simulated: float = 0.0
     """The time the clock reached, in s (less than `duration` when stopped early)."""
     clock: str = "sim"
+    origin_ns: int = 0
+    """The run's start on its clock (wall: monotonic ns; sim: 0)."""
 
     @property
     def blocks(self) -> dict[str, Block]:
@@ -206,7 +208,7 @@ class Executor:
                        if s.ticks), default=0) * 1e-9
         return Result(self.graph, duration, {n: s.summary() for n, s in self.stats.items()},
                       self.recorders, self.error, self.failed_block, wall, self.recording,
-                      self.stopped_by, reached, clock)
+                      self.stopped_by, reached, clock, self._origin)
 
     def _safe_outputs(self) -> None:
         """After the last tick of every domain: each gated output takes its value in the

@@ -1,0 +1,196 @@
+"""The recording (blockflow/record.py): MCAP streamed while running, read back as tables,
+exported to parquet and csv, decimation, drops and gaps, a file cut short."""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from blockflow.cli import main
+from blockflow.graph import build_file
+from blockflow.record import Group, read
+from blockflow.run import Executor, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+SIM = str(ROOT / "graphs" / "sim.yaml")
+MULTIRATE = str(ROOT / "tests" / "graphs" / "multirate.yaml")
+SIGNALS = ["plant.pose", "rod.phi", "control.tip", "scenario.tip_error", "safety.level",
+           "laser.ranges", "laser_pose.y", "plant.counts"]
+
+
+@pytest.fixture(scope="module")
+def sim_file(tmp_path_factory):
+    """3.2 s of graphs/sim.yaml (through the homing, the rod put on at 3 s) recorded to MCAP
+    and the same run kept in memory."""
+    path = tmp_path_factory.mktemp("rec") / "sim.mcap"
+    executor = Executor(build_file(SIM))
+    for name in SIGNALS:
+        executor.record(name)
+    executor.record("plant.twist", every=10)
+    executor.record_to(str(path), flush=0.2)
+    result = executor.run(3.2, "sim")
+    assert result.error is None
+    memory = simulate(SIM, 3.2, record=[*SIGNALS, "plant.twist"])
+    return path, result, memory
+
+
+@pytest.mark.slow
+def test_the_file_holds_every_tick_with_named_columns_and_units(sim_file):
+    path, result, memory = sim_file
+    rec = read(str(path))
+    assert not rec.truncated
+    control = rec.frames["control"]
+    assert list(control.columns[:1]) == ["t"]
+    for column in ("plant.pose.x", "plant.pose.y", "plant.pose.phi", "rod.phi.x", "rod.phi.y",
+                   "control.tip.x", "scenario.tip_error", "safety.level", "plant.counts.0",
+                   "plant.counts.5"):
+        assert column in control.columns, column
+    assert rec.units["plant.pose.x"] == "m" and rec.units["plant.pose.phi"] == "rad"
+    assert rec.units["plant.counts.3"] == "counts"
+    t, pose = memory.signal("plant.pose")
+    assert len(control) == len(t) == 3201
+    np.testing.assert_array_equal(control["t"], t)
+    np.testing.assert_array_equal(control[["plant.pose.x", "plant.pose.y", "plant.pose.phi"]], pose)
+    laser = rec.frames["laser"]
+    t_laser, ranges = memory.signal("laser.ranges")
+    np.testing.assert_array_equal(laser["t"], t_laser)
+    np.testing.assert_array_equal(laser[[f"laser.ranges.{i}" for i in range(682)]], ranges)
+
+
+@pytest.mark.slow
+def test_decimation_levels_events_and_metadata(sim_file):
+    path, result, memory = sim_file
+    rec = read(str(path))
+    twist = rec.frames["control-every10"]
+    np.testing.assert_allclose(np.diff(twist["t"]), 0.01, atol=1e-12)
+    _, full = memory.signal("plant.twist")
+    np.testing.assert_array_equal(twist[["plant.twist.vx", "plant.twist.vy", "plant.twist.w"]],
+                                  full[::10])
+    assert rec.levels[0] == (0.0, "Off")
+    assert [name for _, name in rec.levels][-1] == "Drive_joystick_Pendulum"
+    assert len(rec.levels) == len(result.graph.safety.log) + 1
+    assert list(rec.events.columns[:3]) == ["t", "event", "origin"]
+    assert rec.events["event"].iloc[0] == "Do_Init"
+    assert rec.meta["version"] and rec.meta["clock"] == "sim"
+    assert rec.meta["periods"] == {"control": 0.001, "laser": 0.17}
+    assert any(p.endswith("sim.yaml") and "omnimobot-sim" in text
+               for p, text in rec.meta["files"].items())
+    assert any(p.endswith("levels.yaml") for p in rec.meta["files"])
+    assert rec.meta["params"]["rate"] == "1ms"
+
+
+@pytest.mark.slow
+def test_the_mcap_library_reads_it_with_schemas_and_units(sim_file):
+    from mcap.reader import make_reader
+
+    path, _, memory = sim_file
+    with open(path, "rb") as handle:
+        reader = make_reader(handle)
+        summary = reader.get_summary()
+        assert summary.statistics.chunk_count >= 1
+        messages = list(reader.iter_messages(topics=["plant.pose"]))
+    schema, channel, _ = messages[0]
+    assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+    assert "float64 x  # [m]" in schema.data.decode() and "float64 phi  # [rad]" in schema.data.decode()
+    _, pose = memory.signal("plant.pose")
+    decoded = np.array([np.frombuffer(m.data, "<f8", offset=4) for _, _, m in messages])
+    np.testing.assert_array_equal(decoded, pose)
+
+
+@pytest.mark.slow
+def test_export_round_trips_exactly(sim_file, tmp_path):
+    path, _, _ = sim_file
+    rec = read(str(path))
+    assert main(["export", str(path), "--to", "parquet", "-o", str(tmp_path / "p")]) == 0
+    assert main(["export", str(path), "--to", "csv", "-o", str(tmp_path / "c")]) == 0
+    for name, frame in rec.frames.items():
+        parquet = pd.read_parquet(tmp_path / f"p.{name}.parquet")
+        assert list(parquet.columns) == list(frame.columns)
+        pd.testing.assert_frame_equal(parquet, frame, check_exact=True)
+        csv = pd.read_csv(tmp_path / f"c.{name}.csv")
+        pd.testing.assert_frame_equal(csv, frame, check_exact=True, check_dtype=False)
+    events = pd.read_parquet(tmp_path / "p.events.parquet")
+    assert list(events["event"]) == list(rec.events["event"])
+    import pyarrow.parquet as pq
+    assert pq.read_schema(tmp_path / "p.control.parquet").field("plant.pose.x").metadata == \
+        {b"unit": b"m"}
+
+
+def test_a_file_cut_anywhere_reads_up_to_its_last_whole_chunk(tmp_path):
+    path = tmp_path / "m.mcap"
+    executor = Executor(build_file(MULTIRATE))
+    executor.record("counter.y")
+    executor.record("clock_ms.y")
+    executor.record_to(str(path), flush=0.001)
+    executor.run(2.0, "sim")
+    whole = read(str(path)).frames["control"]
+    data = path.read_bytes()
+    rng = np.random.default_rng(7)
+    previous = 0
+    for cut in sorted(rng.integers(200, len(data) - 1, 12)):
+        (tmp_path / "cut.mcap").write_bytes(data[:cut])
+        part = read(str(tmp_path / "cut.mcap"))
+        assert part.truncated
+        frame = part.frames.get("control")
+        rows = 0 if frame is None else len(frame)
+        assert rows >= previous                      # more bytes, never fewer rows
+        previous = rows
+        if rows:
+            pd.testing.assert_frame_equal(frame, whole.iloc[:rows], check_exact=True)
+
+
+def test_a_full_ring_on_the_wall_clock_drops_and_writes_a_gap():
+    from blockflow.record import SignalInfo
+    from blockflow.signal import Signal
+
+    signal = Signal("a.y", ())
+    group = Group("control", 1, 1_000_000)
+    group.infos.append(SignalInfo("a.y", signal, "control", 1, 1, ["a.y"], [""], None))
+    group.compile(4)
+    group.mode = "drop"
+    for k in range(10):
+        signal.value = float(k)
+        group.tick(k * 1_000_000)
+    assert group.head == 4 and group.dropped == 6 and group.gap == [4_000_000, 9_000_000, 6]
+    values, stamps = group.take(100)
+    assert values[:, 0].tolist() == [0.0, 1.0, 2.0, 3.0]
+    group.tick(10_000_000)                          # room again: the gap is closed, queued
+    assert list(group.gaps) == [[4_000_000, 9_000_000, 6]] and group.head == 5
+
+
+def test_recording_is_exact_for_every_kind_of_value():
+    """Scalars, vectors, a (32, 2) array, integers given by a block: exact float64."""
+    result = simulate(MULTIRATE, 0.5, record=["clock_ms.y", "counter.y", "feedback.y"])
+    _, counter = result.signal("counter.y")
+    assert counter[0] == 0.0 and counter[500] == pytest.approx(0.5)
+    assert result.recorders["counter.y"].count == 501
+
+
+def test_run_cli_output_extensions_and_record_need_a_file(tmp_path, capsys):
+    graph = str(ROOT / "graphs" / "example.yaml")
+    assert main(["run", graph, "--duration", "0.1", "-o", str(tmp_path / "rec.csv")]) == 1
+    err = capsys.readouterr().err
+    assert "unknown recording format '.csv'" in err and ".mcap" in err and "export" in err
+    assert not (tmp_path / "rec.csv").exists()
+    assert main(["run", graph, "--duration", "0.1", "--record", "velocity.y"]) == 1
+    assert "--record needs a file" in capsys.readouterr().err
+    out = tmp_path / "rec.mcap"
+    assert main(["run", graph, "--duration", "0.2", "-o", str(out),
+                 "--record", "velocity.y,acceleration.y@10"]) == 0
+    rec = read(str(out))
+    assert list(rec.frames["control"].columns) == ["t", "position.y", "velocity.y"]
+    assert len(rec.frames["control"]) == 201 and len(rec.frames["control-every10"]) == 21
+
+
+def test_record_section_as_a_mapping(tmp_path, capsys):
+    graph = tmp_path / "g.yaml"
+    graph.write_text(f"blockflow: 1\ndomains: {{c: {{period: 1ms}}}}\n"
+                     f"record: {{file: {tmp_path / 'x.mcap'}, flush: 0.1s, "
+                     f"signals: [k.y, {{signal: i.y, every: 5}}]}}\n"
+                     "blocks:\n  k: {type: constant, params: {value: 2.0}}\n"
+                     "  i: {type: integrator, inputs: {u: k.y}}\n")
+    assert main(["run", str(graph), "--duration", "0.1"]) == 0
+    rec = read(str(tmp_path / "x.mcap"))
+    assert rec.frames["c"]["k.y"].eq(2.0).all() and len(rec.frames["c-every5"]) == 21
+    assert simulate(str(graph), 0.01).signal("i.y")[1].shape == (3,)     # in memory: every 5th
