@@ -232,6 +232,8 @@ class Executor:
             t = (stats.last_start or 0) + stats.period_ns
             try:
                 block.step(t)
+                if block.update is not None:      # a block with state takes its input here
+                    block.update(t)
             except Exception as error:
                 print(f"warning: block '{name}' did not take its safe value: "
                       f"{type(error).__name__}: {error}", file=sys.stderr)

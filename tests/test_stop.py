@@ -1,0 +1,139 @@
+"""Stopping a run: SIGINT and SIGTERM end it at a tick boundary with the gated outputs at
+their safe values, a complete recording, the summary and exit 130; after SIGKILL every
+chunk written before reads back; a full disk is a clean error that keeps what was written.
+Real `blockflow run graphs/sim.yaml -o rec.mcap` subprocesses, signals at random (seeded)
+times."""
+
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from blockflow.graph import build_file
+from blockflow.record import read
+from blockflow.run import Executor
+
+ROOT = Path(__file__).resolve().parents[1]
+SIM = str(ROOT / "graphs" / "sim.yaml")
+DURATION = 6.0
+RNG = np.random.default_rng(12)
+pytestmark = [pytest.mark.slow, pytest.mark.wall]
+
+
+def command(out: Path) -> list[str]:
+    return [sys.executable, "-m", "blockflow", "run", SIM, "--duration", str(DURATION),
+            "-o", str(out), "--flush", "0.2"]
+
+
+def start(out: Path, **kwargs) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONDONTWRITEBYTECODE": "1"}
+    process = subprocess.Popen(command(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, env=env, cwd=out.parent, **kwargs)
+    assert process.stdout.readline().startswith("running ")
+    return process
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The same run, not interrupted."""
+    out = tmp_path_factory.mktemp("ref") / "rec.mcap"
+    process = start(out)
+    stdout, stderr = process.communicate(timeout=300)
+    assert process.returncode == 0, stderr
+    return read(str(out))
+
+
+def same_prefix(part, whole) -> int:
+    """The frames of `part` equal the first rows of `whole`'s; returns the control rows."""
+    for name, frame in part.frames.items():
+        pd.testing.assert_frame_equal(frame, whole.frames[name].iloc[:len(frame)], check_exact=True)
+    return len(part.frames["control"])
+
+
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM"])
+def test_sigint_and_sigterm_end_the_run_cleanly(name, reference, tmp_path):
+    out = tmp_path / "rec.mcap"
+    process = start(out)
+    time.sleep(RNG.uniform(0.5, 2.5))
+    process.send_signal(getattr(signal, name))
+    stdout, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    assert f"stopped by {name} at" in stdout and "domain" in stdout and "ticks" in stdout
+    assert "Traceback" not in stderr
+    rec = read(str(out))
+    assert not rec.truncated and rec.meta["end"]["stopped_by"] == name
+    rows = same_prefix(rec, reference)
+    assert 0 < rows < len(reference.frames["control"])
+
+
+def test_after_sigkill_every_written_chunk_reads_back(reference, tmp_path):
+    from mcap.stream_reader import StreamReader
+
+    out = tmp_path / "rec.mcap"
+    process = start(out)
+    time.sleep(RNG.uniform(1.0, 3.0))
+    process.send_signal(signal.SIGKILL)
+    process.communicate(timeout=60)
+    assert process.returncode == -signal.SIGKILL
+    rec = read(str(out))
+    assert rec.truncated
+    rows = same_prefix(rec, reference)
+    assert rows > 0
+    # the mcap library's own reader: every message of the whole chunks, up to the cut
+    poses = []
+    with open(out, "rb") as handle:
+        try:
+            for record in StreamReader(handle, validate_crcs=True).records:
+                if type(record).__name__ == "Message" and record.channel_id == pose_channel(rec):
+                    poses.append(np.frombuffer(record.data, "<f8", offset=4))
+        except Exception:                   # the chunk the kill cut short
+            pass
+    expected = reference.frames["control"][["plant.pose.x", "plant.pose.y", "plant.pose.phi"]]
+    assert len(poses) >= rows
+    np.testing.assert_array_equal(np.array(poses), expected.iloc[:len(poses)].to_numpy())
+
+
+def pose_channel(rec) -> int:
+    names = list(rec.meta["signals"])
+    return names.index("plant.pose") + 1      # channels are numbered in the order written
+
+
+def test_a_full_disk_is_a_clean_error_and_keeps_what_was_written(reference, tmp_path):
+    limit = 300_000
+
+    def small_disk():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    out = tmp_path / "rec.mcap"
+    process = start(out, preexec_fn=small_disk)
+    stdout, stderr = process.communicate(timeout=300)
+    assert process.returncode == 2
+    assert "Traceback" not in stderr
+    assert "File too large" in stderr and "what was written before reads back" in stderr
+    assert "recording failed" in stdout                  # the summary's warnings
+    assert out.stat().st_size <= limit
+    rec = read(str(out))
+    assert same_prefix(rec, reference) > 0
+
+
+def test_a_stop_puts_the_gated_outputs_to_their_safe_values_on_the_devices():
+    """Stopped while balancing (3.3 s): the duty cycles go to the start level's 0 and the
+    plant (the simulated device) takes them after the last tick: it applies no voltage."""
+    executor = Executor(build_file(SIM))
+    voltage = executor.record("plant.voltage")
+    executor.on_tick.append(lambda domain, t: t >= 3_300_000_000 and executor.stop("SIGINT"))
+    result = executor.run(DURATION, "sim")
+    assert result.stopped_by == "SIGINT" and result.simulated == pytest.approx(3.3)
+    assert np.abs(voltage.values[-1]).max() > 0.01                # driving when it was stopped
+    gates = result.graph.safety.gates
+    assert np.all(gates["duty_a"].value == 0) and np.all(gates["duty_b"].value == 0)
+    plant = result.blocks["plant"]
+    plant.step(3_302_000_000)                 # its outputs: the voltages it was given last
+    np.testing.assert_array_equal(plant.voltage.value, 0.0)
