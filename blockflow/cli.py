@@ -130,7 +130,8 @@ def cmd_run(args) -> int:
         if fmt == "mcap":
             executor.record_to(output, args.flush or record.flush,
                                {"command": " ".join(["blockflow", *sys.argv[1:]]),
-                                "duration_s": duration, "set": json.dumps(args.set or [])})
+                                "duration_s": duration, "set": json.dumps(args.set or [])},
+                               record.stamps)
     quiet = args.summary == "json"        # stdout is the JSON; what is said goes to stderr
     say = sys.stderr if quiet else sys.stdout
     with contextlib.redirect_stdout(say):

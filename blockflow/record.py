@@ -19,8 +19,8 @@ Writing (`Recording`, driven by the executor):
   `float64 x  # [m]`, `y`, `phi  # [rad]`; a scalar is `float64 value`, a vector without
   component names `float64[N] value`); the channel's metadata repeats the columns, units,
   domain, shape and decimation. A message's log_time is the tick (unix ns: the start time +
-  the time since the run's start), its publish_time the signal's timestamp (the time its
-  data was taken). JSON channels `blockflow/levels` (safety level changes, the start level
+  the time since the run's start), its publish_time the same, or with `record: {stamps:
+  true}` the signal's timestamp (the time its data was taken). JSON channels `blockflow/levels` (safety level changes, the start level
   first) and `blockflow/events` (every safety event: accepted or ignored), and metadata
   records `blockflow` (version, start time, clock, command), `params` (after --set),
   `domains` (periods in s), `files` (the graph files' and levels files' text),
@@ -157,7 +157,7 @@ class Group:
         self.blocks: list[tuple[np.ndarray, np.ndarray]] = []    # memory: the full blocks
 
     # set-up, before the first tick
-    def compile(self, rows: int) -> None:
+    def compile(self, rows: int, stamps: bool = True) -> None:
         scalars = [i for i in self.infos if i.signal.shape == ()]
         vectors = [i for i in self.infos if i.signal.shape != ()]
         self.infos = scalars + vectors
@@ -169,18 +169,19 @@ class Group:
         self.scalars = tuple(i.signal for i in scalars)
         self.vectors = tuple(i.signal for i in vectors)
         self.signals = self.scalars + self.vectors
+        self.stamped = self.signals if stamps else ()
         self.sbytes = 8 * len(scalars)
         self.rowbytes = 8 * self.width
-        self.tbytes = 8 * (1 + len(self.signals))
+        self.tbytes = 8 * (1 + len(self.stamped))
         self.pack_scalars = struct.Struct(f"<{len(scalars)}d").pack_into
-        self.pack_stamps = struct.Struct(f"<{1 + len(self.signals)}q").pack_into
+        self.pack_stamps = struct.Struct(f"<{1 + len(self.stamped)}q").pack_into
         self.rows = rows
         self._allocate()
         self.skip = 0
 
     def _allocate(self) -> None:
         self.values = np.zeros((self.rows, self.width))
-        self.stamps = np.zeros((self.rows, 1 + len(self.signals)), dtype=np.int64)
+        self.stamps = np.zeros((self.rows, 1 + len(self.stamped)), dtype=np.int64)
         self.mv = memoryview(self.values).cast("B")
         self.tmv = memoryview(self.stamps).cast("B")
 
@@ -202,7 +203,7 @@ class Group:
             self.pack_scalars(mv, o, *[s.value for s in self.scalars])
             if self.vectors:
                 mv[o + self.sbytes:o + self.rowbytes] = b"".join([s.value for s in self.vectors])
-            self.pack_stamps(self.tmv, i * self.tbytes, t, *[s.timestamp for s in self.signals])
+            self.pack_stamps(self.tmv, i * self.tbytes, t, *[s.timestamp for s in self.stamped])
         except (TypeError, ValueError, BufferError, struct.error, OverflowError):
             self._row_by_numpy(i, t)       # a value not float64 or not contiguous: converted
         self.head = n + 1
@@ -211,7 +212,7 @@ class Group:
         row = self.values[i]
         for info in self.infos:
             row[info.cols] = np.ravel(np.asarray(info.signal.value, dtype=float))
-        self.stamps[i] = [t, *[int(s.timestamp) for s in self.signals]]
+        self.stamps[i] = [t, *[int(s.timestamp) for s in self.stamped]]
 
     def _full(self, t: int) -> bool:
         """The ring is full: make room (True) or drop this row (False)."""
@@ -306,6 +307,9 @@ class Recording:
         self.flush = FLUSH_S
         self.writer: McapWriter | None = None
         self.meta: dict = {}
+        self.stamps = False
+        """A file keeps each signal's timestamp (as the message's publish_time) only when
+        asked: packing them costs the tick about as much as the values (in memory: always)."""
 
     def add(self, reference: str, every: int = 1) -> tuple[SignalView, Group | None]:
         """Record output 'block.port' every `every`-th tick of its domain. Returns its view and
@@ -324,9 +328,10 @@ class Recording:
         view = self.views[reference] = SignalView(group, info)
         return view, group if new else None
 
-    def to_file(self, path: str, flush: float = FLUSH_S, meta: dict | None = None) -> None:
+    def to_file(self, path: str, flush: float = FLUSH_S, meta: dict | None = None,
+                stamps: bool = False) -> None:
         """Stream to this .mcap file (opened when the run starts)."""
-        self.path, self.flush, self.meta = path, flush, dict(meta or {})
+        self.path, self.flush, self.meta, self.stamps = path, flush, dict(meta or {}), stamps
 
     @property
     def infos(self) -> list[SignalInfo]:
@@ -342,7 +347,7 @@ class Recording:
             per_second = 1e9 / (group.period_ns * group.every)
             rows = int(max(64, RING_SECONDS * max(self.flush, 0.05) * per_second))
             width_bytes = 8 * (sum(i.size for i in group.infos) + len(group.infos) + 1)
-            group.compile(max(16, min(rows, RING_BYTES // width_bytes)))
+            group.compile(max(16, min(rows, RING_BYTES // width_bytes)), stamps=self.stamps)
             group.mode = "wait" if clock == "sim" else "drop"
         if self.path is not None:
             self.writer = McapWriter(self, clock)
@@ -395,6 +400,23 @@ def _row_dtype(sizes: list[int]) -> np.dtype:
             offsets.append(offset)
             offset += width
     return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": offset})
+
+
+def _gather_index(dtype: np.dtype, group: Group) -> np.ndarray:
+    """For each byte of a row of message records (`_row_dtype`), where it comes from in
+    [constant bytes of the template (itemsize) | log time 8 | sequence 4 | values 8 per
+    column | timestamps 8 per signal, when kept]: a row is then one `take`."""
+    size = dtype.itemsize
+    index = np.arange(size)
+    log, sequence, values = size, size + 8, size + 12
+    stamps = values + 8 * group.width
+    for c, info in enumerate(group.infos):
+        publish = stamps + 8 * c if group.stamped else log
+        for name, source, width in (("t", log, 8), ("p", publish, 8), ("q", sequence, 4),
+                                    ("v", values + 8 * info.cols.start, 8 * info.size)):
+            offset = dtype.fields[f"{name}{c}"][1]
+            index[offset:offset + width] = np.arange(source, source + width)
+    return index
 
 
 def _ros2msg(info: SignalInfo) -> str:
@@ -473,7 +495,7 @@ class McapWriter:
                 template[f"l{c}"] = 2 + 4 + 8 + 8 + 4 + 8 * info.size
                 template[f"c{c}"] = cid
                 template[f"e{c}"] = CDR_HEADER
-            self.layouts[group] = (template, ids, [np.zeros(0)] * 0)
+            self.layouts[group] = (template, ids, _gather_index(template.dtype, group))
         self.json_ids = {}
         for topic, title in (("blockflow/levels", "a safety level change"),
                              ("blockflow/events", "a safety event, accepted or ignored"),
@@ -568,12 +590,14 @@ class McapWriter:
         self.metadata_indexes.append(self.records.MetadataIndex(offset=offset, length=size,
                                                                 name=name))
 
-    def _chunk(self, data: bytes, start: int, end: int, counts: dict[int, int]) -> None:
+    def _chunk(self, data, start: int, end: int, counts: dict[int, int]) -> None:
+        """`data`: the chunk's records (bytes, or a contiguous uint8 array)."""
         records = self.records
         compressed = self.compress(data)
+        size = data.nbytes if isinstance(data, np.ndarray) else len(data)
         chunk = records.Chunk(compression="zstd", data=compressed, message_start_time=start,
                               message_end_time=end, uncompressed_crc=zlib.crc32(data),
-                              uncompressed_size=len(data))
+                              uncompressed_size=size)
         builder = self.Builder()
         chunk.write(builder)
         offset, size = self.bytes, builder.count
@@ -583,7 +607,7 @@ class McapWriter:
         self.chunk_indexes.append(records.ChunkIndex(
             message_start_time=start, message_end_time=end, chunk_start_offset=offset,
             chunk_length=size, message_index_offsets={}, message_index_length=0,
-            compression="zstd", compressed_size=len(compressed), uncompressed_size=len(data)))
+            compression="zstd", compressed_size=len(compressed), uncompressed_size=size))
         for cid, n in counts.items():
             self.channel_counts[cid] = self.channel_counts.get(cid, 0) + n
             self.message_count += n
@@ -605,7 +629,7 @@ class McapWriter:
     def drain(self) -> None:
         """Write every group's rows taken from its ring, the safety log, the gaps; fsync."""
         for group in self.recording.groups.values():
-            template, ids, _ = self.layouts[group]
+            template, ids, index = self.layouts[group]
             limit = max(1, CHUNK_BYTES // template.dtype.itemsize)
             while group.head > group.tail:
                 values, stamps = group.take(limit)
@@ -613,22 +637,24 @@ class McapWriter:
                     self.lost += len(values)
                     continue
                 self._check(group, values, stamps)
-                self._rows(group, template, ids, values, stamps)
+                self._rows(group, template, ids, index, values, stamps)
         self._json()
         self._sync()
 
-    def _rows(self, group: Group, template, ids, values, stamps) -> None:
+    def _rows(self, group: Group, template, ids, index, values, stamps) -> None:
+        """The rows as message records: one gather of bytes from [the template's constant
+        bytes | log time | sequence | values | timestamps] (`_gather_index`)."""
         n = len(values)
-        rows = np.empty(n, template.dtype)
-        rows[:] = template
         log = self._unix(stamps[:, 0])
-        sequence = (np.arange(n, dtype=np.int64) + (group.tail - n)).astype(np.uint32)
-        for c, info in enumerate(group.infos):
-            rows[f"t{c}"] = log
-            rows[f"p{c}"] = self._unix(stamps[:, 1 + c])
-            rows[f"q{c}"] = sequence
-            rows[f"v{c}"] = values[:, info.cols] if info.size > 1 else values[:, info.cols.start]
-        self._chunk(rows.tobytes(), int(log[0]), int(log[-1]), {cid: n for cid in ids})
+        sequence = (np.arange(n, dtype=np.int64) + (group.tail - n)).astype("<u4")
+        parts = [np.broadcast_to(template.view(np.uint8), (n, template.dtype.itemsize)),
+                 log.astype("<u8").view(np.uint8).reshape(n, 8),
+                 sequence.view(np.uint8).reshape(n, 4),
+                 np.ascontiguousarray(values, dtype="<f8").view(np.uint8).reshape(n, -1)]
+        if group.stamped:
+            parts.append(self._unix(stamps[:, 1:]).astype("<u8").view(np.uint8).reshape(n, -1))
+        rows = np.concatenate(parts, axis=1).take(index, axis=1)
+        self._chunk(rows, int(log[0]), int(log[-1]), {cid: n for cid in ids})
 
     def _check(self, group: Group, values, stamps) -> None:
         """Count the rows with a non-finite value, per signal (the summary warns)."""

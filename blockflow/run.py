@@ -162,9 +162,10 @@ class Executor:
             self.graph.domains[group.domain].calls.append(group.tick)
         return view
 
-    def record_to(self, path: str, flush: float = 1.0, meta: dict | None = None) -> None:
+    def record_to(self, path: str, flush: float = 1.0, meta: dict | None = None,
+                  stamps: bool = False) -> None:
         """Stream the recorded signals to this MCAP file (`blockflow.record`)."""
-        self.recording.to_file(path, flush, meta)
+        self.recording.to_file(path, flush, meta, stamps)
 
     def stop(self, reason: str = "stop") -> None:
         """Ask the run to end at the next tick boundary (thread-safe; a signal handler may

@@ -61,6 +61,9 @@ class RecordSpec(Strict):
     file: str | None = Field(None, description="the recording (.mcap), relative to the "
                                                "current directory; `-o` overrides it")
     flush: Duration = Field(1.0, gt=0, description="write a chunk at least this often")
+    stamps: bool = Field(False, description="keep each signal's timestamp too (the time its "
+                                            "data was taken; costs the tick about as much "
+                                            "as the values)")
     signals: list[str | RecordEntry] = Field(default_factory=list)
 
 
