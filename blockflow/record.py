@@ -4,8 +4,9 @@ while the graph runs (or kept in memory for tests and scripts), and read back as
 Writing (`Recording`, driven by the executor):
 - Signals are grouped by (time domain, decimation `every`); each group has one call at the
   end of its domain's call list. The call only appends one row to the group's preallocated
-  ring (the scalars packed by one `struct` call, the float64 vectors' bytes joined, the
-  tick time and every signal's timestamp packed by another): no allocation, no lock, no disk.
+  ring (the scalars packed by one `struct` call, the float64 vectors' bytes joined from
+  memoryviews held on their arrays while the blocks write into the same ones, the tick time,
+  and the timestamps when kept, packed by another): no lock, no disk.
 - A writer thread takes the rows at least every `flush` seconds (1 s; `record: {flush:}`),
   writes them as MCAP chunks (zstd, with the chunk's CRC) and fsyncs, so after a crash, a
   SIGKILL or a power loss every chunk written before reads back. The tick never waits on
@@ -61,6 +62,7 @@ MEMORY_ROWS = 4096            # rows per block of a recording kept in memory
 RING_SECONDS = 4.0            # a file's ring holds this many flush intervals of ticks ...
 RING_BYTES = 64 << 20         # ... but at most this much per group
 CHUNK_BYTES = 4 << 20         # uncompressed MCAP chunk size at most (a flush may write several)
+HOLDS = 100                   # a group's vector arrays re-held at most this often (`Group._hold`)
 FORMATS = {".mcap": "mcap", ".npz": "npz"}
 """The extensions `-o` accepts: .mcap (streamed), .npz (arrays written at the end; older)."""
 
@@ -176,6 +178,8 @@ class Group:
         self.pack_scalars = struct.Struct(f"<{len(scalars)}d").pack_into
         self.pack_stamps = struct.Struct(f"<{1 + len(self.stamped)}q").pack_into
         self.rows = rows
+        self.held = self.views = None
+        self.holds = 0
         self._allocate()
         self.skip = 0
 
@@ -202,13 +206,30 @@ class Group:
         try:
             self.pack_scalars(mv, o, *[s.value for s in self.scalars])
             if self.vectors:
-                mv[o + self.sbytes:o + self.rowbytes] = b"".join([s.value for s in self.vectors])
+                values = [s.value for s in self.vectors]
+                # the same array objects as before (list == compares identity first; a new
+                # array makes it False or raise): join the views held, else hold the new
+                data = b"".join(self.views) if values == self.held else self._hold(values)
+                mv[o + self.sbytes:o + self.rowbytes] = data
             self.pack_stamps(self.tmv, i * self.tbytes, t, *[s.timestamp for s in self.stamped])
         except (TypeError, ValueError, BufferError, struct.error, OverflowError):
             self._row_by_numpy(i, t)       # a value not float64 or not contiguous: converted
         self.head = n + 1
 
+    def _hold(self, values: list) -> bytes:
+        """New arrays in the vector signals: hold memoryviews of them (their export costs
+        the join half of an array's) when all are float64, C-contiguous and of more than one
+        element (so that `==` on the list never says True for another array), else none."""
+        self.holds += 1
+        if self.holds < HOLDS and all(isinstance(v, np.ndarray) and v.dtype == np.float64
+                                      and v.flags.c_contiguous and v.size > 1 for v in values):
+            self.held, self.views = values, [memoryview(v) for v in values]
+        else:                   # (a block that makes a new array every tick: just join them)
+            self.held = self.views = None
+        return b"".join(values)
+
     def _row_by_numpy(self, i: int, t: int) -> None:
+        self.held = self.views = None
         row = self.values[i]
         for info in self.infos:
             row[info.cols] = np.ravel(np.asarray(info.signal.value, dtype=float))
