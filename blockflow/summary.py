@@ -43,7 +43,7 @@ def summary_data(result) -> dict:
         "level_changes": [{"t": t, "from": c.source, "to": c.target, "event": c.event,
                            "origin": c.origin} for t, c in _changes(result)],
         "blocks": {name: {k: _plain(v) for k, v in figures.items()}
-                   for name, figures in _figures(result).items()},
+                   for name, figures in _figures(result).items() if figures},
     }
 
 

@@ -1,0 +1,93 @@
+"""What a person sees of a run: the summary (text and --summary json) and the live status."""
+
+import json
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+from blockflow.cli import format_summary, main
+from blockflow.graph import build_file
+from blockflow.progress import Monitor, wanted
+from blockflow.run import Executor, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = str(ROOT / "graphs" / "example.yaml")
+MULTIRATE = str(ROOT / "tests" / "graphs" / "multirate.yaml")
+
+
+def test_summary_json_is_for_scripts(capsys):
+    assert main(["run", EXAMPLE, "--duration", "0.2", "--summary", "json"]) == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)               # stdout is the JSON alone
+    assert "running" in captured.err
+    control = data["domains"]["control"]
+    assert control["ticks"] == 201 and control["missed"] == 0 and control["period_s"] == 0.001
+    assert "jitter_us" not in control              # the simulated clock has none
+    assert data["clock"] == "sim" and data["stopped_by"] is None and data["warnings"] == []
+    assert data["blocks"] == {}
+
+
+def test_the_text_summary_is_a_table_with_units_and_no_jitter_on_the_simulated_clock():
+    text = format_summary(simulate(MULTIRATE, 0.5))
+    lines = text.splitlines()
+    assert lines[0].startswith("ran 0.5 s simulated in ")
+    header = next(line for line in lines if line.startswith("domain"))
+    assert "run p50/p99/max [µs]" in header and "missed" in header and "jitter" not in text
+    rows = {line.split()[0]: line for line in lines if line.split()[0] in ("control", "laser")}
+    assert rows["control"].split()[1:3] == ["501", "1"] and rows["laser"].split()[2:4] == ["170", "ms"]
+    # right-aligned columns: the rows end where the header ends
+    assert len(rows["control"]) == len(rows["laser"]) == len(header)
+
+
+def test_block_figures_are_rounded():
+    from blockflow.summary import _fmt
+    import numpy as np
+
+    assert _fmt(np.array([0.013081234567, -0.0111298765, 1.23456789])) == "[0.01308, -0.01113, 1.235]"
+    assert _fmt(2 / 3) == "0.6667" and _fmt("on") == "on" and _fmt(3) == "3"
+
+
+def test_a_failed_recording_and_drops_are_warnings():
+    from blockflow.summary import warnings
+
+    result = simulate(MULTIRATE, 0.01)
+    report = {"dropped": 12, "error": OSError(27, "File too large"), "lost": 40,
+              "nonfinite": {"a.y": [3, 0.25]}}
+    found = warnings(result, report)
+    assert any("12 rows dropped" in w for w in found)
+    assert any("recording failed" in w and "40 rows not written" in w for w in found)
+    assert "non-finite values: a.y in 3 rows, first at 0.2500 s" in found
+
+
+def test_no_status_when_piped():
+    read, write = os.pipe()
+    with os.fdopen(write, "w") as pipe:
+        assert not wanted(pipe)
+    os.close(read)
+
+
+@pytest.mark.wall
+def test_the_live_status_on_a_terminal(monkeypatch):
+    monkeypatch.delenv("CI", raising=False)
+    master, slave = os.openpty()
+    terminal = os.fdopen(slave, "w")
+    assert wanted(terminal)
+    executor = Executor(build_file(MULTIRATE))
+    monitor = Monitor(executor, 1.2, "wall", terminal).start()
+    executor.run(1.2, "wall")
+    monitor.stop()
+    terminal.close()
+    shown = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        shown += chunk
+    os.close(master)
+    text = shown.decode()
+    assert re.search(r"control \d+/s p99 \d+ µs overruns \d+ missed \d+ \| laser", text), text
