@@ -194,3 +194,19 @@ def test_record_section_as_a_mapping(tmp_path, capsys):
     rec = read(str(tmp_path / "x.mcap"))
     assert rec.frames["c"]["k.y"].eq(2.0).all() and len(rec.frames["c-every5"]) == 21
     assert simulate(str(graph), 0.01).signal("i.y")[1].shape == (3,)     # in memory: every 5th
+
+
+@pytest.mark.wall
+def test_a_wall_clock_recording_counts_from_the_runs_start(tmp_path):
+    path = tmp_path / "wall.mcap"
+    executor = Executor(build_file(MULTIRATE))
+    executor.record("counter.y")
+    executor.record("clock_ms.y")
+    executor.record_to(str(path), flush=0.1)
+    result = executor.run(0.5, "wall")
+    rec = read(str(path))
+    control = rec.frames["control"]
+    assert len(control) == result.stats["control"]["ticks"] - result.recording.report()["dropped"]
+    assert 0 <= control["t"].iloc[0] < control["t"].iloc[-1] < 10     # not since boot
+    assert np.all(np.diff(control["t"]) > 0)
+    assert rec.meta["clock"] == "wall"
