@@ -599,7 +599,8 @@ class McapWriter:
     def _failed(self, error: OSError) -> None:
         self.error = error
         import sys
-        print(f"blockflow: recording {self.recording.path}: {error.strerror or error}: the "
+        print(f"blockflow: recording {self.recording.path}: "
+              f"{getattr(error, 'strerror', None) or error}: the "
               f"recording stops here ({self.bytes / 1e6:.2f} MB written, readable); the run "
               f"goes on", file=sys.stderr, flush=True)
 
@@ -645,7 +646,13 @@ class McapWriter:
             self._wake.wait(flush)
             self._wake.clear()
             if not self._stop.is_set():
-                self.drain()
+                try:
+                    self.drain()
+                except Exception as error:    # a bug must not hang a tick waiting for room
+                    self._failed(error)
+                    for group in self.recording.groups.values():
+                        group.mode = "drop"
+                    return
 
     def drain(self) -> None:
         """Write every group's rows taken from its ring, the safety log, the gaps; fsync."""
@@ -747,9 +754,13 @@ class McapWriter:
             self.thread.join()
         else:
             self._pending_json = []
-        self.drain()
-        self._metadata_record("blockflow/end", {k: str(v) for k, v in end.items()})
-        self._finish()
+        try:
+            self.drain()
+            self._metadata_record("blockflow/end", {k: str(v) for k, v in end.items()})
+            self._finish()
+        except Exception as error:            # the run's result must not be lost to it
+            if self.error is None:
+                self._failed(error)
         try:
             self.handle.close()
         except OSError as error:
