@@ -50,6 +50,17 @@ def reference(tmp_path_factory):
     return read(str(out))
 
 
+def ticking(process, out: Path) -> None:
+    """Wait until the run has written its first chunk of rows (on a busy machine the start,
+    with the emulated laser, may take seconds), then a random (seeded) while."""
+    for _ in range(1200):
+        if out.exists() and len(read(str(out)).frames.get("control", ())) > 0:
+            break
+        assert process.poll() is None
+        time.sleep(0.1)
+    time.sleep(RNG.uniform(0.0, 1.5))
+
+
 def same_prefix(part, whole) -> int:
     """The frames of `part` equal the first rows of `whole`'s; returns the control rows."""
     for name, frame in part.frames.items():
@@ -61,7 +72,7 @@ def same_prefix(part, whole) -> int:
 def test_sigint_and_sigterm_end_the_run_cleanly(name, reference, tmp_path):
     out = tmp_path / "rec.mcap"
     process = start(out)
-    time.sleep(RNG.uniform(0.5, 2.5))
+    ticking(process, out)
     process.send_signal(getattr(signal, name))
     stdout, stderr = process.communicate(timeout=120)
     assert process.returncode == 130, stderr
@@ -78,7 +89,7 @@ def test_after_sigkill_every_written_chunk_reads_back(reference, tmp_path):
 
     out = tmp_path / "rec.mcap"
     process = start(out)
-    time.sleep(RNG.uniform(1.0, 3.0))
+    ticking(process, out)
     process.send_signal(signal.SIGKILL)
     process.communicate(timeout=60)
     assert process.returncode == -signal.SIGKILL
