@@ -1,7 +1,7 @@
 """What recording costs the tick: graphs/sim.yaml with every output of every block recorded
 to an MCAP file (blockflow/record.py), against the same run recording nothing.
 
-    python bench/record_cost.py [--seconds S] [--rounds N] [--flush F]
+    python bench/record_cost.py [--seconds S] [--rounds N] [--flush F] [--signals all|file]
 
 Runs alternate (without, with, without, ...: the shared machine's noise falls on both), each
 a fresh graph on the simulated clock for S s. Printed per round and as medians over the
@@ -55,16 +55,17 @@ class Timed:
         return (statistics.median(self.samples[:self.count]) - self.overhead) / 1e3
 
 
-def one(seconds: float, record: bool, folder: str, flush: float) -> dict:
+def one(seconds: float, record: bool, folder: str, flush: float, which: str = "all") -> dict:
     graph = build_file(SIM)
     executor = Executor(graph)
     path = os.path.join(folder, "all.mcap")
     signals = 0
     if record:
-        for block in graph.blocks.values():
-            for signal in block.output_signals:
-                executor.record(signal.name)
-                signals += 1
+        names = [s.name for b in graph.blocks.values() for s in b.output_signals] \
+            if which == "all" else [r for r, _, _ in graph.loaded.spec.recorded()]
+        for name in names:
+            executor.record(name)
+            signals += 1
         executor.record_to(path, flush)
         group = executor.recording.groups[("control", 1)]
         calls = graph.domains["control"].calls
@@ -90,13 +91,15 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--flush", type=float, default=1.0)
+    parser.add_argument("--signals", choices=("all", "file"), default="all",
+                        help="every output of every block, or the file's record: list")
     args = parser.parse_args()
     rows = {False: [], True: []}
     with tempfile.TemporaryDirectory() as folder:
         one(0.2, True, folder, args.flush)            # warm-up: imports, numba, caches
         for k in range(args.rounds):
             for record in (False, True) if k % 2 == 0 else (True, False):
-                figures = one(args.seconds, record, folder, args.flush)
+                figures = one(args.seconds, record, folder, args.flush, args.signals)
                 rows[record].append(figures)
                 print(f"round {k + 1} {'with   ' if record else 'without'}: control tick mean "
                       f"{figures['mean']:6.1f} µs, p50 {figures['p50']:6.1f} µs, wall "
@@ -105,10 +108,11 @@ def main() -> None:
                                                      f"{figures['bytes'] / 1e6:.1f} MB, dropped "
                                                      f"{figures['dropped']}" if record else ""),
                       flush=True)
+    first = rows[True][0]
     med = {r: {key: statistics.median(f[key] for f in rows[r])
                for key in ("mean", "p50", "wall", "call")} for r in rows}
     print(f"\nmedians over {args.rounds} rounds of {args.seconds:g} s simulated "
-          f"({rows[True][0]['signals']} signals, every tick, {rows[True][0]['bytes'] / 1e6:.1f} MB):")
+          f"({first['signals']} signals, every tick, {first['bytes'] / 1e6:.1f} MB):")
     for key, what in (("mean", "control tick mean"), ("p50", "control tick p50"),
                       ("wall", "run wall time")):
         without, with_ = med[False][key], med[True][key]
