@@ -848,7 +848,7 @@ def read(path: str) -> Recorded:
     import pandas as pd
     import zstandard
     from mcap.exceptions import McapError
-    from mcap.records import Channel, Chunk, DataEnd, Message, Metadata
+    from mcap.records import Channel, Chunk, DataEnd, Header, Message, Metadata
     from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_stream
 
     channels: dict[int, Channel] = {}
@@ -857,6 +857,7 @@ def read(path: str) -> Recorded:
     json_rows: dict[str, list] = {}
     layouts: dict[int, tuple] = {}           # first channel id of a group -> (dtype, ids, key)
     complete = False
+    header = None
 
     def layout_of(first_id: int):
         if first_id not in layouts:
@@ -883,7 +884,9 @@ def read(path: str) -> Recorded:
         reader = StreamReader(handle, emit_chunks=True, skip_magic=False)
         try:
             for record in reader.records:
-                if isinstance(record, Channel):
+                if isinstance(record, Header):
+                    header = record
+                elif isinstance(record, Channel):
                     channels[record.id] = record
                 elif isinstance(record, Metadata):
                     metadata[record.name] = dict(record.metadata)
@@ -899,6 +902,8 @@ def read(path: str) -> Recorded:
                     messages([record])
         except (McapError, struct.error, ValueError, zlib.error, zstandard.ZstdError):
             pass                  # a record written in part (a crash): the end of what is readable
+        if header is None:
+            raise ValueError(f"{path}: not an MCAP recording")
         if complete:                         # and the summary and footer after it
             handle.seek(-len(MAGIC), os.SEEK_END)
             complete = handle.tell() > len(MAGIC) and handle.read() == MAGIC
