@@ -291,6 +291,14 @@ class SignalView:
     def count(self) -> int:
         return self.group.head
 
+    @property
+    def signal(self) -> Signal:
+        return self.info.signal
+
+    @property
+    def shape(self) -> tuple:
+        return self.info.signal.shape
+
     def _arrays(self):
         head, arrays = self._cache
         if head != self.group.head or arrays is None:
