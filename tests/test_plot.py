@@ -33,13 +33,13 @@ def test_the_adapter_makes_one_table_per_domain_with_component_columns(sim_every
     data = plot.from_result(sim_everything, only={"plant.pose", "rod.fallen", "laser.ranges"})
     assert set(data.frames) == {"control", "laser"}
     control = data.frames["control"]
-    assert list(control.columns) == ["t", "plant.pose.0", "plant.pose.1", "plant.pose.2",
-                                     "rod.fallen"]
+    assert list(control.columns) == ["t", "plant.pose.x", "plant.pose.y", "plant.pose.phi",
+                                     "rod.fallen"]          # the port's component names
     assert control["t"].iloc[0] == 0.0 and control["t"].iloc[1] == pytest.approx(1e-3)
     assert len(control) == 23001                              # 23 s at 1 ms, both ends
-    assert data.units["plant.pose.0"] == "m" and data.units["plant.pose.2"] == "rad"
+    assert data.units["plant.pose.x"] == "m" and data.units["plant.pose.phi"] == "rad"
     t, pose = sim_everything.signal("plant.pose")
-    assert np.array_equal(control["plant.pose.1"].to_numpy(), pose[:, 1])
+    assert np.array_equal(control["plant.pose.y"].to_numpy(), pose[:, 1])
     laser = data.frames["laser"]
     assert laser["t"].iloc[1] == pytest.approx(0.17) and laser.shape[1] == 1 + 682
     assert data.units["laser.ranges.0"] == "m"
@@ -65,8 +65,8 @@ def test_sim_tip_figure_overlays_setpoint_and_actual_with_units_and_levels(sim_d
     assert axes[0].get_xlabel() == "" and axes[1].get_xlabel() == "t [s]"
     lines = axes[0].get_lines()
     assert [line.get_label() for line in lines] == ["control.tip_setpoint.y.0 (setpoint)",
-                                                    "control.pendulum.control.tip.0",
-                                                    "scenario.tip.0"]
+                                                    "control.pendulum.control.tip.x",
+                                                    "scenario.tip.x"]
     assert lines[0].get_linestyle() == "--" and lines[2].get_linestyle() == "-"
     assert lines[2].get_xdata()[-1] == pytest.approx(23.0)
     names = [text.get_text().strip() for text in axes[0].texts]
