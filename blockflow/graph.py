@@ -161,7 +161,8 @@ def _nodes(loaded: LoadedGraph, domains: dict[str, Domain], problems: Problems) 
         if contains_undefined(flat.spec.params):
             continue  # the undefined ${...} was reported where it is written
         params, found = validate(cls.Params, flat.spec.params, flat.doc, flat.path + ("params",),
-                                 context=f"block '{name}' ({flat.spec.type}): params: ")
+                                 context=f"block '{name}' ({flat.spec.type}): params: ",
+                                 origin=flat.origin)
         problems.items.extend(found)
         if params is None:
             continue

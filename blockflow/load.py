@@ -13,11 +13,14 @@
 from __future__ import annotations
 
 import copy
+import linecache
 import os
 import re
+import shlex
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from . import expr
 from .errors import ConfigError, Mark, Problem, Problems, did_you_mean
 from .spec import BlockSpec, GraphSpec, validate
 from .yamlfile import Doc, parse, read
@@ -41,6 +44,9 @@ FILE_DIR = "file_dir"
 """`${file_dir}`: the folder of the file it is written in (for paths to data files)."""
 _REF = re.compile(r"\$\{([^}]*)\}")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_NAME_PATH = re.compile(r"\s*[A-Za-z_]\w*(?:\.\w+)*\s*")
+"""`${a.b}`: a parameter by its path (anything else in `${...}` is an expression)."""
+_PLAIN = re.compile(r"\s*\$\{\s*([A-Za-z_]\w*(?:\.\w+)*)\s*\}\s*")
 
 
 @dataclass(frozen=True)
@@ -67,9 +73,21 @@ class FlatBlock:
     bad_inputs: set[str] = field(default_factory=set)
     """Inputs whose source could not be resolved (already reported)."""
     scope: "Scope | None" = field(default=None, repr=False)
+    set_by: dict = field(default_factory=dict, repr=False)
+    """Param path → the `--set` Override that gave it."""
 
     def mark(self, *sub) -> Mark:
         return self.doc.mark(self.path + sub)
+
+    def origin(self, loc: tuple) -> tuple[Mark, str | None]:
+        """Where the value of param `loc` (a path in `params`) was written — the block's
+        own `params:`, the definition a `${a.b}` there names, or a `--set` argument — and
+        that `a.b` (None when written directly)."""
+        mark = _set_mark(self.set_by, tuple(loc))
+        if mark is not None:
+            return mark, None
+        params = self.scope.params if self.scope is not None else None
+        return _trace(self.doc, self.path + ("params",), tuple(loc), params)
 
     def key_mark(self, *sub) -> Mark:
         return self.doc.key_mark(self.path + sub)
@@ -113,13 +131,79 @@ class LoadedGraph:
 
 # ---- parameters ------------------------------------------------------------------------
 
-class ParamScope:
-    """The params of one file, with the parent file's params behind them."""
+@dataclass(frozen=True)
+class Override:
+    """One `--set NAME=VALUE`: the path it names (a param of the top file, of a subsystem's
+    file, or of any block: `control.pendulum.control.tip.f0`), the value (read as YAML, as
+    the files are) and the argument as given. Its problems are placed in the argument:
+    `--set NAME=VALUE:1:COL`. A mapping given as text (`--set 'pd={kp: 80}'`) merges deeply
+    into the one it overrides (pd.kd stays); a Python value (`overrides={"pd": {...}}`)
+    replaces it, so that a script can say exactly what it wants."""
 
-    def __init__(self, params: dict, doc: Doc, base: tuple, parent: "ParamScope | None"):
+    path: tuple[str, ...]
+    value: Any
+    text: str
+    doc: Doc | None = field(default=None, compare=False, repr=False)
+    merge: bool = True
+
+    @property
+    def name(self) -> str:
+        return ".".join(self.path)
+
+    def mark(self, sub: tuple = ()) -> Mark:
+        """Where the value (or its part at `sub`) is written in the argument."""
+        label = f"--set {shlex.quote(self.text)}"
+        offset = self.text.find("=") + 1
+        if self.doc is None:
+            return Mark(label, 1, offset + 1 if sub is not None else 1)
+        mark = self.doc.mark(sub)
+        return Mark(label, mark.line, mark.col + offset if mark.line == 1 else mark.col)
+
+    def name_mark(self) -> Mark:
+        return Mark(f"--set {shlex.quote(self.text)}", 1, 1)
+
+
+def overrides_from(values: dict[str, Any] | list[Override] | None) -> list[Override]:
+    """`{NAME: VALUE}` → Overrides; a string value is read as YAML (core tags only), and
+    stays the text itself when it is not YAML."""
+    if not values:
+        return []
+    if isinstance(values, list):
+        return values
+    result = []
+    for name, value in values.items():
+        doc, merge = None, isinstance(value, str)
+        if isinstance(value, str):
+            text = f"{name}={value}"
+            try:
+                doc = parse(value, "--set")
+                value = doc.data
+            except ConfigError:
+                pass
+        else:
+            text = f"{name}={value!r}"
+        result.append(Override(tuple(str(name).strip().split(".")), value, text, doc, merge))
+    return result
+
+
+class ParamScope:
+    """The params of one file, with the parent file's params behind them. `block` is the
+    subsystem block that includes the file (None for the top file); `set_by` the `--set`
+    overrides applied to these params, by path."""
+
+    def __init__(self, params: dict, doc: Doc, base: tuple, parent: "ParamScope | None",
+                 block: "FlatBlock | None" = None):
         self.raw, self.doc, self.base, self.parent = params, doc, base, parent
+        self.block = block
+        self.set_by: dict[tuple, Override] = {}
         self.resolved: dict[str, Any] = {}
         self._busy: list[str] = []   # the params being resolved, in order
+
+    def defines(self, head: str) -> bool:
+        scope = self
+        while scope is not None and head not in scope.raw:
+            scope = scope.parent
+        return scope is not None
 
     def lookup(self, dotted: str, mark: Mark, problems: Problems):
         head, *rest = dotted.split(".")
@@ -172,24 +256,162 @@ class ParamScope:
             scope = scope.parent
         return names
 
+    # ---- where a value was written ------------------------------------------------------
+    def origin(self, parts: tuple, depth: int = 0) -> Mark | None:
+        """Where param `parts` (head first, as `${a.b}` names it from this file) was
+        written: a file's `params:`, an including block's `params:` or a `--set`."""
+        scope = self
+        while scope is not None and parts[0] not in scope.raw:
+            scope = scope.parent
+        if scope is None or depth > 32:
+            return None
+        mark = _set_mark(scope.set_by, parts)
+        if mark is not None:
+            return mark
+        block = scope.block
+        if block is not None and _given(_raw(block.doc.data, block.path + ("params",)), parts):
+            return _trace(block.doc, block.path + ("params",), parts, block.scope.params,
+                          depth + 1)[0]
+        return _trace(scope.doc, scope.base, parts, scope, depth + 1)[0]
+
+
+_MISSING = object()
+
+
+def _raw(data, path: tuple):
+    for part in path:
+        data = _child(data, part)
+        if data is _MISSING:
+            return _MISSING
+    return data
+
+
+def _child(node, part):
+    if isinstance(node, dict):
+        return node.get(part, _MISSING)
+    if isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+        return node[part]
+    return _MISSING
+
+
+def _plain_reference(value) -> str | None:
+    """The name in a value written as just `${a.b}` (a parameter's path), else None."""
+    if isinstance(value, str):
+        match = _PLAIN.fullmatch(value)
+        if match:
+            return match.group(1)
+    return None
+
+
+def _given(raw, parts: tuple) -> bool:
+    """Does this raw mapping give the value at `parts` (or a reference on the way to it)?"""
+    node = raw
+    for part in parts:
+        if isinstance(node, str) and "${" in node:
+            return True
+        node = _child(node, part)
+        if node is _MISSING:
+            return False
+    return True
+
+
+def _set_mark(set_by: dict, parts: tuple) -> Mark | None:
+    """The mark in the `--set` argument that gives `parts` (the longest prefix set)."""
+    for n in range(len(parts), 0, -1):
+        override = set_by.get(tuple(parts[:n]))
+        if override is not None:
+            rest = tuple(parts[n:])
+            if _raw(override.value, rest) is not _MISSING:
+                return override.mark(rest)
+            return None
+    return None
+
+
+def _trace(doc: Doc, base: tuple, parts: tuple, params: ParamScope,
+           depth: int = 0) -> tuple[Mark, str | None]:
+    """Where the value at `base + parts` of `doc` was written, following whole `${a.b}`
+    references to their definitions, and the first such `a.b` (None: none)."""
+    node = _raw(doc.data, base)
+    for i in range(len(parts) + 1):
+        name = _plain_reference(node)
+        if name is not None and params is not None:
+            found = params.origin(tuple(name.split(".")) + tuple(parts[i:]), depth + 1)
+            via = ".".join([name, *map(str, parts[i:])])
+            return (found if found is not None else doc.mark(base + tuple(parts[:i]))), via
+        if i == len(parts):
+            break
+        node = _child(node, parts[i])
+        if node is _MISSING:
+            break
+    return doc.mark(base + tuple(parts)), None
+
 
 def substitute(value, scope: ParamScope, doc: Doc, path: tuple, problems: Problems):
-    """Replace every `${name}` in `value` (recursively)."""
+    """Replace every `${...}` in `value` (recursively): `${a.b}` by the parameter (a whole
+    string keeps the value's type), `${K / tau}` by the expression's value (blockflow.expr)."""
     if isinstance(value, dict):
         return {k: substitute(v, scope, doc, path + (k,), problems) for k, v in value.items()}
     if isinstance(value, list):
         return [substitute(v, scope, doc, path + (i,), problems) for i, v in enumerate(value)]
     if not isinstance(value, str) or "${" not in value:
         return value
-    mark = doc.mark(path)
-    whole = _REF.fullmatch(value.strip())
-    if whole:
-        return copy.deepcopy(scope.lookup(whole.group(1).strip(), mark, problems))
+    matches = list(_REF.finditer(value))
+    if len(matches) == 1 and matches[0].group(0) == value.strip():
+        return copy.deepcopy(_reference(matches[0], value, scope, doc, path, problems))
 
     def text(match):
-        return str(scope.lookup(match.group(1).strip(), mark, problems))
+        return str(_reference(match, value, scope, doc, path, problems))
 
     return _REF.sub(text, value)
+
+
+def _reference(match: re.Match, value: str, scope: ParamScope, doc: Doc, path: tuple,
+               problems: Problems):
+    """The value of one `${...}`: a parameter, or an expression over parameters and numbers."""
+    text = match.group(1)
+    mark = doc.mark(path)
+    if _NAME_PATH.fullmatch(text):
+        return scope.lookup(text.strip(), mark, problems)
+    start = match.start(1)
+    try:
+        expression = expr.parse(text)
+    except expr.ExpressionError as error:
+        problems.add(_mark_in(doc, path, value, start + error.column - 1),
+                     f"${{{text}}}: {error.message}")
+        return UNDEFINED
+    values = {}
+    for name in expression.names:
+        head = name.split(".")[0]
+        if name in expr.CONSTANTS and not scope.defines(head):
+            continue
+        where = _mark_in(doc, path, value, start + max(text.find(head), 0))
+        found = scope.lookup(name, where, problems)
+        if found is UNDEFINED:
+            return UNDEFINED
+        if isinstance(found, bool) or not isinstance(found, (int, float)):
+            problems.add(where, f"${{{text}}}: '{name}' is {found!r}, not a number "
+                                f"(an expression computes with numbers only)")
+            return UNDEFINED
+        values[name] = found
+    try:
+        return expression(values)
+    except expr.ExpressionError as error:
+        problems.add(_mark_in(doc, path, value, start), f"${{{text}}}: {error.message}")
+        return UNDEFINED
+
+
+def _mark_in(doc: Doc, path: tuple, value: str, index: int) -> Mark:
+    """The position of character `index` of the string `value` written at `path`, when the
+    text up to it is on the value's first line as written (else the value's position)."""
+    mark = doc.mark(path)
+    linecache.checkcache(doc.path)
+    line = linecache.getline(doc.path, mark.line)
+    start = mark.col - 1
+    if line[start:start + 1] in ("'", '"'):
+        start += 1
+    if index >= 0 and line[start:start + index + 1] == value[:index + 1]:
+        return Mark(doc.path, mark.line, start + index + 1)
+    return mark
 
 
 def contains_undefined(value) -> bool:
@@ -202,26 +424,84 @@ def contains_undefined(value) -> bool:
     return isinstance(value, str) and "<undefined>" in value
 
 
-def apply_overrides(params: dict, overrides: dict[str, Any], doc: Doc) -> None:
-    """`--set a.b=value`: replace existing params (a typo is an error, not a new param)."""
-    problems = Problems()
-    where = Mark("--set", 1, 1)
-    for dotted, value in overrides.items():
-        if isinstance(value, str):
-            try:
-                value = parse(value, "--set").data    # read as the files are (core tags only)
-            except ConfigError:
-                pass                                  # not YAML: the text itself
-        *parents, last = dotted.split(".")
-        target = params
-        for part in parents:
+def _apply_overrides(params: ParamScope, overrides: list[Override], blocks: dict,
+                     problems: Problems) -> dict[str, list[Override]]:
+    """Apply the overrides that name this file's params (a mapping merges deeply into the
+    one it replaces); return the others by the block they go to, with the block's name
+    taken off their path. A path that names nothing is an error with did-you-mean."""
+    routed: dict[str, list[Override]] = {}
+    raw = params.raw
+    for override in overrides:
+        head, rest = override.path[0], override.path[1:]
+        target = raw
+        for part in override.path[:-1]:
             target = target.get(part) if isinstance(target, dict) else None
-        if not isinstance(target, dict) or last not in target:
-            names = ParamScope(params, doc, ("params",), None).names()
-            problems.add(where, f"no parameter '{dotted}' in {doc.path}{did_you_mean(dotted, names)}")
+        if isinstance(target, dict) and override.path[-1] in target:     # a param first
+            _merge_into(target, override.path[-1], override.value, override.merge)
+            params.set_by[override.path] = override
             continue
-        target[last] = value
-    problems.raise_if_any()
+        if isinstance(blocks, dict) and head in blocks and rest:          # then a block's
+            routed.setdefault(head, []).append(Override(rest, override.value, override.text,
+                                                        override.doc, override.merge))
+            continue
+        names = params.names()
+        for block, spec in (blocks if isinstance(blocks, dict) else {}).items():
+            given = spec.get("params") if isinstance(spec, dict) else None
+            names += [f"{block}.{key}" for key in (given if isinstance(given, dict) else ())]
+        what = f"'{head}' is a block: give one of its parameters, {head}.NAME" \
+            if isinstance(blocks, dict) and head in blocks and not rest else \
+            f"no parameter '{override.name}' in {params.doc.path}"
+        problems.add(override.name_mark(), what + did_you_mean(override.name, names))
+    return routed
+
+
+def _merge_into(target: dict, key, value, merge: bool = True) -> None:
+    """`target[key] = value`, but a mapping merges into a mapping (keeps what it does not
+    give) when `merge`."""
+    if merge and isinstance(value, dict) and isinstance(target.get(key), dict):
+        _deep_merge(target[key], copy.deepcopy(value))
+    else:
+        target[key] = copy.deepcopy(value)
+
+
+def _override_block(flat: "FlatBlock", overrides: list[Override], problems: Problems) -> None:
+    """`--set BLOCK.PARAM=VALUE`: into the block's (substituted) params; the parameter must be
+    one its type declares (or one the file gives it)."""
+    from . import registry
+    cls = registry.get(flat.spec.type)
+    model = getattr(cls, "Params", None)
+    for override in overrides:
+        target, current = flat.spec.params, model
+        path = override.path
+        for i, part in enumerate(path):
+            fields = _model_fields(current)
+            known = part in target if isinstance(target, dict) else False
+            if not known and part not in fields:
+                choices = set(fields) | set(target if isinstance(target, dict) else ())
+                where = ".".join(path[:i]) or "its params"
+                problems.add(override.name_mark(),
+                             f"block '{flat.name}' ({flat.spec.type}) has no parameter "
+                             f"'{'.'.join(path)}'{did_you_mean(part, choices)}; "
+                             f"{where}: {', '.join(sorted(map(str, choices))) or 'none'}")
+                break
+            current = _model_in(fields.get(part))
+            if i == len(path) - 1:
+                _merge_into(target, part, override.value, override.merge)
+                flat.set_by[path] = override
+            else:
+                if not isinstance(target.get(part), dict):
+                    target[part] = {}
+                target = target[part]
+
+
+def _model_fields(model) -> dict:
+    fields = getattr(model, "model_fields", None) or {}
+    return {name: info.annotation for name, info in fields.items()}
+
+
+def _model_in(annotation):
+    from .spec import _model_in as find
+    return find(annotation) if annotation is not None else None
 
 
 # ---- files and subsystems -------------------------------------------------------------
@@ -237,9 +517,10 @@ class Scope:
         self.subsystems: dict[str, Scope] = {}
         self.failed: set[str] = set()
         """Subsystems whose file could not be loaded (already reported)."""
+        self.params: ParamScope | None = None
 
 
-def load(path: str, overrides: dict[str, Any] | None = None) -> LoadedGraph:
+def load(path: str, overrides: dict[str, Any] | list[Override] | None = None) -> LoadedGraph:
     """Load a graph file with its subsystems.
 
     Raises ConfigError when the files cannot be read as graphs at all; problems that leave a
@@ -248,7 +529,7 @@ def load(path: str, overrides: dict[str, Any] | None = None) -> LoadedGraph:
     """
     problems = Problems()
     path = os.path.normpath(path) if not os.path.isabs(path) else path
-    top = _load_file(path, "", None, None, None, overrides or {}, problems, [path])
+    top = _load_file(path, "", None, None, None, overrides_from(overrides), problems, [path])
     if top is None:
         problems.raise_if_any()
     if (top.spec.inputs or top.spec.outputs) and not top.spec.domains:
@@ -319,7 +600,7 @@ def _collect(scope: Scope, into: dict[str, FlatBlock], problems: Problems) -> No
 
 
 def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatBlock | None,
-               parent_params: ParamScope | None, overrides: dict, problems: Problems,
+               parent_params: ParamScope | None, overrides: list[Override], problems: Problems,
                stack: list[str]) -> Scope | None:
     try:
         doc = read(path)
@@ -338,11 +619,7 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
     if not isinstance(raw_params, dict):
         problems.add(doc.mark(("params",)), "params must be a mapping")
         raw_params = {}
-    if overrides:
-        try:
-            apply_overrides(raw_params, overrides, doc)
-        except ConfigError as error:
-            problems.extend(error)
+    raw_params = copy.deepcopy(raw_params)      # the file's data stays as written
     if parent_block is not None:
         sub_overrides = parent_block.spec.params
         for key in sub_overrides:
@@ -352,10 +629,12 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
                              f"'{key}'{did_you_mean(str(key), raw_params)}; its params: "
                              f"{', '.join(map(str, raw_params)) or 'none'}")
         _deep_merge(raw_params, {k: v for k, v in sub_overrides.items() if k in raw_params})
-    params = ParamScope(raw_params, doc, ("params",), parent_params)
+    params = ParamScope(raw_params, doc, ("params",), parent_params, parent_block)
+    routed = _apply_overrides(params, overrides, data.get("blocks"), problems) if overrides else {}
     body = {k: (substitute(v, params, doc, (k,), problems) if k != "params" else raw_params)
             for k, v in data.items()}
-    spec, found = validate(GraphSpec, body, doc)
+    spec, found = validate(GraphSpec, body, doc,
+                           origin=lambda loc: _trace(doc, (), tuple(loc), params))
     problems.items.extend(found)
     if spec is None:
         return None
@@ -365,6 +644,7 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
                 problems.add(doc.key_mark((key,)),
                              f"'{key}' belongs in the top-level graph, not in a subsystem file")
     scope = Scope(doc, spec, prefix, parent, parent_block)
+    scope.params = params
     for name, bspec in spec.blocks.items():
         bpath = ("blocks", name)
         if not _NAME.match(str(name)) or name == EXPOSED_INPUTS:
@@ -385,8 +665,8 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
                              f"block '{name}': subsystem includes itself ({chain})")
                 scope.failed.add(name)
                 continue
-            child = _load_file(child_path, flat.name + ".", scope, flat, params, {}, problems,
-                               stack + [child_path])
+            child = _load_file(child_path, flat.name + ".", scope, flat, params,
+                               routed.get(name, []), problems, stack + [child_path])
             if child is None:
                 scope.failed.add(name)
             else:
@@ -401,6 +681,8 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
             if bspec.file:
                 problems.add(doc.key_mark(bpath + ("file",)),
                              f"block '{name}': 'file' is only for type: subsystem")
+            if name in routed:
+                _override_block(flat, routed[name], problems)
             scope.leaves[flat.name] = flat
     return scope
 

@@ -66,21 +66,26 @@ class GraphSpec(Strict):
 
 
 def validate(model: type[BaseModel], data: Any, doc: Doc, base: tuple = (),
-             context: str = "") -> tuple[BaseModel | None, list[Problem]]:
-    """Validate `data` (found at key path `base` in `doc`); problems carry file:line:col."""
+             context: str = "", origin=None) -> tuple[BaseModel | None, list[Problem]]:
+    """Validate `data` (found at key path `base` in `doc`); problems carry file:line:col.
+    `origin(loc)`, if given, says where the value at `loc` was written when that is not
+    where it is used (a `${name}`'s definition, a `--set` argument)."""
     try:
         return model.model_validate(data), []
     except ValidationError as error:
-        return None, pydantic_problems(error, doc, base, context, model)
+        return None, pydantic_problems(error, doc, base, context, model, origin, data)
 
 
 def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
-                      context: str = "", model: type[BaseModel] | None = None) -> list[Problem]:
-    """One problem per bad value; the alternatives of a union are merged into one message."""
+                      context: str = "", model: type[BaseModel] | None = None,
+                      origin=None, given: Any = None) -> list[Problem]:
+    """One problem per bad value; the alternatives of a union are merged into one message.
+    A bad value is placed where it was written (`origin`), with where it is used."""
     data = _at(doc.data, base)
+    written_data = given if origin is not None else data   # its values, wherever written
     merged: dict[tuple, tuple[Mark, list[str]]] = {}
     for item in error.errors(include_url=False):
-        loc = _written(data, tuple(item["loc"]), item["type"])
+        loc = _written(written_data, tuple(item["loc"]), item["type"])
         path = base + loc
         where = ".".join(str(part) for part in loc)
         if item["type"] == "extra_forbidden":
@@ -96,18 +101,28 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
         else:
             mark = doc.mark(path)
             message = item["msg"]
+        used = via = None
+        if origin is not None and item["type"] not in ("extra_forbidden", "missing"):
+            written, via = origin(loc)
+            if written != mark:
+                mark, used = written, mark
         key = (mark, where if item["type"] not in ("extra_forbidden", "missing") else message)
         if key in merged:
             if message not in merged[key][1]:
                 merged[key][1].append(message)
         else:
-            merged[key] = (mark, [message], loc)
+            merged[key] = (mark, [message], loc, (used, via))
     problems = []
-    for (mark, where), (_, messages, loc) in merged.items():
+    for (mark, where), (_, messages, loc, (used, via)) in merged.items():
         text = "; or ".join(messages)
         if messages and not messages[0].startswith(("unknown key", "missing required")) and where:
             text = f"{where}: {text}"
-            text += _reference_note(_at(data, loc))
+            if used is None:
+                text += _reference_note(_at(data, loc))
+            elif via is not None:
+                text += f" (the value of ${{{via}}}, used at {used})"
+            else:
+                text += f" (used at {used})"
         problems.append(Problem(mark, f"{context}{text}"))
     return problems
 

@@ -155,10 +155,10 @@ def test_a_bad_value_from_a_reference_names_the_parameter(tmp_path, capsys):
                     "  c: {type: constant, params: {value: 1}}\n"
                     "  g: {type: gain, params: {k: \"${k}\"}, inputs: {u: c.y}}\n")
     assert main(["validate", str(path)]) == 1
-    assert capsys.readouterr().err == (
-        f"{path}:8:31: block 'g' (gain): params: k: Input should be a finite number; or Input "
-        f"should be a valid list (the value of ${{k}})\n")
+    assert capsys.readouterr().err == (      # where the value is written, and where it is used
+        f"{path}:3:6: block 'g' (gain): params: k: Input should be a finite number; or Input "
+        f"should be a valid list (the value of ${{k}}, used at {path}:8:31)\n")
     assert main(["validate", "--set", "k=2", "--set", "rate=1e300", str(path)]) == 1
     assert capsys.readouterr().err == (
-        f"{path}:5:29: domains.control.period: Value error, '1e300' is 1e+300 s, more than a "
-        f"year (the longest accepted) (the value of ${{rate}})\n")
+        f"--set rate=1e300:1:6: domains.control.period: Value error, '1e300' is 1e+300 s, more "
+        f"than a year (the longest accepted) (the value of ${{rate}}, used at {path}:5:29)\n")
