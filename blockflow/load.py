@@ -1,7 +1,15 @@
 """YAML file → a flat list of blocks with resolved params and connections.
 
 - `${a.b}` anywhere refers to the `params:` section (a subsystem file sees its own params,
-  then its parent's); a whole-string reference keeps the value's type.
+  then its parent's); a whole-string reference keeps the value's type. Anything else in
+  `${...}` is an arithmetic expression over params and numbers (`${K / tau}`,
+  `${2 * pi * f0}`, `${sqrt(J / m)}`: blockflow.expr's whitelist), its errors at the column
+  inside the string.
+- `--set PATH=VALUE` (`load(path, overrides)`) reaches a param of the top file, of a
+  subsystem's file (`control.mode`) or of any block (`control.pendulum.control.tip.f0`):
+  a path the file's params have is theirs, any other goes to the block of its first part.
+- A bad value is placed where it was written: following `${a.b}` to its definition, an
+  including block's `params:`, or the `--set` argument (`FlatBlock.origin`).
 - `type: subsystem` blocks include another file, nested to any depth; their blocks are
   flattened under the subsystem's name (`robot_control.inverse_jacobi`). Inside a subsystem
   file, `in.NAME` is an exposed input; `outputs: {NAME: block.port}` are its outputs.
@@ -14,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import linecache
+import math
 import os
 import re
 import shlex
@@ -389,15 +398,24 @@ def _reference(match: re.Match, value: str, scope: ParamScope, doc: Doc, path: t
         if found is UNDEFINED:
             return UNDEFINED
         if isinstance(found, bool) or not isinstance(found, (int, float)):
-            problems.add(where, f"${{{text}}}: '{name}' is {found!r}, not a number "
-                                f"(an expression computes with numbers only)")
+            written = scope.origin(tuple(name.split(".")))
+            used = f", used at {where}" if written is not None and written != where else ""
+            problems.add(written if used else where,
+                         f"${{{text}}}: '{name}' is {found!r}, not a number (an expression "
+                         f"computes with numbers only{used})")
             return UNDEFINED
         values[name] = found
     try:
-        return expression(values)
+        result = expression(values)
     except expr.ExpressionError as error:
         problems.add(_mark_in(doc, path, value, start), f"${{{text}}}: {error.message}")
         return UNDEFINED
+    if isinstance(result, float) and not math.isfinite(result):
+        given = ", ".join(f"{name} = {value!r}" for name, value in values.items())
+        problems.add(_mark_in(doc, path, value, start),
+                     f"${{{text}}} is {result} (not finite){f' with {given}' if given else ''}")
+        return UNDEFINED
+    return result
 
 
 def _mark_in(doc: Doc, path: tuple, value: str, index: int) -> Mark:
