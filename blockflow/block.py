@@ -64,6 +64,10 @@ class BlockParams(BaseModel):
     library module defines several blocks; a graph uses a few)."""
 
     model_config = ConfigDict(extra="forbid", defer_build=True, allow_inf_nan=False)
+    tunable: ClassVar[tuple[str, ...] | None] = None
+    """The fields that may change while the block runs (`blockflow tune`); None: every
+    float field (gains, limits, setpoints), never shapes, sizes, names, files or modes.
+    A nested model's own `tunable` says which of its fields are (`tip.f0`)."""
 
 
 NoParams = BlockParams
@@ -205,6 +209,12 @@ class Block:
 
     def close(self) -> None:
         """Release devices, files, threads. Called once when the run ends."""
+
+    retune: Callable[[tuple[str, ...]], None] | None = None
+    """Optional: `retune(changed)` recomputes what the block derived from its params in
+    `setup()` after `self.p` was replaced at a tick boundary (`changed`: the param paths,
+    e.g. "tip.f0"). A block that overrides `setup` without it keeps its params fixed while
+    it runs; one that reads `self.p` in every tick needs none (see blockflow.tune)."""
 
     def summary(self) -> dict[str, Any]:
         """Figures for the run summary (e.g. a plant's max error). Empty by default."""

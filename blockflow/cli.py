@@ -133,6 +133,10 @@ def format_summary(result) -> str:
             f"{s['jitter_p50_us']:>9.1f}/{s['jitter_p99_us']:.1f}/{s['jitter_max_us']:.1f} us"
             f"{s['run_p50_us']:>9.1f}/{s['run_p99_us']:.1f}/{s['run_max_us']:.1f} us"
             f"{s['overruns']:>10}")
+    if getattr(result, "tuning", None):
+        from .tune import format_change
+        lines.append("tuned while running:")
+        lines.extend(f"  {format_change(change)}" for change in result.tuning)
     for name, block in result.blocks.items():
         figures = block.summary()
         if figures:

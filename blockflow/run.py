@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -154,6 +154,8 @@ class Result:
     error: BaseException | None = None
     failed_block: str | None = None
     wall_time: float = 0.0
+    tuning: list[tuple] = field(default_factory=list)
+    """The params changed while it ran: (t_ns, block, param, old, new) (blockflow.tune)."""
 
     @property
     def blocks(self) -> dict[str, Block]:
@@ -197,6 +199,12 @@ class Executor:
         self.failed_block: str | None = None
         if graph.safety is not None:
             graph.safety.bind(self)      # overruns and block errors become safety faults
+        from .tune import Tuner
+        self.tuner = Tuner.of(graph)     # a call at the head of each domain's tick
+
+    def tune(self, changes: dict, *, wait: float | None = None, at: float | None = None):
+        """Retune params while it runs: {'block.param': value}; see blockflow.tune."""
+        return self.tuner.tune(changes, wait=wait, at=at)
 
     # ---- set-up ------------------------------------------------------------------------
     def record(self, reference: str) -> Recorder:
@@ -234,7 +242,7 @@ class Executor:
                 except Exception as error:  # closing must not lose the result
                     print(f"warning: closing block '{block.name}' failed: {error}", file=sys.stderr)
         return Result(self.graph, duration, {n: s.summary() for n, s in self.stats.items()},
-                      self.recorders, self.error, self.failed_block, wall)
+                      self.recorders, self.error, self.failed_block, wall, self.tuner.log)
 
     def _start_blocks(self) -> bool:
         """Open devices and threads; a block that cannot start ends the run before a tick."""

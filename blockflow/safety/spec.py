@@ -80,6 +80,8 @@ class LevelSpec(Strict):
     events: dict[str, str] = Field(default_factory=dict, description="accepted event: target level")
     entry: list[Any] = Field(default_factory=list, description="actions run on entering the level")
     timeout: TimeoutSpec | None = None
+    tuning: Literal["allowed", "forbidden"] = Field(
+        "allowed", description="may params be retuned while in this level (blockflow tune)")
 
 
 class FaultSpec(Strict):
@@ -187,6 +189,7 @@ class Level:
     entry: list[Action]
     timeout: tuple[float, str] | None
     mark: Mark
+    tuning: str = "allowed"
 
 
 @dataclass
@@ -426,7 +429,7 @@ def _level(name: str, lspec: LevelSpec, spec: LevelsSpec, doc: Doc, base: tuple,
                          f"add it under the level's 'events:'")
         timeout = (lspec.timeout.after, event)
     return Level(name, lspec.number, lspec.description, checks, outputs, dict(lspec.events),
-                 event_marks, entry, timeout, doc.mark(base))
+                 event_marks, entry, timeout, doc.mark(base), lspec.tuning)
 
 
 _MAX_EXACT = 2 ** 53

@@ -365,6 +365,12 @@ class PD(Block):
             self._de = np.zeros(shape)
             self._kp, self._kd = full(self.kp, shape), full(self.kd, shape)
 
+    def retune(self, changed):
+        """New gains (kp, kd or f0, D); the derivative's state is kept."""
+        self.kp, self.kd = self.p.gains()
+        if self.y.shape != ():
+            self._kp, self._kd = full(self.kp, self.y.shape), full(self.kd, self.y.shape)
+
     @action
     def reset(self):
         self._rate.reset()

@@ -26,6 +26,7 @@ class Gain(Block):
     class Params(BlockParams):
         k: float | list[float] | list[list[float]] = Field(
             1.0, description="gain: a number, a list (elementwise) or a matrix (list of rows)")
+        tunable = ("k",)          # of the same shape (blockflow.tune keeps the ports)
 
         @model_validator(mode="after")
         def _rectangular(self):
@@ -61,6 +62,10 @@ class Gain(Block):
             if len(k_shape) == 2:
                 self.step = self._step_matrix
         self._out = self.y.value
+
+    def retune(self, changed):
+        """k changed (same shape): setup derives nothing else and keeps no state."""
+        self.setup()
 
     def step(self, t):
         self.y.value = self._k * self.u.value
@@ -188,6 +193,7 @@ class Saturation(Block):
         lower: LimitOrList = Field(description="lower limit (scalar or per element; -.inf: "
                                    "none)")
         upper: LimitOrList = Field(description="upper limit (scalar or per element; .inf: none)")
+        tunable = ("lower", "upper")
 
         @model_validator(mode="after")
         def _ordered(self):
@@ -209,6 +215,10 @@ class Saturation(Block):
         if shape != ():
             self._lower, self._upper = full(self._lower, shape), full(self._upper, shape)
             self._out = self.y.value
+
+    def retune(self, changed):
+        """New limits: setup derives nothing else and keeps no state."""
+        self.setup()
 
     def step(self, t):
         v = self.u.value

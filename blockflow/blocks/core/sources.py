@@ -24,6 +24,7 @@ class Constant(Block):
     class Params(BlockParams):
         value: float | list[float] | list[list[float]] = Field(
             0.0, description="the output: a number, a list (vector) or a list of lists (matrix)")
+        tunable = ("value",)      # of the same shape (blockflow.tune keeps the ports)
 
         @model_validator(mode="after")
         def _rectangular(self):
@@ -36,6 +37,14 @@ class Constant(Block):
 
     def setup(self):
         self.y.value = as_value(self.p.value)
+
+    def retune(self, changed):
+        """A new value of the same shape, written into the output's array (readers keep it)."""
+        value = as_value(self.p.value)
+        if isinstance(value, np.ndarray):
+            self.y.value[...] = value
+        else:
+            self.y.value = value
 
     def step(self, t):
         """Nothing to compute: the value is set once, the framework stamps it with t."""

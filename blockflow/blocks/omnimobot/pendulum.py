@@ -165,6 +165,14 @@ class PendulumControl(Block):
                       for _ in (0, 1)]
         self._window = p.velocity_window
 
+    def retune(self, changed):
+        """New gains (tip, angle: f0, D, kd_divisor, kp, kd), rod numbers, derivative_tau or
+        limits: each axis's derived numbers again; its state (errors, command) is kept."""
+        p, dt = self.p, self.dt
+        alpha = 1.0 if p.derivative_tau == 0 else dt / (p.derivative_tau + dt)
+        for axis in self._axes:
+            axis.derive(p, alpha)
+
     @action
     def reset(self):
         for axis in self._axes:
@@ -205,13 +213,18 @@ class AxisCascade:
                  "g", "vmax", "window", "e_tip", "de_tip", "e_phi", "de_phi", "phi_prev", "v")
 
     def __init__(self, p: PendulumControl.Params, dt: float, alpha: float):
+        self.dt = dt
+        self.derive(p, alpha)
+        self.reset()
+
+    def derive(self, p: PendulumControl.Params, alpha: float) -> None:
+        """The numbers the cascade takes from the params: gains (2-35), r^2 = J / m (2-58)."""
         self.kp_tip, self.kd_tip = p.tip.resolve()
         self.kp_phi, self.kd_phi = p.angle.resolve()
-        self.alpha, self.dt = alpha, dt
+        self.alpha = alpha
         self.l, self.d, self.r2, self.f_b, self.g = p.l, p.d, p.J / p.m, p.f_b, p.g
         self.vmax = math.inf if p.velocity_limit is None else p.velocity_limit
         self.window = p.velocity_window
-        self.reset()
 
     def reset(self):
         """Previous errors and angle forgotten (None: the first tick), derivatives and

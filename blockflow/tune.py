@@ -1,0 +1,430 @@
+"""Tunable parameters: change a running block's params at a tick boundary of its domain.
+
+The anchor is Simulink's External Mode (tunable parameters on a running target). A change
+names a parameter by its path, the block's flattened name and the param's path inside the
+block's params: `control.pendulum.control.tip.f0`. One command may set several together.
+
+- What is tunable is declared: `BlockParams.tunable` (default: every float field, also
+  `float | None` while it stays a number; never shapes, sizes, names, files, modes), and
+  the block must be able to take it: it defines `retune(changed)` (recomputing what
+  `setup()` derived), or does not override `setup()` (it reads `self.p` every tick).
+- A command is checked whole before anything changes: every path known and tunable, the
+  new params valid for the block's `Params` model, the block's ports unchanged, tuning
+  allowed in the safety system's current level (`tuning: forbidden` in a levels file).
+  Any refusal refuses the whole command, with its reasons; nothing changes.
+- An accepted command waits in the queue of each domain it touches. The first call of
+  every tick of a domain (`boundary`) applies what waits there before any block steps:
+  `block.p` replaced and `block.retune(changed)` called, so a tick never sees half of a
+  command's values in that domain (a command touching two domains lands in each at its
+  next tick). The level is checked again there.
+- Every applied change is logged as `(t_ns, block, param, old, new)` (`Tuner.log`), t_ns
+  being the time of the first tick that used the new value.
+"""
+
+from __future__ import annotations
+
+import threading
+import types
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from .block import Block
+from .errors import ConfigError, did_you_mean
+
+TUNE_WORDS = ("get", "set", "list", "save", "log")
+
+
+@dataclass
+class Reply:
+    """What became of one tune command: `applied` changes (filled when they land),
+    `refused` reasons (then nothing changed), `pending` while queued."""
+
+    applied: list[tuple] = field(default_factory=list)
+    refused: list[str] = field(default_factory=list)
+    pending: bool = False
+    done: threading.Event = field(default_factory=threading.Event, repr=False)
+
+    @property
+    def ok(self) -> bool:
+        return not self.refused
+
+    def __str__(self) -> str:
+        if self.refused:
+            return "refused: " + "; ".join(self.refused)
+        if self.pending:
+            return "queued (applied at the next tick of its domain)"
+        return "; ".join(f"{block}.{param}: {_text(old)} -> {_text(new)} at {t * 1e-9:.4f} s"
+                         for t, block, param, old, new in self.applied) or "nothing to change"
+
+
+@dataclass
+class _Group:
+    """The part of one command that lands in one domain."""
+
+    reply: Reply
+    blocks: list[tuple[Block, BaseModel, dict[str, Any]]]    # block, new params, path → new
+    at_ns: int | None = None
+
+
+def _text(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+# ---- what is tunable ----------------------------------------------------------------------
+
+def _number_annotation(annotation) -> str | None:
+    """'float' for a float field, 'optional' for float | None, else None."""
+    if annotation is float:
+        return "float"
+    args = typing.get_args(annotation)
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        return _number_annotation(args[0])
+    if origin in (typing.Union, types.UnionType):
+        kinds = {_number_annotation(a) if a is not type(None) else "none" for a in args}
+        if kinds == {"float", "none"}:
+            return "optional"
+    return None
+
+
+def _nested_model(annotation):
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    return None
+
+
+def tunable_fields(model: type[BaseModel], prefix: str = "") -> list[str]:
+    """The tunable param paths of a Params model (nested models by their own rule)."""
+    declared = getattr(model, "tunable", None)
+    paths = []
+    for name, info in model.model_fields.items():
+        nested = _nested_model(info.annotation)
+        if nested is not None:
+            paths += tunable_fields(nested, f"{prefix}{name}.")
+        elif declared is not None:
+            if name in declared:
+                paths.append(prefix + name)
+        elif _number_annotation(info.annotation) is not None:
+            paths.append(prefix + name)
+    return paths
+
+
+def fixed_reason(block: Block) -> str | None:
+    """Why this block's params cannot change while it runs (None: they can)."""
+    cls = type(block)
+    if cls.retune is not None or cls.setup is Block.setup:
+        return None
+    return (f"block '{block.name}' ({cls.type_name}) derives its state from its params when "
+            f"it is set up and has no retune hook: its params are fixed while it runs")
+
+
+# ---- the tuner ------------------------------------------------------------------------------
+
+class Tuner:
+    """The tunable params of a built graph; `boundary` calls at the head of every domain's
+    call list apply the queued changes (`Tuner.of(graph)` installs them once)."""
+
+    def __init__(self, graph):
+        self.graph = graph
+        self.log: list[tuple[int, str, str, Any, Any]] = []
+        """Every applied change: (t_ns, block, param, old, new)."""
+        self.texts: dict[tuple[str, str], str] = {}
+        """(block, param) → the value as it was typed (for `save`), when given as text."""
+        self._lock = threading.Lock()
+        self._queues: dict[str, list[_Group]] = {}
+        self.on_change: list = []
+        """Listeners `(changes)` called in the domain's thread after a group landed."""
+        for name, domain in graph.domains.items():
+            queue: list[_Group] = []
+            self._queues[name] = queue
+            domain.calls.insert(0, self._boundary(name, queue))
+
+    @classmethod
+    def of(cls, graph) -> "Tuner":
+        tuner = getattr(graph, "_tuner", None)
+        if tuner is None:
+            tuner = graph._tuner = cls(graph)
+        return tuner
+
+    # ---- reading -------------------------------------------------------------------------
+    def resolve(self, path: str) -> tuple[Block, str]:
+        """'block.param.path' → (the block, 'param.path'); KeyError with the reason."""
+        parts = path.split(".")
+        for n in range(len(parts) - 1, 0, -1):
+            block = self.graph.blocks.get(".".join(parts[:n]))
+            if block is not None:
+                return block, ".".join(parts[n:])
+        raise KeyError(f"no block in '{path}'{did_you_mean(path, self.paths())}")
+
+    def get(self, path: str):
+        block, param = self.resolve(path)
+        value = block.p
+        for part in param.split("."):
+            if not isinstance(value, BaseModel) or part not in type(value).model_fields:
+                known = [p for b, p in self._block_params(block)]
+                raise KeyError(f"block '{block.name}' has no param '{param}'"
+                               f"{did_you_mean(param, known)}")
+            value = getattr(value, part)
+        return value
+
+    def _block_params(self, block: Block):
+        for param in tunable_fields(type(block.p)):
+            yield block, param
+
+    def paths(self, prefix: str = "", tunable_only: bool = True) -> list[str]:
+        """The tunable params of the graph (their full paths) that start with `prefix`."""
+        result = []
+        for name, block in self.graph.blocks.items():
+            if tunable_only and fixed_reason(block) is not None:
+                continue
+            for _, param in self._block_params(block):
+                path = f"{name}.{param}"
+                if path.startswith(prefix):
+                    result.append(path)
+        return result
+
+    # ---- changing --------------------------------------------------------------------------
+    def tune(self, changes: dict[str, Any], *, wait: float | None = None,
+             at: float | None = None) -> Reply:
+        """Check `changes` (path → value; a string is read as YAML, `5ms` as a unit) and
+        queue them for the next tick boundary of each block's domain (`at`: not before
+        this time in s). `wait`: seconds to wait for them to land (a wall-clock run).
+        Returns the Reply: refused with reasons (nothing changed), or applied/pending."""
+        reply = Reply()
+        by_block: dict[str, tuple[Block, dict[str, Any]]] = {}
+        for path, value in changes.items():
+            try:
+                block, param = self.resolve(path)
+                self.get(path)
+            except KeyError as error:
+                reply.refused.append(f"{path}: {error.args[0]}")
+                continue
+            reason = self._not_tunable(block, param)
+            if reason:
+                reply.refused.append(f"{path}: {reason}")
+                continue
+            if isinstance(value, str):
+                self.texts[(block.name, param)] = value.strip()
+                value = _read(value)
+            by_block.setdefault(block.name, (block, {}))[1][param] = value
+        level = self._forbidden()
+        if level:
+            reply.refused.append(f"tuning is forbidden in safety level {level}")
+        groups: dict[str, _Group] = {}
+        for name, (block, values) in by_block.items():
+            new, problems = self._validated(block, values)
+            if problems:
+                reply.refused.extend(problems)
+                continue
+            domain = self.graph.domain_of[name]
+            group = groups.setdefault(domain, _Group(reply, [], None if at is None
+                                                     else int(round(at * 1e9))))
+            group.blocks.append((block, new, values))
+        if reply.refused or not groups:
+            reply.done.set()
+            return reply
+        reply.pending = True
+        reply._left = len(groups)
+        with self._lock:
+            for domain, group in groups.items():
+                self._queues[domain].append(group)
+        if wait:
+            reply.done.wait(wait)
+        return reply
+
+    def _not_tunable(self, block: Block, param: str) -> str | None:
+        reason = fixed_reason(block)
+        if reason:
+            return reason
+        if param not in tunable_fields(type(block.p)):
+            tunable = [p for _, p in self._block_params(block)]
+            return (f"not tunable (a structural param of {type(block).type_name}; tunable: "
+                    f"{', '.join(tunable) or 'none'})")
+        return None
+
+    def _validated(self, block: Block, values: dict[str, Any]):
+        """The block's new Params with `values`, or the problems (model, None, ports)."""
+        data = block.p.model_dump()
+        for param, value in values.items():
+            *parents, last = param.split(".")
+            target = data
+            for part in parents:
+                target = target[part]
+            if (target[last] is None) != (value is None):
+                return None, [f"{block.name}.{param}: {_text(target[last])} -> {_text(value)} "
+                              f"changes what the block computes (set it in the file and "
+                              f"restart)"]
+            target[last] = value
+        try:
+            new = type(block.p).model_validate(data)
+        except ValidationError as error:
+            return None, [f"{block.name}.{'.'.join(map(str, e['loc']))}: {e['msg']}"
+                          for e in error.errors(include_url=False)]
+        cls = type(block)
+        try:
+            same = _ports(cls, new) == _ports(cls, block.p)
+        except (ValueError, TypeError) as error:
+            return None, [f"{block.name}: {error}"]
+        if not same:
+            return None, [f"{block.name}: the change would change the block's ports"]
+        try:
+            _trial_setup(block, new)
+        except (ValueError, TypeError, KeyError) as error:
+            return None, [f"{block.name}: {error}"]
+        return new, []
+
+    def _forbidden(self) -> str | None:
+        """The current safety level's label when it forbids tuning."""
+        safety = self.graph.safety
+        level = getattr(safety, "level", None) if safety is not None else None
+        if level is not None and getattr(level.level, "tuning", "allowed") == "forbidden":
+            return level.label
+        return None
+
+    def _boundary(self, domain: str, queue: list):
+        """The first call of each tick of `domain`: apply what waits for it."""
+        def boundary(t: int) -> None:
+            if queue:
+                self._apply(queue, t)
+        boundary.__qualname__ = f"tune boundary ({domain})"
+        return boundary
+
+    def _apply(self, queue: list, t: int) -> None:
+        with self._lock:
+            due = [g for g in queue if g.at_ns is None or g.at_ns <= t]
+            for group in due:
+                queue.remove(group)
+        for group in due:
+            reply = group.reply
+            level = self._forbidden()
+            if level or reply.refused:
+                if level:
+                    reply.refused.append(f"tuning became forbidden (level {level}) before it "
+                                         f"landed")
+                self._land(reply)
+                continue
+            changes = []
+            for block, new, values in group.blocks:
+                old_params = block.p
+                block.p = new
+                if block.retune is not None:
+                    block.retune(tuple(values))
+                for param in values:
+                    change = (t, block.name, param, _value(old_params, param), _value(new, param))
+                    changes.append(change)
+            self.log.extend(changes)
+            reply.applied.extend(changes)
+            self._land(reply)
+            for listener in self.on_change:
+                listener(changes)
+
+    @staticmethod
+    def _land(reply: Reply) -> None:
+        reply._left -= 1
+        if reply._left <= 0:
+            reply.pending = False
+            reply.done.set()
+
+    # ---- the command language (socket, keyboard) -----------------------------------------
+    def command(self, line: str, save=None) -> str:
+        """`get PATH...`, `set PATH=VALUE...`, `list [PREFIX]`, `log`, `save [--patch] [FILE]`
+        (a leading `tune` is optional): the reply line(s)."""
+        words = line.split()
+        if words and words[0] == "tune":
+            words = words[1:]
+        if not words or words[0] not in TUNE_WORDS:
+            return "tune commands: get PATH..., set PATH=VALUE..., list [PREFIX], log, save " \
+                   "[--patch FILE]"
+        word, rest = words[0], words[1:]
+        if word == "get":
+            lines = []
+            for path in rest or ["?"]:
+                try:
+                    lines.append(f"{path} = {_text(self.get(path))}")
+                except KeyError as error:
+                    lines.append(f"{path}: {error.args[0]}")
+            return "\n".join(lines)
+        if word == "list":
+            prefix = rest[0] if rest else ""
+            return "\n".join(f"{p} = {_text(self.get(p))}" for p in self.paths(prefix)) or \
+                f"no tunable params{f' under {prefix!r}' if prefix else ''}"
+        if word == "log":
+            return "\n".join(format_change(c) for c in self.log) or "no changes yet"
+        if word == "set":
+            changes = {}
+            for pair in _pairs(" ".join(rest)):
+                name, sep, value = pair.partition("=")
+                if not sep:
+                    return f"set expects PATH=VALUE, got {pair!r}"
+                changes[name.strip()] = value
+            if not changes:
+                return "set expects PATH=VALUE ..."
+            return str(self.tune(changes, wait=2.0))
+        if save is None:
+            return "save: not available here"
+        return save(rest)
+
+
+def format_change(change: tuple) -> str:
+    t, block, param, old, new = change
+    return f"{t * 1e-9:10.4f} s  {block}.{param}: {_text(old)} -> {_text(new)}"
+
+
+def _pairs(text: str) -> list[str]:
+    """`a=1 b={x: 1, y: 2}`: split at spaces outside brackets and quotes."""
+    pairs, depth, quote, current = [], 0, None, ""
+    for char in text:
+        if quote:
+            quote = None if char == quote else quote
+        elif char in "'\"":
+            quote = char
+        elif char in "[{":
+            depth += 1
+        elif char in "]}":
+            depth -= 1
+        elif char == " " and depth == 0:
+            if current:
+                pairs.append(current)
+            current = ""
+            continue
+        current += char
+    if current:
+        pairs.append(current)
+    return pairs
+
+
+def _read(text: str):
+    """A value typed by a person: YAML (core tags, as the files), else the text itself."""
+    from .yamlfile import parse
+    try:
+        return parse(text, "tune").data
+    except ConfigError:
+        return text
+
+
+def _value(params: BaseModel, param: str):
+    value = params
+    for part in param.split("."):
+        value = getattr(value, part)
+    return value
+
+
+def _ports(cls, params) -> list:
+    inputs, outputs = cls.ports(params)
+    return [(p.name, p.shape, p.like) for p in [*inputs, *outputs]]
+
+
+def _trial_setup(block: Block, params: BaseModel) -> None:
+    """Set up a throwaway instance with the new params on the block's inputs and fresh
+    outputs: what `setup()` refuses (a limit list for a scalar input) is refused here, in
+    the thread that asked, not at the boundary inside a tick."""
+    from .block import instantiate
+    from .signal import Signal
+    cls = type(block)
+    inputs, outputs = cls.ports(params)
+    given = {p.name: getattr(block, p.name) for p in inputs}
+    fresh = {p.name: Signal(p.name, getattr(block, p.name).shape) for p in outputs}
+    instantiate(cls, block.name, params, given, block.dt, fresh)

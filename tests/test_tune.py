@@ -1,0 +1,152 @@
+"""Tunable parameters (blockflow.tune): a change lands whole at a tick boundary of its
+block's domain, is logged, and is refused — changing nothing — when it is invalid, not
+tunable, or not allowed in the current safety level."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from blockflow.graph import build_file
+from blockflow.run import Executor
+from blockflow.tune import Tuner, tunable_fields
+
+REPO = Path(__file__).resolve().parents[1]
+SIM = str(REPO / "graphs" / "sim.yaml")
+LIGHT = str(REPO / "tests" / "graphs" / "tune" / "light.yaml")
+TIP_F0 = "control.pendulum.control.tip.f0"
+AT_NS = 10_000_000_000
+DURATION = 10.25
+
+
+def _sim_run(change=None):
+    """graphs/sim.yaml to 10.25 s; `change(executor, block)` arranges the retune."""
+    executor = Executor(build_file(SIM))
+    recorders = [executor.record(r) for r in executor.graph.loaded.spec.record]
+    if change is not None:
+        change(executor, executor.graph.blocks["control.pendulum.control"])
+    result = executor.run(DURATION)
+    assert result.error is None, result.error
+    return result, {r.signal.name: r.values for r in recorders}, recorders[0].times
+
+
+def _through_the_api(executor, block):
+    """executor.tune() called in the run, after the tick before 10 s: the next boundary."""
+    def listener(domain, t):
+        if domain.name == "control" and t == AT_NS - domain.period_ns:
+            reply = executor.tune({TIP_F0: "1.2"})
+            assert reply.ok and reply.pending
+    executor.on_tick.append(listener)
+
+
+def _switched_by_hand(executor, block):
+    """The comparison: a scheduled switch of the block's params at the 10 s tick, before
+    its steps, written here without the tuner (p replaced, retune called)."""
+    new = block.p.model_copy(update={"tip": block.p.tip.model_copy(update={"f0": 1.2})})
+    control = executor.graph.domains["control"]
+
+    def switch(t):
+        if t == AT_NS:
+            block.p = new
+            block.retune(("tip.f0",))
+    control.calls.insert(0, switch)
+
+
+@pytest.mark.slow
+def test_a_retune_through_the_api_lands_exactly_at_the_tick_boundary():
+    tuned, tuned_values, times = _sim_run(_through_the_api)
+    switched, switched_values, _ = _sim_run(_switched_by_hand)
+    plain, plain_values, _ = _sim_run()
+    before = times < AT_NS
+    assert tuned.tuning == [(AT_NS, "control.pendulum.control", "tip.f0", 0.91514, 1.2)]
+    assert switched.tuning == []
+    for name, values in tuned_values.items():
+        assert np.array_equal(values, switched_values[name]), name      # bit for bit
+        assert np.array_equal(values[before], plain_values[name][before]), name
+    # and the change did something from that tick on
+    tip = "control.pendulum.control.tip"
+    assert not np.array_equal(tuned_values[tip][~before], plain_values[tip][~before])
+    assert tuned.blocks["control.pendulum.control"]._axes[0].kp_tip == \
+        pytest.approx((2 * np.pi * 1.2) ** 2)
+
+
+def test_a_scheduled_change_and_the_summary(capsys):
+    from blockflow.cli import format_summary
+    executor = Executor(build_file(LIGHT))
+    reply = executor.tune({"pd.kp": 5.0, "limit.upper": "0.5"}, at=0.5)
+    assert reply.pending
+    result = executor.run(1.0)
+    assert not reply.pending and reply.ok
+    assert result.tuning == [(500_000_000, "pd", "kp", 2.0, 5.0),
+                             (500_000_000, "limit", "upper", 1.0, 0.5)]
+    summary = format_summary(result)
+    assert "tuned while running:" in summary
+    assert "    0.5000 s  pd.kp: 2 -> 5" in summary
+    assert (result.blocks["pd"].kp, result.blocks["limit"]._upper) == (5.0, 0.5)
+
+
+def test_refusals_change_nothing():
+    graph = build_file(LIGHT)
+    executor = Executor(graph)
+    tuner = executor.tuner
+    before = {name: block.p for name, block in graph.blocks.items()}
+    cases = {
+        "pd.kp": ("nan", "pd.kp: Input should be a finite number"),
+        "pd.derivative": ("measurement", "pd.derivative: not tunable (a structural param of "
+                                         "pd; tunable: kp, kd, f0, D)"),
+        "plant.initial": ("1.0", "plant.initial: block 'plant' (integrator) derives its state "
+                                 "from its params when it is set up and has no retune hook: its "
+                                 "params are fixed while it runs"),
+        "pd.f0": ("1.0", "pd.f0: None -> 1 changes what the block computes (set it in the file "
+                         "and restart)"),
+        "limit.upper": ("[1, 2]", "limit: param 'upper' has 2 elements but the signal is scalar"),
+        "setpoint.value": ("[1, 2]", "setpoint: the change would change the block's ports"),
+        "pd.kpp": ("1", "pd.kpp: block 'pd' has no param 'kpp' (did you mean 'kp'?)"),
+        "pdd.kp": ("1", "pdd.kp: no block in 'pdd.kp' (did you mean 'pd.kp'?)"),
+    }
+    for path, (value, reason) in cases.items():
+        reply = tuner.tune({path: value, "pd.kd": "0.3"})      # a good one beside: refused too
+        assert reply.refused == [reason] and not reply.pending and not reply.applied, path
+    executor.run(0.1)
+    assert tuner.log == []
+    assert {name: block.p for name, block in graph.blocks.items()} == before
+
+
+def test_a_level_that_forbids_tuning_refuses():
+    graph = build_file(LIGHT)
+    executor = Executor(graph)
+    graph.safety.operator_command("Lock")
+    executor.run(0.05)
+    assert graph.safety.level.name == "Locked"
+    reply = executor.tune({"pd.kp": 3.0})
+    assert reply.refused == ["tuning is forbidden in safety level Locked (200)"]
+    executor._stop.clear()
+    executor.run(0.05)
+    assert graph.blocks["pd"].p.kp == 2.0 and executor.tuner.log == []
+
+
+def test_a_queued_change_is_refused_if_the_level_forbids_it_when_it_lands():
+    graph = build_file(LIGHT)
+    executor = Executor(graph)
+    reply = executor.tune({"pd.kp": 3.0}, at=0.5)
+    executor.on_tick.append(lambda d, t: t == 200_000_000 and graph.safety.operator_command("Lock"))
+    executor.run(1.0)
+    assert reply.refused == ["tuning became forbidden (level Locked (200)) before it landed"]
+    assert graph.blocks["pd"].p.kp == 2.0 and executor.tuner.log == []
+
+
+def test_what_is_tunable_by_default():
+    from blockflow import registry
+    assert tunable_fields(registry.get("pd").Params) == ["kp", "kd", "f0", "D"]
+    assert tunable_fields(registry.get("gain").Params) == ["k"]
+    control = tunable_fields(registry.get("pendulum_control").Params)
+    assert "tip.f0" in control and "derivative_tau" in control and "velocity_window" in control
+    assert tunable_fields(registry.get("mux").Params) == []            # sizes: a shape
+
+
+def test_one_tuner_per_graph():
+    graph = build_file(LIGHT)
+    first = Executor(graph).tuner
+    calls = len(graph.domains["control"].calls)
+    assert Executor(graph).tuner is first is Tuner.of(graph)
+    assert len(graph.domains["control"].calls) == calls
