@@ -1,4 +1,4 @@
-"""Command line: blockflow validate | run | blocks | safety | emulate (also `python -m blockflow`)."""
+"""Command line: blockflow validate | run | tune | blocks | safety | emulate (also `python -m blockflow`)."""
 
 from __future__ import annotations
 
@@ -88,13 +88,18 @@ def cmd_run(args) -> int:
             print(f"blockflow: --record {reference}: {error.args[0]}", file=sys.stderr)
             return EXIT_INVALID
     print(f"running {args.file} for {duration:g} s on the {clock} clock ...", flush=True)
-    server = _safety_console(graph.safety, args.safety_socket) if graph.safety else None
+    server, watcher = _control_console(graph, executor, args), None
     try:
+        if args.watch:
+            from .tunefiles import Watcher
+            watcher = Watcher(graph, executor.tuner, _overrides(args.set))
         result = executor.run(duration, clock)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_FAILED
     finally:
+        if watcher is not None:
+            watcher.close()
         if server is not None:
             server.close()
     print(format_summary(result))
@@ -110,6 +115,40 @@ def cmd_run(args) -> int:
     return EXIT_OK
 
 
+def _control_console(graph, executor, args):
+    """The run's command channel: the keyboard (a terminal) and `--control-socket` (or
+    `--safety-socket`, the same) take the safety system's operator commands and the tune
+    commands (blockflow.tune). Returns the socket server (or None)."""
+    from .safety import channel
+    from .tune import console
+    from .tunefiles import saver
+
+    socket_path = args.control_socket or args.safety_socket
+    save = saver(graph, executor.tuner, _overrides(args.set))
+    command = console(executor.tuner, graph.safety, save)
+    if graph.safety is not None:
+        _safety_console(graph.safety, None)
+    if sys.stdin is not None and sys.stdin.isatty():
+        print("type help for commands (tune: get, set, list, log, save)", flush=True)
+        channel.keyboard(command)
+    return channel.serve(command, socket_path) if socket_path else None
+
+
+def cmd_tune(args) -> int:
+    """Send one tune command to a running `blockflow run --control-socket SOCKET`."""
+    from .safety import channel
+
+    line = " ".join(["tune", args.action, *args.rest])
+    try:
+        reply = channel.send(args.socket, line, timeout=10.0)
+    except OSError as error:
+        print(f"blockflow tune: {args.socket}: {error} (is `blockflow run --control-socket "
+              f"{args.socket}` running?)", file=sys.stderr)
+        return EXIT_FAILED
+    print(reply.replace(" | ", "\n"))
+    return EXIT_INVALID if reply.startswith(("refused", "set expects", "save: ")) else EXIT_OK
+
+
 def _safety_console(safety, socket_path):
     """Print the level and each change; operator commands from the keyboard (a terminal)
     and from `--safety-socket`. Returns the socket server (or None)."""
@@ -117,9 +156,11 @@ def _safety_console(safety, socket_path):
 
     print(f"safety: level {safety.level.label}; type help for operator commands", flush=True)
     safety.on_level_change = lambda change: print(f"safety: {change}", flush=True)
+    if socket_path is None:
+        return None
     if sys.stdin is not None and sys.stdin.isatty():
         channel.keyboard(safety)
-    return channel.serve(safety, socket_path) if socket_path else None
+    return channel.serve(safety, socket_path)
 
 
 def format_summary(result) -> str:
@@ -359,7 +400,9 @@ def parser() -> argparse.ArgumentParser:
                                    "PATH:LINE:COL: message for every problem and exits 1.")
     p.add_argument("files", nargs="+", metavar="FILE")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="override a parameter of the params: section, e.g. --set pd.kp=3")
+                   help="override a parameter: of the params: section (pd.kp=3), of a "
+                        "subsystem's file or of any block (control.pendulum.control.tip.f0=1); "
+                        "a mapping merges")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("run", help="run a graph", description="Validate and run a graph.")
@@ -373,9 +416,26 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--record", action="append", metavar="BLOCK.PORT",
                    help="record this output every tick (with --output)")
     p.add_argument("--output", "-o", metavar="FILE.npz", help="save the recordings to this file")
-    p.add_argument("--safety-socket", metavar="PATH",
-                   help="serve safety operator commands on this UNIX socket, one per line")
+    p.add_argument("--control-socket", metavar="PATH",
+                   help="serve commands on this UNIX socket, one per line: the safety "
+                        "system's operator commands and `blockflow tune`'s")
+    p.add_argument("--safety-socket", metavar="PATH", help="the same as --control-socket")
+    p.add_argument("--watch", action="store_true",
+                   help="on saving any of the graph's files: re-validate; apply changed "
+                        "tunable values live, report any other change (not applied)")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("tune", help="get, set, list, log or save the params of a running graph",
+                       description="Talk to a `blockflow run --control-socket SOCKET`: "
+                                   "get PATH..., set PATH=VALUE... (several land together at "
+                                   "the next tick), list [PREFIX], log, save (into the YAML "
+                                   "files the values came from) or save --patch FILE (--set "
+                                   "lines). PATH: block.param, e.g. "
+                                   "control.pendulum.control.tip.f0.")
+    p.add_argument("socket", metavar="SOCKET")
+    p.add_argument("action", choices=("get", "set", "list", "log", "save"))
+    p.add_argument("rest", nargs=argparse.REMAINDER, metavar="ARG")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("blocks", help="list the block library or describe one block",
                        description="List block types, or show one type's ports and params.")

@@ -92,9 +92,14 @@ class FlatBlock:
         """Where the value of param `loc` (a path in `params`) was written — the block's
         own `params:`, the definition a `${a.b}` there names, or a `--set` argument — and
         that `a.b` (None when written directly)."""
-        mark = _set_mark(self.set_by, tuple(loc))
-        if mark is not None:
-            return mark, None
+        written, via = self.written(loc)
+        return written.mark(), via
+
+    def written(self, loc: tuple) -> tuple["Written", str | None]:
+        """`origin` as a place to write to: the file and key path, or the `--set`."""
+        found = _set_by(self.set_by, tuple(loc))
+        if found is not None:
+            return found, None
         params = self.scope.params if self.scope is not None else None
         return _trace(self.doc, self.path + ("params",), tuple(loc), params)
 
@@ -139,6 +144,24 @@ class LoadedGraph:
 
 
 # ---- parameters ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Written:
+    """Where a value was written: the key `path` in `doc`, or inside a `--set` `override`."""
+
+    doc: Doc | None
+    path: tuple
+    override: "Override | None" = None
+
+    def mark(self) -> Mark:
+        return self.override.mark(self.path) if self.override else self.doc.mark(self.path)
+
+    @property
+    def exact(self) -> bool:
+        """Is the value itself written there (not a default, not a nearer ancestor)?"""
+        data = self.override.value if self.override else self.doc.data
+        return _raw(data, self.path) is not _MISSING
+
 
 @dataclass(frozen=True)
 class Override:
@@ -269,14 +292,18 @@ class ParamScope:
     def origin(self, parts: tuple, depth: int = 0) -> Mark | None:
         """Where param `parts` (head first, as `${a.b}` names it from this file) was
         written: a file's `params:`, an including block's `params:` or a `--set`."""
+        written = self.written(parts, depth)
+        return None if written is None else written.mark()
+
+    def written(self, parts: tuple, depth: int = 0) -> "Written | None":
         scope = self
         while scope is not None and parts[0] not in scope.raw:
             scope = scope.parent
         if scope is None or depth > 32:
             return None
-        mark = _set_mark(scope.set_by, parts)
-        if mark is not None:
-            return mark
+        found = _set_by(scope.set_by, parts)
+        if found is not None:
+            return found
         block = scope.block
         if block is not None and _given(_raw(block.doc.data, block.path + ("params",)), parts):
             return _trace(block.doc, block.path + ("params",), parts, block.scope.params,
@@ -324,35 +351,40 @@ def _given(raw, parts: tuple) -> bool:
     return True
 
 
-def _set_mark(set_by: dict, parts: tuple) -> Mark | None:
-    """The mark in the `--set` argument that gives `parts` (the longest prefix set)."""
+def _set_by(set_by: dict, parts: tuple) -> Written | None:
+    """Where in a `--set` argument `parts` is given (the longest prefix set)."""
     for n in range(len(parts), 0, -1):
         override = set_by.get(tuple(parts[:n]))
         if override is not None:
             rest = tuple(parts[n:])
             if _raw(override.value, rest) is not _MISSING:
-                return override.mark(rest)
+                return Written(None, rest, override)
             return None
     return None
 
 
 def _trace(doc: Doc, base: tuple, parts: tuple, params: ParamScope,
-           depth: int = 0) -> tuple[Mark, str | None]:
+           depth: int = 0) -> tuple[Written, str | None]:
     """Where the value at `base + parts` of `doc` was written, following whole `${a.b}`
     references to their definitions, and the first such `a.b` (None: none)."""
     node = _raw(doc.data, base)
     for i in range(len(parts) + 1):
         name = _plain_reference(node)
         if name is not None and params is not None:
-            found = params.origin(tuple(name.split(".")) + tuple(parts[i:]), depth + 1)
+            found = params.written(tuple(name.split(".")) + tuple(parts[i:]), depth + 1)
             via = ".".join([name, *map(str, parts[i:])])
-            return (found if found is not None else doc.mark(base + tuple(parts[:i]))), via
+            return (found if found is not None else Written(doc, base + tuple(parts[:i]))), via
         if i == len(parts):
             break
         node = _child(node, parts[i])
         if node is _MISSING:
             break
-    return doc.mark(base + tuple(parts)), None
+    return Written(doc, base + tuple(parts)), None
+
+
+def _origin(doc: Doc, loc, params: ParamScope) -> tuple[Mark, str | None]:
+    written, via = _trace(doc, (), tuple(loc), params)
+    return written.mark(), via
 
 
 def substitute(value, scope: ParamScope, doc: Doc, path: tuple, problems: Problems):
@@ -652,7 +684,7 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
     body = {k: (substitute(v, params, doc, (k,), problems) if k != "params" else raw_params)
             for k, v in data.items()}
     spec, found = validate(GraphSpec, body, doc,
-                           origin=lambda loc: _trace(doc, (), tuple(loc), params))
+                           origin=lambda loc: _origin(doc, loc, params))
     problems.items.extend(found)
     if spec is None:
         return None

@@ -428,3 +428,24 @@ def _trial_setup(block: Block, params: BaseModel) -> None:
     given = {p.name: getattr(block, p.name) for p in inputs}
     fresh = {p.name: Signal(p.name, getattr(block, p.name).shape) for p in outputs}
     instantiate(cls, block.name, params, given, block.dt, fresh)
+
+
+def console(tuner: Tuner, safety=None, save=None):
+    """One `command(line) -> reply` for the keyboard and the control socket: the tune
+    commands (`get`, `set`, `list`, `log`, `save`, or any of them after `tune`), everything
+    else to the safety system's operator commands."""
+    def command(line: str) -> str:
+        words = line.split()
+        if not words:
+            return ""
+        if words[0] in ("tune", *TUNE_WORDS):
+            return tuner.command(line, save)
+        if safety is None:
+            if words[0].lower() in ("help", "?"):
+                return tuner.command("tune")
+            return f"unknown command '{words[0]}'; {tuner.command('tune')}"
+        reply = safety.operator_command(line)
+        if words[0].lower() in ("help", "?"):
+            reply += "\n" + tuner.command("tune")
+        return reply
+    return command

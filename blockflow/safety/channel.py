@@ -1,8 +1,10 @@
 """The operator's command channel: keyboard lines and a UNIX socket for scripts.
 
 Every line is handed to `SafetySystem.operator_command`: an event marked `operator: true`
-(queued for the next tick), or `help`, `level`, `log`. Over the socket each line gets one
-reply line (line breaks in a reply become " | "). From a shell::
+(queued for the next tick), or `help`, `level`, `log` — or to any `command(line) -> reply`
+given instead (`blockflow run --control-socket` gives one that also takes the tune
+commands, blockflow.tune). Over the socket each line gets one reply line (line breaks in a
+reply become " | "). From a shell::
 
     blockflow run graphs/sim.yaml --clock wall --safety-socket /tmp/omnimobot.sock &
     echo Approval | socat - UNIX-CONNECT:/tmp/omnimobot.sock
@@ -21,14 +23,20 @@ import threading
 from collections.abc import Callable
 
 
+def _command(handler) -> Callable[[str], str]:
+    """A safety system's `operator_command`, or a `command(line)` function itself."""
+    return handler if callable(handler) else handler.operator_command
+
+
 class CommandServer:
-    """Serves `safety.operator_command` on a UNIX stream socket at `path` (a thread)."""
+    """Serves `safety.operator_command` (or a `command(line)`) on a UNIX stream socket at
+    `path` (a thread)."""
 
     def __init__(self, safety, path: str):
         self.path = path
         if os.path.exists(path):
             _remove_stale(path)
-        command = safety.operator_command
+        command = _command(safety)
 
         class Handler(socketserver.StreamRequestHandler):
             def handle(self):
@@ -95,10 +103,11 @@ def keyboard(safety, stream=None, write: Callable[[str], None] | None = None) ->
     """Read operator lines from `stream` (stdin) in a daemon thread; `write` the replies."""
     stream = sys.stdin if stream is None else stream
     write = write or (lambda text: print(text, flush=True))
+    command = _command(safety)
 
     def read():
         for line in stream:
-            reply = safety.operator_command(line)
+            reply = command(line)
             if reply:
                 write(reply)
 

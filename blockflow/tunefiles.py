@@ -1,0 +1,299 @@
+"""Tuned values and the graph's files: `save` writes them back, `Watcher` reads edits live.
+
+- `save(graph, tuner)`: every tuned param's current value is written where its value was
+  written — following `${a.b}` to the definition (blockflow.load `FlatBlock.written`), into
+  the file that holds it. Only that scalar's text changes: the file is composed by
+  ruamel.yaml, whose nodes know where each scalar starts and ends, and the new text replaces
+  exactly that span, so comments, order, flow style and spacing stay as they were (a full
+  ruamel dump would restyle `{a: 1}` mappings, `null`s and aligned columns). A value
+  written as an expression, given by `--set` or not written at all (a default) is not
+  saved to a file: `save(..., patch=FILE)` writes `--set` lines for every tuned value.
+- `Watcher`: on saving any of the graph's files (watchfiles), build the graph again; when
+  only tunable values changed, retune them live (one command, so they land together) and
+  print what changed; otherwise print what is structural and keep running unchanged.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import sys
+import threading
+from typing import Any
+
+from .errors import ConfigError
+
+# ---- save -----------------------------------------------------------------------------------
+
+
+def tuned(tuner) -> dict[tuple[str, str], Any]:
+    """(block, param) → the current value of every param changed while running."""
+    current = {}
+    for _, block, param, _, new in tuner.log:
+        current[(block, param)] = new
+    return current
+
+
+def save(graph, tuner, patch: str | None = None) -> list[str]:
+    """Write the tuned values into their files (or `patch`: a file of `--set` lines).
+    Returns one line per value: where it went, or why it did not."""
+    values = tuned(tuner)
+    if not values:
+        return ["nothing tuned yet"]
+    if patch is not None:
+        lines = [f"--set {shlex.quote(f'{block}.{param}={_yaml(tuner, block, param, value)}')}"
+                 for (block, param), value in values.items()]
+        _write(patch, "\n".join(lines) + "\n")
+        return [f"{patch}: {line}" for line in lines]
+    edits: dict[str, dict[tuple, tuple[str, str]]] = {}
+    report = []
+    for (block, param), value in values.items():
+        flat = graph.loaded.blocks[block]
+        written, _ = flat.written(tuple(param.split(".")))
+        name = f"{block}.{param}"
+        if written.override is not None:
+            report.append(f"{name}: not saved: given by {written.mark().path} (save --patch)")
+            continue
+        raw = _raw(written)
+        if not written.exact:
+            report.append(f"{name}: not saved: not written in a file (a default of the block); "
+                          f"add it, or save --patch")
+            continue
+        if isinstance(raw, str) and "${" in raw:
+            report.append(f"{name}: not saved: {written.mark()} computes it ({raw}); save --patch")
+            continue
+        text = _yaml(tuner, block, param, value)
+        path = written.doc.path
+        previous = edits.setdefault(path, {}).get(written.path)
+        if previous is not None and previous[0] != text:
+            report.append(f"{name}: not saved: {written.mark()} also gives {previous[1]} "
+                          f"= {previous[0]}")
+            continue
+        edits[path][written.path] = (text, name)
+        report.append(f"{written.mark()}: {name} = {text}")
+    for path, changes in edits.items():
+        with open(path, encoding="utf-8") as handle:
+            source = handle.read()
+        _write(path, replace_scalars(source, {key: text for key, (text, _) in changes.items()}))
+    return report
+
+
+def replace_scalars(source: str, values: dict[tuple, str]) -> str:
+    """`source` with the scalar at each key path replaced by its text (nothing else moves)."""
+    from ruamel.yaml import YAML
+    from ruamel.yaml.nodes import ScalarNode
+
+    root = YAML(typ="rt").compose(source)
+    spans = []
+    for path, text in values.items():
+        node = _node(root, path)
+        if not isinstance(node, ScalarNode):
+            raise ValueError(f"no scalar at {'.'.join(map(str, path))}")
+        spans.append((node.start_mark.index, node.end_mark.index, text))
+    for start, end, text in sorted(spans, reverse=True):
+        source = source[:start] + text + source[end:]
+    return source
+
+
+def _node(node, path: tuple):
+    from ruamel.yaml.nodes import MappingNode, SequenceNode
+
+    for part in path:
+        if isinstance(node, MappingNode):
+            node = next((v for k, v in node.value if k.value == str(part)), None)
+        elif isinstance(node, SequenceNode) and isinstance(part, int) and part < len(node.value):
+            node = node.value[part]
+        else:
+            return None
+        if node is None:
+            return None
+    return node
+
+
+def _raw(written):
+    data = written.doc.data
+    for part in written.path:
+        data = data[part]
+    return data
+
+
+def _yaml(tuner, block: str, param: str, value) -> str:
+    """The value as YAML text: as it was typed when it was (`2ms`), else its plain form."""
+    typed = tuner.texts.get((block, param))
+    if typed is not None and "\n" not in typed and "#" not in typed:
+        return typed
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "null"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    import json
+    return json.dumps(value)
+
+
+def _write(path: str, text: str) -> None:
+    tmp = f"{path}.tmp-{os.getpid()}"
+    with open(tmp, "w", encoding="utf-8") as handle:
+        handle.write(text)
+    os.replace(tmp, path)
+
+
+def saver(graph, tuner, overrides=None):
+    """The `save [--patch FILE]` command for blockflow.tune's command language."""
+    def command(words: list[str]) -> str:
+        patch = None
+        if words[:1] == ["--patch"]:
+            if len(words) != 2:
+                return "save: --patch needs a FILE"
+            patch = words[1]
+        elif words:
+            return "save: takes nothing (into the files the values came from) or --patch FILE"
+        try:
+            return "\n".join(save(graph, tuner, patch))
+        except (OSError, ValueError, ConfigError) as error:
+            return f"save: {error}"
+    return command
+
+
+# ---- watch ----------------------------------------------------------------------------------
+
+def graph_files(loaded) -> list[str]:
+    """The files a loaded graph was read from: the top file, its subsystems', its levels."""
+    files, scopes = [], [loaded.scope]
+    while scopes:
+        scope = scopes.pop()
+        if scope is None:
+            continue
+        if scope.doc.path not in files:
+            files.append(scope.doc.path)
+        scopes.extend(scope.subsystems.values())
+    if loaded.safety_path:
+        files.append(loaded.safety_path)
+    return [os.path.abspath(f) for f in files]
+
+
+def structure(graph) -> dict:
+    """What may not change while running: blocks, types, domains, wiring, records, levels."""
+    loaded = graph.loaded
+    blocks = {name: (flat.spec.type, graph.domain_of.get(name),
+                     tuple(sorted((port, str(source)) for port, source in flat.inputs.items())))
+              for name, flat in loaded.blocks.items()}
+    domains = {name: (d.period_ns, d.spec.priority, d.spec.cpu) for name, d in graph.domains.items()}
+    levels = None
+    if loaded.safety_path:
+        with open(loaded.safety_path, "rb") as handle:
+            levels = handle.read()
+    return {"blocks": blocks, "domains": domains, "record": list(loaded.spec.record),
+            "safety levels": levels}
+
+
+def leaves(params) -> dict[str, Any]:
+    """A Params model as {'tip.f0': value, ...} (nested models by their fields)."""
+    out = {}
+
+    def walk(prefix, data):
+        for key, value in data.items():
+            if isinstance(value, dict):
+                walk(f"{prefix}{key}.", value)
+            else:
+                out[f"{prefix}{key}"] = value
+    walk("", params.model_dump())
+    return out
+
+
+def differences(old: dict, new: dict) -> list[str]:
+    """What differs between two `structure`s, in words."""
+    said = []
+    old_blocks, new_blocks = old["blocks"], new["blocks"]
+    for name in new_blocks.keys() - old_blocks.keys():
+        said.append(f"block '{name}' added")
+    for name in old_blocks.keys() - new_blocks.keys():
+        said.append(f"block '{name}' removed")
+    for name in old_blocks.keys() & new_blocks.keys():
+        (t0, d0, i0), (t1, d1, i1) = old_blocks[name], new_blocks[name]
+        if t0 != t1:
+            said.append(f"block '{name}': type {t0} -> {t1}")
+        if d0 != d1:
+            said.append(f"block '{name}': domain {d0} -> {d1}")
+        if i0 != i1:
+            changed = sorted(set(i0) ^ set(i1))
+            ports = sorted({port for port, _ in changed})
+            said.append(f"block '{name}': inputs rewired ({', '.join(ports)})")
+    for key in ("domains", "record", "safety levels"):
+        if old[key] != new[key]:
+            said.append(f"{key} changed")
+    return sorted(said)
+
+
+class Watcher:
+    """Watch the graph's files while it runs (a thread); see the module docstring."""
+
+    def __init__(self, graph, tuner, overrides=None, write=None, debounce_ms: int = 200):
+        import watchfiles
+
+        self.graph, self.tuner, self.overrides = graph, tuner, overrides
+        self.write = write or (lambda text: print(text, flush=True))
+        self.files = graph_files(graph.loaded)
+        self.structure = structure(graph)
+        self.params = {name: leaves(block.p) for name, block in graph.blocks.items()
+                       if name in graph.loaded.blocks}
+        self._stop = threading.Event()
+        folders = sorted({os.path.dirname(f) for f in self.files})
+        files = set(self.files)
+
+        def loop():
+            for _ in watchfiles.watch(*folders, stop_event=self._stop, recursive=False,
+                                      debounce=debounce_ms, raise_interrupt=False,
+                                      watch_filter=lambda change, path: os.path.abspath(path) in files):
+                try:
+                    self.reload()
+                except Exception as error:        # never take the run down
+                    self.write(f"watch: {type(error).__name__}: {error}")
+
+        self._thread = threading.Thread(target=loop, name="watch", daemon=True)
+        self._thread.start()
+        self.write(f"watch: {len(self.files)} files: "
+                   + ", ".join(os.path.relpath(f) for f in self.files))
+
+    def reload(self) -> str:
+        """Build the graph from the files again and apply or report the difference."""
+        from .graph import build
+        from .load import load
+
+        try:
+            new = build(load(self.graph.loaded.path, self.overrides))
+        except ConfigError as error:
+            return self._say(f"watch: the files are invalid; nothing applied:\n{error}")
+        said = differences(self.structure, structure(new))
+        changes = {}
+        for name, block in new.blocks.items():
+            if name not in self.params:
+                continue
+            for param, value in leaves(block.p).items():
+                if self.params[name].get(param) != value:
+                    reason = self.tuner._not_tunable(self.graph.blocks[name], param)
+                    if reason:
+                        said.append(f"{name}.{param}: {reason}")
+                    else:
+                        changes[f"{name}.{param}"] = value
+        if said:
+            return self._say("watch: structural change, not applied (restart to apply): "
+                             + "; ".join(said))
+        if not changes:
+            return self._say("watch: saved, nothing changed")
+        reply = self.tuner.tune(changes, wait=5.0)
+        if reply.ok and not reply.pending:
+            for name, block in new.blocks.items():
+                if name in self.params:
+                    self.params[name] = leaves(block.p)
+            return self._say(f"watch: applied {reply}")
+        return self._say(f"watch: {reply}")
+
+    def _say(self, text: str) -> str:
+        self.write(text)
+        return text
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
