@@ -1,0 +1,95 @@
+"""`tune save`: the tuned values written back where they were written, nothing else moved
+(blockflow.tunefiles), or as a patch file of `--set` lines."""
+
+import difflib
+import shutil
+from pathlib import Path
+
+import pytest
+
+from blockflow.graph import build_file
+from blockflow.run import Executor
+from blockflow.tunefiles import replace_scalars, save
+
+REPO = Path(__file__).resolve().parents[1]
+FILES = sorted([*(REPO / "graphs").rglob("*.yaml"), *(REPO / "safety").glob("*.yaml")])
+
+
+@pytest.mark.parametrize("path", FILES, ids=[p.relative_to(REPO).as_posix() for p in FILES])
+def test_a_round_trip_leaves_a_file_byte_identical(path):
+    source = path.read_text()
+    assert replace_scalars(source, {}) == source
+
+
+def test_a_value_written_back_as_it_was_is_byte_identical():
+    source = (REPO / "graphs" / "sim.yaml").read_text()
+    same = {("params", "pendulum", "tip", "f0"): "0.91514", ("params", "rate"): "1ms",
+            ("run", "duration"): "23s", ("params", "operator", 1, "at"): "0.3s"}
+    assert replace_scalars(source, same) == source
+
+
+def _copy(tmp_path) -> Path:
+    shutil.copytree(REPO / "graphs", tmp_path / "graphs")
+    shutil.copytree(REPO / "safety", tmp_path / "safety")
+    return tmp_path / "graphs" / "sim.yaml"
+
+
+def _changed_lines(before: str, after: str) -> list[str]:
+    return [line for line in difflib.unified_diff(before.splitlines(), after.splitlines(),
+                                                  lineterm="", n=0)
+            if line[:1] in "+-" and not line.startswith(("---", "+++"))]
+
+
+def test_save_rewrites_only_the_changed_values_of_a_copy_of_sim_yaml(tmp_path):
+    sim = _copy(tmp_path)
+    before = {p: p.read_text() for p in (tmp_path / "graphs").rglob("*.yaml")}
+    graph = build_file(str(sim))
+    executor = Executor(graph)
+    executor.tune({"control.pendulum.control.tip.f0": "1.2",
+                   "control.pendulum.control.derivative_tau": "2ms",
+                   "control.pendulum.control.angle.D": 0.9}, at=0.0)
+    executor.run(0.005)
+    report = save(graph, executor.tuner)
+    assert report == [f"{sim}:32:15: control.pendulum.control.tip.f0 = 1.2",
+                      f"{sim}:34:21: control.pendulum.control.derivative_tau = 2ms",
+                      f"{sim}:33:29: control.pendulum.control.angle.D = 0.9"]
+    after = sim.read_text()
+    assert _changed_lines(before[sim], after) == [
+        "-    tip: {f0: 0.91514, D: 1.0}",
+        "-    angle: {f0: 3.18310, D: 1.0, kd_divisor: 20}",
+        "-    derivative_tau: 5ms",
+        "+    tip: {f0: 1.2, D: 1.0}",
+        "+    angle: {f0: 3.18310, D: 0.9, kd_divisor: 20}",
+        "+    derivative_tau: 2ms"]
+    for path, text in before.items():          # the subsystems' files: untouched
+        if path != sim:
+            assert path.read_text() == text, path
+    control = build_file(str(sim)).blocks["control.pendulum.control"].p       # still valid
+    assert (control.tip.f0, control.angle.D, control.derivative_tau) == (1.2, 0.9, 0.002)
+
+
+def test_what_cannot_go_into_a_file_says_so_and_a_patch_takes_everything(tmp_path):
+    path = tmp_path / "g.yaml"
+    text = ("blockflow: 1\nparams: {K: 2.0, tau: 0.5}\ndomains: {control: {period: 10ms}}\n"
+            "blocks:\n  c: {type: constant, params: {value: \"${K / tau}\"}}\n"
+            "  g: {type: gain, params: {k: \"${K}\"}, inputs: {u: c.y}}\n"
+            "  l: {type: saturation, params: {lower: -1, upper: 1}, inputs: {u: g.y}}\n"
+            "  p: {type: pd, params: {kp: 1, kd: 0}, inputs: {ref: c.y, actual: l.y}}\n")
+    path.write_text(text)
+    graph = build_file(str(path), {"l.upper": "2"})
+    executor = Executor(graph)
+    executor.tune({"c.value": 5.0, "g.k": 3.0, "l.upper": 1.5, "p.kd": "0.25"}, at=0.0)
+    executor.run(0.01)
+    assert save(graph, executor.tuner) == [
+        f"c.value: not saved: {path}:5:39 computes it (${{K / tau}}); save --patch",
+        f"{path}:2:13: g.k = 3.0",
+        "l.upper: not saved: given by --set l.upper=2 (save --patch)",
+        f"{path}:8:37: p.kd = 0.25"]
+    assert path.read_text() == text.replace("K: 2.0", "K: 3.0").replace("kd: 0}", "kd: 0.25}")
+    patch = tmp_path / "tuned.txt"
+    save(graph, executor.tuner, patch=str(patch))
+    assert patch.read_text() == ("--set c.value=5.0\n--set g.k=3.0\n--set l.upper=1.5\n"
+                                 "--set p.kd=0.25\n")
+    sets = dict(line[len("--set "):].split("=", 1) for line in patch.read_text().splitlines())
+    again = build_file(str(path), sets)
+    assert (again.blocks["c"].p.value, again.blocks["l"].p.upper) == (5.0, 1.5)
