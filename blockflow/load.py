@@ -88,12 +88,12 @@ class FlatBlock:
     def mark(self, *sub) -> Mark:
         return self.doc.mark(self.path + sub)
 
-    def origin(self, loc: tuple) -> tuple[Mark, str | None]:
-        """Where the value of param `loc` (a path in `params`) was written — the block's
-        own `params:`, the definition a `${a.b}` there names, or a `--set` argument — and
-        that `a.b` (None when written directly)."""
+    def origin(self, loc: tuple, key: bool = False) -> tuple[Mark, str | None]:
+        """Where the value of param `loc` (a path in `params`; `key`: its key) was written
+        — the block's own `params:`, the definition a `${a.b}` there names, or a `--set`
+        argument — and that `a.b` (None when written directly)."""
         written, via = self.written(loc)
-        return written.mark(), via
+        return written.mark(key), via
 
     def written(self, loc: tuple) -> tuple["Written", str | None]:
         """`origin` as a place to write to: the file and key path, or the `--set`."""
@@ -153,8 +153,11 @@ class Written:
     path: tuple
     override: "Override | None" = None
 
-    def mark(self) -> Mark:
-        return self.override.mark(self.path) if self.override else self.doc.mark(self.path)
+    def mark(self, key: bool = False) -> Mark:
+        """Where the value (`key`: its key) is written."""
+        if self.override is not None:
+            return self.override.mark(self.path, key)
+        return self.doc.key_mark(self.path) if key else self.doc.mark(self.path)
 
     @property
     def exact(self) -> bool:
@@ -182,13 +185,14 @@ class Override:
     def name(self) -> str:
         return ".".join(self.path)
 
-    def mark(self, sub: tuple = ()) -> Mark:
-        """Where the value (or its part at `sub`) is written in the argument."""
+    def mark(self, sub: tuple = (), key: bool = False) -> Mark:
+        """Where the value (or its part at `sub`, or that part's key) is written in the
+        argument."""
         label = f"--set {shlex.quote(self.text)}"
         offset = self.text.find("=") + 1
         if self.doc is None:
             return Mark(label, 1, offset + 1 if sub is not None else 1)
-        mark = self.doc.mark(sub)
+        mark = self.doc.key_mark(sub) if key and sub else self.doc.mark(sub)
         return Mark(label, mark.line, mark.col + offset if mark.line == 1 else mark.col)
 
     def name_mark(self) -> Mark:
@@ -382,9 +386,9 @@ def _trace(doc: Doc, base: tuple, parts: tuple, params: ParamScope,
     return Written(doc, base + tuple(parts)), None
 
 
-def _origin(doc: Doc, loc, params: ParamScope) -> tuple[Mark, str | None]:
+def _origin(doc: Doc, loc, params: ParamScope, key: bool = False) -> tuple[Mark, str | None]:
     written, via = _trace(doc, (), tuple(loc), params)
-    return written.mark(), via
+    return written.mark(key), via
 
 
 def substitute(value, scope: ParamScope, doc: Doc, path: tuple, problems: Problems):
@@ -684,7 +688,7 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
     body = {k: (substitute(v, params, doc, (k,), problems) if k != "params" else raw_params)
             for k, v in data.items()}
     spec, found = validate(GraphSpec, body, doc,
-                           origin=lambda loc: _origin(doc, loc, params))
+                           origin=lambda loc, key=False: _origin(doc, loc, params, key))
     problems.items.extend(found)
     if spec is None:
         return None

@@ -102,9 +102,10 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
             mark = doc.mark(path)
             message = item["msg"]
         used = via = None
-        if origin is not None and item["type"] not in ("extra_forbidden", "missing"):
-            written, via = origin(loc)
-            if written != mark:
+        if origin is not None and item["type"] != "missing":
+            written, via = origin(loc, item["type"] == "extra_forbidden")
+            if written != mark and (item["type"] != "extra_forbidden" or via or
+                                    written.path.startswith("--set ")):
                 mark, used = written, mark
         key = (mark, where if item["type"] not in ("extra_forbidden", "missing") else message)
         if key in merged:
@@ -115,6 +116,8 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
     problems = []
     for (mark, where), (_, messages, loc, (used, via)) in merged.items():
         text = "; or ".join(messages)
+        if used is not None and messages[0].startswith("unknown key"):
+            text += f" (used at {used})"
         if messages and not messages[0].startswith(("unknown key", "missing required")) and where:
             text = f"{where}: {text}"
             if used is None:
