@@ -322,6 +322,10 @@ def describe_block(cls) -> str:
             lines.append(f"  {name} ({default}): {field.description or ''}".rstrip(": "))
     if cls.transition:
         lines += ["", "transition: its input comes from another time domain"]
+    from .tune import retunable, tunable_fields
+    tunable = tunable_fields(cls.Params)
+    if tunable and retunable(cls):
+        lines += ["", f"tunable while running (blockflow tune): {', '.join(tunable)}"]
     return "\n".join(lines)
 
 

@@ -112,10 +112,16 @@ def tunable_fields(model: type[BaseModel], prefix: str = "") -> list[str]:
     return paths
 
 
+def retunable(cls: type[Block]) -> bool:
+    """Can blocks of this type take new params while running: a retune hook, or no setup
+    that derives from them (it reads `self.p` every tick)."""
+    return cls.retune is not None or cls.setup is Block.setup
+
+
 def fixed_reason(block: Block) -> str | None:
     """Why this block's params cannot change while it runs (None: they can)."""
     cls = type(block)
-    if cls.retune is not None or cls.setup is Block.setup:
+    if retunable(cls):
         return None
     return (f"block '{block.name}' ({cls.type_name}) derives its state from its params when "
             f"it is set up and has no retune hook: its params are fixed while it runs")
@@ -321,10 +327,11 @@ class Tuner:
             for listener in self.on_change:
                 listener(changes)
 
-    @staticmethod
-    def _land(reply: Reply) -> None:
-        reply._left -= 1
-        if reply._left <= 0:
+    def _land(self, reply: Reply) -> None:
+        with self._lock:                 # the domains of one command land in their threads
+            reply._left -= 1
+            left = reply._left
+        if left <= 0:
             reply.pending = False
             reply.done.set()
 

@@ -150,3 +150,12 @@ def test_one_tuner_per_graph():
     calls = len(graph.domains["control"].calls)
     assert Executor(graph).tuner is first is Tuner.of(graph)
     assert len(graph.domains["control"].calls) == calls
+
+
+def test_blocks_says_what_is_tunable(capsys):
+    from blockflow.cli import main
+    assert main(["blocks", "pd"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith(
+        "tunable while running (blockflow tune): kp, kd, f0, D")
+    assert main(["blocks", "integrator"]) == 0
+    assert "tunable while running" not in capsys.readouterr().out
