@@ -168,9 +168,23 @@ def graph_files(loaded) -> list[str]:
         if scope.doc.path not in files:
             files.append(scope.doc.path)
         scopes.extend(scope.subsystems.values())
+    levels = getattr(loaded.safety, "levels", None)
     if loaded.safety_path:
         files.append(loaded.safety_path)
-    return [os.path.abspath(f) for f in files]
+    while levels is not None and levels.extends:      # the levels file it extends, and on
+        files.append(levels.extends)
+        levels = getattr(levels, "base", None)
+    return list(dict.fromkeys(os.path.abspath(f) for f in files))
+
+
+def _graph_docs(loaded) -> set[str]:
+    docs, scopes = set(), [loaded.scope]
+    while scopes:
+        scope = scopes.pop()
+        if scope is not None:
+            docs.add(os.path.abspath(scope.doc.path))
+            scopes.extend(scope.subsystems.values())
+    return docs
 
 
 def structure(graph) -> dict:
@@ -180,10 +194,11 @@ def structure(graph) -> dict:
                      tuple(sorted((port, str(source)) for port, source in flat.inputs.items())))
               for name, flat in loaded.blocks.items()}
     domains = {name: (d.period_ns, d.spec.priority, d.spec.cpu) for name, d in graph.domains.items()}
-    levels = None
-    if loaded.safety_path:
-        with open(loaded.safety_path, "rb") as handle:
-            levels = handle.read()
+    levels = []
+    for path in graph_files(loaded):
+        if loaded.safety_path and path not in _graph_docs(loaded):
+            with open(path, "rb") as handle:
+                levels.append(handle.read())
     return {"blocks": blocks, "domains": domains, "record": list(loaded.spec.record),
             "safety levels": levels}
 
