@@ -160,5 +160,14 @@ def test_watch_applies_a_gain_edit_and_reports_a_rewire(tmp_path):
         line = run.wait_for("watch: structural change, not applied")
         assert line.endswith("block 'limit': inputs rewired (u)")
         assert _blockflow("tune", sock, "get", "pd.kp").stdout == "pd.kp = 4\n"   # unchanged
+        _write(graph, edited.replace("kd: \"${gains.kd}\"}", "kd: \"${gains.kd}\", "
+                                                             "derivative: measurement}"))
+        line = run.wait_for("watch: structural change, not applied")
+        assert line.endswith("pd.derivative: not tunable (a structural param of pd; tunable: "
+                             "kp, kd, f0, D)")
+        _write(graph, edited.replace("gains: {kp: 4.0", "gains: {kp: [4.0"))
+        run.wait_for("watch: the files are invalid; nothing applied:")
+        _write(graph, edited.replace("kp: 4.0", "kp: 5.0"))          # valid again
+        assert "pd.kp: 4 -> 5 at " in run.wait_for("watch: applied")
     finally:
         run.stop()
