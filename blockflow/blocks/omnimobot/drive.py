@@ -135,6 +135,13 @@ class JointController(Block):
         self._max_error = self.p.max_position_error
         self._setpoint = [0.0] * len(self.p.mass)
 
+    def retune(self, changed):
+        """New gains (f0, damping, safety_factor or kp_tilde, kv) or max_position_error;
+        the setpoints are kept."""
+        self.kp, self.kv_gain = self.gains(self.p, self.dt)
+        self._m_kv = [float(m) * self.kv_gain for m in self.p.mass]
+        self._max_error = self.p.max_position_error
+
     def step(self, t):
         qd_soll = self.qd_soll.value.tolist()
         if self._scale_mode:
@@ -212,6 +219,10 @@ class VoltageToPwm(Block):
     def setup(self):
         self._scale = 1.0 / self.p.bridge_voltage
         self._limit = float(self.p.duty_limit)
+
+    def retune(self, changed):
+        """A new duty limit or bridge voltage: setup keeps no state."""
+        self.setup()
 
     def step(self, t):
         k, limit = self._scale, self._limit
