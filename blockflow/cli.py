@@ -1,5 +1,5 @@
-"""Command line: blockflow validate | run | graph | plot | blocks | safety | emulate | sweep
-(also `python -m blockflow`)."""
+"""Command line: blockflow validate | run | tune | export | plot | graph | blocks | safety |
+emulate | sweep (also `python -m blockflow`)."""
 
 from __future__ import annotations
 
@@ -145,14 +145,19 @@ def cmd_run(args) -> int:
     say = sys.stderr if quiet else sys.stdout
     with contextlib.redirect_stdout(say):
         print(f"running {args.file} for {duration:g} s on the {clock} clock ...", flush=True)
-        server = _safety_console(graph.safety, args.safety_socket) if graph.safety else None
+        server, watcher = _control_console(graph, executor, args), None
         monitor = Monitor(executor, duration, clock).start()
         handlers = _stop_on_signals(executor)
         try:
+            if args.watch:
+                from .tunefiles import Watcher
+                watcher = Watcher(graph, executor.tuner, _overrides(args.set))
             result = executor.run(duration, clock)
         finally:
             _restore(handlers)
             monitor.stop()
+            if watcher is not None:
+                watcher.close()
             if server is not None:
                 server.close()
     print(format_summary(result, as_json=quiet))
@@ -302,6 +307,40 @@ def _run_for_plot(args, spec):
     return plot.from_result(result)
 
 
+def _control_console(graph, executor, args):
+    """The run's command channel: the keyboard (a terminal) and `--control-socket` (or
+    `--safety-socket`, the same) take the safety system's operator commands and the tune
+    commands (blockflow.tune). Returns the socket server (or None)."""
+    from .safety import channel
+    from .tune import console
+    from .tunefiles import saver
+
+    socket_path = args.control_socket or args.safety_socket
+    save = saver(graph, executor.tuner, _overrides(args.set))
+    command = console(executor.tuner, graph.safety, save)
+    if graph.safety is not None:
+        _safety_console(graph.safety, None)
+    if sys.stdin is not None and sys.stdin.isatty():
+        print("type help for commands (tune: get, set, list, log, save)", flush=True)
+        channel.keyboard(command)
+    return channel.serve(command, socket_path) if socket_path else None
+
+
+def cmd_tune(args) -> int:
+    """Send one tune command to a running `blockflow run --control-socket SOCKET`."""
+    from .safety import channel
+
+    line = " ".join(["tune", args.action, *args.rest])
+    try:
+        reply = channel.send(args.socket, line, timeout=10.0)
+    except OSError as error:
+        print(f"blockflow tune: {args.socket}: {error} (is `blockflow run --control-socket "
+              f"{args.socket}` running?)", file=sys.stderr)
+        return EXIT_FAILED
+    print(reply.replace(" | ", "\n"))
+    return EXIT_INVALID if reply.startswith(("refused", "set expects", "save: ")) else EXIT_OK
+
+
 def _safety_console(safety, socket_path):
     """Print the level and each change; operator commands from the keyboard (a terminal)
     and from `--safety-socket`. Returns the socket server (or None)."""
@@ -309,9 +348,11 @@ def _safety_console(safety, socket_path):
 
     print(f"safety: level {safety.level.label}; type help for operator commands", flush=True)
     safety.on_level_change = lambda change: print(f"safety: {change}", flush=True)
+    if socket_path is None:
+        return None
     if sys.stdin is not None and sys.stdin.isatty():
         channel.keyboard(safety)
-    return channel.serve(safety, socket_path) if socket_path else None
+    return channel.serve(safety, socket_path)
 
 
 def format_summary(result, as_json: bool = False) -> str:
@@ -469,6 +510,10 @@ def describe_block(cls) -> str:
             lines.append(f"  {name} ({default}): {field.description or ''}".rstrip(": "))
     if cls.transition:
         lines += ["", "transition: its input comes from another time domain"]
+    from .tune import retunable, tunable_fields
+    tunable = tunable_fields(cls.Params)
+    if tunable and retunable(cls):
+        lines += ["", f"tunable while running (blockflow tune): {', '.join(tunable)}"]
     return "\n".join(lines)
 
 
@@ -547,7 +592,9 @@ def parser() -> argparse.ArgumentParser:
                                    "PATH:LINE:COL: message for every problem and exits 1.")
     p.add_argument("files", nargs="+", metavar="FILE")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="override a parameter of the params: section, e.g. --set pd.kp=3")
+                   help="override a parameter: of the params: section (pd.kp=3), of a "
+                        "subsystem's file or of any block (control.pendulum.control.tip.f0=1); "
+                        "a mapping merges")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("run", help="run a graph", description="Validate and run a graph.")
@@ -567,8 +614,13 @@ def parser() -> argparse.ArgumentParser:
                    help="write the recording at least this often (default: record: flush:, 1 s)")
     p.add_argument("--summary", choices=("text", "json"), default="text",
                    help="the summary as text or as JSON (stdout; the rest goes to stderr)")
-    p.add_argument("--safety-socket", metavar="PATH",
-                   help="serve safety operator commands on this UNIX socket, one per line")
+    p.add_argument("--control-socket", metavar="PATH",
+                   help="serve commands on this UNIX socket, one per line: the safety "
+                        "system's operator commands and `blockflow tune`'s")
+    p.add_argument("--safety-socket", metavar="PATH", help="the same as --control-socket")
+    p.add_argument("--watch", action="store_true",
+                   help="on saving any of the graph's files: re-validate; apply changed "
+                        "tunable values live, report any other change (not applied)")
     p.add_argument("--plots", metavar="DIR",
                    help="after the run, draw the graph's figures (plots:) as DIR/NAME.png")
     p.set_defaults(func=cmd_run)
@@ -617,6 +669,18 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="override a parameter of the params: section")
     p.set_defaults(func=cmd_graph)
+
+    p = sub.add_parser("tune", help="get, set, list, log or save the params of a running graph",
+                       description="Talk to a `blockflow run --control-socket SOCKET`: "
+                                   "get PATH..., set PATH=VALUE... (several land together at "
+                                   "the next tick), list [PREFIX], log, save (into the YAML "
+                                   "files the values came from) or save --patch FILE (--set "
+                                   "lines). PATH: block.param, e.g. "
+                                   "control.pendulum.control.tip.f0.")
+    p.add_argument("socket", metavar="SOCKET")
+    p.add_argument("action", choices=("get", "set", "list", "log", "save"))
+    p.add_argument("rest", nargs=argparse.REMAINDER, metavar="ARG")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("blocks", help="list the block library or describe one block",
                        description="List block types, or show one type's ports and params.")

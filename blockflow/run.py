@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -104,6 +104,8 @@ class Result:
     clock: str = "sim"
     origin_ns: int = 0
     """The run's start on its clock (wall: monotonic ns; sim: 0)."""
+    tuning: list[tuple] = field(default_factory=list)
+    """The params changed while it ran: (t_ns, block, param, old, new) (blockflow.tune)."""
 
     @property
     def blocks(self) -> dict[str, Block]:
@@ -148,6 +150,12 @@ class Executor:
         self.failed_block: str | None = None
         if graph.safety is not None:
             graph.safety.bind(self)      # overruns and block errors become safety faults
+        from .tune import Tuner
+        self.tuner = Tuner.of(graph)     # a call at the head of each domain's tick
+
+    def tune(self, changes: dict, *, wait: float | None = None, at: float | None = None):
+        """Retune params while it runs: {'block.param': value}; see blockflow.tune."""
+        return self.tuner.tune(changes, wait=wait, at=at)
 
     # ---- set-up ------------------------------------------------------------------------
     @property
@@ -209,7 +217,7 @@ class Executor:
                        if s.ticks), default=0) * 1e-9
         return Result(self.graph, duration, {n: s.summary() for n, s in self.stats.items()},
                       self.recorders, self.error, self.failed_block, wall, self.recording,
-                      self.stopped_by, reached, clock, self._origin)
+                      self.stopped_by, reached, clock, self._origin, self.tuner.log)
 
     def _safe_outputs(self) -> None:
         """After the last tick of every domain: each gated output takes its value in the

@@ -42,6 +42,9 @@ def summary_data(result) -> dict:
                       for k, v in report.items()} if report.get("path") else None,
         "level_changes": [{"t": t, "from": c.source, "to": c.target, "event": c.event,
                            "origin": c.origin} for t, c in _changes(result)],
+        "tuning": [{"t": (t - result.origin_ns) * 1e-9, "block": block, "param": param,
+                    "old": _plain(old), "new": _plain(new)}
+                   for t, block, param, old, new in result.tuning],
         "blocks": {name: {k: _plain(v) for k, v in figures.items()}
                    for name, figures in _figures(result).items() if figures},
     }
@@ -80,6 +83,11 @@ def summary_text(result) -> str:
     if rec:
         lines.append(f"recording: {rec['path']}: {rec['signals']} signals, {rec['rows']} rows, "
                      f"{rec['bytes'] / 1e6:.2f} MB")
+    if result.tuning:
+        from .tune import format_change
+        lines.append("tuned while running:")
+        lines.extend(f"  {format_change((t - result.origin_ns, *rest))}"
+                     for t, *rest in result.tuning)
     for name, figures in _figures(result).items():
         if figures:
             lines.append(f"{name}:")
