@@ -166,15 +166,15 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
         else:
             mark = doc.mark(path)
             message = item["msg"]
-            column = getattr(item.get("ctx", {}).get("error"), "column", None)
-            if column is not None:           # an error inside a formula: at its character
-                mark = _inside(mark, _at(data, loc), column)
         used = via = None
         if origin is not None and item["type"] != "missing":
             written, via = origin(loc, item["type"] == "extra_forbidden")
             if written != mark and (item["type"] != "extra_forbidden" or via or
                                     written.path.startswith("--set ")):
                 mark, used = written, mark
+        column = getattr(item.get("ctx", {}).get("error"), "column", None)
+        if column is not None:               # an error inside a formula: at its character
+            mark = _inside(mark, _at(written_data, loc), column)
         key = (mark, where if item["type"] not in ("extra_forbidden", "missing") else message)
         if key in merged:
             if message not in merged[key][1]:
