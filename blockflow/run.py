@@ -192,6 +192,11 @@ class Executor:
         self.on_overrun: list[Callable[[Domain, int, int], None]] = []
         self.on_error: list[Callable[[Domain, str | None, BaseException], bool]] = []
         self.on_tick: list[Callable[[Domain, int], None]] = []
+        self.on_missed: list[Callable[[Domain, int, int], None]] = []
+        """`(domain, t_ns, missed)`: deadlines that passed without a tick (wall clock)."""
+        self.on_start: list[Callable[[str, int], None]] = []
+        """`(clock, origin_ns)` before the first tick: the run's start on its clock."""
+        self.origin_ns = 0
         self._stop = threading.Event()
         self.error: BaseException | None = None
         self.failed_block: str | None = None
@@ -282,6 +287,8 @@ class Executor:
         listeners = self.on_tick
         stop = self._stop
         runs = [straight_line(domain.calls) for domain in self.domains]
+        for listener in self.on_start:
+            listener("sim", 0)
         while entries:
             t, i = heapq.heappop(entries)
             if t > duration_ns or stop.is_set():
@@ -310,7 +317,9 @@ class Executor:
         threads = [threading.Thread(target=self._domain_thread, args=(d,), name=d.name, daemon=True)
                    for d in self.domains]
         origin = time.monotonic_ns() + 2_000_000
-        self._origin = origin
+        self._origin = self.origin_ns = origin
+        for listener in self.on_start:
+            listener("wall", origin)
         try:
             for thread in threads:
                 thread.start()
@@ -352,6 +361,8 @@ class Executor:
                 missed = (end - deadline) // period + 1
                 stats.missed += missed
                 deadline += missed * period
+                for listener in self.on_missed:
+                    listener(domain, start, missed)
 
     @staticmethod
     def _realtime_setup(domain: Domain) -> None:

@@ -28,6 +28,9 @@ description: OmniMoBot safety levels, after Fig. 61 of the thesis
 domain: control
 start: Off
 fault: {event: Fault, overruns: 3}
+powered:                 # a level in which one of these is not held at 0 drives the motors ...
+  outputs: [duty_a, duty_b, power_led]
+  requires: {estop_ok: true}   # ... so it is entered, and stays, only with the e-stop closed
 
 inputs:
   estop_ok:        {source: buttons.estop_ok, description: safety circuit released (true after its reset button)}
@@ -130,6 +133,7 @@ levels:
   Power_on:
     number: 220
     description: power on, control task and homing start
+    requires: {estop_ok: true}
     inputs:
       estop_ok: {check: true, event: Do_LowEmergency}
       emergency_reset: ignore
@@ -148,6 +152,7 @@ levels:
   Homing_Rad1:
     number: 300
     description: offset of steering 1 being found
+    requires: {estop_ok: true}
     inputs:
       estop_ok: {check: true, event: Do_LowEmergency}
       emergency_reset: ignore
@@ -169,6 +174,7 @@ levels:
   Homing_Rad2:
     number: 310
     description: offset of steering 2 being found
+    requires: {estop_ok: true}
     inputs:
       estop_ok: {check: true, event: Do_LowEmergency}
       emergency_reset: ignore
@@ -191,6 +197,7 @@ levels:
   Homing_Rad3:
     number: 320
     description: offset of steering 3 being found
+    requires: {estop_ok: true}
     inputs:
       estop_ok: {check: true, event: Do_LowEmergency}
       emergency_reset: ignore
@@ -228,6 +235,7 @@ levels:
   Ready:
     number: 410
     description: robot ready (homed), motors off, waiting for approval
+    requires: {estop_ok: true}
     inputs:
       estop_ok: {check: true, event: Do_Emergency}
       emergency_reset: ignore
@@ -249,6 +257,7 @@ levels:
   Drive_joystick:
     number: 420
     description: driving with the joystick
+    requires: {estop_ok: true}
     inputs:
       estop_ok: {check: true, event: Do_Emergency}
       emergency_reset: ignore
@@ -266,6 +275,7 @@ levels:
   Drive_joystick_Pendulum:
     number: 440
     description: driving with the joystick and balancing the rod
+    requires: {estop_ok: true}
     inputs:
       estop_ok: {check: true, event: Do_Emergency}
       emergency_reset: ignore

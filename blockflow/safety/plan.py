@@ -104,8 +104,11 @@ class SafetyPlan:
             for name, check in level.checks.items():
                 if check is not None:
                     signal, index = inputs[name]
-                    level_table.checks.append((signal, index, check.expect, check.event,
-                                               f"input {name}"))
+                    kind = level_table.guard if name in level.requires else level_table.checks
+                    kind.append((signal, index, check.expect, check.event, f"input {name}"))
+            for name, expect in level.requires.items():
+                signal, index = inputs[name]
+                level_table.requires.append((signal, index, expect, name))
             for name, gate in self.outputs.items():
                 rule = level.outputs[name]
                 source = graph.signal(".".join(gate.source)) if gate.source else None

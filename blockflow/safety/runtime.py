@@ -39,7 +39,7 @@ from ..block import Block
 from ..errors import did_you_mean
 from ..signal import Signal
 from ..units import to_ns
-from .spec import Level
+from .spec import CAUSES, TOGGLE, Level
 
 if TYPE_CHECKING:
     from .plan import SafetyPlan
@@ -79,22 +79,28 @@ class IgnoredEvent:
 # ---- the levels as the tick reads them ------------------------------------------------
 
 class CompiledLevel:
-    """A level bound to the graph (by `plan`): its checks (Signal, index, expected value,
-    event, origin), the writes of its outputs (kind, value, gate Signal, source Signal), the
-    levels its events lead to, its entry actions (text, bound method, args, kwargs)."""
+    """A level bound to the graph (by `plan`): its guard (the checks of the inputs it
+    requires: Signal, index, expected value, event, origin), its other checks, what entering
+    it requires (Signal, index, expected value, text), the writes of its outputs (kind,
+    value, gate Signal, source Signal), the levels its events lead to, its entry actions
+    (text, bound method, args, kwargs)."""
 
-    __slots__ = ("level", "name", "number", "label", "checks", "writes", "writers", "accepts",
-                 "entry", "timeout_ns", "timeout_event")
+    __slots__ = ("level", "name", "number", "label", "guard", "checks", "requires", "writes",
+                 "writers", "safe_writers", "accepts", "entry", "timeout_ns", "timeout_event")
 
     def __init__(self, level: Level):
         self.level = level
         self.name = level.name
         self.number = float(level.number)
         self.label = f"{level.name} ({level.number})"
+        self.guard: list = []
         self.checks: list = []
+        self.requires: list = []
         self.writes: list = []
         self.writers: list = []
         """The per-tick write of every output (made from `writes` by the SafetySystem)."""
+        self.safe_writers: list = []
+        """The same with every output but the toggled ones at 0 (a fault in this tick)."""
         self.accepts: dict[str, CompiledLevel] = {}
         self.entry: list = []
         self.timeout_ns = None if level.timeout is None else to_ns(level.timeout[0])
@@ -106,6 +112,19 @@ def write_value(signal: Signal, value) -> None:
         signal.value = float(value)
     else:
         signal.value[...] = value
+
+
+RING = 32
+"""How many of the latest fault reasons and ignored events are kept (the rest are counted)."""
+LOG_RING = 10_000
+"""How many of the latest level changes are kept (all are counted)."""
+PENDING = 64
+"""Faults waiting for the next tick beyond this many are counted, not queued."""
+
+
+def _holds(signal: Signal, index, expect: bool) -> bool:
+    value = signal.value if index is None else signal.value[index]
+    return (value > 0.5) == expect
 
 
 # ---- the running system -----------------------------------------------------------------
@@ -124,6 +143,7 @@ class SafetySystem(Block):
         self.reads, self.feeds = plan.reads, plan.feeds
         self.fault_event = plan.levels.fault_event
         self.fault_overruns = plan.levels.fault_overruns
+        self.fault_spec = plan.levels.fault
         self.level_signal = Signal(f"{NAME}.level", ())
         self.output_signals = [self.level_signal] + [g.signal for g in plan.outputs.values()]
         self.gates = {name: g.signal for name, g in plan.outputs.items()}
@@ -132,11 +152,17 @@ class SafetySystem(Block):
         for level in levels.values():
             level.writers = [_writer(kind, value, gate, source, self)
                              for kind, value, gate, source in level.writes]
+            level.safe_writers = [w if kind == TOGGLE else _writer("value", 0.0, gate, None, self)
+                                  for w, (kind, _, gate, _) in zip(level.writers, level.writes)]
         self.on_level_change: Callable[[LevelChange], None] | None = None
         """Called (from the domain's thread) after every level change; the CLI prints it."""
         self.on_ignored: Callable[[IgnoredEvent], None] | None = None
+        self.origin_ns = 0
+        """The run's start on its clock: every time shown (log, status) counts from it."""
+        self._executor = None
+        self._monitor = None
         self._external: deque[tuple[str, str]] = deque()
-        self._faults: deque[str] = deque()
+        self._faults: deque[tuple[str, str]] = deque()
         self._streaks: dict[str, list[int]] = {}
         self.reset()
 
@@ -146,12 +172,19 @@ class SafetySystem(Block):
         self.level = self._compiled[self.levels.start]
         self._entered_ns: int | None = None
         self._t = 0
-        self._last_completed = -1
         self.faulted = False
-        self.fault_reasons: list[str] = []
+        self.fault_count = 0
+        """Faults reported in this run (every cause)."""
+        self.fault_counts = dict.fromkeys(CAUSES, 0)
+        self.fault_reasons: deque[str] = deque(maxlen=RING)
+        """The latest fault reasons (`fault_count` counts them all)."""
+        self.first_fault: str | None = None
         self._prev_overran = False
-        self.log: list[LevelChange] = []
-        self.ignored: list[IgnoredEvent] = []
+        self.log: deque[LevelChange] = deque(maxlen=LOG_RING)
+        self.changes = 0
+        """Level changes in this run (`log` keeps the latest)."""
+        self.ignored: deque[IgnoredEvent] = deque(maxlen=RING)
+        self.ignored_count = 0
         self._external.clear()
         self._faults.clear()
         self._streaks.clear()
@@ -170,11 +203,15 @@ class SafetySystem(Block):
 
     # ---- events from outside (any thread) ------------------------------------------------
     def raise_event(self, name: str, origin: str = "script") -> None:
-        """Queue an event for the next tick (thread-safe); any declared event."""
+        """Queue an event for the next tick (thread-safe); any declared event. A level whose
+        guard does not hold is not entered, whatever raised the event."""
         if name not in self.levels.events:
             raise KeyError(f"unknown event '{name}'{did_you_mean(name, self.levels.events)}; "
                            f"events: {', '.join(self.levels.events)}")
-        self._external.append((name, origin))
+        if len(self._external) < PENDING:
+            self._external.append((name, origin))
+        else:
+            self._ignore(self._t, self.level, name, origin, "too many events queued")
 
     def operator_command(self, line: str, origin: str = "operator") -> str:
         """One line from the operator (keyboard, socket, a scripted operator_panel): an event
@@ -207,23 +244,58 @@ class SafetySystem(Block):
             f"{event} (not accepted in {self.level.name})"
 
     def status(self) -> str:
-        since = 0.0 if self._entered_ns is None else self._entered_ns * 1e-9
+        since = 0.0 if self._entered_ns is None else self._seconds(self._entered_ns)
         state = " FAULT: watchdog stopped" if self.faulted else ""
         accepts = ", ".join(f"{e} -> {l.name}" for e, l in self.level.accepts.items())
         return f"level {self.level.label} since {since:.3f} s{state}; accepts: {accepts or 'nothing'}"
 
-    def fault(self, reason: str) -> None:
-        """Latch a fault (thread-safe): the watchdog stops for good and the fault event is
-        raised at the next tick with top priority."""
+    def _seconds(self, t: int) -> float:
+        return (t - self.origin_ns) * 1e-9
+
+    def report(self, cause: str, reason: str) -> None:
+        """A fault (thread-safe; any cause of `CAUSES`): the watchdog stops for good and the
+        cause's event (the levels file's `fault:`) is raised at the start of the next tick,
+        with top priority after the current level's guard. Counted, and the latest reasons
+        kept in a ring: memory stays bounded however often it comes."""
+        if cause not in self.fault_counts:
+            raise ValueError(f"unknown fault cause '{cause}'{did_you_mean(cause, CAUSES)}; "
+                             f"causes: {', '.join(CAUSES)}")
         self.faulted = True
-        self._faults.append(reason)
+        self.fault_count += 1
+        self.fault_counts[cause] += 1
+        text = f"{cause}: {reason}"
+        self.fault_reasons.append(text)
+        if self.first_fault is None:
+            self.first_fault = text
+        if len(self._faults) < PENDING:
+            self._faults.append((cause, reason))
+
+    def fault(self, reason: str) -> None:
+        """`report("error", reason)`."""
+        self.report("error", reason)
 
     # ---- executor hooks -------------------------------------------------------------------
     def bind(self, executor) -> None:
-        """Listen to the executor's overruns, block errors and ticks."""
+        """Listen to the executor's start, overruns, missed ticks, block errors and ticks."""
+        self._executor = executor
         executor.on_overrun.append(self._on_overrun)
         executor.on_error.append(self._on_error)
         executor.on_tick.append(self._on_tick)
+        for name, listener in (("on_start", self._on_start), ("on_missed", self._on_missed)):
+            getattr(executor, name, []).append(listener)
+
+    def _on_start(self, clock: str, origin_ns: int) -> None:
+        self.origin_ns = origin_ns
+        stall = self.fault_spec.stall_periods
+        if clock == "wall" and stall is not None and self._executor is not None:
+            from .liveness import StallMonitor
+            self._monitor = StallMonitor(self._executor, stall, self.report)
+            self._monitor.start()
+
+    def close(self) -> None:
+        monitor, self._monitor = self._monitor, None
+        if monitor is not None:
+            monitor.stop()
 
     def _on_tick(self, domain, t: int) -> None:
         streak = self._streaks.get(domain.name)
@@ -232,8 +304,6 @@ class SafetySystem(Block):
         streak[2] += 1
         if streak[1] != streak[2] - 1:
             streak[0] = 0
-        if domain.name == self.domain:
-            self._last_completed = t
 
     def _on_overrun(self, domain, t: int, run_ns: int) -> None:
         streak = self._streaks.setdefault(domain.name, [0, -2, 0])
@@ -242,18 +312,27 @@ class SafetySystem(Block):
         if domain.name == self.domain:
             self._prev_overran = True
         if streak[0] == self.fault_overruns:
-            self.fault(f"{streak[0]} overruns in a row in domain '{domain.name}' "
-                       f"(last {run_ns / 1e6:.2f} ms for a {domain.period_ns / 1e6:g} ms period)")
+            self.report("overrun", f"{streak[0]} overruns in a row in domain '{domain.name}' "
+                                   f"(last {run_ns / 1e6:.2f} ms for a {domain.period_ns / 1e6:g} ms period)")
+
+    def _on_missed(self, domain, t: int, missed: int) -> None:
+        """`missed` deadlines of `domain` passed without a tick (the tick at t ended late)."""
+        if domain.name == self.domain:
+            self._prev_overran = True
+        limit = self.fault_spec.missed
+        if limit is not None and missed >= limit:
+            self.report("missed", f"{missed} ticks missed in domain '{domain.name}' at "
+                                  f"{self._seconds(t):.4f} s ({missed * domain.period_ns / 1e6:g} ms "
+                                  f"without a tick)")
 
     def _on_error(self, domain, block: str | None, error: BaseException) -> bool:
+        """An exception in a block: a fault, applied at the start of the next tick of the
+        safety system's domain (or in this tick, if the safety system steps after the block:
+        the safety-critical path). The rest of the tick runs on."""
         if block == NAME:
             return False            # the safety system itself failed: end the run
-        self.fault(f"exception in block '{block}' (domain '{domain.name}'): "
-                   f"{type(error).__name__}: {error}")
-        if domain.name == self.domain:
-            # the tick was cut short: change the level and write the gates now (in this
-            # thread; the tick's time is this step's, or the next one's if it had not run)
-            self.step(self._t if self._t > self._last_completed else self._t + domain.period_ns)
+        self.report("error", f"exception in block '{block}' (domain '{domain.name}'): "
+                             f"{type(error).__name__}: {error}")
         return True
 
     # ---- the tick ----------------------------------------------------------------------
@@ -262,12 +341,14 @@ class SafetySystem(Block):
         if self._entered_ns is None:
             self._enter(self.level, t)
         self._events(t)
-        self._write(t)
+        self._write(t, self.level.safe_writers if self._faults else self.level.writers)
 
-    def _write(self, t: int) -> None:
+    def _write(self, t: int, writers) -> None:
+        """`writers`: the level's; its safe ones if a fault came up during this step (an
+        entry action failed): every output but the toggled ones at 0 until the next tick."""
         self._healthy = not self.faulted and not self._prev_overran
         self._prev_overran = False
-        for write in self.level.writers:
+        for write in writers:
             write(t)
         self.level_signal.value = self.level.number
         self.level_signal.timestamp = t
@@ -275,14 +356,21 @@ class SafetySystem(Block):
     def _events(self, t: int) -> None:
         level = self.level
         raised = []
+        for signal, index, expect, event, origin in level.guard:   # the guard first
+            if not _holds(signal, index, expect):
+                raised.append((event, origin))
+                break
         faults = self._faults
-        while faults:
-            reason = faults.popleft()
-            self.fault_reasons.append(reason)
-            raised.append((self.fault_event, f"fault: {reason}"))
+        if faults:
+            seen = set()
+            while faults:
+                cause, reason = faults.popleft()
+                event = self.levels.cause_event(cause)
+                if event not in seen:
+                    seen.add(event)
+                    raised.append((event, f"fault: {reason}"))
         for signal, index, expect, event, origin in level.checks:
-            value = signal.value if index is None else signal.value[index]
-            if (value > 0.5) != expect:
+            if not _holds(signal, index, expect):
                 raised.append((event, origin))
                 break                      # the first failed check wins over later ones
         if level.timeout_ns is not None and t - self._entered_ns >= level.timeout_ns:
@@ -295,34 +383,38 @@ class SafetySystem(Block):
             self._apply(level, raised, internal, t)
 
     def _apply(self, level: CompiledLevel, raised: list, internal: int, t: int) -> None:
-        """`raised[:internal]`: fault, check, timeout; the rest came from outside."""
+        """`raised[:internal]`: guard, fault, check, timeout; the rest came from outside.
+        The first event the level accepts and whose target's guard holds wins: at most one
+        level change per tick."""
         winner = None
         for i, (event, origin) in enumerate(raised):
             target = level.accepts.get(event)
             if target is None:
                 self._ignore(t, level, event, origin, "the level does not accept it")
-            elif winner is None:
-                winner = (event, origin, target)
-            elif i >= internal:
-                self._ignore(t, level, event, origin, f"{winner[0]} ({winner[1]}) came first")
+            elif winner is not None:
+                if i >= internal:
+                    self._ignore(t, level, event, origin, f"{winner[0]} ({winner[1]}) came first")
+            else:
+                unmet = _unmet(target)
+                if unmet:
+                    self._ignore(t, level, event, origin, f"{target.name} requires {unmet}")
+                else:
+                    winner = (event, origin, target)
         if winner is not None:
             event, origin, target = winner
             self._change(level, target, event, origin, t)
-            if self._faults and self.fault_event in self.level.accepts:   # an entry action failed
-                reason = self._faults.popleft()
-                self.fault_reasons.append(reason)
-                self._change(self.level, self.level.accepts[self.fault_event], self.fault_event,
-                             f"fault: {reason}", t)
 
     def _ignore(self, t, level, event, origin, reason) -> None:
-        item = IgnoredEvent(t * 1e-9, level.label, event, origin, reason)
+        item = IgnoredEvent(self._seconds(t), level.label, event, origin, reason)
         self.ignored.append(item)
+        self.ignored_count += 1
         if self.on_ignored is not None:
             _call(self.on_ignored, item)
 
     def _change(self, source: CompiledLevel, target: CompiledLevel, event: str, origin: str, t: int) -> None:
-        change = LevelChange(t * 1e-9, source.label, target.label, event, origin)
+        change = LevelChange(self._seconds(t), source.label, target.label, event, origin)
         self.log.append(change)
+        self.changes += 1
         self._enter(target, t)
         if self.on_level_change is not None:
             _call(self.on_level_change, change)
@@ -334,20 +426,30 @@ class SafetySystem(Block):
             try:
                 method(*args, **kwargs)
             except Exception as error:   # a failing action is a block error: fault
-                self.fault(f"entry action {text} of level {level.name} failed: "
-                           f"{type(error).__name__}: {error}")
+                self.report("error", f"entry action {text} of level {level.name} failed: "
+                                     f"{type(error).__name__}: {error}")
                 break
 
     # ---- reporting -------------------------------------------------------------------
     def summary(self) -> dict:
-        """For the run summary: final level, every level change, ignored events, faults."""
-        faults = self.fault_reasons + list(self._faults)
-        figures = {"level": self.level.label,
-                   "level changes": "".join(f"\n    {c}" for c in self.log) or "none",
-                   "ignored events": len(self.ignored)}
-        if faults:
-            figures["faults"] = f"{len(faults)}, first: {faults[0]}"
+        """For the run summary: final level, the level changes, ignored events, faults."""
+        shown = "".join(f"\n    {c}" for c in self.log) or "none"
+        if self.changes > len(self.log):
+            shown = f"{self.changes} (the latest {len(self.log)}:){shown}"
+        figures = {"level": self.level.label, "level changes": shown,
+                   "ignored events": self.ignored_count}
+        if self.fault_count:
+            causes = ", ".join(f"{c} {n}" for c, n in self.fault_counts.items() if n)
+            figures["faults"] = f"{self.fault_count} ({causes}), first: {self.first_fault}"
         return figures
+
+
+def _unmet(target: CompiledLevel) -> str:
+    """What of `target`'s guard does not hold now ('' if all of it does)."""
+    for signal, index, expect, name in target.requires:
+        if not _holds(signal, index, expect):
+            return f"{name}: {str(expect).lower()}"
+    return ""
 
 
 def _call(callback, item) -> None:

@@ -13,8 +13,15 @@ A levels file (`safety/levels.yaml`) declares, EEROS-style:
   (alternates 0/1 every tick: the watchdog); the events the level accepts and their target
   levels; `entry` actions (`block.action` or `{block.action: args}`); an optional `timeout`
   (`{after: 2s, event: E}`).
-- `start`: the level at the first tick; `fault: {event: E, overruns: N}`: the event the
-  runtime raises after N overruns in a row or an exception in a block.
+- `start`: the level at the first tick; `fault:` the event the runtime raises on a fault
+  (`SafetySystem.report(cause, reason)`): N overruns in a row (`overruns`), N deadlines
+  passed without a tick (`missed`), a domain without a tick for N periods (`stall_periods`),
+  a device gone, a non-finite signal, an exception in a block; `events:` gives a cause an
+  event of its own (default: `event`).
+- `requires` of a level: inputs that must hold to enter it and to stay in it (a guard); an
+  event into a level whose guard does not hold is refused, whatever its source, and the
+  level's own check of a required input is its way out. `powered: {outputs, requires}`: a
+  level in which one of those outputs is not held at 0 must require those inputs.
 
 - `blocks`: short names for the entry actions' blocks (`offset: control.robot_control.offset`);
   an entry action's block is looked up there first, then in the graph as written.
@@ -75,6 +82,8 @@ class TimeoutSpec(Strict):
 class LevelSpec(Strict):
     number: int
     description: str = ""
+    requires: dict[str, bool] = Field(default_factory=dict, description="inputs that must hold "
+                                      "(true/false) to enter and to stay in the level")
     inputs: dict[str, Any] = Field(default_factory=dict)
     outputs: dict[str, Any] = Field(default_factory=dict)
     events: dict[str, str] = Field(default_factory=dict, description="accepted event: target level")
@@ -82,9 +91,27 @@ class LevelSpec(Strict):
     timeout: TimeoutSpec | None = None
 
 
+CAUSES = ("error", "overrun", "missed", "stall", "device", "nonfinite")
+"""What `SafetySystem.report(cause, reason)` accepts: an exception in a block, N overruns in
+a row, N deadlines passed without a tick, a domain without a tick for N periods, a device
+gone or silent, a signal gone non-finite."""
+
+
 class FaultSpec(Strict):
-    event: str = Field(description="raised on N overruns in a row or an exception in a block")
+    event: str = Field(description="raised on a fault (every cause without its own event)")
     overruns: int = Field(3, ge=1, description="overruns in a row that count as a fault")
+    missed: int | None = Field(None, ge=1, description="deadlines passed without a tick, in "
+                               "one gap, that count as a fault (wall clock); none: not a fault")
+    stall_periods: float | None = Field(None, gt=1, description="a domain without a tick for "
+                                        "this many of its periods is a fault (wall clock)")
+    events: dict[str, str] = Field(default_factory=dict, description="cause -> its own event "
+                                   f"(causes: {', '.join(CAUSES)})")
+
+
+class PoweredSpec(Strict):
+    outputs: list[str] = Field(description="a level in which one of these outputs is not held "
+                                           "at 0 is powered")
+    requires: dict[str, bool] = Field(description="what every powered level must require")
 
 
 class BoundInput(Strict):
@@ -118,6 +145,7 @@ class LevelsSpec(Strict):
     domain: str | None = Field(None, description="the time domain the safety system runs in")
     start: str
     fault: FaultSpec
+    powered: PoweredSpec | None = None
     inputs: dict[str, InputSpec] = Field(default_factory=dict)
     outputs: dict[str, OutputSpec] = Field(default_factory=dict)
     events: dict[str, EventSpec] = Field(default_factory=dict)
@@ -187,6 +215,8 @@ class Level:
     entry: list[Action]
     timeout: tuple[float, str] | None
     mark: Mark
+    requires: dict[str, bool] = None
+    """Inputs that must hold to enter and to stay in the level (its guard)."""
 
 
 @dataclass
@@ -206,10 +236,20 @@ class Levels:
     events: dict[str, EventSpec]
     levels: dict[str, Level]
     domain_mark: Mark | None = None
+    fault: FaultSpec | None = None
+    """The whole `fault:` section (thresholds, the events of the causes)."""
+    powered: PoweredSpec | None = None
     blocks: dict[str, tuple[str, Mark]] = None
     """Entry actions' block names → (the graph's block name, where that was written)."""
     extends: str | None = None
     """The file this one's levels come from (it binds them to other blocks)."""
+
+    def cause_event(self, cause: str) -> str:
+        """The event a fault of this cause raises."""
+        return self.fault.events.get(cause, self.fault_event)
+
+    def fault_events(self) -> set[str]:
+        return {self.fault_event, *self.fault.events.values()}
 
     def mark(self, *path) -> Mark:
         return self.doc.mark(path)
@@ -326,6 +366,22 @@ def _build(spec: LevelsSpec, doc: Doc, problems: Problems) -> Levels:
     if spec.fault.event not in spec.events:
         problems.add(doc.mark(("fault", "event")), "fault: " + _unknown("event", spec.fault.event,
                                                                         spec.events))
+    for cause, event in spec.fault.events.items():
+        if cause not in CAUSES:
+            problems.add(doc.key_mark(("fault", "events", cause)),
+                         "fault: events: " + _unknown("cause", cause, CAUSES))
+        if event not in spec.events:
+            problems.add(doc.mark(("fault", "events", cause)),
+                         f"fault: events: {cause}: " + _unknown("event", event, spec.events))
+    if spec.powered is not None:
+        for i, name in enumerate(spec.powered.outputs):
+            if name not in spec.outputs:
+                problems.add(doc.mark(("powered", "outputs", i)),
+                             "powered: " + _unknown("output", name, spec.outputs))
+        for name in spec.powered.requires:
+            if name not in spec.inputs:
+                problems.add(doc.key_mark(("powered", "requires", name)),
+                             "powered: requires: " + _unknown("input", name, spec.inputs))
     if spec.start not in spec.levels:
         problems.add(doc.mark(("start",)), "start: " + _unknown("level", spec.start, spec.levels))
     numbers: dict[int, str] = {}
@@ -340,7 +396,7 @@ def _build(spec: LevelsSpec, doc: Doc, problems: Problems) -> Levels:
     return Levels(doc.path, doc, spec.name, spec.description, spec.domain, spec.start,
                   spec.fault.event, spec.fault.overruns, inputs,
                   {n: i.description for n, i in spec.inputs.items()}, dict(spec.outputs), targets,
-                  dict(spec.events), levels, doc.mark(("domain",)),
+                  dict(spec.events), levels, doc.mark(("domain",)), spec.fault, spec.powered,
                   {alias: (name, doc.mark(("blocks", alias))) for alias, name in spec.blocks.items()})
 
 
@@ -406,6 +462,19 @@ def _level(name: str, lspec: LevelSpec, spec: LevelsSpec, doc: Doc, base: tuple,
             problems.add(doc.mark(path), f"{where}: event '{event}' leads to an "
                                          + _unknown("level", target, spec.levels))
 
+    for input_name, value in lspec.requires.items():
+        path = base + ("requires", input_name)
+        if input_name not in spec.inputs:
+            problems.add(doc.key_mark(path), f"{where}: requires: " + _unknown("input", input_name,
+                                                                             spec.inputs))
+            continue
+        check = checks.get(input_name)
+        if check is None or check.expect != value:
+            problems.add(doc.mark(path), f"{where} requires {input_name}: {str(value).lower()} "
+                                         f"but does not check it: give it "
+                                         f"'{input_name}: {{check: {str(value).lower()}, event: E}}' "
+                                         f"under inputs:, E leading out of the level")
+
     entry = []
     for i, item in enumerate(lspec.entry):
         action = _action(item, doc.mark(base + ("entry", i)), where, problems)
@@ -426,7 +495,7 @@ def _level(name: str, lspec: LevelSpec, spec: LevelsSpec, doc: Doc, base: tuple,
                          f"add it under the level's 'events:'")
         timeout = (lspec.timeout.after, event)
     return Level(name, lspec.number, lspec.description, checks, outputs, dict(lspec.events),
-                 event_marks, entry, timeout, doc.mark(base))
+                 event_marks, entry, timeout, doc.mark(base), dict(lspec.requires))
 
 
 _MAX_EXACT = 2 ** 53
@@ -494,8 +563,33 @@ def _check_graph_of_levels(levels: Levels, problems: Problems) -> None:
         if event not in accepted:
             problems.add(levels.key_mark("events", event),
                          f"event '{event}' leads nowhere: no level accepts it")
+    fault_events = levels.fault_events()
     for name, level in levels.levels.items():
         live = [o for o, rule in level.outputs.items() if rule.kind != "value"]
-        if live and levels.fault_event not in level.events:
-            problems.add(level.mark, f"level '{name}' leaves or toggles {', '.join(map(repr, live))} "
-                                     f"but does not accept the fault event '{levels.fault_event}'")
+        for event in sorted(fault_events):
+            if live and event not in level.events:
+                problems.add(level.mark, f"level '{name}' leaves or toggles "
+                                         f"{', '.join(map(repr, live))} but does not accept the "
+                                         f"fault event '{event}'")
+        for input_name, value in level.requires.items():     # the way out must lead out
+            check = level.checks.get(input_name)
+            target = levels.levels[level.events[check.event]] if check is not None and \
+                check.event in level.events else None
+            if target is not None and target.requires.get(input_name) == value:
+                problems.add(check.mark, f"level '{name}': input '{input_name}' failing raises "
+                                         f"'{check.event}', whose level '{target.name}' requires "
+                                         f"it too: it must lead to a level without that guard")
+    powered = levels.powered
+    if powered is not None:
+        for name, level in levels.levels.items():
+            on = [o for o in powered.outputs if o in level.outputs and not _held_at_zero(level.outputs[o])]
+            missing = {i: v for i, v in powered.requires.items() if level.requires.get(i) != v}
+            if on and missing:
+                need = ", ".join(f"{i}: {str(v).lower()}" for i, v in missing.items())
+                problems.add(level.mark, f"level '{name}' is powered ({', '.join(on)} not held at "
+                                         f"0) but can be entered without its guard: add "
+                                         f"'requires: {{{need}}}' (powered: in {levels.path})")
+
+
+def _held_at_zero(rule: Rule) -> bool:
+    return rule.kind == "value" and not np.any(rule.value)

@@ -59,14 +59,18 @@ class Rig:
 
     def trigger(self, event: str) -> str:
         """Raise `event` the way the current level would get it: a failing input check, its
-        timeout (time jumps to it), the fault, or from outside."""
+        timeout (time jumps to it), the fault, or from outside; with the inputs the target
+        level requires (its guard) set to hold."""
         level = self.safety.level.level
+        target = self.levels.levels.get(level.events.get(event))
         for name, check in level.checks.items():
             if check is not None and check.event == event:
                 self.satisfy(skip=name)
+                self._guard(target, skip=name)
                 self.set_input(name, not check.expect)
                 return f"input {name}"
         self.satisfy()
+        self._guard(target)
         if level.timeout is not None and level.timeout[1] == event:
             self.t = max(self.t, self.safety._entered_ns + to_ns(level.timeout[0]))
             return "timeout"
@@ -75,6 +79,11 @@ class Rig:
             return "fault"
         self.safety.raise_event(event)
         return "script"
+
+    def _guard(self, target, skip=None) -> None:
+        for name, value in (target.requires if target is not None else {}).items():
+            if name != skip:
+                self.set_input(name, value)
 
     def go(self, event: str) -> str:
         """Raise `event`, run one tick, then satisfy the new level's checks."""

@@ -126,7 +126,7 @@ def test_summary_lists_the_level_changes():
     assert summary["level"] == "Emergency (100)"
     assert "Running (300) -> Emergency (100)  on Fault (fault: exception in block 'trouble'" \
         in summary["level changes"]
-    assert summary["faults"].startswith("1, first: exception in block 'trouble'")
+    assert summary["faults"].startswith("1 (error 1), first: error: exception in block 'trouble'")
     np.testing.assert_array_equal(graph.safety.gates["duty_a"].value, 0.0)
 
 
@@ -135,6 +135,7 @@ def test_blockflow_run_shows_the_level_changes(capsys):
     out = capsys.readouterr().out
     assert code == 0
     assert "safety: level Running (300)" in out
-    assert re.search(r"safety:\s+0\.0450 s  Running \(300\) -> Emergency \(100\)  on Fault", out)
+    # trouble steps after the safety system: its fault takes effect at the next tick
+    assert re.search(r"safety:\s+0\.0500 s  Running \(300\) -> Emergency \(100\)  on Fault", out)
     assert "safety:\n  level: Emergency (100)\n  level changes: \n" in out
     assert out.count("Running (300) -> Emergency (100)") == 2      # as it happened, summary

@@ -76,19 +76,20 @@ def test_an_exception_in_a_block_is_a_fault_and_the_relay_keeps_the_power_off():
     assert result.error is None                   # handled: the run went on
     assert [c.event for c in safety.log] == ["Fault", "Resume"]
     fault = safety.log[0]
-    assert fault.t == pytest.approx(99 * 0.005)   # the failing tick's time
+    # 'trouble' steps after the safety system (not on its path): the next tick's start
+    assert fault.t == pytest.approx(100 * 0.005)
     assert "exception in block 'trouble'" in fault.origin and "test failure" in fault.origin
     t, level = result.signal("safety.level")
     _, duty = result.signal("safety.duty_a")
     _, watchdog = result.signal("safety.watchdog")
     _, power = result.signal("relay.power")
     _, voltage = result.signal("plant.voltage")
-    # the failing tick (t = 0.495 s) was cut short before the recorders: not recorded
-    before, after = t < 0.495 - 1e-9, (t > 0.495) & (t < 0.75)
+    # the failing tick (t = 0.495 s) ran to its end in Running; Emergency from 0.5 s
+    before, after = t < 0.5 - 1e-9, (t > 0.5 - 1e-9) & (t < 0.75)
     assert np.all(level[before] == 300) and np.all(level[after] == 100)
     assert np.all(duty[after] == 0.0)
     assert len(changes(watchdog[before])) == before.sum() - 1
-    assert len(changes(watchdog[t > 0.495])) == 0
+    assert len(changes(watchdog[t > 0.5 - 1e-9])) == 0
     assert power[before][5:].min() == 1.0 and np.abs(voltage[before][-1]).max() > 1.0
     late = t > 0.5 + 0.015 + 0.001     # last watchdog change seen at 0.5 s; relay timeout 15 ms
     assert np.all(power[late] == 0.0) and np.all(voltage[late] == 0.0)
@@ -111,18 +112,27 @@ def test_a_block_failing_every_tick_keeps_the_emergency_level():
     assert safety.level_name == "Emergency"
     np.testing.assert_array_equal(safety.gates["duty_a"].value, 0.0)
     assert safety.gates["watchdog"].value == 0.0
-    assert len(safety.fault_reasons) == 101 - 19              # one per failing tick
+    assert safety.fault_count == 101 - 19                     # one per failing tick
+    assert len(safety.fault_reasons) == 32                    # the latest in a ring
 
 
-def test_a_failing_entry_action_is_a_fault_handled_in_the_same_tick():
+def test_a_failing_entry_action_zeroes_the_gates_and_is_handled_in_the_next_tick():
+    """One level change per tick: Break enters Broken, whose entry action fails; the gates
+    of that tick are already safe (duty 0, the watchdog held), the Fault follows next tick."""
     graph = build_file(FAULTS)
     safety = graph.safety
     calls = graph.domains["control"].calls
     for call in calls:
         call(0)
+    held = safety.gates["watchdog"].value
     safety.raise_event("Break")
     for call in calls:
         call(5_000_000)
+    assert [c.event for c in safety.log] == ["Break"] and safety.faulted
+    np.testing.assert_array_equal(safety.gates["duty_a"].value, 0.0)
+    assert safety.gates["watchdog"].value == held              # not toggled
+    for call in calls:
+        call(10_000_000)
     assert [c.event for c in safety.log] == ["Break", "Fault"]
     assert safety.level_name == "Emergency"
     assert "entry action pwm.set('a', 'not-a-list') of level Broken failed" in safety.log[1].origin
@@ -150,7 +160,7 @@ def test_overruns_must_come_in_a_row():
     assert not safety.faulted
     tick(True)
     tick(True)
-    assert safety.faulted and "3 overruns in a row in domain 'control'" in safety._faults[0]
+    assert safety.faulted and "3 overruns in a row in domain 'control'" in safety._faults[0][1]
 
 
 def test_the_watchdog_skips_the_tick_after_an_overrun():

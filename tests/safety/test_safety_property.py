@@ -62,7 +62,10 @@ def check_inputs(rig):
             ref = s.plan.inputs[name]
             value = rig.graph.signal(f"{ref.block}.{ref.port}").value
             value = value if ref.index is None else value[ref.index]
-            assert (value > 0.5) == check.expect, (s.level_name, name, value)
+            target = s.level.accepts[check.event]
+            refused = any((rig.graph.signal(f"{s.plan.inputs[i].block}.{s.plan.inputs[i].port}").value
+                           > 0.5) != v for i, v in target.level.requires.items())
+            assert (value > 0.5) == check.expect or refused, (s.level_name, name, value)
 
 
 def tick(rig, previous):
@@ -112,5 +115,5 @@ def test_every_output_is_what_the_level_prescribes(operations):
             tick(rig, previous)
         # the log is consistent: each change starts where the previous one ended
         log = rig.safety.log
-        for a, b in zip(log, log[1:]):
+        for a, b in zip(log, list(log)[1:]):
             assert a.target == b.source and a.t <= b.t

@@ -64,7 +64,7 @@ def test_events_a_level_does_not_accept_change_nothing_and_are_logged(rig, level
     rig.tick()
     assert rig.safety.level_name == level
     assert len(rig.safety.log) == before
-    logged = rig.safety.ignored[-len(refused):]
+    logged = list(rig.safety.ignored)[-len(refused):]
     assert [i.event for i in logged] == refused
     assert all(i.level.startswith(level) and "does not accept" in i.reason for i in logged)
 
@@ -192,11 +192,20 @@ def test_priority_failed_check_beats_timeout_and_operator(rig):
     assert "came first" in rig.safety.ignored[-1].reason
 
 
-def test_priority_fault_beats_everything(rig):
+def test_priority_the_guard_then_the_fault_beat_everything(rig):
+    """The level's guard (e-stop closed) is looked at first, then the fault, then checks."""
     rig.reset()
     rig.walk("Ready")
     rig.set_input("approval", True)
     rig.set_input("estop_ok", False)
+    rig.safety.fault("test")
+    rig.tick()
+    assert rig.safety.level_name == "Emergency"
+    assert rig.safety.log[-1].event == "Do_Emergency"
+    assert rig.safety.log[-1].origin == "input estop_ok"
+    rig.reset()
+    rig.walk("Ready")
+    rig.set_input("approval", True)
     rig.safety.fault("test")
     rig.tick()
     assert rig.safety.level_name == "Emergency"
