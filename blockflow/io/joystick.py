@@ -161,8 +161,9 @@ class Joystick(Block):
     |u| < b the output is 0, outside it rises from 0 at the band's edge to full scale:
     v_i = scale_i · sign(u) · (|u| − b) / (1 − b). A negative scale flips the axis (the Linux
     joystick API reads a stick pushed forward or to the left as negative). While the
-    controller is unplugged, velocity and buttons are 0 and `connected` is 0.0. Outputs carry
-    the tick time t at which the state was read.
+    controller is unplugged, velocity and buttons are 0 and `connected` is 0.0; unplugged
+    after it was connected, it is a `device` fault of the safety system (if the graph has
+    one). Outputs carry the tick time t at which the state was read.
     """
 
     class Params(BlockParams):
@@ -190,6 +191,13 @@ class Joystick(Block):
             raise ValueError(f"axes: axis numbers are 0..{MAX_AXES - 1}")
         self._device: JoystickDevice | None = None
         self._gain = [s / (1.0 - self.p.dead_band) for s in self.p.scale]
+        self._safety = None
+        self._was_connected = False
+
+    def attach_safety(self, safety) -> None:
+        """The safety system hands itself over when it is built: the controller going away
+        while it was connected is reported to it (`report("device", …)`), once per loss."""
+        self._safety = safety
 
     def start(self):
         device = JoystickDevice(self.p.device, self.p.reconnect_interval)
@@ -222,6 +230,10 @@ class Joystick(Block):
             velocity[:] = 0.0
             self.buttons.value[:] = 0.0
             self.connected.value = 0.0
+            if self._was_connected and self._safety is not None:
+                self._safety.report("device", f"block '{self.name}': joystick {self.p.device} "
+                                              f"unplugged")
+        self._was_connected = device.connected
 
     def close(self):
         if self._device is not None:

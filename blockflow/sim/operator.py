@@ -102,7 +102,10 @@ class OperatorPanel(Block):
     timed steps: button presses and the operator's commands to the safety system (what a
     person types at `blockflow run`'s keyboard; the safety system hands itself to the panel
     through `attach_safety`). On the robot the digital inputs of the I/O binding provide the
-    same outputs. Sources: stamped t; a step at time T acts in the first tick with t >= T.
+    same outputs. Sources: stamped t; a step at time T acts in the first tick at least T
+    after the run's start (the safety system's `origin_ns`, else the first tick's t: 0 on
+    the simulated clock, the monotonic clock's reading on the wall clock); replies are
+    logged with the time since the start.
     """
 
     BUTTONS = ("estop_ok", "approval", "emergency_reset")
@@ -153,6 +156,7 @@ class OperatorPanel(Block):
         self.values = [float(getattr(self.p, name)) for name in self.BUTTONS]
         self._next = 0
         self._next_ns = self._script[0][0] if self._script else None
+        self._start_ns: int | None = None
         self.replies.clear()
 
     @action
@@ -164,6 +168,7 @@ class OperatorPanel(Block):
         self.values[self.BUTTONS.index(button)] = 1.0 if value else 0.0
 
     def _run_script(self, t):
+        """`t`: time since the run's start."""
         script = self._script
         while self._next < len(script) and script[self._next][0] <= t:
             _, _, kind, payload = script[self._next]
@@ -180,7 +185,9 @@ class OperatorPanel(Block):
         self._next_ns = script[self._next][0] if self._next < len(script) else None
 
     def step(self, t):
-        if self._next_ns is not None and t >= self._next_ns:
-            self._run_script(t)
+        if self._start_ns is None:      # the run's start: the safety system's, if any
+            self._start_ns = t if self._safety is None else min(t, self._safety.origin_ns)
+        if self._next_ns is not None and t - self._start_ns >= self._next_ns:
+            self._run_script(t - self._start_ns)
         for signal, value in zip(self._signals, self.values):
             signal.value = value

@@ -68,20 +68,26 @@ class Signals(Block):
 
 @register("safety_test_sleeper")
 class Sleeper(Block):
-    """Sleeps `sleep` seconds in every tick from tick `from_tick` on (forces overruns)."""
+    """Sleeps `sleep` seconds in every tick from tick `from_tick` on (forces overruns), in
+    `ticks` ticks only if not 0; `woke` holds the monotonic time after each sleep."""
 
     class Params(BaseModel):
         model_config = ConfigDict(extra="forbid")
         sleep: float = 0.0
         from_tick: int = 0
+        ticks: int = 0
 
     def setup(self):
         self.ticks = 0
+        self.woke = []
 
     def step(self, t):
         self.ticks += 1
-        if self.ticks > self.p.from_tick and self.p.sleep > 0:
+        slept = self.ticks - self.p.from_tick
+        if slept > 0 and self.p.sleep > 0 and (self.p.ticks == 0 or slept <= self.p.ticks):
             time.sleep(self.p.sleep)
+            if len(self.woke) < 100:
+                self.woke.append(time.monotonic_ns())
 
 
 @register("safety_test_raiser")

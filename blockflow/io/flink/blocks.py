@@ -46,6 +46,7 @@ class FlinkBlock(Block):
         raise NotImplementedError
 
     def start(self) -> None:
+        self._gone = None
         try:
             self._sub = flink.open_subdevice(self.p.device, self.function, self.p.unique_id,
                                              self.p.index, self.channels_used())
@@ -55,6 +56,41 @@ class FlinkBlock(Block):
             if sub is not None:
                 sub.close()
             raise FlinkError(f"block '{self.name}': {error}") from None
+
+    _gone: str | None = None
+    _safety = None
+
+    def attach_safety(self, safety) -> None:
+        """The safety system hands itself over when it is built: a device that goes away is
+        reported to it (`report("device", …)`) instead of ending the run."""
+        self._safety = safety
+
+    def step(self, t):
+        """The block's register access (`io`), after checking that the device file is still
+        there. A device gone or short (a failed or short access, the file deleted) is a
+        fault of cause `device` once; the outputs go to 0 and the block does no more I/O.
+        Without a safety system the FlinkError ends the run."""
+        if self._gone is not None:
+            return
+        try:
+            self._sub.check()
+            self.io(t)
+        except FlinkError as error:
+            self._lose(str(error))
+
+    def _lose(self, reason: str) -> None:
+        self._gone = reason
+        for signal in self.output_signals:
+            if signal.shape == ():
+                signal.value = 0.0
+            else:
+                signal.value[...] = 0.0
+        if self._safety is None:
+            raise FlinkError(f"block '{self.name}': {reason}")
+        self._safety.report("device", f"block '{self.name}': {reason}")
+
+    def io(self, t) -> None:
+        """One tick's register access."""
 
     def begin(self) -> None:
         """Configure the opened subdevice (called by start)."""
@@ -159,7 +195,7 @@ class FlinkPwm(FlinkBlock):
             return self.p.duty_limit
         return d
 
-    def step(self, t):
+    def io(self, t):
         sub, period, written, duty = self._sub, self.period, self._written, self._duty
         motors = len(self._a)
         for k, (a, b) in enumerate(zip(self.duty_a.value.tolist(), self.duty_b.value.tolist())):
@@ -228,7 +264,7 @@ class FlinkCounter(FlinkBlock):
         self._offsets = [flink.counter_count(c) for c in self.p.channels]
         self._previous = None
 
-    def step(self, t):
+    def io(self, t):
         read, mask = self._sub.read, self._modulus - 1
         raw = [read(offset) & mask for offset in self._offsets]
         total, half, modulus = self._total, self._half, self._modulus
@@ -318,7 +354,7 @@ class FlinkDigitalIn(FlinkBlock):
         self._reads = [(offset, [(getattr(self, name), bit, inverted) for name, bit, inverted in items])
                        for offset, items in _words(self._sub, self.p.channels, self.p.invert)]
 
-    def step(self, t):
+    def io(self, t):
         read = self._sub.read
         for offset, items in self._reads:
             word = read(offset)
@@ -372,7 +408,7 @@ class FlinkDigitalOut(FlinkBlock):
             inverted_bits = sum(bit for _, bit, inverted in items if inverted)
             self._sub.set_bits(offset, mask, inverted_bits)
 
-    def step(self, t):
+    def io(self, t):
         sub, threshold = self._sub, self.p.threshold
         for offset, mask, items in self._groups:
             bits = 0
@@ -432,7 +468,7 @@ class FlinkAnalogIn(FlinkBlock):
         self._top = resolution - 1
         self._offsets = [flink.ain_value(c) for c in self.p.channels]
 
-    def step(self, t):
+    def io(self, t):
         read, top, values = self._sub.read, self._top, self.counts.value
         for i, offset in enumerate(self._offsets):
             value = read(offset)

@@ -320,6 +320,7 @@ class Subdevice:
             raise
         self._base = info.base if device.emulated else 0
         self._last = info.mem_size - REGISTER_WIDTH
+        self._end = info.base + info.mem_size if device.emulated else None
 
     def read(self, offset: int) -> int:
         """The 32-bit register at `offset` (bytes from the subdevice's start)."""
@@ -344,6 +345,21 @@ class Subdevice:
             raise self._failed("writing", offset, error.strerror) from None
         if written != REGISTER_WIDTH:
             raise self._failed("writing", offset, f"{written} of {REGISTER_WIDTH} bytes")
+
+    def check(self) -> None:
+        """Raise FlinkError if the device file is gone (deleted, the driver unloaded) or, an
+        emulated image, too short for this subdevice: an open file keeps reading and writing
+        a deleted one, and a write past the end of a truncated one extends it, without an
+        error."""
+        try:
+            info = os.fstat(self._fd)
+        except OSError as error:
+            raise FlinkError(f"fLink device {self.device_path}: {error.strerror}") from None
+        if info.st_nlink == 0:
+            raise FlinkError(f"fLink device {self.device_path}: the device file is gone")
+        if self._end is not None and info.st_size < self._end:
+            raise FlinkError(f"fLink device {self.device_path}: the image is short "
+                             f"({info.st_size} bytes, {self.info.describe()} ends at {self._end})")
 
     def set_bits(self, offset: int, mask: int, bits: int) -> int:
         """Read-modify-write: the bits in `mask` take the values in `bits`. Returns the word."""
