@@ -126,13 +126,13 @@ def format_summary(result) -> str:
     lines = [f"ran {result.duration:g} s simulated/real in {result.wall_time:.2f} s wall time"
              + (f" ({result.duration / result.wall_time:.1f}x real time)" if result.wall_time else "")]
     lines.append(f"{'domain':<12}{'ticks':>8}{'period':>10}{'jitter p50/p99/max':>24}"
-                 f"{'run p50/p99/max':>24}{'overruns':>10}")
+                 f"{'run p50/p99/max':>24}{'overruns':>10}{'missed':>8}")
     for name, s in result.stats.items():
         lines.append(
             f"{name:<12}{s['ticks']:>8}{s['period_mean_us'] / 1e3:>8.3f}ms"
             f"{s['jitter_p50_us']:>9.1f}/{s['jitter_p99_us']:.1f}/{s['jitter_max_us']:.1f} us"
             f"{s['run_p50_us']:>9.1f}/{s['run_p99_us']:.1f}/{s['run_max_us']:.1f} us"
-            f"{s['overruns']:>10}")
+            f"{s['overruns']:>10}{s['missed']:>8}")
     for name, block in result.blocks.items():
         figures = block.summary()
         if figures:

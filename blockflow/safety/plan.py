@@ -91,8 +91,12 @@ class SafetyPlan:
         inputs = {}
         for name, ref in self.inputs.items():
             signal = graph.signal(f"{ref.block}.{ref.port}")
-            _check_index(ref, signal.shape, f"input '{name}'", problems)
-            inputs[name] = (signal, ref.index)
+            limit = self.levels.below.get(name)
+            if limit is None:
+                _check_index(ref, signal.shape, f"input '{name}'", problems)
+                inputs[name] = (signal, ref.index)
+            else:
+                inputs[name] = (Below(signal, ref.index, limit), None)
         problems.raise_if_any()
         return inputs
 
@@ -109,6 +113,10 @@ class SafetyPlan:
             for name, expect in level.requires.items():
                 signal, index = inputs[name]
                 level_table.requires.append((signal, index, expect, name))
+            for event in level.events:
+                needs = self.levels.transition_requires.get((level.name, event))
+                if needs:
+                    level_table.transition[event] = [(*inputs[n], v, n) for n, v in needs.items()]
             for name, gate in self.outputs.items():
                 rule = level.outputs[name]
                 source = graph.signal(".".join(gate.source)) if gate.source else None
@@ -172,8 +180,14 @@ def prepare(safety: LoadedSafety, nodes: dict, connections: list, shapes: dict, 
                                    f"'{ref.port}'{did_you_mean(ref.port, ports)}; outputs: {', '.join(ports)}")
             continue
         shape = shapes.get((ref.block, ref.port))
-        if shape is not None:
+        limit = levels.below.get(name)
+        if shape is not None and limit is None:
             _check_index(ref, tuple(shape), what, problems)
+        elif shape is not None:
+            picked = () if ref.index is not None else tuple(shape)
+            if np.shape(limit) not in ((), picked):
+                problems.add(ref.mark, f"{what}: below: {len(limit)} limits for "
+                                       f"'{ref.block}.{ref.port}' of shape {tuple(shape)}")
         reads.add(ref.block)
         inputs[name] = ref
 
@@ -206,6 +220,22 @@ def prepare(safety: LoadedSafety, nodes: dict, connections: list, shapes: dict, 
         if rule.kind == "value":
             write_value(gate.signal, rule.value)
     return SafetyPlan(levels, domain, inputs, gates, outputs, reads, feeds)
+
+
+class Below:
+    """An input read as 'every |element| below its limit': `value` is 1.0 or 0.0."""
+
+    __slots__ = ("signal", "index", "limit", "shape")
+
+    def __init__(self, signal: Signal, index: int | None, limit):
+        self.signal, self.index = signal, index
+        self.limit = np.asarray(limit, dtype=float)
+        self.shape = ()
+
+    @property
+    def value(self) -> float:
+        v = self.signal.value if self.index is None else self.signal.value[self.index]
+        return 1.0 if bool(np.all(np.abs(v) < self.limit)) else 0.0
 
 
 def _check_index(ref: SourceRef, shape: tuple, what: str, problems: Problems) -> None:

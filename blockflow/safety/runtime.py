@@ -85,7 +85,7 @@ class CompiledLevel:
     value, gate Signal, source Signal), the levels its events lead to, its entry actions
     (text, bound method, args, kwargs)."""
 
-    __slots__ = ("level", "name", "number", "label", "guard", "checks", "requires", "writes",
+    __slots__ = ("level", "name", "number", "label", "guard", "checks", "requires", "transition", "writes",
                  "writers", "safe_writers", "accepts", "entry", "timeout_ns", "timeout_event")
 
     def __init__(self, level: Level):
@@ -96,6 +96,8 @@ class CompiledLevel:
         self.guard: list = []
         self.checks: list = []
         self.requires: list = []
+        self.transition: dict[str, list] = {}
+        """Accepted event → what that transition requires besides its target's guard."""
         self.writes: list = []
         self.writers: list = []
         """The per-tick write of every output (made from `writes` by the SafetySystem)."""
@@ -395,9 +397,12 @@ class SafetySystem(Block):
                 if i >= internal:
                     self._ignore(t, level, event, origin, f"{winner[0]} ({winner[1]}) came first")
             else:
-                unmet = _unmet(target)
+                unmet = _unmet(target.requires)
                 if unmet:
                     self._ignore(t, level, event, origin, f"{target.name} requires {unmet}")
+                elif event in level.transition and _unmet(level.transition[event]):
+                    self._ignore(t, level, event, origin, f"{level.name} -> {target.name} on "
+                                 f"{event} requires {_unmet(level.transition[event])}")
                 else:
                     winner = (event, origin, target)
         if winner is not None:
@@ -444,9 +449,9 @@ class SafetySystem(Block):
         return figures
 
 
-def _unmet(target: CompiledLevel) -> str:
-    """What of `target`'s guard does not hold now ('' if all of it does)."""
-    for signal, index, expect, name in target.requires:
+def _unmet(requires) -> str:
+    """What of a guard (Signal, index, expected, name) does not hold now ('' if all does)."""
+    for signal, index, expect, name in requires:
         if not _holds(signal, index, expect):
             return f"{name}: {str(expect).lower()}"
     return ""

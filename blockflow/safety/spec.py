@@ -60,6 +60,10 @@ _SOURCE = re.compile(r"^(?P<block>[A-Za-z_][\w.]*)\.(?P<port>[A-Za-z_]\w*)(?:\[(
 
 class InputSpec(Strict):
     source: str = Field(description="block output 'block.port' or 'block.port[i]'")
+    below: float | list[float] | None = Field(None, description="true while every "
+                                              "element's magnitude is below this (per element "
+                                              "with a list; the source may be a vector); "
+                                              "else true when the value > 0.5")
     description: str = ""
 
 
@@ -79,6 +83,12 @@ class TimeoutSpec(Strict):
     event: str
 
 
+class TransitionSpec(Strict):
+    to: str = Field(description="the level the event leads to")
+    requires: dict[str, bool] = Field(default_factory=dict, description="inputs that must hold "
+                                      "for this transition (besides the target's guard)")
+
+
 class LevelSpec(Strict):
     number: int
     description: str = ""
@@ -86,7 +96,8 @@ class LevelSpec(Strict):
                                       "(true/false) to enter and to stay in the level")
     inputs: dict[str, Any] = Field(default_factory=dict)
     outputs: dict[str, Any] = Field(default_factory=dict)
-    events: dict[str, str] = Field(default_factory=dict, description="accepted event: target level")
+    events: dict[str, str | TransitionSpec] = Field(default_factory=dict, description="accepted "
+                                                    "event: target level, or {to, requires}")
     entry: list[Any] = Field(default_factory=list, description="actions run on entering the level")
     timeout: TimeoutSpec | None = None
 
@@ -239,6 +250,10 @@ class Levels:
     fault: FaultSpec | None = None
     """The whole `fault:` section (thresholds, the events of the causes)."""
     powered: PoweredSpec | None = None
+    below: dict[str, float | list[float]] = None
+    """Inputs read as 'every |element| below a limit' → the limit (`InputSpec.below`)."""
+    transition_requires: dict[tuple[str, str], dict[str, bool]] = None
+    """(level, event) → what that transition requires besides its target's guard."""
     blocks: dict[str, tuple[str, Mark]] = None
     """Entry actions' block names → (the graph's block name, where that was written)."""
     extends: str | None = None
@@ -384,6 +399,25 @@ def _build(spec: LevelsSpec, doc: Doc, problems: Problems) -> Levels:
                              "powered: requires: " + _unknown("input", name, spec.inputs))
     if spec.start not in spec.levels:
         problems.add(doc.mark(("start",)), "start: " + _unknown("level", spec.start, spec.levels))
+    below = {}
+    for name, item in spec.inputs.items():
+        if item.below is not None:
+            limits = np.atleast_1d(np.asarray(item.below, dtype=float))
+            if limits.size == 0 or not np.all(np.isfinite(limits)) or np.any(limits <= 0):
+                problems.add(doc.mark(("inputs", name, "below")), f"input '{name}': below: "
+                                                                  f"give positive limits")
+            below[name] = item.below
+    transition_requires = {}
+    for lname, lspec in spec.levels.items():
+        for event, target in lspec.events.items():
+            if isinstance(target, TransitionSpec):
+                transition_requires[(lname, event)] = dict(target.requires)
+                for input_name in target.requires:
+                    if input_name not in spec.inputs:
+                        problems.add(doc.key_mark(("levels", lname, "events", event, "requires",
+                                                   input_name)),
+                                     f"level '{lname}': event '{event}': requires: "
+                                     + _unknown("input", input_name, spec.inputs))
     numbers: dict[int, str] = {}
     levels = {}
     for name, lspec in spec.levels.items():
@@ -397,7 +431,9 @@ def _build(spec: LevelsSpec, doc: Doc, problems: Problems) -> Levels:
                   spec.fault.event, spec.fault.overruns, inputs,
                   {n: i.description for n, i in spec.inputs.items()}, dict(spec.outputs), targets,
                   dict(spec.events), levels, doc.mark(("domain",)), spec.fault, spec.powered,
-                  {alias: (name, doc.mark(("blocks", alias))) for alias, name in spec.blocks.items()})
+                  below=below, transition_requires=transition_requires,
+                  blocks={alias: (name, doc.mark(("blocks", alias)))
+                          for alias, name in spec.blocks.items()})
 
 
 def _missing(problems, mark, level, kind, stated, declared, how):
@@ -453,7 +489,8 @@ def _level(name: str, lspec: LevelSpec, spec: LevelsSpec, doc: Doc, base: tuple,
              lspec.outputs, spec.outputs, "a value, leave or toggle")
 
     event_marks = {}
-    for event, target in lspec.events.items():
+    targets = {e: (t.to if isinstance(t, TransitionSpec) else t) for e, t in lspec.events.items()}
+    for event, target in targets.items():
         path = base + ("events", event)
         event_marks[event] = doc.mark(path)
         if event not in spec.events:
@@ -494,7 +531,7 @@ def _level(name: str, lspec: LevelSpec, spec: LevelsSpec, doc: Doc, base: tuple,
                          f"{where}: timeout raises '{event}', which this level does not accept; "
                          f"add it under the level's 'events:'")
         timeout = (lspec.timeout.after, event)
-    return Level(name, lspec.number, lspec.description, checks, outputs, dict(lspec.events),
+    return Level(name, lspec.number, lspec.description, checks, outputs, targets,
                  event_marks, entry, timeout, doc.mark(base), dict(lspec.requires))
 
 

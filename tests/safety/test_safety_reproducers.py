@@ -14,7 +14,8 @@ import safety_blocks  # noqa: F401
 from blockflow.graph import build_file
 from blockflow.run import Executor
 from blockflow.sim.flink_emulator import FlinkEmulator
-from safety_rig import STUB, Rig
+from safety_rig import Rig
+from test_operator_panel import graph_with
 
 GRAPHS = Path(__file__).parent / "graphs"
 FAULTS, LIVE, FLINK = (str(GRAPHS / f) for f in ("faults.yaml", "live.yaml", "flink.yaml"))
@@ -164,11 +165,10 @@ def test_6_memory_stays_bounded_while_a_block_fails_every_tick():
 
 
 @pytest.mark.wall
-def test_7_the_operator_script_runs_on_the_runs_time_on_the_wall_clock():
+def test_7_the_operator_script_runs_on_the_runs_time_on_the_wall_clock(tmp_path):
     """Do_Init at 0.1 s on the wall clock: not in the first tick; the log's time counts
     from the run's start (before: the whole script in the first tick, seconds since boot)."""
-    script = [{"at": 0.1, "command": "Do_Init"}]
-    graph = build_file(str(STUB), {"script": script})
+    graph = build_file(str(graph_with(tmp_path, "[{at: 0.1s, command: Do_Init}]")))
     result = Executor(graph).run(0.3, clock="wall")
     assert result.error is None
     first = graph.safety.log[0]

@@ -7,10 +7,8 @@ description: >
 domains:
   control: {period: 2.5ms}
 safety: ../levels/flat.yaml
-params:
-  script: []
 blocks:
-  buttons: {type: operator_panel, params: {estop_ok: false, script: "${script}"}}
+  buttons: {type: operator_panel, params: {estop_ok: false}}
   pendulum:
     type: safety_test_signals
     params: {values: {rod_present: 0, angle_ok: 1}}
