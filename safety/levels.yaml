@@ -41,6 +41,8 @@ inputs:
   homing_sensor_3: {source: homing_sensors.steering_3, description: steering 3 at 5.6997 rad}
   rod_present:     {source: control.rod_present, description: Hall sensor sum above 8400 counts}
   rod_angle_ok:    {source: control.angle_ok, description: every Hall sensor within its limit (4.3.1.1)}
+  standstill:      {source: control.twist_g, below: [0.005, 0.005, 0.005],
+                    description: "|vx|, |vy| < 5 mm/s and |w| < 0.005 rad/s (the original's test)"}
 
 outputs:
   watchdog:      {target: lamps.watchdog, description: must toggle or the relay cuts motor power}
@@ -86,7 +88,7 @@ levels:
     description: switched off
     inputs: {estop_ok: ignore, emergency_reset: ignore, approval: ignore, homing_sensor_1: ignore,
              homing_sensor_2: ignore, homing_sensor_3: ignore, rod_present: ignore,
-             rod_angle_ok: ignore}
+             rod_angle_ok: ignore, standstill: ignore}
     outputs: {watchdog: 0, duty_a: 0, duty_b: 0, emergency_led: 0, power_led: 0}
     events: {Do_Init: Initializing}
 
@@ -95,7 +97,7 @@ levels:
     description: software starting (transient, upwards)
     inputs: {estop_ok: ignore, emergency_reset: ignore, approval: ignore, homing_sensor_1: ignore,
              homing_sensor_2: ignore, homing_sensor_3: ignore, rod_present: ignore,
-             rod_angle_ok: ignore}
+             rod_angle_ok: ignore, standstill: ignore}
     outputs: {watchdog: toggle, duty_a: 0, duty_b: 0, emergency_led: 0, power_led: 0}
     events: {Init_done: Initialized, Fault: LowEmergency}
     timeout: {after: 10ms, event: Init_done}
@@ -112,6 +114,7 @@ levels:
       homing_sensor_3: ignore
       rod_present: ignore
       rod_angle_ok: ignore
+      standstill: ignore
     outputs: {watchdog: toggle, duty_a: 0, duty_b: 0, emergency_led: 0, power_led: 0}
     events: {Estop_released: Power_on, Do_Off: Off, Fault: LowEmergency}
 
@@ -127,6 +130,7 @@ levels:
       homing_sensor_3: ignore
       rod_present: ignore
       rod_angle_ok: ignore
+      standstill: ignore
     outputs: {watchdog: 0, duty_a: 0, duty_b: 0, emergency_led: 1, power_led: 0}
     events: {Emergency_reset: Initialized, Do_Control_stop: ControlStopping}
 
@@ -143,6 +147,7 @@ levels:
       homing_sensor_3: ignore
       rod_present: ignore
       rod_angle_ok: ignore
+      standstill: ignore
     outputs: {watchdog: toggle, duty_a: leave, duty_b: leave, emergency_led: 0, power_led: 1}
     events: {Start_homing: Homing_Rad1, Do_LowEmergency: LowEmergency,
              Do_Control_stop: ControlStopping, Fault: LowEmergency}
@@ -162,6 +167,7 @@ levels:
       homing_sensor_3: ignore
       rod_present: ignore
       rod_angle_ok: ignore
+      standstill: ignore
     outputs: {watchdog: toggle, duty_a: leave, duty_b: leave, emergency_led: 0, power_led: 1}
     events: {Homing_Rad1_done: Homing_Rad2, Homing_failed: LowEmergency,
              Do_LowEmergency: LowEmergency, Do_Control_stop: ControlStopping, Fault: LowEmergency}
@@ -184,6 +190,7 @@ levels:
       homing_sensor_3: ignore
       rod_present: ignore
       rod_angle_ok: ignore
+      standstill: ignore
     outputs: {watchdog: toggle, duty_a: leave, duty_b: leave, emergency_led: 0, power_led: 1}
     events: {Homing_Rad2_done: Homing_Rad3, Homing_failed: LowEmergency,
              Do_LowEmergency: LowEmergency, Do_Control_stop: ControlStopping, Fault: LowEmergency}
@@ -207,9 +214,16 @@ levels:
       homing_sensor_3: {check: false, event: Homing_Rad3_done}
       rod_present: ignore
       rod_angle_ok: ignore
+      standstill: ignore
     outputs: {watchdog: toggle, duty_a: leave, duty_b: leave, emergency_led: 0, power_led: 1}
-    events: {Homing_Rad3_done: Ready, Homing_failed: LowEmergency,
-             Do_LowEmergency: LowEmergency, Do_Control_stop: ControlStopping, Fault: LowEmergency}
+    events:
+      Homing_Rad3_done:            # axis 5 homed: its offset latched on this transition only
+        to: Ready                  # (the original in homingRad3; Ready is entered again later)
+        entry: [offset.latch: 5, homing.pass_all]      # 5.6997 rad; every axis's torque passes
+      Homing_failed: LowEmergency
+      Do_LowEmergency: LowEmergency
+      Do_Control_stop: ControlStopping
+      Fault: LowEmergency
     entry:
       - offset.latch: 4                          # 2.833 rad
       - offset.latch: {axis: 5, position: 0.0}
@@ -229,6 +243,7 @@ levels:
       homing_sensor_3: ignore
       rod_present: ignore
       rod_angle_ok: ignore
+      standstill: ignore
     outputs: {watchdog: 0, duty_a: 0, duty_b: 0, emergency_led: 1, power_led: 0}
     events: {Emergency_reset: Ready, Do_Control_stop: ControlStopping}
 
@@ -245,12 +260,11 @@ levels:
       homing_sensor_3: ignore
       rod_present: ignore
       rod_angle_ok: ignore
+      standstill: ignore
     outputs: {watchdog: toggle, duty_a: 0, duty_b: 0, emergency_led: 0, power_led: 1}
     events: {Approval: Drive_joystick, Do_Emergency: Emergency, Do_Control_stop: ControlStopping,
              Fault: Emergency}
-    entry:
-      - offset.latch: 5                          # 5.6997 rad
-      - homing.pass_all
+    entry:                       # (entered again from driving and Emergency: no latch here)
       - homing_switch.select: 0
       - mode.select: 0                           # no balancing
 
@@ -267,6 +281,7 @@ levels:
       homing_sensor_3: ignore
       rod_present: {check: false, event: Rod_present}
       rod_angle_ok: ignore
+      standstill: ignore
     outputs: {watchdog: toggle, duty_a: leave, duty_b: leave, emergency_led: 0, power_led: 1}
     events: {Rod_present: Drive_joystick_Pendulum, Do_Ready: Ready, Do_Emergency: Emergency,
              Do_Control_stop: ControlStopping, Fault: Emergency}
@@ -285,6 +300,7 @@ levels:
       homing_sensor_3: ignore
       rod_present: {check: true, event: Rod_removed}
       rod_angle_ok: {check: true, event: Rod_removed}   # leaning too far: lost
+      standstill: ignore
     outputs: {watchdog: toggle, duty_a: leave, duty_b: leave, emergency_led: 0, power_led: 1}
     events: {Rod_removed: Ready, Do_Ready: Ready, Do_Emergency: Emergency,
              Do_Control_stop: ControlStopping, Fault: Emergency}
@@ -299,7 +315,7 @@ levels:
     description: control system stopping (transient, downwards)
     inputs: {estop_ok: ignore, emergency_reset: ignore, approval: ignore, homing_sensor_1: ignore,
              homing_sensor_2: ignore, homing_sensor_3: ignore, rod_present: ignore,
-             rod_angle_ok: ignore}
+             rod_angle_ok: ignore, standstill: ignore}
     outputs: {watchdog: 0, duty_a: 0, duty_b: 0, emergency_led: 0, power_led: 0}
     events: {Control_Stopping_done: Off}
     timeout: {after: 100ms, event: Control_Stopping_done}

@@ -100,6 +100,11 @@ class SafetyPlan:
         problems.raise_if_any()
         return inputs
 
+    def _bound(self, graph, action) -> tuple:
+        """An entry action as the tick calls it: (text, bound method, args, kwargs)."""
+        block = self.levels.blocks.get(action.block, (action.block, None))[0]
+        return str(action), getattr(graph.blocks[block], action.name), action.args, action.kwargs
+
     def _compile(self, graph, inputs) -> dict[str, CompiledLevel]:
         """Every level's checks, writes, accepted events and entry actions, bound."""
         compiled = {name: CompiledLevel(level) for name, level in self.levels.levels.items()}
@@ -123,9 +128,9 @@ class SafetyPlan:
                 level_table.writes.append((rule.kind, rule.value, gate.signal, source))
             level_table.accepts = {event: compiled[target] for event, target in level.events.items()}
             for action in level.entry:
-                block = self.levels.blocks.get(action.block, (action.block, None))[0]
-                method = getattr(graph.blocks[block], action.name)
-                level_table.entry.append((str(action), method, action.args, action.kwargs))
+                level_table.entry.append(self._bound(graph, action))
+            for event, actions in level.transition_entry.items():
+                level_table.transition_entry[event] = [self._bound(graph, a) for a in actions]
         return compiled
 
 
@@ -301,7 +306,7 @@ def _output(name, levels: Levels, nodes, feeds_of, shapes, block_of, problems) -
 
 def _check_actions(levels: Levels, nodes, problems: Problems) -> None:
     for level in levels.levels.values():
-        for action in level.entry:
+        for action in [*level.entry, *(a for acts in level.transition_entry.values() for a in acts)]:
             where = f"level '{level.name}': entry action '{action.block}.{action.name}'"
             block, alias_mark = levels.blocks.get(action.block, (action.block, None))
             node = nodes.get(block)

@@ -85,7 +85,8 @@ class CompiledLevel:
     value, gate Signal, source Signal), the levels its events lead to, its entry actions
     (text, bound method, args, kwargs)."""
 
-    __slots__ = ("level", "name", "number", "label", "guard", "checks", "requires", "transition", "writes",
+    __slots__ = ("level", "name", "number", "label", "guard", "checks", "requires", "transition",
+                 "transition_entry", "writes",
                  "writers", "safe_writers", "accepts", "entry", "timeout_ns", "timeout_event")
 
     def __init__(self, level: Level):
@@ -97,6 +98,8 @@ class CompiledLevel:
         self.checks: list = []
         self.requires: list = []
         self.transition: dict[str, list] = {}
+        self.transition_entry: dict[str, list] = {}
+        """Accepted event → the actions of that transition (run before the target's)."""
         """Accepted event → what that transition requires besides its target's guard."""
         self.writes: list = []
         self.writers: list = []
@@ -420,14 +423,15 @@ class SafetySystem(Block):
         change = LevelChange(self._seconds(t), source.label, target.label, event, origin)
         self.log.append(change)
         self.changes += 1
-        self._enter(target, t)
+        self._enter(target, t, source.transition_entry.get(event, ()))
         if self.on_level_change is not None:
             _call(self.on_level_change, change)
 
-    def _enter(self, level: CompiledLevel, t: int) -> None:
+    def _enter(self, level: CompiledLevel, t: int, first=()) -> None:
+        """`first`: the transition's own actions, run before the level's entry actions."""
         self.level = level
         self._entered_ns = t
-        for text, method, args, kwargs in level.entry:
+        for text, method, args, kwargs in [*first, *level.entry] if first else level.entry:
             try:
                 method(*args, **kwargs)
             except Exception as error:   # a failing action is a block error: fault

@@ -87,6 +87,8 @@ class TransitionSpec(Strict):
     to: str = Field(description="the level the event leads to")
     requires: dict[str, bool] = Field(default_factory=dict, description="inputs that must hold "
                                       "for this transition (besides the target's guard)")
+    entry: list[Any] = Field(default_factory=list, description="actions run on this "
+                             "transition, before the target level's entry actions")
 
 
 class LevelSpec(Strict):
@@ -228,6 +230,8 @@ class Level:
     mark: Mark
     requires: dict[str, bool] = None
     """Inputs that must hold to enter and to stay in the level (its guard)."""
+    transition_entry: dict[str, list[Action]] = None
+    """Accepted event → the actions of that transition (before the target's entry)."""
 
 
 @dataclass
@@ -517,6 +521,13 @@ def _level(name: str, lspec: LevelSpec, spec: LevelsSpec, doc: Doc, base: tuple,
         action = _action(item, doc.mark(base + ("entry", i)), where, problems)
         if action is not None:
             entry.append(action)
+    transition_entry = {}
+    for event, target in lspec.events.items():
+        if isinstance(target, TransitionSpec) and target.entry:
+            actions = [_action(item, doc.mark(base + ("events", event, "entry", i)),
+                               f"{where}: event '{event}'", problems)
+                       for i, item in enumerate(target.entry)]
+            transition_entry[event] = [a for a in actions if a is not None]
 
     timeout = None
     if lspec.timeout is not None:
@@ -532,7 +543,8 @@ def _level(name: str, lspec: LevelSpec, spec: LevelsSpec, doc: Doc, base: tuple,
                          f"add it under the level's 'events:'")
         timeout = (lspec.timeout.after, event)
     return Level(name, lspec.number, lspec.description, checks, outputs, targets,
-                 event_marks, entry, timeout, doc.mark(base), dict(lspec.requires))
+                 event_marks, entry, timeout, doc.mark(base), dict(lspec.requires),
+                 transition_entry)
 
 
 _MAX_EXACT = 2 ** 53

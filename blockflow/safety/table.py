@@ -5,14 +5,17 @@ from __future__ import annotations
 from .spec import Level, Levels
 
 LEGEND = ("inputs: C=1 checked, must be true; C=0 checked, must be false (else the level raises "
-          "the event marked with the input's name); - ignored.\n"
+          "the event marked with the input's name); G=1 / G=0 the same and the level's guard "
+          "(entered only while it holds, whatever raised the event); - ignored.\n"
           "outputs: a number is fixed; L = left to the control graph; ~ = toggled every tick "
           "(the watchdog).")
 
 
 def _input_cell(level: Level, name: str) -> str:
     check = level.checks.get(name)
-    return "-" if check is None else f"C={int(check.expect)}"
+    if check is None:
+        return "-"
+    return f"{'G' if name in level.requires else 'C'}={int(check.expect)}"
 
 
 def _output_cell(level: Level, name: str) -> str:
@@ -44,7 +47,13 @@ def _event_lines(levels: Levels, level: Level) -> list[str]:
     lines = []
     for event, origins in _origins(levels, level).items():
         where = f" ({', '.join(origins)})" if origins else ""
-        lines.append(f"{event}{where} -> {level.events[event]}")
+        needs = levels.transition_requires.get((level.name, event))
+        extra = [f"requires {', '.join(f'{i}: {str(v).lower()}' for i, v in needs.items())}"] \
+            if needs else []
+        extra += [", ".join(map(str, level.transition_entry.get(event, [])))] \
+            if level.transition_entry.get(event) else []
+        lines.append(f"{event}{where} -> {level.events[event]}"
+                     + (f" [{'; '.join(extra)}]" if extra else ""))
     return lines or ["(none)"]
 
 
@@ -69,8 +78,19 @@ def format_table(levels: Levels) -> str:
     title = f"Safety levels {levels.name or ''} ({levels.path})".replace("  ", " ")
     if levels.extends:
         title += f", the levels of {levels.extends}"
-    fault = (f"start: {levels.start}; fault event: {levels.fault_event} (after "
-             f"{levels.fault_overruns} overruns in a row or an exception in a block)")
+    f = levels.fault
+    causes = [f"{f.overruns} overruns in a row"]
+    if f.missed is not None:
+        causes.append(f"{f.missed} ticks missed at once")
+    if f.stall_periods is not None:
+        causes.append(f"a domain without a tick for {f.stall_periods:g} periods")
+    causes.append("a device gone, a non-finite signal, an exception in a block")
+    own = "".join(f"; {c}: {e}" for c, e in f.events.items())
+    fault = f"start: {levels.start}; fault event: {levels.fault_event} ({', '.join(causes)}){own}"
+    if levels.powered is not None:
+        need = ", ".join(f"{i}: {str(v).lower()}" for i, v in levels.powered.requires.items())
+        fault += (f"\npowered (a level where {', '.join(levels.powered.outputs)} is not held at "
+                  f"0): requires {need}")
     rule = "-" * len(line(header))
     body = [line(header), rule, *(line(r) for r in rows), rule]
     sources = [f"  {name}: {ref}" + (f" — {levels.input_descriptions[name]}"

@@ -44,7 +44,9 @@ class Rig:
     def set_input(self, name: str, value: bool) -> None:
         ref = self.safety.plan.inputs[name]
         block = self.blocks[ref.block]
-        if isinstance(block, OperatorPanel):
+        if name in self.levels.below:        # |twist| below its limits: the robot stands
+            self.blocks["motion"].set("twist", [0.0, 0.0, 0.0] if value else [0.1, 0.1, 0.1])
+        elif isinstance(block, OperatorPanel):
             block.set(ref.port, value)
         elif ref.index is None:
             block.set(ref.port, float(value))

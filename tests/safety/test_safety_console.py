@@ -31,13 +31,13 @@ def test_table_has_a_row_per_level_with_every_input_and_output():
     assert header.split()[3 + n:3 + n + len(OMNIMOBOT.outputs)] == list(OMNIMOBOT.outputs)
     # Ready: e-stop checked true, approval checked false; watchdog toggles, motors off
     row = cells(table, "Ready")
-    assert row[:10] == ["410", "Ready", "C=1", "-", "C=0", "-", "-", "-", "-", "-"]
-    assert row[10:16] == ["|", "~", "0", "0", "0", "1"]
-    assert " ".join(row[17:]) == "Approval (approval, operator) -> Drive_joystick"
+    assert row[:11] == ["410", "Ready", "G=1", "-", "C=0", "-", "-", "-", "-", "-", "-"]
+    assert row[11:17] == ["|", "~", "0", "0", "0", "1"]
+    assert " ".join(row[18:]) == "Approval (approval, operator) -> Drive_joystick"
     # Homing_Rad2: its sensor checked; the duty left to the graph
     row = cells(table, "Homing_Rad2")
-    assert row[2:10] == ["C=1", "-", "-", "-", "C=0", "-", "-", "-"]
-    assert row[11:14] == ["~", "L", "L"]
+    assert row[2:11] == ["G=1", "-", "-", "-", "C=0", "-", "-", "-", "-"]
+    assert row[12:15] == ["~", "L", "L"]
     assert "Homing_failed (after 40 s) -> LowEmergency" in table
     for name, level in OMNIMOBOT.levels.items():
         assert cells(table, name)[0] == str(level.number)

@@ -32,6 +32,9 @@ blocks:
   homing: {type: homing, inputs: {tau: joint_controller.tau}}
   twist: {type: constant, params: {value: [0, 0, 0]}}
   mode: {type: switch, inputs: {u0: twist.y, u1: twist.y}}
-  odometry: {type: odometry, inputs: {twist: twist.y}}
+  motion:                              # the robot's measured twist, set by the test
+    type: safety_test_signals
+    params: {values: {twist: [0, 0, 0]}}
+  odometry: {type: odometry, inputs: {twist: motion.twist}}
   tip_vel: {type: constant, params: {value: [0, 0]}}
   tip_setpoint: {type: integrator, params: {initial: [0, 0]}, inputs: {u: tip_vel.y}}

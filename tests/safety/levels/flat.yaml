@@ -5,6 +5,7 @@ name: omnimobot-sim-flat
 inputs:
   rod_present: {source: pendulum.rod_present}
   rod_angle_ok: {source: pendulum.angle_ok}
+  standstill: {source: odometry.twist_g}
 blocks:
   offset: offset
   homing: homing
