@@ -76,6 +76,8 @@ events:
   Approval:              {operator: true, description: approval button}
   Rod_present:           {description: a rod stands on the robot}
   Rod_removed:           {description: "the rod is gone: removed, or leaning beyond what can be balanced"}
+  Stopped:               {description: "the robot stands (below 5 mm/s) after braking"}
+  Braking_failed:        {description: the robot did not come to a standstill in time}
   Do_Ready:              {operator: true, description: stop driving}
   Do_Control_stop:       {operator: true, description: stop the control system}
   Control_Stopping_done: {description: control system stopped}
@@ -118,12 +120,12 @@ levels:
     outputs: {watchdog: toggle, duty_a: 0, duty_b: 0, emergency_led: 0, power_led: 0}
     events: {Estop_released: Power_on, Do_Off: Off, Fault: LowEmergency}
 
-  LowEmergency:
-    number: 210
-    description: fault before homing
+  LowEmergency:                  # decision 3: on by itself to ControlStopping and Off, as the
+    number: 210                  # original (its level action raises doControlStop at once);
+    description: fault before homing (transient, downwards to Off)   # no reset from here
     inputs:
       estop_ok: ignore
-      emergency_reset: {check: false, event: Emergency_reset}
+      emergency_reset: ignore
       approval: ignore
       homing_sensor_1: ignore
       homing_sensor_2: ignore
@@ -132,7 +134,8 @@ levels:
       rod_angle_ok: ignore
       standstill: ignore
     outputs: {watchdog: 0, duty_a: 0, duty_b: 0, emergency_led: 1, power_led: 0}
-    events: {Emergency_reset: Initialized, Do_Control_stop: ControlStopping}
+    events: {Do_Control_stop: ControlStopping}
+    timeout: {after: 0s, event: Do_Control_stop}     # the next tick
 
   Power_on:
     number: 220
@@ -302,13 +305,35 @@ levels:
       rod_angle_ok: {check: true, event: Rod_removed}   # leaning too far: lost
       standstill: ignore
     outputs: {watchdog: toggle, duty_a: leave, duty_b: leave, emergency_led: 0, power_led: 1}
-    events: {Rod_removed: Ready, Do_Ready: Ready, Do_Emergency: Emergency,
+    events: {Rod_removed: Braking, Do_Ready: Ready, Do_Emergency: Emergency,
              Do_Control_stop: ControlStopping, Fault: Emergency}
     entry:                       # balance where the robot stands: {G}'s origin moves there
       - mode.select: 1
       - tip_setpoint.reset                       # tip setpoint := (0, 0) ...
       - odometry.set_pose: {x: 0.0, y: 0.0, phi: null}  # ... where the base is; heading kept
       - rod_control.reset                        # the PDs start from this tick's errors
+
+  Braking:                       # decision 2: the original brakes before it cuts the motors
+    number: 450
+    description: "the rod lost while balancing: braking to a standstill, then Ready"
+    requires: {estop_ok: true}
+    inputs:
+      estop_ok: {check: true, event: Do_Emergency}
+      emergency_reset: ignore
+      approval: ignore
+      homing_sensor_1: ignore
+      homing_sensor_2: ignore
+      homing_sensor_3: ignore
+      rod_present: ignore
+      rod_angle_ok: ignore
+      standstill: {check: false, event: Stopped}     # below 5 mm/s: Ready, motors off
+    # the drive mode stays balancing: without the rod (or beyond the sensors' limits) the
+    # pendulum control's command is zero (control/pendulum_control.yaml), so the joint
+    # controller brakes the wheels, as the original's swSafetystopOn; duties left to it
+    outputs: {watchdog: toggle, duty_a: leave, duty_b: leave, emergency_led: 0, power_led: 1}
+    events: {Stopped: Ready, Braking_failed: Emergency, Do_Emergency: Emergency,
+             Do_Control_stop: ControlStopping, Fault: Emergency}
+    timeout: {after: 2s, event: Braking_failed}     # not standing after 2 s: motors off
 
   ControlStopping:
     number: 500

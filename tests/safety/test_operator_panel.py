@@ -78,7 +78,8 @@ def test_scripted_commands_reach_the_safety_system_in_the_same_tick(tmp_path):
     assert log == [(5.0, "Initializing", "Do_Init", "buttons script"),
                    (15.0, "Initialized", "Init_done", "timeout"),
                    (20.0, "Power_on", "Estop_released", "input estop_ok"),
-                   (50.0, "LowEmergency", "Do_LowEmergency", "input estop_ok")]
+                   (50.0, "LowEmergency", "Do_LowEmergency", "input estop_ok"),
+                   (52.5, "ControlStopping", "Do_Control_stop", "timeout")]   # on by itself
     [ignored] = rig.safety.ignored
     assert (ignored.event, ignored.origin) == ("Do_Control_stop", "buttons script")
     assert "Do_LowEmergency (input estop_ok) came first" in ignored.reason

@@ -39,7 +39,8 @@ def test_the_figure_61_sequence_is_declared():
                 ("Homing_Rad1", "Homing_Rad2"), ("Homing_Rad2", "Homing_Rad3"),
                 ("Homing_Rad3", "Ready"), ("Ready", "Drive_joystick"),
                 ("Drive_joystick", "Drive_joystick_Pendulum"), ("Emergency", "Ready"),
-                ("Drive_joystick_Pendulum", "Ready"), ("ControlStopping", "Off")]
+                ("Drive_joystick_Pendulum", "Braking"), ("Braking", "Ready"),
+                ("LowEmergency", "ControlStopping"), ("ControlStopping", "Off")]
     pairs = {(s, t) for s, _, t in transitions(OMNIMOBOT)}
     for pair in expected:
         assert pair in pairs, pair
@@ -48,10 +49,14 @@ def test_the_figure_61_sequence_is_declared():
                        "Power_on": 220, "Homing_Rad1": 300, "Homing_Rad2": 310,
                        "Homing_Rad3": 320, "Emergency": 400, "Ready": 410,
                        "Drive_joystick": 420, "Drive_joystick_Pendulum": 440,
-                       "ControlStopping": 500}
+                       "Braking": 450, "ControlStopping": 500}
 
 
-@pytest.mark.parametrize("level", list(OMNIMOBOT.levels))
+STAYING = [n for n, l in OMNIMOBOT.levels.items() if l.timeout is None or l.timeout[0] > 0]
+"""Levels that stay for a tick whatever happens (LowEmergency leaves after one)."""
+
+
+@pytest.mark.parametrize("level", STAYING)
 def test_events_a_level_does_not_accept_change_nothing_and_are_logged(rig, level):
     rig.reset()
     rig.walk(level)
@@ -72,7 +77,9 @@ def test_events_a_level_does_not_accept_change_nothing_and_are_logged(rig, level
 AFTER_ESTOP = {"Power_on": "LowEmergency", "Homing_Rad1": "LowEmergency",
                "Homing_Rad2": "LowEmergency", "Homing_Rad3": "LowEmergency",
                "Ready": "Emergency", "Drive_joystick": "Emergency",
-               "Drive_joystick_Pendulum": "Emergency"}
+               "Drive_joystick_Pendulum": "Emergency", "Braking": "Emergency"}
+DOWN = {"LowEmergency": ["LowEmergency", "ControlStopping", "Off"], "Emergency": ["Emergency"]}
+"""Where an e-stop leads, tick by tick: LowEmergency goes on to Off by itself (decision 3)."""
 
 
 def test_the_estop_is_checked_in_every_powered_level():
@@ -97,13 +104,16 @@ def test_estop_in_a_powered_level_zeroes_the_duty_cycles_in_the_same_tick(rig, l
     rig.tick()
     assert rig.safety.level_name == emergency
     assert rig.safety.log[-1].t == pytest.approx(t * 1e-9)
-    for _ in range(20):
+    assert rig.safety.gates["emergency_led"].value == 1.0
+    seen = []
+    for _ in range(60):
         for name, port in zip(DUTIES, ("duty_a", "duty_b")):
             np.testing.assert_array_equal(rig.safety.gates[name].value, 0.0)
             np.testing.assert_array_equal(plant.seen[port], 0.0)   # what the plant was given
-        assert rig.safety.level_name == emergency
+        if not seen or seen[-1] != rig.safety.level_name:
+            seen.append(rig.safety.level_name)
         rig.tick()
-    assert rig.safety.gates["emergency_led"].value == 1.0
+    assert seen == DOWN[emergency]
 
 
 def test_entry_actions_drive_the_homing_sequence(rig):
@@ -143,11 +153,32 @@ def test_rod_removed_while_balancing_switches_the_motors_off(rig):
     rig.tick()
     assert np.any(rig.blocks["plant"].seen["duty_a"] != 0)
     rig.set_input("rod_present", False)
+    rig.set_input("standstill", False)                  # still moving
+    rig.tick(10)
+    assert rig.safety.level_name == "Braking"           # the controller brakes: duties left
+    assert rig.blocks["mode"].current == 1              # (the rod control's command is 0)
+    np.testing.assert_array_equal(rig.blocks["plant"].seen["duty_a"], rig.blocks["pwm"].values["a"])
+    rig.set_input("standstill", True)
     rig.tick()
     assert rig.safety.level_name == "Ready"
+    assert rig.safety.log[-1].event == "Stopped"
     np.testing.assert_array_equal(rig.blocks["plant"].seen["duty_a"], 0.0)
     np.testing.assert_array_equal(rig.blocks["plant"].seen["duty_b"], 0.0)
     assert rig.blocks["mode"].current == 0
+
+
+def test_braking_that_does_not_stop_in_2_s_cuts_the_motors(rig):
+    rig.reset()
+    rig.walk("Drive_joystick_Pendulum")
+    rig.set_input("rod_present", False)
+    rig.set_input("standstill", False)
+    rig.tick()
+    assert rig.safety.level_name == "Braking"
+    rig.t = rig.safety._entered_ns + 2_000_000_000
+    rig.tick()
+    assert rig.safety.level_name == "Emergency"
+    assert rig.safety.log[-1].event == "Braking_failed"
+    np.testing.assert_array_equal(rig.blocks["plant"].seen["duty_a"], 0.0)
 
 
 def test_a_rod_leaning_too_far_is_lost_too(rig):
@@ -156,9 +187,8 @@ def test_a_rod_leaning_too_far_is_lost_too(rig):
     rig.walk("Drive_joystick_Pendulum")
     rig.set_input("rod_angle_ok", False)          # the rod is still present, but leaning
     rig.tick()
-    assert rig.safety.level_name == "Ready"
+    assert rig.safety.level_name == "Braking"
     assert rig.safety.log[-1].origin == "input rod_angle_ok"
-    np.testing.assert_array_equal(rig.blocks["plant"].seen["duty_a"], 0.0)
 
 
 def test_buttons_held_and_released(rig):
