@@ -275,12 +275,15 @@ def test_rod_removed_while_balancing_the_command_goes_to_zero_and_the_motors_off
     assert rod_present[~gone].min() == 1.0 and rod_present[gone].max() == 0.0
     assert np.any(command[(t > 2.9) & ~gone] != 0.0)            # it was balancing
     assert np.all(command[gone] == 0.0)                          # from the same tick on
-    # the safety system: back to Ready (no balancing, motors off) in the same tick
+    # the safety system: Braking (the zero command, the motors braking) in the same tick,
+    # then Ready (no balancing, motors off) once the robot stands (safety/levels.yaml)
     _, level = result.signal("safety.level")
-    assert np.all(level[~gone] == 440) and np.all(level[gone] == 410)
+    ready = gone & (level == 410)
+    assert np.all(level[~gone] == 440) and level[gone][0] == 450 and ready.any()
+    assert np.all(level[gone & ~ready] == 450) and np.all(level[t >= t[ready][0]] == 410)
     for duty in (DUTY_A, DUTY_B):
         assert np.any(result.signal(duty)[1][(t > 2.9) & ~gone] != 0.0)
-        assert np.all(result.signal(duty)[1][gone] == 0.0)
+        assert np.all(result.signal(duty)[1][ready] == 0.0)
     _, twist = result.signal("plant.twist")
     assert np.abs(twist[t > 3.5]).max() < 0.01                   # and the robot stopped
 

@@ -18,6 +18,7 @@ from blockflow.cli import format_summary, main
 from blockflow.blocks.omnimobot.robot import HOMING_SENSOR_ANGLES
 from blockflow.run import simulate
 from test_sim import GRAPH, ODOMETRY, PRESENT, T_B
+from test_sim import run as run_balancing
 
 pytestmark = pytest.mark.slow                  # every test here is on a run of graphs/sim.yaml
 
@@ -86,7 +87,7 @@ def test_the_operator_walks_fig_61_up_to_balancing(estop):
     homing = [log[i][4] - log[i - 1][4] for i in (4, 5, 6)]
     assert all(0.0 < d < 1.0 for d in homing), homing
     assert log[6][4] < 2.5                         # Ready before the approval button
-    assert estop.blocks["safety"].ignored == []
+    assert len(estop.blocks["safety"].ignored) == 0
     # every tick's recorded level is the one the log says
     t, level = estop.signal(LEVEL)
     expected = np.full(len(t), 100.0)
@@ -170,21 +171,69 @@ def test_the_relay_cuts_the_motor_power_when_the_watchdog_stops(estop):
 
 
 # ---- rod removed while balancing (the run of tests/test_sim.py) ---------------------------------
-def test_rod_removed_while_balancing_ready_with_the_motors_off(rod_removed):
+def test_rod_removed_while_balancing_brakes_then_ready_with_the_motors_off(rod_removed):
+    """Decision 2 of safety/levels.yaml: Braking, then Ready once the robot stands. The rod
+    is taken away at rest, so the robot stands within a few ticks."""
     run = rod_removed
     log = changes(run.result)
-    assert log[9:] == [("Drive_joystick_Pendulum", "Ready", "Rod_removed", "input rod_present",
-                        pytest.approx(T_B + 3.0, abs=1e-9))]
+    assert log[9:11] == [("Drive_joystick_Pendulum", "Braking", "Rod_removed", "input rod_present",
+                          pytest.approx(T_B + 3.0, abs=1e-9)),
+                         ("Braking", "Ready", "Stopped", "input standstill", log[10][4])]
+    assert len(log) == 11 and log[10][4] - log[9][4] < 0.5
     t, present = run.signal(PRESENT)
-    gone = t >= 3.0
-    # duty 0 on every motor from that tick; the plant reports the voltage applied during
-    # the tick before (robot_plant), so 0 V from the next one on
+    ready = t >= log[10][4] - T_B - 1e-9
+    # duty 0 on every motor from Ready; the plant reports the voltage applied during the
+    # tick before (robot_plant), so 0 V from the next one on
     voltage = run.signal(VOLTAGE)[1]
-    assert np.abs(voltage[(t > 2.9) & ~gone]).max() > 0.1
-    assert np.all(voltage[t > 3.0] == 0.0)
+    assert np.abs(voltage[(t > 2.9) & (t < 3.0)]).max() > 0.1
+    assert np.all(voltage[t > t[ready][0]] == 0.0)
     # in Ready the watchdog still toggles: the power stays, the motors are off by duty 0
     assert np.all(run.signal(POWER)[1] == 1.0)
     assert run.blocks["control.drive_mode"].current == 0      # no balancing any more
+
+
+@pytest.fixture(scope="module")
+def rod_lost_driving():
+    """Balancing, the tip driven at 0.5 m/s in x from 0.2 s (ramped over 0.5 s), the rod
+    taken away 1.5 s into the balancing: the robot at speed when it loses the rod."""
+    path = {"vx": {"times": [0.2, 0.7], "values": [0.0, 0.5]}, "vy": {}, "w": {}}
+    return run_balancing(2.5, path, overrides={"rod": {"placed_at": T_B, "removed_at": T_B + 1.5}},
+                         record=[LEVEL, DUTY_A, DUTY_B, "plant.twist", "plant.pose",
+                                 "control.twist_g"])
+
+
+def test_rod_lost_at_speed_the_robot_brakes_below_5_mm_s_before_the_duties_go_to_0(
+        rod_lost_driving):
+    """Decision 2 (the original's lost-stick branch): Braking with the motors driven to a
+    standstill (|vx|, |vy| < 5 mm/s, |w| < 0.005 rad/s measured), then Ready, duty 0; the
+    stopping distance is printed (pytest -s)."""
+    result = rod_lost_driving.result
+    log = [c for c in changes(result) if c[4] > T_B]
+    assert [c[:4] for c in log] == [
+        ("Drive_joystick_Pendulum", "Braking", "Rod_removed", "input rod_present"),
+        ("Braking", "Ready", "Stopped", "input standstill")]
+    lost, stopped = log[0][4], log[1][4]
+    t, twist = result.signal("plant.twist")
+    speed = np.hypot(twist[:, 0], twist[:, 1])
+    at_loss = speed[np.searchsorted(t, lost - 1e-9)]
+    assert at_loss > 0.3                                       # it was driving
+    measured = result.signal("control.twist_g")[1][np.searchsorted(t, stopped - 1e-9)]
+    assert np.all(np.abs(measured) < 0.005)
+    braking = (t >= lost - 1e-9) & (t < stopped - 1e-9)
+    duties = np.hstack([result.signal(DUTY_A)[1], result.signal(DUTY_B)[1]])
+    assert np.abs(duties[braking]).max() > 0.05                 # driven while braking
+    assert np.all(duties[t >= stopped - 1e-9] == 0.0)           # off from Ready on
+    assert speed[np.searchsorted(t, stopped - 1e-9)] < 0.01     # the true speed, too
+    pose = result.signal("plant.pose")[1]
+    i, j = np.searchsorted(t, [lost - 1e-9, stopped - 1e-9])
+    # the joint controller brakes to its setpoint, which stopped with the command: the base
+    # overshoots it and comes back; the stopping distance is the farthest it got
+    away = np.hypot(pose[i:j + 1, 0] - pose[i, 0], pose[i:j + 1, 1] - pose[i, 1])
+    distance, net = float(away.max()), float(away[-1])
+    print(f"\nrod lost at {at_loss:.3f} m/s: a standstill after {stopped - lost:.3f} s, "
+          f"stopping distance {distance * 1e3:.1f} mm (at rest {net * 1e3:.1f} mm from the "
+          f"point of loss), then Ready (duty 0)")
+    assert 0.0 < distance < 0.1 and stopped - lost < 2.0
 
 
 # ---- what a person sees ------------------------------------------------------------------------
