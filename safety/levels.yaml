@@ -334,6 +334,8 @@ levels:
     events: {Stopped: Ready, Braking_failed: Emergency, Do_Emergency: Emergency,
              Do_Control_stop: ControlStopping, Fault: Emergency}
     timeout: {after: 2s, event: Braking_failed}     # not standing after 2 s: motors off
+    entry: [joint_controller.reset]   # setpoint := q: brake where the rod was lost (the
+                                      # setpoint may have run away from the robot)
 
   ControlStopping:
     number: 500
