@@ -14,20 +14,71 @@
 # Reading of Fig. 61 (its columns did not survive text extraction cleanly):
 # - watchdog toggles in every level but Off, LowEmergency, Emergency, ControlStopping;
 # - emergency LED on in LowEmergency and Emergency; power LED from Power_on upwards;
-# - duty cycles left to the control graph in Power_on, the homing levels and the two
-#   driving levels. Deviation: Ready has duty 0 (Fig. 61 shows L) because a rod removed
-#   while balancing must end in a level without balancing and with the motors off, and
-#   Ready is the level one returns to; Ready waits for approval with the motors off.
+# - duty cycles left to the control graph in Power_on, the homing levels, the two driving
+#   levels and Braking;
 # - e-stop OK is checked (must be true) from Power_on upwards: before homing its failure
 #   leads to LowEmergency, after homing to Emergency; emergency reset is checked in
 #   Emergency, approval in Ready.
 # Events a person may raise from the keyboard or the command socket are `operator: true`.
+#
+# The e-stop always wins (issue 10): every powered level `requires: {estop_ok: true}` (the
+# `powered:` rule below makes that a validation error to forget), so no event, whatever
+# raised it (input, timeout, script, socket, keyboard), enters one with the e-stop open,
+# and the e-stop check of the level is looked at before any event. An emergency level is
+# left towards a powered level only with the e-stop closed (Emergency_reset -> Ready); the
+# way down (Do_Control_stop -> ControlStopping -> Off: watchdog and motors off) stays open
+# with the e-stop pressed, as in the original.
+#
+# Where these levels differ from the robot's own EEROS safety system (omnimobot2,
+# OmniSafetyProperties.cpp) and Fig. 61, decided (issue 10, point 8):
+# 1. Balancing starts as soon as the rod is present (Drive_joystick: rod_present ->
+#    Rod_present). The original also needs its approval-pendulum button (approvalPendulum &&
+#    e-stop && stick connected). KEPT, although the original is clear: graphs/sim.yaml's
+#    reference run (tests/test_reference_run.py) starts balancing on the rod alone and has
+#    no pendulum button; following the original changes that run. For the lead: the
+#    original's rule is one line here, `Rod_present: {to: Drive_joystick_Pendulum, requires:
+#    {approval: true}}` (a transition's own guard; the panel's approval button, pressed in
+#    sim.yaml's script when the rod is put on).
+# 2. The rod lost while balancing: the original switches the command to zero and brakes
+#    until every wheel is below 5 mm/s, then stops the axes and goes to Ready. FOLLOWED:
+#    Rod_removed -> Braking (duties left to the joint controller, the rod control's command
+#    is zero without the rod, the setpoint reset to where the rod was lost), `standstill`
+#    (|vx|, |vy| < 5 mm/s, |w| < 0.005 rad/s, as the original's test of the wheel Jacobian's
+#    output) -> Stopped -> Ready with the motors off. Added: not standing after 2 s ->
+#    Braking_failed -> Emergency (the original would brake for ever). On the simulated robot
+#    at 0.49 m/s: a standstill after 0.105 s, 8.8 mm stopping distance
+#    (tests/test_sim_safety.py).
+# 3. LowEmergency: the original goes on to ControlStopping and Off by itself (its level
+#    action raises doControlStop). FOLLOWED: a 0 s timeout raises Do_Control_stop; the
+#    transition LowEmergency -> Initialized on Emergency_reset is gone (after a fault
+#    before homing the software starts again from Off: Do_Init).
+# 4. Transitions Fig. 61 lacks, KEPT: Do_Control_stop from Power_on, the homing levels, both
+#    driving levels and Braking (the original only from Ready and the emergencies): they
+#    lead only down, to a level with watchdog and motors off, so an operator can stop the
+#    control system from any powered level without the e-stop; Fault from Initializing and
+#    Initialized to LowEmergency: they toggle the watchdog, and every level that does must
+#    take the fault (the original has no fault event: an exception ended its program).
+# 5. Ready has duty 0 where Fig. 61 and the original say "leave" (the joint controller
+#    holding the robot). KEPT: Ready is the level every stop returns to and waits for the
+#    approval with the motors off; "leave" there changes the reference run's duty cycles
+#    between homing and the approval. For the lead: `duty_a: leave, duty_b: leave` in Ready.
+# 6. Also different, KEPT for the reference run: the original's Power_on holds the duties at
+#    0 and the power LED off (its homing control starts in Homing_Rad1); here the homing
+#    controller drives from Power_on (the homing switch and joint controller entry actions).
+# 7. Axis 5's offset is latched on the transition Homing_Rad3 -> Ready (as the original, in
+#    its homingRad3 action), not in Ready's entry: Ready is entered again after driving, an
+#    emergency and braking, and must not latch the steering where it happens to stand.
+#
+# Liveness (`fault:`): 3 overruns in a row, 10 deadlines missed in one gap (25 ms at 400 Hz,
+# beyond the watchdog relay's 20 ms: the power is cut anyway, the level follows), a domain
+# without a tick for 40 of its periods, a device gone (fLink file, joystick), a non-finite
+# signal or an exception in a block: Fault.
 safety: 1
 name: omnimobot
 description: OmniMoBot safety levels, after Fig. 61 of the thesis
 domain: control
 start: Off
-fault: {event: Fault, overruns: 3}
+fault: {event: Fault, overruns: 3, missed: 10, stall_periods: 40}
 powered:                 # a level in which one of these is not held at 0 drives the motors ...
   outputs: [duty_a, duty_b, power_led]
   requires: {estop_ok: true}   # ... so it is entered, and stays, only with the e-stop closed
@@ -82,7 +133,7 @@ events:
   Do_Control_stop:       {operator: true, description: stop the control system}
   Control_Stopping_done: {description: control system stopped}
   Do_Off:                {operator: true, description: switch off (no control running)}
-  Fault:                 {description: 3 overruns in a row or an exception in a block}
+  Fault:                 {description: "a fault: overruns, missed ticks, a stalled domain, a device gone, a non-finite signal, an exception in a block"}
 
 levels:
   Off:

@@ -5,6 +5,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from blockflow.safety.runtime import _unmet
+from property_runner import PROPERTIES, Runner
 from safety_rig import Rig, shortest_paths
 
 RIG = Rig()
@@ -55,17 +57,14 @@ def check_outputs(rig, previous):
 
 
 def check_inputs(rig):
-    """A level that stayed through a tick found all its checks passing in that tick."""
+    """A level that stayed through a tick found all its checks passing in that tick, or
+    the check's event was refused (its target's guard did not hold)."""
     s = rig.safety
-    for name, check in s.level.level.checks.items():
-        if check is not None:
-            ref = s.plan.inputs[name]
-            value = rig.graph.signal(f"{ref.block}.{ref.port}").value
-            value = value if ref.index is None else value[ref.index]
-            target = s.level.accepts[check.event]
-            refused = any((rig.graph.signal(f"{s.plan.inputs[i].block}.{s.plan.inputs[i].port}").value
-                           > 0.5) != v for i, v in target.level.requires.items())
-            assert (value > 0.5) == check.expect or refused, (s.level_name, name, value)
+    for signal, index, expect, event, origin in [*s.level.guard, *s.level.checks]:
+        value = signal.value if index is None else signal.value[index]
+        target = s.level.accepts[event]
+        refused = bool(_unmet(target.requires))
+        assert (value > 0.5) == expect or refused, (s.level_name, origin, value)
 
 
 def tick(rig, previous):
@@ -117,3 +116,28 @@ def test_every_output_is_what_the_level_prescribes(operations):
         log = rig.safety.log
         for a, b in zip(log, list(log)[1:]):
             assert a.target == b.source and a.t <= b.t
+
+
+def test_the_safety_properties_hold_over_2000_random_sequences():
+    """bench/safety_property.py's properties (no duty in a level that forbids it; e-stop
+    open: a level without it and duty 0 in that tick, the watchdog stopped after; one change
+    per tick; guards hold) over 2,000 seeded sequences from every event source."""
+    runner = Runner(RIG, seed=7)
+    runner.run(2000, steps=8)
+    assert runner.sequences == 2000 and runner.ticks > 20_000
+    assert {p: runner.violations[p] for p in PROPERTIES} == dict.fromkeys(PROPERTIES, 0), \
+        runner.report()
+    assert len(runner.levels_seen) == len(LEVELS.levels), runner.report()
+
+
+def test_the_property_runner_finds_a_level_entered_without_its_guard():
+    """The runner can fail: with the guard check switched off (every target's `requires`
+    emptied) the e-stop and guard properties are violated (point 1 and 2 of issue 10)."""
+    rig = Rig()
+    for level in rig.safety._compiled.values():
+        level.requires = []
+        level.checks = level.guard + level.checks
+        level.guard = []
+    runner = Runner(rig, seed=7)
+    runner.run(300, steps=8)
+    assert runner.violations["estop"] > 0 and runner.violations["guard"] > 0
