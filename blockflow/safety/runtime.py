@@ -6,23 +6,30 @@ its levels bound to Signals and block methods from the build-time plan (`plan`).
 
 Every tick of its domain `step(t)`:
 1. collects the events raised since the last tick, in this order of priority:
-   a. the fault event (N overruns in a row, or an exception in a block: see `bind`),
-   b. failed input checks of the current level, in the order the inputs are declared,
-   c. the current level's timeout,
-   d. external events (`raise_event`, the operator channel) in the order they arrived;
-2. applies the first one the current level accepts: at most one level change per tick
-   (plus, if an entry action fails, the fault event at once). Events the level does not
-   accept change nothing and are logged (`ignored`); accepted external events that lose
-   to a higher-priority one are logged too and dropped;
-3. runs the new level's entry actions, in order, in the middle of the tick: blocks ordered
-   after the safety system see their effect in the same tick;
+   a. a failed check of an input the current level requires (its guard, e.g. the e-stop),
+   b. the fault events (`report(cause, reason)`: an exception in a block, N overruns in a
+      row, missed ticks, a stalled domain, a device gone, a non-finite signal),
+   c. failed input checks of the current level, in the order the inputs are declared,
+   d. the current level's timeout,
+   e. external events (`raise_event`, the operator channel) in the order they arrived;
+2. applies the first one the current level accepts and whose target level's guard (and
+   the transition's own `requires`) holds now: at most one level change per tick, whatever
+   else happens in it. Events the level does not accept, or whose target's guard does not
+   hold, change nothing and are logged (`ignored`, a ring); accepted external events that
+   lose to a higher-priority one are logged too and dropped;
+3. runs the transition's and the new level's entry actions, in order, in the middle of the
+   tick: blocks ordered after the safety system see their effect in the same tick;
 4. writes every gate as the level prescribes: a fixed value (stamped t), `leave` (a copy of
    the graph's own source, with its timestamp) or `toggle` (0/1, flipped every tick while
-   the system is healthy: not after an overrun of its domain's previous tick, never again
-   after a fault).
+   the system is healthy: not after an overrun or missed ticks of its domain's previous
+   tick, never again after a fault); if a fault came up during this step (an entry action
+   failed) every gate but the toggled ones is written 0 instead, the fault event next tick.
 
 So an e-stop failing in a checked level changes the level and zeroes the duty cycles in the
-same tick, before any consumer of the gates runs.
+same tick, before any consumer of the gates runs, and no event of any source enters a level
+whose guard does not hold. A fault from a block ordered before the safety system in its
+domain takes effect in the same tick; from any other block, at the next tick's start.
+Memory stays bounded in every fault path: counters and rings, no growing lists.
 """
 
 from __future__ import annotations
