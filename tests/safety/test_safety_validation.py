@@ -354,3 +354,44 @@ def test_entry_actions_name_blocks_through_aliases(tmp_path):
         load_levels(str(folder / "sim.yaml"))
     assert "sim.yaml:3:10: unknown block name 'switch' (did you mean 'switcher'?)" in \
         str(info.value).replace(str(folder) + "/", "")
+
+
+@pytest.mark.parametrize("replace,expected", [
+    (("fault: {event: Fault}\n", "fault: {event: Fault}\n"
+                                 "powered: {outputs: [duty], requires: {ok: true}}\n"),
+     "levels.yaml:15:5: level 'A' is powered (duty not held at 0) but can be entered without "
+     "its guard: add 'requires: {ok: true}'"),
+    (("    number: 1\n", "    number: 1\n    requires: {ok: false}\n"),
+     "levels.yaml:15:20: level 'A' requires ok: false but does not check it"),
+    (("fault: {event: Fault}", "fault: {event: Fault, events: {stal: Go}}"),
+     "levels.yaml:3:32: fault: events: unknown cause 'stal' (did you mean 'stall'?)"),
+    (("fault: {event: Fault}", "fault: {event: Fault, events: {stall: Gone}}"),
+     "levels.yaml:3:39: fault: events: stall: unknown event 'Gone'"),
+    (("    events: {Go: A}", "    events: {Go: {to: A, requires: {okk: true}}}"),
+     "levels.yaml:22:37: level 'B': event 'Go': requires: unknown input 'okk' (did you mean 'ok'?)"),
+    (("  ok: {source: src.ok}", "  ok: {source: src.ok, below: [0, 1]}"),
+     "levels.yaml:5:31: input 'ok': below: give positive limits"),
+])
+def test_guard_and_fault_errors(tmp_path, replace, expected):
+    assert expected in errors_of_levels(tmp_path, replace)
+
+
+def test_a_powered_level_with_its_guard_is_valid_and_its_guard_refuses_entry(tmp_path):
+    folder = write(tmp_path, replace=[
+        ("fault: {event: Fault}\n", "fault: {event: Fault}\n"
+                                    "powered: {outputs: [duty], requires: {ok: true}}\n"),
+        ("    number: 1\n", "    number: 1\n    requires: {ok: true}\n")])
+    graph = build_file(str(folder / "graph.yaml"))
+    safety, calls = graph.safety, graph.domains["control"].calls
+    graph.blocks["src"].set("ok", 0.0)
+    for k in range(3):                      # A's guard fails: Fault to B; Go refused there
+        for call in calls:
+            call(k * 1_000_000)
+        safety.raise_event("Go")
+    assert safety.level_name == "B"
+    assert [c.event for c in safety.log] == ["Fault"] and safety.log[0].origin == "input ok"
+    assert safety.ignored[-1].reason == "A requires ok: true"
+    graph.blocks["src"].set("ok", 1.0)
+    for call in calls:
+        call(3_000_000)
+    assert safety.level_name == "A"
