@@ -176,3 +176,35 @@ def test_7_the_operator_script_runs_on_the_runs_time_on_the_wall_clock(tmp_path)
     assert 0.1 <= first.t <= 0.3
     (t, command, _), = graph.blocks["buttons"].replies
     assert command == "Do_Init" and 0.1 <= t <= 0.3
+
+
+@pytest.mark.wall
+def test_5_an_unplugged_joystick_is_a_device_fault(tmp_path):
+    """The controller's device node goes away while driving: Device_lost at the next tick
+    (before: zero velocity, but the safety system never heard of it)."""
+    from io_helpers import init_state, open_pty_at, wait_for
+    link = tmp_path / "js0"
+    master, slave = open_pty_at(link)
+    graph = build_file(str(GRAPHS / "joystick.yaml"), {"device": str(link)})
+    calls, block = graph.domains["control"].calls, graph.blocks["joystick"]
+    block.start()
+    try:
+        os.write(master, init_state(axes=[0, -32767, 0, 0], buttons=[1]))
+        wait_for(lambda: block._device.events == 5)
+        for k in range(3):
+            for call in calls:
+                call(k * 1_000_000)
+        assert graph.safety.level_name == "Running" and block.connected.value == 1.0
+        os.unlink(link)
+        os.close(master)
+        os.close(slave)
+        wait_for(lambda: block._device.disconnects == 1)
+        for k in range(3, 6):
+            for call in calls:
+                call(k * 1_000_000)
+    finally:
+        block.close()
+    safety = graph.safety
+    assert [c.event for c in safety.log] == ["Device_lost"]
+    assert "joystick" in safety.log[0].origin and "unplugged" in safety.log[0].origin
+    assert safety.fault_counts["device"] == 1
