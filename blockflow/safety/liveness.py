@@ -35,7 +35,10 @@ class StallMonitor:
     def _run(self) -> None:
         executor = self.executor
         reported: dict[str, int | None] = {}
+        stopping = getattr(executor, "_stop", None)
         while not self._stop.wait(self.interval):
+            if stopping is not None and stopping.is_set():
+                return                           # the run is ending: the domains stop
             origin = getattr(executor, "origin_ns", 0)
             now = time.monotonic_ns()
             for domain in executor.domains:
