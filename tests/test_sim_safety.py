@@ -257,3 +257,25 @@ def test_the_summary_of_the_estop_run_ends_in_emergency(estop):
     assert "Drive_joystick_Pendulum (440) -> Emergency (400)  on Do_Emergency (input estop_ok)" \
         in text
     assert "relay:\n  power: off" in text
+
+
+def test_estop_while_homing_goes_down_to_off_by_itself():
+    """Decision 3 of safety/levels.yaml (the original's LowEmergency): the e-stop opened
+    while homing: LowEmergency in that tick, ControlStopping the next, Off 100 ms later;
+    the motors off from the e-stop on, the watchdog stopped."""
+    script = [*SCRIPT[:2], {"at": 0.6, "set": {"estop_ok": False}}]
+    result = simulate(GRAPH, duration=0.9, overrides={"operator": script},
+                      record=[LEVEL, DUTY_A, DUTY_B, WATCHDOG])
+    assert result.error is None, result.error
+    log = changes(result)
+    assert [c[:3] for c in log[4:]] == [("Homing_Rad1", "LowEmergency", "Do_LowEmergency"),
+                                        ("LowEmergency", "ControlStopping", "Do_Control_stop"),
+                                        ("ControlStopping", "Off", "Control_Stopping_done")]
+    assert log[4][4] == pytest.approx(0.6, abs=1e-9)
+    assert log[5][4] == pytest.approx(0.601, abs=1e-9) and log[6][4] == pytest.approx(0.701, abs=1e-9)
+    t = result.signal(LEVEL)[0]
+    after = t >= 0.6 - 1e-9
+    duties = np.hstack([result.signal(DUTY_A)[1], result.signal(DUTY_B)[1]])
+    assert np.abs(duties[(t > 0.45) & ~after]).max() > 0.0 and np.all(duties[after] == 0.0)
+    watchdog = result.signal(WATCHDOG)[1]
+    assert np.all(watchdog[after] == 0.0)
