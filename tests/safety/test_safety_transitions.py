@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from safety_rig import LEVELS, Rig, shortest_paths, transitions
+from pathlib import Path
+
+from safety_rig import LEVELS, STUB, Rig, shortest_paths, transitions
 from blockflow.safety import load_levels
 
 OMNIMOBOT = load_levels(str(LEVELS))
@@ -279,4 +281,33 @@ def test_balancing_starts_where_the_robot_stands(rig):
     rig.satisfy()
     rig.tick()
     assert blocks["tip_setpoint"].y.value == pytest.approx([0.0, 0.0])
+    assert rig.safety.level_name == "Drive_joystick_Pendulum"
+
+
+def test_decision_1_the_originals_pendulum_approval_is_one_line(tmp_path):
+    """safety/levels.yaml, decision 1: with `Rod_present: {to: Drive_joystick_Pendulum,
+    requires: {approval: true}}` (the original's approval-pendulum button) the rod alone
+    does not start the balancing; the rod and the button do."""
+    root = LEVELS.parent
+    text = LEVELS.read_text()
+    old = "events: {Rod_present: Drive_joystick_Pendulum,"
+    assert old in text
+    (tmp_path / "levels.yaml").write_text(text.replace(old, "events: {Rod_present: {to: "
+                                          "Drive_joystick_Pendulum, requires: {approval: true}},"))
+    (tmp_path / "sim.yaml").write_text((root / "sim.yaml").read_text())
+    flat = (Path(__file__).parent / "levels" / "flat.yaml").read_text()
+    (tmp_path / "flat.yaml").write_text(flat.replace("../../../safety/sim.yaml", "sim.yaml"))
+    stub = STUB.read_text().replace("safety: ../levels/flat.yaml",
+                                    f"safety: {tmp_path / 'flat.yaml'}")
+    (tmp_path / "stub.yaml").write_text(stub)
+    rig = Rig(tmp_path / "stub.yaml")
+    rig.walk("Drive_joystick")
+    rig.set_input("approval", False)
+    rig.set_input("rod_present", True)
+    rig.tick(5)
+    assert rig.safety.level_name == "Drive_joystick"
+    assert rig.safety.ignored[-1].reason == ("Drive_joystick -> Drive_joystick_Pendulum on "
+                                             "Rod_present requires approval: true")
+    rig.set_input("approval", True)
+    rig.tick()
     assert rig.safety.level_name == "Drive_joystick_Pendulum"
