@@ -1,9 +1,9 @@
 """Every transition of safety/levels.yaml, ignored events, the e-stop, the entry actions."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
-
-from pathlib import Path
 
 from safety_rig import LEVELS, STUB, Rig, shortest_paths, transitions
 from blockflow.safety import load_levels
