@@ -21,8 +21,7 @@ Every tick of its domain `step(t)`:
    tick: blocks ordered after the safety system see their effect in the same tick;
 4. writes every gate as the level prescribes: a fixed value (stamped t), `leave` (a copy of
    the graph's own source, with its timestamp) or `toggle` (0/1, flipped every tick while
-   the system is healthy: not after an overrun or missed ticks of its domain's previous
-   tick, never again after a fault); if a fault came up during this step (an entry action
+   the system is healthy: not after an overrun of its domain's previous tick, never again after a fault); if a fault came up during this step (an entry action
    failed) every gate but the toggled ones is written 0 instead, the fault event next tick.
 
 So an e-stop failing in a checked level changes the level and zeroes the duty cycles in the
@@ -329,8 +328,6 @@ class SafetySystem(Block):
 
     def _on_missed(self, domain, t: int, missed: int) -> None:
         """`missed` deadlines of `domain` passed without a tick (the tick at t ended late)."""
-        if domain.name == self.domain:
-            self._prev_overran = True
         limit = self.fault_spec.missed
         if limit is not None and missed >= limit:
             self.report("missed", f"{missed} ticks missed in domain '{domain.name}' at "
