@@ -145,6 +145,11 @@ class Executor:
         self.on_overrun: list[Callable[[Domain, int, int], None]] = []
         self.on_error: list[Callable[[Domain, str | None, BaseException], bool]] = []
         self.on_tick: list[Callable[[Domain, int], None]] = []
+        self.on_missed: list[Callable[[Domain, int, int], None]] = []
+        """`(domain, t_ns, missed)`: deadlines that passed without a tick (wall clock)."""
+        self.on_start: list[Callable[[str, int], None]] = []
+        """`(clock, origin_ns)` before the first tick: the run's start on its clock."""
+        self.origin_ns = 0
         self._stop = threading.Event()
         self.error: BaseException | None = None
         self.failed_block: str | None = None
@@ -191,7 +196,7 @@ class Executor:
         if clock not in ("sim", "wall"):
             raise ValueError(f"unknown clock {clock!r} (sim or wall)")
         self.recording.open(clock)
-        self._origin = 0
+        self._origin = self.origin_ns = 0
         try:
             if self._start_blocks():
                 with _collector_out_of_the_ticks():
@@ -199,7 +204,7 @@ class Executor:
                         self.recording.begin(0)
                         self._run_sim(int(round(duration * 1e9)))
                     else:
-                        self._origin = time.monotonic_ns() + 2_000_000
+                        self._origin = self.origin_ns = time.monotonic_ns() + 2_000_000
                         self.recording.begin(self._origin)
                         self._run_wall(duration)
         finally:
@@ -293,6 +298,8 @@ class Executor:
         listeners = self.on_tick
         stop = self._stop
         runs = [straight_line(domain.calls) for domain in self.domains]
+        for listener in self.on_start:
+            listener("sim", 0)
         while entries:
             t, i = heapq.heappop(entries)
             if t > duration_ns or stop.is_set():
@@ -320,6 +327,8 @@ class Executor:
     def _run_wall(self, duration: float) -> None:
         threads = [threading.Thread(target=self._domain_thread, args=(d,), name=d.name, daemon=True)
                    for d in self.domains]
+        for listener in self.on_start:
+            listener("wall", self._origin)
         try:
             for thread in threads:
                 thread.start()
@@ -361,6 +370,8 @@ class Executor:
                 missed = (end - deadline) // period + 1
                 stats.missed += missed
                 deadline += missed * period
+                for listener in self.on_missed:
+                    listener(domain, start, missed)
 
     @staticmethod
     def _realtime_setup(domain: Domain) -> None:

@@ -44,7 +44,9 @@ class Rig:
     def set_input(self, name: str, value: bool) -> None:
         ref = self.safety.plan.inputs[name]
         block = self.blocks[ref.block]
-        if isinstance(block, OperatorPanel):
+        if name in self.levels.below:        # |twist| below its limits: the robot stands
+            self.blocks["motion"].set("twist", [0.0, 0.0, 0.0] if value else [0.1, 0.1, 0.1])
+        elif isinstance(block, OperatorPanel):
             block.set(ref.port, value)
         elif ref.index is None:
             block.set(ref.port, float(value))
@@ -59,14 +61,18 @@ class Rig:
 
     def trigger(self, event: str) -> str:
         """Raise `event` the way the current level would get it: a failing input check, its
-        timeout (time jumps to it), the fault, or from outside."""
+        timeout (time jumps to it), the fault, or from outside; with the inputs the target
+        level requires (its guard) set to hold."""
         level = self.safety.level.level
+        target = self.levels.levels.get(level.events.get(event))
         for name, check in level.checks.items():
             if check is not None and check.event == event:
                 self.satisfy(skip=name)
+                self._guard(target, skip=name)
                 self.set_input(name, not check.expect)
                 return f"input {name}"
         self.satisfy()
+        self._guard(target)
         if level.timeout is not None and level.timeout[1] == event:
             self.t = max(self.t, self.safety._entered_ns + to_ns(level.timeout[0]))
             return "timeout"
@@ -75,6 +81,11 @@ class Rig:
             return "fault"
         self.safety.raise_event(event)
         return "script"
+
+    def _guard(self, target, skip=None) -> None:
+        for name, value in (target.requires if target is not None else {}).items():
+            if name != skip:
+                self.set_input(name, value)
 
     def go(self, event: str) -> str:
         """Raise `event`, run one tick, then satisfy the new level's checks."""

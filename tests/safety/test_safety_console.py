@@ -31,13 +31,13 @@ def test_table_has_a_row_per_level_with_every_input_and_output():
     assert header.split()[3 + n:3 + n + len(OMNIMOBOT.outputs)] == list(OMNIMOBOT.outputs)
     # Ready: e-stop checked true, approval checked false; watchdog toggles, motors off
     row = cells(table, "Ready")
-    assert row[:10] == ["410", "Ready", "C=1", "-", "C=0", "-", "-", "-", "-", "-"]
-    assert row[10:16] == ["|", "~", "0", "0", "0", "1"]
-    assert " ".join(row[17:]) == "Approval (approval, operator) -> Drive_joystick"
+    assert row[:11] == ["410", "Ready", "G=1", "-", "C=0", "-", "-", "-", "-", "-", "-"]
+    assert row[11:17] == ["|", "~", "0", "0", "0", "1"]
+    assert " ".join(row[18:]) == "Approval (approval, operator) -> Drive_joystick"
     # Homing_Rad2: its sensor checked; the duty left to the graph
     row = cells(table, "Homing_Rad2")
-    assert row[2:10] == ["C=1", "-", "-", "-", "C=0", "-", "-", "-"]
-    assert row[11:14] == ["~", "L", "L"]
+    assert row[2:11] == ["G=1", "-", "-", "-", "C=0", "-", "-", "-", "-"]
+    assert row[12:15] == ["~", "L", "L"]
     assert "Homing_failed (after 40 s) -> LowEmergency" in table
     for name, level in OMNIMOBOT.levels.items():
         assert cells(table, name)[0] == str(level.number)
@@ -126,7 +126,7 @@ def test_summary_lists_the_level_changes():
     assert summary["level"] == "Emergency (100)"
     assert "Running (300) -> Emergency (100)  on Fault (fault: exception in block 'trouble'" \
         in summary["level changes"]
-    assert summary["faults"].startswith("1, first: exception in block 'trouble'")
+    assert summary["faults"].startswith("1 (error 1), first: error: exception in block 'trouble'")
     np.testing.assert_array_equal(graph.safety.gates["duty_a"].value, 0.0)
 
 
@@ -135,6 +135,7 @@ def test_blockflow_run_shows_the_level_changes(capsys):
     out = capsys.readouterr().out
     assert code == 0
     assert "safety: level Running (300)" in out
-    assert re.search(r"safety:\s+0\.0450 s  Running \(300\) -> Emergency \(100\)  on Fault", out)
+    # trouble steps after the safety system: its fault takes effect at the next tick
+    assert re.search(r"safety:\s+0\.0500 s  Running \(300\) -> Emergency \(100\)  on Fault", out)
     assert "safety:\n  level: Emergency (100)\n  level changes: \n" in out
     assert out.count("Running (300) -> Emergency (100)") == 2      # as it happened, summary
