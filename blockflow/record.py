@@ -710,12 +710,12 @@ class McapWriter:
         pending = self._pending_json
         self._pending_json = []
         safety = self.recording.graph.safety
-        if safety is not None:
+        if safety is not None:               # its rings keep the latest; its counters all
             seen = self._safety_seen
             if seen[0] is not safety.log:
                 seen[:] = [safety.log, 0, 0]
-            for change in safety.log[seen[1]:]:
-                t = self._since(change.t)
+            for change in _newest(safety.log, safety.changes - seen[1]):
+                t = change.t                 # already since the run's start
                 name = change.target.rsplit(" (", 1)[0]
                 pending.append(("blockflow/levels", t, {"t": t, "level": name, "label": change.target,
                                                         "from": change.source, "event": change.event,
@@ -723,12 +723,12 @@ class McapWriter:
                 pending.append(("blockflow/events", t, {"t": t, "event": change.event,
                                                         "origin": change.origin,
                                                         "outcome": f"{change.source} -> {change.target}"}))
-                seen[1] += 1
-            for item in safety.ignored[seen[2]:]:
-                t = self._since(item.t)
+            seen[1] = safety.changes
+            for item in _newest(safety.ignored, safety.ignored_count - seen[2]):
+                t = item.t
                 pending.append(("blockflow/events", t, {"t": t, "event": item.event, "origin": item.origin,
                                                         "outcome": f"ignored in {item.level}: {item.reason}"}))
-                seen[2] += 1
+            seen[2] = safety.ignored_count
         for group in self.recording.groups.values():
             while group.gaps:
                 first, last, rows = group.gaps.popleft()
@@ -750,10 +750,6 @@ class McapWriter:
             counts[cid] = counts.get(cid, 0) + 1
             times.append(log)
         self._chunk(builder.end(), min(times), max(times), counts)
-
-    def _since(self, t_s: float) -> float:
-        """A safety log time (the clock's, in s) as seconds since the run's start."""
-        return round(t_s * 1e9 - self.origin) * 1e-9
 
     def close(self, end: dict) -> None:
         self._stop.set()
@@ -1019,3 +1015,11 @@ def export(path: str, to: str, out: str | None = None) -> list[str]:
             pq.write_table(table.cast(schema), target)
         written.append(target)
     return written
+
+
+def _newest(ring, count: int) -> list:
+    """The `count` newest items of a ring (a deque with maxlen): those it still holds."""
+    if count <= 0:
+        return []
+    items = list(ring)
+    return items[-count:] if count < len(items) else items

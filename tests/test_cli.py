@@ -202,6 +202,9 @@ def test_blocks_lists_full_first_sentences_grouped_by_field(capsys):
     types = registry.all_types()
     assert set(listed) == set(types) | {"subsystem"}
     for name, cls in types.items():
+        if not cls.__doc__:              # a block another test registered without one
+            assert not cls.__module__.startswith("blockflow.") and listed[name] == "", name
+            continue
         paragraph = " ".join(cls.__doc__.strip().split("\n\n")[0].split())
         assert listed[name] == first_sentence(cls.__doc__), name
         # a whole sentence: it ends the paragraph, or ends in '.', '!' or '?' there
