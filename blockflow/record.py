@@ -22,7 +22,8 @@ Writing (`Recording`, driven by the executor):
   domain, shape and decimation. A message's log_time is the tick (unix ns: the start time +
   the time since the run's start), its publish_time the same, or with `record: {stamps:
   true}` the signal's timestamp (the time its data was taken). JSON channels `blockflow/levels` (safety level changes, the start level
-  first) and `blockflow/events` (every safety event: accepted or ignored), and metadata
+  first), `blockflow/events` (every safety event: accepted or ignored) and `blockflow/tuning`
+  (every param retuned while it ran), and metadata
   records `blockflow` (version, start time, clock, command), `params` (after --set),
   `domains` (periods in s), `files` (the graph files' and levels files' text),
   `blockflow/end` (written when the run ends: ticks, drops, why it stopped). Foxglove and
@@ -35,7 +36,7 @@ Reading (`read(PATH)`, `export`), the contract the plots build on:
   components (`plant.pose.x`, `.y`, `.phi`), else `block.port.0`, `.1`, ... (row-major);
 - `units: dict[column, str]`; `levels: list[(t_s, level_name)]` (the start level at 0);
   `events`: DataFrame t, event, origin, outcome; `gaps`: DataFrame group, t_start, t_end,
-  dropped; `meta: dict` (version, start_time, clock, params, periods, files, signals, end);
+  dropped; `tuning`: DataFrame t, block, param, old, new; `meta: dict` (version, start_time, clock, params, periods, files, signals, end);
   `truncated`: the file ended without its summary (a crash): read up to its last whole chunk.
 """
 
@@ -484,6 +485,7 @@ class McapWriter:
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._safety_seen = [None, 0, 0]          # log list, changes, ignored written
+        self._tuned = 0                           # the tuner's changes written
         self.layouts: dict[Group, tuple] = {}
         self._pending_json: list = []
 
@@ -528,7 +530,8 @@ class McapWriter:
         self.json_ids = {}
         for topic, title in (("blockflow/levels", "a safety level change"),
                              ("blockflow/events", "a safety event, accepted or ignored"),
-                             ("blockflow/gaps", "ticks not recorded: the writer fell behind")):
+                             ("blockflow/gaps", "ticks not recorded: the writer fell behind"),
+                             ("blockflow/tuning", "a param retuned while it ran (blockflow tune)")):
             channel_id += 1
             schema = records.Schema(id=channel_id, name=topic, encoding="jsonschema",
                                     data=json.dumps({"title": title, "type": "object"}).encode())
@@ -729,6 +732,13 @@ class McapWriter:
                 pending.append(("blockflow/events", t, {"t": t, "event": item.event, "origin": item.origin,
                                                         "outcome": f"ignored in {item.level}: {item.reason}"}))
             seen[2] = safety.ignored_count
+        tuner = getattr(self.recording.graph, "_tuner", None)
+        if tuner is not None:
+            for t_ns, block, param, old, value in tuner.log[self._tuned:]:
+                t = (t_ns - self.origin) * 1e-9
+                pending.append(("blockflow/tuning", t, {"t": t, "block": block, "param": param,
+                                                        "old": _jsonable(old), "new": _jsonable(value)}))
+            self._tuned = len(tuner.log)
         for group in self.recording.groups.values():
             while group.gaps:
                 first, last, rows = group.gaps.popleft()
@@ -842,6 +852,8 @@ class Recorded:
     levels: list[tuple[float, str]] = field(default_factory=list)
     events: object = None
     gaps: object = None
+    tuning: object = None
+    """The params retuned while it ran: a DataFrame t, block, param, old, new."""
     meta: dict = field(default_factory=dict)
     truncated: bool = False
 
@@ -928,6 +940,8 @@ def read(path: str) -> Recorded:
                                  columns=["t", "event", "origin", "outcome"])
     result.gaps = pd.DataFrame(json_rows.get("blockflow/gaps", []),
                                columns=["group", "t_start", "t_end", "dropped"])
+    result.tuning = pd.DataFrame(json_rows.get("blockflow/tuning", []),
+                                 columns=["t", "block", "param", "old", "new"])
     meta = dict(metadata.get("blockflow", {}))
     meta["params"] = json.loads(metadata.get("params", {}).get("json", "{}"))
     meta["periods"] = {k: float(v) for k, v in metadata.get("domains", {}).items()}
@@ -1023,3 +1037,8 @@ def _newest(ring, count: int) -> list:
         return []
     items = list(ring)
     return items[-count:] if count < len(items) else items
+
+
+def _jsonable(value):
+    """A param value for a JSON channel (numpy numbers and arrays as plain ones)."""
+    return value.tolist() if hasattr(value, "tolist") else value

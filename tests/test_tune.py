@@ -159,3 +159,16 @@ def test_blocks_says_what_is_tunable(capsys):
         "tunable while running (blockflow tune): kp, kd, f0, D")
     assert main(["blocks", "integrator"]) == 0
     assert "tunable while running" not in capsys.readouterr().out
+
+
+def test_the_recording_lists_the_changes(tmp_path):
+    from blockflow.record import read
+    executor = Executor(build_file(LIGHT))
+    executor.record("pd.y")
+    executor.record_to(str(tmp_path / "rec.mcap"))
+    executor.tune({"pd.kp": 5.0, "limit.upper": "0.5"}, at=0.5)
+    executor.run(1.0)
+    tuning = read(str(tmp_path / "rec.mcap")).tuning
+    assert tuning.to_dict("records") == [
+        {"t": 0.5, "block": "pd", "param": "kp", "old": 2.0, "new": 5.0},
+        {"t": 0.5, "block": "limit", "param": "upper", "old": 1.0, "new": 0.5}]
