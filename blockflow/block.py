@@ -180,6 +180,12 @@ class Block:
                 [p.resolve(params) for p in ports if isinstance(p, Output)])
 
     @classmethod
+    def needs(cls, params) -> list:
+        """What the block needs from the graph for these params (`blockflow.needs`: a safety
+        system, a domain, a file); `blockflow validate` checks them. None by default."""
+        return []
+
+    @classmethod
     def actions(cls) -> dict[str, Callable]:
         return {name: getattr(cls, name) for name in dir(cls)
                 if getattr(getattr(cls, name, None), "__blockflow_action__", False)}

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import registry, stamps
+from . import needs, registry, stamps
 from .digraph import Digraph, find_cycle, strongly_connected, topological_order
 from .block import Block, PortSpec, instantiate
 from .errors import ConfigError, Problems, did_you_mean
@@ -88,6 +88,7 @@ def build(loaded: LoadedGraph, *, safety: bool = True, stamps_per_block: bool = 
     domains = _domains(loaded, problems)
     nodes = _nodes(loaded, domains, problems)
     connections = _connect(nodes, problems)
+    needs.check(nodes, loaded, domains, problems)
     problems.raise_if_any()
     deps = _dependencies(nodes, connections)
     looped = _check_loops(nodes, connections, deps, problems)

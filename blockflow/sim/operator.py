@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field, model_validator
 
+from .. import needs
 from ..block import Block, BlockParams, Input, Output, action
 from ..registry import register
 from ..units import Seconds, to_ns
@@ -117,6 +118,13 @@ class OperatorPanel(Block):
     estop_ok = Output((), doc="1: the safety circuit is released (e-stop OK)")
     approval = Output((), doc="1: the approval button is pressed")
     emergency_reset = Output((), doc="1: the emergency reset button is pressed")
+
+    @classmethod
+    def needs(cls, params):
+        """A script that types operator commands needs the safety system they go to."""
+        if any(step.command is not None for step in params.script):
+            return [needs.Safety("its script types operator commands")]
+        return []
 
     def setup(self):
         self._signals = [getattr(self, name) for name in self.BUTTONS]
