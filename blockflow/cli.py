@@ -60,6 +60,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from .finite import NonFiniteSignal
     from .graph import build_file
     from .run import Executor
 
@@ -105,7 +106,13 @@ def cmd_run(args) -> int:
         where = f"block '{result.failed_block}'" if result.failed_block else "a block"
         ticks = sum(s["ticks"] for s in result.stats.values())
         verb = "raised" if ticks else "could not start:"
+        if isinstance(result.error, NonFiniteSignal):
+            where, verb = "the run stopped:", "no safety system handles"
         print(f"error: {where} {verb} {type(result.error).__name__}: {result.error}", file=sys.stderr)
+        return EXIT_FAILED
+    if result.nonfinite:
+        print(f"error: {len(result.nonfinite)} output(s) became NaN or infinite, the first: "
+              f"{result.nonfinite[0]}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
 
@@ -133,6 +140,7 @@ def format_summary(result) -> str:
             f"{s['jitter_p50_us']:>9.1f}/{s['jitter_p99_us']:.1f}/{s['jitter_max_us']:.1f} us"
             f"{s['run_p50_us']:>9.1f}/{s['run_p99_us']:.1f}/{s['run_max_us']:.1f} us"
             f"{s['overruns']:>10}")
+    lines.extend(f"warning: {found}" for found in result.nonfinite)
     for name, block in result.blocks.items():
         figures = block.summary()
         if figures:

@@ -23,10 +23,11 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import finite
 from .block import Block
 from .graph import Domain, Graph, build_file
 from .signal import Signal
@@ -154,6 +155,8 @@ class Result:
     error: BaseException | None = None
     failed_block: str | None = None
     wall_time: float = 0.0
+    nonfinite: list = field(default_factory=list)
+    """The outputs that became NaN or infinite (`blockflow.finite.Found`), in order."""
 
     @property
     def blocks(self) -> dict[str, Block]:
@@ -219,6 +222,7 @@ class Executor:
         started = time.perf_counter()
         if clock not in ("sim", "wall"):
             raise ValueError(f"unknown clock {clock!r} (sim or wall)")
+        nonfinite = finite.install(self)        # one check per domain tick
         try:
             if self._start_blocks():
                 with _collector_out_of_the_ticks():
@@ -234,7 +238,7 @@ class Executor:
                 except Exception as error:  # closing must not lose the result
                     print(f"warning: closing block '{block.name}' failed: {error}", file=sys.stderr)
         return Result(self.graph, duration, {n: s.summary() for n, s in self.stats.items()},
-                      self.recorders, self.error, self.failed_block, wall)
+                      self.recorders, self.error, self.failed_block, wall, nonfinite)
 
     def _start_blocks(self) -> bool:
         """Open devices and threads; a block that cannot start ends the run before a tick."""
@@ -422,8 +426,8 @@ def _failing_call(run, error: BaseException) -> int | None:
 
 
 def _failing_block(error: BaseException) -> str | None:
-    """The innermost Block whose method raised `error`."""
-    tb, name = error.__traceback__, None
+    """The innermost Block whose method raised `error` (or the block it names itself)."""
+    tb, name = error.__traceback__, getattr(error, "block", None)
     while tb is not None:
         candidate = tb.tb_frame.f_locals.get("self")
         if isinstance(candidate, Block):

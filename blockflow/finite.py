@@ -1,0 +1,123 @@
+"""Non-finite signals: a NaN or an infinity in a block's output is found in the tick it
+appears (an unstable loop does not run on to `inf` and end as if all were well).
+
+Resolved when the run starts: per domain, the float outputs of its blocks, scalars and
+arrays. Per tick one check (`DomainCheck`, the last call of the domain's call list): the sum
+of the scalars and the sum of the arrays, concatenated into a buffer allocated once, are
+finite (a NaN or an infinity anywhere makes a sum non-finite). Only when a sum is not are
+the outputs looked at one by one: each non-finite output is reported once (`Found`: block,
+port, time, value), it leaves the check, and
+
+- with a safety system: the system faults (its emergency level) and the run goes on;
+- without one: the tick raises `NonFiniteSignal` and the run ends (nothing could handle it).
+
+Either way the run's summary warns with block, port and time, and `blockflow run` exits
+non-zero. (A sum of finite values that overflows is not a fault: no output is found.)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from operator import attrgetter
+
+import numpy as np
+
+_VALUE = attrgetter("value")
+
+
+@dataclass(frozen=True)
+class Found:
+    """An output that was not finite: the first tick it was."""
+
+    block: str
+    port: str
+    t_ns: int
+    value: str
+
+    def __str__(self) -> str:
+        return (f"block '{self.block}' output '{self.port}' is not finite ({self.value}) "
+                f"at t = {self.t_ns * 1e-9:.6g} s")
+
+
+class NonFiniteSignal(ArithmeticError):
+    """A block's output became NaN or infinite, and no safety system handles it."""
+
+    def __init__(self, found: Found):
+        super().__init__(str(found))
+        self.found = found
+        self.block = found.block
+
+
+class DomainCheck:
+    """The per-tick check of one domain's float outputs (see the module docstring)."""
+
+    def __init__(self, domain, safety, report: list[Found]):
+        self.domain, self.safety, self.report = domain, safety, report
+        self.signals = [(block.name, signal) for block in domain.order
+                        for signal in block.output_signals if _is_float(signal.value)]
+        self._resolve()
+
+    def _resolve(self) -> None:
+        scalars = [s for _, s in self.signals if not isinstance(s.value, np.ndarray)]
+        arrays = [s for _, s in self.signals if isinstance(s.value, np.ndarray)]
+        self.scalars, self.arrays = scalars, arrays
+        self.buffer = np.empty(sum(s.value.size for s in arrays))
+        self.flat = all(s.value.ndim == 1 for s in arrays)
+
+    def __call__(self, t: int) -> None:
+        try:
+            if math.isfinite(sum(map(_VALUE, self.scalars))) and (
+                    not self.arrays or math.isfinite(np.concatenate(
+                        list(map(_VALUE, self.arrays)) if self.flat else
+                        [a.value.ravel() for a in self.arrays], out=self.buffer).sum())):
+                return
+        except (TypeError, ValueError):      # an output changed its type or size: look closer
+            pass
+        self._find(t)
+
+    def _find(self, t: int) -> None:
+        found, kept = [], []
+        for name, signal in self.signals:
+            value = signal.value
+            if not _is_float(value):
+                continue                      # no longer a number: not this check's business
+            if np.all(np.isfinite(value)):
+                kept.append((name, signal))
+            else:
+                port = signal.name.rpartition(".")[2]
+                found.append(Found(name, port, t, _show(value)))
+        self.signals = kept
+        self._resolve()
+        self.report.extend(found)
+        if not found:
+            return
+        if self.safety is not None:
+            for item in found:
+                self.safety.fault(f"{item}")  # report("nonfinite")
+            return
+        raise NonFiniteSignal(found[0])
+
+
+def install(executor) -> list[Found]:
+    """Put a check at the end of every domain's call list; returns the list it reports to."""
+    report: list[Found] = []
+    safety = executor.graph.safety
+    for domain in executor.domains:
+        check = DomainCheck(domain, safety, report)
+        if check.signals:
+            domain.calls.append(check)
+    return report
+
+
+def _is_float(value) -> bool:
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind == "f"
+    return isinstance(value, float)
+
+
+def _show(value) -> str:
+    if isinstance(value, np.ndarray):
+        bad = value[~np.isfinite(value)]
+        return f"{bad.flat[0]} in {value.size} values"
+    return str(value)

@@ -1,0 +1,94 @@
+"""A NaN or an infinity in a signal (blockflow/finite.py): found in the tick it appears,
+named with block, port and time in the summary, a non-zero exit; with a safety system it is
+a fault (the emergency level) and the run goes on."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from blockflow.cli import main
+from blockflow.finite import NonFiniteSignal
+from blockflow.graph import build_file
+from blockflow.run import Executor
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE / "safety"))
+import safety_blocks  # noqa: E402,F401  (the test-only blocks of faults.yaml)
+
+UNSTABLE = """\
+blockflow: 1
+domains:
+  control: {period: 1ms}
+blocks:
+  x: {type: integrator, inputs: {u: k.y}, params: {initial: 1.0}}
+  k: {type: gain, params: {k: 10000.0}, inputs: {u: x.y}}
+  v: {type: integrator, params: {initial: [1.0, 2.0]}, inputs: {u: w.y}}
+  w: {type: gain, params: {k: 1.0}, inputs: {u: v.y}}
+"""
+
+
+def test_an_unstable_loop_ends_the_run_with_block_port_and_time(tmp_path, capsys):
+    path = tmp_path / "unstable.yaml"
+    path.write_text(UNSTABLE)
+    assert main(["run", str(path), "--duration", "1s"]) == 2
+    out, err = capsys.readouterr()
+    # x_{n+1} = x_n + 10⁴ x_n dt = 11 x_n: y = 10⁴ x passes 1.8e308 at tick 294 (t = 293 ms)
+    assert "warning: block 'k' output 'y' is not finite (inf) at t = 0.293 s" in out
+    assert "error: the run stopped: no safety system handles NonFiniteSignal" in err
+    assert "Traceback" not in err
+
+
+def test_the_run_keeps_what_it_recorded_and_names_the_first_tick(tmp_path):
+    path = tmp_path / "unstable.yaml"
+    path.write_text(UNSTABLE)
+    executor = Executor(build_file(str(path)))
+    recorder = executor.record("k.y")
+    result = executor.run(1.0)
+    assert isinstance(result.error, NonFiniteSignal) and result.failed_block == "k"
+    [found] = result.nonfinite
+    assert (found.block, found.port, found.t_ns) == ("k", "y", 293_000_000)
+    assert math.isfinite(recorder.values[-2]) and recorder.values[-1] == math.inf
+
+
+def test_a_nan_in_a_vector_is_found(tmp_path):
+    path = tmp_path / "g.yaml"
+    path.write_text(UNSTABLE.replace("k: 10000.0", "k: -1.0"))
+    graph = build_file(str(path))
+    executor = Executor(graph)
+
+    def poison(domain, t):            # after the tick at 40 ms: seen in the next one
+        if t == 40_000_000:
+            graph.blocks["v"]._state[1] = np.nan
+    executor.on_tick.append(poison)
+    result = executor.run(0.1)
+    assert [(f.block, f.port, f.t_ns) for f in result.nonfinite] == [("v", "y", 41_000_000),
+                                                                      ("w", "y", 41_000_000)]
+    assert result.nonfinite[0].value == "nan in 2 values"
+
+
+def test_a_stable_run_reports_nothing(tmp_path):
+    path = tmp_path / "g.yaml"
+    path.write_text(UNSTABLE.replace("k: 10000.0", "k: -1.0").replace("k: 1.0}", "k: -1.0}"))
+    result = Executor(build_file(str(path))).run(1.0)
+    assert result.error is None and result.nonfinite == []
+
+
+def test_with_a_safety_system_a_nan_is_a_fault_and_the_run_goes_on():
+    graph = build_file(str(HERE / "safety" / "graphs" / "faults.yaml"))
+    executor = Executor(graph)
+    level = executor.record("safety.level")
+
+    def poison(domain, t):            # after tick 100: its output in tick 101
+        if t == 100 * 5_000_000:
+            graph.blocks["pwm"].set("a", [0.3, np.nan, 0.3, 0.2, 0.2, 0.2])
+    executor.on_tick.append(poison)
+    result = executor.run(1.0)
+    assert result.error is None
+    # in that tick the gate still passed it on (the fault changes the level in the next one)
+    assert [(f.block, f.port, f.t_ns) for f in result.nonfinite] == [
+        ("pwm", "a", 101 * 5_000_000), ("safety", "duty_a", 101 * 5_000_000)]
+    assert graph.safety.faulted and graph.safety.level_name == "Emergency"
+    assert level.values[-1] != level.values[0]
+    assert result.stats["control"]["ticks"] == 201
