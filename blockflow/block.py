@@ -75,7 +75,7 @@ class Port:
 
     def __init__(self, shape: ShapeSpec | int | Callable[[Any], Shape] = (), *,
                  like: str | None = None, doc: str = "", unit: str = "", default=None,
-                 stamp: str | None = None):
+                 stamp: str | None = None, finite: bool = True):
         if stamp is not None and stamp not in STAMPS:
             raise ValueError(f"stamp must be one of {', '.join(STAMPS)}, got {stamp!r}")
         self.shape = shape
@@ -84,6 +84,9 @@ class Port:
         self.doc = doc
         self.unit = unit
         self.stamp = stamp
+        self.finite = finite
+        """An output that may carry NaN or inf by design (`finite=False`: NaN rows for no
+        obstacle, inf for none yet); any other is checked every tick (`blockflow.finite`)."""
         self.name = ""
 
     def __set_name__(self, owner, name):
@@ -96,7 +99,7 @@ class Port:
         if self.like is not None:
             shape = None
         return PortSpec(self.name, None if shape is None else tuple(shape), self.like,
-                        self.doc, self.unit, self.default, self.stamp)
+                        self.doc, self.unit, self.default, self.stamp, self.finite)
 
 
 class Input(Port):
@@ -114,13 +117,14 @@ class Output(Port):
 class PortSpec:
     """A port resolved for one block instance: name, shape (None = any), like, doc."""
 
-    __slots__ = ("name", "shape", "like", "doc", "unit", "default", "stamp")
+    __slots__ = ("name", "shape", "like", "doc", "unit", "default", "stamp", "finite")
 
     def __init__(self, name: str, shape: ShapeSpec, like: str | None = None, doc: str = "",
-                 unit: str = "", default=None, stamp: str | None = None):
+                 unit: str = "", default=None, stamp: str | None = None, finite: bool = True):
         self.name, self.shape, self.like, self.doc, self.unit = name, shape, like, doc, unit
         self.default = default
         self.stamp = stamp
+        self.finite = finite
 
     def __repr__(self):
         return f"PortSpec({self.name!r}, {self.shape!r}, like={self.like!r})"

@@ -98,6 +98,12 @@ def cmd_run(args) -> int:
     finally:
         if server is not None:
             server.close()
+    if not result.started:                  # no tick ran: no summary, every device listed
+        from .devices import not_started
+        print("\n".join(f"blockflow: {line}" if i == 0 else line
+                        for i, line in enumerate(not_started(result.start_failures))),
+              file=sys.stderr)
+        return EXIT_FAILED
     print(format_summary(result))
     if args.output:
         result.save(args.output)
@@ -122,9 +128,12 @@ def _safety_console(safety, socket_path):
     and from `--safety-socket`. Returns the socket server (or None)."""
     from .safety import channel
 
-    print(f"safety: level {safety.level.label}; type help for operator commands", flush=True)
+    interactive = sys.stdin is not None and sys.stdin.isatty()
+    offer = ("; type help for operator commands" if interactive else
+             f"; operator commands on {socket_path}" if socket_path else "")
+    print(f"safety: level {safety.level.label}{offer}", flush=True)
     safety.on_level_change = lambda change: print(f"safety: {change}", flush=True)
-    if sys.stdin is not None and sys.stdin.isatty():
+    if interactive:                    # a prompt only for a person at a terminal
         channel.keyboard(safety)
     return channel.serve(safety, socket_path) if socket_path else None
 

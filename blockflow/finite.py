@@ -2,7 +2,7 @@
 appears (an unstable loop does not run on to `inf` and end as if all were well).
 
 Resolved when the run starts: per domain, the float outputs of its blocks, scalars and
-arrays. Per tick one check (`DomainCheck`, the last call of the domain's call list): the sum
+arrays, but those declared `Output(finite=False)` (NaN rows for no obstacle, inf for none). Per tick one check (`DomainCheck`, the last call of the domain's call list): the sum
 of the scalars and the sum of the arrays, concatenated into a buffer allocated once, are
 finite (a NaN or an infinity anywhere makes a sum non-finite). Only when a sum is not are
 the outputs looked at one by one: each non-finite output is reported once (`Found`: block,
@@ -55,7 +55,8 @@ class DomainCheck:
     def __init__(self, domain, safety, report: list[Found]):
         self.domain, self.safety, self.report = domain, safety, report
         self.signals = [(block.name, signal) for block in domain.order
-                        for signal in block.output_signals if _is_float(signal.value)]
+                        for signal, finite in zip(block.output_signals, _declared(block))
+                        if finite and _is_float(signal.value)]
         self._resolve()
 
     def _resolve(self) -> None:
@@ -108,6 +109,16 @@ def install(executor) -> list[Found]:
         if check.signals:
             domain.calls.append(check)
     return report
+
+
+def _declared(block):
+    """Per output of the block: must it be finite? (False: `Output(finite=False)`.)"""
+    try:
+        _, outputs = type(block).ports(block.p)
+    except Exception:          # a block built otherwise (the safety system): all finite
+        return [True] * len(block.output_signals)
+    finite = [getattr(port, "finite", True) for port in outputs]
+    return finite if len(finite) == len(block.output_signals) else [True] * len(block.output_signals)
 
 
 def _is_float(value) -> bool:

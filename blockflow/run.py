@@ -157,6 +157,12 @@ class Result:
     wall_time: float = 0.0
     nonfinite: list = field(default_factory=list)
     """The outputs that became NaN or infinite (`blockflow.finite.Found`), in order."""
+    start_failures: list = field(default_factory=list)
+    """(block, error) of every block that could not start: then no tick ran."""
+
+    @property
+    def started(self) -> bool:
+        return not self.start_failures
 
     @property
     def blocks(self) -> dict[str, Block]:
@@ -198,6 +204,8 @@ class Executor:
         self._stop = threading.Event()
         self.error: BaseException | None = None
         self.failed_block: str | None = None
+        self.start_failures: list[tuple[str, BaseException]] = []
+        """(block, error) of every block whose `start()` failed (the run did not start)."""
         if graph.safety is not None:
             graph.safety.bind(self)      # overruns and block errors become safety faults
 
@@ -238,16 +246,20 @@ class Executor:
                 except Exception as error:  # closing must not lose the result
                     print(f"warning: closing block '{block.name}' failed: {error}", file=sys.stderr)
         return Result(self.graph, duration, {n: s.summary() for n, s in self.stats.items()},
-                      self.recorders, self.error, self.failed_block, wall, nonfinite)
+                      self.recorders, self.error, self.failed_block, wall, nonfinite,
+                      self.start_failures)
 
     def _start_blocks(self) -> bool:
-        """Open devices and threads; a block that cannot start ends the run before a tick."""
+        """Open devices and threads, every block's, all before the first tick: the blocks
+        that cannot start are all listed (`start_failures`) and the run ends before a tick."""
         for block in self.graph.blocks.values():
             try:
                 block.start()
             except Exception as error:
-                self.error, self.failed_block = error, block.name
-                return False
+                self.start_failures.append((block.name, error))
+        if self.start_failures:
+            self.failed_block, self.error = self.start_failures[0]
+            return False
         return True
 
     def _tick(self, domain: Domain, calls, t: int, run: Callable[[int], None]) -> bool:

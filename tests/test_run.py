@@ -142,7 +142,8 @@ def test_block_that_cannot_start_ends_run_before_a_tick_and_others_are_closed(tm
     assert main(["validate", str(graph)]) == 0          # validation never opens a device
     assert main(["run", str(graph), "--duration", "1"]) == 2
     err = capsys.readouterr().err
-    assert "block 'second' could not start: FileNotFoundError: /dev/nothing" in err
+    assert "  FileNotFoundError: /dev/nothing (block 'second')" in err
+    assert "ran " not in capsys.readouterr().out
     result = simulate(str(graph), 1.0)
     assert result.stats["control"]["ticks"] == 0
     assert result.blocks["first"].closed and result.blocks["second"].closed

@@ -67,8 +67,8 @@ class CollisionDetection(Block):
     Params = CollisionDetectionParams
     ranges = Input(None, doc="distances along each ray in {S}, NaN for no echo", unit="m")
     angles = Input(None, doc="ray angles in {S}, counter-clockwise from x", unit="rad")
-    obstacles = Output(lambda p: (p.max_obstacles, 2), doc="important points in {S'}, NaN rows "
-                       "unused, nearest first", unit="m")
+    obstacles = Output(lambda p: (p.max_obstacles, 2), finite=False,
+                       doc="important points in {S'}, NaN rows unused, nearest first", unit="m")
     count = Output((), doc="number of valid rows in obstacles")
 
     def setup(self):
@@ -200,7 +200,7 @@ class SafetyVelocityDesired(Block):
                    "robot centre, in {S'} (the tip setpoint while balancing); the distances "
                    "are taken from there", unit="m")
     velocity = Output(like="command", doc="limited command in {S'}", unit="m/s")
-    nearest = Output((), doc="distance of the nearest obstacle (inf: none)", unit="m")
+    nearest = Output((), finite=False, doc="distance of the nearest obstacle (inf: none)", unit="m")
 
     def setup(self):
         if self.command.shape not in ((2,), (3,)):

@@ -104,9 +104,9 @@ class TransitionLaserData(Block):
     detected_count = Input((), doc="valid rows of detected; laser domain")
     velocity = Input(3, doc="actual robot velocity in {S'}: vx, vy, w; control domain",
                      unit="m/s, m/s, rad/s")
-    obstacles = Output(like="detected", doc="obstacles now, in {S'}", unit="m")
+    obstacles = Output(like="detected", finite=False, doc="obstacles now, in {S'}", unit="m")
     count = Output((), doc="valid rows of obstacles")
-    age = Output((), doc="time since the obstacles were measured (inf: no scan yet)", unit="s")
+    age = Output((), finite=False, doc="time since the obstacles were measured (inf: no scan yet)", unit="s")
 
     def setup(self):
         shape = self.detected.shape

@@ -43,7 +43,7 @@ class ScanBlock(Block):
 
     Params = ScanParams
     stamp = "self"      # the scan's own time (device: host receive time; sim: its tick)
-    ranges = Output(lambda p: (value_count(p),), doc="distance per ray, NaN: none", unit="m")
+    ranges = Output(lambda p: (value_count(p),), finite=False, doc="distance per ray, NaN: none", unit="m")
     angles = Output(lambda p: (value_count(p),), doc="ray angle in {S}, CCW", unit="rad")
 
     def setup(self):
@@ -99,8 +99,10 @@ class LaserScanner(ScanBlock):
         self._last_seq = -1
 
     def start(self):
+        from ...devices import check_path
         from .driver import UrgDriver
         p = self.p
+        check_path("laser port", p.port, self.name)     # listed with the other missing devices
         self._driver = UrgDriver(p.port, p.start, p.end, p.cluster, p.encoding,
                                  mode="continuous", baudrate=p.baudrate).start()
 

@@ -1,0 +1,38 @@
+"""Devices a run opens before its first tick: the check of a device path, and the message
+that lists every device a run could not open (`blockflow run` prints it instead of a
+summary: no tick ran)."""
+
+from __future__ import annotations
+
+import os
+import re
+
+HINT = ("without the robot: run graphs/sim.yaml (the simulated robot), or start the "
+        "emulators (blockflow emulate flink IMAGE, blockflow emulate urg) and point the graph "
+        "at them with --set (the graph's description says how)")
+
+_BLOCK_PREFIX = re.compile(r"^block '([^']*)': ")
+
+
+def check_path(kind: str, path: str, block: str) -> None:
+    """A device given as a file path (`/dev/ttyPSC1`, not `host:port`) must exist now, so
+    that it is listed with the run's other missing devices rather than found later."""
+    if (path.startswith("/") or path.startswith(".")) and not os.path.exists(path):
+        raise FileNotFoundError(f"block '{block}': {kind} {path} not found")
+
+
+def not_started(failures: list[tuple[str, BaseException]]) -> list[str]:
+    """The lines for blocks that could not start: one per distinct problem (several blocks on
+    one device share a line), then the hint."""
+    problems: dict[str, list[str]] = {}
+    for block, error in failures:
+        text = _BLOCK_PREFIX.sub("", str(error))
+        if " " not in text:                   # a bare path or nothing: say what it was
+            text = f"{type(error).__name__}: {text}".rstrip(": ")
+        problems.setdefault(text, []).append(block)
+    lines = [f"not started: {len(problems)} device(s) or block(s) could not be opened:"]
+    for text, blocks in problems.items():
+        names = ", ".join(f"'{b}'" for b in blocks)
+        lines.append(f"  {text} (block{'s' if len(blocks) > 1 else ''} {names})")
+    lines.append(f"hint: {HINT}")
+    return lines
