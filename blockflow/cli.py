@@ -15,7 +15,17 @@ from . import __version__
 from .errors import ConfigError
 from .units import format_seconds
 
-EXIT_OK, EXIT_INVALID, EXIT_FAILED = 0, 1, 2
+EXIT_OK, EXIT_INVALID, EXIT_FAILED, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+"""Exit codes (README.md): ok; invalid input (a graph, an argument); the run failed (a device,
+a block, a NaN); an internal error (a bug: the only exit with a traceback); interrupted."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a usage error as invalid input: exit 1 (argparse's own 2 is 'run failed')."""
+
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_INVALID, f"{self.prog}: error: {message}\n")
 
 
 def _overrides(pairs: list[str]) -> dict[str, str]:
@@ -94,7 +104,7 @@ def cmd_run(args) -> int:
         result = executor.run(duration, clock)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return EXIT_FAILED
+        return EXIT_INTERRUPTED
     finally:
         if server is not None:
             server.close()
@@ -362,7 +372,7 @@ def _positive_seconds(text: str) -> float:
 
 
 def parser() -> argparse.ArgumentParser:
-    main = argparse.ArgumentParser(
+    main = _Parser(
         prog="blockflow", description="Declarative block-diagram runtime for robot control.")
     main.add_argument("--version", action="version", version=f"blockflow {__version__}")
     sub = main.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -429,6 +439,16 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         _discard_stdout()
         return EXIT_OK
+    except KeyboardInterrupt:
+        print("blockflow: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception:              # not the user's mistake: say so, with what a fix needs
+        import traceback
+        traceback.print_exc()
+        print(f"blockflow {__version__}: internal error: this is a bug in blockflow, not a "
+              f"problem with your input; please report it with the traceback above",
+              file=sys.stderr)
+        return EXIT_BUG
 
 
 def _discard_stdout() -> None:

@@ -1,0 +1,62 @@
+"""Exit codes of `blockflow` (README.md): 0 ok, 1 invalid input, 2 the run failed, 3 an
+internal error (a bug: the only exit with a traceback), 130 interrupted."""
+
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from blockflow.block import Block, Output
+from blockflow.cli import main
+from blockflow.registry import register
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@register("test_buggy")
+class Buggy(Block):
+    """A test-only block with a bug in its setup (an AttributeError)."""
+
+    y = Output(())
+
+    def setup(self):
+        self.nothing.value = 1.0
+
+
+def test_ok_and_invalid_input(tmp_path, capsys):
+    assert main(["validate", str(REPO / "graphs" / "example.yaml")]) == 0
+    assert main(["validate", str(REPO / "tests" / "bad" / "unknown_type.yaml")]) == 1
+    assert main(["run", str(REPO / "tests" / "bad" / "unknown_type.yaml")]) == 1
+    with pytest.raises(SystemExit) as exit_:            # a usage error is invalid input too
+        main(["run", str(REPO / "graphs" / "example.yaml"), "--duration", "1kHz"])
+    assert exit_.value.code == 1
+    with pytest.raises(SystemExit) as exit_:
+        main(["frobnicate"])
+    assert exit_.value.code == 1
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_a_bug_exits_3_with_a_traceback_and_says_so(tmp_path, capsys):
+    path = tmp_path / "g.yaml"
+    path.write_text("blockflow: 1\ndomains: {c: {period: 1ms}}\nblocks:\n  b: {type: test_buggy}\n")
+    assert main(["validate", str(path)]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback") and "AttributeError" in err
+    assert "internal error: this is a bug in blockflow, not a problem with your input" in err
+
+
+@pytest.mark.wall
+def test_interrupted_exits_130():
+    run = subprocess.Popen([sys.executable, "-m", "blockflow", "run", "graphs/example.yaml",
+                            "--clock", "wall", "--duration", "60s"], cwd=REPO, text=True,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    try:
+        assert run.stdout.readline().startswith("running graphs/example.yaml for 60 s")
+        run.send_signal(signal.SIGINT)
+        _, err = run.communicate(timeout=30)
+    finally:
+        run.kill()
+    assert run.returncode == 130
+    assert "interrupted" in err and "Traceback" not in err
