@@ -1,12 +1,15 @@
-"""Non-finite signals: a NaN or an infinity in a block's output is found in the tick it
-appears (an unstable loop does not run on to `inf` and end as if all were well).
+"""Non-finite signals: a NaN or an infinity in a block's output is found within a few
+ticks of appearing (an unstable loop does not run on to `inf` and end as if all were well).
 
 Resolved when the run starts: per domain, the float outputs of its blocks, scalars and
-arrays, but those declared `Output(finite=False)` (NaN rows for no obstacle, inf for none). Per tick one check (`DomainCheck`, the last call of the domain's call list): the sum
-of the scalars and the sum of the arrays, concatenated into a buffer allocated once, are
-finite (a NaN or an infinity anywhere makes a sum non-finite). Only when a sum is not are
-the outputs looked at one by one: each non-finite output is reported once (`Found`: block,
-port, time, value), it leaves the check, and
+arrays, but those declared `Output(finite=False)` (NaN rows for no obstacle, inf for none).
+One check per tick (`DomainCheck`, the last call of the domain's call list): the sum of the
+scalars is finite (a NaN or an infinity anywhere makes it non-finite); every `ARRAY_EVERY`
+ticks, so is the sum of the arrays, concatenated into a buffer allocated once (numpy's
+per-array overhead makes the arrays the costly part: ~0.3 µs each, 58 in graphs/sim.yaml's
+control domain). Only when a sum is not finite are the outputs looked at one by one: each
+non-finite output is reported once (`Found`: block, port, the tick it was found, value), it
+leaves the check, and
 
 - with a safety system: the system faults (its emergency level) and the run goes on;
 - without one: the tick raises `NonFiniteSignal` and the run ends (nothing could handle it).
@@ -24,6 +27,8 @@ from operator import attrgetter
 import numpy as np
 
 _VALUE = attrgetter("value")
+ARRAY_EVERY = 8
+"""The arrays are checked every this many ticks (the scalars every tick)."""
 
 
 @dataclass(frozen=True)
@@ -65,16 +70,21 @@ class DomainCheck:
         self.scalars, self.arrays = scalars, arrays
         self.buffer = np.empty(sum(s.value.size for s in arrays))
         self.flat = all(s.value.ndim == 1 for s in arrays)
+        self.countdown = 1                   # the arrays in the first tick, then every 8th
 
     def __call__(self, t: int) -> None:
         try:
-            if math.isfinite(sum(map(_VALUE, self.scalars))) and (
-                    not self.arrays or math.isfinite(np.concatenate(
+            if math.isfinite(sum(map(_VALUE, self.scalars))):
+                self.countdown -= 1
+                if self.countdown or not self.arrays or math.isfinite(np.concatenate(
                         list(map(_VALUE, self.arrays)) if self.flat else
-                        [a.value.ravel() for a in self.arrays], out=self.buffer).sum())):
-                return
+                        [a.value.ravel() for a in self.arrays], out=self.buffer).sum()):
+                    if not self.countdown:
+                        self.countdown = ARRAY_EVERY
+                    return
         except (TypeError, ValueError):      # an output changed its type or size: look closer
             pass
+        self.countdown = ARRAY_EVERY
         self._find(t)
 
     def _find(self, t: int) -> None:

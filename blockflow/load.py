@@ -174,11 +174,28 @@ class ParamScope:
 
 
 def substitute(value, scope: ParamScope, doc: Doc, path: tuple, problems: Problems):
-    """Replace every `${name}` in `value` (recursively)."""
+    """Replace every `${name}` in `value` (recursively). A mapping or list without any is
+    returned as it is, not copied (a 20,000-block graph is not held twice)."""
     if isinstance(value, dict):
-        return {k: substitute(v, scope, doc, path + (k,), problems) for k, v in value.items()}
+        out = None
+        for k, v in value.items():
+            if isinstance(v, (dict, list)) or (isinstance(v, str) and "${" in v):
+                new = substitute(v, scope, doc, path + (k,), problems)
+                if new is not v:
+                    if out is None:
+                        out = dict(value)
+                    out[k] = new
+        return value if out is None else out
     if isinstance(value, list):
-        return [substitute(v, scope, doc, path + (i,), problems) for i, v in enumerate(value)]
+        out = None
+        for i, v in enumerate(value):
+            if isinstance(v, (dict, list)) or (isinstance(v, str) and "${" in v):
+                new = substitute(v, scope, doc, path + (i,), problems)
+                if new is not v:
+                    if out is None:
+                        out = list(value)
+                    out[i] = new
+        return value if out is None else out
     if not isinstance(value, str) or "${" not in value:
         return value
     mark = doc.mark(path)

@@ -114,7 +114,18 @@ def stamping_step(block, connected: list[str] | None = None) -> Callable[[int], 
 def clock_stamps(signals: list[Signal]) -> Callable[[int], None]:
     """The call that stamps every one of `signals` with t: straight-line stores, generated
     once (a Python loop over 50 signals costs 0.6 µs per tick, the stores alone 0.2 µs).
-    Equivalent to `for s in signals: s.timestamp = t`; `.signals` lists them."""
+    Equivalent to `for s in signals: s.timestamp = t`; `.signals` lists them. More than
+    `CLOCK_CHUNK` signals are stamped by one such function per chunk, called in turn (one
+    function of 20,000 lines takes ~80 MB to compile)."""
+    if len(signals) > CLOCK_CHUNK:
+        chunks = [clock_stamps(signals[i:i + CLOCK_CHUNK])
+                  for i in range(0, len(signals), CLOCK_CHUNK)]
+
+        def stamp_clock(t, chunks=tuple(chunks)):
+            for chunk in chunks:
+                chunk(t)
+        stamp_clock.signals = list(signals)
+        return stamp_clock
     names = [f"s{i}" for i in range(len(signals))]
     source = (f"def stamp_clock(t, {', '.join(f'{n}={n}' for n in names)}):\n"
               + "".join(f"    {n}.timestamp = t\n" for n in names))
@@ -123,6 +134,9 @@ def clock_stamps(signals: list[Signal]) -> Callable[[int], None]:
     call = namespace["stamp_clock"]
     call.signals = list(signals)
     return call
+
+
+CLOCK_CHUNK = 256
 
 
 class NewestStamps:

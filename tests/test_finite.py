@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from blockflow.cli import main
+from blockflow import finite
 from blockflow.finite import NonFiniteSignal
 from blockflow.graph import build_file
 from blockflow.run import Executor
@@ -63,8 +64,10 @@ def test_a_nan_in_a_vector_is_found(tmp_path):
             graph.blocks["v"]._state[1] = np.nan
     executor.on_tick.append(poison)
     result = executor.run(0.1)
-    assert [(f.block, f.port, f.t_ns) for f in result.nonfinite] == [("v", "y", 41_000_000),
-                                                                      ("w", "y", 41_000_000)]
+    # the arrays are checked in tick 0 and every ARRAY_EVERY ticks: 41 ms is found at 48 ms
+    assert finite.ARRAY_EVERY == 8
+    assert [(f.block, f.port, f.t_ns) for f in result.nonfinite] == [("v", "y", 48_000_000),
+                                                                      ("w", "y", 48_000_000)]
     assert result.nonfinite[0].value == "nan in 2 values"
 
 
@@ -75,20 +78,27 @@ def test_a_stable_run_reports_nothing(tmp_path):
     assert result.error is None and result.nonfinite == []
 
 
-def test_with_a_safety_system_a_nan_is_a_fault_and_the_run_goes_on():
-    graph = build_file(str(HERE / "safety" / "graphs" / "faults.yaml"))
+def test_with_a_safety_system_a_nan_is_a_fault_and_the_run_goes_on(tmp_path):
+    """tests/safety/graphs/faults.yaml with one more output of `pwm` that nothing reads."""
+    text = (HERE / "safety" / "graphs" / "faults.yaml").read_text()
+    text = text.replace("safety: ../levels/small.yaml",
+                        f"safety: {HERE / 'safety' / 'levels' / 'small.yaml'}")
+    text = text.replace("b: [0, 0, 0, 0, 0, 0]}", "b: [0, 0, 0, 0, 0, 0], c: [1.0, 2.0]}")
+    path = tmp_path / "faults.yaml"
+    path.write_text(text)
+    graph = build_file(str(path))
     executor = Executor(graph)
     level = executor.record("safety.level")
 
     def poison(domain, t):            # after tick 100: its output in tick 101
         if t == 100 * 5_000_000:
-            graph.blocks["pwm"].set("a", [0.3, np.nan, 0.3, 0.2, 0.2, 0.2])
+            graph.blocks["pwm"].set("c", [np.nan, 2.0])
     executor.on_tick.append(poison)
     result = executor.run(1.0)
-    assert result.error is None
-    # in that tick the gate still passed it on (the fault changes the level in the next one)
-    assert [(f.block, f.port, f.t_ns) for f in result.nonfinite] == [
-        ("pwm", "a", 101 * 5_000_000), ("safety", "duty_a", 101 * 5_000_000)]
+    assert result.error is None and result.stats["control"]["ticks"] == 201
+    # found at tick 104 (the arrays are checked every 8th tick: 0, 8, ..., 104)
+    assert [(f.block, f.port, f.t_ns) for f in result.nonfinite] == [("pwm", "c", 104 * 5_000_000)]
     assert graph.safety.faulted and graph.safety.level_name == "Emergency"
-    assert level.values[-1] != level.values[0]
-    assert result.stats["control"]["ticks"] == 201
+    [change] = graph.safety.log
+    assert change.origin == "fault: block 'pwm' output 'c' is not finite (nan in 2 values) at t = 0.52 s"
+    assert level.values[104] == 300 and level.values[105] == 100
