@@ -20,12 +20,18 @@ class Digraph:
         self.successors: dict[Hashable, dict[Hashable, None]] = {}
 
     def add_node(self, node, **attrs) -> None:
-        self.nodes.setdefault(node, {}).update(attrs)
-        self.successors.setdefault(node, {})
+        if node in self.nodes:
+            self.nodes[node].update(attrs)
+        else:
+            self.nodes[node] = attrs
+            self.successors[node] = {}
 
     def add_edge(self, src, dst, **attrs) -> None:
-        self.add_node(src)
-        self.add_node(dst)
+        nodes = self.nodes
+        if src not in nodes:
+            self.add_node(src)
+        if dst not in nodes:
+            self.add_node(dst)
         self.edges.append((src, dst, attrs))
         self.successors[src][dst] = None
 

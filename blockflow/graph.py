@@ -159,7 +159,7 @@ def _nodes(loaded: LoadedGraph, domains: dict[str, Domain], problems: Problems) 
             problems.add(where, f"block '{name}': undeclared time domain '{domain}'"
                                 f"{did_you_mean(domain, domains)}; declared: {', '.join(domains)}")
             continue
-        if contains_undefined(flat.spec.params):
+        if loaded.problems and contains_undefined(flat.spec.params):   # (none without)
             continue  # the undefined ${...} was reported where it is written
         params, found = validate(cls.Params, flat.spec.params, flat.doc, flat.path + ("params",),
                                  context=f"block '{name}' ({flat.spec.type}): params: ")
