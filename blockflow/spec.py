@@ -6,6 +6,7 @@ import re
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic.dataclasses import dataclass
 
 from .errors import Mark, Problem, did_you_mean
 from .units import Duration, Period
@@ -34,7 +35,11 @@ class DomainSpec(Strict):
         return value
 
 
-class BlockSpec(Strict):
+@dataclass(slots=True, config=ConfigDict(extra="forbid", allow_inf_nan=False))
+class BlockSpec:
+    """One block as written. A pydantic dataclass with slots, not a model: a graph has
+    thousands (a model instance costs ~4x the memory and twice the time to build)."""
+
     type: str
     domain: str | None = None
     description: str = ""
@@ -74,6 +79,10 @@ def validate(model: type[BaseModel], data: Any, doc: Doc, base: tuple = (),
         return None, pydantic_problems(error, doc, base, context, model)
 
 
+_EXTRA = ("extra_forbidden", "unexpected_keyword_argument")
+"""An unknown key (a model's, a pydantic dataclass's)."""
+
+
 def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
                       context: str = "", model: type[BaseModel] | None = None) -> list[Problem]:
     """One problem per bad value; the alternatives of a union are merged into one message."""
@@ -83,7 +92,7 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
         loc = _written(data, tuple(item["loc"]), item["type"])
         path = base + loc
         where = ".".join(str(part) for part in loc)
-        if item["type"] == "extra_forbidden":
+        if item["type"] in _EXTRA:
             mark = doc.key_mark(path)
             message = f"unknown key '{loc[-1]}'"
             allowed = _fields(model, loc[:-1])
@@ -96,7 +105,7 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
         else:
             mark = doc.mark(path)
             message = item["msg"]
-        key = (mark, where if item["type"] not in ("extra_forbidden", "missing") else message)
+        key = (mark, where if item["type"] not in (*_EXTRA, "missing") else message)
         if key in merged:
             if message not in merged[key][1]:
                 merged[key][1].append(message)
@@ -156,7 +165,7 @@ def _fields(model, loc) -> list[str]:
         return []
     current = model
     for part in loc:
-        field = getattr(current, "model_fields", {}).get(part)
+        field = _model_fields(current).get(part)
         if field is None:
             # inside a dict[str, Model]: skip the key
             continue
@@ -164,11 +173,17 @@ def _fields(model, loc) -> list[str]:
         current = _model_in(annotation)
         if current is None:
             return []
-    return list(getattr(current, "model_fields", {}))
+    return list(_model_fields(current))
+
+
+def _model_fields(model) -> dict:
+    """The fields of a pydantic model or pydantic dataclass."""
+    return getattr(model, "model_fields", None) or getattr(model, "__pydantic_fields__", {})
 
 
 def _model_in(annotation):
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+    if isinstance(annotation, type) and (issubclass(annotation, BaseModel) or
+                                         hasattr(annotation, "__pydantic_fields__")):
         return annotation
     for arg in getattr(annotation, "__args__", ()) or ():
         found = _model_in(arg)
