@@ -394,10 +394,12 @@ def test_laser_scanner_sim_survives_a_corrupt_reply(world_file):
         block.close()
 
 
-def test_laser_scanner_without_its_device_never_raises():
-    # streaming from a device that is not there: no scans, no exception, closes cleanly
+def test_laser_scanner_without_its_device_never_raises_in_a_tick():
+    # a device path that is not there fails at start (listed with the run's other missing
+    # devices, blockflow/devices.py); the ticks still never raise: no scans, closes cleanly
     block, _ = make("laser_scanner", {"port": "/dev/no-such-urg"})
-    block.start()
+    with pytest.raises(FileNotFoundError, match="laser port /dev/no-such-urg not found"):
+        block.start()
     try:
         for k in range(3):
             block.step(k * 170 * MS)

@@ -101,6 +101,8 @@ def test_a_command_without_a_safety_system_fails_the_run(tmp_path):
     path = tmp_path / "graph.yaml"
     path.write_text("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
                     "  buttons: {type: operator_panel, params: {script: [{at: 2ms, command: Do_Init}]}}\n")
-    result = simulate(str(path), duration=0.005)
-    assert result.failed_block == "buttons"
-    assert "needs a safety system; the graph has no 'safety:'" in str(result.error)
+    with pytest.raises(ConfigError) as error:     # found by validate (blockflow/needs.py)
+        simulate(str(path), duration=0.005)
+    assert str(error.value) == (f"{path}:4:3: block 'buttons' (operator_panel): needs a safety "
+                                f"system (its script types operator commands); the graph has "
+                                f"no 'safety:' levels file")
