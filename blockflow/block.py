@@ -85,7 +85,8 @@ class Port:
 
     def __init__(self, shape: ShapeSpec | int | Callable[[Any], Shape] = (), *,
                  like: str | None = None, doc: str = "", unit: str = "", default=None,
-                 stamp: str | None = None, components: tuple[str, ...] | None = None):
+                 stamp: str | None = None, components: tuple[str, ...] | None = None,
+                 finite: bool = True):
         if stamp is not None and stamp not in STAMPS:
             raise ValueError(f"stamp must be one of {', '.join(STAMPS)}, got {stamp!r}")
         for name in components or ():
@@ -98,6 +99,9 @@ class Port:
         self.doc = doc
         self.unit = unit
         self.stamp = stamp
+        self.finite = finite
+        """An output that may carry NaN or inf by design (`finite=False`: NaN rows for no
+        obstacle, inf for none yet); any other is checked every tick (`blockflow.finite`)."""
         self.name = ""
 
     def __set_name__(self, owner, name):
@@ -110,7 +114,8 @@ class Port:
         if self.like is not None:
             shape = None
         return PortSpec(self.name, None if shape is None else tuple(shape), self.like,
-                        self.doc, self.unit, self.default, self.stamp, self.components)
+                        self.doc, self.unit, self.default, self.stamp, self.components,
+                        self.finite)
 
 
 class Input(Port):
@@ -128,15 +133,17 @@ class Output(Port):
 class PortSpec:
     """A port resolved for one block instance: name, shape (None = any), like, doc."""
 
-    __slots__ = ("name", "shape", "like", "doc", "unit", "default", "stamp", "components")
+    __slots__ = ("name", "shape", "like", "doc", "unit", "default", "stamp", "components",
+                 "finite")
 
     def __init__(self, name: str, shape: ShapeSpec, like: str | None = None, doc: str = "",
                  unit: str = "", default=None, stamp: str | None = None,
-                 components: tuple[str, ...] | None = None):
+                 components: tuple[str, ...] | None = None, finite: bool = True):
         self.name, self.shape, self.like, self.doc, self.unit = name, shape, like, doc, unit
         self.default = default
         self.stamp = stamp
         self.components = components
+        self.finite = finite
 
     def __repr__(self):
         return f"PortSpec({self.name!r}, {self.shape!r}, like={self.like!r})"
@@ -194,6 +201,12 @@ class Block:
         ports = cls.declared_ports.values()
         return ([p.resolve(params) for p in ports if isinstance(p, Input)],
                 [p.resolve(params) for p in ports if isinstance(p, Output)])
+
+    @classmethod
+    def needs(cls, params) -> list:
+        """What the block needs from the graph for these params (`blockflow.needs`: a safety
+        system, a domain, a file); `blockflow validate` checks them. None by default."""
+        return []
 
     @classmethod
     def actions(cls) -> dict[str, Callable]:

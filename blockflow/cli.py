@@ -20,7 +20,17 @@ from .errors import ConfigError
 from .progress import Monitor
 from .units import format_seconds
 
-EXIT_OK, EXIT_INVALID, EXIT_FAILED = 0, 1, 2
+EXIT_OK, EXIT_INVALID, EXIT_FAILED, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+"""Exit codes (README.md): ok; invalid input (a graph, an argument); the run failed (a device,
+a block, a NaN); an internal error (a bug: the only exit with a traceback); interrupted."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a usage error as invalid input: exit 1 (argparse's own 2 is 'run failed')."""
+
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_INVALID, f"{self.prog}: error: {message}\n")
 
 
 def _overrides(pairs: list[str]) -> dict[str, str]:
@@ -64,10 +74,6 @@ def cmd_validate(args) -> int:
     return status
 
 
-EXIT_STOPPED = 130
-"""SIGINT or SIGTERM ended the run (128 + 2, as shells report Ctrl-C)."""
-
-
 def _recorded_args(values: list[str] | None) -> list[tuple[str, int]]:
     """`--record a,b --record c@10`: (signal, every) pairs."""
     pairs = []
@@ -85,6 +91,7 @@ def _recorded_args(values: list[str] | None) -> list[tuple[str, int]]:
 
 
 def cmd_run(args) -> int:
+    from .finite import NonFiniteSignal
     from .graph import build_file
     from .record import file_format
     from .run import Executor
@@ -160,6 +167,12 @@ def cmd_run(args) -> int:
                 watcher.close()
             if server is not None:
                 server.close()
+    if not result.started:                  # no tick ran: no summary, every device listed
+        from .devices import not_started
+        print("\n".join(f"blockflow: {line}" if i == 0 else line
+                        for i, line in enumerate(not_started(result.start_failures))),
+              file=sys.stderr)
+        return EXIT_FAILED
     print(format_summary(result, as_json=quiet))
     if output and fmt == "npz":
         result.save(output)
@@ -180,11 +193,17 @@ def cmd_run(args) -> int:
         where = f"block '{result.failed_block}'" if result.failed_block else "a block"
         ticks = sum(s["ticks"] for s in result.stats.values())
         verb = "raised" if ticks else "could not start:"
+        if isinstance(result.error, NonFiniteSignal):
+            where, verb = "the run stopped:", "no safety system handles"
         print(f"error: {where} {verb} {type(result.error).__name__}: {result.error}", file=sys.stderr)
+        return EXIT_FAILED
+    if result.nonfinite:
+        print(f"error: {len(result.nonfinite)} output(s) became NaN or infinite, the first: "
+              f"{result.nonfinite[0]}", file=sys.stderr)
         return EXIT_FAILED
     if result.stopped_by in ("SIGINT", "SIGTERM"):
         print(f"stopped by {result.stopped_by} at {result.simulated:.3f} s", file=sys.stderr)
-        return EXIT_STOPPED
+        return EXIT_INTERRUPTED
     return status
 
 
@@ -319,7 +338,7 @@ def _control_console(graph, executor, args):
     save = saver(graph, executor.tuner, _overrides(args.set))
     command = console(executor.tuner, graph.safety, save)
     if graph.safety is not None:
-        _safety_console(graph.safety, None)
+        _safety_console(graph.safety)
     if sys.stdin is not None and sys.stdin.isatty():
         print("type help for commands (tune: get, set, list, log, save)", flush=True)
         channel.keyboard(command)
@@ -341,18 +360,11 @@ def cmd_tune(args) -> int:
     return EXIT_INVALID if reply.startswith(("refused", "set expects", "save: ")) else EXIT_OK
 
 
-def _safety_console(safety, socket_path):
-    """Print the level and each change; operator commands from the keyboard (a terminal)
-    and from `--safety-socket`. Returns the socket server (or None)."""
-    from .safety import channel
-
-    print(f"safety: level {safety.level.label}; type help for operator commands", flush=True)
+def _safety_console(safety) -> None:
+    """Print the level and each change (the operator's commands come through
+    `_control_console`: the keyboard on a terminal, `--control-socket`)."""
+    print(f"safety: level {safety.level.label}", flush=True)
     safety.on_level_change = lambda change: print(f"safety: {change}", flush=True)
-    if socket_path is None:
-        return None
-    if sys.stdin is not None and sys.stdin.isatty():
-        channel.keyboard(safety)
-    return channel.serve(safety, socket_path)
 
 
 def format_summary(result, as_json: bool = False) -> str:
@@ -582,7 +594,7 @@ def _positive_seconds(text: str) -> float:
 
 
 def parser() -> argparse.ArgumentParser:
-    main = argparse.ArgumentParser(
+    main = _Parser(
         prog="blockflow", description="Declarative block-diagram runtime for robot control.")
     main.add_argument("--version", action="version", version=f"blockflow {__version__}")
     sub = main.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -726,6 +738,16 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         _discard_stdout()
         return EXIT_OK
+    except KeyboardInterrupt:
+        print("blockflow: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception:              # not the user's mistake: say so, with what a fix needs
+        import traceback
+        traceback.print_exc()
+        print(f"blockflow {__version__}: internal error: this is a bug in blockflow, not a "
+              f"problem with your input; please report it with the traceback above",
+              file=sys.stderr)
+        return EXIT_BUG
 
 
 def _discard_stdout() -> None:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import registry, stamps
+from . import needs, registry, stamps
 from .digraph import Digraph, find_cycle, strongly_connected, topological_order
 from .block import Block, PortSpec, instantiate
 from .errors import ConfigError, Problems, did_you_mean
@@ -88,6 +88,7 @@ def build(loaded: LoadedGraph, *, safety: bool = True, stamps_per_block: bool = 
     domains = _domains(loaded, problems)
     nodes = _nodes(loaded, domains, problems)
     connections = _connect(nodes, problems)
+    needs.check(nodes, loaded, domains, problems)
     problems.raise_if_any()
     deps = _dependencies(nodes, connections)
     looped = _check_loops(nodes, connections, deps, problems)
@@ -162,7 +163,7 @@ def _nodes(loaded: LoadedGraph, domains: dict[str, Domain], problems: Problems) 
             problems.add(where, f"block '{name}': undeclared time domain '{domain}'"
                                 f"{did_you_mean(domain, domains)}; declared: {', '.join(domains)}")
             continue
-        if contains_undefined(flat.spec.params):
+        if loaded.problems and contains_undefined(flat.spec.params):   # (none without)
             continue  # the undefined ${...} was reported where it is written
         params, found = validate(cls.Params, flat.spec.params, flat.doc, flat.path + ("params",),
                                  context=f"block '{name}' ({flat.spec.type}): params: ",

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import finite
 from .block import Block
 from .graph import Domain, Graph, build_file
 from .record import Recording, SignalView
@@ -106,6 +107,14 @@ class Result:
     """The run's start on its clock (wall: monotonic ns; sim: 0)."""
     tuning: list[tuple] = field(default_factory=list)
     """The params changed while it ran: (t_ns, block, param, old, new) (blockflow.tune)."""
+    nonfinite: list = field(default_factory=list)
+    """The outputs that became NaN or infinite (`blockflow.finite.Found`), in order."""
+    start_failures: list = field(default_factory=list)
+    """(block, error) of every block that could not start: then no tick ran."""
+
+    @property
+    def started(self) -> bool:
+        return not self.start_failures
 
     @property
     def blocks(self) -> dict[str, Block]:
@@ -153,6 +162,8 @@ class Executor:
         self._stop = threading.Event()
         self.error: BaseException | None = None
         self.failed_block: str | None = None
+        self.start_failures: list[tuple[str, BaseException]] = []
+        """(block, error) of every block whose `start()` failed (the run did not start)."""
         if graph.safety is not None:
             graph.safety.bind(self)      # overruns and block errors become safety faults
         from .tune import Tuner
@@ -197,6 +208,7 @@ class Executor:
             raise ValueError(f"unknown clock {clock!r} (sim or wall)")
         self.recording.open(clock)
         self._origin = self.origin_ns = 0
+        nonfinite = finite.install(self)        # one check per domain tick
         try:
             if self._start_blocks():
                 with _collector_out_of_the_ticks():
@@ -222,7 +234,8 @@ class Executor:
                        if s.ticks), default=0) * 1e-9
         return Result(self.graph, duration, {n: s.summary() for n, s in self.stats.items()},
                       self.recorders, self.error, self.failed_block, wall, self.recording,
-                      self.stopped_by, reached, clock, self._origin, self.tuner.log)
+                      self.stopped_by, reached, clock, self._origin, self.tuner.log,
+                      nonfinite, self.start_failures)
 
     def _safe_outputs(self) -> None:
         """After the last tick of every domain: each gated output takes its value in the
@@ -253,13 +266,16 @@ class Executor:
                       f"{type(error).__name__}: {error}", file=sys.stderr)
 
     def _start_blocks(self) -> bool:
-        """Open devices and threads; a block that cannot start ends the run before a tick."""
+        """Open devices and threads, every block's, all before the first tick: the blocks
+        that cannot start are all listed (`start_failures`) and the run ends before a tick."""
         for block in self.graph.blocks.values():
             try:
                 block.start()
             except Exception as error:
-                self.error, self.failed_block = error, block.name
-                return False
+                self.start_failures.append((block.name, error))
+        if self.start_failures:
+            self.failed_block, self.error = self.start_failures[0]
+            return False
         return True
 
     def _tick(self, domain: Domain, calls, t: int, run: Callable[[int], None]) -> bool:
@@ -442,8 +458,8 @@ def _failing_call(run, error: BaseException) -> int | None:
 
 
 def _failing_block(error: BaseException) -> str | None:
-    """The innermost Block whose method raised `error`."""
-    tb, name = error.__traceback__, None
+    """The innermost Block whose method raised `error` (or the block it names itself)."""
+    tb, name = error.__traceback__, getattr(error, "block", None)
     while tb is not None:
         candidate = tb.tb_frame.f_locals.get("self")
         if isinstance(candidate, Block):

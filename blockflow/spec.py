@@ -7,6 +7,7 @@ from typing import Any, Literal
 
 from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
                       model_validator)
+from pydantic.dataclasses import dataclass
 
 from .errors import Mark, Problem, did_you_mean
 from .units import Duration, Period
@@ -35,7 +36,11 @@ class DomainSpec(Strict):
         return value
 
 
-class BlockSpec(Strict):
+@dataclass(slots=True, config=ConfigDict(extra="forbid", allow_inf_nan=False))
+class BlockSpec:
+    """One block as written. A pydantic dataclass with slots, not a model: a graph has
+    thousands (a model instance costs ~4x the memory and twice the time to build)."""
+
     type: str
     domain: str | None = None
     description: str = ""
@@ -141,6 +146,10 @@ def validate(model: type[BaseModel], data: Any, doc: Doc, base: tuple = (),
         return None, pydantic_problems(error, doc, base, context, model, origin, data)
 
 
+_EXTRA = ("extra_forbidden", "unexpected_keyword_argument")
+"""An unknown key (a model's, a pydantic dataclass's)."""
+
+
 def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
                       context: str = "", model: type[BaseModel] | None = None,
                       origin=None, given: Any = None) -> list[Problem]:
@@ -153,7 +162,7 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
         loc = _written(written_data, tuple(item["loc"]), item["type"])
         path = base + loc
         where = ".".join(str(part) for part in loc)
-        if item["type"] == "extra_forbidden":
+        if item["type"] in _EXTRA:
             mark = doc.key_mark(path)
             message = f"unknown key '{loc[-1]}'"
             allowed = _fields(model, loc[:-1])
@@ -168,14 +177,14 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
             message = item["msg"]
         used = via = None
         if origin is not None and item["type"] != "missing":
-            written, via = origin(loc, item["type"] == "extra_forbidden")
-            if written != mark and (item["type"] != "extra_forbidden" or via or
+            written, via = origin(loc, item["type"] in _EXTRA)
+            if written != mark and (item["type"] not in _EXTRA or via or
                                     written.path.startswith("--set ")):
                 mark, used = written, mark
         column = getattr(item.get("ctx", {}).get("error"), "column", None)
         if column is not None:               # an error inside a formula: at its character
             mark = _inside(mark, _at(written_data, loc), column)
-        key = (mark, where if item["type"] not in ("extra_forbidden", "missing") else message)
+        key = (mark, where if item["type"] not in (*_EXTRA, "missing") else message)
         if key in merged:
             if message not in merged[key][1]:
                 merged[key][1].append(message)
@@ -255,7 +264,7 @@ def _fields(model, loc) -> list[str]:
         return []
     current = model
     for part in loc:
-        field = getattr(current, "model_fields", {}).get(part)
+        field = _model_fields(current).get(part)
         if field is None:
             # inside a dict[str, Model]: skip the key
             continue
@@ -263,11 +272,17 @@ def _fields(model, loc) -> list[str]:
         current = _model_in(annotation)
         if current is None:
             return []
-    return list(getattr(current, "model_fields", {}))
+    return list(_model_fields(current))
+
+
+def _model_fields(model) -> dict:
+    """The fields of a pydantic model or pydantic dataclass."""
+    return getattr(model, "model_fields", None) or getattr(model, "__pydantic_fields__", {})
 
 
 def _model_in(annotation):
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+    if isinstance(annotation, type) and (issubclass(annotation, BaseModel) or
+                                         hasattr(annotation, "__pydantic_fields__")):
         return annotation
     for arg in getattr(annotation, "__args__", ()) or ():
         found = _model_in(arg)

@@ -67,6 +67,7 @@ def warnings(result, report: dict) -> list[str]:
     if report.get("error") is not None:
         found.append(f"recording failed: {report['error']} ({report['lost']} rows not written); "
                      f"what was written before reads back")
+    found.extend(str(item) for item in getattr(result, "nonfinite", ()))
     for name, (rows, first) in sorted(report.get("nonfinite", {}).items()):
         found.append(f"non-finite values: {name} in {rows} rows, first at {first:.4f} s")
     return found
