@@ -61,7 +61,7 @@ def prepare(plan: Plan, graph: str, duration: float | None = None,
     first = {}
     for run in plan.runs:                        # every path once, with a value it takes
         first.update({p: v for p, v in run["overrides"].items() if p not in first})
-    unknown = [p for p in load(graph, first).problems if p.mark.path == "--set"]
+    unknown = [p for p in load(graph, first).problems if p.mark.path.startswith("--set")]
     if unknown:                                  # a path the graph does not have
         raise ConfigError(unknown)
     if duration is None:
