@@ -96,7 +96,9 @@ def test_the_graph_travels_as_text():
 def test_bad_paths_and_metrics_stop_the_sweep_before_it_runs(tmp_path, capsys):
     out = tmp_path / "r.parquet"
     assert main(["sweep", GRAPH, "--vary", "pendulum.tip.f00=1,2", "-o", str(out)]) == 1
-    assert "no parameter 'pendulum.tip.f00'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("--set pendulum.tip.f00=1:") and "no parameter 'tip.f00'" in err
+    assert "did you mean 'tip.f0'?" in err
     assert main(["sweep", GRAPH, "--vary", "pendulum.tip.f0=1,2", "--metric", "scenario.rms",
                  "-o", str(out)]) == 1
     assert "--metric scenario.rms: no such metric" in capsys.readouterr().err
