@@ -36,7 +36,7 @@ def test_an_unstable_loop_ends_the_run_with_block_port_and_time(tmp_path, capsys
     assert main(["run", str(path), "--duration", "1s"]) == 2
     out, err = capsys.readouterr()
     # x_{n+1} = x_n + 10⁴ x_n dt = 11 x_n: y = 10⁴ x passes 1.8e308 at tick 294 (t = 293 ms)
-    assert "warning: block 'k' output 'y' is not finite (inf) at t = 0.293 s" in out
+    assert "warnings:\n  block 'k' output 'y' is not finite (inf) at t = 0.293 s" in out
     assert "error: the run stopped: no safety system handles NonFiniteSignal" in err
     assert "Traceback" not in err
 

@@ -22,7 +22,7 @@ from blockflow.run import Executor
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM = str(ROOT / "graphs" / "sim.yaml")
-DURATION = 6.0
+DURATION = 12.0                 # long enough that the signal comes while it runs (~4 s here)
 RNG = np.random.default_rng(12)
 pytestmark = [pytest.mark.slow, pytest.mark.wall]
 
