@@ -45,6 +45,26 @@ class Digraph:
         return len(self.nodes)
 
 
+def acyclic(nodes, edges) -> bool:
+    """Do the `edges` (src, dst, ...) between `nodes` form no cycle? Kahn's algorithm on
+    plain counts: the cheap check before looking for the cycles themselves."""
+    indegree = dict.fromkeys(nodes, 0)
+    successors: dict = {}
+    for src, dst, *_ in edges:
+        indegree[dst] += 1
+        successors.setdefault(src, []).append(dst)
+    ready = [node for node, count in indegree.items() if count == 0]
+    done = 0
+    while ready:
+        node = ready.pop()
+        done += 1
+        for child in successors.get(node, ()):
+            indegree[child] -= 1
+            if indegree[child] == 0:
+                ready.append(child)
+    return done == len(indegree)
+
+
 def strongly_connected(graph: Digraph) -> list[set]:
     """The strongly connected components (Tarjan's algorithm, iterative)."""
     index: dict = {}
@@ -130,6 +150,34 @@ def topological_order(graph: Digraph, key: Callable) -> list:
             if indegree[child] == 0:
                 heapq.heappush(ready, (key(child), order_of[child], child))
     if len(order) != len(graph.nodes):
+        raise ValueError("the graph has a cycle")
+    return order
+
+
+def topological_indices(keys: list, edges) -> list[int]:
+    """`topological_order` for the nodes 0..len(keys)-1 and the (src, dst) pairs `edges`,
+    smallest `keys[node]` first among the ready ones: plain lists, no Digraph (a domain of
+    20,000 blocks is ordered in a few MB)."""
+    count = len(keys)
+    indegree = [0] * count
+    successors: list = [None] * count
+    for src, dst in edges:
+        indegree[dst] += 1
+        if successors[src] is None:
+            successors[src] = [dst]
+        else:
+            successors[src].append(dst)
+    ready = [(keys[node], node) for node in range(count) if indegree[node] == 0]
+    heapq.heapify(ready)
+    order = []
+    while ready:
+        _, node = heapq.heappop(ready)
+        order.append(node)
+        for child in successors[node] or ():
+            indegree[child] -= 1
+            if indegree[child] == 0:
+                heapq.heappush(ready, (keys[child], child))
+    if len(order) != count:
         raise ValueError("the graph has a cycle")
     return order
 

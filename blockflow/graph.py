@@ -8,11 +8,12 @@ execution order of every domain fixed by a topological sort of the data dependen
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from . import needs, registry, stamps
-from .digraph import Digraph, find_cycle, strongly_connected, topological_order
+from .digraph import Digraph, acyclic, find_cycle, strongly_connected, topological_indices
 from .block import Block, PortSpec, instantiate
 from .errors import ConfigError, Problems, did_you_mean
 from .load import FlatBlock, LoadedGraph, Source, contains_undefined, load
@@ -43,10 +44,17 @@ class Graph:
     loaded: LoadedGraph
     blocks: dict[str, Block]
     domains: dict[str, Domain]
-    dependencies: Digraph
-    """Nodes: block names; edges: connections (src_port, dst_port) between them."""
+    connections: list
+    """(dst block, dst port, Source) of every connection, in build order."""
     domain_of: dict[str, str]
     safety: object = None
+
+    @cached_property
+    def dependencies(self) -> Digraph:
+        """Nodes: block names; edges: connections (src_port, dst_port) between them. Built
+        when first asked for (the diagram, the safety plan): validate needs no copy of the
+        connections as a graph (16 MB for 20,000 blocks)."""
+        return _dependencies(self.domain_of, self.connections)
 
     def signal(self, reference: str) -> Signal:
         """The output Signal 'block.port': a flattened name (`control.odometry.pose`) or a
@@ -90,8 +98,7 @@ def build(loaded: LoadedGraph, *, safety: bool = True, stamps_per_block: bool = 
     connections = _connect(nodes, problems)
     needs.check(nodes, loaded, domains, problems)
     problems.raise_if_any()
-    deps = _dependencies(nodes, connections)
-    looped = _check_loops(nodes, connections, deps, problems)
+    looped = _check_loops(nodes, connections, problems)
     shapes = _infer_shapes(nodes, connections, problems, quiet=looped)
     _check_shapes(nodes, connections, shapes, problems)
     _check_domains(nodes, connections, problems)
@@ -100,7 +107,7 @@ def build(loaded: LoadedGraph, *, safety: bool = True, stamps_per_block: bool = 
     if safety and loaded.safety is not None:
         from .safety.plan import prepare      # checks the levels file against the graph
         plan = prepare(loaded.safety, nodes, connections, shapes, domains)
-    graph, connected = _instantiate(loaded, nodes, connections, shapes, domains, deps, problems,
+    graph, connected = _instantiate(loaded, nodes, connections, shapes, domains, problems,
                                     plan.gates if plan else {})
     problems.raise_if_any()
     extra = plan.attach(graph) if plan else None
@@ -289,10 +296,10 @@ def _check_domains(nodes, connections, problems) -> None:
                                                   f"domains ({', '.join(sorted(found))}); use one each")
 
 
-def _dependencies(nodes, connections) -> Digraph:
+def _dependencies(domain_of: dict[str, str], connections) -> Digraph:
     graph = Digraph()
-    for index, name in enumerate(nodes):
-        graph.add_node(name, index=index, domain=nodes[name].domain)
+    for index, (name, domain) in enumerate(domain_of.items()):
+        graph.add_node(name, index=index, domain=domain)
     for dst, port, source in connections:
         graph.add_edge(source.block, dst, src_port=source.port, dst_port=port, mark=source.mark)
     return graph
@@ -316,13 +323,16 @@ def _source_input(cls: type[Block], port: str) -> bool:
     return names is None or port in names
 
 
-def _check_loops(nodes, connections, deps, problems) -> set[str]:
+def _check_loops(nodes, connections, problems) -> set[str]:
     """Report every algebraic loop; return the blocks on them."""
+    edges = list(_ordering_edges(nodes, connections))
+    if acyclic(nodes, edges):
+        return set()
     ordering = Digraph()
     for name in nodes:
         ordering.add_node(name)
     marks = {}
-    for src, dst, source in _ordering_edges(nodes, connections):
+    for src, dst, source in edges:
         ordering.add_edge(src, dst)
         marks[(src, dst)] = source.mark
     looped: set[str] = set()
@@ -341,7 +351,7 @@ def _check_loops(nodes, connections, deps, problems) -> set[str]:
     return looped
 
 
-def _instantiate(loaded, nodes, connections, shapes, domains, deps, problems, gates) -> Graph:
+def _instantiate(loaded, nodes, connections, shapes, domains, problems, gates) -> Graph:
     """Blocks with their inputs bound; `gates` (block, port) → Signal replaces the producer
     of inputs the safety system drives."""
     feeds = {(dst, port): source for dst, port, source in connections}
@@ -374,7 +384,7 @@ def _instantiate(loaded, nodes, connections, shapes, domains, deps, problems, ga
             problems.add(node.flat.mark(), f"block '{name}' ({node.flat.spec.type}): {error}")
     if problems:
         return None, None
-    return Graph(loaded, blocks, domains, deps, {n: nodes[n].domain for n in nodes}), connected
+    return Graph(loaded, blocks, domains, connections, {n: nodes[n].domain for n in nodes}), connected
 
 
 def _order(nodes, connections, blocks, domains, safety=None) -> None:
@@ -386,24 +396,29 @@ def _order(nodes, connections, blocks, domains, safety=None) -> None:
     if safety is not None:
         index[safety.name] = -1          # as early as its inputs allow
     for domain in domains.values():
-        ordering = Digraph()
-        for name, node in nodes.items():
-            if node.domain == domain.name:
-                ordering.add_node(("step", name))
-        for src, dst, _ in _ordering_edges(nodes, connections):
-            if nodes[dst].domain == domain.name:
-                ordering.add_edge(("step", src), ("step", dst))
-        for dst, port, source in connections:
-            if _source_input(nodes[dst].cls, port) and nodes[source.block].domain == domain.name:
-                ordering.add_edge(("step", source.block), ("write", dst))
+        ids: dict[tuple[str, str], int] = {}      # ("step" | "write", block) → 0, 1, ...
+
+        def node(kind: str, name: str) -> int:
+            return ids.setdefault((kind, name), len(ids))
+
+        for name, spec in nodes.items():
+            if spec.domain == domain.name:
+                node("step", name)
+        edges = [(node("step", src), node("step", dst))
+                 for src, dst, _ in _ordering_edges(nodes, connections)
+                 if nodes[dst].domain == domain.name]
+        edges += [(node("step", source.block), node("write", dst))
+                  for dst, port, source in connections
+                  if _source_input(nodes[dst].cls, port) and nodes[source.block].domain == domain.name]
         if safety is not None and safety.domain == domain.name:
-            ordering.add_node(("step", safety.name))
-            for src in safety.reads:
-                ordering.add_edge(("step", src), ("step", safety.name))
-            for dst in safety.feeds:
-                if nodes[dst].cls.feedthrough:
-                    ordering.add_edge(("step", safety.name), ("step", dst))
-        order = topological_order(ordering, key=lambda n: (index[n[1]], n[0]))
+            node("step", safety.name)
+            edges += [(node("step", src), node("step", safety.name)) for src in safety.reads]
+            edges += [(node("step", safety.name), node("step", dst)) for dst in safety.feeds
+                      if nodes[dst].cls.feedthrough]
+        labels = list(ids)
+        del ids
+        order = [labels[i] for i in topological_indices(
+            [(index[name], kind) for kind, name in labels], edges)]
         domain.order = [blocks[name] for kind, name in order if kind == "step"]
         calls = [blocks[name].step if kind == "step" else blocks[name].write for kind, name in order]
         calls += [b.update for b in domain.order if b.update is not None]
