@@ -33,7 +33,8 @@ from __future__ import annotations
 import gc
 import os
 import re
-from dataclasses import dataclass
+from array import array
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
@@ -89,59 +90,74 @@ def _max_bytes() -> int:
 
 
 # ---- positions ---------------------------------------------------------------------------
-# The positions of a document form a tree beside its data. A position is an int,
-# line << 32 | column (0-based). A scalar's subtree is its position; a mapping's is
-# (position, {key: entry}) where an entry is key position << 64 | value position for a scalar
-# value, else (key position, the value's subtree); a sequence's is (position, [subtree, ...]).
-# An alias shares its anchor's subtree.
+# The positions of a document are one flat table of ints beside its data (8 bytes a value,
+# not a tree of Python objects: a 20,000-block graph's positions take 3 MB, not 25). A
+# position is line << 32 | column (0-based). A value is referred to by its position (a
+# scalar) or by CONTAINER | i, where table[i] is the collection's position, table[i + 1] its
+# length n, then, in the order of its data, n (key position, value reference) pairs for a
+# mapping or n value references for a sequence. An alias refers to its anchor's value.
 
-_LOW = (1 << 64) - 1
+_CONTAINER = 1 << 63
+_INDEX = _CONTAINER - 1
+_INDEXED = 16
+"""A mapping longer than this gets a key → index dict when first looked into."""
 
 
 def _pos(mark) -> int:
     return mark.line << 32 | mark.column
 
 
-def _entry(key_pos: int, subtree):
-    return key_pos << 64 | subtree if isinstance(subtree, int) else (key_pos, subtree)
-
-
-def _entry_key(entry) -> int:
-    return entry >> 64 if isinstance(entry, int) else entry[0]
-
-
 @dataclass
 class Doc:
     path: str
     data: object
-    positions: object = None
+    positions: int | None = None
+    """The reference of the root value (see above)."""
+    table: array | None = field(default=None, repr=False, compare=False)
+    _indices: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def _position(self, ref: int) -> int:
+        return self.table[ref & _INDEX] if ref & _CONTAINER else ref
+
+    def _index(self, data: dict, base: int, part) -> int | None:
+        """The index of key `part` in the mapping `data` (written at `base`), or None."""
+        if not isinstance(part, (str, int)) or part not in data:
+            return None
+        if len(data) <= _INDEXED:
+            for i, key in enumerate(data):
+                if key == part:
+                    return i
+        indices = self._indices.get(base)
+        if indices is None:
+            indices = self._indices[base] = {key: i for i, key in enumerate(data)}
+        return indices.get(part)
 
     def _at(self, path: KeyPath):
         """(position of the deepest written value on `path`, the position of the key of the
         last part when all of `path` was written (else None), the rest of the path)."""
-        node = self.positions
-        if node is None:
+        ref = self.positions
+        if ref is None:
             return None, None, tuple(path)
-        pos = node if isinstance(node, int) else node[0]
+        table, data = self.table, self.data
+        pos = self._position(ref)
         key = None
         path = tuple(path)
         for i, part in enumerate(path):
-            if isinstance(node, int):
+            base = ref & _INDEX
+            if not ref & _CONTAINER or not isinstance(data, (dict, list)) or \
+                    table[base + 1] != len(data):
                 return pos, None, path[i:]
-            children = node[1]
-            if isinstance(children, dict):
-                entry = children.get(part) if isinstance(part, (str, int)) else None
-                if entry is None:
+            if isinstance(data, dict):
+                index = self._index(data, base, part)
+                if index is None:
                     return pos, None, path[i:]
-                if isinstance(entry, int):
-                    key, node = entry >> 64, entry & _LOW
-                else:
-                    key, node = entry
+                key, ref = table[base + 2 + 2 * index], table[base + 3 + 2 * index]
             else:
-                if not isinstance(part, int) or not 0 <= part < len(children):
+                if not isinstance(part, int) or not 0 <= part < len(data):
                     return pos, None, path[i:]
-                key, node = None, children[part]
-            pos = node if isinstance(node, int) else node[0]
+                key, ref = None, table[base + 2 + part]
+            data = data[part]
+            pos = self._position(ref)
         return pos, key, ()
 
     def _mark(self, pos) -> Mark:
@@ -225,13 +241,13 @@ def _unknown_tag(tag: str) -> str:
 
 
 class _Frame:
-    __slots__ = ("seq", "value", "children", "anchor", "key", "key_pos", "merges",
+    __slots__ = ("seq", "value", "slots", "anchor", "key", "key_pos", "merges",
                  "size", "pos", "start")
 
     def __init__(self, event, seq: bool):
         self.seq = seq
         self.value = [] if seq else {}
-        self.children = [] if seq else {}
+        self.slots = []            # (key position,) value reference of each item, in order
         self.anchor = event.anchor
         self.key = None            # mapping: the key whose value comes next (None: a key comes)
         self.key_pos = None
@@ -242,12 +258,13 @@ class _Frame:
 
 
 def _compose(parser, max_depth: int, max_alias_values: int, problems: list):
-    """The single document of `parser`'s event stream → (data, positions)."""
+    """The single document of `parser`'s event stream → (data, root reference, table)."""
     get = parser.get_event
     get()                                       # StreamStart
     event = get()
     if isinstance(event, StreamEndEvent):
-        return None, None
+        return None, None, None
+    table = array("Q")
     anchors: dict = {}
     stack: list[_Frame] = []
     aliased = 0
@@ -307,9 +324,12 @@ def _compose(parser, max_depth: int, max_alias_values: int, problems: list):
                 top.key = _DISCARD
                 continue
             if frame.merges:
-                _merge(frame, problems)
+                _merge(frame, table, problems)
             value, size = frame.value, frame.size
-            positions = (frame.pos, frame.children)
+            positions = _CONTAINER | len(table)
+            table.append(frame.pos)
+            table.append(len(value))
+            table.extend(frame.slots)
             if frame.anchor is not None:
                 anchors[frame.anchor] = (value, positions, size, None)
         elif kind is AliasEvent:
@@ -327,18 +347,18 @@ def _compose(parser, max_depth: int, max_alias_values: int, problems: list):
                             f"alias '*{name}' ({size:,} values) brings what aliases add to "
                             f"this file to {aliased:,} values, more than the "
                             f"{max_alias_values:,} allowed (an alias bomb?)")
-            if not isinstance(positions, int):
+            if positions & _CONTAINER:
                 value = _copy(value)
         else:                                    # pragma: no cover - nothing else in a document
             raise _Stop(event.start_mark, f"unexpected {kind.__name__}")
         # attach the value to its parent
         if top is None:
-            root = (value, positions)
+            root = (value, positions, table)
             continue
         top.size += size
         if top.seq:
             top.value.append(value)
-            top.children.append(positions)
+            top.slots.append(positions)
             continue
         key, top.key = top.key, None
         if key is _DISCARD:
@@ -349,37 +369,42 @@ def _compose(parser, max_depth: int, max_alias_values: int, problems: list):
             top.merges.append((value, positions, top.key_pos))
             continue
         if key in top.value:
-            first = _entry_key(top.children[key])
+            first = top.slots[2 * list(top.value).index(key)]
             problems.append((top.key_pos, f"duplicate key '{key}' (first given at line "
                                           f"{(first >> 32) + 1})"))
             continue
         top.value[key] = value
-        top.children[key] = _entry(top.key_pos, positions)
+        top.slots.append(top.key_pos)
+        top.slots.append(positions)
     event = get()
     if not isinstance(event, StreamEndEvent):
         raise _Stop(event.start_mark, "a second YAML document ('---'): a file holds one document")
     return root
 
 
-def _merge(frame: _Frame, problems: list) -> None:
+def _merge(frame: _Frame, table: array, problems: list) -> None:
     """`<<: *defaults` / `<<: [*a, *b]`: the keys the mapping does not give itself."""
     sources = []
     for value, positions, key_pos in frame.merges:
+        base = positions & _INDEX
         if isinstance(value, dict):
-            sources.append((value, positions))
+            sources.append((value, table[base + 2:base + 2 + 2 * len(value)]))
         elif isinstance(value, list) and all(isinstance(v, dict) for v in value):
-            sources.extend(zip(value, positions[1]))
+            for i, item in enumerate(value):
+                inner = table[base + 2 + i] & _INDEX
+                sources.append((item, table[inner + 2:inner + 2 + 2 * len(item)]))
         else:
             problems.append((key_pos, "a merge key '<<' takes a mapping or a list of mappings "
                                       "(e.g. '<<: *defaults')"))
-    value, children = {}, {}
-    for source, positions in sources:
-        for key, item in source.items():
+    value, slots = {}, {}
+    for source, pairs in sources:
+        for i, (key, item) in enumerate(source.items()):
             if key not in value:
-                value[key], children[key] = item, positions[1][key]
-    for key, item in frame.value.items():
-        value[key], children[key] = item, frame.children[key]
-    frame.value, frame.children = value, children
+                value[key], slots[key] = item, (pairs[2 * i], pairs[2 * i + 1])
+    for i, (key, item) in enumerate(frame.value.items()):
+        value[key], slots[key] = item, (frame.slots[2 * i], frame.slots[2 * i + 1])
+    frame.value = value
+    frame.slots = [ref for key in value for ref in slots[key]]
 
 
 # ---- reading -------------------------------------------------------------------------------
@@ -407,7 +432,7 @@ def parse(text: str, path: str, *, max_depth: int = MAX_DEPTH,
     finally:
         if enabled:
             gc.enable()
-    doc = Doc(path, *(result or (None, None)))
+    doc = Doc(path, *(result or (None, None, None)))
     if problems:
         raise ConfigError([Problem(doc._mark(pos), message) for pos, message in problems])
     return doc
