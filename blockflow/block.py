@@ -251,19 +251,20 @@ class Block:
 
 def instantiate(cls: type[Block], name: str, params: BaseModel | dict | None,
                 inputs: dict[str, Signal], dt: float = 0.001,
-                outputs: dict[str, Signal] | None = None) -> Block:
+                outputs: dict[str, Signal] | None = None, ports=None) -> Block:
     """Create a block, bind its inputs to the given Signals, bind or create its outputs,
     set it up.
 
     `params` may be a dict (validated by `cls.Params`) or a Params instance. The graph
     builder and the tests use this one function, so a block behaves the same in both.
     Timestamps are not applied here: the graph builder plans them per domain
-    (`blockflow.stamps`), `make` per block.
+    (`blockflow.stamps`), `make` per block. `ports`: `cls.ports(params)` when the caller
+    has it already (the graph builder).
     """
     if not isinstance(params, BaseModel):
         params = cls.Params(**(params or {}))
     block = cls(name, params, dt)
-    in_specs, out_specs = cls.ports(params)
+    in_specs, out_specs = ports if ports is not None else cls.ports(params)
     missing = [p.name for p in in_specs if p.name not in inputs]
     if missing:
         raise ValueError(f"block {name!r}: inputs not given: {', '.join(missing)}")

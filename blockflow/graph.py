@@ -146,6 +146,7 @@ def _domains(loaded: LoadedGraph, problems: Problems) -> dict[str, Domain]:
 
 def _nodes(loaded: LoadedGraph, domains: dict[str, Domain], problems: Problems) -> dict[str, _Node]:
     nodes = {}
+    shared: dict = {}
     default = next((n for n, d in domains.items() if d.spec.default), None)
     if len(domains) == 1:
         default = next(iter(domains))
@@ -183,8 +184,20 @@ def _nodes(loaded: LoadedGraph, domains: dict[str, Domain], problems: Problems) 
         except (ValueError, TypeError) as error:
             problems.add(flat.mark("params"), f"block '{name}' ({flat.spec.type}): {error}")
             continue
-        nodes[name] = _Node(flat, cls, params, inputs, outputs, domain)
+        nodes[name] = _Node(flat, cls, params, _shared(inputs, shared), _shared(outputs, shared),
+                            domain)
     return nodes
+
+
+def _shared(specs: list[PortSpec], seen: dict) -> list[PortSpec]:
+    """One list for equal port lists (the ports of 10,000 scalar gains are the same: 8 MB
+    once kept per block). Nothing changes a PortSpec after `ports()` made it."""
+    try:
+        key = tuple((s.name, s.shape, s.like, s.doc, s.unit, type(s.default), s.default,
+                     s.stamp, s.components, s.finite) for s in specs)
+        return seen.setdefault(key, specs)
+    except TypeError:                  # an unhashable shape or default (an array)
+        return specs
 
 
 def _domain_mark(flat: FlatBlock):
@@ -377,7 +390,8 @@ def _instantiate(loaded, nodes, connections, shapes, domains, problems, gates) -
                            if (name, spec.name) in gates or (name, spec.name) in feeds]
         try:
             blocks[name] = instantiate(node.cls, name, node.params, inputs,
-                                       domains[node.domain].period, outputs[name])
+                                       domains[node.domain].period, outputs[name],
+                                       (node.inputs, node.outputs))
         except ConfigError as error:      # a data file it reads (a world): where in that file
             problems.extend(error)
         except (ValueError, TypeError, KeyError) as error:

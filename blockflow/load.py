@@ -79,7 +79,7 @@ class FlatBlock:
     doc: Doc
     path: tuple
     inputs: dict[str, Source] = field(default_factory=dict)
-    bad_inputs: set[str] = field(default_factory=set)
+    bad_inputs: frozenset[str] = frozenset()
     """Inputs whose source could not be resolved (already reported)."""
     scope: "Scope | None" = field(default=None, repr=False)
     set_by: dict = field(default_factory=dict, repr=False)
@@ -618,7 +618,7 @@ def load(path: str, overrides: dict[str, Any] | list[Override] | None = None) ->
             if source is not None:
                 block.inputs[port] = source
             else:
-                block.bad_inputs.add(port)
+                block.bad_inputs |= {port}
     record = []
     for text, _, where in top.spec.recorded():
         source = resolve_source(top, text, top.doc.mark(where), problems)

@@ -31,6 +31,7 @@ from functools import cache
 from .signal import Signal
 
 CLOCK = "clock"
+_CLOCK_ONLY = frozenset((CLOCK,))
 """The root standing for the tick's time t."""
 
 
@@ -183,13 +184,11 @@ def plan(order: list, outputs: dict, inputs: dict) -> tuple[Callable | None, lis
         own: set = set()
         for signal in inputs.get(block, ()):
             own |= roots_of.get(id(signal), frozenset((signal,)))
-        if not own:
-            own = {CLOCK}
-        own = frozenset(own)
+        own = frozenset(own) if own and own != _CLOCK_ONLY else _CLOCK_ONLY
         for signal, stamp in pairs:
             if stamp == "self":
                 continue
-            roots = frozenset((CLOCK,)) if stamp == "clock" else own
+            roots = _CLOCK_ONLY if stamp == "clock" else own
             roots_of[id(signal)] = roots
             if roots == {CLOCK}:
                 clock.append(signal)
