@@ -4,9 +4,9 @@ while the graph runs (or kept in memory for tests and scripts), and read back as
 Writing (`Recording`, driven by the executor):
 - Signals are grouped by (time domain, decimation `every`); each group has one call at the
   end of its domain's call list. The call only appends one row to the group's preallocated
-  ring (the scalars packed by one `struct` call, the float64 vectors' bytes joined from
-  memoryviews held on their arrays while the blocks write into the same ones, the tick time,
-  and the timestamps when kept, packed by another): no lock, no disk.
+  ring (one `struct` call packs the float64 vectors' bytes, joined from memoryviews held on
+  their arrays while the blocks write into the same ones, and the scalars; the tick time,
+  and the timestamps when kept, go to a second array): no lock, no disk.
 - A writer thread takes the rows at least every `flush` seconds (1 s; `record: {flush:}`),
   writes them as MCAP chunks (zstd, with the chunk's CRC) and fsyncs, so after a crash, a
   SIGKILL or a power loss every chunk written before reads back. The tick never waits on
@@ -141,9 +141,20 @@ def _port_meta(graph, name: str, depth: int = 0):
 
 # ---- the per-group ring the tick appends to ------------------------------------------------
 
+def _reader(signals: tuple[Signal, ...], attribute: str):
+    """A function returning the tuple of the signals' `attribute`s: generated straight-line
+    code (no loop and no list per call; as `run.straight_line`)."""
+    names = [f"s{k}" for k in range(len(signals))]
+    source = (f"def make({', '.join(names)}):\n"
+              f"    return lambda: ({''.join(f'{n}.{attribute}, ' for n in names)})\n")
+    namespace: dict = {}
+    exec(source, namespace)
+    return namespace["make"](*signals)
+
+
 class Group:
     """The recorded signals of one (domain, every): a ring of rows; `tick` is the call in the
-    domain's call list. Rows: the values (scalars, then vectors; float64) and, in a second
+    domain's call list. Rows: the values (vectors, then scalars; float64) and, in a second
     array, the tick time and every signal's timestamp (int64)."""
 
     def __init__(self, domain: str, every: int, period_ns: int):
@@ -163,21 +174,25 @@ class Group:
     def compile(self, rows: int, stamps: bool = True) -> None:
         scalars = [i for i in self.infos if i.signal.shape == ()]
         vectors = [i for i in self.infos if i.signal.shape != ()]
-        self.infos = scalars + vectors
+        self.infos = scalars + vectors     # the channels' order
         column = 0
-        for info in self.infos:
+        for info in vectors + scalars:     # a row: the vectors' bytes, then the scalars
             info.cols = slice(column, column + info.size)
             column += info.size
         self.width = column
         self.scalars = tuple(i.signal for i in scalars)
         self.vectors = tuple(i.signal for i in vectors)
+        self.sizes = tuple(i.size for i in vectors)
         self.signals = self.scalars + self.vectors
         self.stamped = self.signals if stamps else ()
-        self.sbytes = 8 * len(scalars)
         self.rowbytes = 8 * self.width
         self.tbytes = 8 * (1 + len(self.stamped))
-        self.pack_scalars = struct.Struct(f"<{len(scalars)}d").pack_into
+        vbytes = self.rowbytes - 8 * len(scalars)
+        self.pack_row = struct.Struct(f"<{vbytes}s{len(scalars)}d").pack_into
         self.pack_stamps = struct.Struct(f"<{1 + len(self.stamped)}q").pack_into
+        self.read_scalars = _reader(self.scalars, "value")
+        self.read_vectors = _reader(self.vectors, "value")
+        self.read_stamps = _reader(self.stamped, "timestamp")
         self.rows = rows
         self.held = self.views = None
         self.holds = 0
@@ -189,6 +204,7 @@ class Group:
         self.stamps = np.zeros((self.rows, 1 + len(self.stamped)), dtype=np.int64)
         self.mv = memoryview(self.values).cast("B")
         self.tmv = memoryview(self.stamps).cast("B")
+        self.times = self.tmv.cast("q")    # the tick times when no timestamps are kept
 
     # the tick
     def tick(self, t: int) -> None:
@@ -203,27 +219,30 @@ class Group:
             self.gaps.append(self.gap)
             self.gap = None
         i = n % self.rows
-        mv, o = self.mv, i * self.rowbytes
         try:
-            self.pack_scalars(mv, o, *[s.value for s in self.scalars])
-            if self.vectors:
-                values = [s.value for s in self.vectors]
-                # the same array objects as before (list == compares identity first; a new
-                # array makes it False or raise): join the views held, else hold the new
-                data = b"".join(self.views) if values == self.held else self._hold(values)
-                mv[o + self.sbytes:o + self.rowbytes] = data
-            self.pack_stamps(self.tmv, i * self.tbytes, t, *[s.timestamp for s in self.stamped])
+            values = self.read_vectors()
+            # the same array objects as before (tuple == compares identity first; a new
+            # array makes it False or raise): join the views held, else hold the new
+            data = b"".join(self.views) if values == self.held else self._hold(values)
+            self.pack_row(self.mv, i * self.rowbytes, data, *self.read_scalars())
+            if self.stamped:
+                self.pack_stamps(self.tmv, i * self.tbytes, t, *self.read_stamps())
+            else:
+                self.times[i] = t
         except (TypeError, ValueError, BufferError, struct.error, OverflowError):
             self._row_by_numpy(i, t)       # a value not float64 or not contiguous: converted
         self.head = n + 1
 
-    def _hold(self, values: list) -> bytes:
-        """New arrays in the vector signals: hold memoryviews of them (their export costs
-        the join half of an array's) when all are float64, C-contiguous and of more than one
-        element (so that `==` on the list never says True for another array), else none."""
+    def _hold(self, values: tuple) -> bytes:
+        """New arrays in the vector signals: their bytes, when all are float64 and C-contiguous
+        of the ports' sizes (else TypeError: `_row_by_numpy` converts them). Held as memoryviews
+        (their export costs the join half of an array's) when all have more than one element
+        (so that `==` on the tuple never says True for another array)."""
         self.holds += 1
-        if self.holds < HOLDS and all(isinstance(v, np.ndarray) and v.dtype == np.float64
-                                      and v.flags.c_contiguous and v.size > 1 for v in values):
+        if not all(isinstance(v, np.ndarray) and v.dtype == np.float64 and v.flags.c_contiguous
+                   and v.size == size for v, size in zip(values, self.sizes)):
+            raise TypeError("not float64 arrays of the ports' sizes")
+        if self.holds < HOLDS and all(v.size > 1 for v in values):
             self.held, self.views = values, [memoryview(v) for v in values]
         else:                   # (a block that makes a new array every tick: just join them)
             self.held = self.views = None
