@@ -141,11 +141,29 @@ def _port_meta(graph, name: str, depth: int = 0):
 
 # ---- the per-group ring the tick appends to ------------------------------------------------
 
+def _writer(scalars: tuple[Signal, ...], vectors: tuple[Signal, ...], pack_row):
+    """`write(group, mv, offset)`: one row of the values into `mv` at `offset`, as generated
+    straight-line code (each signal's value read once, no loop, no list; as
+    `run.straight_line`): the vector arrays, when the same objects as held (tuple == compares
+    identity first; a new array makes it False or raise), give the bytes of the views held,
+    else `Group._hold` takes the new ones; one `pack_row` writes their bytes and the scalars."""
+    s = [f"s{k}" for k in range(len(scalars))]
+    v = [f"v{k}" for k in range(len(vectors))]
+    source = (f"def make(pack_row, join, {''.join(f'{n}, ' for n in s + v)}):\n"
+              f"    def write(group, mv, offset):\n"
+              f"        values = ({''.join(f'{n}.value, ' for n in v)})\n"
+              f"        data = join(group.views) if values == group.held else group._hold(values)\n"
+              f"        pack_row(mv, offset, data, {''.join(f'{n}.value, ' for n in s)})\n"
+              f"    return write\n")
+    namespace: dict = {}
+    exec(source, namespace)
+    return namespace["make"](pack_row, b"".join, *scalars, *vectors)
+
+
 def _reader(signals: tuple[Signal, ...], attribute: str):
-    """A function returning the tuple of the signals' `attribute`s: generated straight-line
-    code (no loop and no list per call; as `run.straight_line`)."""
+    """A function returning the tuple of the signals' `attribute`s (generated, as `_writer`)."""
     names = [f"s{k}" for k in range(len(signals))]
-    source = (f"def make({', '.join(names)}):\n"
+    source = (f"def make({''.join(f'{n}, ' for n in names)}):\n"
               f"    return lambda: ({''.join(f'{n}.{attribute}, ' for n in names)})\n")
     namespace: dict = {}
     exec(source, namespace)
@@ -188,10 +206,9 @@ class Group:
         self.rowbytes = 8 * self.width
         self.tbytes = 8 * (1 + len(self.stamped))
         vbytes = self.rowbytes - 8 * len(scalars)
-        self.pack_row = struct.Struct(f"<{vbytes}s{len(scalars)}d").pack_into
+        pack_row = struct.Struct(f"<{vbytes}s{len(scalars)}d").pack_into
         self.pack_stamps = struct.Struct(f"<{1 + len(self.stamped)}q").pack_into
-        self.read_scalars = _reader(self.scalars, "value")
-        self.read_vectors = _reader(self.vectors, "value")
+        self.write = _writer(self.scalars, self.vectors, pack_row)
         self.read_stamps = _reader(self.stamped, "timestamp")
         self.rows = rows
         self.held = self.views = None
@@ -220,11 +237,7 @@ class Group:
             self.gap = None
         i = n % self.rows
         try:
-            values = self.read_vectors()
-            # the same array objects as before (tuple == compares identity first; a new
-            # array makes it False or raise): join the views held, else hold the new
-            data = b"".join(self.views) if values == self.held else self._hold(values)
-            self.pack_row(self.mv, i * self.rowbytes, data, *self.read_scalars())
+            self.write(self, self.mv, i * self.rowbytes)
             if self.stamped:
                 self.pack_stamps(self.tmv, i * self.tbytes, t, *self.read_stamps())
             else:
