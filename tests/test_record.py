@@ -159,6 +159,35 @@ def test_a_full_ring_on_the_wall_clock_drops_and_writes_a_gap():
     assert list(group.gaps) == [[4_000_000, 9_000_000, 6]] and group.head == 5
 
 
+def test_a_vector_given_as_new_arrays_of_any_dtype_is_recorded_by_value():
+    """The tick joins the bytes of the arrays it holds while they stay the same objects; a
+    new array, an integer or float32 array, a tuple is converted, never taken as raw bytes."""
+    from blockflow.record import SignalInfo
+    from blockflow.signal import Signal
+
+    scalar, vector = Signal("a.s", ()), Signal("a.v", (3,))
+    group = Group("control", 1, 1_000_000)
+    group.infos += [SignalInfo("a.v", vector, "control", 1, 3, ["a.v.0", "a.v.1", "a.v.2"],
+                               [""] * 3, None),
+                    SignalInfo("a.s", scalar, "control", 1, 1, ["a.s"], [""], None)]
+    group.compile(16)
+    held = np.array([1.0, 2.0, 3.0])
+    given = [held, held, np.array([4, 5, 6]), np.array([40, 50, 60]),
+             np.array([7, 8, 9], dtype=np.float32),
+             (10.0, 11.0, 12.0), np.array([13.0, 14.0, 15.0]), held]
+    for k, value in enumerate(given):
+        if k == 1:
+            held[:] = [1.5, 2.5, 3.5]               # written in place: the same object
+        vector.value, scalar.value = value, float(k)
+        group.tick(k)
+    values, stamps = group.take(100)
+    frame = values[:, group.infos[1].cols]
+    assert frame.tolist() == [[1.0, 2.0, 3.0], [1.5, 2.5, 3.5], [4, 5, 6], [40, 50, 60],
+                              [7, 8, 9], [10, 11, 12], [13, 14, 15], [1.5, 2.5, 3.5]]
+    assert values[:, group.infos[0].cols].ravel().tolist() == [float(k) for k in range(8)]
+    assert stamps[:, 0].tolist() == list(range(8))
+
+
 def test_recording_is_exact_for_every_kind_of_value():
     """Scalars, vectors, a (32, 2) array, integers given by a block: exact float64."""
     result = simulate(MULTIRATE, 0.5, record=["clock_ms.y", "counter.y", "feedback.y"])
