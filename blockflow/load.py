@@ -396,25 +396,15 @@ def substitute(value, scope: ParamScope, doc: Doc, path: tuple, problems: Proble
     string keeps the value's type), `${K / tau}` by the expression's value (blockflow.expr).
     A mapping or list without any is returned as it is, not copied (a 20,000-block graph is
     not held twice)."""
-    if isinstance(value, dict):
+    if isinstance(value, (dict, list)):
         out = None
-        for k, v in value.items():
+        for k, v in value.items() if isinstance(value, dict) else enumerate(value):
             if isinstance(v, (dict, list)) or (isinstance(v, str) and "${" in v):
                 new = substitute(v, scope, doc, path + (k,), problems)
                 if new is not v:
                     if out is None:
-                        out = dict(value)
+                        out = copy.copy(value)       # a shallow copy: only what changes
                     out[k] = new
-        return value if out is None else out
-    if isinstance(value, list):
-        out = None
-        for i, v in enumerate(value):
-            if isinstance(v, (dict, list)) or (isinstance(v, str) and "${" in v):
-                new = substitute(v, scope, doc, path + (i,), problems)
-                if new is not v:
-                    if out is None:
-                        out = list(value)
-                    out[i] = new
         return value if out is None else out
     if not isinstance(value, str) or "${" not in value:
         return value
