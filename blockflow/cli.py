@@ -593,6 +593,13 @@ def _positive_seconds(text: str) -> float:
     return seconds
 
 
+def _add_set(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action="append", metavar="PATH=VALUE",
+                   help="override a parameter: of the params: section (pd.kp=3), of a "
+                        "subsystem's file or of any block (control.pendulum.control.tip.f0=1); "
+                        "a mapping merges")
+
+
 def parser() -> argparse.ArgumentParser:
     main = _Parser(
         prog="blockflow", description="Declarative block-diagram runtime for robot control.")
@@ -603,10 +610,7 @@ def parser() -> argparse.ArgumentParser:
                        description="Check graph files without running them. Prints "
                                    "PATH:LINE:COL: message for every problem and exits 1.")
     p.add_argument("files", nargs="+", metavar="FILE")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="override a parameter: of the params: section (pd.kp=3), of a "
-                        "subsystem's file or of any block (control.pendulum.control.tip.f0=1); "
-                        "a mapping merges")
+    _add_set(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("run", help="run a graph", description="Validate and run a graph.")
@@ -615,8 +619,7 @@ def parser() -> argparse.ArgumentParser:
                    help="how long to run (default: the file's run: duration, else 10 s)")
     p.add_argument("--clock", choices=("sim", "wall"),
                    help="simulated (deterministic, fast) or wall (real-time) clock")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="override a parameter of the params: section")
+    _add_set(p)
     p.add_argument("--record", action="append", metavar="BLOCK.PORT[@N],...",
                    help="record these outputs (every N-th tick) besides the file's record: list "
                         "(needs --output)")
@@ -649,7 +652,7 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="draw a figure of a run (matplotlib)",
                        description="Draw a figure: one subplot per group, setpoints dashed, "
                                    "time in s, units on the axes, the safety levels shaded. "
-                                   "REC: a recording (.npz of 'run -o'), or a graph file, "
+                                   "REC: a recording (.mcap or .npz of 'run -o'), or a graph file, "
                                    "which is run on the simulated clock first.")
     p.add_argument("rec", metavar="REC")
     what = p.add_mutually_exclusive_group()
@@ -663,8 +666,7 @@ def parser() -> argparse.ArgumentParser:
                    help="the file to write (default: NAME.png)")
     p.add_argument("--duration", type=_positive_seconds, metavar="SECONDS",
                    help="REC a graph: how long to run it (default: its run: duration)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="REC a graph: override a parameter of its params: section")
+    _add_set(p)
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("graph", help="draw a graph's block diagram (graphviz)",
@@ -678,8 +680,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--depth", type=int, metavar="N",
                    help="open N levels of subsystems; deeper ones are one node each "
                         "(default: all)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="override a parameter of the params: section")
+    _add_set(p)
     p.set_defaults(func=cmd_graph)
 
     p = sub.add_parser("tune", help="get, set, list, log or save the params of a running graph",
