@@ -28,6 +28,7 @@ def main() -> int:
                         help="simulated time (default: 20,000 ticks of the fastest domain)")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     parser.add_argument("--repeat", type=int, default=3, help="runs; the best median is kept")
+    parser.add_argument("--compile", action="store_true", help="every domain compiled")
     args = parser.parse_args()
     overrides = dict(pair.split("=", 1) for pair in args.set)
     best = None
@@ -35,7 +36,7 @@ def main() -> int:
         graph = build_file(args.graph, overrides)
         fastest = min(d.period for d in graph.domains.values())
         seconds = args.seconds or 20_000 * fastest
-        executor = Executor(graph)
+        executor = Executor(graph, compile=True if args.compile else None)
         started = time.perf_counter()
         result = executor.run(seconds, "sim")
         wall = time.perf_counter() - started
@@ -54,6 +55,8 @@ def main() -> int:
         median, p99 = np.median(run_ns) / 1e3, np.percentile(run_ns, 99) / 1e3
         print(f"{name:<12}{blocks:>7}{len(run_ns):>9}{median:>11.2f}{p99:>9.2f}"
               f"{median / max(blocks, 1):>10.3f}{1e6 / median:>11.0f}")
+    for compiled in executor.compiled.values():
+        print(compiled.report())
     print(f"whole run: {wall:.3f} s wall for {seconds:g} s simulated = {seconds / wall:.1f}x real time")
     return 0
 

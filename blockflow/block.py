@@ -168,6 +168,10 @@ class Block:
     variant_port: ClassVar[str | None] = None
     """The port whose shape picks `step_array`/`update_array` over `step`/`update` when it is
     not scalar (None: the first output)."""
+    kernels: ClassVar[dict] = {}
+    """"step" (and "update") → `blockflow.compiler.contract.Kernel`: the pure function the
+    tick calls, declared as data, so the domain compiler can run it compiled; a class without
+    its own `step`/`update` gets them made from these. `setup` may choose them per shape."""
     declared_ports: ClassVar[dict[str, Port]] = {}
     """Port name → declaration, the base classes' first (a subclass may redeclare a port)."""
 
@@ -281,6 +285,9 @@ def instantiate(cls: type[Block], name: str, params: BaseModel | dict | None,
         block.output_signals.append(signal)
     bind_variants(block, cls.variant_port or (out_specs[0].name if out_specs else None))
     block.setup()
+    if block.kernels:
+        from .compiler.contract import bind_kernels
+        bind_kernels(block)
     return block
 
 

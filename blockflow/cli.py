@@ -127,7 +127,7 @@ def cmd_run(args) -> int:
             print(f"blockflow: --output {output}: its folder does not exist or is not writable",
                   file=sys.stderr)
             return EXIT_INVALID
-    executor = Executor(graph)
+    executor = Executor(graph, compile=True if args.compile else None)
     plotted = []
     if args.plots:
         if not spec.plots:
@@ -174,6 +174,8 @@ def cmd_run(args) -> int:
               file=sys.stderr)
         return EXIT_FAILED
     print(format_summary(result, as_json=quiet))
+    for compiled in executor.compiled.values():
+        print(compiled.report(), file=say)
     if output and fmt == "npz":
         result.save(output)
     if output:
@@ -638,6 +640,9 @@ def parser() -> argparse.ArgumentParser:
                         "tunable values live, report any other change (not applied)")
     p.add_argument("--plots", metavar="DIR",
                    help="after the run, draw the graph's figures (plots:) as DIR/NAME.png")
+    p.add_argument("--compile", action="store_true",
+                   help="run every domain compiled (as if each said compile: true; needs "
+                        "numba, the [fast] extra); says which blocks ran compiled")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("export", help="a recording's tables as parquet or csv files",

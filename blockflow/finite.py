@@ -60,14 +60,21 @@ class DomainCheck:
     def __init__(self, domain, safety, report: list[Found], executor):
         self.domain, self.safety, self.report = domain, safety, report
         self.executor = executor             # its origin_ns: times since the run's start
+        self.compiled = executor.compiled.get(domain.name)
+        """A compiled domain sums its kernels' finite outputs itself (`blockflow.compiler`)."""
         self.signals = [(block.name, signal) for block in domain.order
                         for signal, finite in zip(block.output_signals, _declared(block))
                         if finite and _is_float(signal.value)]
         self._resolve()
 
     def _resolve(self) -> None:
-        scalars = [s for _, s in self.signals if not isinstance(s.value, np.ndarray)]
-        arrays = [s for _, s in self.signals if isinstance(s.value, np.ndarray)]
+        compiled = self.compiled
+        own = [s for _, s in self.signals if compiled is None or not compiled.checks(s)]
+        # (after a compiled output was found non-finite the sum stays so: `compiled` is None)
+        scalars = [s for s in own if not isinstance(s.value, np.ndarray)]
+        arrays = [s for s in own if isinstance(s.value, np.ndarray)]
+        if len(own) < len(self.signals):
+            scalars.append(compiled.memory.check_sum)
         self.scalars, self.arrays = scalars, arrays
         self.buffer = np.empty(sum(s.value.size for s in arrays))
         self.flat = all(s.value.ndim == 1 for s in arrays)
@@ -88,6 +95,19 @@ class DomainCheck:
         self.countdown = ARRAY_EVERY
         self._find(t)
 
+    def fast(self):
+        """When only a compiled domain's sum is checked: the call that looks at it alone
+        (0.1 µs, not 0.6), and calls the check itself when it is not finite."""
+        if self.compiled is None or self.arrays or len(self.scalars) != 1:
+            return None
+        item, isfinite = self.compiled.memory.check.item, math.isfinite
+
+        def check_sum(t: int) -> None:
+            if not isfinite(item(0)):
+                self(t)
+        check_sum.__qualname__ = f"finite check ({self.domain.name}, compiled)"
+        return check_sum
+
     def _find(self, t: int) -> None:
         found, kept = [], []
         for name, signal in self.signals:
@@ -99,6 +119,9 @@ class DomainCheck:
             else:
                 port = signal.name.rpartition(".")[2]
                 found.append(Found(name, port, t - self.executor.origin_ns, _show(value)))
+        if self.compiled is not None and any(self.compiled.checks(s) for _, s in self.signals
+                                             if (_, s) not in kept):
+            self.compiled = None             # its sum stays non-finite: one by one from now
         self.signals = kept
         self._resolve()
         self.report.extend(found)
@@ -118,7 +141,7 @@ def install(executor) -> list[Found]:
     for domain in executor.domains:
         check = DomainCheck(domain, safety, report, executor)
         if check.signals:
-            domain.calls.append(check)
+            executor.calls[domain.name].append(check.fast() or check)
     return report
 
 

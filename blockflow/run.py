@@ -145,8 +145,14 @@ class Executor:
     """Runs a built graph. Listeners: `on_overrun(domain, t_ns, run_ns)`,
     `on_error(domain, block_name, exception) -> bool` (True: handled, keep running)."""
 
-    def __init__(self, graph: Graph):
+    def __init__(self, graph: Graph, compile: bool | None = None):
         self.graph = graph
+        self.compile = compile
+        """True: compile every domain; False: none; None: the domains that say `compile: true`."""
+        self.compiled: dict[str, object] = {}
+        """Domain name → its `blockflow.compiler.domain.CompiledDomain` (once run)."""
+        self.extra_calls: dict[str, list] = {d.name: [] for d in graph.domains.values()}
+        """Calls the run adds after each domain's own (the recorders'), per domain."""
         self.domains = list(graph.domains.values())
         self.stats = {d.name: TickStats(d.period_ns) for d in self.domains}
         self.recording = Recording(graph)
@@ -183,7 +189,7 @@ class Executor:
         memory, or to the file `record_to` names)."""
         view, group = self.recording.add(reference, every)
         if group is not None:
-            self.graph.domains[group.domain].calls.append(group.tick)
+            self.extra_calls[group.domain].append(group.tick)
         return view
 
     def record_to(self, path: str, flush: float = 1.0, meta: dict | None = None,
@@ -208,6 +214,7 @@ class Executor:
             raise ValueError(f"unknown clock {clock!r} (sim or wall)")
         self.recording.open(clock)
         self._origin = self.origin_ns = 0
+        self.calls = self._assemble()
         nonfinite = finite.install(self)        # one check per domain tick
         try:
             if self._start_blocks():
@@ -225,6 +232,8 @@ class Executor:
                 self._safe_outputs()
             self.recording.close({"stopped_by": self.stopped_by or "", "wall_time_s": wall,
                                   "error": "" if self.error is None else repr(self.error)})
+            for compiled in self.compiled.values():
+                compiled.release()
             for block in self.graph.blocks.values():
                 try:
                     block.close()
@@ -236,6 +245,39 @@ class Executor:
                       self.recorders, self.error, self.failed_block, wall, self.recording,
                       self.stopped_by, reached, clock, self._origin, self.tuner.log,
                       nonfinite, self.start_failures)
+
+    def _assemble(self) -> dict[str, list]:
+        """Each domain's call list for this run: its own calls (compiled where asked), then
+        the recorders'. (The graph's lists stay as built: a graph runs again the same.)"""
+        from .compiler import compile_calls
+        calls = {}
+        for domain in self.domains:
+            own = list(domain.calls)
+            wanted = self.compile if self.compile is not None else domain.spec.compile
+            if wanted:
+                compiled = compile_calls(self.graph, domain, own)
+                self.compiled[domain.name] = compiled
+                own = compiled.calls
+            calls[domain.name] = own + self.extra_calls[domain.name]
+        if self.compiled:
+            self._sync_compiled()
+        return calls
+
+    def _sync_compiled(self) -> None:
+        """A retune or a safety entry action changes a compiled block in Python: copy its
+        constants and memory into its domain's memory before the next compiled call."""
+        by_block = {name: compiled for compiled in self.compiled.values()
+                    for name in compiled.blocks}
+
+        def sync(block) -> None:
+            compiled = by_block.get(getattr(block, "name", None))
+            if compiled is not None:
+                compiled.sync(block)
+
+        self.tuner.on_change.append(
+            lambda changes: [sync(self.graph.blocks[c[1]]) for c in changes])
+        if self.graph.safety is not None:
+            self.graph.safety.after_action = sync
 
     def _safe_outputs(self) -> None:
         """After the last tick of every domain: each gated output takes its value in the
@@ -313,7 +355,7 @@ class Executor:
         heapq.heapify(entries)
         listeners = self.on_tick
         stop = self._stop
-        runs = [straight_line(domain.calls) for domain in self.domains]
+        runs = [straight_line(self.calls[domain.name]) for domain in self.domains]
         for listener in self.on_start:
             listener("sim", 0)
         while entries:
@@ -322,7 +364,7 @@ class Executor:
                 break
             domain = self.domains[i]
             stats = self.stats[domain.name]
-            calls, period, run = domain.calls, domain.period_ns, runs[i]
+            calls, period, run = self.calls[domain.name], domain.period_ns, runs[i]
             # run this domain until another one is due (no heap work per tick)
             next_other = entries[0][0] if entries else duration_ns + 1
             while t <= duration_ns and (t < next_other or (t == next_other and i < entries[0][1])):
@@ -362,7 +404,7 @@ class Executor:
     def _domain_thread(self, domain: Domain) -> None:
         self._realtime_setup(domain)
         stats = self.stats[domain.name]
-        calls, period = domain.calls, domain.period_ns
+        calls, period = self.calls[domain.name], domain.period_ns
         run = straight_line(calls)
         now = time.monotonic_ns
         deadline = self._origin
@@ -469,7 +511,8 @@ def _failing_block(error: BaseException) -> str | None:
 
 
 def simulate(path: str, duration: float | None = None, overrides: dict | None = None,
-             record: list[str] | tuple = (), clock: str = "sim") -> Result:
+             record: list[str] | tuple = (), clock: str = "sim",
+             compile: bool | None = None) -> Result:
     """Load, build and run a graph file; record the given 'block.port' signals (and the
     file's own `record:` list). For tests and scripts."""
     graph = build_file(path, overrides)
@@ -477,7 +520,7 @@ def simulate(path: str, duration: float | None = None, overrides: dict | None = 
         duration = graph.loaded.spec.run.duration
     if duration is None:
         raise ValueError(f"{path}: no duration given and none in 'run: duration:'")
-    executor = Executor(graph)
+    executor = Executor(graph, compile)
     for reference, every, _ in graph.loaded.spec.recorded():
         executor.record(reference, every)
     for reference in record:

@@ -14,7 +14,9 @@ Shape = tuple[int, ...]
 class Signal:
     """Value (float or numpy array of fixed shape) + timestamp in ns + name."""
 
-    __slots__ = ("value", "timestamp", "name", "shape")
+    __slots__ = ("value", "timestamp", "name", "shape",
+                 "_buffer", "_index", "_view", "_stamps", "_stamp_index")
+    # the last five: where a compiled domain keeps it (blockflow.compiler.memory)
 
     def __init__(self, name: str, shape: Shape = (), value=None, timestamp: int = 0):
         self.name = name

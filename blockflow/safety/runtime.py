@@ -143,6 +143,10 @@ def _holds(signal: Signal, index, expect: bool) -> bool:
 class SafetySystem(Block):
     """Declared safety levels, run every tick of its domain (see the module docstring)."""
 
+    after_action = None
+    """Called with the block after each of its entry actions ran (`blockflow.run`: the
+    compiled domains copy the block's changed state in)."""
+
     type_name = NAME
 
     def __init__(self, plan: SafetyPlan, period: float, inputs: dict[str, tuple[Signal, int | None]],
@@ -438,6 +442,8 @@ class SafetySystem(Block):
         for text, method, args, kwargs in [*first, *level.entry] if first else level.entry:
             try:
                 method(*args, **kwargs)
+                if self.after_action is not None:      # a compiled block: its memory again
+                    self.after_action(method.__self__)
             except Exception as error:   # a failing action is a block error: fault
                 self.report("error", f"entry action {text} of level {level.name} failed: "
                                      f"{type(error).__name__}: {error}")

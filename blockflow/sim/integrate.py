@@ -13,7 +13,7 @@ argument, so the rates are bound here, once per plant, instead of passed per cal
 
 from __future__ import annotations
 
-from .kernel import kernel, vector
+from ..compiler.jit import kernel, vector
 
 
 @kernel

@@ -22,7 +22,7 @@ from ..blocks.omnimobot.pendulum import RodParams, _check_planar
 from ..registry import register
 from ..units import Seconds, to_ns
 from .integrate import rk4
-from .kernel import constants, floats, kernel, to_vector, vector
+from ..compiler.jit import constants, floats, kernel, to_vector, vector
 
 # the state vector: (phi, phi_d) of the x axis, then of the y axis; the input: (a_x, a_y)
 PHI_X, RATE_X, PHI_Y, RATE_Y = range(4)

@@ -53,7 +53,7 @@ from ..block import Block, BlockParams, Input, Output, action
 from ..registry import register
 from ..units import Seconds
 from .integrate import rk4
-from .kernel import constants, floats, kernel, to_vector, vector
+from ..compiler.jit import constants, floats, kernel, to_vector, vector
 
 TWO_PI = 2.0 * math.pi
 

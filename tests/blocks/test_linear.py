@@ -17,7 +17,7 @@ from scipy import signal
 
 from blockflow.block import make
 from blockflow.blocks.core.linear import discrete_ss, discrete_tf, lti_step
-from blockflow.sim.kernel import COMPILED
+from blockflow.compiler.jit import COMPILED
 
 DT = 0.01
 N = 60

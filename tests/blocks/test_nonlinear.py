@@ -12,7 +12,7 @@ from pydantic import ValidationError
 
 from blockflow.block import make
 from blockflow.blocks.core import nonlinear, tables
-from blockflow.sim.kernel import COMPILED
+from blockflow.compiler.jit import COMPILED
 
 MS = 1_000_000
 

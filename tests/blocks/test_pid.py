@@ -8,7 +8,7 @@ from pydantic import ValidationError
 
 from blockflow.block import make
 from blockflow.blocks.core.pid import pid_step
-from blockflow.sim.kernel import COMPILED
+from blockflow.compiler.jit import COMPILED
 
 DT = 0.1
 

@@ -31,10 +31,10 @@ from hypothesis import strategies as st
 
 from blockflow.blocks.omnimobot import robot
 from blockflow.blocks.omnimobot.pendulum import angular_acceleration
-from blockflow.sim import kernel as kernels
+from blockflow.compiler import jit as kernels
 from blockflow.sim import pendulum_plant as rod
 from blockflow.sim import robot_plant as plant
-from blockflow.sim.kernel import constants, floats, to_vector
+from blockflow.compiler.jit import constants, floats, to_vector
 
 TOL = 1e-12
 FAST = settings(deadline=None, max_examples=50)

@@ -12,7 +12,7 @@ from scipy import signal
 
 from blockflow.block import make
 from blockflow.blocks.core import sources
-from blockflow.sim.kernel import COMPILED
+from blockflow.compiler.jit import COMPILED
 
 MS = 1_000_000
 S = 1_000_000_000

@@ -18,7 +18,7 @@ through one needs a unit_delay, as a sampled loop has anyway (one tick of comput
 Output stamp: the newest input's (the framework's default).
 
 Kernel: `lti_step` is the per-tick maths over flat row-major matrices and state, input and
-output vectors (lists of floats in Python, float64 arrays compiled: `blockflow.sim.kernel`).
+output vectors (lists of floats in Python, float64 arrays compiled: `blockflow.compiler.jit`).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ...block import Block, BlockParams, Input, Output, PortSpec, action
 from ...registry import register
-from ...sim.kernel import kernel, vector
+from ...compiler.jit import kernel, vector
 
 Method = Literal["zoh", "foh", "tustin", "bilinear", "euler", "backward_euler"]
 """Discretisation methods: tustin is bilinear; euler the forward, backward_euler the

@@ -13,9 +13,23 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, Input, Output, PortSpec
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 from .shapes import LimitOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
     divide, full, shape_of
+
+
+@kernel
+def gain(k, u):
+    """y = k · u (scalars)."""
+    return k * u
+
+
+@kernel
+def gain_elementwise(k, u, y):
+    """y_i = k_i · u_i, into y."""
+    y[:] = k * u
 
 
 @register("gain")
@@ -59,22 +73,20 @@ class Gain(Block):
                 self._k = full(self._k, self.u.shape)
         else:
             check_shape(self, "u", self.u.shape, k_shape[-1:])
-            if len(k_shape) == 2:
-                self.step = self._step_matrix
-        self._out = self.y.value
+        if len(k_shape) == 2:
+            self.kernels = {}                  # numpy's dot (BLAS): Python
+            self.step = self._step_matrix
+        elif self.u.shape == ():
+            self.kernels = {"step": Kernel(gain, "_k, u -> y")}
+        else:
+            self.kernels = {"step": Kernel(gain_elementwise, "_k, u, y")}
 
     def retune(self, changed):
         """k changed (same shape): setup derives nothing else and keeps no state."""
         self.setup()
 
-    def step(self, t):
-        self.y.value = self._k * self.u.value
-
-    def step_array(self, t):
-        np.multiply(self.u.value, self._k, self._out)
-
     def _step_matrix(self, t):
-        np.dot(self._k, self.u.value, self._out)
+        np.dot(self._k, self.u.value, self.y.value)
 
 
 def _input_names(n: int) -> list[str]:

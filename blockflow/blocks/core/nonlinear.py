@@ -3,7 +3,7 @@ lookup_table_2d, zero_order_hold, moving_average, min, max, abs, expression.
 
 Elementwise blocks take a scalar or any vector (one shape for all their inputs) and apply
 their kernel, a module-level function of one element and the block's constants
-(`blockflow.sim.kernel`), to each element; blocks with memory keep one state per element.
+(`blockflow.compiler.jit`), to each element; blocks with memory keep one state per element.
 Outputs carry the newest input's timestamp (the framework's default), except
 zero_order_hold's, which keeps the held sample's.
 """
@@ -19,7 +19,7 @@ from pydantic import Field, field_validator, model_validator
 from ...block import Block, BlockParams, Input, Output, PortSpec, action
 from ...expr import CONSTANTS, ExpressionError, parse
 from ...registry import register
-from ...sim.kernel import kernel
+from ...compiler.jit import kernel
 from ...units import Period
 from .shapes import check_same_shapes
 from .tables import CLIP, EXTEND, interp1, interp2

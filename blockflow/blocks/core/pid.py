@@ -33,7 +33,7 @@ from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
-from ...sim.kernel import kernel
+from ...compiler.jit import kernel
 from ...units import Duration
 from .shapes import Limit
 

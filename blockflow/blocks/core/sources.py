@@ -4,7 +4,7 @@ Their outputs carry the clock time t.
 All but constant count time τ from their first tick (t = 0 on the simulated clock; the wall
 clock's t is monotonic time) and restart on the `reset` action (noise: its seed's sequence
 from the start). Each waveform is a kernel, a module-level function of τ (seconds, or ns for
-pulse) and its constants (`blockflow.sim.kernel`).
+pulse) and its constants (`blockflow.compiler.jit`).
 """
 
 from __future__ import annotations
@@ -21,10 +21,16 @@ from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, Output, action
 from ...registry import register
-from ...sim.kernel import kernel
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...units import Duration, Period, Seconds, to_ns
 from .shapes import ScalarOrList, as_value, shape_of
 from .tables import CLIP, LINEAR, PREVIOUS, interp1
+
+
+@kernel
+def nothing():
+    """A tick that computes nothing (the output holds its value)."""
 
 
 @register("constant")
@@ -44,6 +50,7 @@ class Constant(Block):
             return self
 
     y = Output(lambda p: shape_of(p.value), doc="the constant value")
+    kernels = {"step": Kernel(nothing, "")}
 
     def setup(self):
         self.y.value = as_value(self.p.value)

@@ -2,12 +2,12 @@
 
 Not a block module (it registers nothing). Breakpoints are strictly increasing vectors;
 tables are flat row-major vectors (lists of floats in Python, float64 arrays compiled:
-`blockflow.sim.kernel`).
+`blockflow.compiler.jit`).
 """
 
 from __future__ import annotations
 
-from ...sim.kernel import kernel
+from ...compiler.jit import kernel
 
 LINEAR, PREVIOUS = 0, 1
 """Interpolation between breakpoints: linear, or the previous breakpoint's value (a hold)."""

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..kernel import COMPILED, kernel
+from ...compiler.jit import COMPILED, kernel
 
 MARGIN_STEPS = 2
 """How far beyond a segment's angular extent (in steps of the fan) its rays are tried."""

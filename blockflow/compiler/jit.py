@@ -1,4 +1,4 @@
-"""Simulation kernels: plain Python that numba compiles when it is installed (the `[fast]` extra).
+"""Kernels: plain Python that numba compiles when it is installed (the `[fast]` extra).
 
 `@kernel` leaves the function as it is (Python, callable from Python) and gives it
 `.compiled`: the same function compiled with `numba.njit(cache=True)` (compiled once per
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import inspect
 import os
 from pathlib import Path
 
@@ -45,13 +46,13 @@ def _load_numba():
         from numba.extending import overload
 
         if not numba.config.CACHE_DIR:
-            # numba checks a cached kernel against its own file only, not the kernels it
-            # inlined from other files: a cache per revision of the shared sources keeps it
-            # from going stale
-            here = Path(__file__).resolve().parent
-            revision = hashlib.sha1(b"".join((here / name).read_bytes()
-                                             for name in ("kernel.py", "integrate.py"))).hexdigest()
-            numba.config.CACHE_DIR = str(here / "__pycache__" / f"numba-{revision[:12]}")
+            # numba checks a cached function against its own file only, not the kernels it
+            # inlined from other files: a cache per revision of every kernel's source so far
+            # (and of this file) keeps it from going stale
+            files = sorted({Path(__file__).resolve()}
+                           | {Path(inspect.getfile(fn)).resolve() for fn in _pending})
+            revision = hashlib.sha1(b"".join(f.read_bytes() for f in files)).hexdigest()
+            numba.config.CACHE_DIR = str(cache_root() / f"numba-{revision[:12]}")
 
         @overload(vector)
         def _vector_compiled(n):
@@ -65,6 +66,21 @@ def _load_numba():
         for fn in pending:
             _compile(fn)
     return _numba
+
+
+def cache_root() -> Path:
+    """Where compiled code is cached: `$BLOCKFLOW_CACHE`, else `~/.cache/blockflow` (the
+    generated domain modules and numba's machine code for them and for the kernels)."""
+    root = os.environ.get("BLOCKFLOW_CACHE")
+    if root:
+        return Path(root)
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "blockflow"
+
+
+def load_numba():
+    """numba, loaded (every kernel so far given its compiled form); None without it."""
+    return _load_numba() if COMPILED else None
 
 
 def _import_array_maths_without_blas_check() -> None:

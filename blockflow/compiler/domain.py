@@ -1,0 +1,480 @@
+"""The domain compiler: a domain's call list → compiled segments and the Python calls between.
+
+A run of consecutive calls that are kernels (`blockflow.compiler.contract`) or timestamp
+calls becomes one segment: generated source for one function `(m, t)` that calls the
+kernels in the domain's order over the domain's memory (`blockflow.compiler.memory`) and
+sets the timestamps the framework's plan gives (`blockflow.stamps`), compiled with numba and
+cached on disk (the file is named by its source, which names slots, not values: a retuned
+gain changes the params array, not the code). Blocks without a kernel (devices, the safety
+system, transitions, the laser driver) stay Python calls between the segments; a segment
+copies in the plain signals it reads before it runs and gives plain outputs the stamps it
+computed for them after.
+
+`compile_domain` returns a `CompiledDomain`: the new call list, which blocks ran compiled
+and why the others did not (`report`), and `sync(block)` for a block Python changed.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib.util
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import stamps as stamping
+from ..signal import Signal
+from . import jit
+from .contract import attribute, kernels_of, port_names
+from .memory import Memory
+
+MIN_INT64 = -(1 << 63)
+
+
+@dataclass
+class CompiledDomain:
+    name: str
+    calls: list
+    compiled: list[str] = field(default_factory=list)
+    """The blocks whose ticks run compiled."""
+    python: dict[str, str] = field(default_factory=dict)
+    """Block → why it runs in Python."""
+    memory: Memory | None = None
+    segments: list = field(default_factory=list)
+    blocks: dict = field(default_factory=dict)
+    """Name → block of the compiled ones (for `sync`)."""
+    compile_seconds: float = 0.0
+    cached: bool = False
+
+    def sync(self, block) -> None:
+        """A compiled block's params or memory changed in Python: copy them in."""
+        if self.memory is not None and self.blocks.get(block.name) is block:
+            self.memory.sync(block)
+
+    def checks(self, signal: Signal) -> bool:
+        """Is this signal's finiteness in the memory's check sum?"""
+        if self.memory is None:
+            return False
+        found = self.memory.signals.get(id(signal))
+        return found is not None and found[1] < self.memory.finite_end and \
+            found[0].__class__.__module__ == "blockflow.compiler.memory"
+
+    def release(self) -> None:
+        """The run is over: the graph's signals and blocks as they were (values kept)."""
+        if self.memory is not None:
+            self.memory.release()
+
+    def report(self) -> str:
+        lines = [f"domain '{self.name}': {len(self.compiled)} blocks compiled in "
+                 f"{len(self.segments)} segment(s)"
+                 + (f" ({'from the cache' if self.cached else 'compiled'} in "
+                    f"{self.compile_seconds:.2f} s)" if self.segments else "")]
+        for name, reason in self.python.items():
+            lines.append(f"  Python: {name}: {reason}")
+        return "\n".join(lines)
+
+
+# ---- which calls can be compiled ----------------------------------------------------------
+
+def _call_kind(call, block) -> str | None:
+    if call is getattr(block, "step", None) or call == getattr(block, "step", None):
+        return "step"
+    update = getattr(block, "update", None)
+    if update is not None and (call is update or call == update):
+        return "update"
+    return None
+
+
+def _why_python(block, graph_policies) -> str | None:
+    """None when the block's calls can run compiled, else the reason."""
+    cls = type(block)
+    kernels = kernels_of(block)
+    if not kernels:
+        return "no kernel" if not getattr(cls, "transition", False) else "a transition"
+    if "step" not in kernels:
+        return "no kernel for its step"
+    if getattr(block, "update", None) is not None and "update" not in kernels:
+        return "no kernel for its update"
+    inputs, outputs = port_names(block)
+    for kind, decl in kernels.items():
+        for name in decl.args:
+            port = name.lstrip("@")
+            if name == "t" or port in inputs or port in outputs:
+                continue
+            try:
+                value = attribute(block, name)
+            except AttributeError:
+                return f"its kernel's argument {name!r} is not an attribute"
+            if _kind_of(value) is None:
+                return f"its kernel's argument {name!r} is a {type(value).__name__}"
+    policies = graph_policies.get(block.name, {})
+    returned = {n[1:] for decl in kernels.values() for n in decl.returns if n.startswith("@")}
+    for port, policy in policies.items():
+        if policy == "self" and port not in returned:
+            return f"output {port!r} stamps itself outside its kernel"
+    for signal in block.output_signals:
+        value = signal.value
+        if not (isinstance(value, float) or (isinstance(value, np.ndarray)
+                                             and value.dtype.kind == "f")):
+            return f"output {signal.name!r} is not a float or a float array"
+    return None
+
+
+def _kind_of(value) -> str | None:
+    if isinstance(value, (bool, np.bool_)):
+        return "literal"
+    if isinstance(value, (int, np.integer)):
+        return "literal"
+    if isinstance(value, (float, np.floating)):
+        return "param"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        try:
+            array = np.asarray(value)
+        except (ValueError, TypeError):
+            return None
+        if array.dtype.kind in "fiub" and array.size:
+            return "array"
+    return None
+
+
+# ---- the compiler ----------------------------------------------------------------------------
+
+class _Segment:
+    def __init__(self):
+        self.lines: list[str] = []
+        self.blocks: list = []
+        self.gathered: dict[int, Signal] = {}
+        self.scattered: dict[int, Signal] = {}
+
+
+def compile_domain(domain, calls: list, graph, policies: dict) -> CompiledDomain:
+    """The compiled form of `calls` (domain's call list, in order); `policies`: block →
+    {output port: stamp policy}."""
+    result = CompiledDomain(domain.name, list(calls))
+    numba = jit.load_numba()
+    blocks = {}
+    for block in domain.order:
+        reason = _why_python(block, policies)
+        if reason is None:
+            blocks[block.name] = block
+        else:
+            result.python[block.name] = reason
+    if numba is None or not blocks:
+        return result
+    items = []
+    for call in calls:
+        owner = getattr(call, "block", None) or getattr(call, "__self__", None)
+        if owner is not None and blocks.get(getattr(owner, "name", None)) is owner:
+            kind = _call_kind(call, owner)
+            if kind is not None:
+                items.append(("kernel", owner, kind, call))
+                continue
+        if isinstance(call, stamping.NewestStamps):
+            items.append(("newest", call))
+        elif getattr(call, "__name__", "") == "stamp_clock" and hasattr(call, "signals"):
+            items.append(("clock", call))
+        else:
+            items.append(("python", call))
+    compiler = _Compiler(blocks, graph)
+    return compiler.build(result, items, numba)
+
+
+class _Compiler:
+    def __init__(self, blocks: dict, graph):
+        self.blocks = blocks
+        self.memory = Memory()
+        self.produced = {id(s) for b in blocks.values() for s in b.output_signals}
+        self.live = {id(s) for b in graph.blocks.values() for s in b.output_signals}
+        safety = getattr(graph, "safety", None)
+        if safety is not None:
+            self.live |= {id(s) for s in safety.output_signals}
+        self.kernels: dict = {}
+        self._clock_ids: set[int] = set()
+        """Buffered outputs stamped with the clock: their producer's segment stamps them."""
+        from .. import finite
+        checked, unchecked = [], []
+        for block in blocks.values():
+            for signal, is_finite in zip(block.output_signals, finite._declared(block)):
+                (checked if is_finite else unchecked).append(signal)
+        for signal in checked:
+            self.memory.add_signal(signal)
+        self.memory.mark_finite_end()
+        for signal in unchecked:
+            self.memory.add_signal(signal)
+
+    # ---- items → segments ----------------------------------------------------------------
+    def build(self, result: CompiledDomain, items: list, numba) -> CompiledDomain:
+        groups: list = []            # ("python", call) | ("segment", [items])
+        run: list = []
+
+        def flush():
+            if any(item[0] == "kernel" for item in run):
+                groups.append(("segment", list(run)))
+            else:
+                groups.extend(("python", item[-1]) for item in run)
+            run.clear()
+
+        for item in items:
+            if item[0] == "clock":
+                plain = [s for s in item[1].signals if id(s) not in self.produced]
+                self._clock_ids |= {id(s) for s in item[1].signals if id(s) in self.produced}
+                if plain:                    # the buffered ones: stamped by their producer
+                    flush()
+                    groups.append(("python", stamping.clock_stamps(plain)))
+            elif item[0] == "python":
+                flush()
+                groups.append(item)
+            else:
+                run.append(item)
+        flush()
+        segments = [self._segment(group[1]) for group in groups if group[0] == "segment"]
+        if not segments:
+            return result
+        self.memory.allocate()
+        last = segments[-1]
+        finite_end = self.memory.finite_end
+        if finite_end:
+            last.lines += ["    c = 0.0", f"    for i in range({finite_end}):",
+                           "        c += sig[i]", "    m[0] = c"]
+        started = time.perf_counter()
+        functions, cached = self._compile_source(segments, numba)
+        result.compile_seconds = time.perf_counter() - started
+        result.cached = cached
+        for signal_id, (signal, _, _) in self.memory.signals.items():
+            if signal_id in self.produced:
+                self.memory.buffer(signal)
+        self.memory.bind_attributes()
+        for segment in segments:
+            for signal in segment.gathered.values():
+                if id(signal) not in self.live:       # a default: copied in once
+                    self._copy_in(signal)
+        calls = []
+        index = 0
+        for group in groups:
+            if group[0] == "python":
+                calls.append(group[1])
+            else:
+                calls.append(self._runner(segments[index], functions[index]))
+                index += 1
+        result.calls = calls
+        result.memory = self.memory
+        result.segments = segments
+        result.blocks = dict(self.blocks)
+        result.compiled = [b.name for s in segments for b in s.blocks]
+        for name in self.blocks:
+            if name not in result.compiled:
+                result.python[name] = "its calls are not in the domain's tick"
+        return result
+
+    # ---- one segment's source --------------------------------------------------------------
+    def _slot(self, signal: Signal, segment: _Segment) -> tuple[int, int]:
+        if id(signal) not in self.produced:
+            segment.gathered[id(signal)] = signal
+        return self.memory.add_signal(signal)
+
+    def _value_expr(self, signal: Signal, segment: _Segment) -> str:
+        start, _ = self._slot(signal, segment)
+        shape = signal.shape
+        if shape == ():
+            return f"sig[{start}]"
+        size = int(np.prod(shape))
+        expr = f"sig[{start}:{start + size}]"
+        return expr if len(shape) == 1 else f"{expr}.reshape({shape!r})"
+
+    def _stamp_expr(self, signal: Signal, segment: _Segment) -> str:
+        _, stamp = self._slot(signal, segment)
+        return f"ts[{stamp}]"
+
+    def _kernel_name(self, fn) -> str:
+        key = (fn.__module__, fn.__name__)
+        if key not in self.kernels:
+            self.kernels[key] = f"k{len(self.kernels)}"
+        return self.kernels[key]
+
+    def _segment(self, items: list) -> _Segment:
+        segment = _Segment()
+        lines = segment.lines
+        for item in items:
+            if item[0] == "kernel":
+                _, block, kind, _ = item
+                if block not in segment.blocks:
+                    segment.blocks.append(block)
+                self._kernel_lines(block, kind, segment)
+            else:
+                self._newest_lines(item[1], segment)
+        return segment
+
+    def _kernel_lines(self, block, kind: str, segment: _Segment) -> None:
+        decl = kernels_of(block)[kind]
+        inputs, outputs = port_names(block)
+        args = []
+        for name in decl.args:
+            port = name.lstrip("@")
+            if name == "t":
+                args.append("t")
+            elif port in inputs or port in outputs:
+                signal = getattr(block, port)
+                args.append(self._stamp_expr(signal, segment) if name.startswith("@")
+                            else self._value_expr(signal, segment))
+            else:
+                args.append(self._attribute_expr(block, name))
+        targets = []
+        for name in decl.returns:
+            signal = getattr(block, name.lstrip("@"))
+            if name.startswith("@"):
+                targets.append(self._stamp_expr(signal, segment))
+            elif signal.shape == ():
+                targets.append(self._value_expr(signal, segment))
+            else:
+                start, _ = self._slot(signal, segment)
+                size = int(np.prod(signal.shape))
+                targets.append(f"sig[{start}:{start + size}]")
+        call = f"{self._kernel_name(decl.fn)}({', '.join(args)})"
+        lines = segment.lines
+        lines.append(f"    # {block.name}.{kind}")
+        if len(targets) == 1:
+            lines.append(f"    {targets[0]} = {_flat(call, decl.returns[0], block)}")
+        elif targets:
+            lines.append(f"    r = {call}")
+            for i, (target, name) in enumerate(zip(targets, decl.returns)):
+                lines.append(f"    {target} = {_flat(f'r[{i}]', name, block)}")
+        else:
+            lines.append(f"    {call}")
+        if kind == "step":
+            for signal in self._clock_outputs(block):
+                lines.append(f"    {self._stamp_expr(signal, segment)} = t")
+
+    def _clock_outputs(self, block) -> list[Signal]:
+        return [s for s in block.output_signals if id(s) in self._clock_ids]
+
+    def _attribute_expr(self, block, path: str) -> str:
+        value = attribute(block, path)
+        kind = _kind_of(value)
+        if kind == "literal":
+            return repr(bool(value)) if isinstance(value, (bool, np.bool_)) else repr(int(value))
+        if kind == "param":
+            return f"par[{self.memory.add_param(block, path)}]"
+        region, start, shape = self.memory.add_array(block, path, value)
+        size = max(int(np.prod(shape)), 1) if shape else 1
+        name = "mem" if region == "memory" else "imem"
+        expr = f"{name}[{start}:{start + size}]"
+        if len(shape) > 1:
+            expr = f"{expr}.reshape({shape!r})"
+        elif len(shape) == 0:
+            expr = f"{name}[{start}]"
+        return expr
+
+    def _newest_lines(self, call, segment: _Segment) -> None:
+        lines = segment.lines
+        lines.append("    # newest stamps")
+        for roots, clock, outputs in call.plan:
+            lines.append(f"    s = {'t' if clock else '0'}")
+            for root in roots:
+                expr = self._stamp_expr(root, segment)
+                lines.append(f"    if {expr} > s:")
+                lines.append(f"        s = {expr}")
+            for signal in outputs:
+                _, stamp = self.memory.add_signal(signal)
+                if id(signal) not in self.produced:
+                    segment.scattered[id(signal)] = signal
+                lines.append(f"    ts[{stamp}] = s")
+
+    # ---- source → machine code ------------------------------------------------------------
+    def _compile_source(self, segments: list, numba):
+        header = ["import numpy as np", ""]
+        for (module, name), alias in self.kernels.items():
+            header.append(f"from {module} import {name} as {alias}")
+        bodies = list(enumerate(segments))
+        offsets = self.memory.offsets
+        views = [f"    sig = m[{offsets['signals'][0]}:{offsets['signals'][1]}]",
+                 f"    par = m[{offsets['params'][0]}:{offsets['params'][1]}]",
+                 f"    mem = m[{offsets['memory'][0]}:{offsets['memory'][1]}]",
+                 f"    ts = m[{offsets['stamps'][0]}:{offsets['stamps'][1]}].view(np.int64)",
+                 f"    imem = m[{offsets['imemory'][0]}:{offsets['imemory'][1]}].view(np.int64)"]
+        source = "\n".join(header) + "\n"
+        for i, segment in bodies:
+            names = ", ".join(b.name for b in segment.blocks)
+            source += (f"\n\ndef segment{i}(m, t):\n    \"\"\"{names}\"\"\"\n"
+                       + "\n".join(views + segment.lines) + "\n")
+        digest = hashlib.sha1(source.encode()).hexdigest()[:16]
+        directory = jit.cache_root() / "domains"
+        directory.mkdir(parents=True, exist_ok=True)
+        path = directory / f"domain_{digest}.py"
+        if not path.exists():
+            tmp = path.with_suffix(f".tmp{id(self)}")
+            tmp.write_text(source)
+            tmp.replace(path)
+        name = f"blockflow_domain_{digest}"
+        module = sys.modules.get(name)
+        if module is None:
+            spec = importlib.util.spec_from_file_location(name, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module
+            spec.loader.exec_module(module)
+        signature = numba.types.void(numba.types.float64[::1], numba.types.int64)
+        functions = []
+        cached = True
+        for i in range(len(segments)):
+            dispatcher = numba.njit(signature, cache=True)(getattr(module, f"segment{i}"))
+            stats = getattr(dispatcher, "stats", None)
+            if stats is not None and not stats.cache_hits:
+                cached = False
+            (overload,) = dispatcher.overloads.values()
+            functions.append(functools.partial(overload.entry_point, self.memory.array))
+        return functions, cached
+
+    def _copy_in(self, signal: Signal) -> None:
+        start, stamp = self.memory.signals[id(signal)][1:]
+        value = signal.value
+        if signal.shape == ():
+            self.memory.signal_values[start] = value
+        else:
+            size = int(np.prod(signal.shape))
+            self.memory.signal_values[start:start + size] = np.ravel(value)
+        self.memory.stamp_values[stamp] = signal.timestamp
+
+    def _runner(self, segment: _Segment, function):
+        """The call in the domain's list: copy in what the segment reads from Python, run
+        it, give the plain outputs it stamped their stamps."""
+        gathered = [s for s in segment.gathered.values() if id(s) in self.live]
+        scattered = list(segment.scattered.values())
+        if not gathered and not scattered:
+            run = function
+        else:
+            env = {"run": function, "sig": self.memory.signal_values,
+                   "ts": self.memory.stamp_values}
+            lines = []
+            for i, signal in enumerate(gathered):
+                start, stamp = self.memory.signals[id(signal)][1:]
+                env[f"g{i}"] = signal
+                if signal.shape == ():
+                    lines.append(f"    sig[{start}] = g{i}.value")
+                else:
+                    size = int(np.prod(signal.shape))
+                    lines.append(f"    sig[{start}:{start + size}] = g{i}.value.ravel()"
+                                 if len(signal.shape) > 1 else
+                                 f"    sig[{start}:{start + size}] = g{i}.value")
+                lines.append(f"    ts[{stamp}] = g{i}.timestamp")
+            lines.append("    run(t)")
+            for i, signal in enumerate(scattered):
+                stamp = self.memory.signals[id(signal)][2]
+                env[f"o{i}"] = signal
+                lines.append(f"    o{i}.timestamp = ts.item({stamp})")
+            source = "def segment(t):\n" + "\n".join(lines) + "\n"
+            exec(compile(source, "<blockflow segment>", "exec"), env)
+            run = env["segment"]
+        run.blocks = [b.name for b in segment.blocks]
+        run.__qualname__ = f"compiled segment ({len(segment.blocks)} blocks)"
+        return run
+
+
+def _flat(value: str, name: str, block) -> str:
+    """A returned value as stored: n-dimensional arrays flattened into their slots."""
+    if name.startswith("@"):
+        return value
+    signal = getattr(block, name)
+    return f"{value}.ravel()" if len(signal.shape) > 1 else value
+
