@@ -31,7 +31,8 @@ from . import jit
 from .contract import attribute, kernels_of, port_names
 from .memory import Memory
 
-MIN_INT64 = -(1 << 63)
+COMPILATIONS = 0
+"""How many times a domain's code was generated and compiled (or loaded) in this process."""
 
 
 @dataclass
@@ -48,6 +49,8 @@ class CompiledDomain:
     """Name → block of the compiled ones (for `sync`)."""
     compile_seconds: float = 0.0
     cached: bool = False
+    source: object = None
+    """The generated module's file (named by its source: the same code, the same file)."""
 
     def sync(self, block) -> None:
         """A compiled block's params or memory changed in Python: copy them in."""
@@ -243,6 +246,7 @@ class _Compiler:
         functions, cached = self._compile_source(segments, numba)
         result.compile_seconds = time.perf_counter() - started
         result.cached = cached
+        result.source = self.source
         for signal_id, (signal, _, _) in self.memory.signals.items():
             if signal_id in self.produced:
                 self.memory.buffer(signal)
@@ -384,6 +388,8 @@ class _Compiler:
 
     # ---- source → machine code ------------------------------------------------------------
     def _compile_source(self, segments: list, numba):
+        global COMPILATIONS
+        COMPILATIONS += 1
         header = ["import numpy as np", ""]
         for (module, name), alias in self.kernels.items():
             header.append(f"from {module} import {name} as {alias}")
@@ -402,7 +408,7 @@ class _Compiler:
         digest = hashlib.sha1(source.encode()).hexdigest()[:16]
         directory = jit.cache_root() / "domains"
         directory.mkdir(parents=True, exist_ok=True)
-        path = directory / f"domain_{digest}.py"
+        path = self.source = directory / f"domain_{digest}.py"
         if not path.exists():
             tmp = path.with_suffix(f".tmp{id(self)}")
             tmp.write_text(source)
