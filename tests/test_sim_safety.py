@@ -59,11 +59,12 @@ def changes(result):
             for c in result.blocks["safety"].log]
 
 
-@pytest.fixture(scope="module")
-def estop():
+@pytest.fixture(scope="module", params=[False, True], ids=["interpreted", "compiled"])
+def estop(request):
+    """The e-stop run, interpreted and with every domain compiled (issue 16: the same)."""
     script = [*SCRIPT, {"at": ESTOP_AT, "set": {"estop_ok": False}}]
     result = simulate(GRAPH, duration=ESTOP_AT + 0.3, overrides={"operator": script},
-                      record=RECORD)
+                      record=RECORD, compile=request.param)
     assert result.error is None, result.error
     return result
 

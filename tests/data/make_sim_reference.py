@@ -21,14 +21,15 @@ sys.path.insert(0, str(ROOT))
 DECIMATION = 50
 
 
-def record_everything(graph_path: str, duration: float | None = None, overrides=None):
+def record_everything(graph_path: str, duration: float | None = None, overrides=None,
+                      compile: bool | None = None):
     from blockflow.graph import build_file
     from blockflow.run import Executor
 
     graph = build_file(graph_path, overrides)
     if duration is None:
         duration = graph.loaded.spec.run.duration
-    executor = Executor(graph)
+    executor = Executor(graph, compile=compile)
     for block in graph.blocks.values():
         for signal in block.output_signals:
             executor.record(signal.name)
