@@ -55,9 +55,10 @@ class Timed:
         return (statistics.median(self.samples[:self.count]) - self.overhead) / 1e3
 
 
-def one(seconds: float, record: bool, folder: str, flush: float, which: str = "all") -> dict:
+def one(seconds: float, record: bool, folder: str, flush: float, which: str = "all",
+        compile: bool | None = None) -> dict:
     graph = build_file(SIM)
-    executor = Executor(graph)
+    executor = Executor(graph, compile=compile)
     path = os.path.join(folder, "all.mcap")
     signals = 0
     if record:
@@ -68,7 +69,7 @@ def one(seconds: float, record: bool, folder: str, flush: float, which: str = "a
             signals += 1
         executor.record_to(path, flush)
         group = executor.recording.groups[("control", 1)]
-        calls = graph.domains["control"].calls
+        calls = executor.extra_calls["control"]
         timer = Timed(group.tick)
         calls[calls.index(group.tick)] = timer
     started = time.perf_counter()
@@ -93,13 +94,15 @@ def main() -> None:
     parser.add_argument("--flush", type=float, default=1.0)
     parser.add_argument("--signals", choices=("all", "file"), default="all",
                         help="every output of every block, or the file's record: list")
+    parser.add_argument("--compile", action="store_true", help="every domain compiled")
     args = parser.parse_args()
     rows = {False: [], True: []}
     with tempfile.TemporaryDirectory() as folder:
-        one(0.2, True, folder, args.flush)            # warm-up: imports, numba, caches
+        compile = True if args.compile else None
+        one(0.2, True, folder, args.flush, compile=compile)   # warm-up: imports, numba, caches
         for k in range(args.rounds):
             for record in (False, True) if k % 2 == 0 else (True, False):
-                figures = one(args.seconds, record, folder, args.flush, args.signals)
+                figures = one(args.seconds, record, folder, args.flush, args.signals, compile)
                 rows[record].append(figures)
                 print(f"round {k + 1} {'with   ' if record else 'without'}: control tick mean "
                       f"{figures['mean']:6.1f} µs, p50 {figures['p50']:6.1f} µs, wall "

@@ -189,27 +189,46 @@ class Group:
         self.blocks: list[tuple[np.ndarray, np.ndarray]] = []    # memory: the full blocks
 
     # set-up, before the first tick
-    def compile(self, rows: int, stamps: bool = True) -> None:
-        scalars = [i for i in self.infos if i.signal.shape == ()]
-        vectors = [i for i in self.infos if i.signal.shape != ()]
-        self.infos = scalars + vectors     # the channels' order
+    def compile(self, rows: int, stamps: bool = True, compiled=None) -> None:
+        """The row layout and the writers. A row: the values of the signals a compiled
+        domain buffers (`compiled`: its CompiledDomain; copied by compiled code,
+        blockflow.compiler.recording), then the plain vectors' bytes, then the plain
+        scalars. Stamps: the tick time, then the signals' timestamps in the same order."""
+        buffered = [i for i in self.infos if compiled is not None and compiled.buffers(i.signal)]
+        plain = [i for i in self.infos if i not in buffered]
+        scalars = [i for i in plain if i.signal.shape == ()]
+        vectors = [i for i in plain if i.signal.shape != ()]
+        self.infos = buffered + scalars + vectors     # the channels' order
         column = 0
-        for info in vectors + scalars:     # a row: the vectors' bytes, then the scalars
+        for info in buffered + vectors + scalars:
             info.cols = slice(column, column + info.size)
             column += info.size
         self.width = column
         self.scalars = tuple(i.signal for i in scalars)
         self.vectors = tuple(i.signal for i in vectors)
         self.sizes = tuple(i.size for i in vectors)
-        self.signals = self.scalars + self.vectors
+        self.signals = tuple(i.signal for i in buffered) + self.scalars + self.vectors
         self.stamped = self.signals if stamps else ()
         self.rowbytes = 8 * self.width
         self.tbytes = 8 * (1 + len(self.stamped))
-        vbytes = self.rowbytes - 8 * len(scalars)
+        self.plain_offset = 8 * sum(i.size for i in buffered)
+        vbytes = self.rowbytes - self.plain_offset - 8 * len(scalars)
         pack_row = struct.Struct(f"<{vbytes}s{len(scalars)}d").pack_into
-        self.pack_stamps = struct.Struct(f"<{1 + len(self.stamped)}q").pack_into
         self.write = _writer(self.scalars, self.vectors, pack_row)
-        self.read_stamps = _reader(self.stamped, "timestamp")
+        self.plain = bool(plain)
+        if buffered:
+            from .compiler.recording import copier
+            self.copy = copier(buffered, self.stamped, compiled.memory)
+            plain_stamped = self.stamped[len(buffered):]
+            self.stamp_offset = 8 * (1 + len(buffered))       # after t and the buffered ones
+        else:
+            self.copy = None
+            plain_stamped = self.stamped
+            self.stamp_offset = 0
+        self.pack_stamps = struct.Struct(
+            f"<{len(plain_stamped) + (0 if buffered else 1)}q").pack_into
+        self.read_stamps = _reader(plain_stamped, "timestamp")
+        self.plain_stamped = bool(plain_stamped)
         self.rows = rows
         self.held = self.views = None
         self.holds = 0
@@ -237,11 +256,19 @@ class Group:
             self.gap = None
         i = n % self.rows
         try:
-            self.write(self, self.mv, i * self.rowbytes)
-            if self.stamped:
-                self.pack_stamps(self.tmv, i * self.tbytes, t, *self.read_stamps())
+            if self.copy is not None:          # compiled: the buffered part, t, their stamps
+                self.copy(self.values, self.stamps, i, t)
+                if self.plain:
+                    self.write(self, self.mv, i * self.rowbytes + self.plain_offset)
+                if self.plain_stamped:
+                    self.pack_stamps(self.tmv, i * self.tbytes + self.stamp_offset,
+                                     *self.read_stamps())
             else:
-                self.times[i] = t
+                self.write(self, self.mv, i * self.rowbytes)
+                if self.stamped:
+                    self.pack_stamps(self.tmv, i * self.tbytes, t, *self.read_stamps())
+                else:
+                    self.times[i] = t
         except (TypeError, ValueError, BufferError, struct.error, OverflowError):
             self._row_by_numpy(i, t)       # a value not float64 or not contiguous: converted
         self.head = n + 1
@@ -399,17 +426,19 @@ class Recording:
     def infos(self) -> list[SignalInfo]:
         return [info for group in self.groups.values() for info in group.infos]
 
-    def open(self, clock: str) -> None:
+    def open(self, clock: str, compiled: dict | None = None) -> None:
         """Before the blocks start: allocate the rings, open the file (an unwritable path
-        fails here, before any device is touched)."""
+        fails here, before any device is touched). `compiled`: domain → CompiledDomain."""
+        compiled = compiled or {}
         for group in self.groups.values():
             if self.path is None:
-                group.compile(MEMORY_ROWS)
+                group.compile(MEMORY_ROWS, compiled=compiled.get(group.domain))
                 continue
             per_second = 1e9 / (group.period_ns * group.every)
             rows = int(max(64, RING_SECONDS * max(self.flush, 0.05) * per_second))
             width_bytes = 8 * (sum(i.size for i in group.infos) + len(group.infos) + 1)
-            group.compile(max(16, min(rows, RING_BYTES // width_bytes)), stamps=self.stamps)
+            group.compile(max(16, min(rows, RING_BYTES // width_bytes)), stamps=self.stamps,
+                          compiled=compiled.get(group.domain))
             group.mode = "wait" if clock == "sim" else "drop"
         if self.path is not None:
             self.writer = McapWriter(self, clock)

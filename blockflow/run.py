@@ -212,9 +212,9 @@ class Executor:
         started = time.perf_counter()
         if clock not in ("sim", "wall"):
             raise ValueError(f"unknown clock {clock!r} (sim or wall)")
-        self.recording.open(clock)
-        self._origin = self.origin_ns = 0
         self.calls = self._assemble()
+        self.recording.open(clock, self.compiled)
+        self._origin = self.origin_ns = 0
         nonfinite = finite.install(self)        # one check per domain tick
         try:
             if self._start_blocks():

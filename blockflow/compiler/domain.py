@@ -17,9 +17,6 @@ and why the others did not (`report`), and `sync(block)` for a block Python chan
 from __future__ import annotations
 
 import functools
-import hashlib
-import importlib.util
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -56,6 +53,11 @@ class CompiledDomain:
         """A compiled block's params or memory changed in Python: copy them in."""
         if self.memory is not None and self.blocks.get(block.name) is block:
             self.memory.sync(block)
+
+    def buffers(self, signal: Signal) -> bool:
+        """Does this signal live in the memory (a kernel's output)?"""
+        return (self.memory is not None and id(signal) in self.memory.signals
+                and signal.__class__.__module__ == __name__.rpartition(".")[0] + ".memory")
 
     def checks(self, signal: Signal) -> bool:
         """Is this signal's finiteness in the memory's check sum?"""
@@ -405,21 +407,8 @@ class _Compiler:
             names = ", ".join(b.name for b in segment.blocks)
             source += (f"\n\ndef segment{i}(m, t):\n    \"\"\"{names}\"\"\"\n"
                        + "\n".join(views + segment.lines) + "\n")
-        digest = hashlib.sha1(source.encode()).hexdigest()[:16]
-        directory = jit.cache_root() / "domains"
-        directory.mkdir(parents=True, exist_ok=True)
-        path = self.source = directory / f"domain_{digest}.py"
-        if not path.exists():
-            tmp = path.with_suffix(f".tmp{id(self)}")
-            tmp.write_text(source)
-            tmp.replace(path)
-        name = f"blockflow_domain_{digest}"
-        module = sys.modules.get(name)
-        if module is None:
-            spec = importlib.util.spec_from_file_location(name, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[name] = module
-            spec.loader.exec_module(module)
+        module = jit.generated_module("domain", source)
+        self.source = module.__file__
         signature = numba.types.void(numba.types.float64[::1], numba.types.int64)
         functions = []
         cached = True

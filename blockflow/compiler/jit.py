@@ -78,6 +78,31 @@ def cache_root() -> Path:
     return Path(base) / "blockflow"
 
 
+def generated_module(prefix: str, source: str):
+    """Generated source as a module in a file of the cache (`cache_root()/generated`, named
+    by the source's hash: numba caches a function by its file, so the same code is compiled
+    once per machine), imported once per process."""
+    import importlib.util
+    import sys
+    digest = hashlib.sha1(source.encode()).hexdigest()[:16]
+    name = f"blockflow_{prefix}_{digest}"
+    module = sys.modules.get(name)
+    if module is not None:
+        return module
+    directory = cache_root() / "generated"
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / f"{prefix}_{digest}.py"
+    if not path.exists() or path.read_text() != source:
+        tmp = path.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_text(source)
+        tmp.replace(path)
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
 def load_numba():
     """numba, loaded (every kernel so far given its compiled form); None without it."""
     return _load_numba() if COMPILED else None
