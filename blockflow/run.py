@@ -335,6 +335,9 @@ class Executor:
         index = _failing_call(run, error)
         while True:
             name = _failing_block(error)
+            if name is None and index is not None:      # a compiled segment: its own count
+                failing = getattr(calls[index], "failing_block", None)
+                name = failing() if failing is not None else None
             if not any(listener(domain, name, error) for listener in self.on_error):
                 self.error, self.failed_block = error, name
                 return False

@@ -3,6 +3,8 @@
 from pydantic import BaseModel
 
 from blockflow.block import Block, Input, Output
+from blockflow.compiler.contract import Kernel
+from blockflow.compiler.jit import kernel
 from blockflow.registry import register
 
 
@@ -62,3 +64,18 @@ class NoDevice(Block):
 
     def step(self, t):
         self.y.value, self.y.timestamp = 0.0, t
+
+
+@kernel
+def reciprocal(u):
+    """1 / u: raises ZeroDivisionError at u = 0 on both paths (numba's Python error model)."""
+    return 1.0 / u
+
+
+@register("reciprocal")
+class Reciprocal(Block):
+    """y = 1 / u, a kernel that raises at u = 0 (the compiled segment names it)."""
+
+    u = Input(())
+    y = Output(())
+    kernels = {"step": Kernel(reciprocal, "u -> y")}

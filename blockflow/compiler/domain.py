@@ -198,6 +198,7 @@ class _Compiler:
             self.live |= {id(s) for s in safety.output_signals}
         self.kernels: dict = {}
         self._clock_ids: set[int] = set()
+        self.numbers: dict[str, int] = {}
         """Buffered outputs stamped with the clock: their producer's segment stamps them."""
         from .. import finite
         checked, unchecked = [], []
@@ -341,6 +342,7 @@ class _Compiler:
         call = f"{self._kernel_name(decl.fn)}({', '.join(args)})"
         lines = segment.lines
         lines.append(f"    # {block.name}.{kind}")
+        lines.append(f"    m[1] = {self._number(block)}.0")
         if len(targets) == 1:
             lines.append(f"    {targets[0]} = {_flat(call, decl.returns[0], block)}")
         elif targets:
@@ -352,6 +354,12 @@ class _Compiler:
         if kind == "step":
             for signal in self._clock_outputs(block):
                 lines.append(f"    {self._stamp_expr(signal, segment)} = t")
+
+    def _number(self, block) -> int:
+        """The block's number in `m[1]` while its kernel runs."""
+        if block.name not in self.numbers:
+            self.numbers[block.name] = len(self.numbers)
+        return self.numbers[block.name]
 
     def _clock_outputs(self, block) -> list[Signal]:
         return [s for s in block.output_signals if id(s) in self._clock_ids]
@@ -462,6 +470,9 @@ class _Compiler:
             exec(compile(source, "<blockflow segment>", "exec"), env)
             run = env["segment"]
         run.blocks = [b.name for b in segment.blocks]
+        names, check = list(self.numbers), self.memory.check
+        run.failing_block = lambda: names[int(check[1])]
+        """The block whose kernel raised (the segment's last raise)."""
         run.__qualname__ = f"compiled segment ({len(segment.blocks)} blocks)"
         return run
 

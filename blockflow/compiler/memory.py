@@ -2,8 +2,9 @@
 
     m = [ check | signals | params | memory | stamps (int64) | int memory (int64) ]
 
-- `check` (one float): the sum of the finite-checked signals after the domain's last
-  compiled segment (`blockflow.finite` looks at it instead of at each signal);
+- `check` (two floats): the sum of the finite-checked signals after the domain's last
+  compiled segment (`blockflow.finite` looks at it instead of at each signal), and the
+  number of the block whose kernel runs (a segment that raises names its block by it);
 - `signals`: the value of every output a kernel produces and of every input a kernel reads
   from elsewhere (those are copied in before each segment that reads them);
 - `params`: the kernels' float constants (re-read when a block is retuned);
@@ -120,7 +121,7 @@ class Memory:
     # ---- the array -----------------------------------------------------------------------
     def allocate(self) -> None:
         """One float64 array for all regions; views of it; the current values copied in."""
-        sizes = {"check": 1, "signals": self._signal_size, "params": self._sizes["params"],
+        sizes = {"check": 2, "signals": self._signal_size, "params": self._sizes["params"],
                  "memory": self._sizes["memory"], "stamps": len(self._order),
                  "imemory": self._sizes["imemory"]}
         self.offsets, at = {}, 0

@@ -122,3 +122,16 @@ def test_without_numba_compile_runs_interpreted_with_one_warning(tmp_path):
     assert out.returncode == 0, out.stderr
     assert out.stderr.count("numba is not installed") == 1
     assert "0 blocks compiled" in out.stderr
+
+
+@needs_numba
+@pytest.mark.parametrize("compile", [False, True], ids=["interpreted", "compiled"])
+def test_a_kernel_that_raises_in_a_compiled_segment_is_named(compile):
+    sys.path.insert(0, str(ROOT / "tests"))
+    import failing_block  # noqa: F401  (registers 'reciprocal')
+    graph = build_file(str(Path(__file__).parent / "graphs" / "divide.yaml"))
+    executor = Executor(graph, compile=compile)
+    result = executor.run(0.05, "sim")
+    assert isinstance(result.error, ZeroDivisionError)
+    assert result.failed_block == "inverse"
+    assert executor.stats["control"].ticks == 20                 # t = 0 .. 19 ms ran
