@@ -1,7 +1,7 @@
 """Simulation runs shared by several test files: each runs once per session.
 
 - `sim_everything`: graphs/sim.yaml exactly as the file says (23 s: the tap, the square while
-  turning), every output of every block recorded (tests/data/make_sim_reference.py, as for
+  turning), interpreted, every output of every block recorded (tests/data/make_sim_reference.py, as for
   the stored reference run). Shared by tests/test_reference_run.py (the reference run) and
   tests/test_sim_avoidance.py (the file's own scenario).
 - `rod_removed`: graphs/sim.yaml balancing for 3 s, then the rod taken away. Shared by
@@ -37,6 +37,7 @@ def pytest_collection_modifyitems(items):
     for item in items:
         runs_of.setdefault(item.path, set()).update(
             run for run in SESSION_RUNS if run in item.fixturenames)
+        runs_of[item.path].update(mark.args[0] for mark in item.iter_markers("session_run"))
     slow: dict[str, int] = {}
     for item in items:
         runs = sorted(runs_of[item.path])
@@ -51,7 +52,7 @@ def sim_everything():
     """graphs/sim.yaml as it stands, every output of every block recorded."""
     from tests.data.make_sim_reference import record_everything
 
-    result = record_everything(SIM_GRAPH)
+    result = record_everything(SIM_GRAPH, compile=False)     # interpreted, whatever it says
     assert result.error is None, result.error
     return result
 

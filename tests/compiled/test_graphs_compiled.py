@@ -51,17 +51,17 @@ def assert_same(compiled, interpreted, tolerance: float = 0.0):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path", RUNNABLE)
-def test_a_graph_records_the_same_compiled_and_interpreted(path):
-    graph = build_file(str(ROOT / path))
-    seconds = min(graph.loaded.spec.run.duration or 2.0, 3.0)
-    assert_same(everything(path, True, seconds), everything(path, False, seconds))
-
-
-@pytest.mark.slow
-def test_the_simulation_records_the_same_compiled_as_its_interpreted_run(sim_everything):
-    compiled = everything("graphs/sim.yaml", True)
-    assert_same(compiled, sim_everything)
+@pytest.mark.parametrize("path", RUNNABLE + [pytest.param(
+    "graphs/sim.yaml", marks=pytest.mark.session_run("sim_everything"))])
+def test_a_graph_records_the_same_compiled_and_interpreted(path, request):
+    if path == "graphs/sim.yaml":          # the session's interpreted run, the whole file
+        interpreted = request.getfixturevalue("sim_everything")
+        compiled = everything(path, True)
+    else:
+        graph = build_file(str(ROOT / path))
+        seconds = min(graph.loaded.spec.run.duration or 2.0, 3.0)
+        compiled, interpreted = everything(path, True, seconds), everything(path, False, seconds)
+    assert_same(compiled, interpreted)
 
 
 def test_the_robot_graphs_control_domain_compiles_its_kernel_blocks():
