@@ -76,13 +76,14 @@ class DomainCheck:
         if len(own) < len(self.signals):
             scalars.append(compiled.memory.check_sum)
         self.scalars, self.arrays = scalars, arrays
+        self.total = _summing(scalars)
         self.buffer = np.empty(sum(s.value.size for s in arrays))
         self.flat = all(s.value.ndim == 1 for s in arrays)
         self.countdown = 1                   # the arrays in the first tick, then every 8th
 
     def __call__(self, t: int) -> None:
         try:
-            if math.isfinite(sum(map(_VALUE, self.scalars))):
+            if math.isfinite(self.total()):
                 self.countdown -= 1
                 if self.countdown or not self.arrays or math.isfinite(np.concatenate(
                         list(map(_VALUE, self.arrays)) if self.flat else
@@ -132,6 +133,24 @@ class DomainCheck:
                 self.safety.report("nonfinite", str(item))
             return
         raise NonFiniteSignal(found[0])
+
+
+SUM_CHUNK = 256
+
+
+def _summing(signals: list):
+    """`total()`: the sum of the signals' values as one generated expression (`s0.value +
+    s1.value + ...`: a quarter of `sum(map(attrgetter("value"), signals))`'s cost); more
+    than `SUM_CHUNK` signals are summed a chunk per function."""
+    if len(signals) > SUM_CHUNK:
+        parts = [_summing(signals[i:i + SUM_CHUNK]) for i in range(0, len(signals), SUM_CHUNK)]
+        return lambda: sum(part() for part in parts)
+    names = [f"s{i}" for i in range(len(signals))]
+    source = (f"def total({''.join(f'{n}={n}, ' for n in names)}):\n"
+              f"    return 0.0{''.join(f' + {n}.value' for n in names)}\n")
+    namespace = dict(zip(names, signals))
+    exec(source, namespace)
+    return namespace["total"]
 
 
 def install(executor) -> list[Found]:

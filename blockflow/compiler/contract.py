@@ -148,8 +148,9 @@ def python_call(block, kind: str) -> Callable[[int], None]:
         lines += [f"    {target} = r[{i}]" for i, target in enumerate(targets)]
     else:
         lines.append(f"    {call}")
-    source = f"def {kind}(t, self=self):\n" + "\n".join(lines) + "\n"
     env["self"] = block                  # a local: a failing tick names its block
+    defaults = ", ".join(f"{name}={name}" for name in env)      # locals: the fastest reads
+    source = f"def {kind}(t, {defaults}):\n" + "\n".join(lines) + "\n"
     exec(compile(source, f"<kernel {kind} of {block.name}>", "exec"), env)
     function = env[kind]
     function.__qualname__ = f"{block.name}.{kind}"
