@@ -421,12 +421,9 @@ class _Compiler:
         functions = []
         cached = True
         for i in range(len(segments)):
-            dispatcher = numba.njit(signature, cache=True)(getattr(module, f"segment{i}"))
-            stats = getattr(dispatcher, "stats", None)
-            if stats is not None and not stats.cache_hits:
-                cached = False
-            (overload,) = dispatcher.overloads.values()
-            functions.append(functools.partial(overload.entry_point, self.memory.array))
+            entry, hit = machine_code(numba, module, f"segment{i}", signature)
+            cached = cached and hit
+            functions.append(functools.partial(entry, self.memory.array))
         return functions, cached
 
     def _copy_in(self, signal: Signal) -> None:
@@ -475,6 +472,27 @@ class _Compiler:
         """The block whose kernel raised (the segment's last raise)."""
         run.__qualname__ = f"compiled segment ({len(segment.blocks)} blocks)"
         return run
+
+
+_LOADED: dict = {}
+"""(module, function) → its machine code's entry point, once per process."""
+
+
+def machine_code(numba, module, name: str, signature):
+    """(the entry point of `module.name` compiled for `signature`, from numba's disk cache?).
+    The entry point is the compiled function's own C wrapper: calling it skips the
+    dispatcher's type checks (~0.3 µs a call); `nogil`: a domain's thread lets the others
+    run while its segment does."""
+    key = (module.__name__, name)
+    found = _LOADED.get(key)
+    if found is not None:
+        return found, True
+    dispatcher = numba.njit(signature, cache=True, nogil=True)(getattr(module, name))
+    stats = getattr(dispatcher, "stats", None)
+    hit = stats is None or bool(stats.cache_hits)
+    (overload,) = dispatcher.overloads.values()
+    _LOADED[key] = overload.entry_point
+    return overload.entry_point, hit
 
 
 def _flat(value: str, name: str, block) -> str:

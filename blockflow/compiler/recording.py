@@ -49,6 +49,6 @@ def copier(buffered: list, stamped: tuple, memory):
     signature = numba.types.void(numba.types.float64[::1], numba.types.float64[:, ::1],
                                  numba.types.int64[:, ::1], numba.types.int64,
                                  numba.types.int64)
-    dispatcher = numba.njit(signature, cache=True)(module.record)
-    (overload,) = dispatcher.overloads.values()
-    return functools.partial(overload.entry_point, memory.array)
+    from .domain import machine_code
+    entry, _ = machine_code(numba, module, "record", signature)
+    return functools.partial(entry, memory.array)
