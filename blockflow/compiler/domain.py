@@ -17,6 +17,7 @@ and why the others did not (`report`), and `sync(block)` for a block Python chan
 from __future__ import annotations
 
 import functools
+import textwrap
 import time
 from dataclasses import dataclass, field
 
@@ -77,6 +78,9 @@ class CompiledDomain:
                  f"{len(self.segments)} segment(s)"
                  + (f" ({'from the cache' if self.cached else 'compiled'} in "
                     f"{self.compile_seconds:.2f} s)" if self.segments else "")]
+        if self.compiled:
+            lines += textwrap.wrap(", ".join(self.compiled), 96, initial_indent="  compiled: ",
+                                   subsequent_indent="    ")
         for name, reason in self.python.items():
             lines.append(f"  Python: {name}: {reason}")
         return "\n".join(lines)
