@@ -61,8 +61,10 @@ def label(call) -> str:
     return f"{getattr(owner, 'name', type(owner).__name__)}.{call.__name__}"
 
 
-def segmented_run(path: str, seconds: float):
-    """The domain's control calls timed in unbroken runs: per-tick sums of control, world [ns]."""
+def segmented_run(path: str, seconds: float, compile: bool = False):
+    """The domain's control calls timed in unbroken runs: per-tick sums of control, world [ns].
+    `compile`: the domain compiled with the world's blocks left to Python (so that its
+    segments hold control blocks only)."""
     import numpy as np
 
     from blockflow.graph import build_file
@@ -70,8 +72,18 @@ def segmented_run(path: str, seconds: float):
     graph = build_file(path, {"rate": "400Hz"})
     domain = graph.domains["control"]
     capacity = int(seconds / domain.period) + 2
+    executor = Executor(graph)
+    own = list(domain.calls)
+    if compile:
+        from blockflow.compiler import compile_calls
+        for name, block in graph.blocks.items():
+            if name.split(".")[0] in WORLD:
+                block.kernels = {}
+        compiled = compile_calls(graph, domain, own)
+        own = compiled.calls
+        print(compiled.report(), file=sys.stderr)
     calls, segments = [], {"control": [], "world": []}
-    for call in domain.calls:
+    for call in own:
         part = "world" if label(call).split(".")[0] in WORLD else "control"
         if not calls or calls[-1][0] != part:
             calls.append((part, []))
@@ -81,7 +93,7 @@ def segmented_run(path: str, seconds: float):
         segment = Segment(run, capacity)
         segments[part].append(segment)
         domain.calls.append(segment)
-    result = Executor(graph).run(seconds, "sim")
+    result = executor.run(seconds, "sim")
     if result.error:
         raise SystemExit(f"run failed in block {result.failed_block}: {result.error}")
     count = min(s.count for part in segments.values() for s in part)
@@ -169,7 +181,24 @@ def main() -> int:
     parser.add_argument("--compare", type=Path, default=None, metavar="OTHER_TREE")
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--compile", action="store_true", help="the control tick with the "
+                        "domain compiled (the world's blocks in Python): its runs of calls "
+                        "timed, summed, interleaved with the interpreted one")
     args = parser.parse_args()
+    if args.compile:
+        import numpy as np
+        path = str(args.tree.resolve() / "graphs" / "sim.yaml")
+        ticks = {True: [], False: []}
+        for _ in range(args.repeat):
+            for compile in (True, False):
+                sums, counts = segmented_run(path, args.seconds, compile)
+                ticks[compile].append(float(np.median(sums["control"])) / 1e3)
+        print(f"graphs/sim.yaml at 400 Hz, {args.seconds:g} s simulated, {args.repeat} "
+              f"interleaved rounds: the control tick (its runs of calls, summed; median µs)")
+        for compile in (True, False):
+            print(f"  {'compiled' if compile else 'interpreted':<12} {min(ticks[compile]):8.2f}"
+                  f"   (runs: {', '.join(f'{v:.2f}' for v in ticks[compile])})")
+        return 0
     if args.compare is not None:
         compare(args.compare.resolve(), args.rounds, args.seconds)
         return 0
