@@ -57,16 +57,12 @@ class CompiledDomain:
 
     def buffers(self, signal: Signal) -> bool:
         """Does this signal live in the memory (a kernel's output)?"""
-        return (self.memory is not None and id(signal) in self.memory.signals
-                and signal.__class__.__module__ == __name__.rpartition(".")[0] + ".memory")
+        return self.memory is not None and self.memory.buffers(signal)
 
     def checks(self, signal: Signal) -> bool:
         """Is this signal's finiteness in the memory's check sum?"""
-        if self.memory is None:
-            return False
-        found = self.memory.signals.get(id(signal))
-        return found is not None and found[1] < self.memory.finite_end and \
-            found[0].__class__.__module__ == "blockflow.compiler.memory"
+        return self.buffers(signal) and self.memory.signals[id(signal)][1] < \
+            self.memory.finite_end
 
     def release(self) -> None:
         """The run is over: the graph's signals and blocks as they were (values kept)."""
@@ -152,6 +148,9 @@ def _kind_of(value) -> str | None:
 # ---- the compiler ----------------------------------------------------------------------------
 
 class _Segment:
+    """One compiled segment: its source lines, its blocks, the plain signals it copies in
+    (`gathered`) and those it stamps for Python (`scattered`)."""
+
     def __init__(self):
         self.lines: list[str] = []
         self.blocks: list = []
@@ -202,8 +201,9 @@ class _Compiler:
             self.live |= {id(s) for s in safety.output_signals}
         self.kernels: dict = {}
         self._clock_ids: set[int] = set()
-        self.numbers: dict[str, int] = {}
         """Buffered outputs stamped with the clock: their producer's segment stamps them."""
+        self.numbers: dict[str, int] = {}
+        """Block name → its number in `m[1]` while its kernel runs."""
         from .. import finite
         checked, unchecked = [], []
         for block in blocks.values():

@@ -137,6 +137,10 @@ class Memory:
         self.stamp_values = view("stamps").view(np.int64)
         self.imemory_values = view("imemory").view(np.int64)
 
+    def buffers(self, signal: Signal) -> bool:
+        """Is `signal` switched to this memory?"""
+        return isinstance(signal, (BufferedScalar, BufferedArray)) and id(signal) in self.signals
+
     def region(self, kind: str) -> np.ndarray:
         return {"memory": self.memory_values, "imemory": self.imemory_values}[kind]
 
