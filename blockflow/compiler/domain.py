@@ -16,6 +16,7 @@ and why the others did not (`report`), and `sync(block)` for a block Python chan
 
 from __future__ import annotations
 
+import fcntl
 import functools
 import textwrap
 import time
@@ -274,7 +275,7 @@ class _Compiler:
         result.memory = self.memory
         result.segments = segments
         result.blocks = dict(self.blocks)
-        result.compiled = [b.name for s in segments for b in s.blocks]
+        result.compiled = list(dict.fromkeys(b.name for s in segments for b in s.blocks))
         for name in self.blocks:
             if name not in result.compiled:
                 result.python[name] = "its calls are not in the domain's tick"
@@ -486,15 +487,19 @@ def machine_code(numba, module, name: str, signature):
     """(the entry point of `module.name` compiled for `signature`, from numba's disk cache?).
     The entry point is the compiled function's own C wrapper: calling it skips the
     dispatcher's type checks (~0.3 µs a call); `nogil`: a domain's thread lets the others
-    run while its segment does."""
+    run while its segment does. Processes compiling the same module at once (a sweep's
+    workers, the test suite's) take turns on a lock file beside it: one compiles, the
+    others load its machine code from the cache."""
     key = (module.__name__, name)
     found = _LOADED.get(key)
     if found is not None:
         return found, True
-    dispatcher = numba.njit(signature, cache=True, nogil=True)(getattr(module, name))
-    stats = getattr(dispatcher, "stats", None)
-    hit = stats is None or bool(stats.cache_hits)
-    (overload,) = dispatcher.overloads.values()
+    with open(f"{module.__file__}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        dispatcher = numba.njit(signature, cache=True, nogil=True)(getattr(module, name))
+        stats = getattr(dispatcher, "stats", None)
+        hit = stats is None or bool(stats.cache_hits)
+        (overload,) = dispatcher.overloads.values()
     _LOADED[key] = overload.entry_point
     return overload.entry_point, hit
 
