@@ -9,6 +9,8 @@ with positional `out` and array (not float) operands: that halves their cost on 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -17,7 +19,7 @@ from ...compiler.contract import Kernel
 from ...compiler.jit import kernel
 from ...registry import register
 from .shapes import LimitOrList, as_value, broadcast_param, check_same_shapes, check_shape, \
-    divide, full, shape_of
+    full, shape_of
 
 
 @kernel
@@ -99,9 +101,33 @@ def _same_shape_inputs(n: int, doc: str):
     return inputs, [PortSpec("y", None, like="u0")]
 
 
+@kernel
+def signed_sum(negate, *u):
+    """y = ±u0 ± u1 ± …, left to right (negate[i]: − u_i)."""
+    y = -u[0] if negate[0] else u[0]
+    for i in range(1, len(u)):
+        y = y - u[i] if negate[i] else y + u[i]
+    return y
+
+
+@kernel
+def signed_sum_array(negate, y, *u):
+    """y = ±u0 ± u1 ± … elementwise, into y."""
+    if negate[0]:
+        np.negative(u[0], y)
+    else:
+        y[:] = u[0]
+    for i in range(1, len(u)):
+        if negate[i]:
+            np.subtract(y, u[i], y)
+        else:
+            np.add(y, u[i], y)
+
+
 @register("sum")
 class Sum(Block):
-    """y = Σ s_i · u_i with signs s_i from `signs` ("+-+" → u0 − u1 + u2); one shape for all."""
+    """y = s0·u0 + s1·u1 + … with signs s_i from `signs` ("+-+" → u0 − u1 + u2), added left
+    to right; one shape for all."""
 
     class Params(BlockParams):
         signs: str = Field("++", pattern=r"^[+-]+$",
@@ -114,46 +140,50 @@ class Sum(Block):
     def setup(self):
         names = _input_names(len(self.p.signs))
         shape = check_same_shapes(self, names)
-        self._inputs = [getattr(self, name) for name in names]
-        self._plus = [s for s, sign in zip(self._inputs, self.p.signs) if sign == "+"]
-        self._minus = [s for s, sign in zip(self._inputs, self.p.signs) if sign == "-"]
-        if shape == ():
-            if self.p.signs == "+-":
-                self._a, self._b = self._inputs
-                self.step = self._step_difference
+        self._negate = [sign == "-" for sign in self.p.signs]
+        terms = ", ".join(names)
+        self.kernels = {"step": Kernel(signed_sum, f"_negate, {terms} -> y") if shape == ()
+                        else Kernel(signed_sum_array, f"_negate, y, {terms}")}
+
+
+@kernel
+def quotient(a, b):
+    """a / b by IEEE 754: ±inf or nan for b = 0 (no ZeroDivisionError; as `shapes.divide`)."""
+    if b == 0.0:
+        if a == 0.0 or a != a:
+            return math.nan
+        return math.copysign(math.inf, a) * math.copysign(1.0, b)
+    return a / b
+
+
+@kernel
+def product(divide, *u):
+    """y = u0^(±1) · u1^(±1) · …, left to right (divide[i]: / u_i; a leading / is 1 / u0)."""
+    y = quotient(1.0, u[0]) if divide[0] else u[0]
+    for i in range(1, len(u)):
+        y = quotient(y, u[i]) if divide[i] else y * u[i]
+    return y
+
+
+@kernel
+def product_array(divide, y, *u):
+    """y = u0^(±1) · u1^(±1) · … elementwise, into y (IEEE: x / 0 is ±inf or nan)."""
+    if divide[0]:
+        np.divide(1.0, u[0], y)
+    else:
+        y[:] = u[0]
+    for i in range(1, len(u)):
+        if divide[i]:
+            np.divide(y, u[i], y)
         else:
-            self._out = self.y.value
-            first, *rest = zip(self.p.signs, self._inputs)
-            self._first = first
-            self._rest = [(np.add if sign == "+" else np.subtract, s) for sign, s in rest]
-
-    def _step_difference(self, t):
-        self.y.value = self._a.value - self._b.value
-
-    def step(self, t):
-        total = 0.0
-        for s in self._plus:
-            total += s.value
-        for s in self._minus:
-            total -= s.value
-        self.y.value = total
-
-    def step_array(self, t):
-        out = self._out
-        sign, s = self._first
-        if sign == "+":
-            out[...] = s.value
-        else:
-            np.negative(s.value, out)
-        for ufunc, s in self._rest:
-            ufunc(out, s.value, out)
+            np.multiply(y, u[i], y)
 
 
 @register("product")
 class Product(Block):
     """y = Π u_i^(±1) elementwise, `ops` "*" multiplies, "/" divides ("**/" → u0·u1/u2).
 
-    A scalar division by zero gives ±inf or nan (IEEE), not an exception.
+    A division by zero gives ±inf or nan (IEEE), not an exception.
     """
 
     class Params(BlockParams):
@@ -167,34 +197,25 @@ class Product(Block):
     def setup(self):
         names = _input_names(len(self.p.ops))
         shape = check_same_shapes(self, names)
-        self._inputs = [getattr(self, name) for name in names]
-        self._terms = [(op == "/", s) for op, s in zip(self.p.ops, self._inputs)]
-        if shape != ():
-            self._out = self.y.value
-            self._first = self._terms[0]
-            self._rest = [(np.divide if div else np.multiply, s) for div, s in self._terms[1:]]
+        self._divide = [op == "/" for op in self.p.ops]
+        factors = ", ".join(names)
+        self.kernels = {"step": Kernel(product, f"_divide, {factors} -> y") if shape == ()
+                        else Kernel(product_array, f"_divide, y, {factors}")}
 
-    def step(self, t):
-        value = 1.0
-        for div, s in self._terms:
-            if div:
-                try:
-                    value /= s.value
-                except ZeroDivisionError:
-                    value = divide(value, s.value)
-            else:
-                value *= s.value
-        self.y.value = value
 
-    def step_array(self, t):
-        out = self._out
-        div, s = self._first
-        if div:
-            np.divide(1.0, s.value, out)
-        else:
-            out[...] = s.value
-        for ufunc, s in self._rest:
-            ufunc(out, s.value, out)
+@kernel
+def saturate(lower, upper, u):
+    """min(max(u, lower), upper) (nan passes)."""
+    return lower if u < lower else (upper if u > upper else u)
+
+
+@kernel
+def saturate_array(lower, upper, u, y):
+    """y_i = min(max(u_i, lower_i), upper_i) (nan passes; by comparisons, not
+    np.maximum/np.minimum: numpy and numba order ±0 differently)."""
+    for i in range(len(y)):
+        v, low, high = u[i], lower[i], upper[i]
+        y[i] = low if v < low else (high if v > high else v)
 
 
 @register("saturation")
@@ -224,20 +245,23 @@ class Saturation(Block):
         shape = self.u.shape
         self._lower = broadcast_param(self, "lower", as_value(self.p.lower), shape)
         self._upper = broadcast_param(self, "upper", as_value(self.p.upper), shape)
-        if shape != ():
-            self._lower, self._upper = full(self._lower, shape), full(self._upper, shape)
-            self._out = self.y.value
+        if shape == ():
+            self.kernels = {"step": Kernel(saturate, "_lower, _upper, u -> y")}
+            return
+        # vectors: the limits as lists and the input given as one (Python indexes a list
+        # ~3x faster than an array); a matrix runs flat, in Python only
+        self._lower = full(self._lower, shape).ravel().tolist()
+        self._upper = full(self._upper, shape).ravel().tolist()
+        self._out = self.y.value.reshape(-1)
+        self.kernels = {"step": Kernel(saturate_array, "_lower, _upper, u, y")} \
+            if len(shape) == 1 else {}
 
     def retune(self, changed):
         """New limits: setup derives nothing else and keeps no state."""
         self.setup()
 
     def step(self, t):
-        v = self.u.value
-        lower, upper = self._lower, self._upper
-        self.y.value = lower if v < lower else (upper if v > upper else v)
+        self.y.value = saturate(self._lower, self._upper, self.u.value)
 
     def step_array(self, t):
-        out = self._out
-        np.maximum(self.u.value, self._lower, out=out)
-        np.minimum(out, self._upper, out=out)
+        saturate_array(self._lower, self._upper, self.u.value.ravel().tolist(), self._out)

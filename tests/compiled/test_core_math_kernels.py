@@ -1,0 +1,115 @@
+"""sum, product, saturation: their kernels' Python path = compiled path on any floats, and
+each block in a graph run compiled as interpreted."""
+
+import math
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from blockflow.blocks.core.math import product, product_array, quotient, saturate, \
+    saturate_array, signed_sum, signed_sum_array
+
+from .core_graphs import both_paths, needs_numba
+from .kernel_check import FLOATS, examples, same_paths, vectors
+
+signs = st.lists(st.booleans(), min_size=1, max_size=4)
+
+
+@examples
+@given(signs, st.data())
+def test_signed_sum(negate, data):
+    terms = data.draw(vectors(len(negate)))
+    same_paths(signed_sum, negate, *terms)
+
+
+@examples
+@given(signs, st.data())
+def test_signed_sum_array(negate, data):
+    terms = [np.array(data.draw(vectors(3))) for _ in negate]
+    with np.errstate(all="ignore"):
+        same_paths(signed_sum_array, negate, np.zeros(3), *terms)
+
+
+@examples
+@given(FLOATS, FLOATS)
+def test_quotient(a, b):
+    same_paths(quotient, a, b)
+    if b != 0.0 or math.isnan(b):
+        assert same_or_nan(quotient(a, b), a / b)
+
+
+def same_or_nan(x, y):
+    return x == y or (math.isnan(x) and math.isnan(y))
+
+
+def test_quotient_by_zero_is_ieee():
+    assert quotient(1.0, 0.0) == math.inf and quotient(1.0, -0.0) == -math.inf
+    assert quotient(-2.0, 0.0) == -math.inf and math.isnan(quotient(0.0, 0.0))
+    assert math.isnan(quotient(math.nan, 0.0))
+
+
+@examples
+@given(signs, st.data())
+def test_product(divide, data):
+    factors = data.draw(vectors(len(divide)))
+    same_paths(product, divide, *factors)
+
+
+@examples
+@given(signs, st.data())
+def test_product_array(divide, data):
+    factors = [np.array(data.draw(vectors(3))) for _ in divide]
+    with np.errstate(all="ignore"):
+        same_paths(product_array, divide, np.zeros(3), *factors)
+
+
+limits = st.tuples(FLOATS, FLOATS).filter(lambda p: not (p[0] > p[1]))
+
+
+@examples
+@given(limits, FLOATS)
+def test_saturate(bounds, u):
+    same_paths(saturate, *bounds, u)
+
+
+@examples
+@given(st.lists(limits, min_size=3, max_size=3), vectors(3))
+def test_saturate_array(bounds, u):
+    lower, upper = [b[0] for b in bounds], [b[1] for b in bounds]
+    y = same_paths(saturate_array, lower, upper, u, np.zeros(3))
+    assert y is None
+
+
+def test_saturate_array_lists_and_arrays_agree():
+    # the interpreted block passes lists, the compiled domain arrays: one result
+    lower, upper, u = [-1.0, 0.0, -0.0], [1.0, 0.0, 2.0], [5.0, -0.0, -0.0]
+    a, b = np.zeros(3), np.zeros(3)
+    saturate_array(lower, upper, u, a)
+    saturate_array(np.array(lower), np.array(upper), np.array(u), b)
+    assert a.tolist() == [1.0, -0.0, -0.0] and [math.copysign(1, v) for v in b] == [1, -1, -1]
+
+
+GRAPH = """\
+wave: {type: sine, params: {amplitude: 2.0, frequency: 7.0}}
+away: {type: sine, params: {amplitude: 1.0, frequency: 3.0, offset: 2.5}}
+wave3: {type: mux, params: {sizes: [1, 1, 1]}, inputs: {u0: wave.y, u1: away.y, u2: one.y}}
+one: {type: constant, params: {value: 0.5}}
+diff: {type: sum, params: {signs: "-+-"}, inputs: {u0: wave.y, u1: one.y, u2: wave.y}}
+twice: {type: sum, inputs: {u0: wave3.y, u1: wave3.y}}
+rest: {type: sum, params: {signs: "+-"}, inputs: {u0: wave3.y, u1: twice.y}}
+ratio: {type: product, params: {ops: "*/"}, inputs: {u0: wave.y, u1: away.y}}
+inverse: {type: product, params: {ops: "/*"}, inputs: {u0: away.y, u1: one.y}}
+ratio3: {type: product, params: {ops: "/*/"}, inputs: {u0: away3.y, u1: twice.y, u2: away3.y}}
+away3: {type: mux, params: {sizes: [1, 1, 1]}, inputs: {u0: away.y, u1: away.y, u2: one.y}}
+clamp: {type: saturation, params: {lower: -1.0, upper: 0.5}, inputs: {u: wave.y}}
+clamp3: {type: saturation, params: {lower: [-1, -0.5, 0], upper: [1, 0.5, 0.2]},
+         inputs: {u: wave3.y}}
+"""
+
+
+@needs_numba
+def test_the_blocks_run_compiled_as_interpreted(tmp_path):
+    compiled, report = both_paths(tmp_path, GRAPH)
+    mine = {"diff", "twice", "rest", "ratio", "inverse", "ratio3", "clamp", "clamp3"}
+    assert mine <= compiled, report
