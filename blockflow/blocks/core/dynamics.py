@@ -16,8 +16,11 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, Input, Output, action
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 from ...units import Seconds
+from .math import saturate_array
 from .shapes import LimitOrList, ScalarOrList, as_value, broadcast_param, check_same_shapes, \
     check_shape, full, shape_of
 
@@ -96,27 +99,89 @@ class _Rate:
 
 # ---- integrator and unit delay ---------------------------------------------------------
 
+@kernel
+def held(x, stamp, t):
+    """y_k = x_k, stamped with the inputs x_k came from (stamp[1] = 0: none yet, t)."""
+    return x[0], (stamp[0] if stamp[1] else t)
+
+
+@kernel
+def held_array(x, stamp, t, y):
+    """y_k = x_k (a vector, into y); the stamp as `held`."""
+    y[:] = x
+    return stamp[0] if stamp[1] else t
+
+
+@kernel
+def integrate(x, stamp, initial, lower, upper, dt, u, u_stamp, hold, hold_stamp):
+    """x_{k+1} = clamp(x_k + u_k · dt, lower, upper), or initial while hold ≠ 0."""
+    if hold != 0.0:
+        x[0] = initial
+    else:
+        v = x[0] + u * dt
+        x[0] = lower if v < lower else (upper if v > upper else v)
+    stamp[0] = u_stamp if u_stamp > hold_stamp else hold_stamp
+    stamp[1] = 1
+
+
+@kernel
+def integrate_array(x, stamp, initial, lower, upper, dt, limited, increment, u, u_stamp, hold,
+                    hold_stamp):
+    """`integrate` for a vector x (dt an array of dt: see `shapes.full`; the clamp only when
+    `limited`)."""
+    if hold != 0.0:
+        x[:] = initial
+    else:
+        np.multiply(u, dt, increment)
+        np.add(x, increment, x)
+        if limited:
+            saturate_array(lower, upper, x, x)
+    stamp[0] = u_stamp if u_stamp > hold_stamp else hold_stamp
+    stamp[1] = 1
+
+
+@kernel
+def delay(x, stamp, u, u_stamp):
+    """x_{k+1} = u_k, with u_k's stamp."""
+    x[0] = u
+    stamp[0] = u_stamp
+    stamp[1] = 1
+
+
+@kernel
+def delay_array(x, stamp, u, u_stamp):
+    """`delay` for a vector."""
+    x[:] = u
+    stamp[0] = u_stamp
+    stamp[1] = 1
+
+
 class _HeldState(Block):
     """A state that is the output: y_k = x_k, stamped with the inputs x_k came from (t
-    before the first update or after a reset). Subclasses set `_initial` and advance
-    `_state` and `_stamp` in `update`."""
+    before the first update or after a reset). The state `_state` is a list of one float
+    or an array, `_stamp` = [stamp, 1 once an update set it]; subclasses set `_initial`
+    and the update kernel (`_held_kernels`)."""
 
     feedthrough = False
     stamp = "self"        # held state: the stamp of the inputs the state came from
 
+    def _held_kernels(self, update: Kernel) -> None:
+        """State and stamp made (then `reset`), the step kernel for the state's shape."""
+        if isinstance(self._initial, float):
+            self._state = [self._initial]
+            step = Kernel(held, "_state, _stamp, t -> y, @y")
+        else:
+            self._state = self._initial.copy()
+            step = Kernel(held_array, "_state, _stamp, t, y -> @y")
+        self._stamp = [0, 0]
+        self.kernels = {"step": step, "update": update}
+        self.reset()
+
     @action
     def reset(self):
         """State back to `initial`; the next output is `initial`, stamped with t."""
-        self._state = self._initial if isinstance(self._initial, float) else self._initial.copy()
-        self._stamp = None
-
-    def step(self, t):
-        self.y.value = self._state
-        self.y.timestamp = t if self._stamp is None else self._stamp
-
-    def step_array(self, t):
-        self._out[...] = self._state
-        self.y.timestamp = t if self._stamp is None else self._stamp
+        self._state[:] = [self._initial] if isinstance(self._initial, float) else self._initial
+        self._stamp[:] = [0, 0]
 
 
 @register("integrator")
@@ -165,37 +230,16 @@ class Integrator(_HeldState):
         self._lower = broadcast_param(self, "lower", lower, shape)
         self._upper = broadcast_param(self, "upper", upper, shape)
         self._limited = self.p.lower is not None or self.p.upper is not None
-        if shape != ():
-            self._out = self.y.value
+        inputs = "u, @u, reset_in, @reset_in"
+        if shape == ():
+            update = Kernel(integrate, f"_state, _stamp, _initial, _lower, _upper, dt, {inputs}")
+        else:
             self._increment = np.zeros(shape)
             self._dt = full(self.dt, shape)
             self._lower, self._upper = full(self._lower, shape), full(self._upper, shape)
-        self.reset()
-
-    def update(self, t):
-        u, hold = self.u, self.reset_in
-        if hold.value:
-            x = self._initial
-        else:
-            x = self._state + u.value * self.dt
-            if x < self._lower:
-                x = self._lower
-            elif x > self._upper:
-                x = self._upper
-        self._state = x
-        self._stamp = u.timestamp if u.timestamp > hold.timestamp else hold.timestamp
-
-    def update_array(self, t):
-        u, hold, state = self.u, self.reset_in, self._state
-        if hold.value:
-            state[:] = self._initial
-        else:
-            np.multiply(u.value, self._dt, self._increment)
-            np.add(state, self._increment, state)
-            if self._limited:
-                np.maximum(state, self._lower, out=state)
-                np.minimum(state, self._upper, out=state)
-        self._stamp = u.timestamp if u.timestamp > hold.timestamp else hold.timestamp
+            update = Kernel(integrate_array, "_state, _stamp, _initial, _lower, _upper, _dt, "
+                            f"_limited, _increment, {inputs}")
+        self._held_kernels(update)
 
 
 @register("unit_delay")
@@ -210,19 +254,8 @@ class UnitDelay(_HeldState):
     def setup(self):
         check_shape(self, "u", self.u.shape, _state_shape(self.p), _SHAPE_HINT)
         self._initial = _initial_value(self.p)
-        if not isinstance(self._initial, float):
-            self._out = self.y.value
-        self.reset()
-
-    def update(self, t):
-        u = self.u
-        self._state = u.value
-        self._stamp = u.timestamp
-
-    def update_array(self, t):
-        u = self.u
-        self._state[...] = u.value
-        self._stamp = u.timestamp
+        vector = not isinstance(self._initial, float)
+        self._held_kernels(Kernel(delay_array if vector else delay, "_state, _stamp, u, @u"))
 
 
 # ---- differentiator, low-pass, PD, rate limiter ----------------------------------------
