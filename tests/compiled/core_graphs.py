@@ -3,7 +3,8 @@
 `both_paths(tmp_path, blocks, seconds)` writes a one-domain graph (1 ms) of the given
 `blocks:` text, runs it twice (interpreted, then `compile=True` on a fresh build) recording
 every output of every block, asserts the recordings equal bit for bit (values and stamps) and
-returns (the names of the blocks that ran compiled, the compiler's report).
+returns (the names of the blocks that ran compiled, the compiler's report, the interpreted
+run's result).
 """
 
 from __future__ import annotations
@@ -57,4 +58,4 @@ def both_paths(tmp_path, blocks: str, seconds: float = 0.2, actions=None):
         assert np.array_equal(plain.stamps(name), compiled.stamps(name)), f"{name}: stamps"
     compiled_names = {n for c in executor.compiled.values() for n in c.compiled}
     report = "\n".join(c.report() for c in executor.compiled.values())
-    return compiled_names, report
+    return compiled_names, report, plain

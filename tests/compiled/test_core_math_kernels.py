@@ -110,6 +110,6 @@ clamp3: {type: saturation, params: {lower: [-1, -0.5, 0], upper: [1, 0.5, 0.2]},
 
 @needs_numba
 def test_the_blocks_run_compiled_as_interpreted(tmp_path):
-    compiled, report = both_paths(tmp_path, GRAPH)
+    compiled, report, _ = both_paths(tmp_path, GRAPH)
     mine = {"diff", "twice", "rest", "ratio", "inverse", "ratio3", "clamp", "clamp3"}
     assert mine <= compiled, report

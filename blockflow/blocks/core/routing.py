@@ -7,6 +7,8 @@ import math
 from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, PortSpec, action
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 from .shapes import check_same_shapes
 
@@ -38,6 +40,30 @@ class _SizesParams(BlockParams):
         return self
 
 
+MUX_PARTS = 8
+"""Mux: inputs one kernel call takes (more: several calls, in Python)."""
+
+
+@kernel
+def mux(at, y, u0, u1=None, u2=None, u3=None, u4=None, u5=None, u6=None, u7=None):
+    """y[at_i : at_{i+1}] = u_i (a float or a vector) for the inputs given."""
+    y[at[0]:at[1]] = u0
+    if u1 is not None:
+        y[at[1]:at[2]] = u1
+    if u2 is not None:
+        y[at[2]:at[3]] = u2
+    if u3 is not None:
+        y[at[3]:at[4]] = u3
+    if u4 is not None:
+        y[at[4]:at[5]] = u4
+    if u5 is not None:
+        y[at[5]:at[6]] = u5
+    if u6 is not None:
+        y[at[6]:at[7]] = u6
+    if u7 is not None:
+        y[at[7]:at[8]] = u7
+
+
 @register("mux")
 class Mux(Block):
     """y = [u0, u1, …] stacked into one vector of sum(sizes); timestamp = newest input's."""
@@ -50,19 +76,72 @@ class Mux(Block):
         return inputs, [PortSpec("y", (sum(params.sizes),), doc="the stacked vector")]
 
     def setup(self):
-        self._inputs = [getattr(self, f"u{i}") for i in range(len(self.p.sizes))]
-        self._parts = list(zip(_slots(self.p.sizes), self._inputs))
-        self._out = self.y.value
+        n = len(self.p.sizes)
+        self._at = [0]
+        for size in self.p.sizes:
+            self._at.append(self._at[-1] + size)
+        if n <= MUX_PARTS:
+            names = ", ".join(f"u{i}" for i in range(n))
+            self.kernels = {"step": Kernel(mux, f"_at, y, {names}")}
+        else:
+            self.kernels = {}
+            self._inputs = [getattr(self, f"u{i}") for i in range(n)]
+            self.step = self._step_in_parts
 
-    def step(self, t):
-        out = self._out
-        for slot, s in self._parts:
-            out[slot] = s.value
+    def _step_in_parts(self, t):
+        out, at = self.y.value, self._at
+        for i in range(0, len(self._inputs), MUX_PARTS):
+            mux(at[i:], out, *[s.value for s in self._inputs[i:i + MUX_PARTS]])
+
+
+DEMUX_VECTORS = 4
+"""Demux: vector outputs one kernel call writes (and at most 3 scalars it returns)."""
+
+
+@kernel
+def demux_parts(u, at, y0=None, y1=None, y2=None, y3=None):
+    """The vector outputs given: y_j = u[at_j : at_j + len(y_j)]."""
+    if y0 is not None:
+        y0[:] = u[at[0]:at[0] + len(y0)]
+    if y1 is not None:
+        y1[:] = u[at[1]:at[1] + len(y1)]
+    if y2 is not None:
+        y2[:] = u[at[2]:at[2] + len(y2)]
+    if y3 is not None:
+        y3[:] = u[at[3]:at[3] + len(y3)]
+
+
+@kernel
+def demux_1(u, at, y0=None, y1=None, y2=None, y3=None):
+    """One scalar output, u[at_0] (returned), the vector ones from at_1 on."""
+    demux_parts(u, at[1:], y0, y1, y2, y3)
+    return float(u[at[0]])
+
+
+@kernel
+def demux_2(u, at, y0=None, y1=None, y2=None, y3=None):
+    """Two scalar outputs, u[at_0] and u[at_1], the vector ones from at_2 on."""
+    demux_parts(u, at[2:], y0, y1, y2, y3)
+    return float(u[at[0]]), float(u[at[1]])
+
+
+@kernel
+def demux_3(u, at, y0=None, y1=None, y2=None, y3=None):
+    """Three scalar outputs, the vector ones from at_3 on."""
+    demux_parts(u, at[3:], y0, y1, y2, y3)
+    return float(u[at[0]]), float(u[at[1]]), float(u[at[2]])
+
+
+DEMUX = {0: demux_parts, 1: demux_1, 2: demux_2, 3: demux_3}
+"""The kernel for a number of scalar outputs."""
 
 
 @register("demux")
 class Demux(Block):
-    """[y0, y1, …] = u split by `sizes` (size 1 → a float); every output keeps u's timestamp."""
+    """[y0, y1, …] = u split by `sizes` (size 1 → a float); every output keeps u's timestamp.
+
+    Kernel: `demux_<k>` for k scalar outputs (returned) and the vector ones (written), `at`
+    = the scalars' indices, then the vectors' starts."""
 
     Params = _SizesParams
 
@@ -72,18 +151,104 @@ class Demux(Block):
         return [PortSpec("u", (sum(params.sizes),), doc="the stacked vector")], outputs
 
     def setup(self):
-        outputs = [getattr(self, f"y{i}") for i in range(len(self.p.sizes))]
         slots = _slots(self.p.sizes)
-        self._scalars = [(slot, y) for slot, y in zip(slots, outputs) if isinstance(slot, int)]
-        self._vectors = [(slot, y.value) for slot, y in zip(slots, outputs)
-                         if isinstance(slot, slice)]
+        scalars = [i for i, slot in enumerate(slots) if isinstance(slot, int)]
+        vectors = [i for i, slot in enumerate(slots) if isinstance(slot, slice)]
+        self._at = [slots[i] for i in scalars] + [slots[i].start for i in vectors]
+        self._scalars = [getattr(self, f"y{i}") for i in scalars]
+        self._vectors = [getattr(self, f"y{i}").value for i in vectors]
+        if len(scalars) in DEMUX and len(vectors) <= DEMUX_VECTORS:
+            self._kernel = DEMUX[len(scalars)]
+            written = "".join(f", y{i}" for i in vectors)
+            returned = ", ".join(f"y{i}" for i in scalars)
+            self.kernels = {"step": Kernel(self._kernel, f"u, _at{written}"
+                                           + (f" -> {returned}" if returned else ""))}
+            if len(scalars) < 2:
+                self.step = (self._step_vectors, self._step_one)[len(scalars)]
+        else:
+            self.kernels = {}
+            self.step = self._step_one_by_one
+
+    # the Python path (reads `self.u` each tick: a test may rewire it)
+    def _step_vectors(self, t):
+        self._kernel(self.u.value, self._at, *self._vectors)
+
+    def _step_one(self, t):
+        self._scalars[0].value = self._kernel(self.u.value, self._at, *self._vectors)
 
     def step(self, t):
-        v = self.u.value
-        for index, y in self._scalars:
-            y.value = v.item(index)
-        for part, out in self._vectors:
-            out[...] = v[part]
+        for y, value in zip(self._scalars, self._kernel(self.u.value, self._at,
+                                                          *self._vectors)):
+            y.value = value
+
+    def _step_one_by_one(self, t):
+        u, at, k = self.u.value, self._at, len(self._scalars)
+        for i, y in enumerate(self._scalars):
+            y.value = demux_1(u, at[i:i + 1])
+        for j, out in enumerate(self._vectors):
+            demux_parts(u, at[k + j:k + j + 1], out)
+
+
+SWITCH_INPUTS = 6
+"""Switch: inputs its kernels take (more: the input picked in Python, then the kernel)."""
+
+
+@kernel
+def switch(current, u0, s0, u1=None, s1=0, u2=None, s2=0, u3=None, s3=0, u4=None, s4=0,
+           u5=None, s5=0):
+    """(u_i, its stamp s_i), i = current[0] (u0 for an i beyond the inputs given)."""
+    i = current[0]
+    if u1 is not None:
+        if i == 1:
+            return u1, s1
+    if u2 is not None:
+        if i == 2:
+            return u2, s2
+    if u3 is not None:
+        if i == 3:
+            return u3, s3
+    if u4 is not None:
+        if i == 4:
+            return u4, s4
+    if u5 is not None:
+        if i == 5:
+            return u5, s5
+    return u0, s0
+
+
+@kernel
+def switch_array(current, y, u0, s0, u1=None, s1=0, u2=None, s2=0, u3=None, s3=0, u4=None,
+                 s4=0, u5=None, s5=0):
+    """y = u_i (vectors, into y); returns its stamp."""
+    u, s = switch(current, u0, s0, u1, s1, u2, s2, u3, s3, u4, s4, u5, s5)
+    y[:] = u
+    return s
+
+
+@kernel
+def choose(current, last, index):
+    """current[0] = round(clamp(index, 0, last)); a nan index keeps it."""
+    if index == index:
+        v = 0.0 if index < 0.0 else (last if index > last else index)
+        current[0] = int(v + 0.5)
+
+
+@kernel
+def switch_by_input(current, last, index, index_stamp, u0, s0, u1=None, s1=0, u2=None, s2=0,
+                    u3=None, s3=0, u4=None, s4=0, u5=None, s5=0):
+    """`switch` on the input chosen by `index`; stamped with the newer of it and index."""
+    choose(current, last, index)
+    u, s = switch(current, u0, s0, u1, s1, u2, s2, u3, s3, u4, s4, u5, s5)
+    return u, (s if s > index_stamp else index_stamp)
+
+
+@kernel
+def switch_array_by_input(current, last, index, index_stamp, y, u0, s0, u1=None, s1=0,
+                          u2=None, s2=0, u3=None, s3=0, u4=None, s4=0, u5=None, s5=0):
+    """`switch_array` on the input chosen by `index`; the stamp as `switch_by_input`."""
+    choose(current, last, index)
+    s = switch_array(current, y, u0, s0, u1, s1, u2, s2, u3, s3, u4, s4, u5, s5)
+    return s if s > index_stamp else index_stamp
 
 
 @register("switch")
@@ -118,18 +283,32 @@ class Switch(Block):
 
     def setup(self):
         names = [f"u{i}" for i in range(self.p.n)]
-        self._vector = check_same_shapes(self, names) != ()
-        self._inputs = [getattr(self, name) for name in names]
-        self._out = self.y.value
-        self.reset()
-        if self.p.by_input:
-            self._last_index = float(self.p.n - 1)
-            self.step = self._step_by_input
+        vector = check_same_shapes(self, names) != ()
+        self._current = [self.p.selected]
+        self._last_index = float(self.p.n - 1)
+        if self.p.n > SWITCH_INPUTS:
+            self.kernels = {}
+            self._inputs = [getattr(self, name) for name in names]
+            self._first = [0]
+            self.step = self._step_picked
+            return
+        inputs = ", ".join(f"{name}, @{name}" for name in names)
+        by_input = "_last_index, index, @index, " if self.p.by_input else ""
+        fn = {(False, False): switch, (False, True): switch_by_input,
+              (True, False): switch_array, (True, True): switch_array_by_input}[
+                  (vector, self.p.by_input)]
+        self.kernels = {"step": Kernel(fn, f"_current, {by_input}y, {inputs} -> @y" if vector
+                                       else f"_current, {by_input}{inputs} -> y, @y")}
+
+    @property
+    def current(self) -> int:
+        """The input passed on."""
+        return int(self._current[0])
 
     @action
     def reset(self):
         """Back to the `selected` param."""
-        self.current = self.p.selected
+        self._current[0] = self.p.selected
 
     @action
     def select(self, index: int):
@@ -139,25 +318,18 @@ class Switch(Block):
         if not whole or not 0 <= index < self.p.n:
             raise ValueError(f"block {self.name!r}: select({index!r}): the index must be an "
                              f"integer 0..{self.p.n - 1}")
-        self.current = int(index)
+        self._current[0] = int(index)
 
-    def _publish(self, s):
-        if self._vector:
-            self._out[...] = s.value
+    def _step_picked(self, t):
+        """More inputs than the kernels take: the input picked here, passed on by them."""
+        y = self.y
+        if self.p.by_input:
+            choose(self._current, self._last_index, self.index.value)
+        s = self._inputs[self._current[0]]
+        if y.shape == ():
+            y.value, stamp = switch(self._first, s.value, s.timestamp)
         else:
-            self.y.value = s.value
-
-    def step(self, t):
-        s = self._inputs[self.current]
-        self._publish(s)
-        self.y.timestamp = s.timestamp
-
-    def _step_by_input(self, t):
-        select = self.index
-        v = select.value
-        if v == v:                                   # not nan
-            v = 0.0 if v < 0.0 else (self._last_index if v > self._last_index else v)
-            self.current = int(v + 0.5)
-        s = self._inputs[self.current]
-        self._publish(s)
-        self.y.timestamp = s.timestamp if s.timestamp > select.timestamp else select.timestamp
+            stamp = switch_array(self._first, y.value, s.value, s.timestamp)
+        if self.p.by_input and self.index.timestamp > stamp:
+            stamp = self.index.timestamp
+        y.timestamp = stamp
