@@ -7,11 +7,11 @@ exact integral, so it ramps instead of jumping (a stiff control must not get set
 
 from __future__ import annotations
 
-from bisect import bisect_right
-
 from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, Output
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 from ...units import Seconds
 
@@ -36,8 +36,8 @@ class Profile(BlockParams):
 
 
 class _Piecewise:
-    """Value and integral from 0 of a Profile at time s, with the integral at each knot
-    precomputed (exact for piecewise-linear profiles)."""
+    """A Profile as lists: times from 0, values, the integral from 0 at each knot (exact for
+    piecewise-linear profiles)."""
 
     def __init__(self, profile: Profile):
         times, values = list(profile.times), list(profile.values)
@@ -50,31 +50,47 @@ class _Piecewise:
             self.area.append(self.area[-1] + 0.5 * (values[i - 1] + values[i]) *
                              (times[i] - times[i - 1]))
 
-    def at(self, s: float) -> tuple[float, float]:
-        """(value, integral from 0 to s)."""
-        i = bisect_right(self.times, s) - 1
-        t0, v0 = self.times[i], self.values[i]
-        if i + 1 == len(self.times):
-            return v0, self.area[i] + v0 * (s - t0)
-        t1, v1 = self.times[i + 1], self.values[i + 1]
-        v = v0 + (v1 - v0) * (s - t0) / (t1 - t0)
-        return v, self.area[i] + 0.5 * (v0 + v) * (s - t0)
 
-    def value(self, s: float) -> float:
-        """The value alone (as `at`)."""
-        i = bisect_right(self.times, s) - 1
-        t0, v0 = self.times[i], self.values[i]
-        if i + 1 == len(self.times):
-            return v0
-        t1, v1 = self.times[i + 1], self.values[i + 1]
-        return v0 + (v1 - v0) * (s - t0) / (t1 - t0)
+@kernel
+def piecewise(times, values, area, hint, k, s):
+    """(value, integral from 0 to s) of a piecewise-linear profile (knots `times`, `values`,
+    integrals `area`): in the segment of the last knot at or before s (the first before
+    the first). hint[k]: the segment found last, where the search starts (s moves forward
+    by a tick: one comparison); any hint gives the same segment."""
+    i, n = hint[k], len(times)
+    while i + 1 < n and times[i + 1] <= s:
+        i += 1
+    while i > 0 and times[i] > s:
+        i -= 1
+    hint[k] = i
+    t0, v0 = times[i], values[i]
+    if i + 1 == n:
+        return v0, area[i] + v0 * (s - t0)
+    t1, v1 = times[i + 1], values[i + 1]
+    v = v0 + (v1 - v0) * (s - t0) / (t1 - t0)
+    return v, area[i] + 0.5 * (v0 + v) * (s - t0)
+
+
+@kernel
+def trajectory(xt, xv, xa, yt, yv, ya, wt, wv, wa, hint, x0, y0, t, tip_ref, tip_vel):
+    """tip_vel = (vx(s), vy(s)), tip_ref = start + their integrals, returns w(s); s = t [s]."""
+    s = t * 1e-9
+    vx, x = piecewise(xt, xv, xa, hint, 0, s)
+    vy, y = piecewise(yt, yv, ya, hint, 1, s)
+    w = piecewise(wt, wv, wa, hint, 2, s)[0]
+    tip_ref[0] = x0 + x
+    tip_ref[1] = y0 + y
+    tip_vel[0] = vx
+    tip_vel[1] = vy
+    return w
 
 
 @register("trajectory")
 class Trajectory(Block):
     """tip_vel = (vx(t), vy(t)); tip_ref = start + integral of tip_vel; w_ref = w(t).
 
-    Stateless: every output is a function of the clock time t, stamped with t.
+    Every output is a function of the clock time t, stamped with t (the kernel keeps only
+    where its search for t's segment starts).
     """
 
     class Params(BlockParams):
@@ -87,16 +103,12 @@ class Trajectory(Block):
     tip_vel = Output(2, unit="m/s", doc="tip setpoint velocity (x, y) in {G}")
     w_ref = Output((), unit="rad/s", doc="robot rotation rate setpoint")
 
+    kernels = {"step": Kernel(trajectory, ", ".join(
+        f"_{p}.{field}" for p in "xyw" for field in ("times", "values", "area"))
+        + ", _hint, _x0, _y0, t, tip_ref, tip_vel -> w_ref")}
+
     def setup(self):
         self._x, self._y, self._w = (_Piecewise(self.p.vx), _Piecewise(self.p.vy),
                                      _Piecewise(self.p.w))
         self._x0, self._y0 = self.p.start
-
-    def step(self, t):
-        s = t * 1e-9
-        vx, x = self._x.at(s)
-        vy, y = self._y.at(s)
-        ref, vel = self.tip_ref.value, self.tip_vel.value
-        ref[0], ref[1] = self._x0 + x, self._y0 + y
-        vel[0], vel[1] = vx, vy
-        self.w_ref.value = self._w.value(s)
+        self._hint = [0, 0, 0]
