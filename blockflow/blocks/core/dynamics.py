@@ -60,41 +60,42 @@ def _initial_value(p: _StateParams):
                                                                 shape).astype(float)
 
 
-class _Rate:
-    """(x_k − x_{k−1}) / (t_k − t_{k−1}) per second, t from the timestamps (ns).
+@kernel
+def rate(memory, stamp, x, x_stamp):
+    """(x_k − x_{k−1}) · 1e9 / (t_k − t_{k−1}) per second, t from the timestamps (ns): 0 on
+    the first sample and while the timestamp does not advance; a timestamp that moves back
+    restarts the difference from that sample. memory[0] = x_{k−1}, stamp = [t_{k−1}, 1 once
+    there was a sample]."""
+    last, started = stamp[0], stamp[1]
+    if started and x_stamp > last:
+        r = (x - memory[0]) * 1e9 / (x_stamp - last)
+    else:
+        r = 0.0
+    if not started or x_stamp != last:
+        memory[0] = x
+        stamp[0] = x_stamp
+        stamp[1] = 1
+    return r
 
-    0 on the first sample and while the timestamp does not advance; a timestamp that moves
-    back restarts the difference from that sample.
-    """
 
-    def __init__(self, shape):
-        self.buffer = None if shape == () else np.zeros(shape)
-        self.reset()
+@kernel
+def rate_array(memory, stamp, x, x_stamp, out):
+    """`rate` for vectors, into out (memory the last sample's vector)."""
+    last, started = stamp[0], stamp[1]
+    if started and x_stamp > last:
+        np.subtract(x, memory, out)
+        np.multiply(out, 1e9 / (x_stamp - last), out)
+    else:
+        out[:] = 0.0
+    if not started or x_stamp != last:
+        memory[:] = x
+        stamp[0] = x_stamp
+        stamp[1] = 1
 
-    def reset(self):
-        self.stamp = None
-        self.previous = 0.0
 
-    def scalar(self, x: float, stamp: int) -> float:
-        last = self.stamp
-        if last is not None and stamp > last:
-            rate = (x - self.previous) * 1e9 / (stamp - last)
-        else:
-            rate = 0.0
-        if stamp != last:
-            self.previous, self.stamp = x, stamp
-        return rate
-
-    def vector(self, x: np.ndarray, stamp: int, out: np.ndarray) -> None:
-        last = self.stamp
-        if last is not None and stamp > last:
-            np.subtract(x, self.buffer, out)
-            np.multiply(out, 1e9 / (stamp - last), out)
-        else:
-            out.fill(0.0)
-        if stamp != last:
-            self.buffer[:] = x
-            self.stamp = stamp
+def _rate_memory(shape) -> list | np.ndarray:
+    """The last sample of a `rate`: [0.0] for a scalar, an array of the shape."""
+    return [0.0] if shape == () else np.zeros(shape)
 
 
 # ---- integrator and unit delay ---------------------------------------------------------
@@ -262,7 +263,7 @@ class UnitDelay(_HeldState):
 
 @register("differentiator")
 class Differentiator(Block):
-    """y_k = (u_k − u_{k−1}) / (t_k − t_{k−1}) [per s], t_k = u's timestamp.
+    """y_k = (u_k − u_{k−1}) / (t_k − t_{k−1}) [per s], t_k = u's timestamp (`rate`).
 
     y = 0 on the first tick and whenever the timestamp did not advance (a held sample).
     """
@@ -271,21 +272,30 @@ class Differentiator(Block):
     y = Output(like="u", doc="du/dt", unit="per s")
 
     def setup(self):
-        self._rate = _Rate(self.u.shape)
-        if self.u.shape != ():
-            self._out = self.y.value
+        self._memory = _rate_memory(self.u.shape)
+        self._stamp = [0, 0]
+        self.kernels = {"step": Kernel(rate, "_memory, _stamp, u, @u -> y")
+                        if self.u.shape == () else
+                        Kernel(rate_array, "_memory, _stamp, u, @u, y")}
 
     @action
     def reset(self):
-        self._rate.reset()
+        """Forget the last sample (the next output is 0)."""
+        self._stamp[:] = [0, 0]
 
-    def step(self, t):
-        u = self.u
-        self.y.value = self._rate.scalar(u.value, u.timestamp)
 
-    def step_array(self, t):
-        u = self.u
-        self._rate.vector(u.value, u.timestamp, self._out)
+@kernel
+def lowpass(alpha, u, y):
+    """y_k = y_{k−1} + α (u_k − y_{k−1}) (y: the output's last value)."""
+    return y + alpha * (u - y)
+
+
+@kernel
+def lowpass_array(alpha, difference, u, y):
+    """`lowpass` for vectors, y written in place (difference: scratch)."""
+    np.subtract(u, y, difference)
+    np.multiply(difference, alpha, difference)
+    np.add(y, difference, y)
 
 
 @register("lowpass")
@@ -334,10 +344,12 @@ class Lowpass(Block):
         else:
             tau = p.tau if p.tau is not None else 1.0 / (2.0 * math.pi * p.cutoff)
             self.alpha = 1.0 - math.exp(-self.dt / tau)
-        if self.u.shape != ():
-            self._out = self.y.value
+        if self.u.shape == ():
+            self.kernels = {"step": Kernel(lowpass, "alpha, u, y -> y")}
+        else:
             self._difference = np.zeros(self.u.shape)
             self._alpha = full(self.alpha, self.u.shape)
+            self.kernels = {"step": Kernel(lowpass_array, "_alpha, _difference, u, y")}
         self.reset()
 
     def _setup_second_order(self):
@@ -347,6 +359,7 @@ class Lowpass(Block):
         damping = math.sqrt(0.5) if p.damping is None else p.damping
         lanes = int(np.prod(self.u.shape)) if self.u.shape != () else 0
         self.lti = Lti(filter_matrices("lowpass", 2, cutoff, damping, self.dt), lanes=lanes)
+        self.kernels = {}                    # the Lti's own code (blocks/core/linear.py)
         if self.u.shape == ():
             self.step = self._step_lti
         else:
@@ -361,7 +374,7 @@ class Lowpass(Block):
         if self.u.shape == ():
             self.y.value = self._initial
         else:
-            self._out[...] = self._initial
+            self.y.value[...] = self._initial
 
     def _reset_lti(self):
         """Order 2: settled at `initial` (the state a constant input `initial` holds)."""
@@ -371,7 +384,7 @@ class Lowpass(Block):
         if self.u.shape == ():
             self.y.value = self._initial
         else:
-            self._out[...] = self._initial
+            self.y.value[...] = self._initial
 
     def _step_lti(self, t):
         self.y.value = self.lti.scalar(self.u.value)
@@ -379,15 +392,34 @@ class Lowpass(Block):
     def _step_lti_array(self, t):
         self.lti.vector(self.u.value, self._out)
 
-    def step(self, t):
-        y = self.y
-        y.value += self.alpha * (self.u.value - y.value)
 
-    def step_array(self, t):
-        out, difference = self._out, self._difference
-        np.subtract(self.u.value, out, difference)
-        np.multiply(difference, self._alpha, difference)
-        np.add(out, difference, out)
+
+@kernel
+def pd(kp, kd, on_measurement, memory, stamp, ref, ref_stamp, actual, actual_stamp):
+    """kp e + kd de/dt, e = ref − actual; de/dt by `rate` of e (stamped with the newer
+    input) or, on_measurement, of −actual."""
+    e = ref - actual
+    if on_measurement:
+        de = rate(memory, stamp, -actual, actual_stamp)
+    else:
+        de = rate(memory, stamp, e, ref_stamp if ref_stamp > actual_stamp else actual_stamp)
+    return kp * e + kd * de
+
+
+@kernel
+def pd_array(kp, kd, on_measurement, memory, stamp, e, signal, de, ref, ref_stamp, actual,
+             actual_stamp, y):
+    """`pd` for vectors (kp, kd arrays), into y; e, signal, de: scratch."""
+    np.subtract(ref, actual, e)
+    if on_measurement:
+        np.negative(actual, signal)
+        rate_array(memory, stamp, signal, actual_stamp, de)
+    else:
+        rate_array(memory, stamp, e, ref_stamp if ref_stamp > actual_stamp else actual_stamp,
+                   de)
+    np.multiply(e, kp, y)
+    np.multiply(de, kd, de)
+    np.add(y, de, y)
 
 
 @register("pd")
@@ -433,13 +465,20 @@ class PD(Block):
         shape = check_same_shapes(self, ["ref", "actual"])
         self.kp, self.kd = self.p.gains()
         self._on_measurement = self.p.derivative == "measurement"
-        self._rate = _Rate(shape)
-        if shape != ():
-            self._out = self.y.value
+        self._memory = _rate_memory(shape)
+        self._stamp = [0, 0]
+        inputs = "ref, @ref, actual, @actual"
+        if shape == ():
+            self.kernels = {"step": Kernel(
+                pd, f"kp, kd, _on_measurement, _memory, _stamp, {inputs} -> y")}
+        else:
             self._error = np.zeros(shape)
             self._signal = np.zeros(shape)
             self._de = np.zeros(shape)
             self._kp, self._kd = full(self.kp, shape), full(self.kd, shape)
+            self.kernels = {"step": Kernel(
+                pd_array, "_kp, _kd, _on_measurement, _memory, _stamp, _error, _signal, _de, "
+                f"{inputs}, y")}
 
     def retune(self, changed):
         """New gains (kp, kd or f0, D); the derivative's state is kept."""
@@ -449,31 +488,35 @@ class PD(Block):
 
     @action
     def reset(self):
-        self._rate.reset()
+        """Forget the derivative's last sample."""
+        self._stamp[:] = [0, 0]
 
-    def step(self, t):
-        ref, actual = self.ref, self.actual
-        stamp = ref.timestamp if ref.timestamp > actual.timestamp else actual.timestamp
-        e = ref.value - actual.value
-        if self._on_measurement:
-            de = self._rate.scalar(-actual.value, actual.timestamp)
-        else:
-            de = self._rate.scalar(e, stamp)
-        self.y.value = self.kp * e + self.kd * de
 
-    def step_array(self, t):
-        ref, actual = self.ref, self.actual
-        stamp = ref.timestamp if ref.timestamp > actual.timestamp else actual.timestamp
-        e, de, out = self._error, self._de, self._out
-        np.subtract(ref.value, actual.value, e)
-        if self._on_measurement:
-            np.negative(actual.value, self._signal)
-            self._rate.vector(self._signal, actual.timestamp, de)
-        else:
-            self._rate.vector(e, stamp, de)
-        np.multiply(e, self._kp, out)
-        np.multiply(de, self._kd, de)
-        np.add(out, de, out)
+@kernel
+def rate_limit(most, least, started, u, y):
+    """y_k = y_{k−1} + clamp(u_k − y_{k−1}, least, most); u_k itself until started[0]."""
+    if started[0]:
+        change = u - y
+        if change > most:
+            return y + most
+        if change < least:
+            return y + least
+        return u
+    started[0] = 1
+    return u
+
+
+@kernel
+def rate_limit_array(most, least, started, change, u, y):
+    """`rate_limit` for vectors, y written in place (change: scratch; the clamp by
+    comparisons, as `saturate_array`)."""
+    if started[0]:
+        np.subtract(u, y, change)
+        saturate_array(least, most, change, change)
+        np.add(y, change, y)
+    else:
+        y[:] = u
+        started[0] = 1
 
 
 @register("rate_limiter")
@@ -509,42 +552,22 @@ class RateLimiter(Block):
         self._least = -falling * self.dt         # most negative change per tick
         self._initial = None if p.initial is None else \
             broadcast_param(self, "initial", as_value(p.initial), shape)
-        if shape != ():
-            self._out = self.y.value
+        self._started = [0]
+        if shape == ():
+            self.kernels = {"step": Kernel(rate_limit, "_most, _least, _started, u, y -> y")}
+        else:
             self._change = np.zeros(shape)
             self._most, self._least = full(self._most, shape), full(self._least, shape)
+            self.kernels = {"step": Kernel(rate_limit_array,
+                                           "_most, _least, _started, _change, u, y")}
         self.reset()
 
     @action
     def reset(self):
         """Back to `initial` (or to passing the next input unchanged)."""
-        self._started = self._initial is not None
-        if self._started:
+        self._started[0] = int(self._initial is not None)
+        if self._initial is not None:
             if self.u.shape == ():
                 self.y.value = self._initial
             else:
-                self._out[...] = self._initial
-
-    def step(self, t):
-        y = self.y
-        v = self.u.value
-        if self._started:
-            change = v - y.value
-            if change > self._most:
-                v = y.value + self._most
-            elif change < self._least:
-                v = y.value + self._least
-        else:
-            self._started = True
-        y.value = v
-
-    def step_array(self, t):
-        u, out, change = self.u, self._out, self._change
-        if self._started:
-            np.subtract(u.value, out, change)
-            np.maximum(change, self._least, out=change)
-            np.minimum(change, self._most, out=change)
-            np.add(out, change, out)
-        else:
-            out[:] = u.value
-            self._started = True
+                self.y.value[...] = self._initial     # (the compiled domain's, when buffered)
