@@ -1,6 +1,6 @@
 """A small graph run interpreted and compiled: every output recorded, values and stamps equal.
 
-`both_paths(tmp_path, blocks, seconds)` writes a one-domain graph (1 ms) of the given
+`both_paths(tmp_path, blocks, seconds)` writes a graph (domain `control`, 1 ms) of the given
 `blocks:` text, runs it twice (interpreted, then `compile=True` on a fresh build) recording
 every output of every block, asserts the recordings equal bit for bit (values and stamps) and
 returns (the names of the blocks that ran compiled, the compiler's report, the interpreted
@@ -26,15 +26,18 @@ HEADER = """\
 blockflow: 1
 name: kernels
 domains:
-  control: {period: 1ms}
+  control: {{period: 1ms, default: true}}
+  {domains}
 blocks:
 """
 
 
-def both_paths(tmp_path, blocks: str, seconds: float = 0.2, actions=None):
-    """`actions`: {t_ns: fn(graph)} called after that tick (both runs alike)."""
+def both_paths(tmp_path, blocks: str, seconds: float = 0.2, actions=None, domains: str = ""):
+    """`actions`: {t_ns: fn(graph)} called after that tick of the domain 'control' (both
+    runs alike); `domains`: more domains (YAML text)."""
     path = tmp_path / "g.yaml"
-    path.write_text(HEADER + textwrap.indent(textwrap.dedent(blocks), "  "))
+    path.write_text(HEADER.format(domains=domains)
+                    + textwrap.indent(textwrap.dedent(blocks), "  "))
     results = []
     for compile in (False, True):
         graph = build_file(str(path))
@@ -44,7 +47,7 @@ def both_paths(tmp_path, blocks: str, seconds: float = 0.2, actions=None):
             executor.record(name)
         if actions:
             def on_tick(domain, t, graph=graph):
-                if t in actions:
+                if t in actions and domain.name == "control":
                     actions[t](graph)
             executor.on_tick.append(on_tick)
         result = executor.run(seconds)
