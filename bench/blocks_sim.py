@@ -33,7 +33,7 @@ class Timed:
         self.call = call
         self.samples = np.zeros(capacity, dtype=np.int64)
         self.count = 0
-        owner = getattr(call, "__self__", None)
+        owner = getattr(call, "__self__", None) or getattr(call, "block", None)  # a kernel's
         self.label = f"{getattr(owner, 'name', type(owner).__name__)}.{call.__name__}" \
             if owner is not None else getattr(call, "__name__", type(call).__name__)
         self.kind = type(owner).__name__ if owner is not None else ""

@@ -6,12 +6,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from blockflow.blocks.core.routing import choose, demux_1, demux_2, demux_3, demux_parts, \
-    mux, switch, switch_array, switch_array_by_input, switch_by_input
+    mux_1, mux_2, mux_3, mux_parts, switch, switch_array, switch_array_by_input, switch_by_input
 
 from .core_graphs import both_paths, needs_numba
 from .kernel_check import FLOATS, examples, same_paths, vectors
 
-sizes = st.lists(st.integers(1, 3), min_size=1, max_size=8)
 stamps = st.integers(-(1 << 62), 1 << 62)
 
 
@@ -23,12 +22,29 @@ def ends(parts):
 
 
 @examples
-@given(sizes, st.data())
-def test_mux(parts, data):
-    inputs = [data.draw(FLOATS) if size == 1 else np.array(data.draw(vectors(size)))
-              for size in parts]
-    at = ends(parts)
-    same_paths(mux, at, np.zeros(at[-1]), *inputs)
+@given(st.integers(0, 3), st.lists(st.integers(2, 3), max_size=4), st.data())
+def test_mux(scalars, vector_sizes, data):
+    kernel = {0: mux_parts, 1: mux_1, 2: mux_2, 3: mux_3}[scalars]
+    if scalars == 0 and not vector_sizes:
+        vector_sizes = [2]
+    at, starts = places(data, scalars, vector_sizes)
+    values = [data.draw(FLOATS) for _ in range(scalars)]
+    inputs = values + [np.array(data.draw(vectors(size))) for size in vector_sizes]
+    y = np.zeros(scalars + sum(vector_sizes))
+    if scalars:
+        same_paths(kernel, y, at, starts, *inputs)
+    else:
+        same_paths(kernel, y, starts, *inputs)
+
+
+def places(data, scalars, vector_sizes):
+    """(the scalars' indices, the vectors' starts) in a drawn layout ([0]: none)."""
+    order = data.draw(st.permutations(range(scalars + len(vector_sizes))))
+    parts = [1] * scalars + vector_sizes
+    begins = ends([parts[i] for i in order])
+    at_of = {i: begins[k] for k, i in enumerate(order)}
+    return ([at_of[i] for i in range(scalars)] or [0],
+            [at_of[i] for i in range(scalars, len(parts))] or [0])
 
 
 @examples
@@ -39,13 +55,12 @@ def test_demux(scalars, vector_sizes, data):
         vector_sizes = [2]
     n = scalars + sum(vector_sizes)
     u = np.array(data.draw(vectors(n)))
-    order = data.draw(st.permutations(range(scalars + len(vector_sizes))))
-    parts = [1] * scalars + vector_sizes          # laid out in a drawn order
-    starts = ends([parts[i] for i in order])
-    at_of = {i: starts[k] for k, i in enumerate(order)}
-    at = [at_of[i] for i in range(len(parts))]
+    at, starts = places(data, scalars, vector_sizes)
     outputs = [np.zeros(size) for size in vector_sizes]
-    same_paths(kernel, u, at, *outputs)
+    if scalars:
+        same_paths(kernel, u, at, starts, *outputs)
+    else:
+        same_paths(kernel, u, starts, *outputs)
 
 
 def inputs_of(data, n, element):
@@ -100,6 +115,8 @@ stack: {type: mux, params: {sizes: [1, 2, 1]}, inputs: {u0: wave.y, u1: pair.y, 
 split: {type: demux, params: {sizes: [2, 1, 1]}, inputs: {u: stack.y}}
 halves: {type: demux, params: {sizes: [2, 2]}, inputs: {u: stack.y}}
 scalars: {type: demux, params: {sizes: [1, 1, 1, 1]}, inputs: {u: stack.y}}
+many: {type: mux, params: {sizes: [1, 1, 1, 1, 2]},
+       inputs: {u0: scalars.y3, u1: scalars.y2, u2: scalars.y1, u3: wave.y, u4: split.y0}}
 pick: {type: switch, params: {n: 3, selected: 1}, inputs: {u0: wave.y, u1: other.y, u2: wave.y}}
 pick_vector: {type: switch, params: {n: 2}, inputs: {u0: halves.y0, u1: halves.y1}}
 by_wave: {type: switch, params: {n: 2, by_input: true},
@@ -125,4 +142,4 @@ def test_the_blocks_run_compiled_as_interpreted(tmp_path):
     assert picked[40] == other[40] and picked[60] == wave[60]
     mine = {"stack", "split", "halves", "pick", "pick_vector", "by_wave", "by_wave_vector"}
     assert mine <= compiled, report
-    assert "scalars" not in compiled          # 4 scalar outputs: more than a kernel returns
+    assert not {"scalars", "many"} & compiled     # 4 scalars: more than one kernel call takes

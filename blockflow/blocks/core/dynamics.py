@@ -86,9 +86,9 @@ def rate_array(memory, stamp, x, x_stamp, out):
         np.subtract(x, memory, out)
         np.multiply(out, 1e9 / (x_stamp - last), out)
     else:
-        out[:] = 0.0
+        out[...] = 0.0
     if not started or x_stamp != last:
-        memory[:] = x
+        memory[...] = x
         stamp[0] = x_stamp
         stamp[1] = 1
 
@@ -109,7 +109,7 @@ def held(x, stamp, t):
 @kernel
 def held_array(x, stamp, t, y):
     """y_k = x_k (a vector, into y); the stamp as `held`."""
-    y[:] = x
+    y[...] = x
     return stamp[0] if stamp[1] else t
 
 
@@ -131,7 +131,7 @@ def integrate_array(x, stamp, initial, lower, upper, dt, limited, increment, u, 
     """`integrate` for a vector x (dt an array of dt: see `shapes.full`; the clamp only when
     `limited`)."""
     if hold != 0.0:
-        x[:] = initial
+        x[...] = initial
     else:
         np.multiply(u, dt, increment)
         np.add(x, increment, x)
@@ -152,7 +152,7 @@ def delay(x, stamp, u, u_stamp):
 @kernel
 def delay_array(x, stamp, u, u_stamp):
     """`delay` for a vector."""
-    x[:] = u
+    x[...] = u
     stamp[0] = u_stamp
     stamp[1] = 1
 
@@ -515,7 +515,7 @@ def rate_limit_array(most, least, started, change, u, y):
         saturate_array(least, most, change, change)
         np.add(y, change, y)
     else:
-        y[:] = u
+        y[...] = u
         started[0] = 1
 
 

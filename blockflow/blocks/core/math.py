@@ -116,7 +116,7 @@ def signed_sum_array(negate, y, *u):
     if negate[0]:
         np.negative(u[0], y)
     else:
-        y[:] = u[0]
+        y[...] = u[0]
     for i in range(1, len(u)):
         if negate[i]:
             np.subtract(y, u[i], y)
@@ -171,7 +171,7 @@ def product_array(divide, y, *u):
     if divide[0]:
         np.divide(1.0, u[0], y)
     else:
-        y[:] = u[0]
+        y[...] = u[0]
     for i in range(1, len(u)):
         if divide[i]:
             np.divide(y, u[i], y)

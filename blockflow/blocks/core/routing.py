@@ -40,33 +40,56 @@ class _SizesParams(BlockParams):
         return self
 
 
-MUX_PARTS = 8
-"""Mux: inputs one kernel call takes (more: several calls, in Python)."""
+@kernel
+def mux_parts(y, starts, u0=None, u1=None, u2=None, u3=None):
+    """The vector inputs given: y[starts_j : starts_j + len(u_j)] = u_j."""
+    if u0 is not None:
+        y[starts[0]:starts[0] + len(u0)] = u0
+    if u1 is not None:
+        y[starts[1]:starts[1] + len(u1)] = u1
+    if u2 is not None:
+        y[starts[2]:starts[2] + len(u2)] = u2
+    if u3 is not None:
+        y[starts[3]:starts[3] + len(u3)] = u3
 
 
 @kernel
-def mux(at, y, u0, u1=None, u2=None, u3=None, u4=None, u5=None, u6=None, u7=None):
-    """y[at_i : at_{i+1}] = u_i (a float or a vector) for the inputs given."""
-    y[at[0]:at[1]] = u0
-    if u1 is not None:
-        y[at[1]:at[2]] = u1
-    if u2 is not None:
-        y[at[2]:at[3]] = u2
-    if u3 is not None:
-        y[at[3]:at[4]] = u3
-    if u4 is not None:
-        y[at[4]:at[5]] = u4
-    if u5 is not None:
-        y[at[5]:at[6]] = u5
-    if u6 is not None:
-        y[at[6]:at[7]] = u6
-    if u7 is not None:
-        y[at[7]:at[8]] = u7
+def mux_1(y, at, starts, s0, u0=None, u1=None, u2=None, u3=None):
+    """One scalar input s0 into y[at_0]; the vector ones from `starts`."""
+    y[at[0]] = s0
+    if u0 is not None:
+        mux_parts(y, starts, u0, u1, u2, u3)
+
+
+@kernel
+def mux_2(y, at, starts, s0, s1, u0=None, u1=None, u2=None, u3=None):
+    """Two scalar inputs into y[at_0], y[at_1]; the vector ones from `starts`."""
+    y[at[0]] = s0
+    y[at[1]] = s1
+    if u0 is not None:
+        mux_parts(y, starts, u0, u1, u2, u3)
+
+
+@kernel
+def mux_3(y, at, starts, s0, s1, s2, u0=None, u1=None, u2=None, u3=None):
+    """Three scalar inputs; the vector ones from `starts`."""
+    y[at[0]] = s0
+    y[at[1]] = s1
+    y[at[2]] = s2
+    if u0 is not None:
+        mux_parts(y, starts, u0, u1, u2, u3)
+
+
+MUX = {0: mux_parts, 1: mux_1, 2: mux_2, 3: mux_3}
+"""The kernel for a number of scalar inputs (and at most 4 vector ones)."""
 
 
 @register("mux")
 class Mux(Block):
-    """y = [u0, u1, …] stacked into one vector of sum(sizes); timestamp = newest input's."""
+    """y = [u0, u1, …] stacked into one vector of sum(sizes); timestamp = newest input's.
+
+    Kernel: `mux_<k>` for k scalar inputs (`at` their places) and the vector ones (`starts`
+    theirs); `mux_parts` for vectors only; more parts: a call per part."""
 
     Params = _SizesParams
 
@@ -76,22 +99,28 @@ class Mux(Block):
         return inputs, [PortSpec("y", (sum(params.sizes),), doc="the stacked vector")]
 
     def setup(self):
-        n = len(self.p.sizes)
-        self._at = [0]
-        for size in self.p.sizes:
-            self._at.append(self._at[-1] + size)
-        if n <= MUX_PARTS:
-            names = ", ".join(f"u{i}" for i in range(n))
-            self.kernels = {"step": Kernel(mux, f"_at, y, {names}")}
+        slots = _slots(self.p.sizes)
+        scalars = [i for i, slot in enumerate(slots) if isinstance(slot, int)]
+        vectors = [i for i, slot in enumerate(slots) if isinstance(slot, slice)]
+        self._at = [slots[i] for i in scalars] or [0]          # (no empty tables)
+        self._starts = [slots[i].start for i in vectors] or [0]
+        given = ", ".join(f"u{i}" for i in scalars + vectors)
+        if len(scalars) in MUX and len(vectors) <= 4:
+            self.kernels = {"step": Kernel(MUX[len(scalars)], f"y, _at, _starts, {given}"
+                                           if scalars else f"y, _starts, {given}")}
         else:
             self.kernels = {}
-            self._inputs = [getattr(self, f"u{i}") for i in range(n)]
-            self.step = self._step_in_parts
+            self._scalars = [getattr(self, f"u{i}") for i in scalars]
+            self._vectors = [getattr(self, f"u{i}") for i in vectors]
+            self.step = self._step_one_by_one
 
-    def _step_in_parts(self, t):
-        out, at = self.y.value, self._at
-        for i in range(0, len(self._inputs), MUX_PARTS):
-            mux(at[i:], out, *[s.value for s in self._inputs[i:i + MUX_PARTS]])
+    def _step_one_by_one(self, t):
+        """More inputs than one kernel call takes: a call per input."""
+        out, at, starts = self.y.value, self._at, self._starts
+        for i, s in enumerate(self._scalars):
+            mux_1(out, at[i:i + 1], starts, s.value)
+        for j, s in enumerate(self._vectors):
+            mux_parts(out, starts[j:j + 1], s.value)
 
 
 DEMUX_VECTORS = 4
@@ -102,33 +131,36 @@ DEMUX_VECTORS = 4
 def demux_parts(u, at, y0=None, y1=None, y2=None, y3=None):
     """The vector outputs given: y_j = u[at_j : at_j + len(y_j)]."""
     if y0 is not None:
-        y0[:] = u[at[0]:at[0] + len(y0)]
+        y0[...] = u[at[0]:at[0] + len(y0)]
     if y1 is not None:
-        y1[:] = u[at[1]:at[1] + len(y1)]
+        y1[...] = u[at[1]:at[1] + len(y1)]
     if y2 is not None:
-        y2[:] = u[at[2]:at[2] + len(y2)]
+        y2[...] = u[at[2]:at[2] + len(y2)]
     if y3 is not None:
-        y3[:] = u[at[3]:at[3] + len(y3)]
+        y3[...] = u[at[3]:at[3] + len(y3)]
 
 
 @kernel
-def demux_1(u, at, y0=None, y1=None, y2=None, y3=None):
-    """One scalar output, u[at_0] (returned), the vector ones from at_1 on."""
-    demux_parts(u, at[1:], y0, y1, y2, y3)
+def demux_1(u, at, starts, y0=None, y1=None, y2=None, y3=None):
+    """One scalar output, u[at_0] (returned); the vector ones from `starts`."""
+    if y0 is not None:
+        demux_parts(u, starts, y0, y1, y2, y3)
     return float(u[at[0]])
 
 
 @kernel
-def demux_2(u, at, y0=None, y1=None, y2=None, y3=None):
-    """Two scalar outputs, u[at_0] and u[at_1], the vector ones from at_2 on."""
-    demux_parts(u, at[2:], y0, y1, y2, y3)
+def demux_2(u, at, starts, y0=None, y1=None, y2=None, y3=None):
+    """Two scalar outputs, u[at_0] and u[at_1]; the vector ones from `starts`."""
+    if y0 is not None:
+        demux_parts(u, starts, y0, y1, y2, y3)
     return float(u[at[0]]), float(u[at[1]])
 
 
 @kernel
-def demux_3(u, at, y0=None, y1=None, y2=None, y3=None):
-    """Three scalar outputs, the vector ones from at_3 on."""
-    demux_parts(u, at[3:], y0, y1, y2, y3)
+def demux_3(u, at, starts, y0=None, y1=None, y2=None, y3=None):
+    """Three scalar outputs; the vector ones from `starts`."""
+    if y0 is not None:
+        demux_parts(u, starts, y0, y1, y2, y3)
     return float(u[at[0]]), float(u[at[1]]), float(u[at[2]])
 
 
@@ -140,8 +172,8 @@ DEMUX = {0: demux_parts, 1: demux_1, 2: demux_2, 3: demux_3}
 class Demux(Block):
     """[y0, y1, …] = u split by `sizes` (size 1 → a float); every output keeps u's timestamp.
 
-    Kernel: `demux_<k>` for k scalar outputs (returned) and the vector ones (written), `at`
-    = the scalars' indices, then the vectors' starts."""
+    Kernel: `demux_<k>` for k scalar outputs (returned, `at` their indices) and the vector
+    ones (written, `starts` theirs); `demux_parts` for vectors only."""
 
     Params = _SizesParams
 
@@ -154,39 +186,46 @@ class Demux(Block):
         slots = _slots(self.p.sizes)
         scalars = [i for i, slot in enumerate(slots) if isinstance(slot, int)]
         vectors = [i for i, slot in enumerate(slots) if isinstance(slot, slice)]
-        self._at = [slots[i] for i in scalars] + [slots[i].start for i in vectors]
+        self._at = [slots[i] for i in scalars] or [0]          # (no empty tables)
+        self._starts = [slots[i].start for i in vectors] or [0]
         self._scalars = [getattr(self, f"y{i}") for i in scalars]
-        self._vectors = [getattr(self, f"y{i}").value for i in vectors]
+        vector_values = [getattr(self, f"y{i}").value for i in vectors]
+        written = "".join(f", y{i}" for i in vectors)
         if len(scalars) in DEMUX and len(vectors) <= DEMUX_VECTORS:
             self._kernel = DEMUX[len(scalars)]
-            written = "".join(f", y{i}" for i in vectors)
-            returned = ", ".join(f"y{i}" for i in scalars)
-            self.kernels = {"step": Kernel(self._kernel, f"u, _at{written}"
-                                           + (f" -> {returned}" if returned else ""))}
+            if scalars:
+                returned = ", ".join(f"y{i}" for i in scalars)
+                signature = f"u, _at, _starts{written} -> {returned}"
+                self._rest = (self._at, self._starts, *vector_values)
+            else:
+                signature = f"u, _starts{written}"
+                self._rest = (self._starts, *vector_values)
+            self.kernels = {"step": Kernel(self._kernel, signature)}
             if len(scalars) < 2:
                 self.step = (self._step_vectors, self._step_one)[len(scalars)]
         else:
             self.kernels = {}
+            self._vectors = vector_values
             self.step = self._step_one_by_one
 
     # the Python path (reads `self.u` each tick: a test may rewire it)
     def _step_vectors(self, t):
-        self._kernel(self.u.value, self._at, *self._vectors)
+        self._kernel(self.u.value, *self._rest)
 
     def _step_one(self, t):
-        self._scalars[0].value = self._kernel(self.u.value, self._at, *self._vectors)
+        self._scalars[0].value = self._kernel(self.u.value, *self._rest)
 
     def step(self, t):
-        for y, value in zip(self._scalars, self._kernel(self.u.value, self._at,
-                                                          *self._vectors)):
+        for y, value in zip(self._scalars, self._kernel(self.u.value, *self._rest)):
             y.value = value
 
     def _step_one_by_one(self, t):
-        u, at, k = self.u.value, self._at, len(self._scalars)
+        """More outputs than one kernel call serves: a call per output."""
+        u, at, starts = self.u.value, self._at, self._starts
         for i, y in enumerate(self._scalars):
-            y.value = demux_1(u, at[i:i + 1])
+            y.value = demux_1(u, at[i:i + 1], starts)
         for j, out in enumerate(self._vectors):
-            demux_parts(u, at[k + j:k + j + 1], out)
+            demux_parts(u, starts[j:j + 1], out)
 
 
 SWITCH_INPUTS = 6
@@ -221,7 +260,7 @@ def switch_array(current, y, u0, s0, u1=None, s1=0, u2=None, s2=0, u3=None, s3=0
                  s4=0, u5=None, s5=0):
     """y = u_i (vectors, into y); returns its stamp."""
     u, s = switch(current, u0, s0, u1, s1, u2, s2, u3, s3, u4, s4, u5, s5)
-    y[:] = u
+    y[...] = u
     return s
 
 
