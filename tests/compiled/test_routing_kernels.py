@@ -6,7 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from blockflow.blocks.core.routing import choose, demux_1, demux_2, demux_3, demux_parts, \
-    mux_1, mux_2, mux_3, mux_parts, switch, switch_array, switch_array_by_input, switch_by_input
+    mux_1, mux_2, mux_3, mux_parts, switch, switch_by_input
 
 from .core_graphs import both_paths, needs_numba
 from .kernel_check import FLOATS, examples, same_paths, vectors
@@ -77,10 +77,10 @@ def test_switch(n, data):
 
 @examples
 @given(st.integers(1, 6), st.data())
-def test_switch_array(n, data):
+def test_switch_on_vectors(n, data):
     current = [data.draw(st.integers(0, n - 1))]
     arrays = st.lists(FLOATS, min_size=3, max_size=3).map(np.array)
-    same_paths(switch_array, current, np.zeros(3), *inputs_of(data, n, arrays))
+    same_paths(switch, current, *inputs_of(data, n, arrays))
 
 
 @examples
@@ -93,10 +93,10 @@ def test_switch_by_input(n, index, index_stamp, data):
 
 @examples
 @given(st.integers(1, 6), FLOATS, stamps, st.data())
-def test_switch_array_by_input(n, index, index_stamp, data):
+def test_switch_by_input_on_vectors(n, index, index_stamp, data):
     current = [data.draw(st.integers(0, n - 1))]
     arrays = st.lists(FLOATS, min_size=2, max_size=2).map(np.array)
-    same_paths(switch_array_by_input, current, float(n - 1), index, index_stamp, np.zeros(2),
+    same_paths(switch_by_input, current, float(n - 1), index, index_stamp,
                *inputs_of(data, n, arrays))
 
 

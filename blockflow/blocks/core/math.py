@@ -1,10 +1,11 @@
 """Arithmetic blocks: gain, sum, product, saturation.
 
-Outputs carry the newest input timestamp (the framework's default stamp). Vector outputs are
-written in place into the block's own output array; scalars are plain Python floats: `step`
-is the scalar code, `step_array` the array code, and the framework binds the one for the
-output's shape (`blockflow.block`), so a tick does no shape tests. Vector paths call numpy ufuncs
-with positional `out` and array (not float) operands: that halves their cost on 6-vectors.
+Outputs carry the newest input timestamp (the framework's default stamp). Each tick is a
+kernel (`blockflow.compiler.contract`), chosen in `setup` for the shape: scalars are plain
+Python floats, vector outputs are written in place into the block's own output array, with
+numpy ufuncs given a positional `out` and array (not float) operands (that halves their cost
+on 6-vectors) or, for the clamp, by comparisons element by element (numpy and numba order
+±0 differently in `np.maximum`).
 """
 
 from __future__ import annotations

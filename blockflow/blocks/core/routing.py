@@ -235,7 +235,8 @@ SWITCH_INPUTS = 6
 @kernel
 def switch(current, u0, s0, u1=None, s1=0, u2=None, s2=0, u3=None, s3=0, u4=None, s4=0,
            u5=None, s5=0):
-    """(u_i, its stamp s_i), i = current[0] (u0 for an i beyond the inputs given)."""
+    """(u_i, its stamp s_i), i = current[0] (u0 for an i beyond the inputs given); a
+    vector u_i is returned as it is (the caller copies it into the output)."""
     i = current[0]
     if u1 is not None:
         if i == 1:
@@ -256,15 +257,6 @@ def switch(current, u0, s0, u1=None, s1=0, u2=None, s2=0, u3=None, s3=0, u4=None
 
 
 @kernel
-def switch_array(current, y, u0, s0, u1=None, s1=0, u2=None, s2=0, u3=None, s3=0, u4=None,
-                 s4=0, u5=None, s5=0):
-    """y = u_i (vectors, into y); returns its stamp."""
-    u, s = switch(current, u0, s0, u1, s1, u2, s2, u3, s3, u4, s4, u5, s5)
-    y[...] = u
-    return s
-
-
-@kernel
 def choose(current, last, index):
     """current[0] = round(clamp(index, 0, last)); a nan index keeps it."""
     if index == index:
@@ -279,15 +271,6 @@ def switch_by_input(current, last, index, index_stamp, u0, s0, u1=None, s1=0, u2
     choose(current, last, index)
     u, s = switch(current, u0, s0, u1, s1, u2, s2, u3, s3, u4, s4, u5, s5)
     return u, (s if s > index_stamp else index_stamp)
-
-
-@kernel
-def switch_array_by_input(current, last, index, index_stamp, y, u0, s0, u1=None, s1=0,
-                          u2=None, s2=0, u3=None, s3=0, u4=None, s4=0, u5=None, s5=0):
-    """`switch_array` on the input chosen by `index`; the stamp as `switch_by_input`."""
-    choose(current, last, index)
-    s = switch_array(current, y, u0, s0, u1, s1, u2, s2, u3, s3, u4, s4, u5, s5)
-    return s if s > index_stamp else index_stamp
 
 
 @register("switch")
@@ -322,7 +305,7 @@ class Switch(Block):
 
     def setup(self):
         names = [f"u{i}" for i in range(self.p.n)]
-        vector = check_same_shapes(self, names) != ()
+        check_same_shapes(self, names)
         self._current = [self.p.selected]
         self._last_index = float(self.p.n - 1)
         if self.p.n > SWITCH_INPUTS:
@@ -332,12 +315,11 @@ class Switch(Block):
             self.step = self._step_picked
             return
         inputs = ", ".join(f"{name}, @{name}" for name in names)
-        by_input = "_last_index, index, @index, " if self.p.by_input else ""
-        fn = {(False, False): switch, (False, True): switch_by_input,
-              (True, False): switch_array, (True, True): switch_array_by_input}[
-                  (vector, self.p.by_input)]
-        self.kernels = {"step": Kernel(fn, f"_current, {by_input}y, {inputs} -> @y" if vector
-                                       else f"_current, {by_input}{inputs} -> y, @y")}
+        if self.p.by_input:
+            self.kernels = {"step": Kernel(
+                switch_by_input, f"_current, _last_index, index, @index, {inputs} -> y, @y")}
+        else:
+            self.kernels = {"step": Kernel(switch, f"_current, {inputs} -> y, @y")}
 
     @property
     def current(self) -> int:
@@ -365,10 +347,11 @@ class Switch(Block):
         if self.p.by_input:
             choose(self._current, self._last_index, self.index.value)
         s = self._inputs[self._current[0]]
+        value, stamp = switch(self._first, s.value, s.timestamp)
         if y.shape == ():
-            y.value, stamp = switch(self._first, s.value, s.timestamp)
+            y.value = value
         else:
-            stamp = switch_array(self._first, y.value, s.value, s.timestamp)
+            y.value[...] = value
         if self.p.by_input and self.index.timestamp > stamp:
             stamp = self.index.timestamp
         y.timestamp = stamp
