@@ -16,8 +16,11 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, Input, Output, action
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 from ...units import Seconds
+from .math import saturate_array
 from .shapes import LimitOrList, ScalarOrList, as_value, broadcast_param, check_same_shapes, \
     check_shape, full, shape_of
 
@@ -57,66 +60,129 @@ def _initial_value(p: _StateParams):
                                                                 shape).astype(float)
 
 
-class _Rate:
-    """(x_k − x_{k−1}) / (t_k − t_{k−1}) per second, t from the timestamps (ns).
+@kernel
+def rate(memory, stamp, x, x_stamp):
+    """(x_k − x_{k−1}) · 1e9 / (t_k − t_{k−1}) per second, t from the timestamps (ns): 0 on
+    the first sample and while the timestamp does not advance; a timestamp that moves back
+    restarts the difference from that sample. memory[0] = x_{k−1}, stamp = [t_{k−1}, 1 once
+    there was a sample]."""
+    last, started = stamp[0], stamp[1]
+    if started and x_stamp > last:
+        r = (x - memory[0]) * 1e9 / (x_stamp - last)
+    else:
+        r = 0.0
+    if not started or x_stamp != last:
+        memory[0] = x
+        stamp[0] = x_stamp
+        stamp[1] = 1
+    return r
 
-    0 on the first sample and while the timestamp does not advance; a timestamp that moves
-    back restarts the difference from that sample.
-    """
 
-    def __init__(self, shape):
-        self.buffer = None if shape == () else np.zeros(shape)
-        self.reset()
+@kernel
+def rate_array(memory, stamp, x, x_stamp, out):
+    """`rate` for vectors, into out (memory the last sample's vector)."""
+    last, started = stamp[0], stamp[1]
+    if started and x_stamp > last:
+        np.subtract(x, memory, out)
+        np.multiply(out, 1e9 / (x_stamp - last), out)
+    else:
+        out[...] = 0.0
+    if not started or x_stamp != last:
+        memory[...] = x
+        stamp[0] = x_stamp
+        stamp[1] = 1
 
-    def reset(self):
-        self.stamp = None
-        self.previous = 0.0
 
-    def scalar(self, x: float, stamp: int) -> float:
-        last = self.stamp
-        if last is not None and stamp > last:
-            rate = (x - self.previous) * 1e9 / (stamp - last)
-        else:
-            rate = 0.0
-        if stamp != last:
-            self.previous, self.stamp = x, stamp
-        return rate
-
-    def vector(self, x: np.ndarray, stamp: int, out: np.ndarray) -> None:
-        last = self.stamp
-        if last is not None and stamp > last:
-            np.subtract(x, self.buffer, out)
-            np.multiply(out, 1e9 / (stamp - last), out)
-        else:
-            out.fill(0.0)
-        if stamp != last:
-            self.buffer[:] = x
-            self.stamp = stamp
+def _rate_memory(shape) -> list | np.ndarray:
+    """The last sample of a `rate`: [0.0] for a scalar, an array of the shape."""
+    return [0.0] if shape == () else np.zeros(shape)
 
 
 # ---- integrator and unit delay ---------------------------------------------------------
 
+@kernel
+def held(x, stamp, t):
+    """y_k = x_k, stamped with the inputs x_k came from (stamp[1] = 0: none yet, t)."""
+    return x[0], (stamp[0] if stamp[1] else t)
+
+
+@kernel
+def held_array(x, stamp, t, y):
+    """y_k = x_k (a vector, into y); the stamp as `held`."""
+    y[...] = x
+    return stamp[0] if stamp[1] else t
+
+
+@kernel
+def integrate(x, stamp, initial, lower, upper, dt, u, u_stamp, hold, hold_stamp):
+    """x_{k+1} = clamp(x_k + u_k · dt, lower, upper), or initial while hold ≠ 0."""
+    if hold != 0.0:
+        x[0] = initial
+    else:
+        v = x[0] + u * dt
+        x[0] = lower if v < lower else (upper if v > upper else v)
+    stamp[0] = u_stamp if u_stamp > hold_stamp else hold_stamp
+    stamp[1] = 1
+
+
+@kernel
+def integrate_array(x, stamp, initial, lower, upper, dt, limited, increment, u, u_stamp, hold,
+                    hold_stamp):
+    """`integrate` for a vector x (dt an array of dt: see `shapes.full`; the clamp only when
+    `limited`)."""
+    if hold != 0.0:
+        x[...] = initial
+    else:
+        np.multiply(u, dt, increment)
+        np.add(x, increment, x)
+        if limited:
+            saturate_array(lower, upper, x, x)
+    stamp[0] = u_stamp if u_stamp > hold_stamp else hold_stamp
+    stamp[1] = 1
+
+
+@kernel
+def delay(x, stamp, u, u_stamp):
+    """x_{k+1} = u_k, with u_k's stamp."""
+    x[0] = u
+    stamp[0] = u_stamp
+    stamp[1] = 1
+
+
+@kernel
+def delay_array(x, stamp, u, u_stamp):
+    """`delay` for a vector."""
+    x[...] = u
+    stamp[0] = u_stamp
+    stamp[1] = 1
+
+
 class _HeldState(Block):
     """A state that is the output: y_k = x_k, stamped with the inputs x_k came from (t
-    before the first update or after a reset). Subclasses set `_initial` and advance
-    `_state` and `_stamp` in `update`."""
+    before the first update or after a reset). The state `_state` is a list of one float
+    or an array, `_stamp` = [stamp, 1 once an update set it]; subclasses set `_initial`
+    and the update kernel (`_held_kernels`)."""
 
     feedthrough = False
     stamp = "self"        # held state: the stamp of the inputs the state came from
 
+    def _held_kernels(self, update: Kernel) -> None:
+        """State and stamp made (then `reset`), the step kernel for the state's shape."""
+        if isinstance(self._initial, float):
+            self._state = [self._initial]
+            step = Kernel(held, "_state, _stamp, t -> y, @y")
+        else:
+            self._state = self._initial.copy()
+            step = Kernel(held_array, "_state, _stamp, t, y -> @y")
+        self._stamp = [0, 0]
+        self.kernels = {"step": step, "update": update}
+        self.reset()
+
     @action
     def reset(self):
         """State back to `initial`; the next output is `initial`, stamped with t."""
-        self._state = self._initial if isinstance(self._initial, float) else self._initial.copy()
-        self._stamp = None
-
-    def step(self, t):
-        self.y.value = self._state
-        self.y.timestamp = t if self._stamp is None else self._stamp
-
-    def step_array(self, t):
-        self._out[...] = self._state
-        self.y.timestamp = t if self._stamp is None else self._stamp
+        self._state[:] = [self._initial] if isinstance(self._initial, float) else self._initial
+        self._stamp[:] = [0, 0]
 
 
 @register("integrator")
@@ -165,37 +231,16 @@ class Integrator(_HeldState):
         self._lower = broadcast_param(self, "lower", lower, shape)
         self._upper = broadcast_param(self, "upper", upper, shape)
         self._limited = self.p.lower is not None or self.p.upper is not None
-        if shape != ():
-            self._out = self.y.value
+        inputs = "u, @u, reset_in, @reset_in"
+        if shape == ():
+            update = Kernel(integrate, f"_state, _stamp, _initial, _lower, _upper, dt, {inputs}")
+        else:
             self._increment = np.zeros(shape)
             self._dt = full(self.dt, shape)
             self._lower, self._upper = full(self._lower, shape), full(self._upper, shape)
-        self.reset()
-
-    def update(self, t):
-        u, hold = self.u, self.reset_in
-        if hold.value:
-            x = self._initial
-        else:
-            x = self._state + u.value * self.dt
-            if x < self._lower:
-                x = self._lower
-            elif x > self._upper:
-                x = self._upper
-        self._state = x
-        self._stamp = u.timestamp if u.timestamp > hold.timestamp else hold.timestamp
-
-    def update_array(self, t):
-        u, hold, state = self.u, self.reset_in, self._state
-        if hold.value:
-            state[:] = self._initial
-        else:
-            np.multiply(u.value, self._dt, self._increment)
-            np.add(state, self._increment, state)
-            if self._limited:
-                np.maximum(state, self._lower, out=state)
-                np.minimum(state, self._upper, out=state)
-        self._stamp = u.timestamp if u.timestamp > hold.timestamp else hold.timestamp
+            update = Kernel(integrate_array, "_state, _stamp, _initial, _lower, _upper, _dt, "
+                            f"_limited, _increment, {inputs}")
+        self._held_kernels(update)
 
 
 @register("unit_delay")
@@ -210,26 +255,15 @@ class UnitDelay(_HeldState):
     def setup(self):
         check_shape(self, "u", self.u.shape, _state_shape(self.p), _SHAPE_HINT)
         self._initial = _initial_value(self.p)
-        if not isinstance(self._initial, float):
-            self._out = self.y.value
-        self.reset()
-
-    def update(self, t):
-        u = self.u
-        self._state = u.value
-        self._stamp = u.timestamp
-
-    def update_array(self, t):
-        u = self.u
-        self._state[...] = u.value
-        self._stamp = u.timestamp
+        vector = not isinstance(self._initial, float)
+        self._held_kernels(Kernel(delay_array if vector else delay, "_state, _stamp, u, @u"))
 
 
 # ---- differentiator, low-pass, PD, rate limiter ----------------------------------------
 
 @register("differentiator")
 class Differentiator(Block):
-    """y_k = (u_k − u_{k−1}) / (t_k − t_{k−1}) [per s], t_k = u's timestamp.
+    """y_k = (u_k − u_{k−1}) / (t_k − t_{k−1}) [per s], t_k = u's timestamp (`rate`).
 
     y = 0 on the first tick and whenever the timestamp did not advance (a held sample).
     """
@@ -238,21 +272,30 @@ class Differentiator(Block):
     y = Output(like="u", doc="du/dt", unit="per s")
 
     def setup(self):
-        self._rate = _Rate(self.u.shape)
-        if self.u.shape != ():
-            self._out = self.y.value
+        self._memory = _rate_memory(self.u.shape)
+        self._stamp = [0, 0]
+        self.kernels = {"step": Kernel(rate, "_memory, _stamp, u, @u -> y")
+                        if self.u.shape == () else
+                        Kernel(rate_array, "_memory, _stamp, u, @u, y")}
 
     @action
     def reset(self):
-        self._rate.reset()
+        """Forget the last sample (the next output is 0)."""
+        self._stamp[:] = [0, 0]
 
-    def step(self, t):
-        u = self.u
-        self.y.value = self._rate.scalar(u.value, u.timestamp)
 
-    def step_array(self, t):
-        u = self.u
-        self._rate.vector(u.value, u.timestamp, self._out)
+@kernel
+def lowpass(alpha, u, y):
+    """y_k = y_{k−1} + α (u_k − y_{k−1}) (y: the output's last value)."""
+    return y + alpha * (u - y)
+
+
+@kernel
+def lowpass_array(alpha, difference, u, y):
+    """`lowpass` for vectors, y written in place (difference: scratch)."""
+    np.subtract(u, y, difference)
+    np.multiply(difference, alpha, difference)
+    np.add(y, difference, y)
 
 
 @register("lowpass")
@@ -301,10 +344,12 @@ class Lowpass(Block):
         else:
             tau = p.tau if p.tau is not None else 1.0 / (2.0 * math.pi * p.cutoff)
             self.alpha = 1.0 - math.exp(-self.dt / tau)
-        if self.u.shape != ():
-            self._out = self.y.value
+        if self.u.shape == ():
+            self.kernels = {"step": Kernel(lowpass, "alpha, u, y -> y")}
+        else:
             self._difference = np.zeros(self.u.shape)
             self._alpha = full(self.alpha, self.u.shape)
+            self.kernels = {"step": Kernel(lowpass_array, "_alpha, _difference, u, y")}
         self.reset()
 
     def _setup_second_order(self):
@@ -314,6 +359,7 @@ class Lowpass(Block):
         damping = math.sqrt(0.5) if p.damping is None else p.damping
         lanes = int(np.prod(self.u.shape)) if self.u.shape != () else 0
         self.lti = Lti(filter_matrices("lowpass", 2, cutoff, damping, self.dt), lanes=lanes)
+        self.kernels = {}                    # the Lti's own code (blocks/core/linear.py)
         if self.u.shape == ():
             self.step = self._step_lti
         else:
@@ -328,7 +374,7 @@ class Lowpass(Block):
         if self.u.shape == ():
             self.y.value = self._initial
         else:
-            self._out[...] = self._initial
+            self.y.value[...] = self._initial
 
     def _reset_lti(self):
         """Order 2: settled at `initial` (the state a constant input `initial` holds)."""
@@ -338,7 +384,7 @@ class Lowpass(Block):
         if self.u.shape == ():
             self.y.value = self._initial
         else:
-            self._out[...] = self._initial
+            self.y.value[...] = self._initial
 
     def _step_lti(self, t):
         self.y.value = self.lti.scalar(self.u.value)
@@ -346,15 +392,34 @@ class Lowpass(Block):
     def _step_lti_array(self, t):
         self.lti.vector(self.u.value, self._out)
 
-    def step(self, t):
-        y = self.y
-        y.value += self.alpha * (self.u.value - y.value)
 
-    def step_array(self, t):
-        out, difference = self._out, self._difference
-        np.subtract(self.u.value, out, difference)
-        np.multiply(difference, self._alpha, difference)
-        np.add(out, difference, out)
+
+@kernel
+def pd(kp, kd, on_measurement, memory, stamp, ref, ref_stamp, actual, actual_stamp):
+    """kp e + kd de/dt, e = ref − actual; de/dt by `rate` of e (stamped with the newer
+    input) or, on_measurement, of −actual."""
+    e = ref - actual
+    if on_measurement:
+        de = rate(memory, stamp, -actual, actual_stamp)
+    else:
+        de = rate(memory, stamp, e, ref_stamp if ref_stamp > actual_stamp else actual_stamp)
+    return kp * e + kd * de
+
+
+@kernel
+def pd_array(kp, kd, on_measurement, memory, stamp, e, signal, de, ref, ref_stamp, actual,
+             actual_stamp, y):
+    """`pd` for vectors (kp, kd arrays), into y; e, signal, de: scratch."""
+    np.subtract(ref, actual, e)
+    if on_measurement:
+        np.negative(actual, signal)
+        rate_array(memory, stamp, signal, actual_stamp, de)
+    else:
+        rate_array(memory, stamp, e, ref_stamp if ref_stamp > actual_stamp else actual_stamp,
+                   de)
+    np.multiply(e, kp, y)
+    np.multiply(de, kd, de)
+    np.add(y, de, y)
 
 
 @register("pd")
@@ -400,13 +465,20 @@ class PD(Block):
         shape = check_same_shapes(self, ["ref", "actual"])
         self.kp, self.kd = self.p.gains()
         self._on_measurement = self.p.derivative == "measurement"
-        self._rate = _Rate(shape)
-        if shape != ():
-            self._out = self.y.value
+        self._memory = _rate_memory(shape)
+        self._stamp = [0, 0]
+        inputs = "ref, @ref, actual, @actual"
+        if shape == ():
+            self.kernels = {"step": Kernel(
+                pd, f"kp, kd, _on_measurement, _memory, _stamp, {inputs} -> y")}
+        else:
             self._error = np.zeros(shape)
             self._signal = np.zeros(shape)
             self._de = np.zeros(shape)
             self._kp, self._kd = full(self.kp, shape), full(self.kd, shape)
+            self.kernels = {"step": Kernel(
+                pd_array, "_kp, _kd, _on_measurement, _memory, _stamp, _error, _signal, _de, "
+                f"{inputs}, y")}
 
     def retune(self, changed):
         """New gains (kp, kd or f0, D); the derivative's state is kept."""
@@ -416,31 +488,35 @@ class PD(Block):
 
     @action
     def reset(self):
-        self._rate.reset()
+        """Forget the derivative's last sample."""
+        self._stamp[:] = [0, 0]
 
-    def step(self, t):
-        ref, actual = self.ref, self.actual
-        stamp = ref.timestamp if ref.timestamp > actual.timestamp else actual.timestamp
-        e = ref.value - actual.value
-        if self._on_measurement:
-            de = self._rate.scalar(-actual.value, actual.timestamp)
-        else:
-            de = self._rate.scalar(e, stamp)
-        self.y.value = self.kp * e + self.kd * de
 
-    def step_array(self, t):
-        ref, actual = self.ref, self.actual
-        stamp = ref.timestamp if ref.timestamp > actual.timestamp else actual.timestamp
-        e, de, out = self._error, self._de, self._out
-        np.subtract(ref.value, actual.value, e)
-        if self._on_measurement:
-            np.negative(actual.value, self._signal)
-            self._rate.vector(self._signal, actual.timestamp, de)
-        else:
-            self._rate.vector(e, stamp, de)
-        np.multiply(e, self._kp, out)
-        np.multiply(de, self._kd, de)
-        np.add(out, de, out)
+@kernel
+def rate_limit(most, least, started, u, y):
+    """y_k = y_{k−1} + clamp(u_k − y_{k−1}, least, most); u_k itself until started[0]."""
+    if started[0]:
+        change = u - y
+        if change > most:
+            return y + most
+        if change < least:
+            return y + least
+        return u
+    started[0] = 1
+    return u
+
+
+@kernel
+def rate_limit_array(most, least, started, change, u, y):
+    """`rate_limit` for vectors, y written in place (change: scratch; the clamp by
+    comparisons, as `saturate_array`)."""
+    if started[0]:
+        np.subtract(u, y, change)
+        saturate_array(least, most, change, change)
+        np.add(y, change, y)
+    else:
+        y[...] = u
+        started[0] = 1
 
 
 @register("rate_limiter")
@@ -476,42 +552,22 @@ class RateLimiter(Block):
         self._least = -falling * self.dt         # most negative change per tick
         self._initial = None if p.initial is None else \
             broadcast_param(self, "initial", as_value(p.initial), shape)
-        if shape != ():
-            self._out = self.y.value
+        self._started = [0]
+        if shape == ():
+            self.kernels = {"step": Kernel(rate_limit, "_most, _least, _started, u, y -> y")}
+        else:
             self._change = np.zeros(shape)
             self._most, self._least = full(self._most, shape), full(self._least, shape)
+            self.kernels = {"step": Kernel(rate_limit_array,
+                                           "_most, _least, _started, _change, u, y")}
         self.reset()
 
     @action
     def reset(self):
         """Back to `initial` (or to passing the next input unchanged)."""
-        self._started = self._initial is not None
-        if self._started:
+        self._started[0] = int(self._initial is not None)
+        if self._initial is not None:
             if self.u.shape == ():
                 self.y.value = self._initial
             else:
-                self._out[...] = self._initial
-
-    def step(self, t):
-        y = self.y
-        v = self.u.value
-        if self._started:
-            change = v - y.value
-            if change > self._most:
-                v = y.value + self._most
-            elif change < self._least:
-                v = y.value + self._least
-        else:
-            self._started = True
-        y.value = v
-
-    def step_array(self, t):
-        u, out, change = self.u, self._out, self._change
-        if self._started:
-            np.subtract(u.value, out, change)
-            np.maximum(change, self._least, out=change)
-            np.minimum(change, self._most, out=change)
-            np.add(out, change, out)
-        else:
-            out[:] = u.value
-            self._started = True
+                self.y.value[...] = self._initial     # (the compiled domain's, when buffered)
