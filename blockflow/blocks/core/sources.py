@@ -2,9 +2,11 @@
 Their outputs carry the clock time t.
 
 All but constant count time τ from their first tick (t = 0 on the simulated clock; the wall
-clock's t is monotonic time) and restart on the `reset` action (noise: its seed's sequence
-from the start). Each waveform is a kernel, a module-level function of τ (seconds, or ns for
-pulse) and its constants (`blockflow.compiler.jit`).
+clock's t is monotonic time; `elapsed` over the clock state [started, t_0]) and restart on the
+`reset` action (noise: its seed's sequence from the start). Each tick is a kernel
+(`blockflow.compiler.contract`), a module-level function of the clock state, t and the
+block's constants; the waveforms' maths are kernels of τ (seconds, or ns for pulse). noise
+stays Python: its values are numpy's generator's stream, which numba's is not.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-from bisect import bisect_right
 from collections.abc import Callable
 from typing import Literal
 
@@ -25,7 +26,7 @@ from ...compiler.contract import Kernel
 from ...compiler.jit import kernel
 from ...units import Duration, Period, Seconds, to_ns
 from .shapes import ScalarOrList, as_value, shape_of
-from .tables import CLIP, LINEAR, PREVIOUS, interp1
+from .tables import CLIP, LINEAR, PREVIOUS, at_or_before, interp1
 
 
 @kernel
@@ -79,8 +80,43 @@ def _broadcast_pair(a, b, names: str):
     return a, b
 
 
+@kernel
+def elapsed(clock, t):
+    """τ = t − t_0 [ns], t_0 the first tick's t since the start or the last reset
+    (clock = [started, t_0], ints, changed in place)."""
+    if clock[0] == 0:
+        clock[0] = 1
+        clock[1] = t
+    return t - clock[1]
+
+
+class _Timed(Block):
+    """A source of τ = time since its first tick (or the last reset): the kernels take its
+    clock state `_clock` and t (`elapsed`)."""
+
+    def setup(self):
+        self._clock = [0, 0]
+
+    @action
+    def reset(self):
+        """Restart: the next tick is τ = 0."""
+        self._clock[0] = 0
+
+
+@kernel
+def step_value(clock, t, time, before, after):
+    """before for τ < time, after from then on (scalars; τ and time in ns)."""
+    return before if elapsed(clock, t) < time else after
+
+
+@kernel
+def step_vector(clock, t, time, before, after, y):
+    """`step_value` for vectors, into y."""
+    y[:] = before if elapsed(clock, t) < time else after
+
+
 @register("step")
-class Step(Block):
+class Step(_Timed):
     """y = before for τ < time, after for τ >= time (scalars or vectors); τ = time since the
     first tick (or the last reset)."""
 
@@ -99,22 +135,56 @@ class Step(Block):
     def setup(self):
         self._time_ns = to_ns(self.p.time)
         self._before, self._after = _broadcast_pair(self.p.before, self.p.after, "")
-        self.y.value = self._before
-        self.reset()
+        if self.y.shape == ():
+            self.y.value = self._before
+            self.kernels = {"step": Kernel(step_value, "_clock, t, _time_ns, _before, _after "
+                                                       "-> y")}
+        else:
+            self.y.value[...] = self._before
+            self.kernels = {"step": Kernel(step_vector, "_clock, t, _time_ns, _before, _after, "
+                                                        "y")}
+        super().setup()
 
-    @action
-    def reset(self):
-        """Restart: the next tick is τ = 0."""
-        self._origin = None
 
-    def step(self, t):
-        if self._origin is None:
-            self._origin = t
-        self.y.value = self._before if t - self._origin < self._time_ns else self._after
+@kernel
+def profile_time(clock, t, times, repeat, period):
+    """τ [ns], replayed with `period` from times[0] on when `repeat`."""
+    tau = elapsed(clock, t)
+    if repeat and tau >= times[0]:
+        tau = times[0] + (tau - times[0]) % period
+    return tau
+
+
+@kernel
+def profile_value(clock, t, times, repeat, period, rows, slopes):
+    """The profile at τ: rows[i] + slopes[i] (τ − times[i]) in segment i, the end values
+    outside (scalars: rows and slopes a value per time; slopes per ns)."""
+    tau = profile_time(clock, t, times, repeat, period)
+    i = at_or_before(times, tau)
+    last = len(times) - 1
+    if i < 0:
+        return rows[0]
+    if i >= last:
+        return rows[last]
+    return rows[i] + slopes[i] * (tau - times[i])
+
+
+@kernel
+def profile_vector(clock, t, times, repeat, period, rows, slopes, y):
+    """`profile_value` for channels, into y (rows and slopes a row of channels per time)."""
+    tau = profile_time(clock, t, times, repeat, period)
+    i = at_or_before(times, tau)
+    last = len(times) - 1
+    if i < 0:
+        y[:] = rows[0]
+    elif i >= last:
+        y[:] = rows[last]
+    else:
+        y[:] = rows[i] + slopes[i] * (tau - times[i])
 
 
 @register("profile")
-class Profile(Block):
+class Profile(_Timed):
     """A signal builder: linear interpolation between (times[i], values[i]).
 
     y(τ) = v_i + (v_{i+1} - v_i) (τ - t_i) / (t_{i+1} - t_i) for t_i <= τ < t_{i+1}, τ = time
@@ -154,9 +224,8 @@ class Profile(Block):
     def setup(self):
         times = [to_ns(s) for s in self.p.times]
         self._times = times
-        self._t0 = times[0]
         self._period = times[-1] - times[0]
-        self._last = len(times) - 1
+        self._repeat = self.p.repeat
         vector = isinstance(self.p.values[0], list)
         table = np.array(self.p.values, dtype=float)
         table = table.T if vector else table[:, None]          # (n_times, n_channels)
@@ -164,74 +233,30 @@ class Profile(Block):
         slopes = np.zeros((len(times) - 1, table.shape[1]))
         moving = spans > 0
         slopes[moving] = np.diff(table, axis=0)[moving] / spans[moving, None]   # per ns
+        if len(times) == 1:
+            slopes = np.zeros((1, table.shape[1]))            # unread: an array of one row
+        args = "_clock, t, _times, _repeat, _period, _rows, _slopes"
         if vector:
-            self._rows = list(table)
-            self._slopes = list(slopes)
-            self._out = self.y.value
+            self._rows, self._slopes = table, slopes
+            self.kernels = {"step": Kernel(profile_vector, f"{args}, y")}
         else:
-            self._rows = table[:, 0].tolist()
-            self._slopes = slopes[:, 0].tolist()
-        self.reset()
-
-    @action
-    def reset(self):
-        """Restart the profile: the next tick is τ = 0."""
-        self._origin = None
-
-    def _segment(self, t):
-        """(index of the segment's start, ns since it) — index -1: before, last: after."""
-        if self._origin is None:
-            self._origin = t
-        t -= self._origin
-        if self.p.repeat and t >= self._t0:
-            t = self._t0 + (t - self._t0) % self._period
-        i = bisect_right(self._times, t) - 1
-        return i, (t - self._times[i] if 0 <= i else 0)
-
-    def step(self, t):
-        i, since = self._segment(t)
-        if i < 0:
-            self.y.value = self._rows[0]
-        elif i >= self._last:
-            self.y.value = self._rows[self._last]
-        else:
-            self.y.value = self._rows[i] + self._slopes[i] * since
-
-    def step_array(self, t):
-        i, since = self._segment(t)
-        out = self._out
-        if i < 0:
-            out[:] = self._rows[0]
-        elif i >= self._last:
-            out[:] = self._rows[self._last]
-        else:
-            np.multiply(self._slopes[i], since, out)
-            np.add(out, self._rows[i], out)
+            self._rows, self._slopes = table[:, 0].tolist(), slopes[:, 0].tolist()
+            self.kernels = {"step": Kernel(profile_value, f"{args} -> y")}
+        super().setup()
 
 
 # ---- waveforms ------------------------------------------------------------------------
-
-class _Timed(Block):
-    """A source of τ = time since its first tick (or the last reset), in s."""
-
-    @action
-    def reset(self):
-        """Restart: the next tick is τ = 0."""
-        self._origin = None
-
-    def setup(self):
-        self.reset()
-
-    def tau_ns(self, t: int) -> int:
-        if self._origin is None:
-            self._origin = t
-        return t - self._origin
-
 
 @kernel
 def sine_value(amplitude, omega, phase, offset, tau):
     """y = offset + amplitude · sin(ω τ + phase)."""
     return offset + amplitude * math.sin(omega * tau + phase)
+
+
+@kernel
+def sine_tick(clock, t, amplitude, omega, phase, offset):
+    """`sine_value` at τ = `elapsed` [s]."""
+    return sine_value(amplitude, omega, phase, offset, elapsed(clock, t) * 1e-9)
 
 
 @register("sine")
@@ -245,17 +270,24 @@ class Sine(_Timed):
         offset: float = Field(0.0, description="added constant")
 
     y = Output((), doc="the sine")
+    kernels = {"step": Kernel(sine_tick, "_clock, t, p.amplitude, _omega, p.phase, p.offset "
+                                         "-> y")}
 
-    def step(self, t):
-        p = self.p
-        self.y.value = sine_value(p.amplitude, 2.0 * math.pi * p.frequency, p.phase, p.offset,
-                                  self.tau_ns(t) * 1e-9)
+    def setup(self):
+        self._omega = 2.0 * math.pi * self.p.frequency
+        super().setup()
 
 
 @kernel
 def ramp_value(slope, start, initial, tau):
     """y = initial for τ < start, initial + slope (τ − start) from then on."""
     return initial if tau < start else initial + slope * (tau - start)
+
+
+@kernel
+def ramp_tick(clock, t, slope, start, initial):
+    """`ramp_value` at τ = `elapsed` [s]."""
+    return ramp_value(slope, start, initial, elapsed(clock, t) * 1e-9)
 
 
 @register("ramp")
@@ -268,10 +300,7 @@ class Ramp(_Timed):
         initial: float = Field(0.0, description="value before the start")
 
     y = Output((), doc="the ramp")
-
-    def step(self, t):
-        p = self.p
-        self.y.value = ramp_value(p.slope, p.start, p.initial, self.tau_ns(t) * 1e-9)
+    kernels = {"step": Kernel(ramp_tick, "_clock, t, p.slope, p.start, p.initial -> y")}
 
 
 @kernel
@@ -285,6 +314,13 @@ def chirp_value(f0, f1, t1, logarithmic, amplitude, offset, phase, tau):
     else:
         angle = 2.0 * math.pi * (f0 * tau + 0.5 * (f1 - f0) / t1 * tau * tau)
     return offset + amplitude * math.cos(angle + phase)
+
+
+@kernel
+def chirp_tick(clock, t, f0, f1, t1, logarithmic, amplitude, offset, phase):
+    """`chirp_value` at τ = `elapsed` [s]."""
+    return chirp_value(f0, f1, t1, logarithmic, amplitude, offset, phase,
+                       elapsed(clock, t) * 1e-9)
 
 
 @register("chirp")
@@ -304,11 +340,12 @@ class Chirp(_Timed):
         phase: float = Field(0.0, description="phase [rad] (0: a cosine)")
 
     y = Output((), doc="the swept sine")
+    kernels = {"step": Kernel(chirp_tick, "_clock, t, p.f0, p.f1, p.duration, _logarithmic, "
+                                          "p.amplitude, p.offset, p.phase -> y")}
 
-    def step(self, t):
-        p = self.p
-        self.y.value = chirp_value(p.f0, p.f1, p.duration, p.sweep == "logarithmic",
-                                   p.amplitude, p.offset, p.phase, self.tau_ns(t) * 1e-9)
+    def setup(self):
+        self._logarithmic = self.p.sweep == "logarithmic"
+        super().setup()
 
 
 @kernel
@@ -317,6 +354,12 @@ def pulse_value(period, width, delay, low, high, tau):
     if tau < delay:
         return low
     return high if (tau - delay) % period < width else low
+
+
+@kernel
+def pulse_tick(clock, t, period, width, delay, low, high):
+    """`pulse_value` at τ = `elapsed` [ns]."""
+    return pulse_value(period, width, delay, low, high, elapsed(clock, t))
 
 
 @register("pulse")
@@ -332,18 +375,21 @@ class Pulse(_Timed):
         high: float = Field(1.0, description="value during a pulse")
 
     y = Output((), doc="the pulse train")
+    kernels = {"step": Kernel(pulse_tick, "_clock, t, _period, _width, _delay, p.low, p.high "
+                                          "-> y")}
 
     def setup(self):
         p = self.p
         self._period = to_ns(p.period)
         self._width = int(round(self._period * p.duty))
         self._delay = to_ns(p.delay)
-        self.reset()
+        super().setup()
 
-    def step(self, t):
-        p = self.p
-        self.y.value = pulse_value(self._period, self._width, self._delay, p.low, p.high,
-                                   self.tau_ns(t))
+
+@kernel
+def clock_value(clock, t):
+    """τ = `elapsed` [s]."""
+    return elapsed(clock, t) * 1e-9
 
 
 @register("clock")
@@ -351,9 +397,7 @@ class Clock(_Timed):
     """y = τ, the time since the first tick (or the last reset) [s]."""
 
     y = Output((), doc="time since the first tick", unit="s")
-
-    def step(self, t):
-        self.y.value = self.tau_ns(t) * 1e-9
+    kernels = {"step": Kernel(clock_value, "_clock, t -> y")}
 
 
 # ---- noise ------------------------------------------------------------------------------
@@ -385,6 +429,9 @@ class Noise(Block):
             return self
 
     y = Output(lambda p: () if p.shape is None else (p.shape,), doc="the noise")
+    kernels = {}
+    python_reason = ("its draws are numpy's default_rng(seed) stream (PCG64), which numba's "
+                     "generator does not give: compiled, a seed would give other noise")
 
     def setup(self):
         p = self.p
@@ -480,6 +527,29 @@ def _columns(p) -> list[int]:
     return [names.index(c) for c in p.columns]
 
 
+@kernel
+def replay_time(clock, t, times, repeat, span):
+    """τ [s], replayed with the period `span` from times[0] on when `repeat`."""
+    tau = elapsed(clock, t) * 1e-9
+    if repeat and tau > times[0]:
+        tau = times[0] + (tau - times[0]) % span
+    return tau
+
+
+@kernel
+def replay_value(clock, t, times, table, n, repeat, span, mode):
+    """One column (n = 1) of the file's rows at τ (`interp1`, the end values outside)."""
+    return interp1(times, table, 1, 0, replay_time(clock, t, times, repeat, span), mode, CLIP)
+
+
+@kernel
+def replay_vector(clock, t, times, table, n, repeat, span, mode, y):
+    """The n columns of the file's rows at τ, into y."""
+    tau = replay_time(clock, t, times, repeat, span)
+    for i in range(n):
+        y[i] = interp1(times, table, n, i, tau, mode, CLIP)
+
+
 @register("from_file")
 class FromFile(_Timed):
     """A recorded signal replayed: y(τ) interpolated in the file's (t, values) rows, τ = time
@@ -511,24 +581,12 @@ class FromFile(_Timed):
         self._times = times.tolist()
         self._table = values[:, columns].ravel().tolist()
         self._n = len(columns)
-        self._span = times[-1] - times[0]
+        self._span = float(times[-1] - times[0])
         if p.repeat and self._span <= 0:
             raise ValueError(f"{p.file}: repeat needs rows spanning a time")
+        self._repeat = p.repeat
         self._mode = LINEAR if p.interpolation == "linear" else PREVIOUS
-        if self._n > 1:
-            self._out = self.y.value
-        self.reset()
-
-    def _time(self, t):
-        tau = self.tau_ns(t) * 1e-9
-        if self.p.repeat and tau > self._times[0]:
-            tau = self._times[0] + (tau - self._times[0]) % self._span
-        return tau
-
-    def step(self, t):
-        self.y.value = interp1(self._times, self._table, 1, 0, self._time(t), self._mode, CLIP)
-
-    def step_array(self, t):
-        tau, out = self._time(t), self._out
-        for i in range(self._n):
-            out[i] = interp1(self._times, self._table, self._n, i, tau, self._mode, CLIP)
+        args = "_clock, t, _times, _table, _n, _repeat, _span, _mode"
+        self.kernels = {"step": Kernel(replay_value, f"{args} -> y") if self._n == 1 else
+                        Kernel(replay_vector, f"{args}, y")}
+        super().setup()

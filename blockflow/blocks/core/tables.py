@@ -1,4 +1,4 @@
-"""Table interpolation kernels shared by lookup_table, lookup_table_2d and from_file.
+"""Table kernels shared by profile, lookup_table, lookup_table_2d and from_file.
 
 Not a block module (it registers nothing). Breakpoints are strictly increasing vectors;
 tables are flat row-major vectors (lists of floats in Python, float64 arrays compiled:
@@ -13,6 +13,19 @@ LINEAR, PREVIOUS = 0, 1
 """Interpolation between breakpoints: linear, or the previous breakpoint's value (a hold)."""
 CLIP, EXTEND = 0, 1
 """Extrapolation beyond the ends: the end value (clip), or the end segment's line (extend)."""
+
+
+@kernel
+def at_or_before(xs, x):
+    """The last i with xs[i] <= x (xs non-decreasing; −1 when x < xs[0]): bisect_right − 1."""
+    lo, hi = 0, len(xs)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < xs[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo - 1
 
 
 @kernel
