@@ -17,8 +17,10 @@ The blocks are feedthrough (y_k may depend on u_k: D ≠ 0, always so for tustin
 through one needs a unit_delay, as a sampled loop has anyway (one tick of computation delay).
 Output stamp: the newest input's (the framework's default).
 
-Kernel: `lti_step` is the per-tick maths over flat row-major matrices and state, input and
-output vectors (lists of floats in Python, float64 arrays compiled: `blockflow.compiler.jit`).
+Kernels: `lti_step` is the per-tick maths over flat row-major matrices and state, input and
+output vectors (lists of floats in Python, float64 arrays compiled: `blockflow.compiler.jit`);
+`lti_siso` the same for one input and one output; the block's tick is one of `lti_scalar`,
+`lti_lanes`, `lti_vector`, `lti_to_scalar`, `lti_from_scalar`, chosen by its port shapes.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ...block import Block, BlockParams, Input, Output, PortSpec, action
 from ...registry import register
+from ...compiler.contract import Kernel
 from ...compiler.jit import kernel, vector
 
 Method = Literal["zoh", "foh", "tustin", "bilinear", "euler", "backward_euler"]
@@ -43,7 +46,7 @@ _SCIPY_METHOD = {"zoh": "zoh", "foh": "foh", "tustin": "bilinear", "bilinear": "
 Matrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
-# ---- the kernel -------------------------------------------------------------------------
+# ---- the kernels ------------------------------------------------------------------------
 
 @kernel
 def lti_step(a, b, c, d, x, u, y):
@@ -66,6 +69,60 @@ def lti_step(a, b, c, d, x, u, y):
         x_next[i] = s
     for i in range(n):
         x[i] = x_next[i]
+
+
+@kernel
+def lti_siso(a, b, c, d, x, u):
+    """`lti_step` of a single-input single-output system on a float u: returns y."""
+    n = len(x)
+    y = 0.0
+    for j in range(n):
+        y += c[j] * x[j]
+    y += d[0] * u
+    x_next = vector(n)
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += a[i * n + j] * x[j]
+        s += b[i] * u
+        x_next[i] = s
+    for i in range(n):
+        x[i] = x_next[i]
+    return y
+
+
+@kernel
+def lti_scalar(a, b, c, d, x, u):
+    """A SISO system on a scalar: x the states, one row (lane)."""
+    return lti_siso(a, b, c, d, x[0], u)
+
+
+@kernel
+def lti_lanes(a, b, c, d, x, u, y):
+    """A SISO system on each element of u (any shape) with its own row of x, into y."""
+    flat_u, flat_y = u.reshape(-1), y.reshape(-1)
+    for i in range(flat_u.size):
+        flat_y[i] = lti_siso(a, b, c, d, x[i], flat_u[i])
+
+
+@kernel
+def lti_vector(a, b, c, d, x, u, y):
+    """A MIMO system, u an m-vector, y a p-vector."""
+    lti_step(a, b, c, d, x[0], u, y)
+
+
+@kernel
+def lti_to_scalar(a, b, c, d, x, u, y1):
+    """A MIMO system with one output (y1: its one-element buffer): returns y."""
+    lti_step(a, b, c, d, x[0], u, y1)
+    return y1[0]
+
+
+@kernel
+def lti_from_scalar(a, b, c, d, x, u, u1, y):
+    """A MIMO system with one input, a float u (u1: its one-element buffer), into y."""
+    u1[0] = u
+    lti_step(a, b, c, d, x[0], u1, y)
 
 
 # ---- build time: discretisation and realisation ---------------------------------------
@@ -161,9 +218,9 @@ class MethodParams(BlockParams):
 # ---- the blocks -------------------------------------------------------------------------
 
 class Lti:
-    """The recursion's matrices and state for one block: `scalar(u)` for scalar ports,
-    `vector(u, out)` for vector ports (`lanes`: a SISO system applied to each of that many
-    elements, one state each)."""
+    """The recursion's matrices and state for one block: x one row of states per lane
+    (`lanes`: a SISO system applied to each of that many elements; 0: one system); `kernel`
+    the block's tick for its port shapes (`scalar`, `vector`: the same kernels called)."""
 
     def __init__(self, matrices: Matrices, x0=None, lanes: int = 0):
         a, b, c, d = (np.atleast_2d(np.asarray(m, dtype=float)) for m in matrices)
@@ -173,39 +230,43 @@ class Lti:
         self.x0 = [0.0] * n if x0 is None else [float(v) for v in x0]
         self.lanes = lanes
         self.u, self.y = [0.0] * d.shape[1], [0.0] * d.shape[0]
-        self.reset()
+        self.x = [list(self.x0) for _ in range(max(self.lanes, 1))]
 
     def reset(self):
-        self.x = [list(self.x0) for _ in range(max(self.lanes, 1))]
+        """Every lane's state back to x0 (in place)."""
+        for row in self.x:
+            row[:] = self.x0
 
     def steady_state(self, u0: float) -> list[float]:
         """The state that holds y constant under a constant scalar input u0: (I − A)⁻¹ B u0."""
         a, b = self.matrices[0], self.matrices[1]
         return np.linalg.solve(np.eye(len(a)) - a, b[:, 0] * u0).tolist()
 
+    def kernel(self, scalar_in: bool, scalar_out: bool) -> Kernel:
+        """The tick for these port shapes, its arguments the attributes of `lti`."""
+        abcdx = "lti.a, lti.b, lti.c, lti.d, lti.x"
+        if scalar_in and scalar_out:
+            return Kernel(lti_scalar, f"{abcdx}, u -> y")
+        if self.lanes:
+            return Kernel(lti_lanes, f"{abcdx}, u, y")
+        if scalar_out:
+            return Kernel(lti_to_scalar, f"{abcdx}, u, lti.y -> y")
+        if scalar_in:
+            return Kernel(lti_from_scalar, f"{abcdx}, u, lti.u, y")
+        return Kernel(lti_vector, f"{abcdx}, u, y")
+
     def scalar(self, value: float) -> float:
-        u, y = self.u, self.y
-        u[0] = value
-        lti_step(self.a, self.b, self.c, self.d, self.x[0], u, y)
-        return y[0]
+        return lti_scalar(self.a, self.b, self.c, self.d, self.x, value)
 
     def vector(self, value, out: np.ndarray) -> None:
-        u, y, out = self.u, self.y, out.reshape(-1)
-        if self.lanes:
-            for i, element in enumerate(np.ravel(value).tolist()):
-                u[0] = element
-                lti_step(self.a, self.b, self.c, self.d, self.x[i], u, y)
-                out[i] = y[0]
-        else:
-            u[:] = np.ravel(value).tolist()
-            lti_step(self.a, self.b, self.c, self.d, self.x[0], u, y)
-            out[:] = y
+        (lti_lanes if self.lanes else lti_vector)(self.a, self.b, self.c, self.d, self.x,
+                                                   value, out)
 
 
 class LinearSystem(Block):
     """The recursion y_k = C x_k + D u_k, x_{k+1} = A x_k + B u_k on the matrices
     `matrices()` gives. A SISO system on a vector input filters each element (one state
-    per element)."""
+    per element). The tick is the kernel `Lti.kernel` picks for the port shapes."""
 
     def matrices(self) -> Matrices:
         raise NotImplementedError
@@ -218,27 +279,12 @@ class LinearSystem(Block):
         m = np.atleast_2d(matrices[3]).shape[1]
         lanes = int(np.prod(self.u.shape)) if m == 1 and self.u.shape != () else 0
         self.lti = Lti(matrices, self.initial_state(np.atleast_2d(matrices[0]).shape[0]), lanes)
-        if self.y.shape == ():
-            self._scalar, self._y1 = self.lti.scalar, np.zeros(1)
-        else:
-            self._out = self.y.value
-            self._vector = self.lti.vector
+        self.kernels = {"step": self.lti.kernel(self.u.shape == (), self.y.shape == ())}
 
     @action
     def reset(self):
         """State back to the initial state x0."""
         self.lti.reset()
-
-    def step(self, t):
-        u = self.u.value
-        if isinstance(u, np.ndarray):          # m inputs, one output
-            self.lti.vector(u, self._y1)
-            self.y.value = float(self._y1[0])
-        else:
-            self.y.value = self._scalar(u)
-
-    def step_array(self, t):
-        self._vector(self.u.value, self._out)
 
     @property
     def state(self) -> np.ndarray:

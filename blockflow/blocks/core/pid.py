@@ -21,7 +21,7 @@ Forms: parallel kp + ki / s + kd s / (1 + T_f s); ideal kp (1 + 1 / (ti s) + td 
 with T_d = kd / kp (`n`, typically 2 … 20); neither: no filter.
 
 Kernel: `pid_step(k, s, r, y, track, enable)` over the constants `k` (see `K_FIELDS`) and the
-state `s` (`S_FIELDS`); it returns u_k. Output stamp: the newest input's (the default).
+state `s` (`S_FIELDS`); it returns u_k; the block's tick is that call (declared in `kernels`). Output stamp: the newest input's (the default).
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from pydantic import Field, model_validator
 
 from ...block import Block, BlockParams, Input, Output, action
 from ...registry import register
+from ...compiler.contract import Kernel
 from ...compiler.jit import kernel
 from ...units import Duration
 from .shapes import Limit
@@ -172,6 +173,7 @@ class PID(Block):
                   "the actuator's actual value)")
     enable = Input((), default=1.0, doc="0: follow track; non-zero: control")
     y = Output((), doc="the control output u")
+    kernels = {"step": Kernel(pid_step, "_k, _s, ref, actual, track, enable -> y")}
 
     def setup(self):
         self._k = self.p.constants(self.dt)
@@ -186,7 +188,3 @@ class PID(Block):
     def integral(self) -> float:
         """The integral I_k (for tests and summaries)."""
         return self._s[0]
-
-    def step(self, t):
-        self.y.value = pid_step(self._k, self._s, self.ref.value, self.actual.value,
-                                self.track.value, self.enable.value)
