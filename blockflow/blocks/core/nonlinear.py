@@ -3,7 +3,9 @@ lookup_table_2d, zero_order_hold, moving_average, min, max, abs, expression.
 
 Elementwise blocks take a scalar or any vector (one shape for all their inputs) and apply
 their kernel, a module-level function of one element and the block's constants
-(`blockflow.compiler.jit`), to each element; blocks with memory keep one state per element.
+(`blockflow.compiler.jit`), to each element; blocks with memory keep one state per element
+(a list the kernels change in place). Every tick is a declared kernel
+(`blockflow.compiler.contract`) but expression's (its formula is Python made at build time).
 Outputs carry the newest input's timestamp (the framework's default), except
 zero_order_hold's, which keeps the held sample's.
 """
@@ -19,33 +21,25 @@ from pydantic import Field, field_validator, model_validator
 from ...block import Block, BlockParams, Input, Output, PortSpec, action
 from ...expr import CONSTANTS, ExpressionError, parse
 from ...registry import register
+from ...compiler.contract import Kernel
 from ...compiler.jit import kernel
 from ...units import Period
 from .shapes import check_same_shapes
-from .tables import CLIP, EXTEND, interp1, interp2
+from .tables import CLIP, EXTEND, LINEAR, interp1, interp2
 
 
 class _Elementwise(Block):
-    """y = f(u) per element: `scalar(u)` is the block's maths on one element (a float)."""
+    """y = f(u) per element: the class's `scalar` kernel for a scalar u, its `vector` kernel
+    (the same maths in a loop over the elements, into y) for an array u."""
 
     u = Input(None)
     y = Output(like="u")
+    scalar: Kernel
+    vector: Kernel
 
     def setup(self):
-        if self.u.shape != ():
-            self._out = self.y.value.reshape(-1)
+        self.kernels = {"step": self.scalar if self.u.shape == () else self.vector}
         self.reset()
-
-    def scalar(self, u: float, i: int) -> float:
-        raise NotImplementedError
-
-    def step(self, t):
-        self.y.value = self.scalar(self.u.value, 0)
-
-    def step_array(self, t):
-        out = self._out
-        for i, u in enumerate(self.u.value.ravel().tolist()):
-            out[i] = self.scalar(u, i)
 
     def lanes(self) -> int:
         return max(1, int(np.prod(self.u.shape)))
@@ -72,21 +66,44 @@ class _Band(BlockParams):
         return self
 
 
+@kernel
+def dead_zone_vector(u, lower, upper, y):
+    """`dead_zone_value` per element, into y."""
+    flat_u, flat_y = u.reshape(-1), y.reshape(-1)
+    for i in range(flat_u.size):
+        flat_y[i] = dead_zone_value(flat_u[i], lower, upper)
+
+
 @register("dead_zone")
 class DeadZone(_Elementwise):
     """y = 0 for lower <= u <= upper, u − upper above, u − lower below (continuous at the
     edges; per element)."""
 
     Params = _Band
+    scalar = Kernel(dead_zone_value, "u, p.lower, p.upper -> y")
+    vector = Kernel(dead_zone_vector, "u, p.lower, p.upper, y")
 
-    def scalar(self, u, i):
-        return dead_zone_value(u, self.p.lower, self.p.upper)
+
+WHOLE = 2.0 ** 52
+"""From here on every float is a whole number (floor keeps it)."""
 
 
 @kernel
 def quantize_value(u, interval):
-    """y = q · floor(u / q + 1/2): the nearest multiple of q (halves round up)."""
-    return interval * math.floor(u / interval + 0.5)
+    """y = q · floor(u / q + 1/2): the nearest multiple of q (halves round up). A quotient of
+    2^52 or more is whole already (as ±inf and nan are kept): no floor, whose int would
+    overflow compiled (int64) and raise in Python."""
+    x = u / interval + 0.5
+    return interval * (math.floor(x) if abs(x) < WHOLE else x)
+
+
+@kernel
+def quantize_vector(u, interval, y):
+    """`quantize_value` per element, into y (each a float: in Python a numpy float would
+    divide by 0 to inf where the compiled path raises)."""
+    flat_u, flat_y = u.reshape(-1), y.reshape(-1)
+    for i in range(flat_u.size):
+        flat_y[i] = quantize_value(float(flat_u[i]), interval)
 
 
 @register("quantizer")
@@ -96,8 +113,8 @@ class Quantizer(_Elementwise):
     class Params(BlockParams):
         interval: float = Field(gt=0.0, description="quantisation interval q")
 
-    def scalar(self, u, i):
-        return quantize_value(u, self.p.interval)
+    scalar = Kernel(quantize_value, "u, p.interval -> y")
+    vector = Kernel(quantize_vector, "u, p.interval, y")
 
 
 @kernel
@@ -112,6 +129,22 @@ def backlash_value(u, y, width):
     return y
 
 
+@kernel
+def backlash_step(u, state, width):
+    """`backlash_value` on a scalar; state = [y_{k−1}] (changed in place)."""
+    y = backlash_value(u, state[0], width)
+    state[0] = y
+    return y
+
+
+@kernel
+def backlash_vector(u, state, width, y):
+    """`backlash_value` per element, state[i] its y_{k−1}, into y."""
+    flat_u, flat_y = u.reshape(-1), y.reshape(-1)
+    for i in range(flat_u.size):
+        state[i] = flat_y[i] = backlash_value(flat_u[i], state[i], width)
+
+
 @register("backlash")
 class Backlash(_Elementwise):
     """Play of width w: y_k = u_k − w/2 if u_k > y_{k−1} + w/2, u_k + w/2 if
@@ -122,14 +155,13 @@ class Backlash(_Elementwise):
         width: float = Field(ge=0.0, description="the gap's total width w")
         initial: float = Field(0.0, description="output before the first tick")
 
+    scalar = Kernel(backlash_step, "u, _state, p.width -> y")
+    vector = Kernel(backlash_vector, "u, _state, p.width, y")
+
     @action
     def reset(self):
         """Output back to `initial`."""
         self._state = [self.p.initial] * self.lanes()
-
-    def scalar(self, u, i):
-        y = self._state[i] = backlash_value(u, self._state[i], self.p.width)
-        return y
 
 
 @kernel
@@ -140,6 +172,22 @@ def relay_state(u, on, off, state):
     if u <= off:
         return 0.0
     return state
+
+
+@kernel
+def relay_step(u, state, on, off, on_value, off_value):
+    """`relay_state` on a scalar, state = [its state] (changed in place): the output."""
+    state[0] = relay_state(u, on, off, state[0])
+    return on_value if state[0] != 0.0 else off_value
+
+
+@kernel
+def relay_vector(u, state, on, off, on_value, off_value, y):
+    """`relay_state` per element, state[i] its state, into y."""
+    flat_u, flat_y = u.reshape(-1), y.reshape(-1)
+    for i in range(flat_u.size):
+        state[i] = relay_state(flat_u[i], on, off, state[i])
+        flat_y[i] = on_value if state[i] != 0.0 else off_value
 
 
 @register("relay")
@@ -162,15 +210,13 @@ class Relay(_Elementwise):
                                  f"threshold must not lie above the switch-on one)")
             return self
 
+    scalar = Kernel(relay_step, "u, _state, p.on, p.off, p.on_value, p.off_value -> y")
+    vector = Kernel(relay_vector, "u, _state, p.on, p.off, p.on_value, p.off_value, y")
+
     @action
     def reset(self):
         """State back to `initial`."""
         self._state = [1.0 if self.p.initial == "on" else 0.0] * self.lanes()
-
-    def scalar(self, u, i):
-        p = self.p
-        state = self._state[i] = relay_state(u, p.on, p.off, self._state[i])
-        return p.on_value if state else p.off_value
 
 
 def _increasing(name: str, values: list[float]) -> list[float]:
@@ -181,6 +227,20 @@ def _increasing(name: str, values: list[float]) -> list[float]:
 
 Extrapolation = Literal["clip", "linear"]
 _EXTRAPOLATION = {"clip": CLIP, "linear": EXTEND}
+
+
+@kernel
+def lookup_value(xs, table, extrapolation, u):
+    """`interp1` (linear) of the table at u."""
+    return interp1(xs, table, 1, 0, u, LINEAR, extrapolation)
+
+
+@kernel
+def lookup_vector(xs, table, extrapolation, u, y):
+    """`lookup_value` per element, into y."""
+    flat_u, flat_y = u.reshape(-1), y.reshape(-1)
+    for i in range(flat_u.size):
+        flat_y[i] = interp1(xs, table, 1, 0, flat_u[i], LINEAR, extrapolation)
 
 
 @register("lookup_table")
@@ -207,12 +267,13 @@ class LookupTable(_Elementwise):
                                  f"{len(self.breakpoints)}")
             return self
 
+    scalar = Kernel(lookup_value, "_xs, _ys, _mode, u -> y")
+    vector = Kernel(lookup_vector, "_xs, _ys, _mode, u, y")
+
     def setup(self):
+        self._xs, self._ys = list(self.p.breakpoints), list(self.p.values)
         self._mode = _EXTRAPOLATION[self.p.extrapolation]
         super().setup()
-
-    def scalar(self, u, i):
-        return interp1(self.p.breakpoints, self.p.values, 1, 0, u, 0, self._mode)
 
 
 @register("lookup_table_2d")
@@ -246,13 +307,33 @@ class LookupTable2D(Block):
     v = Input((), doc="the point's coordinate along columns")
     y = Output((), doc="the interpolated value")
 
+    kernels = {"step": Kernel(interp2, "_rows, _columns, _table, u, v, _mode -> y")}
+
     def setup(self):
+        self._rows, self._columns = list(self.p.rows), list(self.p.columns)
         self._table = [value for row in self.p.table for value in row]
         self._mode = _EXTRAPOLATION[self.p.extrapolation]
 
-    def step(self, t):
-        self.y.value = interp2(self.p.rows, self.p.columns, self._table, self.u.value,
-                               self.v.value, self._mode)
+
+@kernel
+def hold_value(count, n, u, u_stamp, y, y_stamp):
+    """Sample u (and its stamp) when count[0] is 0, else hold y; count[0] ← (count + 1) mod
+    n. Returns (y, its stamp)."""
+    if count[0] == 0:
+        y = u
+        y_stamp = u_stamp
+    count[0] = (count[0] + 1) % n
+    return y, y_stamp
+
+
+@kernel
+def hold_vector(count, n, u, u_stamp, y, y_stamp):
+    """`hold_value` for arrays: the sample into y; returns y's stamp."""
+    if count[0] == 0:
+        y.reshape(-1)[:] = u.reshape(-1)
+        y_stamp = u_stamp
+    count[0] = (count[0] + 1) % n
+    return y_stamp
 
 
 @register("zero_order_hold")
@@ -275,28 +356,15 @@ class ZeroOrderHold(Block):
         if self._n < 1 or abs(ratio - self._n) > 1e-9 * ratio:
             raise ValueError(f"period {self.p.period:g} s is not a whole multiple of the "
                              f"domain's period {self.dt:g} s")
-        if self.u.shape != ():
-            self._out = self.y.value
-        self.reset()
+        self._count = [0]
+        self.kernels = {"step": Kernel(hold_value, "_count, _n, u, @u, y, @y -> y, @y")
+                        if self.u.shape == () else
+                        Kernel(hold_vector, "_count, _n, u, @u, y, @y -> @y")}
 
     @action
     def reset(self):
         """The next tick takes a sample."""
-        self._count = 0
-
-    def step(self, t):
-        if self._count == 0:
-            u = self.u
-            self.y.value = u.value
-            self.y.timestamp = u.timestamp
-        self._count = (self._count + 1) % self._n
-
-    def step_array(self, t):
-        if self._count == 0:
-            u = self.u
-            self._out[...] = u.value
-            self.y.timestamp = u.timestamp
-        self._count = (self._count + 1) % self._n
+        self._count[0] = 0
 
 
 @kernel
@@ -313,6 +381,32 @@ def moving_average_step(buffer, state, lane, lanes, u):
     return total / count
 
 
+@kernel
+def moving_average_advance(state, window):
+    """One more row filled (up to the window), the next row on."""
+    filled = state[0] + 1.0
+    state[0] = filled if filled < window else float(window)
+    state[1] = (state[1] + 1.0) % window
+
+
+@kernel
+def moving_average_tick(buffer, state, window, u):
+    """`moving_average_step` of a scalar, then the window advanced: the mean."""
+    y = moving_average_step(buffer, state, 0, 1, u)
+    moving_average_advance(state, window)
+    return y
+
+
+@kernel
+def moving_average_vector(buffer, state, window, u, y):
+    """`moving_average_step` per element (a lane each), into y, then the window advanced."""
+    flat_u, flat_y = u.reshape(-1), y.reshape(-1)
+    lanes = flat_u.size
+    for i in range(lanes):
+        flat_y[i] = moving_average_step(buffer, state, i, lanes, flat_u[i])
+    moving_average_advance(state, window)
+
+
 @register("moving_average")
 class MovingAverage(_Elementwise):
     """y_k = (1/m) Σ_{i=0}^{m−1} u_{k−i}, m = min(k + 1, window): the mean of the last
@@ -321,30 +415,43 @@ class MovingAverage(_Elementwise):
     class Params(BlockParams):
         window: int = Field(ge=1, le=100_000, description="number of samples averaged")
 
+    scalar = Kernel(moving_average_tick, "_buffer, _state, p.window, u -> y")
+    vector = Kernel(moving_average_vector, "_buffer, _state, p.window, u, y")
+
     @action
     def reset(self):
         """Empty the window."""
         self._buffer = [0.0] * (self.p.window * self.lanes())
         self._state = [0.0, 0.0]
 
-    def _advance(self):
-        state, n = self._state, self.p.window
-        state[0] = min(state[0] + 1.0, n)
-        state[1] = (state[1] + 1.0) % n
 
-    def step(self, t):
-        self.y.value = moving_average_step(self._buffer, self._state, 0, 1, self.u.value)
-        self._advance()
+@kernel
+def extreme_value(largest, *u):
+    """The least of the floats u (largest: the greatest); nan when one is nan; of equal
+    values the first."""
+    y = u[0]
+    for i in range(1, len(u)):
+        v = u[i]
+        if v != v or (v > y if largest else v < y):
+            y = v
+    return y
 
-    def step_array(self, t):
-        out, lanes = self._out, self.lanes()
-        for i, u in enumerate(self.u.value.ravel().tolist()):
-            out[i] = moving_average_step(self._buffer, self._state, i, lanes, u)
-        self._advance()
+
+@kernel
+def extreme_vector(largest, y, *u):
+    """`extreme_value` per element of the arrays u, into y."""
+    flat_y = y.reshape(-1)
+    flat_y[:] = u[0].reshape(-1)
+    for i in range(1, len(u)):
+        v = u[i].reshape(-1)
+        for j in range(flat_y.size):
+            if v[j] != v[j] or (v[j] > flat_y[j] if largest else v[j] < flat_y[j]):
+                flat_y[j] = v[j]
 
 
 class _Extreme(Block):
-    """y = the extreme of u0 … u{n−1} per element."""
+    """y = the extreme of u0 … u{n−1} per element: nan when one of them is nan; of equal
+    values (0.0 and −0.0) the first input's."""
 
     class Params(BlockParams):
         n: int = Field(2, ge=2, le=64, description="number of inputs")
@@ -359,44 +466,42 @@ class _Extreme(Block):
     def setup(self):
         names = [f"u{i}" for i in range(self.p.n)]
         check_same_shapes(self, names)
-        self._inputs = [getattr(self, name) for name in names]
-        self._pick = max if self.largest else min
-        self._ufunc = np.maximum if self.largest else np.minimum
-        if self.u0.shape != ():
-            self._out = self.y.value
-
-    def step(self, t):
-        self.y.value = self._pick([s.value for s in self._inputs])
-
-    def step_array(self, t):
-        out = self._out
-        out[...] = self._inputs[0].value
-        for s in self._inputs[1:]:
-            self._ufunc(out, s.value, out=out)
+        inputs = ", ".join(names)
+        self.kernels = {"step": Kernel(extreme_value, f"largest, {inputs} -> y")
+                        if self.u0.shape == () else
+                        Kernel(extreme_vector, f"largest, y, {inputs}")}
 
 
 @register("min")
 class Min(_Extreme):
-    """y = min(u0, …, u{n−1}) per element (n inputs of one shape; a nan input: see numpy's
-    minimum for vectors, Python's min for scalars)."""
+    """y = min(u0, …, u{n−1}) per element (n inputs of one shape; nan when one is nan)."""
 
 
 @register("max")
 class Max(_Extreme):
-    """y = max(u0, …, u{n−1}) per element (n inputs of one shape)."""
+    """y = max(u0, …, u{n−1}) per element (n inputs of one shape; nan when one is nan)."""
 
     largest = True
+
+
+@kernel
+def abs_value(u):
+    """|u|."""
+    return abs(u)
+
+
+@kernel
+def abs_vector(u, y):
+    """|u| per element, into y."""
+    np.abs(u, y)
 
 
 @register("abs")
 class Abs(_Elementwise):
     """y = |u| per element."""
 
-    def scalar(self, u, i):
-        return abs(u)
-
-    def step_array(self, t):
-        np.abs(self.u.value, self._out.reshape(self.u.shape))
+    scalar = Kernel(abs_value, "u -> y")
+    vector = Kernel(abs_vector, "u, y")
 
 
 # ---- expression -----------------------------------------------------------------------
@@ -428,6 +533,9 @@ class Expression(Block):
         def inputs(self) -> list[str]:
             names = parse(self.formula).names
             return [n for n in names if n not in self.constants and n not in CONSTANTS]
+
+    python_reason = ("its formula is a Python function made from the text at build time "
+                     "(blockflow.expr), not a module-level kernel")
 
     @classmethod
     def ports(cls, params):
