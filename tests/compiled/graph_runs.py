@@ -4,7 +4,8 @@
 its `blocks:` mapping), runs it once interpreted and once with `compile=True` (each on its
 own build), records every output of every block and asserts that both runs recorded the
 same values and timestamps; it returns the compiled run's `CompiledDomain` (its `compiled`
-lists the blocks that ran compiled, `python` why the others did not).
+lists the blocks that ran compiled, `python` why the others did not). Skipped without
+numba (or with BLOCKFLOW_NO_NUMBA=1).
 """
 
 from __future__ import annotations
@@ -13,7 +14,9 @@ import math
 import textwrap
 
 import numpy as np
+import pytest
 
+from blockflow.compiler.jit import COMPILED
 from blockflow.graph import build_file
 from blockflow.run import Executor
 
@@ -29,8 +32,9 @@ def _run(path, seconds: float, compile: bool):
     return names, result, executor
 
 
-def run_both(tmp_path, blocks: str, seconds: float = 0.2, period: str = "1ms",
-             retune: dict | None = None):
+def run_both(tmp_path, blocks: str, seconds: float = 0.2, period: str = "1ms"):
+    if not COMPILED:
+        pytest.skip("numba not installed or BLOCKFLOW_NO_NUMBA=1: no compiled run")
     path = tmp_path / "graph.yaml"
     path.write_text("blockflow: 1\nname: kernels\ndomains:\n"
                     f"  control: {{period: {period}}}\nblocks:\n"

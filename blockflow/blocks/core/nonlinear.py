@@ -330,7 +330,7 @@ def hold_value(count, n, u, u_stamp, y, y_stamp):
 def hold_vector(count, n, u, u_stamp, y, y_stamp):
     """`hold_value` for arrays: the sample into y; returns y's stamp."""
     if count[0] == 0:
-        y.reshape(-1)[:] = u.reshape(-1)
+        y[...] = u
         y_stamp = u_stamp
     count[0] = (count[0] + 1) % n
     return y_stamp
@@ -444,9 +444,8 @@ def extreme_vector(largest, y, *u):
     flat_y[:] = u[0].reshape(-1)
     for i in range(1, len(u)):
         v = u[i].reshape(-1)
-        for j in range(flat_y.size):
-            if v[j] != v[j] or (v[j] > flat_y[j] if largest else v[j] < flat_y[j]):
-                flat_y[j] = v[j]
+        take = (v != v) | ((v > flat_y) if largest else (v < flat_y))
+        flat_y[take] = v[take]
 
 
 class _Extreme(Block):

@@ -180,7 +180,8 @@ def profile_vector(clock, t, times, repeat, period, rows, slopes, y):
     elif i >= last:
         y[:] = rows[last]
     else:
-        y[:] = rows[i] + slopes[i] * (tau - times[i])
+        np.multiply(slopes[i], tau - times[i], y)
+        np.add(y, rows[i], y)
 
 
 @register("profile")
