@@ -90,6 +90,6 @@ def test_linear_blocks_run_compiled_as_interpreted(tmp_path):
         hp: {type: highpass, params: {order: 2, cutoff: 20.0}, inputs: {u: u.y}}
         hp_lanes: {type: highpass, params: {cutoff: 10.0}, inputs: {u: u3.y}}
         static: {type: transfer_function, params: {num: [2.0], den: [4.0]}, inputs: {u: u.y}}
-    """, seconds=0.1)
+    """, seconds=0.1, resets=("tf", "tf_lanes", "ss_mimo", "hp"), reset_at=0.05)
     assert_compiled(domain, "tf", "tf_tustin", "tf_lanes", "dtf", "ss_mimo", "ss_miso",
                     "ss_simo", "hp", "hp_lanes", "static")

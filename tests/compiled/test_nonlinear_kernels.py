@@ -161,7 +161,8 @@ def test_nonlinear_blocks_run_compiled_as_interpreted(tmp_path):
         high_v: {type: max, inputs: {u0: uv.y, u1: dead_v.y}}
         size: {type: abs, inputs: {u: u.y}}
         size_v: {type: abs, inputs: {u: uv.y}}
-    """, seconds=0.2)
+    """, seconds=0.2, resets=("play", "play_v", "relay", "relay_v", "hold_v", "mean",
+                              "mean_v"), reset_at=0.093)
     assert_compiled(domain, "dead", "dead_v", "quant", "quant_v", "play", "play_v", "relay",
                     "relay_v", "table", "table_v", "table_2d", "hold", "hold_v", "mean",
                     "mean_v", "low", "high_v", "size", "size_v")

@@ -43,5 +43,5 @@ def test_pid_loop_runs_compiled_as_interpreted(tmp_path):
         ideal: {type: pid, params: {form: ideal, kp: 1.0, ti: 0.2, td: 0.01, tf: 0.002,
                 derivative: error, upper: 0.5}, inputs: {ref: ref.y, actual: plant.y}}
         plant: {type: unit_delay, params: {initial: 0.0}, inputs: {u: pid.y}}
-    """, seconds=0.3)
+    """, seconds=0.3, resets=("pid", "ideal"), reset_at=0.15)
     assert_compiled(domain, "pid", "ideal")

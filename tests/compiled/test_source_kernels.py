@@ -152,7 +152,8 @@ def test_sources_run_compiled_as_interpreted(tmp_path):
         clock: {{type: clock}}
         replay: {{type: from_file, params: {{file: "{data}", columns: [b], repeat: true}}}}
         replay_v: {{type: from_file, params: {{file: "{data}", interpolation: previous}}}}
-    """, seconds=0.2)
+    """, seconds=0.2, resets=("step", "profile", "sine", "pulse", "clock", "replay_v"),
+       reset_at=0.117)
     assert_compiled(domain, "step", "step_v", "profile", "profile_v", "held", "sine", "ramp",
                     "chirp", "chirp_log", "pulse", "clock", "replay", "replay_v")
 
