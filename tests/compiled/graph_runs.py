@@ -3,10 +3,10 @@
 `run_both(tmp_path, blocks, seconds)` writes a one-domain graph of `blocks` (the YAML of
 its `blocks:` mapping), runs it once interpreted and once with `compile=True` (each on its
 own build), records every output of every block and asserts that both runs recorded the
-same values and timestamps (`resets`: blocks whose `reset` action runs after the tick
-at `reset_at` s, as a safety entry action runs it); it returns the compiled run's `CompiledDomain` (its `compiled`
-lists the blocks that ran compiled, `python` why the others did not). Skipped without
-numba (or with BLOCKFLOW_NO_NUMBA=1).
+same values and timestamps (`resets`: blocks whose `reset` action runs after the tick at
+`reset_at` s, as a safety entry action runs it). It returns the compiled run's
+`CompiledDomain` (its `compiled` lists the blocks that ran compiled, `python` why the others
+did not). Skipped without numba (or with BLOCKFLOW_NO_NUMBA=1).
 """
 
 from __future__ import annotations

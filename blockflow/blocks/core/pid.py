@@ -21,7 +21,8 @@ Forms: parallel kp + ki / s + kd s / (1 + T_f s); ideal kp (1 + 1 / (ti s) + td 
 with T_d = kd / kp (`n`, typically 2 … 20); neither: no filter.
 
 Kernel: `pid_step(k, s, r, y, track, enable)` over the constants `k` (see `K_FIELDS`) and the
-state `s` (`S_FIELDS`); it returns u_k; the block's tick is that call (declared in `kernels`). Output stamp: the newest input's (the default).
+state `s` (`S_FIELDS`); it returns u_k; the block's tick is that call (declared in `kernels`).
+Output stamp: the newest input's (the default).
 """
 
 from __future__ import annotations
