@@ -1,7 +1,11 @@
-"""Kinematics of the OmniMoBot's three active casters (thesis 2.1, 2.2), on plain floats.
+"""Kinematics of the OmniMoBot's three active casters (thesis 2.1, 2.2), as kernels.
 
-The blocks in `kinematics.py` wrap these functions; they run every tick, so they use plain
-Python floats and tuples (small numpy arrays cost about 1 µs per operation).
+The blocks in `kinematics.py` call these functions every tick, interpreted or compiled
+(`blockflow.compiler.jit`): the same code runs on lists and tuples of Python floats (small
+numpy arrays cost about 1 µs per operation in Python) and on float64 arrays compiled. The
+per-caster values are sequences of three pairs: `axes` (a tuple of pairs in Python, a (3, 2)
+array compiled), wheel directions, body points and point velocities (tuples of pairs, which
+numba keeps as plain values); `phi_lr` (3) and `qd` (6) are lists or arrays.
 
 Conventions (thesis Fig. 3, digest "Wheel kinematics"):
 
@@ -25,6 +29,7 @@ from __future__ import annotations
 
 import math
 
+from ...compiler.jit import kernel
 from .frames import rotate, rotate_back, rotation
 
 CASTERS = (0, 1, 2)
@@ -38,40 +43,46 @@ OPPOSITE = (2, 1, 0)
 WHEEL_LINKS = ((0, 1), (0, 2), (1, 2))
 """WHEEL_LINKS[i]: the two links (indices into LINKS) that end at wheel i."""
 
+OTHERS = ((1, 2), (0, 2), (0, 1))
+"""OTHERS[i]: the two wheels other than wheel i, in order (the ends of the link opposite i)."""
+
 NO_SLIP = (0.0, 0.0, 0.0)
 ALL_SLIP = (1.0, 1.0, 1.0)
 
 
 # ---- frames (2-4, 2-15) --------------------------------------------------------------------
 
+@kernel
 def local_to_global(vx: float, vy: float, w: float, phi_gl: float) -> tuple[float, float, float]:
     """(2-15): twist in {L} -> twist in {G}; the rotation rate is the same in both."""
-    return (*rotate(vx, vy, rotation(phi_gl)), w)
+    x, y = rotate(vx, vy, rotation(phi_gl))
+    return x, y, w
 
 
+@kernel
 def global_to_local(vx: float, vy: float, w: float, phi_gl: float) -> tuple[float, float, float]:
     """(2-4): twist in {G} -> twist in {L}."""
-    return (*rotate_back(vx, vy, rotation(phi_gl)), w)
+    x, y = rotate_back(vx, vy, rotation(phi_gl))
+    return x, y, w
 
 
 # ---- inverse Jacobi (2-16 ... 2-21) ----------------------------------------------------------
 
+@kernel
 def inverse_jacobi(vx: float, vy: float, w: float, phi_lr, axes, wheel_radius: float,
-                   eccentricity: float, exact: bool = False) -> list[float]:
-    """Joint rates from the twist in {L}: (2-17 ... 2-20) with phi_GL = 0.
+                   eccentricity: float, exact: bool, qd) -> None:
+    """Joint rates from the twist in {L} into `qd`: (2-17 ... 2-20) with phi_GL = 0.
 
     For a twist in {G} rotate it into {L} with (2-4) first; that is (2-21) with
-    `phi_LR + phi_GL` in its first two columns. Returns `[wheel rates] * 3 + [steering rates] * 3`.
+    `phi_LR + phi_GL` in its first two columns. `qd`: wheel rates 1..3, steering rates 1..3.
     """
-    wheel, steer = [], []
-    for (lx, ly), phi in zip(axes, phi_lr):
+    for i in CASTERS:
+        lx, ly = axes[i]
         rx, ry = rotate_back(vx - w * ly, vy + w * lx,   # (2-17): ^L v_GR = v + w x l
-                             rotation(phi))              # (2-18, 2-19): ^R v_GR = ^R R_L ^L v_GR
-        wheel.append(rx / wheel_radius)              # (2-1)
-        steer.append(-ry / eccentricity)             # (2-2)
-    if exact:                                        # exact no-slip form
-        return wheel + [rate - w for rate in steer]
-    return wheel + steer
+                             rotation(phi_lr[i]))        # (2-18, 2-19): ^R v_GR = ^R R_L ^L v_GR
+        qd[i] = rx / wheel_radius                    # (2-1)
+        steer = -ry / eccentricity                   # (2-2)
+        qd[3 + i] = steer - w if exact else steer    # exact no-slip form
 
 
 def inverse_jacobi_matrix(phi_lr: float, phi_gl: float, lx: float, ly: float,
@@ -91,39 +102,54 @@ def inverse_jacobi_matrix(phi_lr: float, phi_gl: float, lx: float, ly: float,
 
 # ---- direct kinematics: per-wheel velocities -------------------------------------------------
 
+@kernel
 def wheel_directions(phi_lr):
     """The wheels' x axes e_i = (cos phi_LR_i, sin phi_LR_i) in {L}: R(phi_LR_i) of (2-5)."""
-    return [rotation(phi) for phi in phi_lr]
+    return rotation(phi_lr[0]), rotation(phi_lr[1]), rotation(phi_lr[2])
 
 
+@kernel
 def wheel_velocities(qd, directions, wheel_radius: float, eccentricity: float):
     """Steps 1-2 of 2.2.1: joint rates -> ^L v_GR_i by (2-1, 2-2) and the rotation (2-5),
     `directions` from `wheel_directions`. Returns ((ux, uy),) * 3 in {L}, the velocities of
     the points `body_points` (module docstring)."""
-    u = []
-    for i in CASTERS:    # ^R v = (R omega_wheel, -d omega_steer), turned into {L}
-        u.append(rotate(wheel_radius * qd[i], -eccentricity * qd[3 + i], directions[i]))
-    return u
+    # ^R v = (R omega_wheel, -d omega_steer), turned into {L}
+    return (rotate(wheel_radius * qd[0], -eccentricity * qd[3], directions[0]),
+            rotate(wheel_radius * qd[1], -eccentricity * qd[4], directions[1]),
+            rotate(wheel_radius * qd[2], -eccentricity * qd[5], directions[2]))
 
 
-def body_points(directions, axes, eccentricity: float, exact: bool):
-    """The robot-fixed points whose velocities `wheel_velocities` returns (module docstring):
-    the steering axes l_i (thesis form), the contact points l_i + d e_i (exact form)."""
-    if not exact:
-        return axes
-    q = []
-    for i in CASTERS:
-        (lx, ly), (c, s) = axes[i], directions[i]
-        q.append((lx + eccentricity * c, ly + eccentricity * s))
-    return q
+@kernel
+def contact_points(directions, axes, eccentricity: float):
+    """The robot-fixed points whose velocities `wheel_velocities` returns for the exact
+    steering form: the contact points l_i + d e_i (module docstring; for the thesis form they
+    are the steering axes l_i themselves)."""
+    (l0x, l0y), (l1x, l1y), (l2x, l2y) = axes
+    (c0, s0), (c1, s1), (c2, s2) = directions
+    return ((l0x + eccentricity * c0, l0y + eccentricity * s0),
+            (l1x + eccentricity * c1, l1y + eccentricity * s1),
+            (l2x + eccentricity * c2, l2y + eccentricity * s2))
 
 
+@kernel
+def fastest(u) -> float:
+    """The largest of the three speeds |u_i| (the first of equal ones, as `max`)."""
+    speed = math.hypot(u[0][0], u[0][1])
+    for i in (1, 2):
+        h = math.hypot(u[i][0], u[i][1])
+        if h > speed:
+            speed = h
+    return speed
+
+
+@kernel
 def centroid(points) -> tuple[float, float]:
     """The mean of three points (or velocities)."""
     (x0, y0), (x1, y1), (x2, y2) = points
     return (x0 + x1 + x2) / 3.0, (y0 + y1 + y2) / 3.0
 
 
+@kernel
 def pole_rotation(uj, uk, qj, qk) -> float:
     """(2-11): the rotation rate from the velocities of two body points, pole at j:
     w = (l_jk x (u_k - u_j))_z / |l_jk|^2."""
@@ -133,6 +159,7 @@ def pole_rotation(uj, uk, qj, qk) -> float:
 
 # ---- rigid-body fits shared by the methods --------------------------------------------------
 
+@kernel
 def pair_twist(uj, uk, qj, qk) -> tuple[float, float, float]:
     """Twist from two wheels j, k: pole at wheel j (2-11), link projections averaged (2-6).
 
@@ -148,6 +175,7 @@ def pair_twist(uj, uk, qj, qk) -> tuple[float, float, float]:
     return px + w * qj[1], py - w * qj[0], w
 
 
+@kernel
 def fit_twist(u, q) -> tuple[float, float, float]:
     """Least-squares rigid twist (equal weights, velocity units) to three point velocities.
 
@@ -167,6 +195,7 @@ def fit_twist(u, q) -> tuple[float, float, float]:
     return umx + w * qmy, umy - w * qmx, w
 
 
+@kernel
 def slipped_from_links(bad12: bool, bad13: bool, bad23: bool) -> tuple[float, float, float]:
     """Which wheels slipped, from which links failed the coupling check (2.2.1, step 3).
 
@@ -179,6 +208,7 @@ def slipped_from_links(bad12: bool, bad13: bool, bad23: bool) -> tuple[float, fl
     return (float(bad12 and bad13), float(bad12 and bad23), float(bad13 and bad23))
 
 
+@kernel
 def twist_without(slip, u, q) -> tuple[float, float, float]:
     """Twist from the wheels not flagged in `slip` (at least one flagged).
 
@@ -186,20 +216,33 @@ def twist_without(slip, u, q) -> tuple[float, float, float]:
     (not identifiable which): the mean of the two pair estimates that each keep the trusted
     wheel as pole. Three: the least-squares fit of all three, the best that is left.
     """
-    flagged = [i for i in range(3) if slip[i]]
-    if len(flagged) == 1:
-        j, k = [i for i in range(3) if not slip[i]]
+    flagged = (slip[0] != 0.0) + (slip[1] != 0.0) + (slip[2] != 0.0)
+    if flagged == 1:
+        m = 0 if slip[0] != 0.0 else (1 if slip[1] != 0.0 else 2)    # the flagged wheel
+        j, k = OTHERS[m]
         return pair_twist(u[j], u[k], q[j], q[k])
-    if len(flagged) == 2:
-        k = 3 - flagged[0] - flagged[1]
-        a = pair_twist(u[k], u[flagged[0]], q[k], q[flagged[0]])
-        b = pair_twist(u[k], u[flagged[1]], q[k], q[flagged[1]])
+    if flagged == 2:
+        k = 0 if slip[0] == 0.0 else (1 if slip[1] == 0.0 else 2)    # the trusted wheel
+        f0, f1 = OTHERS[k]                                           # the flagged two
+        a = pair_twist(u[k], u[f0], q[k], q[f0])
+        b = pair_twist(u[k], u[f1], q[k], q[f1])
         return 0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])
     return fit_twist(u, q)
 
 
 # ---- the three direct methods --------------------------------------------------------------
 
+@kernel
+def link_projection(u, q, a: int, b: int):
+    """(2-6) on the link from body point a to b: its unit vector (nx, ny) and the two
+    wheels' velocities projected on it, pa and pb (scalar: v_l = (n . v_i) n)."""
+    lx, ly = q[b][0] - q[a][0], q[b][1] - q[a][1]
+    length = math.hypot(lx, ly)
+    nx, ny = lx / length, ly / length
+    return nx, ny, nx * u[a][0] + ny * u[a][1], nx * u[b][0] + ny * u[b][1]
+
+
+@kernel
 def thesis_twist(u, q, tolerance: float):
     """The direct Jacobi algorithm of 2.2.1, steps 3-4: returns (vx, vy, w), slip flags.
 
@@ -214,31 +257,34 @@ def thesis_twist(u, q, tolerance: float):
     are not centred on P (q_mean = 0 for the thesis form on the OmniMoBot). With slip: the twist
     from the wheels that did not slip, the pole at one of them (`twist_without`).
     """
-    proj = []                                   # per link: unit vector, mean projection, bad
-    bad = []
-    for a, b in LINKS:
-        lx, ly = q[b][0] - q[a][0], q[b][1] - q[a][1]
-        length = math.hypot(lx, ly)
-        nx, ny = lx / length, ly / length
-        pa = nx * u[a][0] + ny * u[a][1]        # (2-6), scalar: v_l = (n . v_i) n
-        pb = nx * u[b][0] + ny * u[b][1]
-        bad.append(abs(pa - pb) > tolerance)
-        proj.append((nx, ny, 0.5 * (pa + pb)))
-    slip = slipped_from_links(*bad)
+    n12x, n12y, pa, pb = link_projection(u, q, 0, 1)
+    bad12, s12 = abs(pa - pb) > tolerance, 0.5 * (pa + pb)
+    n13x, n13y, pa, pb = link_projection(u, q, 0, 2)
+    bad13, s13 = abs(pa - pb) > tolerance, 0.5 * (pa + pb)
+    n23x, n23y, pa, pb = link_projection(u, q, 1, 2)
+    bad23, s23 = abs(pa - pb) > tolerance, 0.5 * (pa + pb)
+    slip = slipped_from_links(bad12, bad13, bad23)
     if slip != NO_SLIP:
         return twist_without(slip, u, q), slip
-    rebuilt = []
-    for k1, k2 in WHEEL_LINKS:                  # (2-7 ... 2-10): n1 . v = s1, n2 . v = s2
-        n1x, n1y, s1 = proj[k1]
-        n2x, n2y, s2 = proj[k2]
-        det = n1x * n2y - n1y * n2x             # sine of the angle between the links
-        rebuilt.append(((s1 * n2y - s2 * n1y) / det, (n1x * s2 - n2x * s1) / det))
+    # (2-7 ... 2-10): n1 . v = s1, n2 . v = s2 for the two links at each wheel (WHEEL_LINKS)
+    rebuilt = (rebuilt_velocity(n12x, n12y, s12, n13x, n13y, s13),
+               rebuilt_velocity(n12x, n12y, s12, n23x, n23y, s23),
+               rebuilt_velocity(n13x, n13y, s13, n23x, n23y, s23))
     w = pole_rotation(rebuilt[0], rebuilt[1], q[0], q[1])        # (2-11), pole at wheel 1
     qmx, qmy = centroid(q)
     umx, umy = centroid(rebuilt)
     return (umx + w * qmy, umy - w * qmx, w), slip                # (2-14)
 
 
+@kernel
+def rebuilt_velocity(n1x, n1y, s1, n2x, n2y, s2) -> tuple[float, float]:
+    """(2-7 ... 2-10): the velocity v with n1 . v = s1 and n2 . v = s2 (two links' unit
+    vectors n and mean projections s)."""
+    det = n1x * n2y - n1y * n2x             # sine of the angle between the links
+    return (s1 * n2y - s2 * n1y) / det, (n1x * s2 - n2x * s1) / det
+
+
+@kernel
 def lstsq_twist(u, q, threshold: float):
     """Least squares over the six rows of (2-21), with rejection of a slipping wheel.
 
@@ -261,7 +307,7 @@ def lstsq_twist(u, q, threshold: float):
             worst = residual
     if worst <= threshold * threshold:
         return (vx, vy, w), NO_SLIP
-    best, best_residual = -1, math.inf
+    best, best_residual = 2, math.inf            # 2: the last link when none is below inf
     for k, (a, b) in enumerate(LINKS):
         lx, ly = q[b][0] - q[a][0], q[b][1] - q[a][1]
         residual = 0.5 * abs(lx * (u[b][0] - u[a][0]) + ly * (u[b][1] - u[a][1])) \
@@ -272,10 +318,11 @@ def lstsq_twist(u, q, threshold: float):
         return (vx, vy, w), ALL_SLIP
     i = OPPOSITE[best]
     j, k = LINKS[best]
-    slip = tuple(1.0 if m == i else 0.0 for m in range(3))
+    slip = (1.0 if i == 0 else 0.0, 1.0 if i == 1 else 0.0, 1.0 if i == 2 else 0.0)
     return pair_twist(u[j], u[k], q[j], q[k]), slip
 
 
+@kernel
 def mean_twist(u, axes):
     """The simplified Simulink S-function (Appendix A III): no coupling check, no slip.
 
@@ -285,7 +332,8 @@ def mean_twist(u, axes):
     """
     vx, vy = centroid(u)
     w = 0.0
-    for (lx, ly), (ux, uy) in zip(axes, u):
+    for i in CASTERS:
+        (lx, ly), (ux, uy) = axes[i], u[i]
         w += (lx * uy - ly * ux) / (lx * lx + ly * ly)
     return vx, vy, w / 3.0
 
@@ -303,9 +351,11 @@ def motion_links(axes):
     return tuple(links), max(math.hypot(x, y) for x, y in axes)
 
 
-def motion_state(vx: float, vy: float, w: float, links, zero_tolerance: float) -> int:
-    """The motion state 1..8 of 2.2.1 for a twist, judged at the steering axes (`links`:
-    `motion_links(axes)`).
+@kernel
+def motion_state(vx: float, vy: float, w: float, links, radius: float,
+                 zero_tolerance: float) -> int:
+    """The motion state 1..8 of 2.2.1 for a twist, judged at the steering axes (`links`,
+    `radius`: `motion_links(axes)`).
 
     A link's projection (2-6) is zero when the instantaneous pole lies on its line. 1:
     standstill (all three zero). 5, 6, 7: rotation about steering axis 1, 2, 3 (the two links
@@ -314,17 +364,18 @@ def motion_state(vx: float, vy: float, w: float, links, zero_tolerance: float) -
     rotation about a point on a link's line that is not an axis. `zero_tolerance` in m/s; the
     rotation counts as zero when |w| times the largest axis radius is below it.
     """
-    frames, radius = links
-    zero = []
-    for ax_, ay_, lx, ly, length in frames:
+    zero = [False, False, False]
+    for k in CASTERS:
+        ax_, ay_, lx, ly, length = links[k]
         # velocity of axis a projected on the link (the same at b for a rigid twist)
         proj = (lx * (vx - w * ay_) + ly * (vy + w * ax_)) / length
-        zero.append(abs(proj) <= zero_tolerance)
+        zero[k] = abs(proj) <= zero_tolerance
     count = zero[0] + zero[1] + zero[2]
     if count == 3:
         return 1
     if count == 2:
-        for i, (k1, k2) in enumerate(WHEEL_LINKS):
+        for i in CASTERS:
+            k1, k2 = WHEEL_LINKS[i]
             if zero[k1] and zero[k2]:
                 return 5 + i
     if count == 1:
@@ -335,6 +386,7 @@ def motion_state(vx: float, vy: float, w: float, links, zero_tolerance: float) -
 
 # ---- odometry -------------------------------------------------------------------------------
 
+@kernel
 def pose_increment(x: float, y: float, phi: float, vx: float, vy: float, w: float,
                    dt: float) -> tuple[float, float, float]:
     """New pose in {G} after a constant twist in {L} held for dt (exact arc, (2-15) integrated).
@@ -347,7 +399,8 @@ def pose_increment(x: float, y: float, phi: float, vx: float, vy: float, w: floa
         t2 = theta * theta
         a, b = 1.0 - t2 / 6.0, theta * (0.5 - t2 / 24.0)
     else:
-        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / theta
+        cos_theta, sin_theta = rotation(theta)
+        a, b = sin_theta / theta, (1.0 - cos_theta) / theta
     dxl, dyl = (a * vx - b * vy) * dt, (b * vx + a * vy) * dt
-    c, s = math.cos(phi), math.sin(phi)
+    c, s = rotation(phi)
     return x + c * dxl - s * dyl, y + s * dxl + c * dyl, phi + theta

@@ -3,6 +3,7 @@
 R(phi) = [[cos phi, -sin phi], [sin phi, cos phi]] turns a vector by phi: from {R} into {L}
 (2-5), from {L} into {G} (2-15); its transpose turns back ((2-4), (2-18), (4-11)). The pair
 (cos phi, sin phi) is computed by `rotation`, once per angle, and shared by both directions.
+These are kernels (`blockflow.compiler.jit`): the compiled blocks call them too.
 """
 
 from __future__ import annotations
@@ -13,27 +14,49 @@ from typing import Literal
 from pydantic import Field
 
 from ...block import Block, BlockParams, Input, Output
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 
 Rotation = tuple[float, float]
 """(cos phi, sin phi) of a plane rotation R(phi)."""
 
 
+@kernel
 def rotation(phi: float) -> Rotation:
-    """R(phi) as (cos phi, sin phi)."""
-    return math.cos(phi), math.sin(phi)
+    """R(phi) as (cos phi, sin phi); (nan, nan) for an infinite angle, as for a nan one
+    (Python's math.cos raises for ±inf, the compiled one returns nan: both paths agree)."""
+    try:
+        return math.cos(phi), math.sin(phi)
+    except Exception:
+        return math.nan, math.nan
 
 
+@kernel
 def rotate(x: float, y: float, r: Rotation) -> tuple[float, float]:
     """R(phi) (x, y): the vector turned by phi (2-5, 2-15)."""
     c, s = r
     return c * x - s * y, s * x + c * y
 
 
+@kernel
 def rotate_back(x: float, y: float, r: Rotation) -> tuple[float, float]:
     """R(phi)^T (x, y) = R(-phi) (x, y): the vector turned by -phi (2-4, 2-18, 4-11)."""
     c, s = r
     return c * x + s * y, -s * x + c * y
+
+
+@kernel
+def turn(sign, u, angle, y):
+    """y = R(sign · angle) u."""
+    x, v = u
+    y[0], y[1] = rotate(x, v, rotation(sign * angle))
+
+
+@kernel
+def turn_by_pose(sign, u, pose, y):
+    """y = R(sign · pose[2]) u."""
+    turn(sign, u, pose[2], y)
 
 
 @register("rotate")
@@ -55,13 +78,10 @@ class Rotate(Block):
     def setup(self):
         if self.angle.shape not in ((), (3,)):
             raise ValueError(f"input 'angle' must be a scalar or a pose (3,), got {self.angle.shape}")
-        self._pose = self.angle.shape == (3,)
         self._sign = self.p.sign
-        self._out = self.y.value
+        self._turn = turn_by_pose if self.angle.shape == (3,) else turn
+        self.kernels = {"step": Kernel(self._turn, "_sign, u, angle, y")}
 
     def step(self, t):
-        u, angle = self.u, self.angle
-        phi = self._sign * (angle.value.item(2) if self._pose else float(angle.value))
-        x, y = u.value.tolist()
-        out = self._out
-        out[0], out[1] = rotate(x, y, rotation(phi))
+        """The kernel on the input as a list (Python floats: faster than numpy's)."""
+        self._turn(self._sign, self.u.value.tolist(), self.angle.value, self.y.value)

@@ -16,6 +16,8 @@ from pydantic import Field
 
 from . import robot
 from ...block import Block, BlockParams, Input, Output, action
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 
 SENSOR_POSITIONS = (0.0, 0.0, 0.0) + robot.HOMING_SENSOR_ANGLES
@@ -28,13 +30,26 @@ def _check_axis(block: Block, axis, n: int) -> int:
     return int(axis)
 
 
+@kernel
+def gate(mask, tau, tau_out) -> None:
+    """tau_out = tau · mask (elementwise)."""
+    np.multiply(tau, mask, tau_out)
+
+
+@kernel
+def add_offsets(offsets, q, out) -> None:
+    """out = q + offsets (elementwise)."""
+    np.add(q, offsets, out)
+
+
 @register("homing")
 class Homing(Block):
     """Torque gate of the homing (4.3.1.2, Fig. 60): tau_out = tau · mask.
 
     mask is 1 for the selected axis and 0 for the others (`select(axis)`), 0 for all
     (`release()`: the motors are regulated to zero torque, so the robot can be pushed by
-    hand), or 1 for all (`pass_all()`: normal driving). `initial` sets the mask at start.
+    hand), or 1 for all (`pass_all()`: normal driving). `initial` sets the mask at start. The
+    actions change the mask in place (a compiled domain shares it).
     """
 
     class Params(BlockParams):
@@ -44,6 +59,7 @@ class Homing(Block):
 
     tau = Input(lambda p: (p.axes,), doc="controller torques", unit="Nm")
     tau_out = Output(lambda p: (p.axes,), doc="gated torques", unit="Nm")
+    kernels = {"step": Kernel(gate, "_mask, tau, tau_out")}
 
     def setup(self):
         self._mask = np.zeros(self.p.axes)
@@ -80,9 +96,6 @@ class Homing(Block):
     def selected(self) -> list[int]:
         return [int(i) for i in np.flatnonzero(self._mask)]
 
-    def step(self, t):
-        np.multiply(self.tau.value, self._mask, out=self.tau_out.value)
-
 
 @register("offset")
 class Offset(Block):
@@ -91,7 +104,7 @@ class Offset(Block):
     `latch(axis, position)` sets offset[axis] = −q[axis] + position, so that out[axis] equals
     `position` now (4.3.1.2); `position` defaults to the axis's sensor position
     (`sensor_positions`, Appendix C). `latch(axis, 0.0)` is the "−(encoder integrator)" of the
-    next axis to home.
+    next axis to home. The actions change `offsets` in place (a compiled domain shares it).
     """
 
     class Params(BlockParams):
@@ -101,6 +114,7 @@ class Offset(Block):
 
     q = Input(lambda p: (len(p.offsets),), doc="encoder positions", unit="rad")
     out = Output(lambda p: (len(p.offsets),), doc="positions with offsets", unit="rad")
+    kernels = {"step": Kernel(add_offsets, "offsets, q, out")}
 
     def setup(self):
         if len(self.p.sensor_positions) != len(self.p.offsets):
@@ -121,6 +135,3 @@ class Offset(Block):
             position = self.p.sensor_positions[axis]
         self.offsets[axis] = float(position) - float(self.q.value[axis])
         self.out.value[axis] = self.q.value[axis] + self.offsets[axis]
-
-    def step(self, t):
-        np.add(self.q.value, self.offsets, out=self.out.value)

@@ -3,7 +3,9 @@
 The equations live in `caster.py` (conventions there: the contact point of caster i is at
 `l_i + d (cos phi_LR_i, sin phi_LR_i)`; joint rates are 3 wheel rates, then 3 steering
 rates). Block types: `inverse_jacobi`, `direct_jacobi`, `local_to_global`,
-`global_to_local`, `odometry`.
+`global_to_local`, `odometry`. Each tick is a kernel (`blockflow.compiler.contract`); the
+blocks' own `step` only calls it with the inputs as lists (Python floats are faster than
+numpy's in the interpreted path), the compiled path calls it on the domain's arrays.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from pydantic import Field, field_validator
 from . import caster as km
 from . import robot
 from ...block import Block, BlockParams, Input, NoParams, Output, action
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 
 Axes = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
@@ -53,6 +57,22 @@ class CasterGeometry(BlockParams):
                              f"<= 2 * eccentricity)")
 
 
+@kernel
+def inverse_jacobi(frame_global: bool, exact: bool, axes, wheel_radius: float,
+                   eccentricity: float, twist, phi_lr, phi_gl: float, twist_stamp: int,
+                   phi_lr_stamp: int, phi_gl_stamp: int, qd) -> int:
+    """The inverse Jacobi's tick: qd from the twist (rotated into {L} by (2-4) in frame
+    global); returns qd's stamp, the newest of the inputs it used."""
+    vx, vy, w = twist
+    stamp = phi_lr_stamp if phi_lr_stamp > twist_stamp else twist_stamp
+    if frame_global:
+        vx, vy, w = km.global_to_local(vx, vy, w, phi_gl)
+        if phi_gl_stamp > stamp:
+            stamp = phi_gl_stamp
+    km.inverse_jacobi(vx, vy, w, phi_lr, axes, wheel_radius, eccentricity, exact, qd)
+    return stamp
+
+
 @register("inverse_jacobi")
 class InverseJacobi(Block):
     """Robot twist -> six joint rates, (2-16 ... 2-21).
@@ -71,6 +91,9 @@ class InverseJacobi(Block):
     phi_gl = Input((), default=0.0, doc="heading of {L} in {G} (frame: global)", unit="rad")
     # stamps itself: frame local ignores phi_gl and its stamp even when it is wired
     qd = Output(6, doc="wheel rates 1..3, steering rates 1..3", unit="rad/s", stamp="self")
+    kernels = {"step": Kernel(inverse_jacobi, "_global, _exact, _axes, _radius, _eccentricity, "
+                                              "twist, phi_lr, phi_gl, @twist, @phi_lr, @phi_gl, "
+                                              "qd -> @qd")}
 
     def setup(self):
         p = self.p
@@ -80,17 +103,59 @@ class InverseJacobi(Block):
         self._radius, self._eccentricity = p.wheel_radius, p.eccentricity
 
     def step(self, t):
-        vx, vy, w = self.twist.value.tolist()
-        ts = self.twist.timestamp
-        if self.phi_lr.timestamp > ts:
-            ts = self.phi_lr.timestamp
-        if self._global:
-            vx, vy, w = km.global_to_local(vx, vy, w, float(self.phi_gl.value))
-            if self.phi_gl.timestamp > ts:
-                ts = self.phi_gl.timestamp
-        self.qd.value[...] = km.inverse_jacobi(vx, vy, w, self.phi_lr.value.tolist(), self._axes,
-                                               self._radius, self._eccentricity, self._exact)
-        self.qd.timestamp = ts
+        twist, phi_lr, phi_gl, qd = self.twist, self.phi_lr, self.phi_gl, self.qd
+        qd.timestamp = inverse_jacobi(
+            self._global, self._exact, self._axes, self._radius, self._eccentricity,
+            twist.value.tolist(), phi_lr.value.tolist(), phi_gl.value, twist.timestamp,
+            phi_lr.timestamp, phi_gl.timestamp, qd.value)
+
+
+THESIS, LSTSQ, MEAN = 0, 1, 2
+"""The direct Jacobi's methods, as its kernel picks them."""
+
+
+@kernel
+def direct_jacobi(method: int, axes, wheel_radius: float, eccentricity: float,
+                  tolerance: float, relative_tolerance: float, links, axis_radius: float,
+                  zero_tolerance: float, qd, phi_lr, twist, slip) -> float:
+    """The direct Jacobi's tick for the thesis steering form (2-2): the body points are the
+    steering axes. Writes twist and slip, returns the motion state."""
+    u = km.wheel_velocities(qd, km.wheel_directions(phi_lr), wheel_radius, eccentricity)
+    return direct_twist(method, u, axes, axes, tolerance, relative_tolerance, links,
+                        axis_radius, zero_tolerance, twist, slip)
+
+
+@kernel
+def direct_jacobi_exact(method: int, axes, wheel_radius: float, eccentricity: float,
+                        tolerance: float, relative_tolerance: float, links, axis_radius: float,
+                        zero_tolerance: float, qd, phi_lr, twist, slip) -> float:
+    """The same for the exact steering form: the body points are the contact points."""
+    directions = km.wheel_directions(phi_lr)
+    u = km.wheel_velocities(qd, directions, wheel_radius, eccentricity)
+    q = km.contact_points(directions, axes, eccentricity)
+    return direct_twist(method, u, q, axes, tolerance, relative_tolerance, links,
+                        axis_radius, zero_tolerance, twist, slip)
+
+
+@kernel
+def direct_twist(method: int, u, q, axes, tolerance: float, relative_tolerance: float, links,
+                 axis_radius: float, zero_tolerance: float, twist, slip) -> float:
+    """Twist and slip from the point velocities u of the body points q by `method`, the
+    motion state (2.2.1; in state 1 the twist is exactly zero)."""
+    if method == MEAN:
+        (vx, vy, w), flags = km.mean_twist(u, axes), km.NO_SLIP
+    else:
+        bound = tolerance + relative_tolerance * km.fastest(u)
+        if method == THESIS:
+            (vx, vy, w), flags = km.thesis_twist(u, q, bound)
+        else:
+            (vx, vy, w), flags = km.lstsq_twist(u, q, bound)
+    state = km.motion_state(vx, vy, w, links, axis_radius, zero_tolerance)
+    if state == 1:
+        vx = vy = w = 0.0
+    twist[0], twist[1], twist[2] = vx, vy, w
+    slip[0], slip[1], slip[2] = flags
+    return float(state)
 
 
 @register("direct_jacobi")
@@ -142,30 +207,36 @@ class DirectJacobi(Block):
             p.check_exact_geometry(self.name)
         self._axes = tuple(tuple(a) for a in p.axis_positions)
         self._radius, self._eccentricity = p.wheel_radius, p.eccentricity
-        self._fit = {"thesis": km.thesis_twist, "lstsq": km.lstsq_twist}.get(p.method)
+        self._method = {"thesis": THESIS, "lstsq": LSTSQ, "mean": MEAN}[p.method]
         self._tolerance = p.coupling_tolerance if p.method == "thesis" else p.residual_threshold
         self._relative_tolerance = p.relative_tolerance
-        self._links = km.motion_links(self._axes)
+        self._links, self._axis_radius = km.motion_links(self._axes)
         self._zero_tolerance = p.zero_tolerance
+        self._direct = direct_jacobi_exact if self._exact else direct_jacobi
+        self.kernels = {"step": Kernel(self._direct, (
+            "_method, _axes, _radius, _eccentricity, _tolerance, _relative_tolerance, _links, "
+            "_axis_radius, _zero_tolerance, qd, phi_lr, twist, slip -> state"))}
 
     def step(self, t):
-        directions = km.wheel_directions(self.phi_lr.value.tolist())
-        u = km.wheel_velocities(self.qd.value.tolist(), directions, self._radius,
-                                self._eccentricity)
-        if self._fit is None:                            # method mean
-            twist, slip = km.mean_twist(u, self._axes), km.NO_SLIP
-        else:
-            speed = max([math.hypot(ux, uy) for ux, uy in u])   # the fastest wheel
-            q = km.body_points(directions, self._axes, self._eccentricity, self._exact)
-            twist, slip = self._fit(u, q, self._tolerance + self._relative_tolerance * speed)
-        state = km.motion_state(*twist, self._links, self._zero_tolerance)
-        if state == 1:
-            twist = (0.0, 0.0, 0.0)
-        v = self.twist.value
-        v[0], v[1], v[2] = twist
-        v = self.slip.value
-        v[0], v[1], v[2] = slip
-        self.state.value = float(state)
+        self.state.value = self._direct(
+            self._method, self._axes, self._radius, self._eccentricity, self._tolerance,
+            self._relative_tolerance, self._links, self._axis_radius, self._zero_tolerance,
+            self.qd.value.tolist(), self.phi_lr.value.tolist(), self.twist.value,
+            self.slip.value)
+
+
+@kernel
+def local_to_global(twist, phi_gl: float, out) -> None:
+    """(2-15) into out."""
+    vx, vy, w = twist
+    out[0], out[1], out[2] = km.local_to_global(vx, vy, w, phi_gl)
+
+
+@kernel
+def global_to_local(twist, phi_gl: float, out) -> None:
+    """(2-4) into out."""
+    vx, vy, w = twist
+    out[0], out[1], out[2] = km.global_to_local(vx, vy, w, phi_gl)
 
 
 @register("local_to_global")
@@ -177,10 +248,10 @@ class LocalToGlobal(Block):
     phi_gl = Input((), doc="heading of {L} in {G}", unit="rad")
     out = Output(3, doc="twist (vx, vy, w) in {G}", unit="m/s, m/s, rad/s",
                  components=("vx", "vy", "w"))
+    kernels = {"step": Kernel(local_to_global, "twist, phi_gl, out")}
 
     def step(self, t):
-        vx, vy, w = self.twist.value.tolist()
-        self.out.value[...] = km.local_to_global(vx, vy, w, float(self.phi_gl.value))
+        local_to_global(self.twist.value.tolist(), self.phi_gl.value, self.out.value)
 
 
 @register("global_to_local")
@@ -192,10 +263,33 @@ class GlobalToLocal(Block):
     phi_gl = Input((), doc="heading of {L} in {G}", unit="rad")
     out = Output(3, doc="twist (vx, vy, w) in {L}", unit="m/s, m/s, rad/s",
                  components=("vx", "vy", "w"))
+    kernels = {"step": Kernel(global_to_local, "twist, phi_gl, out")}
 
     def step(self, t):
-        vx, vy, w = self.twist.value.tolist()
-        self.out.value[...] = km.global_to_local(vx, vy, w, float(self.phi_gl.value))
+        global_to_local(self.twist.value.tolist(), self.phi_gl.value, self.out.value)
+
+
+@kernel
+def odometry(wrap: bool, pose_state, clock, twist, stamp: int, pose, twist_g) -> float:
+    """The odometry's tick (class doc): pose_state = [x, y, phi_GL], clock = [the last
+    sample's stamp, 1 once a sample came]; writes pose and twist_g, returns phi_GL."""
+    vx, vy, w = twist
+    if clock[1] != 0:
+        last = clock[0]
+        if stamp < last:
+            raise ValueError("input 'twist' timestamp went backwards")
+        if stamp > last:
+            x, y, phi = km.pose_increment(pose_state[0], pose_state[1], pose_state[2],
+                                          vx, vy, w, (stamp - last) * 1e-9)
+            if wrap:
+                phi = (phi + math.pi) % (2 * math.pi) - math.pi
+            pose_state[0], pose_state[1], pose_state[2] = x, y, phi
+    clock[0] = stamp
+    clock[1] = 1
+    phi = pose_state[2]
+    pose[0], pose[1], pose[2] = pose_state[0], pose_state[1], phi
+    twist_g[0], twist_g[1], twist_g[2] = km.local_to_global(vx, vy, w, phi)
+    return phi
 
 
 @register("odometry")
@@ -224,45 +318,45 @@ class Odometry(Block):
     twist_g = Output(3, doc="input twist rotated into {G}", unit="m/s, m/s, rad/s",
                      components=("vx", "vy", "w"))
 
+    kernels = {"step": Kernel(odometry, "_wrap, _pose, _clock, twist, @twist, pose, twist_g "
+                                        "-> phi_gl")}
+
     def setup(self):
         self._wrap = self.p.wrap
+        self._pose = [0.0, 0.0, 0.0]
+        """x, y, phi_GL (changed in place: a compiled domain shares it)."""
+        self._clock = [0, 0]
+        """The last sample's stamp, 1 once a sample came."""
         self.reset()
 
     @action
     def reset(self):
         """Back to `initial_pose`; the next sample starts the clock."""
-        self._x, self._y, self._phi = (float(v) for v in self.p.initial_pose)
-        self._last = None
+        self._pose[:] = [float(v) for v in self.p.initial_pose]
+        self._clock[:] = [0, 0]
         self._write()
 
     @action
     def set_pose(self, x: float = 0.0, y: float = 0.0, phi: float | None = 0.0):
         """Set the pose (e.g. from a laser fix); integration continues from there.
         phi None: keep the heading (move {G}'s origin only)."""
-        self._x, self._y = float(x), float(y)
+        self._pose[0], self._pose[1] = float(x), float(y)
         if phi is not None:
-            self._phi = float(phi)
+            self._pose[2] = float(phi)
         self._write()
 
     def step(self, t):
-        ts = self.twist.timestamp
-        vx, vy, w = self.twist.value.tolist()
-        last = self._last
-        if last is not None:
-            if ts < last:
-                raise ValueError(f"block {self.name!r}: input 'twist' timestamp went backwards "
-                                 f"({ts} ns after {last} ns)")
-            if ts > last:
-                self._x, self._y, self._phi = km.pose_increment(
-                    self._x, self._y, self._phi, vx, vy, w, (ts - last) * 1e-9)
-                if self._wrap:
-                    self._phi = (self._phi + math.pi) % (2 * math.pi) - math.pi
-        self._last = ts
-        self._write()
-        v = self.twist_g.value
-        v[0], v[1], v[2] = km.local_to_global(vx, vy, w, self._phi)
+        twist = self.twist
+        try:
+            self.phi_gl.value = odometry(self._wrap, self._pose, self._clock,
+                                         twist.value.tolist(), twist.timestamp, self.pose.value,
+                                         self.twist_g.value)
+        except ValueError as error:           # the kernel's message, with the names
+            raise ValueError(f"block {self.name!r}: {error} ({twist.timestamp} ns after "
+                             f"{self._clock[0]} ns)") from None
 
     def _write(self):
+        x, y, phi = self._pose
         pose = self.pose
-        pose.value[0], pose.value[1], pose.value[2] = self._x, self._y, self._phi
-        self.phi_gl.value = self._phi
+        pose.value[0], pose.value[1], pose.value[2] = x, y, phi
+        self.phi_gl.value = phi
