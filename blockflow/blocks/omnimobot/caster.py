@@ -5,7 +5,10 @@ The blocks in `kinematics.py` call these functions every tick, interpreted or co
 numpy arrays cost about 1 µs per operation in Python) and on float64 arrays compiled. The
 per-caster values are sequences of three pairs: `axes` (a tuple of pairs in Python, a (3, 2)
 array compiled), wheel directions, body points and point velocities (tuples of pairs, which
-numba keeps as plain values); `phi_lr` (3) and `qd` (6) are lists or arrays.
+numba keeps as plain values); `phi_lr` (3) and `qd` (6) are lists or arrays. Lengths are
+`sqrt(x² + y²)`, not `math.hypot`: Python's hypot is its own (more exact) algorithm, numba's
+the C library's, and the two differ in the last bit (the values here are far from the
+overflow that hypot avoids).
 
 Conventions (thesis Fig. 3, digest "Wheel kinematics"):
 
@@ -134,9 +137,9 @@ def contact_points(directions, axes, eccentricity: float):
 @kernel
 def fastest(u) -> float:
     """The largest of the three speeds |u_i| (the first of equal ones, as `max`)."""
-    speed = math.hypot(u[0][0], u[0][1])
+    speed = math.sqrt(u[0][0] * u[0][0] + u[0][1] * u[0][1])
     for i in (1, 2):
-        h = math.hypot(u[i][0], u[i][1])
+        h = math.sqrt(u[i][0] * u[i][0] + u[i][1] * u[i][1])
         if h > speed:
             speed = h
     return speed
@@ -204,8 +207,10 @@ def slipped_from_links(bad12: bool, bad13: bool, bad23: bool) -> tuple[float, fl
     slipped, so both are flagged. Three failed links: more than one wheel slipped.
     """
     if bad12 + bad13 + bad23 == 1:
-        return (float(bad12 or bad13), float(bad12 or bad23), float(bad13 or bad23))
-    return (float(bad12 and bad13), float(bad12 and bad23), float(bad13 and bad23))
+        return (1.0 if bad12 or bad13 else 0.0, 1.0 if bad12 or bad23 else 0.0,
+                1.0 if bad13 or bad23 else 0.0)
+    return (1.0 if bad12 and bad13 else 0.0, 1.0 if bad12 and bad23 else 0.0,
+            1.0 if bad13 and bad23 else 0.0)
 
 
 @kernel
@@ -237,7 +242,7 @@ def link_projection(u, q, a: int, b: int):
     """(2-6) on the link from body point a to b: its unit vector (nx, ny) and the two
     wheels' velocities projected on it, pa and pb (scalar: v_l = (n . v_i) n)."""
     lx, ly = q[b][0] - q[a][0], q[b][1] - q[a][1]
-    length = math.hypot(lx, ly)
+    length = math.sqrt(lx * lx + ly * ly)
     nx, ny = lx / length, ly / length
     return nx, ny, nx * u[a][0] + ny * u[a][1], nx * u[b][0] + ny * u[b][1]
 
@@ -311,7 +316,7 @@ def lstsq_twist(u, q, threshold: float):
     for k, (a, b) in enumerate(LINKS):
         lx, ly = q[b][0] - q[a][0], q[b][1] - q[a][1]
         residual = 0.5 * abs(lx * (u[b][0] - u[a][0]) + ly * (u[b][1] - u[a][1])) \
-            / math.hypot(lx, ly)
+            / math.sqrt(lx * lx + ly * ly)
         if residual < best_residual:
             best, best_residual = k, residual
     if best_residual > threshold:
