@@ -190,3 +190,17 @@ block: {{type: odometry, params: {{wrap: {str(wrap).lower()}, initial_pose: [1.0
         inputs: {{twist: twist.y}}}}
 """, ["block.pose", "block.phi_gl", "block.twist_g"], ["block"], seconds=1.0)
     assert python.signal("block.pose")[1][-1].tolist() != [1.0, -2.0, 3.0]
+
+
+@needs_numba
+def test_odometry_actions_during_a_compiled_run(tmp_path):
+    """set_pose and reset change the pose and the clock in place: the compiled run sees them."""
+    ms = 1_000_000
+    python = same_runs(tmp_path, SOURCES + """
+block: {type: odometry, inputs: {twist: twist.y}}
+""", ["block.pose", "block.phi_gl"], ["block"], seconds=0.5,
+        actions={200 * ms: lambda b: b["block"].set_pose(0.5, 0.25, None),
+                 400 * ms: lambda b: b["block"].reset()})
+    _, pose = python.signal("block.pose")
+    assert pose[401].tolist() == [0.0, 0.0, 0.0] != pose[400].tolist()   # after the tick at 400 ms
+    assert pose[201, :2].tolist() == pytest.approx([0.5, 0.25], abs=0.01)    # 1 ms after
