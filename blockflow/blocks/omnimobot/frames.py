@@ -55,8 +55,9 @@ def turn(sign, u, angle, y):
 
 @kernel
 def turn_by_pose(sign, u, pose, y):
-    """y = R(sign · pose[2]) u."""
-    turn(sign, u, pose[2], y)
+    """y = R(sign · pose[2]) u (`turn` written out: one Python call less per tick)."""
+    x, v = u
+    y[0], y[1] = rotate(x, v, rotation(sign * pose[2]))
 
 
 @register("rotate")
@@ -79,9 +80,15 @@ class Rotate(Block):
         if self.angle.shape not in ((), (3,)):
             raise ValueError(f"input 'angle' must be a scalar or a pose (3,), got {self.angle.shape}")
         self._sign = self.p.sign
-        self._turn = turn_by_pose if self.angle.shape == (3,) else turn
-        self.kernels = {"step": Kernel(self._turn, "_sign, u, angle, y")}
+        if self.angle.shape == (3,):
+            self.kernels = {"step": Kernel(turn_by_pose, "_sign, u, angle, y")}
+            self.step = self._step_pose
+        else:
+            self.kernels = {"step": Kernel(turn, "_sign, u, angle, y")}
 
     def step(self, t):
-        """The kernel on the input as a list (Python floats: faster than numpy's)."""
-        self._turn(self._sign, self.u.value.tolist(), self.angle.value, self.y.value)
+        """The kernel on the inputs as Python floats (faster than numpy's)."""
+        turn(self._sign, self.u.value.tolist(), self.angle.value, self.y.value)
+
+    def _step_pose(self, t):
+        turn_by_pose(self._sign, self.u.value.tolist(), self.angle.value.tolist(), self.y.value)
