@@ -48,8 +48,7 @@ class Homing(Block):
 
     mask is 1 for the selected axis and 0 for the others (`select(axis)`), 0 for all
     (`release()`: the motors are regulated to zero torque, so the robot can be pushed by
-    hand), or 1 for all (`pass_all()`: normal driving). `initial` sets the mask at start. The
-    actions change the mask in place (a compiled domain shares it).
+    hand), or 1 for all (`pass_all()`: normal driving). `initial` sets the mask at start.
     """
 
     class Params(BlockParams):
@@ -59,7 +58,7 @@ class Homing(Block):
 
     tau = Input(lambda p: (p.axes,), doc="controller torques", unit="Nm")
     tau_out = Output(lambda p: (p.axes,), doc="gated torques", unit="Nm")
-    kernels = {"step": Kernel(gate, "_mask, tau, tau_out")}
+    kernels = {"step": Kernel(gate, "_mask, tau, tau_out")}   # actions change _mask in place
 
     def setup(self):
         self._mask = np.zeros(self.p.axes)
@@ -104,7 +103,7 @@ class Offset(Block):
     `latch(axis, position)` sets offset[axis] = −q[axis] + position, so that out[axis] equals
     `position` now (4.3.1.2); `position` defaults to the axis's sensor position
     (`sensor_positions`, Appendix C). `latch(axis, 0.0)` is the "−(encoder integrator)" of the
-    next axis to home. The actions change `offsets` in place (a compiled domain shares it).
+    next axis to home.
     """
 
     class Params(BlockParams):
@@ -114,7 +113,7 @@ class Offset(Block):
 
     q = Input(lambda p: (len(p.offsets),), doc="encoder positions", unit="rad")
     out = Output(lambda p: (len(p.offsets),), doc="positions with offsets", unit="rad")
-    kernels = {"step": Kernel(add_offsets, "offsets, q, out")}
+    kernels = {"step": Kernel(add_offsets, "offsets, q, out")}   # actions: offsets in place
 
     def setup(self):
         if len(self.p.sensor_positions) != len(self.p.offsets):
