@@ -16,6 +16,8 @@ from pydantic import Field
 
 from . import robot
 from ...block import Block, BlockParams, Input, Output, action
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 
 SENSOR_POSITIONS = (0.0, 0.0, 0.0) + robot.HOMING_SENSOR_ANGLES
@@ -26,6 +28,18 @@ def _check_axis(block: Block, axis, n: int) -> int:
     if isinstance(axis, bool) or not isinstance(axis, (int, np.integer)) or not 0 <= axis < n:
         raise ValueError(f"block {block.name!r}: axis must be an integer 0..{n - 1}, got {axis!r}")
     return int(axis)
+
+
+@kernel
+def gate(mask, tau, tau_out) -> None:
+    """tau_out = tau · mask (elementwise)."""
+    np.multiply(tau, mask, tau_out)
+
+
+@kernel
+def add_offsets(offsets, q, out) -> None:
+    """out = q + offsets (elementwise)."""
+    np.add(q, offsets, out)
 
 
 @register("homing")
@@ -44,6 +58,7 @@ class Homing(Block):
 
     tau = Input(lambda p: (p.axes,), doc="controller torques", unit="Nm")
     tau_out = Output(lambda p: (p.axes,), doc="gated torques", unit="Nm")
+    kernels = {"step": Kernel(gate, "_mask, tau, tau_out")}   # actions change _mask in place
 
     def setup(self):
         self._mask = np.zeros(self.p.axes)
@@ -80,9 +95,6 @@ class Homing(Block):
     def selected(self) -> list[int]:
         return [int(i) for i in np.flatnonzero(self._mask)]
 
-    def step(self, t):
-        np.multiply(self.tau.value, self._mask, out=self.tau_out.value)
-
 
 @register("offset")
 class Offset(Block):
@@ -101,6 +113,7 @@ class Offset(Block):
 
     q = Input(lambda p: (len(p.offsets),), doc="encoder positions", unit="rad")
     out = Output(lambda p: (len(p.offsets),), doc="positions with offsets", unit="rad")
+    kernels = {"step": Kernel(add_offsets, "offsets, q, out")}   # actions: offsets in place
 
     def setup(self):
         if len(self.p.sensor_positions) != len(self.p.offsets):
@@ -121,6 +134,3 @@ class Offset(Block):
             position = self.p.sensor_positions[axis]
         self.offsets[axis] = float(position) - float(self.q.value[axis])
         self.out.value[axis] = self.q.value[axis] + self.offsets[axis]
-
-    def step(self, t):
-        np.add(self.q.value, self.offsets, out=self.out.value)
