@@ -14,38 +14,109 @@ from pydantic import Field, model_validator
 
 from . import robot
 from ...block import Block, BlockParams, Input, Output, action
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 
 
-# ---- the stages, on plain floats (a 6-vector in numpy costs more than its arithmetic) ----
-def clamp(x: float, lo: float, hi: float) -> float:
+# ---- the stages: kernels (`blockflow.compiler.jit`) on floats and vectors ---------------
+# The blocks' Python paths pass the kernels lists (`.tolist()`: a 6-vector's arithmetic in
+# Python floats costs less than in numpy scalars) and copy the lists they wrote into their
+# outputs; a compiled domain passes views of its memory, written in place.
+@kernel
+def clamp(x, lo, hi):
     """x limited to [lo, hi] (lo <= hi); nan passes, so a fault stays visible downstream."""
     return lo if x < lo else (hi if x > hi else x)
 
 
-def positive_part(x: float) -> float:
+@kernel
+def positive_part(x):
     """max(x, 0) with +0.0 for -0.0; nan passes (as in `clamp`)."""
     return 0.0 if x <= 0.0 else x
 
 
-def rate_scale(qd_soll, limits) -> float:
+@kernel
+def rate_scale(qd_soll, limits):
     """2.5.2.3, rate limit mode `scale`: the factor 1 / max_j |qd_soll_j| / limit_j when that
     maximum exceeds 1, else 1; so the scaled rates stay those of one (slower) twist. A nan
     rate does not count (it passes on unscaled, as a nan)."""
     ratio = 1.0
-    for x, limit in zip(qd_soll, limits):
-        r = abs(x / limit)
+    for i in range(len(qd_soll)):
+        r = abs(qd_soll[i] / limits[i])
         if r > ratio:
             ratio = r
     return 1.0 / ratio
 
 
-def counter_delta(count: float, previous: float, modulus: float | None,
-                  half: float | None) -> float:
+@kernel
+def counter_delta(count, previous, wrap, modulus, half):
     """A counter's change since the previous sample, wrapped into [-half, half) when it
-    counts modulo `modulus` = 2 half (None: it does not wrap)."""
+    counts modulo `modulus` = 2 half (`wrap` false: it does not wrap)."""
     delta = count - previous
-    return delta if modulus is None else (delta + half) % modulus - half
+    return (delta + half) % modulus - half if wrap else delta
+
+
+@kernel
+def joint_control(scale_mode, limits, m_kv, kp, dt, windup, max_error, setpoint,
+                  qd_soll, q, qd, tau, q_soll):
+    """One tick of `joint_controller` (its doc; (2-38), (2-55)): tau and q_soll written, the
+    setpoint integrator advanced in place. scale_mode: 2.5.2.3's `scale` (else `clip`);
+    windup != 0: q_soll kept within ± max_error of q."""
+    k = rate_scale(qd_soll, limits) if scale_mode else 1.0
+    for i in range(len(q)):
+        x = qd_soll[i]
+        r = x * k if scale_mode else clamp(x, -limits[i], limits[i])
+        qj = q[i]
+        sp = setpoint[i]
+        if windup != 0.0:                                             # anti-windup
+            sp = clamp(sp, qj - max_error, qj + max_error)
+        tau[i] = m_kv[i] * ((sp - qj) * kp + r - qd[i])               # (2-38), (2-55)
+        q_soll[i] = sp
+        setpoint[i] = sp + r * dt
+
+
+@kernel
+def motor_voltage(inv_gear, emf, r_km, limit, tau, qd, voltage):
+    """(0-5) without L di/dt: u = R / km · clip(tau / i, ±limit) + km i · qd, into voltage."""
+    for i in range(len(tau)):
+        voltage[i] = emf[i] * qd[i] + clamp(tau[i] * inv_gear[i], -limit, limit) * r_km
+
+
+@kernel
+def duty_cycles(scale, limit, voltage, duty_a, duty_b):
+    """(4-1): D = clamp(u / U_bridge, ±limit); A gets D > 0, B gets -D > 0."""
+    for i in range(len(voltage)):
+        d = clamp(voltage[i] * scale, -limit, limit)
+        duty_a[i] = positive_part(d)
+        duty_b[i] = positive_part(-d)
+
+
+@kernel
+def encoder_step(scale, wrap, modulus, half, by_stamps, lowpass, weight, dt, previous,
+                 last, counts, stamp, q, qd):
+    """One tick of `encoder` (its doc; (0-7)): q and qd advanced in place. `previous`: the
+    last counts; `last`: [1 once a sample was taken, its stamp]."""
+    n = len(counts)
+    if last[0] == 0:
+        for i in range(n):
+            previous[i] = counts[i]
+        last[0] = 1
+        last[1] = stamp
+        return
+    if stamp == last[1] and by_stamps:
+        return
+    if by_stamps and stamp > last[1]:
+        dt = (stamp - last[1]) * 1e-9
+    last[1] = stamp
+    inv = 1.0 / dt
+    rest = 1.0 - weight
+    for i in range(n):
+        c = counts[i]
+        delta = counter_delta(c, previous[i], wrap, modulus, half) * scale[i]  # gear output
+        q[i] = q[i] + delta
+        rate = delta * inv
+        qd[i] = qd[i] * weight + rate * rest if lowpass else rate            # (0-7)
+        previous[i] = c
 
 
 def _axes(p) -> tuple[int]:
@@ -127,45 +198,38 @@ class JointController(Block):
         w0 = 2.0 * math.pi * f0
         return w0 / (2.0 * d), 2.0 * d * w0
 
+    kernels = {"step": Kernel(joint_control, "_scale_mode, _limit, _m_kv, kp, dt, _windup, "
+                              "_max_error, _setpoint, qd_soll, q, qd, tau, q_soll")}
+
     def setup(self):
-        self.kp, self.kv_gain = self.gains(self.p, self.dt)
-        self._m_kv = [float(m) * self.kv_gain for m in self.p.mass]
         self._limit = [float(v) for v in self.p.rate_limits]
         self._scale_mode = self.p.rate_limit_mode == "scale"
-        self._max_error = self.p.max_position_error
         self._setpoint = [0.0] * len(self.p.mass)
+        self._tau, self._q_soll = [0.0] * len(self.p.mass), [0.0] * len(self.p.mass)
+        self.retune(None)
 
     def retune(self, changed):
         """New gains (f0, damping, safety_factor or kp_tilde, kv) or max_position_error;
         the setpoints are kept."""
         self.kp, self.kv_gain = self.gains(self.p, self.dt)
         self._m_kv = [float(m) * self.kv_gain for m in self.p.mass]
-        self._max_error = self.p.max_position_error
+        error = self.p.max_position_error
+        self._windup = 0.0 if error is None else 1.0     # a float: retuned, not code
+        self._max_error = 0.0 if error is None else float(error)
 
     def step(self, t):
-        qd_soll = self.qd_soll.value.tolist()
-        if self._scale_mode:
-            k = rate_scale(qd_soll, self._limit)
-            rate = [x * k for x in qd_soll]
-        else:
-            rate = [clamp(x, -limit, limit) for x, limit in zip(qd_soll, self._limit)]
-        q = self.q.value.tolist()
-        setpoint = self._setpoint
-        if self._max_error is not None:                               # anti-windup
-            e = self._max_error
-            setpoint = [clamp(v, qj - e, qj + e) for v, qj in zip(setpoint, q)]
-        kp = self.kp
-        self.tau.value[...] = [m_kv * ((sp - qj) * kp + r - qdj)       # (2-38), (2-55)
-                               for m_kv, sp, qj, r, qdj in zip(self._m_kv, setpoint, q, rate,
-                                                               self.qd.value.tolist())]
-        self.q_soll.value[...] = setpoint
-        dt = self.dt
-        self._setpoint = [sp + r * dt for sp, r in zip(setpoint, rate)]
+        tau, q_soll = self._tau, self._q_soll
+        joint_control(self._scale_mode, self._limit, self._m_kv, self.kp, self.dt,
+                      self._windup, self._max_error, self._setpoint,
+                      self.qd_soll.value.tolist(), self.q.value.tolist(),
+                      self.qd.value.tolist(), tau, q_soll)
+        self.tau.value[...] = tau
+        self.q_soll.value[...] = q_soll
 
     @action
     def reset(self):
         """Setpoint integrator := the measured joint positions (homing hand-over, 4.3.1.2)."""
-        self._setpoint = self.q.value.tolist()
+        self._setpoint[:] = self.q.value.tolist()
 
 
 # ---------------------------------------------------------------------------------------
@@ -192,13 +256,15 @@ class MotorModel(Block):
         self._emf = [self.p.km * g for g in gear]     # u_emf = km · i · qd
         self._r_km = self.p.resistance / self.p.km
         self._limit = float(self.p.torque_limit)
+        self._voltage = [0.0] * len(gear)
+
+    kernels = {"step": Kernel(motor_voltage, "_inv_gear, _emf, _r_km, _limit, tau, qd, voltage")}
 
     def step(self, t):
-        limit, r_km = self._limit, self._r_km
-        self.voltage.value[...] = [emf * qd + clamp(tau * inv, -limit, limit) * r_km  # (0-5)
-                                   for tau, inv, emf, qd in zip(self.tau.value.tolist(),
-                                                                self._inv_gear, self._emf,
-                                                                self.qd.value.tolist())]
+        voltage = self._voltage
+        motor_voltage(self._inv_gear, self._emf, self._r_km, self._limit,
+                      self.tau.value.tolist(), self.qd.value.tolist(), voltage)
+        self.voltage.value[...] = voltage
 
 
 # ---------------------------------------------------------------------------------------
@@ -216,21 +282,20 @@ class VoltageToPwm(Block):
     duty_a = Output(lambda p: (p.axes,), doc="duty cycle, positive direction (0..1)")
     duty_b = Output(lambda p: (p.axes,), doc="duty cycle, negative direction (0..1)")
 
+    kernels = {"step": Kernel(duty_cycles, "_scale, _limit, voltage, duty_a, duty_b")}
+
     def setup(self):
+        self.retune(None)
+        self._a, self._b = [0.0] * self.p.axes, [0.0] * self.p.axes
+
+    def retune(self, changed):
+        """A new duty limit or bridge voltage."""
         self._scale = 1.0 / self.p.bridge_voltage
         self._limit = float(self.p.duty_limit)
 
-    def retune(self, changed):
-        """A new duty limit or bridge voltage: setup keeps no state."""
-        self.setup()
-
     def step(self, t):
-        k, limit = self._scale, self._limit
-        a, b = [], []
-        for v in self.voltage.value.tolist():
-            d = clamp(v * k, -limit, limit)                                    # (4-1)
-            a.append(positive_part(d))
-            b.append(positive_part(-d))
+        a, b = self._a, self._b
+        duty_cycles(self._scale, self._limit, self.voltage.value.tolist(), a, b)
         self.duty_a.value[...] = a
         self.duty_b.value[...] = b
 
@@ -266,48 +331,31 @@ class Encoder(Block):
     q = Output(_axes, doc="joint positions at the gear output", unit="rad")
     qd = Output(_axes, doc="joint rates at the gear output", unit="rad/s")
 
+    kernels = {"step": Kernel(encoder_step, "_scale, _wrap, _modulus, _half, _by_stamps, "
+                              "_lowpass, _weight, dt, _previous, _last, counts, @counts, q, qd")}
+
     def setup(self):
         self._scale = [2.0 * math.pi / (self.p.ticks * float(g)) for g in self.p.gear_ratios]
         bits = self.p.counter_bits
-        self._modulus = None if bits is None else float(2 ** bits)
-        self._half = None if bits is None else float(2 ** (bits - 1))
+        self._wrap = bits is not None
+        self._modulus = 0.0 if bits is None else float(2 ** bits)
+        self._half = 0.0 if bits is None else float(2 ** (bits - 1))
         self._previous = [0.0] * len(self.p.gear_ratios)
         self._by_stamps = self.p.dt_source == "timestamps"
-        self._lowpass, self._weight = self.p.lowpass, self.p.lowpass_weight
-        self._last_stamp = None
+        self._lowpass, self._weight = self.p.lowpass, float(self.p.lowpass_weight)
+        self._last = [0, 0]                     # [a sample was taken, its stamp]
 
     @action
     def reset(self):
         """Encoder integrator := 0; the next sample becomes the new reference."""
         self.q.value[...] = 0.0
         self.qd.value[...] = 0.0
-        self._last_stamp = None
+        self._last[0] = 0
 
     def step(self, t):
-        counts, stamp = self.counts.value, self.counts.timestamp
-        if self._last_stamp is None:
-            self._previous = counts.tolist()
-            self._last_stamp = stamp
-            return
-        if stamp == self._last_stamp and self._by_stamps:
-            return
-        counts = counts.tolist()
-        dt = self.dt
-        if self._by_stamps and stamp > self._last_stamp:
-            dt = (stamp - self._last_stamp) * 1e-9
-        self._last_stamp = stamp
-        inv = 1.0 / dt
-        modulus, half = self._modulus, self._half
-        q, rate = [], []
-        for c, previous, scale, q_old in zip(counts, self._previous, self._scale,
-                                             self.q.value.tolist()):
-            delta = counter_delta(c, previous, modulus, half) * scale   # at the gear output
-            q.append(q_old + delta)
-            rate.append(delta * inv)
-        self._previous = counts
+        q, qd = self.q.value.tolist(), self.qd.value.tolist()
+        encoder_step(self._scale, self._wrap, self._modulus, self._half, self._by_stamps,
+                     self._lowpass, self._weight, self.dt, self._previous, self._last,
+                     self.counts.value.tolist(), self.counts.timestamp, q, qd)
         self.q.value[...] = q
-        if self._lowpass:                                              # (0-7)
-            w, rest = self._weight, 1.0 - self._weight
-            self.qd.value[...] = [r * w + d * rest for r, d in zip(self.qd.value.tolist(), rate)]
-        else:
-            self.qd.value[...] = rate
+        self.qd.value[...] = qd
