@@ -225,9 +225,9 @@ def test_rotation_does_not_disturb_the_tip(turning, straight):
 @pytest.mark.slow
 def test_first_guess_gains_balance_but_track_clearly_worse(turning):
     sluggish = run(11.0, {**SQUARE, "w": TURNING}, overrides=FIRST_GUESS)
-    for axis in sluggish.blocks["control.pendulum.control"]._axes:
-        assert (axis.kp_tip, axis.kd_tip) == pytest.approx((1.0, 1.4), abs=0.002)
-        assert (axis.kp_phi, axis.kd_phi) == pytest.approx((100.0, 14.0), abs=0.2)
+    k = sluggish.blocks["control.pendulum.control"].constants
+    assert (k["kp_tip"], k["kd_tip"]) == pytest.approx((1.0, 1.4), abs=0.002)
+    assert (k["kp_phi"], k["kd_phi"]) == pytest.approx((100.0, 14.0), abs=0.2)
     assert sluggish.signal(FALLEN)[1].max() == 0.0        # it does balance (3.2.1) ...
     _, phi = tilt(sluggish)
     assert phi.max() < 0.1                                # ... gently (best gains: 0.16 rad)

@@ -66,7 +66,7 @@ def test_a_retune_through_the_api_lands_exactly_at_the_tick_boundary():
     # and the change did something from that tick on
     tip = "control.pendulum.control.tip"
     assert not np.array_equal(tuned_values[tip][~before], plain_values[tip][~before])
-    assert tuned.blocks["control.pendulum.control"]._axes[0].kp_tip == \
+    assert tuned.blocks["control.pendulum.control"].constants["kp_tip"] == \
         pytest.approx((2 * np.pi * 1.2) ** 2)
 
 

@@ -20,10 +20,25 @@ from __future__ import annotations
 from pydantic import Field
 
 from ...block import Block, BlockParams, Input, Output
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 from .robot import ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, PRESENCE_SUM, SENSOR_LIMITS
 
 Quad = tuple[float, float, float, float]
+
+
+@kernel
+def hall_angles(scale, dx, dy, ox, oy, presence_sum, limits, counts, phi):
+    """(0-6) with the means' differences dx, dy subtracted and the offsets ox, oy added
+    (4.5.1), into phi; returns (rod present (4.3.1.1), every sensor at its limit), 0.0 / 1.0."""
+    n1, n2, n3, n4 = counts[0], counts[1], counts[2], counts[3]
+    phi[0] = scale * (n1 - n3 - dx) + ox                                        # (0-6)
+    phi[1] = scale * (n2 - n4 - dy) + oy
+    present = 1.0 if n1 + n2 + n3 + n4 >= presence_sum else 0.0
+    ok = 1.0 if (n1 >= limits[0] and n2 >= limits[1] and n3 >= limits[2]
+                 and n4 >= limits[3]) else 0.0
+    return present, ok
 
 
 @register("hall_calibration")
@@ -51,17 +66,16 @@ class HallCalibration(Block):
     rod_present = Output((), doc="1.0 when the counts' sum reaches presence_sum")
     angle_ok = Output((), doc="1.0 when every sensor is at or above its limit")
 
+    kernels = {"step": Kernel(hall_angles, "p.scale, _dx, _dy, _ox, _oy, p.presence_sum, "
+                              "_limits, counts, phi -> rod_present, angle_ok")}
+
     def setup(self):
         m = self.p.means
         self._dx, self._dy = m[0] - m[2], m[1] - m[3]
-        self._limits = tuple(float(v) for v in self.p.limits)
+        self._ox, self._oy = self.p.angle_offset
+        self._limits = [float(v) for v in self.p.limits]
 
     def step(self, t):
-        n1, n2, n3, n4 = self.counts.value.tolist()
-        k, (ox, oy) = self.p.scale, self.p.angle_offset
-        phi = self.phi.value
-        phi[0] = k * (n1 - n3 - self._dx) + ox                                  # (0-6)
-        phi[1] = k * (n2 - n4 - self._dy) + oy
-        self.rod_present.value = 1.0 if n1 + n2 + n3 + n4 >= self.p.presence_sum else 0.0
-        l1, l2, l3, l4 = self._limits
-        self.angle_ok.value = 1.0 if (n1 >= l1 and n2 >= l2 and n3 >= l3 and n4 >= l4) else 0.0
+        self.rod_present.value, self.angle_ok.value = hall_angles(
+            self.p.scale, self._dx, self._dy, self._ox, self._oy, self.p.presence_sum,
+            self._limits, self.counts.value.tolist(), self.phi.value)

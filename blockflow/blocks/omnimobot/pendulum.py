@@ -11,8 +11,8 @@ acceleration in {G}:
 with r = sqrt(J / m) the rod's radius of gyration (2-58). Rod numbers from the m-file
 (Appendix A II): d = 0.08 m, J = 0.00038 kg m^2, m = 0.037 kg, l = 0.324 m.
 
-The stage functions below are plain float functions so that each stage can be checked by
-hand; `pendulum_control` applies them per axis. The simulated rod that integrates (2-59),
+The stage functions below are kernels on floats (`blockflow.compiler.jit`) so that each
+stage can be checked by hand; `pendulum_control`'s kernel applies them per axis. The simulated rod that integrates (2-59),
 `pendulum_plant`, and the thesis's disturbance (3.2) are in `blockflow.sim.pendulum_plant`.
 """
 
@@ -23,6 +23,8 @@ import math
 from pydantic import Field
 
 from ...block import Block, BlockParams, Input, Output, action
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel
 from ...registry import register
 from ...units import Seconds
 from .drive import clamp
@@ -33,41 +35,114 @@ TIP_F0 = 23 / (4 * math.pi * 1.0 * 2)      # 0.9151 Hz -> kp = 33.06, kd = 11.5
 ANGLE_F0 = 80 / (4 * math.pi * 1.0 * 2)    # 3.1831 Hz -> kp = 400, kd = 40 / 20 = 2
 
 
-# ---- the stages, one equation each ----------------------------------------------------
-def angular_acceleration(phi: float, phi_d: float, a_base: float, d: float, r2: float,
-                         f_b: float = 0.0, g: float = G) -> float:
+# ---- the stages, one equation each (kernels: `blockflow.compiler.jit`) -------------------
+# sin and cos of an infinite angle: nan on both paths (Python's math raises there, numba
+# gives nan), so a fault reaches the finite check as on the compiled path.
+@kernel
+def angular_acceleration(phi, phi_d, a_base, d, r2, f_b=0.0, g=G):
     """(2-59): the rod's angular acceleration from its angle, rate and the base acceleration."""
+    if phi - phi != 0.0:
+        phi = math.nan
     return d * (-a_base * math.cos(phi) + g * math.sin(phi)) / (r2 + d * d) - f_b * phi_d
 
 
-def base_acceleration(phi: float, phi_dd: float, phi_d: float, d: float, r2: float,
-                      f_b: float = 0.0, g: float = G) -> float:
+@kernel
+def base_acceleration(phi, phi_dd, phi_d, d, r2, f_b=0.0, g=G):
     """(2-59) solved for x_base_dd: the base acceleration that gives the rod `phi_dd`."""
+    if phi - phi != 0.0:
+        phi = math.nan
     return (g * math.sin(phi) - (phi_dd + f_b * phi_d) * (r2 + d * d) / d) / math.cos(phi)
 
 
-def desired_angle(tip_acceleration: float, g: float = G) -> float:
+@kernel
+def desired_angle(tip_acceleration, g=G):
     """(2-61): the rod angle that carries the tip with `tip_acceleration`."""
     return math.atan(tip_acceleration / g)
 
 
-def tip_position(base: float, phi: float, l: float) -> float:
+@kernel
+def tip_position(base, phi, l):
     """(2-60, 2-62): the tip's position from the base position and the rod angle."""
-    return base + l * math.sin(phi)
+    return base + l * (math.sin(phi) if phi - phi == 0.0 else math.nan)
 
 
-def low_passed_difference(derivative: float, error: float, previous: float | None,
-                          alpha: float, dt: float) -> float:
+@kernel
+def low_passed_difference(derivative, error, previous, started, alpha, dt):
     """A PD's derivative: the error's backward difference through a first-order low-pass
-    (alpha = dt / (tau + dt); 1: no filter). Unchanged while there is no previous error."""
-    if previous is None:
+    (alpha = dt / (tau + dt); 1: no filter). Unchanged while there is no previous error
+    (`started` false)."""
+    if not started:
         return derivative
     return derivative + alpha * ((error - previous) / dt - derivative)
 
 
-def pd(kp: float, kd: float, error: float, derivative: float) -> float:
+@kernel
+def pd(kp, kd, error, derivative):
     """(2-35): a PD's output from the error and its derivative."""
     return kp * error + kd * derivative
+
+
+K_FIELDS = ("kp_tip", "kd_tip", "kp_phi", "kd_phi", "alpha", "dt", "l", "d", "r2", "f_b", "g",
+            "vmax", "windowed", "window")
+"""`pendulum_control`'s constants, in order (vmax: inf for none; windowed: 1.0 with a
+velocity window, else 0.0)."""
+S_FIELDS = ("started", "e_tip", "de_tip", "e_phi", "de_phi", "phi_prev", "v")
+"""Its state per axis, in order (started: 1.0 once the errors and the angle have a previous
+value); the state holds the x axis's fields, then the y axis's."""
+S_SIZE = len(S_FIELDS)
+
+
+@kernel
+def axis_cascade(k, s, o, base, phi, tip_ref, measured_v):
+    """One tick of one axis (state at s[o:o + S_SIZE]; `pendulum_control`'s doc):
+    (velocity command, tip, desired angle, base acceleration)."""
+    kp_tip, kd_tip, kp_phi, kd_phi, alpha, dt, l, d, r2, f_b, g, vmax, windowed, window = \
+        k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], k[9], k[10], k[11], k[12], k[13]
+    started = s[o] != 0.0
+    tip = tip_position(base, phi, l)                                              # (2-60)
+    e = tip_ref - tip
+    de_tip = low_passed_difference(s[o + 2], e, s[o + 1], started, alpha, dt)
+    s[o + 1], s[o + 2] = e, de_tip
+    phi_ref = desired_angle(pd(kp_tip, kd_tip, e, de_tip), g)                      # (2-61)
+    e = phi_ref - phi
+    de_phi = low_passed_difference(s[o + 4], e, s[o + 3], started, alpha, dt)
+    s[o + 3], s[o + 4] = e, de_phi
+    phi_dd = pd(kp_phi, kd_phi, e, de_phi)
+    rate = (phi - s[o + 5]) / dt if started else 0.0
+    s[o + 5] = phi
+    accel = base_acceleration(phi, phi_dd, rate, d, r2, f_b, g)                    # (2-59)
+    v = clamp(s[o + 6] + accel * dt, -vmax, vmax)                 # forward Euler, limited
+    if windowed != 0.0:                                           # anti-windup
+        v = clamp(v, measured_v - window, measured_v + window)
+    s[o + 6] = v
+    s[o] = 1.0
+    return v, tip, phi_ref, accel
+
+
+@kernel
+def pendulum_step(k, s, base_pos, phi, tip_ref, w, base_vel, enable, t_pos, t_phi, t_ref, t_w,
+                  t_vel, t_enable, velocity, twist, tip, phi_ref, accel):
+    """One tick of `pendulum_control` (its doc) into its outputs; returns their stamp (the
+    newest of the inputs', base_vel's only with a velocity window) five times, one per
+    output."""
+    windowed = k[12] != 0.0
+    if enable < 0.5:
+        for i in range(2):
+            for j in range(S_SIZE):
+                s[S_SIZE * i + j] = 0.0                           # reset: forgotten
+            velocity[i] = phi_ref[i] = accel[i] = 0.0
+            tip[i] = tip_position(base_pos[i], phi[i], k[6])
+        twist[0] = twist[1] = twist[2] = 0.0
+    else:
+        for i in range(2):
+            velocity[i], tip[i], phi_ref[i], accel[i] = axis_cascade(
+                k, s, S_SIZE * i, base_pos[i], phi[i], tip_ref[i],
+                base_vel[i] if windowed else 0.0)
+        twist[0], twist[1], twist[2] = velocity[0], velocity[1], w
+    stamp = max(t_pos, t_phi, t_ref, t_w, t_enable)
+    if windowed and t_vel > stamp:
+        stamp = t_vel
+    return stamp, stamp, stamp, stamp, stamp
 
 
 def pd_gains(f0: float, D: float, kd_divisor: float = 1.0) -> tuple[float, float]:
@@ -157,99 +232,57 @@ class PendulumControl(Block):
     accel = Output(2, unit="m/s^2", doc="commanded base acceleration (2-59 solved)")
 
     def setup(self):
-        p = self.p
         _check_planar(self, "base_pos")
-        if p.velocity_window is not None:
+        if self.p.velocity_window is not None:       # (a window stays one when retuned)
             _check_planar(self, "base_vel")
-        tau = p.derivative_tau
-        self._axes = [AxisCascade(p, self.dt, 1.0 if tau == 0 else self.dt / (tau + self.dt))
-                      for _ in (0, 1)]
-        self._window = p.velocity_window
+        self._k = self.constants_of(self.p, self.dt)
+        self._s = [0.0] * (2 * S_SIZE)
+        # without a window base_vel is not read and may have any shape: zeros stand in
+        self._planar_vel = self.base_vel.shape in ((2,), (3,))
+        self._no_vel = [0.0, 0.0]
+        measured = "base_vel" if self._planar_vel else "_no_vel"
+        self.kernels = {"step": Kernel(pendulum_step, (
+            f"_k, _s, base_pos, phi, tip_ref, w, {measured}, enable, @base_pos, @phi, "
+            "@tip_ref, @w, @base_vel, @enable, velocity, twist, tip, phi_ref, accel "
+            "-> @velocity, @twist, @tip, @phi_ref, @accel"))}
+
+    @staticmethod
+    def constants_of(p: Params, dt: float) -> list[float]:
+        """The kernel's constants `K_FIELDS`: gains (2-35), r^2 = J / m (2-58), the
+        derivatives' low-pass alpha = dt / (tau + dt) (1: none), the limits."""
+        kp_tip, kd_tip = p.tip.resolve()
+        kp_phi, kd_phi = p.angle.resolve()
+        alpha = 1.0 if p.derivative_tau == 0 else dt / (p.derivative_tau + dt)
+        vmax = math.inf if p.velocity_limit is None else p.velocity_limit
+        window = p.velocity_window
+        return [float(v) for v in (kp_tip, kd_tip, kp_phi, kd_phi, alpha, dt, p.l, p.d,
+                                   p.J / p.m, p.f_b, p.g, vmax, window is not None,
+                                   0.0 if window is None else window)]
+
+    @property
+    def constants(self) -> dict[str, float]:
+        """The kernel's constants by name (`K_FIELDS`: the gains in use, for tests)."""
+        return dict(zip(K_FIELDS, self._k))
 
     def retune(self, changed):
         """New gains (tip, angle: f0, D, kd_divisor, kp, kd), rod numbers, derivative_tau or
-        limits: each axis's derived numbers again; its state (errors, command) is kept."""
-        p, dt = self.p, self.dt
-        alpha = 1.0 if p.derivative_tau == 0 else dt / (p.derivative_tau + dt)
-        for axis in self._axes:
-            axis.derive(p, alpha)
+        limits: the derived numbers again; the state (errors, commands) is kept."""
+        self._k = self.constants_of(self.p, self.dt)
 
     @action
     def reset(self):
-        for axis in self._axes:
-            axis.reset()
+        """Both axes: previous errors and angle forgotten, derivatives and commands 0."""
+        self._s[:] = [0.0] * (2 * S_SIZE)
 
     def step(self, t):
-        pos = self.base_pos.value
-        base = (pos.item(0), pos.item(1))
-        phi = self.phi.value.tolist()
-        out_v, out_tip, out_ref, out_acc = (self.velocity.value, self.tip.value,
-                                            self.phi_ref.value, self.accel.value)
-        if self.enable.value < 0.5:
-            for i, axis in enumerate(self._axes):
-                axis.reset()
-                out_v[i] = out_ref[i] = out_acc[i] = 0.0
-                out_tip[i] = tip_position(base[i], phi[i], axis.l)
-            self.twist.value[:] = 0.0
-        else:
-            ref = self.tip_ref.value.tolist()
-            measured = self.base_vel.value.tolist() if self._window is not None else (0.0, 0.0)
-            for i, axis in enumerate(self._axes):
-                out_v[i], out_tip[i], out_ref[i], out_acc[i] = axis.step(base[i], phi[i], ref[i],
-                                                                         measured[i])
-            twist = self.twist.value
-            twist[0], twist[1], twist[2] = out_v[0], out_v[1], self.w.value
-        stamp = max(self.base_pos.timestamp, self.phi.timestamp, self.tip_ref.timestamp,
-                    self.w.timestamp, self.enable.timestamp)
-        if self._window is not None and self.base_vel.timestamp > stamp:
-            stamp = self.base_vel.timestamp
+        stamp = pendulum_step(self._k, self._s, self.base_pos.value.tolist(),
+                              self.phi.value.tolist(), self.tip_ref.value.tolist(),
+                              self.w.value, self.base_vel.value.tolist() if self._planar_vel
+                              else self._no_vel, self.enable.value,
+                              self.base_pos.timestamp, self.phi.timestamp,
+                              self.tip_ref.timestamp, self.w.timestamp,
+                              self.base_vel.timestamp, self.enable.timestamp, self.velocity.value,
+                              self.twist.value, self.tip.value, self.phi_ref.value,
+                              self.accel.value)[0]
         for signal in self.output_signals:
             signal.timestamp = stamp
-
-
-class AxisCascade:
-    """One axis of `pendulum_control`: its gains and state, and one tick of the cascade."""
-
-    __slots__ = ("kp_tip", "kd_tip", "kp_phi", "kd_phi", "alpha", "dt", "l", "d", "r2", "f_b",
-                 "g", "vmax", "window", "e_tip", "de_tip", "e_phi", "de_phi", "phi_prev", "v")
-
-    def __init__(self, p: PendulumControl.Params, dt: float, alpha: float):
-        self.dt = dt
-        self.derive(p, alpha)
-        self.reset()
-
-    def derive(self, p: PendulumControl.Params, alpha: float) -> None:
-        """The numbers the cascade takes from the params: gains (2-35), r^2 = J / m (2-58)."""
-        self.kp_tip, self.kd_tip = p.tip.resolve()
-        self.kp_phi, self.kd_phi = p.angle.resolve()
-        self.alpha = alpha
-        self.l, self.d, self.r2, self.f_b, self.g = p.l, p.d, p.J / p.m, p.f_b, p.g
-        self.vmax = math.inf if p.velocity_limit is None else p.velocity_limit
-        self.window = p.velocity_window
-
-    def reset(self):
-        """Previous errors and angle forgotten (None: the first tick), derivatives and
-        velocity command 0."""
-        self.e_tip = self.e_phi = self.phi_prev = None
-        self.de_tip = self.de_phi = self.v = 0.0
-
-    def step(self, base: float, phi: float, tip_ref: float, measured_v: float):
-        """(velocity command, tip, desired angle, base acceleration) of this tick."""
-        dt = self.dt
-        tip = tip_position(base, phi, self.l)                                    # (2-60)
-        e = tip_ref - tip
-        self.de_tip = low_passed_difference(self.de_tip, e, self.e_tip, self.alpha, dt)
-        self.e_tip = e
-        phi_ref = desired_angle(pd(self.kp_tip, self.kd_tip, e, self.de_tip), self.g)  # (2-61)
-        e = phi_ref - phi
-        self.de_phi = low_passed_difference(self.de_phi, e, self.e_phi, self.alpha, dt)
-        self.e_phi = e
-        phi_dd = pd(self.kp_phi, self.kd_phi, e, self.de_phi)
-        rate = 0.0 if self.phi_prev is None else (phi - self.phi_prev) / dt
-        self.phi_prev = phi
-        accel = base_acceleration(phi, phi_dd, rate, self.d, self.r2, self.f_b, self.g)  # (2-59)
-        v = clamp(self.v + accel * dt, -self.vmax, self.vmax)      # forward Euler, limited
-        if self.window is not None:                                # anti-windup
-            v = clamp(v, measured_v - self.window, measured_v + self.window)
-        self.v = v
-        return v, tip, phi_ref, accel
