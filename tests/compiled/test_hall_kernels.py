@@ -1,0 +1,32 @@
+"""hall_calibration's kernel (blockflow/blocks/omnimobot/hall.py): Python path = compiled
+path on any floats, and the block in a small graph records the same compiled as interpreted."""
+
+from hypothesis import given
+
+from blockflow.blocks.omnimobot.hall import hall_angles
+
+from .both_paths import run_both
+from .kernel_check import FLOATS, examples, same_paths, vectors
+
+
+@examples
+@given(FLOATS, FLOATS, FLOATS, FLOATS, FLOATS, FLOATS, vectors(4), vectors(4))
+def test_hall_angles(scale, dx, dy, ox, oy, presence_sum, limits, counts):
+    same_paths(hall_angles, scale, dx, dy, ox, oy, presence_sum, limits, counts, [0.0, 0.0])
+
+
+HALL = """
+    blockflow: 1
+    domains: {control: {period: 1ms}}
+    blocks:
+      counts: {type: noise, params: {shape: 4, mean: 2100.0, std: 150.0, seed: 5}}
+      hall:
+        type: hall_calibration
+        params: {presence_sum: 8400.0, limits: [1950, 1950, 1950, 1950]}
+        inputs: {counts: counts.y}
+"""
+
+
+def test_hall_graph_compiled_records_as_interpreted(tmp_path):
+    compiled = run_both(HALL, tmp_path, 0.5)["control"]
+    assert "hall" in compiled.compiled, compiled.report()
