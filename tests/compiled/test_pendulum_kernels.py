@@ -24,10 +24,9 @@ def constants():
         lambda kw: kw[0][:WINDOWED] + [kw[1]] + kw[0][WINDOWED + 1:])
 
 
-def states():
-    """Two axes' S_FIELDS: any floats, `started` 0.0 or 1.0."""
-    return st.tuples(vectors(2 * S_SIZE), FLAG, FLAG).map(
-        lambda s: [s[1]] + s[0][1:S_SIZE] + [s[2]] + s[0][S_SIZE + 1:])
+def state():
+    """One axis's S_FIELDS: any floats, `started` 0.0 or 1.0."""
+    return st.tuples(FLAG, vectors(S_SIZE - 1)).map(lambda s: [s[0]] + s[1])
 
 
 @examples
@@ -67,13 +66,13 @@ def test_pd(kp, kd, error, derivative):
 
 
 @examples
-@given(constants(), states(), st.sampled_from([0, S_SIZE]), FLOATS, FLOATS, FLOATS, FLOATS)
-def test_axis_cascade(k, s, o, base, phi, tip_ref, measured_v):
-    same_paths(axis_cascade, k, s, o, base, phi, tip_ref, measured_v)
+@given(constants(), state(), FLOATS, FLOATS, FLOATS, FLOATS)
+def test_axis_cascade(k, s, base, phi, tip_ref, measured_v):
+    same_paths(axis_cascade, k, s, base, phi, tip_ref, measured_v)
 
 
 @examples
-@given(constants(), states(), st.sampled_from([2, 3]), vectors(3), vectors(2), vectors(2),
+@given(constants(), st.lists(state(), min_size=2, max_size=2), st.sampled_from([2, 3]), vectors(3), vectors(2), vectors(2),
        FLOATS, vectors(2), FLOATS, st.lists(STAMPS, min_size=6, max_size=6))
 def test_pendulum_step(k, s, pose, base_pos, phi, tip_ref, w, base_vel, enable, stamps):
     same_paths(pendulum_step, k, s, base_pos[:pose], phi, tip_ref, w, base_vel, enable,

@@ -85,8 +85,9 @@ def motor_voltage(inv_gear, emf, r_km, limit, tau, qd, voltage):
 @kernel
 def duty_cycles(scale, limit, voltage, duty_a, duty_b):
     """(4-1): D = clamp(u / U_bridge, ±limit); A gets D > 0, B gets -D > 0."""
-    for i in range(len(voltage)):
-        d = clamp(voltage[i] * scale, -limit, limit)
+    lo = -limit
+    for i, u in enumerate(voltage):
+        d = clamp(u * scale, lo, limit)
         duty_a[i] = positive_part(d)
         duty_b[i] = positive_part(-d)
 

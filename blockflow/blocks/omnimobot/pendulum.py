@@ -88,34 +88,31 @@ K_FIELDS = ("kp_tip", "kd_tip", "kp_phi", "kd_phi", "alpha", "dt", "l", "d", "r2
 velocity window, else 0.0)."""
 S_FIELDS = ("started", "e_tip", "de_tip", "e_phi", "de_phi", "phi_prev", "v")
 """Its state per axis, in order (started: 1.0 once the errors and the angle have a previous
-value); the state holds the x axis's fields, then the y axis's."""
+value); the state is one row per axis (x, y)."""
 S_SIZE = len(S_FIELDS)
 
 
 @kernel
-def axis_cascade(k, s, o, base, phi, tip_ref, measured_v):
-    """One tick of one axis (state at s[o:o + S_SIZE]; `pendulum_control`'s doc):
-    (velocity command, tip, desired angle, base acceleration)."""
-    kp_tip, kd_tip, kp_phi, kd_phi, alpha, dt, l, d, r2, f_b, g, vmax, windowed, window = \
-        k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], k[9], k[10], k[11], k[12], k[13]
-    started = s[o] != 0.0
+def axis_cascade(k, s, base, phi, tip_ref, measured_v):
+    """One tick of one axis with its state row s (`pendulum_control`'s doc): (velocity
+    command, tip, desired angle, base acceleration)."""
+    kp_tip, kd_tip, kp_phi, kd_phi, alpha, dt, l, d, r2, f_b, g, vmax, windowed, window = k
+    flag, e_tip, de_tip, e_phi, de_phi, phi_prev, v = s
+    started = flag != 0.0
     tip = tip_position(base, phi, l)                                              # (2-60)
     e = tip_ref - tip
-    de_tip = low_passed_difference(s[o + 2], e, s[o + 1], started, alpha, dt)
-    s[o + 1], s[o + 2] = e, de_tip
+    de_tip = low_passed_difference(de_tip, e, e_tip, started, alpha, dt)
+    e_tip = e
     phi_ref = desired_angle(pd(kp_tip, kd_tip, e, de_tip), g)                      # (2-61)
     e = phi_ref - phi
-    de_phi = low_passed_difference(s[o + 4], e, s[o + 3], started, alpha, dt)
-    s[o + 3], s[o + 4] = e, de_phi
+    de_phi = low_passed_difference(de_phi, e, e_phi, started, alpha, dt)
     phi_dd = pd(kp_phi, kd_phi, e, de_phi)
-    rate = (phi - s[o + 5]) / dt if started else 0.0
-    s[o + 5] = phi
+    rate = (phi - phi_prev) / dt if started else 0.0
     accel = base_acceleration(phi, phi_dd, rate, d, r2, f_b, g)                    # (2-59)
-    v = clamp(s[o + 6] + accel * dt, -vmax, vmax)                 # forward Euler, limited
+    v = clamp(v + accel * dt, -vmax, vmax)                        # forward Euler, limited
     if windowed != 0.0:                                           # anti-windup
         v = clamp(v, measured_v - window, measured_v + window)
-    s[o + 6] = v
-    s[o] = 1.0
+    s[0], s[1], s[2], s[3], s[4], s[5], s[6] = 1.0, e_tip, de_tip, e, de_phi, phi, v
     return v, tip, phi_ref, accel
 
 
@@ -128,16 +125,16 @@ def pendulum_step(k, s, base_pos, phi, tip_ref, w, base_vel, enable, t_pos, t_ph
     windowed = k[12] != 0.0
     if enable < 0.5:
         for i in range(2):
+            row = s[i]
             for j in range(S_SIZE):
-                s[S_SIZE * i + j] = 0.0                           # reset: forgotten
+                row[j] = 0.0                                      # reset: forgotten
             velocity[i] = phi_ref[i] = accel[i] = 0.0
             tip[i] = tip_position(base_pos[i], phi[i], k[6])
         twist[0] = twist[1] = twist[2] = 0.0
     else:
         for i in range(2):
             velocity[i], tip[i], phi_ref[i], accel[i] = axis_cascade(
-                k, s, S_SIZE * i, base_pos[i], phi[i], tip_ref[i],
-                base_vel[i] if windowed else 0.0)
+                k, s[i], base_pos[i], phi[i], tip_ref[i], base_vel[i] if windowed else 0.0)
         twist[0], twist[1], twist[2] = velocity[0], velocity[1], w
     stamp = max(t_pos, t_phi, t_ref, t_w, t_enable)
     if windowed and t_vel > stamp:
@@ -236,7 +233,7 @@ class PendulumControl(Block):
         if self.p.velocity_window is not None:       # (a window stays one when retuned)
             _check_planar(self, "base_vel")
         self._k = self.constants_of(self.p, self.dt)
-        self._s = [0.0] * (2 * S_SIZE)
+        self._s = [[0.0] * S_SIZE, [0.0] * S_SIZE]
         # without a window base_vel is not read and may have any shape: zeros stand in
         self._planar_vel = self.base_vel.shape in ((2,), (3,))
         self._no_vel = [0.0, 0.0]
@@ -272,7 +269,8 @@ class PendulumControl(Block):
     @action
     def reset(self):
         """Both axes: previous errors and angle forgotten, derivatives and commands 0."""
-        self._s[:] = [0.0] * (2 * S_SIZE)
+        for row in self._s:
+            row[:] = [0.0] * S_SIZE
 
     def step(self, t):
         stamp = pendulum_step(self._k, self._s, self.base_pos.value.tolist(),
