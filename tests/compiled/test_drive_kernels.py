@@ -9,7 +9,7 @@ from blockflow.blocks.omnimobot.drive import (clamp, counter_delta, duty_cycles,
                                               joint_control, motor_voltage, positive_part,
                                               rate_scale)
 
-from .both_paths import run_both
+from .both_paths import compiled_only, run_both
 from .kernel_check import FLOATS, examples, same_paths, vectors
 
 STAMPS = st.integers(0, 1 << 62)
@@ -96,7 +96,9 @@ DRIVE = """
 """
 
 
+@compiled_only
 def test_drive_graph_compiled_records_as_interpreted(tmp_path):
-    compiled = run_both(DRIVE, tmp_path, 0.5)["control"]
+    retune = {"scaled.damping": 0.9, "clipped.max_position_error": 0.02, "pwm.duty_limit": 0.5}
+    compiled = run_both(DRIVE, tmp_path, 0.5, retune)["control"]
     assert {"scaled", "clipped", "motor_model", "pwm", "encoder", "filtered"} \
         <= set(compiled.compiled), compiled.report()

@@ -5,7 +5,7 @@ from hypothesis import given
 
 from blockflow.blocks.omnimobot.hall import hall_angles
 
-from .both_paths import run_both
+from .both_paths import compiled_only, run_both
 from .kernel_check import FLOATS, examples, same_paths, vectors
 
 
@@ -27,6 +27,7 @@ HALL = """
 """
 
 
+@compiled_only
 def test_hall_graph_compiled_records_as_interpreted(tmp_path):
     compiled = run_both(HALL, tmp_path, 0.5)["control"]
     assert "hall" in compiled.compiled, compiled.report()

@@ -10,7 +10,7 @@ from blockflow.blocks.omnimobot.pendulum import (K_FIELDS, S_SIZE, angular_accel
                                                  desired_angle, low_passed_difference, pd,
                                                  pendulum_step, tip_position)
 
-from .both_paths import run_both
+from .both_paths import compiled_only, run_both
 from .kernel_check import FLOATS, examples, same_paths, vectors
 
 STAMPS = st.integers(-(1 << 62), 1 << 62)
@@ -103,6 +103,8 @@ PENDULUM = """
 """
 
 
+@compiled_only
 def test_pendulum_graph_compiled_records_as_interpreted(tmp_path):
-    compiled = run_both(PENDULUM, tmp_path, 1.0)["control"]
+    retune = {"windowed.tip.f0": 1.2, "windowed.velocity_window": 0.05, "plain.angle.D": 0.8}
+    compiled = run_both(PENDULUM, tmp_path, 1.0, retune)["control"]
     assert {"windowed", "plain", "scalar_vel"} <= set(compiled.compiled), compiled.report()
