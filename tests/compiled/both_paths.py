@@ -5,8 +5,8 @@ fresh build, once as Python and once with `Executor(graph, compile=True)`, recor
 output of every block, each run retuned by `tune` ({param path: value} at the run's middle,
 so a retune reaches the compiled memory), and asserts both recordings equal bit for bit
 (values and stamps). Returns the compiled executor's report per domain (`CompiledDomain`),
-for checks of what ran compiled. `compiled_only`: the mark of such a test (without numba,
-or with BLOCKFLOW_NO_NUMBA=1, both runs are Python).
+for checks of what ran compiled. `compiled_only`: the mark of a test that compares the two
+paths (without numba, or with BLOCKFLOW_NO_NUMBA=1, there is only one).
 """
 
 from __future__ import annotations

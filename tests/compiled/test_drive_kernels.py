@@ -12,6 +12,10 @@ from blockflow.blocks.omnimobot.drive import (clamp, counter_delta, duty_cycles,
 from .both_paths import compiled_only, run_both
 from .kernel_check import FLOATS, examples, same_paths, vectors
 
+pytestmark = compiled_only
+"""Without numba `fn.compiled` is `fn` on numpy arrays (x / 0.0: nan, no exception): nothing
+to compare."""
+
 STAMPS = st.integers(0, 1 << 62)
 BITS = st.integers(2, 64)
 """The encoder's counter widths: modulus 2^bits, half 2^(bits - 1) (the block's only ones)."""
@@ -96,7 +100,6 @@ DRIVE = """
 """
 
 
-@compiled_only
 def test_drive_graph_compiled_records_as_interpreted(tmp_path):
     retune = {"scaled.damping": 0.9, "clipped.max_position_error": 0.02, "pwm.duty_limit": 0.5}
     compiled = run_both(DRIVE, tmp_path, 0.5, retune)["control"]

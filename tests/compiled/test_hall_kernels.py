@@ -8,6 +8,10 @@ from blockflow.blocks.omnimobot.hall import hall_angles
 from .both_paths import compiled_only, run_both
 from .kernel_check import FLOATS, examples, same_paths, vectors
 
+pytestmark = compiled_only
+"""Without numba `fn.compiled` is `fn` on numpy arrays (x / 0.0: nan, no exception): nothing
+to compare."""
+
 
 @examples
 @given(FLOATS, FLOATS, FLOATS, FLOATS, FLOATS, FLOATS, vectors(4), vectors(4))
@@ -27,7 +31,6 @@ HALL = """
 """
 
 
-@compiled_only
 def test_hall_graph_compiled_records_as_interpreted(tmp_path):
     compiled = run_both(HALL, tmp_path, 0.5)["control"]
     assert "hall" in compiled.compiled, compiled.report()

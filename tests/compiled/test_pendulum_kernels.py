@@ -13,6 +13,10 @@ from blockflow.blocks.omnimobot.pendulum import (K_FIELDS, S_SIZE, angular_accel
 from .both_paths import compiled_only, run_both
 from .kernel_check import FLOATS, examples, same_paths, vectors
 
+pytestmark = compiled_only
+"""Without numba `fn.compiled` is `fn` on numpy arrays (x / 0.0: nan, no exception): nothing
+to compare."""
+
 STAMPS = st.integers(-(1 << 62), 1 << 62)
 FLAG = st.sampled_from([0.0, 1.0])
 WINDOWED = K_FIELDS.index("windowed")
@@ -103,7 +107,6 @@ PENDULUM = """
 """
 
 
-@compiled_only
 def test_pendulum_graph_compiled_records_as_interpreted(tmp_path):
     retune = {"windowed.tip.f0": 1.2, "windowed.velocity_window": 0.05, "plain.angle.D": 0.8}
     compiled = run_both(PENDULUM, tmp_path, 1.0, retune)["control"]
