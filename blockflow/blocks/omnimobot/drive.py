@@ -250,6 +250,7 @@ class MotorModel(Block):
     tau = Input(_axes, doc="torques at the gear outputs", unit="Nm")
     qd = Input(_axes, doc="joint rates at the gear outputs", unit="rad/s")
     voltage = Output(_axes, doc="motor voltages", unit="V")
+    kernels = {"step": Kernel(motor_voltage, "_inv_gear, _emf, _r_km, _limit, tau, qd, voltage")}
 
     def setup(self):
         gear = [float(g) for g in self.p.gear_ratios]
@@ -258,8 +259,6 @@ class MotorModel(Block):
         self._r_km = self.p.resistance / self.p.km
         self._limit = float(self.p.torque_limit)
         self._voltage = [0.0] * len(gear)
-
-    kernels = {"step": Kernel(motor_voltage, "_inv_gear, _emf, _r_km, _limit, tau, qd, voltage")}
 
     def step(self, t):
         voltage = self._voltage
