@@ -12,6 +12,12 @@ Blocks:
 - `to_scanner_frame` / `from_scanner_frame` (4-11), (4-12): velocities {L} or {G} <-> {S'}.
 
 Obstacle lists have a fixed shape (max_obstacles, 2), unused rows NaN, plus a `count`.
+
+Kernels (`blockflow.compiler`): each block's tick is one module-level `@kernel` below, which
+its Python step calls too (`detect_obstacles`, `limit_velocity`, `rotate`, `rotate_by_pose`,
+`commanded_offset`). Compiled, `math.hypot` is the C library's, which may differ from
+CPython's (correctly rounded) in the last bit: `limit_velocity` compiled agrees to 1e-15
+relative, the others bit for bit.
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from ...block import Block, BlockParams, Input, Output, PortSpec
+from ...compiler.contract import Kernel
+from ...compiler.jit import kernel, vector
 from ...registry import register
 from ...units import Seconds
 from .robot import PHI_LS, SCANNER_OFFSET
@@ -37,6 +45,77 @@ class CollisionDetectionParams(BlockParams):
     max_obstacles: int = Field(32, ge=1, description="rows of the obstacle output")
     tangent_tolerance: float = Field(0.01, ge=0, description="[m] a point must lie this much in "
                                      "front of a tangent to count (the URG's +-10 mm accuracy)")
+
+
+def select_important(points: np.ndarray, radius: float, tolerance: float = 0.0) -> list[int]:
+    """Indices of the important points (4.4.1.1), nearest first (`important_points`)."""
+    chosen = np.empty(len(points), dtype=np.int64)
+    return chosen[:important_points(points, radius, tolerance, chosen)].tolist()
+
+
+@kernel
+def important_points(points, radius, tolerance, chosen):
+    """The important points (4.4.1.1), nearest first, into `chosen`; returns their number.
+
+    `points` (N, 2) in the test frame and in scan order, NaN rows ignored. A point is kept if
+    it is nearer than `radius` and lies more than `tolerance` in front of the tangent of
+    every point chosen before it. Of the unbroken run of neighbouring rays around the nearest
+    point that are at most `tolerance` farther, the one nearest to the run's middle direction
+    (that of the mean of its two ends) is taken: on a wall, whose distances near the foot
+    point differ by less than the sensor's resolution or noise, the plain nearest is off to
+    one side, and its tilted tangent would push the robot sideways along the wall.
+    """
+    dist = np.hypot(points[:, 0], points[:, 1])
+    candidate = dist < radius                  # NaN: False
+    k = 0
+    last = len(dist) - 1
+    while candidate.any():
+        nearest = np.flatnonzero(candidate)[np.argmin(dist[candidate])]
+        limit = dist[nearest] + tolerance
+        low = high = nearest
+        while low > 0 and candidate[low - 1] and dist[low - 1] <= limit:
+            low -= 1
+        while high < last and candidate[high + 1] and dist[high + 1] <= limit:
+            high += 1
+        if high > low:                     # the ray nearest to the run's middle direction
+            mid = points[low] + points[high]
+            cosine = (points[low:high + 1, 0] * mid[0] + points[low:high + 1, 1] * mid[1]) \
+                / dist[low:high + 1]
+            i = low + np.argmax(cosine)
+        else:
+            i = nearest
+        chosen[k] = i
+        k += 1
+        candidate[i] = False
+        d = dist[i]
+        if d <= 1e-12:
+            continue                       # a point at the origin has no tangent
+        along = points[:, 0] * (points[i, 0] / d) + points[:, 1] * (points[i, 1] / d)
+        candidate &= along < d - tolerance
+    return k
+
+
+@kernel
+def detect_obstacles(offset, radius, tolerance, dropped, ranges, angles, obstacles):
+    """collision_detection's tick (4-2)..(4-6): the scan's points in {S'}, the important ones
+    (`important_points`) pulled in by the tolerance into `obstacles` (NaN rows unused), those
+    beyond its rows counted in `dropped[0]`; returns their number."""
+    points = np.empty((ranges.shape[0], 2))
+    np.multiply(ranges, np.cos(angles), points[:, 0])
+    np.multiply(ranges, np.sin(angles), points[:, 1])
+    points += offset
+    chosen = np.empty(ranges.shape[0], dtype=np.int64)
+    found = important_points(points, radius, tolerance, chosen)
+    n = min(found, obstacles.shape[0])
+    dropped[0] += found - n
+    obstacles[:] = np.nan
+    if n:
+        kept = points[chosen[:n]]
+        if tolerance != 0.0:                   # pull in by the tolerance (see the block)
+            dist = np.hypot(kept[:, 0], kept[:, 1])
+            kept *= (np.maximum(dist - tolerance, 0.0) / dist).reshape((n, 1))
+        obstacles[:n] = kept
+    return float(n)
 
 
 @register("collision_detection")
@@ -76,71 +155,18 @@ class CollisionDetection(Block):
             raise ValueError(f"inputs 'ranges' {self.ranges.shape} and "
                              f"'angles' {self.angles.shape} must be vectors of one length")
         self._offset = np.array(self.p.scanner_offset, dtype=float)
-        self.dropped = 0
+        self._dropped = [0]
         """Important points beyond max_obstacles, summed over the run."""
 
-    def step(self, t):
-        ranges, angles = np.asarray(self.ranges.value), np.asarray(self.angles.value)
-        points = np.empty((ranges.shape[0], 2))
-        np.multiply(ranges, np.cos(angles), out=points[:, 0])
-        np.multiply(ranges, np.sin(angles), out=points[:, 1])
-        points += self._offset
-        important = select_important(points, self.p.danger_radius, self.p.tangent_tolerance)
-        n = min(len(important), self.p.max_obstacles)
-        self.dropped += len(important) - n
-        out = self.obstacles.value
-        out.fill(np.nan)
-        kept = points[important[:n]]
-        if self.p.tangent_tolerance and n:    # pull in by the tolerance (see the docstring)
-            dist = np.hypot(kept[:, 0], kept[:, 1])
-            kept *= (np.maximum(dist - self.p.tangent_tolerance, 0.0) / dist)[:, None]
-        out[:n] = kept
-        self.count.value = float(n)
+    kernels = {"step": Kernel(detect_obstacles, "_offset, p.danger_radius, p.tangent_tolerance, "
+                              "_dropped, ranges, angles, obstacles -> count")}
+
+    @property
+    def dropped(self) -> int:
+        return int(self._dropped[0])
 
     def summary(self):
         return {"dropped_obstacles": self.dropped}
-
-
-def select_important(points: np.ndarray, radius: float, tolerance: float = 0.0) -> list[int]:
-    """Indices of the important points (4.4.1.1), nearest first.
-
-    `points` (N, 2) in the test frame and in scan order, NaN rows ignored. A point is kept if
-    it is nearer than `radius` and lies more than `tolerance` in front of the tangent of
-    every point chosen before it. Of the unbroken run of neighbouring rays around the nearest
-    point that are at most `tolerance` farther, the one nearest to the run's middle direction
-    (that of the mean of its two ends) is taken: on a wall, whose distances near the foot
-    point differ by less than the sensor's resolution or noise, the plain nearest is off to
-    one side, and its tilted tangent would push the robot sideways along the wall.
-    """
-    dist = np.hypot(points[:, 0], points[:, 1])
-    with np.errstate(invalid="ignore"):
-        candidate = dist < radius
-    chosen: list[int] = []
-    last = len(dist) - 1
-    while candidate.any():
-        nearest = int(np.flatnonzero(candidate)[np.argmin(dist[candidate])])
-        limit = dist[nearest] + tolerance
-        low = high = nearest
-        while low > 0 and candidate[low - 1] and dist[low - 1] <= limit:
-            low -= 1
-        while high < last and candidate[high + 1] and dist[high + 1] <= limit:
-            high += 1
-        if high > low:                     # the ray nearest to the run's middle direction
-            mid = points[low] + points[high]
-            run = slice(low, high + 1)
-            cosine = (points[run, 0] * mid[0] + points[run, 1] * mid[1]) / dist[run]
-            i = low + int(np.argmax(cosine))
-        else:
-            i = nearest
-        chosen.append(i)
-        candidate[i] = False
-        d = dist[i]
-        if d <= 1e-12:
-            continue                       # a point at the origin has no tangent
-        along = points[:, 0] * (points[i, 0] / d) + points[:, 1] * (points[i, 1] / d)
-        with np.errstate(invalid="ignore"):
-            candidate &= along < d - tolerance
-    return chosen
 
 
 class SafetyVelocityParams(BlockParams):
@@ -165,6 +191,136 @@ class SafetyVelocityParams(BlockParams):
         if value <= r:
             raise ValueError(f"danger_radius R = {value} m must exceed min_distance r = {r} m")
         return value
+
+
+@kernel
+def radial_speed(s, r, k, two_a, proportional, dt):
+    """Allowed speed towards an obstacle at distance s: proportional k (s - r) (4-9), k =
+    V_max / (R - r), or braking sqrt(2 a_max (s - r)) (4-10); in [0, (s - r) / dt]; inf for
+    s = inf."""
+    if s == math.inf:
+        return math.inf
+    gap = s - r
+    if gap <= 0.0:
+        return 0.0
+    v = k * gap if proportional else math.sqrt(two_a * gap)
+    w = gap / dt
+    return w if w < v else v
+
+
+@kernel
+def obstacle_rows(count, rows):
+    """How many rows of an obstacle list of `rows` rows are valid: `count`, in [0, rows]
+    (a NaN count: none)."""
+    if count >= rows:
+        return rows
+    if count >= 1.0:
+        return int(count)
+    return 0
+
+
+@kernel
+def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, max_passes,
+                   counts, min_nearest, command, obstacles, count, age, offset, velocity):
+    """safety_velocity_desired's tick (4.4.1.3, see the block): `command` limited into
+    `velocity`; returns the distance of the nearest obstacle. `obstacles`: its first
+    `count` rows are taken; `counts`: ticks limited, stopped, stale; `min_nearest[0]`: the
+    smallest distance so far."""
+    out = velocity
+    for i in range(len(command)):
+        out[i] = command[i]
+    n = obstacle_rows(count, len(obstacles))
+    vx, vy = command[0], command[1]
+    if age > max_age:                          # no fresh obstacle data: no translation
+        out[0] = out[1] = vx = vy = 0.0
+        counts[2] += 1
+    xs, ys = vector(n), vector(n)
+    for i in range(n):
+        xs[i] = obstacles[i][0]
+        ys[i] = obstacles[i][1]
+    ox, oy = offset[0], offset[1]
+    nearest = math.inf
+    if ox != 0.0 or oy != 0.0:                 # from the offset point to each tangent line:
+        for i in range(n):                     # along its normal, s - o . n
+            x, y = xs[i], ys[i]
+            s = math.hypot(x, y)
+            if s >= 1e-12:
+                f = 1.0 - (x * ox + y * oy) / (s * s)
+                if f < 1e-9:
+                    f = 1e-9                   # beyond the line: no approach at all
+                xs[i], ys[i], s = x * f, y * f, s * f
+            if s < nearest:
+                nearest = s
+    else:
+        for i in range(n):
+            s = math.hypot(xs[i], ys[i])
+            if i == 0 or s < nearest:          # as min(): a NaN first stays
+                nearest = s
+    # shortcut, exact: v(s) grows with s, so if the speed is within the nearest
+    # obstacle's limit (and the back side's), no radial part exceeds any limit
+    if nearest >= 1e-12:
+        if nearest < min_nearest[0]:
+            min_nearest[0] = nearest
+        if (math.hypot(vx, vy) <= radial_speed(nearest, r, k, two_a, proportional, dt) and
+                (not blind or -vx <= blind_speed)):
+            return nearest
+    m = n + 1 if blind else n
+    ux, uy, limit, cosine = vector(m), vector(m), vector(m), vector(m)
+    j = 0
+    if blind:                                  # the unseen back side acts as an obstacle
+        ux[0], uy[0], limit[0], cosine[0] = -1.0, 0.0, blind_speed, -vx
+        j = 1
+    nearest = math.inf
+    for i in range(n):
+        x, y = xs[i], ys[i]
+        s = math.hypot(x, y)
+        if s < nearest:
+            nearest = s
+        if s < 1e-12:                          # an obstacle at the centre: no way is free
+            out[0] = out[1] = 0.0
+            min_nearest[0] = 0.0
+            counts[1] += 1
+            return 0.0
+        ux[j], uy[j] = x / s, y / s
+        limit[j] = radial_speed(s, r, k, two_a, proportional, dt)
+        cosine[j] = (x * vx + y * vy) / s
+        j += 1
+    if nearest < min_nearest[0]:
+        min_nearest[0] = nearest
+    if m == 0 or (vx == 0.0 and vy == 0.0):
+        return nearest
+    order = list(range(m))                     # by cosine, largest first, stable
+    for a in range(1, m):
+        i = order[a]
+        b = a - 1
+        while b >= 0 and cosine[order[b]] < cosine[i]:
+            order[b + 1] = order[b]
+            b -= 1
+        order[b + 1] = i
+    limited = False
+    stuck = True
+    for _ in range(max_passes):
+        changed = False
+        for i in order:
+            excess = vx * ux[i] + vy * uy[i] - limit[i]
+            if excess > 1e-12:
+                vx -= excess * ux[i]
+                vy -= excess * uy[i]
+                changed = True
+        limited = limited or changed
+        if not changed:
+            stuck = False
+            break
+    if stuck:                                  # passes used up: stop if a limit is exceeded
+        for i in order:
+            if vx * ux[i] + vy * uy[i] - limit[i] > 1e-9:
+                vx = vy = 0.0
+                counts[1] += 1
+                break
+    if limited:
+        counts[0] += 1
+    out[0], out[1] = vx, vy
+    return nearest
 
 
 @register("safety_velocity_desired")
@@ -216,10 +372,10 @@ class SafetyVelocityDesired(Block):
         self._k = p.max_velocity / (p.danger_radius - p.min_distance)
         self._proportional = p.law == "proportional"
         self._blind = p.blind_speed is not None
-        self.limited_ticks = 0
-        self.stopped_ticks = 0
-        self.stale_ticks = 0
-        self.min_nearest = math.inf
+        self._blind_speed = 0.0 if p.blind_speed is None else p.blind_speed
+        self._counts = [0, 0, 0]
+        """Ticks limited, stopped, with stale obstacle data."""
+        self._min_nearest = [math.inf]
 
     def radial_limit(self, s: np.ndarray) -> np.ndarray:
         """Allowed speed towards an obstacle at distance s: (4-9) or (4-10), in [0, (s - r) / dt]."""
@@ -232,93 +388,34 @@ class SafetyVelocityDesired(Block):
         return np.minimum(v, gap / self.dt)
 
     def step(self, t):
-        command = self.command.value
-        out = self.velocity.value
-        out[...] = command
-        n = min(int(self.count.value), self._rows)
-        if self.age.value > self.p.max_age:
-            out[0] = out[1] = 0.0
-            self.stale_ticks += 1
-        vx, vy = out.item(0), out.item(1)
-        rows = self.obstacles.value[:max(n, 0)].tolist()
-        ox, oy = self.offset.value.tolist()
-        hypot = math.hypot
-        if ox or oy:                           # from the offset point to each tangent line:
-            shifted, nearest = [], math.inf    # along its normal, s - o . n
-            for x, y in rows:
-                s = hypot(x, y)
-                if s >= 1e-12:
-                    f = 1.0 - (x * ox + y * oy) / (s * s)
-                    if f < 1e-9:
-                        f = 1e-9               # beyond the line: no approach at all
-                    x, y, s = x * f, y * f, s * f
-                shifted.append((x, y))
-                if s < nearest:
-                    nearest = s
-            rows = shifted
-        else:
-            nearest = min([hypot(x, y) for x, y in rows], default=math.inf)
-        # shortcut, exact: v(s) grows with s, so if the speed is within the nearest
-        # obstacle's limit (and the back side's), no radial part exceeds any limit
-        if nearest >= 1e-12:
-            self.nearest.value = nearest
-            if nearest < self.min_nearest:
-                self.min_nearest = nearest
-            if (math.hypot(vx, vy) <= self._limit(nearest) and
-                    (not self._blind or -vx <= self.p.blind_speed)):
-                return
-        ux, uy, limit, cosine = [], [], [], []
-        if self._blind:                        # the unseen back side acts as an obstacle
-            ux.append(-1.0)
-            uy.append(0.0)
-            limit.append(self.p.blind_speed)
-            cosine.append(-vx)
-        nearest = math.inf
-        for x, y in rows:
-            s = math.hypot(x, y)
-            nearest = min(nearest, s)
-            if s < 1e-12:                      # an obstacle at the centre: no way is free
-                out[0] = out[1] = 0.0
-                self.nearest.value = self.min_nearest = 0.0
-                self.stopped_ticks += 1
-                return
-            ux.append(x / s)
-            uy.append(y / s)
-            limit.append(self._limit(s))
-            cosine.append((x * vx + y * vy) / s)
-        self.nearest.value = nearest
-        self.min_nearest = min(self.min_nearest, nearest)
-        if not cosine or (vx == 0.0 and vy == 0.0):
-            return
-        order = sorted(range(len(cosine)), key=cosine.__getitem__, reverse=True)
-        limited = False
-        for _ in range(self.p.max_passes):
-            changed = False
-            for i in order:
-                excess = vx * ux[i] + vy * uy[i] - limit[i]
-                if excess > 1e-12:
-                    vx -= excess * ux[i]
-                    vy -= excess * uy[i]
-                    changed = True
-            limited |= changed
-            if not changed:
-                break
-        else:
-            if any(vx * ux[i] + vy * uy[i] - limit[i] > 1e-9 for i in order):
-                vx = vy = 0.0
-                self.stopped_ticks += 1
-        self.limited_ticks += limited
-        out[0], out[1] = vx, vy
+        """`limit_velocity`, given Python lists (numpy's per-element cost): the valid rows only."""
+        rows = self.obstacles.value
+        rows = rows[:obstacle_rows(self.count.value, len(rows))].tolist()
+        self.nearest.value = limit_velocity(
+            self._r, self._k, self._two_a, self._proportional, self.dt, self.p.max_age,
+            self._blind, self._blind_speed, self.p.max_passes, self._counts, self._min_nearest,
+            self.command.value.tolist(), rows, self.count.value, self.age.value,
+            self.offset.value.tolist(), self.velocity.value)
 
-    def _limit(self, s: float) -> float:
-        """radial_limit for one distance, in plain floats (per tick); inf for s = inf."""
-        if s == math.inf:
-            return math.inf
-        gap = s - self._r
-        if gap <= 0.0:
-            return 0.0
-        v = self._k * gap if self._proportional else math.sqrt(self._two_a * gap)
-        return min(v, gap / self.dt)
+    kernels = {"step": Kernel(limit_velocity, "_r, _k, _two_a, _proportional, dt, p.max_age, "
+                              "_blind, _blind_speed, p.max_passes, _counts, _min_nearest, "
+                              "command, obstacles, count, age, offset, velocity -> nearest")}
+
+    @property
+    def limited_ticks(self) -> int:
+        return int(self._counts[0])
+
+    @property
+    def stopped_ticks(self) -> int:
+        return int(self._counts[1])
+
+    @property
+    def stale_ticks(self) -> int:
+        return int(self._counts[2])
+
+    @property
+    def min_nearest(self) -> float:
+        return float(self._min_nearest[0])
 
     def summary(self):
         return {"limited_ticks": self.limited_ticks, "stopped_ticks": self.stopped_ticks,
@@ -331,6 +428,25 @@ class ScannerFrameParams(BlockParams):
     frame: Literal["L", "G"] = Field("L", description="the other frame: L (robot, (4-11)) or "
                                      "G (global, (4-12); needs input pose)")
     phi_ls: float = Field(PHI_LS, description="phi_LS [rad], angle of {S'} against {L} (4-11)")
+
+
+@kernel
+def rotate(c, s, u, y):
+    """y = [[c, s], [-s, c]] u (4-11); a third component (w) passes."""
+    ux, uy = u[0], u[1]
+    y[0] = c * ux + s * uy
+    y[1] = -s * ux + c * uy
+    if len(y) == 3:
+        y[2] = u[2]
+
+
+@kernel
+def rotate_by_pose(phi_ls, sign, u, pose, y):
+    """`rotate` by phi = phi_LS + phi_GL (4-12) (sign -1: the transpose)."""
+    phi = phi_ls + pose[2]
+    if abs(phi) == math.inf:
+        phi = math.nan                         # NaN on both paths (math.cos raises in Python)
+    rotate(math.cos(phi), sign * math.sin(phi), u, y)
 
 
 class _ScannerFrame(Block):
@@ -353,21 +469,17 @@ class _ScannerFrame(Block):
             raise ValueError(f"input 'u' must have shape (2,) or (3,), "
                              f"got {self.u.shape}")
         self._global = self.p.frame == "G"
-        self._c, self._s = math.cos(self.p.phi_ls), math.sin(self.p.phi_ls)
+        self._c, self._s = math.cos(self.p.phi_ls), self.sign * math.sin(self.p.phi_ls)
+        self.kernels = {"step": Kernel(rotate_by_pose, "p.phi_ls, sign, u, pose, y")
+                        if self._global else Kernel(rotate, "_c, _s, u, y")}
 
     def step(self, t):
-        u, y = self.u.value, self.y.value
+        """The kernel, given Python lists (numpy's per-element cost)."""
         if self._global:
-            phi = self.p.phi_ls + self.pose.value.item(2)
-            c, s = math.cos(phi), math.sin(phi)
+            rotate_by_pose(self.p.phi_ls, self.sign, self.u.value.tolist(),
+                           self.pose.value.tolist(), self.y.value)
         else:
-            c, s = self._c, self._s
-        s *= self.sign
-        ux, uy = u.item(0), u.item(1)
-        y[0] = c * ux + s * uy
-        y[1] = -s * ux + c * uy
-        if y.shape[0] == 3:
-            y[2] = u.item(2)
+            rotate(self._c, self._s, self.u.value.tolist(), self.y.value)
 
 
 @register("to_scanner_frame")
@@ -383,6 +495,23 @@ class FromScannerFrame(_ScannerFrame):
     """{S'} -> {L} or {G}: the transpose of (4-11) / (4-12)."""
 
     sign = -1.0
+
+
+@kernel
+def commanded_offset(phi_ls, pose, point, select, pose_stamp, point_stamp, select_stamp,
+                     offset):
+    """commanded_point's tick into `offset`; returns its timestamp (the inputs used)."""
+    if select >= 0.5:
+        phi = pose[2] + phi_ls
+        if abs(phi) == math.inf:
+            phi = math.nan                     # NaN on both paths (math.cos raises in Python)
+        c, s = math.cos(phi), math.sin(phi)
+        dx, dy = point[0] - pose[0], point[1] - pose[1]
+        offset[0] = c * dx + s * dy
+        offset[1] = -s * dx + c * dy
+        return max(pose_stamp, point_stamp, select_stamp)
+    offset[0] = offset[1] = 0.0
+    return select_stamp
 
 
 class CommandedPointParams(BlockParams):
@@ -408,18 +537,12 @@ class CommandedPoint(Block):
     select = Input((), doc=">= 0.5: the point; else the robot centre (e.g. balancing)")
     offset = Output(2, doc="the commanded point relative to P, in {S'}", unit="m")
 
+    kernels = {"step": Kernel(commanded_offset, "p.phi_ls, pose, point, select, @pose, @point, "
+                              "@select, offset -> @offset")}
+
     def step(self, t):
-        out = self.offset.value
-        if self.select.value >= 0.5:
-            x, y, phi = self.pose.value.tolist()
-            px, py = self.point.value.tolist()
-            phi += self.p.phi_ls
-            c, s = math.cos(phi), math.sin(phi)
-            dx, dy = px - x, py - y
-            out[0] = c * dx + s * dy
-            out[1] = -s * dx + c * dy
-            self.offset.timestamp = max(self.pose.timestamp, self.point.timestamp,
-                                        self.select.timestamp)
-        else:
-            out[0] = out[1] = 0.0
-            self.offset.timestamp = self.select.timestamp
+        """The kernel, given Python lists (numpy's per-element cost)."""
+        self.offset.timestamp = commanded_offset(
+            self.p.phi_ls, self.pose.value.tolist(), self.point.value.tolist(),
+            self.select.value, self.pose.timestamp, self.point.timestamp,
+            self.select.timestamp, self.offset.value)
