@@ -59,6 +59,8 @@ def _load_numba():
             return lambda n: np.empty(n)
 
         _import_array_maths_without_blas_check()
+        for fn, impl in _twins:
+            _overload_twin(fn, impl)
 
         _numba = numba
         pending = list(_pending)
@@ -107,6 +109,30 @@ def _compile(fn):
     from numba.extending import register_jitable
     register_jitable(fn)
     fn.compiled = _numba.njit(cache=True)(fn)
+
+
+_twins: list = []
+"""(Python function, its compiled form): `compiled_as`."""
+
+
+def compiled_as(impl):
+    """`@compiled_as(impl)` on a function f: kernels call f in Python and `impl` (plain
+    Python that numba compiles, e.g. a `@kernel`) compiled. For a library function whose C
+    form rounds otherwise (CPython's `math.hypot` is correctly rounded, the C library's is
+    not): the two must agree bit for bit (a test holds them so)."""
+    def decorate(fn):
+        _twins.append((fn, impl))
+        if _numba is not None:
+            _overload_twin(fn, impl)
+        return fn
+    return decorate
+
+
+def _overload_twin(fn, impl):
+    import functools
+
+    from numba.extending import overload
+    overload(fn)(functools.wraps(impl)(lambda *args: impl))   # numba reads impl's signature
 
 
 def kernel(fn):

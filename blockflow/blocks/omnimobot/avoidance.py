@@ -15,9 +15,7 @@ Obstacle lists have a fixed shape (max_obstacles, 2), unused rows NaN, plus a `c
 
 Kernels (`blockflow.compiler`): each block's tick is one module-level `@kernel` below, which
 its Python step calls too (`detect_obstacles`, `limit_velocity`, `rotate`, `rotate_by_pose`,
-`commanded_offset`). Compiled, `math.hypot` is the C library's, which may differ from
-CPython's (correctly rounded) in the last bit: `limit_velocity` compiled agrees to 1e-15
-relative, the others bit for bit.
+`commanded_offset`); both paths give the same bits (`hypot`: CPython's algorithm compiled).
 """
 
 from __future__ import annotations
@@ -30,10 +28,65 @@ from pydantic import Field, field_validator
 
 from ...block import Block, BlockParams, Input, Output, PortSpec
 from ...compiler.contract import Kernel
-from ...compiler.jit import kernel, vector
+from ...compiler.jit import compiled_as, kernel, vector
 from ...registry import register
 from ...units import Seconds
 from .robot import PHI_LS, SCANNER_OFFSET
+
+
+DBL_MIN = 2.2250738585072014e-308
+"""The smallest normal float64."""
+
+
+@kernel
+def _exact_square(x):
+    """x * x and its rounding error, exactly (Dekker's product, Veltkamp's split)."""
+    z = x * x
+    t = x * 134217729.0                        # 2**27 + 1
+    hi = t - (t - x)
+    lo = x - hi
+    return z, ((hi * hi - z) + hi * lo + lo * hi) + lo * lo
+
+
+@kernel
+def _add_square(csum, frac1, frac2, v, sign):
+    """CPython's step csum + sign v**2: the sum about 1 exact, the errors in frac1, frac2."""
+    hi, lo = _exact_square(v)
+    hi, lo = sign * hi, sign * lo
+    s = csum + hi
+    return s, frac1 + lo, frac2 + (hi - (s - csum))
+
+
+@kernel
+def cpython_hypot(x, y):
+    """CPython's math.hypot (Modules/mathmodule.c, vector_norm, 3.10+) for two values:
+    scaled by a power of 2, the squares summed about 1 without loss, the root corrected
+    once. The C library's hypot, which numba calls for math.hypot, differs from it in the
+    last bit in ~0.5 % of cases; this gives the same bits (tests/compiled)."""
+    x, y = abs(x), abs(y)
+    if x == math.inf or y == math.inf:
+        return math.inf
+    if x != x or y != y:
+        return math.nan
+    top = x if x > y else y
+    if top == 0.0:
+        return top
+    factor = 1.0
+    if math.frexp(top)[1] < -1023:             # 2**-e would overflow: subnormals up first
+        x, y, top, factor = x / DBL_MIN, y / DBL_MIN, top / DBL_MIN, DBL_MIN
+    scale = math.ldexp(1.0, -math.frexp(top)[1])
+    csum, frac1, frac2 = _add_square(1.0, 0.0, 0.0, x * scale, 1.0)
+    csum, frac1, frac2 = _add_square(csum, frac1, frac2, y * scale, 1.0)
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    csum, frac1, frac2 = _add_square(csum, frac1, frac2, h, -1.0)
+    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return factor * (h / scale)
+
+
+@compiled_as(cpython_hypot)
+def hypot(x, y):
+    """math.hypot in Python; compiled `cpython_hypot`, the same bits."""
+    return math.hypot(x, y)
 
 
 class CollisionDetectionParams(BlockParams):
@@ -243,7 +296,7 @@ def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, m
     if ox != 0.0 or oy != 0.0:                 # from the offset point to each tangent line:
         for i in range(n):                     # along its normal, s - o . n
             x, y = xs[i], ys[i]
-            s = math.hypot(x, y)
+            s = hypot(x, y)
             if s >= 1e-12:
                 f = 1.0 - (x * ox + y * oy) / (s * s)
                 if f < 1e-9:
@@ -253,7 +306,7 @@ def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, m
                 nearest = s
     else:
         for i in range(n):
-            s = math.hypot(xs[i], ys[i])
+            s = hypot(xs[i], ys[i])
             if i == 0 or s < nearest:          # as min(): a NaN first stays
                 nearest = s
     # shortcut, exact: v(s) grows with s, so if the speed is within the nearest
@@ -261,7 +314,7 @@ def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, m
     if nearest >= 1e-12:
         if nearest < min_nearest[0]:
             min_nearest[0] = nearest
-        if (math.hypot(vx, vy) <= radial_speed(nearest, r, k, two_a, proportional, dt) and
+        if (hypot(vx, vy) <= radial_speed(nearest, r, k, two_a, proportional, dt) and
                 (not blind or -vx <= blind_speed)):
             return nearest
     m = n + 1 if blind else n
@@ -273,7 +326,7 @@ def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, m
     nearest = math.inf
     for i in range(n):
         x, y = xs[i], ys[i]
-        s = math.hypot(x, y)
+        s = hypot(x, y)
         if s < nearest:
             nearest = s
         if s < 1e-12:                          # an obstacle at the centre: no way is free
