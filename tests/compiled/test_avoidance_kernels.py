@@ -10,8 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from blockflow.blocks.omnimobot.avoidance import (
-    commanded_offset, cpython_hypot, detect_obstacles, important_points, limit_velocity,
-    obstacle_rows, radial_speed, rotate, rotate_by_pose)
+    _descending_insertion, commanded_offset, cpython_hypot, descending, detect_obstacles,
+    important_points, limit_velocity, obstacle_rows, radial_speed, rotate, rotate_by_pose)
 from blockflow.compiler import jit
 
 from .kernel_check import FLOATS, examples, finite, same_paths, vectors
@@ -58,6 +58,16 @@ def test_radial_speed(s, r, k, two_a, proportional, dt):
 def test_obstacle_rows(count, rows):
     n = same_paths(obstacle_rows, count, rows)
     assert 0 <= n <= rows
+
+
+@examples
+@given(st.lists(st.one_of(st.sampled_from([0.0, -0.0, 1.0, -1.0, math.inf, -math.inf]),
+                          st.floats(allow_nan=False)), max_size=12))
+def test_descending(keys):
+    """sorted(reverse=True) in Python, an insertion sort compiled: the same order, ties too."""
+    order = descending(keys, len(keys))
+    assert order == sorted(range(len(keys)), key=lambda i: (-keys[i], i))
+    assert list(same_paths(_descending_insertion, keys, len(keys))) == order
 
 
 @st.composite

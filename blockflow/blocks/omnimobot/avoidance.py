@@ -21,6 +21,7 @@ its Python step calls too (`detect_obstacles`, `limit_velocity`, `rotate`, `rota
 from __future__ import annotations
 
 import math
+import sys
 from typing import Literal
 
 import numpy as np
@@ -36,33 +37,33 @@ from .robot import PHI_LS, SCANNER_OFFSET
 
 DBL_MIN = 2.2250738585072014e-308
 """The smallest normal float64."""
+HYPOT_312 = sys.version_info >= (3, 12)
+"""CPython 3.12 changed math.hypot's algorithm (fma products, fewer terms)."""
 
 
 @kernel
-def _exact_square(x):
-    """x * x and its rounding error, exactly (Dekker's product, Veltkamp's split)."""
-    z = x * x
-    t = x * 134217729.0                        # 2**27 + 1
+def _split(x):
+    """x = hi + lo, hi with 26 bits (Veltkamp's split, 2**27 + 1)."""
+    t = x * 134217729.0
     hi = t - (t - x)
-    lo = x - hi
-    return z, ((hi * hi - z) + hi * lo + lo * hi) + lo * lo
+    return hi, x - hi
 
 
 @kernel
-def _add_square(csum, frac1, frac2, v, sign):
-    """CPython's step csum + sign v**2: the sum about 1 exact, the errors in frac1, frac2."""
-    hi, lo = _exact_square(v)
-    hi, lo = sign * hi, sign * lo
-    s = csum + hi
-    return s, frac1 + lo, frac2 + (hi - (s - csum))
+def _exact_product(x, y):
+    """x * y and its rounding error, exactly (Dekker's product: C's fma(x, y, -x * y))."""
+    z = x * y
+    xh, xl = _split(x)
+    yh, yl = _split(y)
+    return z, ((xh * yh - z) + xh * yl + xl * yh) + xl * yl
 
 
 @kernel
 def cpython_hypot(x, y):
-    """CPython's math.hypot (Modules/mathmodule.c, vector_norm, 3.10+) for two values:
-    scaled by a power of 2, the squares summed about 1 without loss, the root corrected
-    once. The C library's hypot, which numba calls for math.hypot, differs from it in the
-    last bit in ~0.5 % of cases; this gives the same bits (tests/compiled)."""
+    """CPython's math.hypot for two values (Modules/mathmodule.c, vector_norm: scaled by a
+    power of 2, the squares summed about 1 without loss, the root corrected once; 3.11's
+    form or 3.12's). numba's math.hypot is the C library's, which differs from it in the
+    last bit in ~0.5 % of cases; this gives CPython's bits (tests/compiled)."""
     x, y = abs(x), abs(y)
     if x == math.inf or y == math.inf:
         return math.inf
@@ -75,11 +76,50 @@ def cpython_hypot(x, y):
     if math.frexp(top)[1] < -1023:             # 2**-e would overflow: subnormals up first
         x, y, top, factor = x / DBL_MIN, y / DBL_MIN, top / DBL_MIN, DBL_MIN
     scale = math.ldexp(1.0, -math.frexp(top)[1])
-    csum, frac1, frac2 = _add_square(1.0, 0.0, 0.0, x * scale, 1.0)
-    csum, frac1, frac2 = _add_square(csum, frac1, frac2, y * scale, 1.0)
-    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
-    csum, frac1, frac2 = _add_square(csum, frac1, frac2, h, -1.0)
-    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    x, y = x * scale, y * scale
+    if HYPOT_312:
+        csum, frac1, frac2 = 1.0, 0.0, 0.0
+        for v in (x, y):
+            hi, lo = _exact_product(v, v)
+            s = csum + hi
+            frac2 += (csum - s) + hi
+            csum = s
+            frac1 += lo
+        h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+        hi, lo = _exact_product(-h, h)
+        s = csum + hi
+        frac2 += (csum - s) + hi
+        csum = s
+        frac1 += lo
+        h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+        return factor * (h / scale)
+    csum, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
+    for v in (x, y):
+        hi, lo = _split(v)
+        p = hi * hi
+        s = csum + p
+        frac1 += (csum - s) + p
+        csum = s
+        p = 2.0 * hi * lo
+        s = csum + p
+        frac2 += (csum - s) + p
+        csum = s
+        frac3 += lo * lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
+    hi, lo = _split(h)
+    p = -hi * hi
+    s = csum + p
+    frac1 += (csum - s) + p
+    csum = s
+    p = -2.0 * hi * lo
+    s = csum + p
+    frac2 += (csum - s) + p
+    csum = s
+    p = -lo * lo
+    s = csum + p
+    frac3 += (csum - s) + p
+    csum = s
+    h += (csum - 1.0 + (frac1 + frac2 + frac3)) / (2.0 * h)
     return factor * (h / scale)
 
 
@@ -273,6 +313,27 @@ def obstacle_rows(count, rows):
 
 
 @kernel
+def _descending_insertion(keys, m):
+    """`descending` compiled: insertion sort (m is small), stable."""
+    order = list(range(m))
+    for a in range(1, m):
+        i = order[a]
+        b = a - 1
+        while b >= 0 and keys[order[b]] < keys[i]:
+            order[b + 1] = order[b]
+            b -= 1
+        order[b + 1] = i
+    return order
+
+
+@compiled_as(_descending_insertion)
+def descending(keys, m):
+    """The indices 0 .. m-1 by keys[i], largest first, equal keys in their order (keys
+    without NaN: with them the two forms may differ)."""
+    return sorted(range(m), key=keys.__getitem__, reverse=True)
+
+
+@kernel
 def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, max_passes,
                    counts, min_nearest, command, obstacles, count, age, offset, velocity):
     """safety_velocity_desired's tick (4.4.1.3, see the block): `command` limited into
@@ -287,13 +348,14 @@ def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, m
     if age > max_age:                          # no fresh obstacle data: no translation
         out[0] = out[1] = vx = vy = 0.0
         counts[2] += 1
-    xs, ys = vector(n), vector(n)
+    xs, ys, ds = vector(n), vector(n), vector(n)
     for i in range(n):
         xs[i] = obstacles[i][0]
         ys[i] = obstacles[i][1]
     ox, oy = offset[0], offset[1]
+    shifted = ox != 0.0 or oy != 0.0
     nearest = math.inf
-    if ox != 0.0 or oy != 0.0:                 # from the offset point to each tangent line:
+    if shifted:                                # from the offset point to each tangent line:
         for i in range(n):                     # along its normal, s - o . n
             x, y = xs[i], ys[i]
             s = hypot(x, y)
@@ -306,7 +368,7 @@ def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, m
                 nearest = s
     else:
         for i in range(n):
-            s = hypot(xs[i], ys[i])
+            s = ds[i] = hypot(xs[i], ys[i])
             if i == 0 or s < nearest:          # as min(): a NaN first stays
                 nearest = s
     # shortcut, exact: v(s) grows with s, so if the speed is within the nearest
@@ -321,12 +383,13 @@ def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, m
     ux, uy, limit, cosine = vector(m), vector(m), vector(m), vector(m)
     j = 0
     if blind:                                  # the unseen back side acts as an obstacle
-        ux[0], uy[0], limit[0], cosine[0] = -1.0, 0.0, blind_speed, -vx
+        ux[0], uy[0], limit[0] = -1.0, 0.0, blind_speed
+        cosine[0] = -vx if vx == vx else -math.inf
         j = 1
     nearest = math.inf
     for i in range(n):
         x, y = xs[i], ys[i]
-        s = hypot(x, y)
+        s = hypot(x, y) if shifted else ds[i]
         if s < nearest:
             nearest = s
         if s < 1e-12:                          # an obstacle at the centre: no way is free
@@ -336,20 +399,14 @@ def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, m
             return 0.0
         ux[j], uy[j] = x / s, y / s
         limit[j] = radial_speed(s, r, k, two_a, proportional, dt)
-        cosine[j] = (x * vx + y * vy) / s
+        c = (x * vx + y * vy) / s
+        cosine[j] = c if c == c else -math.inf     # a NaN (which never acts): last
         j += 1
     if nearest < min_nearest[0]:
         min_nearest[0] = nearest
     if m == 0 or (vx == 0.0 and vy == 0.0):
         return nearest
-    order = list(range(m))                     # by cosine, largest first, stable
-    for a in range(1, m):
-        i = order[a]
-        b = a - 1
-        while b >= 0 and cosine[order[b]] < cosine[i]:
-            order[b + 1] = order[b]
-            b -= 1
-        order[b + 1] = i
+    order = descending(cosine, m)
     limited = False
     stuck = True
     for _ in range(max_passes):
