@@ -348,27 +348,27 @@ def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, m
     if age > max_age:                          # no fresh obstacle data: no translation
         out[0] = out[1] = vx = vy = 0.0
         counts[2] += 1
-    xs, ys, ds = vector(n), vector(n), vector(n)
-    for i in range(n):
-        xs[i] = obstacles[i][0]
-        ys[i] = obstacles[i][1]
     ox, oy = offset[0], offset[1]
     shifted = ox != 0.0 or oy != 0.0
+    ds = vector(n)                             # the distances (not shifted)
+    xs = ys = ds                               # the shifted points
     nearest = math.inf
     if shifted:                                # from the offset point to each tangent line:
-        for i in range(n):                     # along its normal, s - o . n
-            x, y = xs[i], ys[i]
+        xs, ys = vector(n), vector(n)          # along its normal, s - o . n
+        for i in range(n):
+            x, y = obstacles[i][0], obstacles[i][1]
             s = hypot(x, y)
             if s >= 1e-12:
                 f = 1.0 - (x * ox + y * oy) / (s * s)
                 if f < 1e-9:
                     f = 1e-9                   # beyond the line: no approach at all
-                xs[i], ys[i], s = x * f, y * f, s * f
+                x, y, s = x * f, y * f, s * f
+            xs[i], ys[i] = x, y
             if s < nearest:
                 nearest = s
     else:
         for i in range(n):
-            s = ds[i] = hypot(xs[i], ys[i])
+            s = ds[i] = hypot(obstacles[i][0], obstacles[i][1])
             if i == 0 or s < nearest:          # as min(): a NaN first stays
                 nearest = s
     # shortcut, exact: v(s) grows with s, so if the speed is within the nearest
@@ -388,8 +388,11 @@ def limit_velocity(r, k, two_a, proportional, dt, max_age, blind, blind_speed, m
         j = 1
     nearest = math.inf
     for i in range(n):
-        x, y = xs[i], ys[i]
-        s = hypot(x, y) if shifted else ds[i]
+        if shifted:
+            x, y = xs[i], ys[i]
+            s = hypot(x, y)
+        else:
+            x, y, s = obstacles[i][0], obstacles[i][1], ds[i]
         if s < nearest:
             nearest = s
         if s < 1e-12:                          # an obstacle at the centre: no way is free
