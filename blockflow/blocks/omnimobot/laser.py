@@ -2,6 +2,9 @@
 carries the obstacles from the laser domain (170 ms) to the control domain and advances them
 between scans (4-7, 4-8). The scanner blocks themselves: `laser_scanner` (the device,
 blockflow/io/urg/block.py) and `laser_scanner_sim` (blockflow/sim/laser.py).
+
+`transition_laser_data` has no kernel: a transition (its `write` runs in the laser domain,
+its buffers are Python objects), it stays a Python call between a compiled domain's segments.
 """
 
 from __future__ import annotations
