@@ -11,9 +11,11 @@ floating-point operation and its order, so both paths give the same numbers
 Kernels keep to what both paths run fast: floats, loops, and
 - vectors: lists of floats in Python, float64 arrays compiled (`vector`, `to_vector`,
   `floats` at the boundary; kernels index, slice and slice-assign them);
-- constants: a named tuple in Python, a one-element structured array compiled (numba types a
-  named tuple argument in ~2 µs per call, an array in ~0.3 µs): made by `constants`, passed
-  as `c`, read as `p = c[0]`, then `p.mass`, `p.radius[i]` in both paths.
+- constants: one vector of floats (`constants` flattens a named tuple of floats, bools and
+  tuples of them, the fields in order), read by index (`c[MASS]`, `c[RADIUS + i]`; the
+  module names the indices, `offsets`): a compiled domain passes it as a view of its memory
+  like any float array (numba types a named tuple argument in ~2 µs per call, an array in
+  ~0.3 µs; a structured array is no attribute a compiled domain can pass).
 """
 
 from __future__ import annotations
@@ -143,15 +145,19 @@ def floats(v) -> list:
 
 
 def constants(values, compiled: bool = COMPILED):
-    """A named tuple of floats, bools and tuples of them as the (compiled) path's constants."""
-    if not compiled:
-        return (values,)
-    fields = []
-    for name, value in zip(values._fields, values):
-        first = value[0] if isinstance(value, tuple) else value
-        kind = np.uint8 if isinstance(first, (bool, np.bool_)) else np.float64  # no bool arrays
-        fields.append((name, kind, len(value)) if isinstance(value, tuple) else (name, kind))
-    record = np.zeros(1, dtype=np.dtype(fields))
-    for name, value in zip(values._fields, values):
-        record[0][name] = value
-    return record
+    """A named tuple of floats, bools and tuples of them as one vector of floats (the fields
+    in order, a tuple's items one after another, a bool as 1.0 or 0.0; `offsets`)."""
+    flat = []
+    for value in values:
+        flat.extend(value) if isinstance(value, tuple) else flat.append(value)
+    return to_vector([float(v) for v in flat], compiled)
+
+
+def offsets(sizes) -> tuple[int, ...]:
+    """The index of each field's first item in `constants`, then the vector's size, for the
+    fields' sizes in order (1: a float, n: a tuple of n)."""
+    at, out = 0, []
+    for size in sizes:
+        out.append(at)
+        at += size
+    return (*out, at)

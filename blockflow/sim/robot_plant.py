@@ -43,7 +43,7 @@ modulo 2^counter_bits (signed). The `encoder` block forms the deltas.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, get_type_hints
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -53,7 +53,8 @@ from ..block import Block, BlockParams, Input, Output, action
 from ..registry import register
 from ..units import Seconds
 from .integrate import rk4
-from ..compiler.jit import constants, floats, kernel, to_vector, vector
+from ..compiler.contract import Kernel
+from ..compiler.jit import COMPILED, constants, floats, kernel, offsets, to_vector, vector
 
 TWO_PI = 2.0 * math.pi
 
@@ -71,6 +72,7 @@ WHEELS = slice(9, 12)           # wheel angles psi
 STEERING_RATES = slice(12, 15)  # their rates (constrained wheels: S V, see `project_rates`)
 WHEEL_RATES = slice(15, 18)
 STATE_SIZE = 18
+STEERING0, WHEELS0, STEERING_RATES0, WHEEL_RATES0 = 6, 9, 12, 15   # their first indices
 X, Y, HEADING, VX, VY, W = range(6)     # the pose's and twist's components
 # the input held over a tick: the six motor voltages (joints 0..2 drive, 3..5 steer), power
 DRIVE, STEER, POWER = slice(0, 3), slice(3, 6), 6     # (`update` relies on this order)
@@ -97,6 +99,16 @@ class Constants(NamedTuple):
     steer_emf_damping: tuple
     drive_friction: tuple           # viscous b
     steer_friction: tuple
+
+
+# the constants as the kernels read them (`constants`): index of each field's first item
+(AXIS_X, AXIS_Y, ECCENTRICITY, RADIUS, NOMINAL_RADIUS, SLIDING, SLIP_DAMPING, MASS, YAW_INERTIA,
+ DRIVE_INERTIA, STEER_INERTIA, DRIVE_TORQUE_PER_VOLT, STEER_TORQUE_PER_VOLT, DRIVE_EMF_DAMPING,
+ STEER_EMF_DAMPING, DRIVE_FRICTION, STEER_FRICTION, CONSTANTS_SIZE) = offsets(
+    3 if kind is tuple else 1 for kind in get_type_hints(Constants).values())
+# what the last tick's update leaves for the next step to output (`last`)
+ACCEL, VOLTAGE, CURRENT, LAST_SIZE = 0, 3, 9, 15
+TWO_52 = 2.0 ** 52
 
 
 @kernel
@@ -146,32 +158,31 @@ def rates(x, u, c):
     (S^T M S) dV/dt = S^T (tau - M Sdot V) with the rolling wheels' rows of S; a sliding
     wheel's joints move by their own torques and the contact force. The rolling wheels'
     joint rates are S V, set by `project_rates` after each step, not integrated (rate 0)."""
-    p = c[0]
-    d = p.eccentricity
+    d = c[ECCENTRICITY]
     theta, vx, vy, w = x[HEADING], x[VX], x[VY], x[W]
     phi, steer_rate, wheel_rate = x[STEERING], x[STEERING_RATES], x[WHEEL_RATES]
     drive_u, steer_u, power = u[DRIVE], u[STEER], u[POWER]
     w2 = w * w
-    a00 = a11 = p.mass
-    a22 = p.yaw_inertia
+    a00 = a11 = c[MASS]
+    a22 = c[YAW_INERTIA]
     a01 = a02 = a12 = 0.0
     b0 = b1 = b2 = 0.0
     phid, psid, steer_acc, wheel_acc = vector(3), vector(3), vector(3), vector(3)
     for i in range(3):
-        cs, sn, rx, ry = caster_geometry(theta, phi[i], p.axis_x[i], p.axis_y[i])
+        cs, sn, rx, ry = caster_geometry(theta, phi[i], c[AXIS_X + i], c[AXIS_Y + i])
         vax, vay = vx - w * ry, vy + w * rx                 # v_A
-        jw, js = p.drive_inertia[i], p.steer_inertia[i]
-        if not p.sliding[i]:
-            radius = p.radius[i]
+        jw, js = c[DRIVE_INERTIA + i], c[STEER_INERTIA + i]
+        if c[SLIDING + i] == 0.0:
+            radius = c[RADIUS + i]
             e_va = cs * vax + sn * vay
             ep_va = -sn * vax + cs * vay
             psid[i] = e_va / radius                         # the rows of S applied to V
             phid[i] = -ep_va / d - w
             alpha_dot = w + phid[i]
-            tw = motor_torque(drive_u[i], psid[i], power, p.drive_torque_per_volt[i],
-                              p.drive_emf_damping[i], p.drive_friction[i])
-            ts = motor_torque(steer_u[i], phid[i], power, p.steer_torque_per_volt[i],
-                              p.steer_emf_damping[i], p.steer_friction[i])
+            tw = motor_torque(drive_u[i], psid[i], power, c[DRIVE_TORQUE_PER_VOLT + i],
+                              c[DRIVE_EMF_DAMPING + i], c[DRIVE_FRICTION + i])
+            ts = motor_torque(steer_u[i], phid[i], power, c[STEER_TORQUE_PER_VOLT + i],
+                              c[STEER_EMF_DAMPING + i], c[STEER_FRICTION + i])
             rw0, rw1, rw2, rs0, rs1, rs2 = contact_rows(cs, sn, rx, ry, radius, d)
             bias_w = (-w2 * (cs * rx + sn * ry) + alpha_dot * ep_va) / radius   # Sdot V
             bias_s = (-(w2 * (sn * rx - cs * ry)) + alpha_dot * e_va) / d
@@ -189,15 +200,15 @@ def rates(x, u, c):
             wheel_acc[i] = steer_acc[i] = 0.0
         else:
             psid[i], phid[i] = wheel_rate[i], steer_rate[i]
-            tw = motor_torque(drive_u[i], psid[i], power, p.drive_torque_per_volt[i],
-                              p.drive_emf_damping[i], p.drive_friction[i])
-            ts = motor_torque(steer_u[i], phid[i], power, p.steer_torque_per_volt[i],
-                              p.steer_emf_damping[i], p.steer_friction[i])
-            if p.slip_damping > 0.0:        # F = -slip_damping v_C on the body and joints
+            tw = motor_torque(drive_u[i], psid[i], power, c[DRIVE_TORQUE_PER_VOLT + i],
+                              c[DRIVE_EMF_DAMPING + i], c[DRIVE_FRICTION + i])
+            ts = motor_torque(steer_u[i], phid[i], power, c[STEER_TORQUE_PER_VOLT + i],
+                              c[STEER_EMF_DAMPING + i], c[STEER_FRICTION + i])
+            if c[SLIP_DAMPING] > 0.0:        # F = -slip_damping v_C on the body and joints
                 alpha_dot = w + phid[i]
-                rn = p.nominal_radius
-                fx = -p.slip_damping * (vax - d * alpha_dot * sn - rn * psid[i] * cs)
-                fy = -p.slip_damping * (vay + d * alpha_dot * cs - rn * psid[i] * sn)
+                rn = c[NOMINAL_RADIUS]
+                fx = -c[SLIP_DAMPING] * (vax - d * alpha_dot * sn - rn * psid[i] * cs)
+                fy = -c[SLIP_DAMPING] * (vay + d * alpha_dot * cs - rn * psid[i] * sn)
                 b0 += fx
                 b1 += fy
                 b2 += fx * (-ry - d * sn) + fy * (rx + d * cs)
@@ -223,14 +234,13 @@ step_rk4 = rk4(rates)
 @kernel
 def project_rates(x, c):
     """The rolling wheels' joint rates := S V (in place): the constraints hold exactly."""
-    p = c[0]
     theta, vx, vy, w = x[HEADING], x[VX], x[VY], x[W]
     phi, steer_rate, wheel_rate = x[STEERING], x[STEERING_RATES], x[WHEEL_RATES]
     for i in range(3):
-        if not p.sliding[i]:
-            cs, sn, rx, ry = caster_geometry(theta, phi[i], p.axis_x[i], p.axis_y[i])
-            rw0, rw1, rw2, rs0, rs1, rs2 = contact_rows(cs, sn, rx, ry, p.radius[i],
-                                                        p.eccentricity)
+        if c[SLIDING + i] == 0.0:
+            cs, sn, rx, ry = caster_geometry(theta, phi[i], c[AXIS_X + i], c[AXIS_Y + i])
+            rw0, rw1, rw2, rs0, rs1, rs2 = contact_rows(cs, sn, rx, ry, c[RADIUS + i],
+                                                        c[ECCENTRICITY])
             wheel_rate[i] = rw0 * vx + rw1 * vy + rw2 * w
             steer_rate[i] = rs0 * vx + rs1 * vy + rs2 * w
     x[STEERING_RATES] = steer_rate      # Python's slices are copies (compiled: views)
@@ -249,19 +259,18 @@ def advance(x, u, c, h, steps):
 def impact(x, c):
     """The twist after the constraints change (a slip window starts or ends): inelastic, the
     generalised momentum S^T M qdot of the new constraints kept; then `project_rates`."""
-    p = c[0]
     theta, vx, vy, w = x[HEADING], x[VX], x[VY], x[W]
     phi, steer_rate, wheel_rate = x[STEERING], x[STEERING_RATES], x[WHEEL_RATES]
-    a00 = a11 = p.mass
-    a22 = p.yaw_inertia
+    a00 = a11 = c[MASS]
+    a22 = c[YAW_INERTIA]
     a01 = a02 = a12 = 0.0
-    b0, b1, b2 = p.mass * vx, p.mass * vy, p.yaw_inertia * w
+    b0, b1, b2 = c[MASS] * vx, c[MASS] * vy, c[YAW_INERTIA] * w
     for i in range(3):
-        if p.sliding[i]:
+        if c[SLIDING + i] != 0.0:
             continue
-        cs, sn, rx, ry = caster_geometry(theta, phi[i], p.axis_x[i], p.axis_y[i])
-        rw0, rw1, rw2, rs0, rs1, rs2 = contact_rows(cs, sn, rx, ry, p.radius[i], p.eccentricity)
-        jw, js = p.drive_inertia[i], p.steer_inertia[i]
+        cs, sn, rx, ry = caster_geometry(theta, phi[i], c[AXIS_X + i], c[AXIS_Y + i])
+        rw0, rw1, rw2, rs0, rs1, rs2 = contact_rows(cs, sn, rx, ry, c[RADIUS + i], c[ECCENTRICITY])
+        jw, js = c[DRIVE_INERTIA + i], c[STEER_INERTIA + i]
         qw, qs = wheel_rate[i], steer_rate[i]
         b0 += rw0 * jw * qw + rs0 * js * qs
         b1 += rw1 * jw * qw + rs1 * js * qs
@@ -274,6 +283,91 @@ def impact(x, c):
         a12 += jw * rw1 * rw2 + js * rs1 * rs2
     x[VX], x[VY], x[W] = solve3(a00, a01, a02, a11, a12, a22, b0, b1, b2)
     project_rates(x, c)
+
+
+@kernel
+def counter(angle, scale, half, modulus):
+    """An fLink counter: floor(angle · scale) ticks, wrapped into [-half, half) (modulus:
+    2 half; 0: no wrap). In floats, exact up to 2^52 ticks; beyond (and nan, ±inf) the
+    value as it is."""
+    v = angle * scale
+    if not abs(v) < TWO_52:
+        return v
+    f = math.floor(v) + 0.0
+    if modulus != 0.0 and (f < -half or f >= half):
+        f = (f + half) % modulus - half
+    return f
+
+
+@kernel
+def robot_outputs(x, last, phi0, tick_scale, half, modulus, sensors, window,
+                  counts, pose, twist, accel, phi_lr, qd, homing_sensor, voltage, current):
+    """The outputs at the tick's time from the state (`RobotPlant.step`): the counters of
+    the motor angles (steering relative to phi0), the true pose, twist and joint rates (6:
+    wheels, then steering), the homing sensors and what the last update left (`last`)."""
+    for i in range(3):
+        steering = x[STEERING0 + i]
+        counts[i] = counter(x[WHEELS0 + i], tick_scale[i], half, modulus)
+        counts[3 + i] = counter(steering - phi0[i], tick_scale[3 + i], half, modulus)
+        pose[i] = x[i]
+        twist[i] = x[VX + i]
+        accel[i] = last[ACCEL + i]
+        phi_lr[i] = steering
+        qd[i] = x[WHEEL_RATES0 + i]
+        qd[3 + i] = x[STEERING_RATES0 + i]
+        homing_sensor[i] = 1.0 if (steering - sensors[i]) % TWO_PI < window else 0.0
+    for j in range(6):
+        voltage[j] = last[VOLTAGE + j]
+        current[j] = last[CURRENT + j]
+
+
+@kernel
+def contacts_at(c, nominal, wheel, start, end, ratio, windows, t):
+    """c's contacts (sliding flags, rolling radii) at time t (ns): the nominal ones but in a
+    slip window (wheel, [start, end), ratio; nan: sliding), the later window winning.
+    True when they changed."""
+    changed = False
+    for i in range(3):
+        sliding, radius = nominal[SLIDING + i], nominal[RADIUS + i]
+        for k in range(windows):
+            if wheel[k] == i and start[k] <= t < end[k]:
+                if ratio[k] != ratio[k]:
+                    sliding = 1.0
+                else:
+                    radius = nominal[NOMINAL_RADIUS] * (1.0 - ratio[k])
+        if sliding != c[SLIDING + i] or radius != c[RADIUS + i]:
+            changed = True
+            c[SLIDING + i], c[RADIUS + i] = sliding, radius
+    return changed
+
+
+@kernel
+def robot_update(x, c, last, nominal, wheel, start, end, ratio, windows, t, duty_a, duty_b,
+                 power_in, bridge_voltage, resistance, emf_per_rate, dt, substeps):
+    """One tick of the plant (`RobotPlant.update`): the contacts at t (a change: `impact`),
+    the motor voltages u = U_bridge (duty_a - duty_b) (each duty clamped to 0..1, nan
+    passes) held over the tick, `substeps` RK4 steps of x (in place), and for the next
+    outputs (`last`) the tick's mean acceleration, the voltages and the currents
+    i = (u - km i_g qd) / R_a (0 with the power off)."""
+    if windows:
+        if contacts_at(c, nominal, wheel, start, end, ratio, windows, t):
+            impact(x, c)
+    power = 1.0 if power_in > 0.5 else 0.0
+    u = vector(INPUT_SIZE)
+    for j in range(6):
+        a, b = float(duty_a[j]), float(duty_b[j])
+        u[j] = bridge_voltage * ((0.0 if a < 0.0 else (1.0 if a > 1.0 else a))
+                                 - (0.0 if b < 0.0 else (1.0 if b > 1.0 else b)))
+    u[POWER] = power
+    vx, vy, w = x[VX], x[VY], x[W]
+    x[:] = advance(x, u, c, dt / substeps, substeps)
+    last[ACCEL] = (x[VX] - vx) / dt
+    last[ACCEL + 1] = (x[VY] - vy) / dt
+    last[ACCEL + 2] = (x[W] - w) / dt
+    for j in range(6):
+        rate = x[WHEEL_RATES0 + j] if j < 3 else x[STEERING_RATES0 + j - 3]
+        last[VOLTAGE + j] = power * u[j]
+        last[CURRENT + j] = power * (u[j] - emf_per_rate[j] * rate) / resistance
 
 
 class SlipWindow(BlockParams):
@@ -289,6 +383,18 @@ class SlipWindow(BlockParams):
         if self.end <= self.start:
             raise ValueError(f"slip window end ({self.end} s) must be after start ({self.start} s)")
         return self
+
+
+STEP = ("state, _last, _phi0, _tick_scale, _half, _modulus, _sensors, _window, counts, pose, "
+        "twist, accel, phi_lr, qd, homing_sensor, voltage, current")
+UPDATE = ("state, _c, _last, _nominal_c, _slip_wheel, _slip_start, _slip_end, _slip_ratio, "
+          "_windows, t, duty_a, duty_b, power, _ub, _ra, _emf_per_rate, dt, p.substeps")
+"""The plant's kernels' arguments: `RobotPlant.step` and `update` call them so."""
+
+
+def integers(values):
+    """Ints as the kernels take them: a list in Python, an int64 array compiled."""
+    return np.array(values, dtype=np.int64) if COMPILED else [int(v) for v in values]
 
 
 def _pairs(value, name):
@@ -393,15 +499,24 @@ class RobotPlant(Block):
             drive_torque_per_volt=per_volt[DRIVE], steer_torque_per_volt=per_volt[STEER],
             drive_emf_damping=damping[DRIVE], steer_emf_damping=damping[STEER],
             drive_friction=friction[DRIVE], steer_friction=friction[STEER])
-        self._tick_scale = [gi * p.encoder_ticks / TWO_PI for gi in g]
+        self._tick_scale = to_vector([gi * p.encoder_ticks / TWO_PI for gi in g])
         bits = p.counter_bits
-        self._modulus = None if bits is None else 2 ** bits
-        self._half = None if bits is None else 2 ** (bits - 1)
-        self._slips = [(w.wheel, int(round(w.start * 1e9)), int(round(w.end * 1e9)), w.ratio)
-                       for w in p.slip]
+        self._modulus = 0.0 if bits is None else float(2 ** bits)
+        self._half = 0.0 if bits is None else float(2 ** (bits - 1))
+        self._nominal_c = constants(self._nominal)
+        # the slip windows as tables (one unused row when there are none: no empty arrays)
+        windows = [(w.wheel, int(round(w.start * 1e9)), int(round(w.end * 1e9)),
+                    math.nan if w.ratio is None else float(w.ratio)) for w in p.slip]
+        self._windows = len(windows)
+        wheel, start, end, ratio = zip(*windows) if windows else ((0,), (0,), (0,), (0.0,))
+        self._slip_wheel, self._slip_start, self._slip_end = (integers(wheel), integers(start),
+                                                              integers(end))
+        self._slip_ratio = to_vector(ratio)
         self._ub, self._ra = float(p.bridge_voltage), ra
-        self._emf_per_rate = [km * gi for gi in g]
-        self._window, self._sensors = p.homing_window, [float(a) for a in p.homing_sensor_angles]
+        self._emf_per_rate = to_vector([km * gi for gi in g])
+        self._window = float(p.homing_window)
+        self._sensors = to_vector([float(a) for a in p.homing_sensor_angles])
+        self.kernels = {"step": Kernel(robot_outputs, STEP), "update": Kernel(robot_update, UPDATE)}
         self.reset()
 
     @action
@@ -412,15 +527,11 @@ class RobotPlant(Block):
         s[POSE] = [float(v) for v in p.initial_pose]
         s[TWIST] = [float(v) for v in p.initial_twist]
         s[STEERING] = [float(v) for v in p.initial_steering]
-        self._phi0 = s[STEERING]
-        self._contacts = self._nominal
-        self._c = constants(self._contacts)
+        self._phi0 = to_vector(s[STEERING])
+        self._c = constants(self._nominal)      # the contacts now (slip windows change them)
         self.state = to_vector(s)
         project_rates.compiled(self.state, self._c)
-        self._u = to_vector([0.0] * INPUT_SIZE)
-        self._accel = [0.0, 0.0, 0.0]
-        self._voltage = [0.0] * 6
-        self._current = [0.0] * 6
+        self._last = to_vector([0.0] * LAST_SIZE)
 
     # ---- kinematics ------------------------------------------------------------------
     def contact_joint_rates(self, twist, phi_lr, phi_gl=0.0) -> np.ndarray:
@@ -455,66 +566,20 @@ class RobotPlant(Block):
                   + 0.5 * q.steer_inertia[i] * s[STEERING_RATES][i] ** 2)
         return e
 
-    # ---- block contract --------------------------------------------------------------
+    # ---- block contract: the kernels, called compiled (the RK4 in Python: ~1 ms a tick) --
     def step(self, t):
-        s = floats(self.state)
-        floor, modulus, half, phi0 = math.floor, self._modulus, self._half, self._phi0
-        steering = s[STEERING]
-        angles = s[WHEELS] + [a - a0 for a, a0 in zip(steering, phi0)]
-        if modulus is None:
-            self.counts.value[...] = [float(floor(q * k)) for q, k in zip(angles, self._tick_scale)]
-        else:
-            self.counts.value[...] = [float((floor(q * k) + half) % modulus - half)
-                                      for q, k in zip(angles, self._tick_scale)]
-        self.pose.value[...] = s[POSE]
-        self.twist.value[...] = s[TWIST]
-        self.accel.value[...] = self._accel
-        self.phi_lr.value[...] = steering
-        self.qd.value[...] = s[WHEEL_RATES] + s[STEERING_RATES]
-        window = self._window
-        v = self.homing_sensor.value
-        for i, angle in enumerate(self._sensors):
-            v[i] = 1.0 if (steering[i] - angle) % TWO_PI < window else 0.0
-        self.voltage.value[...] = self._voltage
-        self.current.value[...] = self._current
-
-    def _contacts_at(self, t) -> Constants:
-        """The constants with the contacts (sliding flags, rolling radii) at time t."""
-        q = self._nominal
-        sliding, radius = list(q.sliding), list(q.radius)
-        for wheel, start, end, ratio in self._slips:
-            if start <= t < end:
-                if ratio is None:
-                    sliding[wheel] = True
-                else:
-                    radius[wheel] = q.nominal_radius * (1.0 - ratio)
-        return q._replace(sliding=tuple(sliding), radius=tuple(radius))
+        robot_outputs.compiled(
+            self.state, self._last, self._phi0, self._tick_scale, self._half, self._modulus,
+            self._sensors, self._window, self.counts.value, self.pose.value, self.twist.value,
+            self.accel.value, self.phi_lr.value, self.qd.value, self.homing_sensor.value,
+            self.voltage.value, self.current.value)
 
     def update(self, t):
-        if self._slips:
-            contacts = self._contacts_at(t)
-            if contacts != self._contacts:         # constraints change: impact (momentum kept)
-                self._contacts, self._c = contacts, constants(contacts)
-                impact.compiled(self.state, self._c)
-        power = 1.0 if float(self.power.value) > 0.5 else 0.0
-        ub = self._ub
-        # u = U_bridge (duty_a - duty_b), each duty clamped to 0..1 (nan passes, as min/max)
-        u = [ub * ((0.0 if a < 0.0 else (1.0 if a > 1.0 else a))
-                   - (0.0 if b < 0.0 else (1.0 if b > 1.0 else b)))
-             for a, b in zip(self.duty_a.value.tolist(), self.duty_b.value.tolist())]
-        # the held input: u[DRIVE] + u[STEER] + [power] (INPUT layout), made in one piece
-        # (two numpy slice stores from lists cost ~2.5 µs)
-        self._u = held = to_vector(u + [power])
-        twist_before = floats(self.state[TWIST])
-        self.state = advance.compiled(self.state, held, self._c, self.dt / self.p.substeps, self.p.substeps)
-        s = floats(self.state)
-        dt = self.dt
-        self._accel = [(v - v0) / dt for v, v0 in zip(s[TWIST], twist_before)]
-        self._voltage = [power * x for x in u]
-        ra = self._ra
-        self._current = [power * (uj - kg * rate) / ra
-                         for uj, kg, rate in zip(u, self._emf_per_rate,
-                                                 s[WHEEL_RATES] + s[STEERING_RATES])]
+        robot_update.compiled(
+            self.state, self._c, self._last, self._nominal_c, self._slip_wheel,
+            self._slip_start, self._slip_end, self._slip_ratio, self._windows, t,
+            self.duty_a.value, self.duty_b.value, self.power.value, self._ub, self._ra,
+            self._emf_per_rate, self.dt, self.p.substeps)
 
     def summary(self):
         x, y, th = floats(self.state)[POSE]
