@@ -22,11 +22,17 @@ from ..blocks.omnimobot.pendulum import RodParams, _check_planar
 from ..registry import register
 from ..units import Seconds, to_ns
 from .integrate import rk4
-from ..compiler.jit import constants, floats, kernel, to_vector, vector
+from ..compiler.contract import Kernel
+from ..compiler.jit import constants, kernel, to_vector, vector
 
 # the state vector: (phi, phi_d) of the x axis, then of the y axis; the input: (a_x, a_y)
 PHI_X, RATE_X, PHI_Y, RATE_Y = range(4)
 STATE_SIZE = 4
+# the block's flags and figures (`flags`): present, fallen (1.0/0.0), the phase of a 'state'
+# disturbance (0 before, 1 in, 2 after it), max |phi| so far, the time of the fall [s] (nan)
+PRESENT, FALLEN, PHASE, MAX_PHI, FALLEN_AT = range(5)
+NEVER = 1 << 62
+"""[ns] a time after every run (removed_at: null)."""
 
 
 class Constants(NamedTuple):
@@ -35,6 +41,9 @@ class Constants(NamedTuple):
     k: float        # d / (r^2 + d^2) [1/m], r^2 = J / m (2-58)
     f_b: float      # friction in the point [1/s]
     g: float
+
+
+K, F_B, G = range(3)      # the constants as the kernels read them (`constants`)
 
 
 @kernel
@@ -48,12 +57,11 @@ def rod_acceleration(phi, phi_d, a_base, k, f_b, g):
 @kernel
 def rates(x, u, c):
     """d (phi_x, phi_d_x, phi_y, phi_d_y) / dt: (2-59) per axis, base acceleration u held."""
-    p = c[0]
     out = vector(STATE_SIZE)
     out[PHI_X] = x[RATE_X]
-    out[RATE_X] = rod_acceleration(x[PHI_X], x[RATE_X], u[0], p.k, p.f_b, p.g)
+    out[RATE_X] = rod_acceleration(x[PHI_X], x[RATE_X], u[0], c[K], c[F_B], c[G])
     out[PHI_Y] = x[RATE_Y]
-    out[RATE_Y] = rod_acceleration(x[PHI_Y], x[RATE_Y], u[1], p.k, p.f_b, p.g)
+    out[RATE_Y] = rod_acceleration(x[PHI_Y], x[RATE_Y], u[1], c[K], c[F_B], c[G])
     return out
 
 
@@ -64,6 +72,63 @@ step_rk4 = rk4(rates)
 def advance(x, u, c, h, steps):
     """The rod's state `steps` RK4 steps of h on."""
     return step_rk4(x, u, c, h, steps)
+
+
+@kernel
+def rod_outputs(t, s, flags, dist, dist_on, dist_off, dist_state, placed, removed, l,
+                phi, phi_sensed, phi_d, tip):
+    """The outputs at t (`PendulumPlant.step`): present in [placed, removed); the pulse
+    (`dist` in [dist_on, dist_off)) added to the sensed angles, or with `dist_state` to the
+    rod's state at its start and taken back at its end (unless the rod fell); the angles,
+    rates and tip l sin phi (2-60), all 0 while the rod is not there. Returns (fallen,
+    present)."""
+    present = placed <= t < removed
+    flags[PRESENT] = 1.0 if present else 0.0
+    dx = dy = 0.0
+    if dist_on <= t < dist_off:
+        dx, dy = dist[0], dist[1]
+    if dist_state:
+        if flags[PHASE] == 0.0 and t >= dist_on:
+            s[PHI_X] += dx
+            s[PHI_Y] += dy
+            flags[PHASE] = 1.0
+        if flags[PHASE] == 1.0 and t >= dist_off:
+            if flags[FALLEN] == 0.0:
+                s[PHI_X] -= dist[0]
+                s[PHI_Y] -= dist[1]
+            flags[PHASE] = 2.0
+        dx = dy = 0.0
+    phx, phdx, phy, phdy = s[PHI_X], s[RATE_X], s[PHI_Y], s[RATE_Y]
+    if not present:
+        phx = phdx = phy = phdy = dx = dy = 0.0
+    phi[0], phi[1] = phx, phy
+    phi_sensed[0], phi_sensed[1] = phx + dx, phy + dy
+    phi_d[0], phi_d[1] = phdx, phdy
+    tip[0], tip[1] = l * math.sin(phx), l * math.sin(phy)
+    return flags[FALLEN], flags[PRESENT]
+
+
+@kernel
+def rod_update(t, s, flags, accel, c, dt, substeps, fall_limit, dt_ns):
+    """While the rod is there and up (`PendulumPlant.update`): `substeps` RK4 steps of the
+    state s (in place) with the base acceleration held; max |phi|; past `fall_limit` it has
+    fallen (at t + dt) and lies still at the limit."""
+    if flags[PRESENT] == 0.0 or flags[FALLEN] != 0.0:
+        return
+    u = vector(2)
+    u[0], u[1] = float(accel[0]), float(accel[1])
+    s[:] = advance(s, u, c, dt / substeps, substeps)
+    ax, ay = abs(s[PHI_X]), abs(s[PHI_Y])
+    biggest = ay if ay > ax else ax                    # max(ax, ay), nan as Python's
+    if biggest > flags[MAX_PHI]:
+        flags[MAX_PHI] = biggest
+    if biggest > fall_limit:
+        flags[FALLEN] = 1.0
+        flags[FALLEN_AT] = (t + dt_ns) * 1e-9
+        for phi in (PHI_X, PHI_Y):
+            if abs(s[phi]) > fall_limit:
+                s[phi] = math.copysign(fall_limit, s[phi])
+            s[phi + 1] = 0.0
 
 
 class Disturbance(BlockParams):
@@ -120,89 +185,52 @@ class PendulumPlant(Block):
         p = self.p
         self._c = constants(Constants(k=p.d / (p.J / p.m + p.d * p.d), f_b=float(p.f_b),
                                       g=float(p.g)))
-        self._u = to_vector([0.0, 0.0])
         dist = p.disturbance
         if dist is not None:
             self._dist_on, self._dist_off = to_ns(dist.start), to_ns(dist.start + dist.duration)
-            self._dist = (float(dist.angle[0]), float(dist.angle[1]))
+            self._dist = to_vector(dist.angle)
             self._dist_state = dist.mode == "state"
         else:
             self._dist_on = self._dist_off = -1
-            self._dist, self._dist_state = (0.0, 0.0), False
+            self._dist, self._dist_state = to_vector([0.0, 0.0]), False
         self._placed_ns = to_ns(p.placed_at)
-        self._removed_ns = None if p.removed_at is None else to_ns(p.removed_at)
-        if self._removed_ns is not None and self._removed_ns <= self._placed_ns:
+        self._removed_ns = NEVER if p.removed_at is None else to_ns(p.removed_at)
+        if self._removed_ns <= self._placed_ns:
             raise ValueError(f"block {self.name!r} (pendulum_plant): removed_at "
                              f"({p.removed_at} s) must come after placed_at ({p.placed_at} s)")
         _check_planar(self, "accel")
-        self._substeps = p.substeps
+        self._dt_ns = to_ns(self.dt)
+        self.kernels = {"step": Kernel(rod_outputs, STEP), "update": Kernel(rod_update, UPDATE)}
         self.reset()
 
     @action
     def reset(self):
         p = self.p
-        s = self._state = [0.0] * STATE_SIZE       # the block's copy (floats); see `update`
+        s = [0.0] * STATE_SIZE
         s[PHI_X], s[RATE_X] = float(p.phi0[0]), float(p.phi_d0[0])
         s[PHI_Y], s[RATE_Y] = float(p.phi0[1]), float(p.phi_d0[1])
-        self._fallen = False
-        self._fallen_at = None
-        self._dist_phase = 0
-        self._max_phi = max(abs(p.phi0[0]), abs(p.phi0[1]))
-        self._present = False
+        self._state = to_vector(s)
+        self._flags = to_vector([0.0, 0.0, 0.0, max(abs(p.phi0[0]), abs(p.phi0[1])), math.nan])
 
+    # ---- the kernels, called compiled (the RK4 in Python costs ~10 times more) -----------
     def step(self, t):
-        self._present = t >= self._placed_ns and (self._removed_ns is None or
-                                                  t < self._removed_ns)
-        s = self._state
-        dx = dy = 0.0
-        if self._dist_on <= t < self._dist_off:
-            dx, dy = self._dist
-        if self._dist_state:
-            # the pulse moves the rod itself: added at its start, taken back at its end
-            # (unless the rod fell meanwhile)
-            if self._dist_phase == 0 and t >= self._dist_on:
-                s[PHI_X] += dx
-                s[PHI_Y] += dy
-                self._dist_phase = 1
-            if self._dist_phase == 1 and t >= self._dist_off:
-                if not self._fallen:
-                    s[PHI_X] -= self._dist[0]
-                    s[PHI_Y] -= self._dist[1]
-                self._dist_phase = 2
-            dx = dy = 0.0
-        phx, phdx, phy, phdy = s
-        if not self._present:
-            phx = phdx = phy = phdy = dx = dy = 0.0
-        l = self.p.l
-        phi, phi_s = self.phi.value, self.phi_sensed.value
-        phi_d, tip = self.phi_d.value, self.tip.value
-        phi[0], phi[1] = phx, phy
-        phi_s[0], phi_s[1] = phx + dx, phy + dy
-        phi_d[0], phi_d[1] = phdx, phdy
-        tip[0], tip[1] = l * math.sin(phx), l * math.sin(phy)
-        self.fallen.value = 1.0 if self._fallen else 0.0
-        self.present.value = 1.0 if self._present else 0.0
+        self.fallen.value, self.present.value = rod_outputs.compiled(
+            t, self._state, self._flags, self._dist, self._dist_on, self._dist_off,
+            self._dist_state, self._placed_ns, self._removed_ns, self.p.l, self.phi.value,
+            self.phi_sensed.value, self.phi_d.value, self.tip.value)
 
     def update(self, t):
-        if not self._present or self._fallen:
-            return
-        a, u = self.accel.value, self._u
-        u[0], u[1] = a.item(0), a.item(1)
-        s = self._state
-        s[:] = floats(advance.compiled(to_vector(s), u, self._c, self.dt / self._substeps,
-                              self._substeps))
-        biggest = max(abs(s[PHI_X]), abs(s[PHI_Y]))
-        if biggest > self._max_phi:
-            self._max_phi = biggest
-        limit = self.p.fall_limit
-        if biggest > limit:
-            self._fallen = True
-            self._fallen_at = (t + to_ns(self.dt)) * 1e-9
-            for phi, rate in ((PHI_X, RATE_X), (PHI_Y, RATE_Y)):
-                if abs(s[phi]) > limit:
-                    s[phi] = math.copysign(limit, s[phi])
-                s[rate] = 0.0
+        rod_update.compiled(t, self._state, self._flags, self.accel.value, self._c, self.dt,
+                            self.p.substeps, self.p.fall_limit, self._dt_ns)
 
     def summary(self):
-        return {"max |phi| [rad]": self._max_phi, "fallen": self._fallen,
-                "fallen at [s]": self._fallen_at}
+        fallen_at = float(self._flags[FALLEN_AT])
+        return {"max |phi| [rad]": float(self._flags[MAX_PHI]),
+                "fallen": bool(self._flags[FALLEN]),
+                "fallen at [s]": None if math.isnan(fallen_at) else fallen_at}
+
+
+STEP = ("t, _state, _flags, _dist, _dist_on, _dist_off, _dist_state, _placed_ns, _removed_ns, "
+        "p.l, phi, phi_sensed, phi_d, tip -> fallen, present")
+UPDATE = "t, _state, _flags, accel, _c, dt, p.substeps, p.fall_limit, _dt_ns"
+"""The rod's kernels' arguments: `PendulumPlant.step` and `update` call them so."""
