@@ -139,6 +139,11 @@ def to_vector(values, compiled: bool = COMPILED):
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
 
+def integers(values, compiled: bool = COMPILED):
+    """`values` (ints) as a vector of the (compiled) path: a list, or an int64 array."""
+    return np.array(values, dtype=np.int64) if compiled else [int(v) for v in values]
+
+
 def floats(v) -> list:
     """A vector's values as a list of Python floats."""
     return v.tolist() if isinstance(v, np.ndarray) else v

@@ -1,9 +1,15 @@
 """The Hall sensor board under the rod's point, simulated (Appendix D IV, 4.3.1.1): four
 12-bit readings from the true rod angles, the inverse of (0-6). The board's numbers are
 those of the calibration (`blockflow.blocks.omnimobot.hall`).
+
+The counts are a kernel (`hall_counts`); the noise is drawn in Python from numpy's Generator
+(its stream, seeded, is the run's: it stays the same), so a board with noise runs in Python
+also in a compiled domain, one without noise compiled.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from pydantic import Field
@@ -11,7 +17,38 @@ from pydantic import Field
 from ..block import Block, BlockParams, Input, Output, action
 from ..blocks.omnimobot.hall import Quad
 from ..blocks.omnimobot.robot import ADC_MAX, ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, MAGNET
+from ..compiler.contract import Kernel
+from ..compiler.jit import kernel
 from ..registry import register
+
+
+@kernel
+def adc(y):
+    """round(y) (half to even) clipped to 0..ADC_MAX, in floats (nan stays nan)."""
+    if y != y:
+        return y
+    if y < -1.0:                        # rounds below 0
+        y = -1.0
+    elif y > ADC_MAX + 1.0:             # rounds above ADC_MAX
+        y = ADC_MAX + 1.0
+    f = math.floor(y) + 0.0
+    d = y - f                           # exact
+    if d > 0.5 or (d == 0.5 and f % 2.0 != 0.0):
+        f += 1.0
+    return 0.0 if f < 0.0 else (ADC_MAX if f > ADC_MAX else f)
+
+
+@kernel
+def hall_counts(phi, present, means, bias, half, magnet, noise, counts):
+    """The inverse of (0-6): n_S1,3 = mean ± (phi_x + bias_x) half, n_S2,4 likewise with
+    phi_y, raised by the magnet while the rod is present, plus the noise; into `counts`."""
+    ux = (phi[0] + bias[0]) * half
+    uy = (phi[1] + bias[1]) * half
+    lift = magnet if present >= 0.5 else 0.0
+    counts[0] = adc(means[0] + ux + lift + noise[0])
+    counts[1] = adc(means[1] + uy + lift + noise[1])
+    counts[2] = adc(means[2] - ux + lift + noise[2])
+    counts[3] = adc(means[3] - uy + lift + noise[3])
 
 
 @register("hall_sensor_sim")
@@ -41,7 +78,12 @@ class HallSensorSim(Block):
     counts = Output(4, unit="counts", doc="ADC readings of S1..S4 (IN0..IN3), 0..4095")
 
     def setup(self):
-        self._half = 0.5 / self.p.scale
+        p = self.p
+        self._half = 0.5 / p.scale
+        self._means, self._bias = [float(m) for m in p.means], [float(b) for b in p.bias]
+        self._magnet = float(p.magnet)
+        self._zeros = [0.0] * 4
+        self.kernels = {} if p.noise > 0 else {"step": Kernel(hall_counts, STEP)}
         self.reset()
 
     @action
@@ -50,27 +92,20 @@ class HallSensorSim(Block):
         self._noise, self._next = [], 0      # noise drawn NOISE_BATCH ticks at a time
 
     def step(self, t):
-        p = self.p
-        phx, phy = self.phi.value.tolist()
-        ux = (phx + p.bias[0]) * self._half
-        uy = (phy + p.bias[1]) * self._half
-        m1, m2, m3, m4 = p.means
-        raw = (m1 + ux, m2 + uy, m3 - ux, m4 - uy)
-        lift = p.magnet if self.present.value >= 0.5 else 0.0
-        if p.noise > 0:
+        """The kernel (in Python: it is cheap) with this tick's noise."""
+        noise = self._zeros
+        if self.p.noise > 0:
             # the generator's stream is the same whether drawn 4 or 4 · NOISE_BATCH at a time
             i = self._next
             if i == len(self._noise):
-                self._noise, i = (self._rng.standard_normal(4 * NOISE_BATCH) * p.noise).tolist(), 0
+                self._noise, i = (self._rng.standard_normal(4 * NOISE_BATCH)
+                                  * self.p.noise).tolist(), 0
             noise = self._noise[i:i + 4]
             self._next = i + 4
-        else:
-            noise = _ZEROS
-        n = self.counts.value
-        for i in range(4):
-            c = round(raw[i] + lift + noise[i])        # nearest count (half to even)
-            n[i] = 0.0 if c < 0 else (ADC_MAX if c > ADC_MAX else float(c))
+        hall_counts(self.phi.value.tolist(), self.present.value, self._means, self._bias,
+                    self._half, self._magnet, noise, self.counts.value)
 
 
+STEP = "phi, present, _means, _bias, _half, _magnet, _zeros, counts"
+"""The kernel's arguments without noise (`HallSensorSim.step` calls it so)."""
 NOISE_BATCH = 256
-_ZEROS = (0.0, 0.0, 0.0, 0.0)

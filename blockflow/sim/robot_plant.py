@@ -54,7 +54,7 @@ from ..registry import register
 from ..units import Seconds
 from .integrate import rk4
 from ..compiler.contract import Kernel
-from ..compiler.jit import COMPILED, constants, floats, kernel, offsets, to_vector, vector
+from ..compiler.jit import constants, floats, integers, kernel, offsets, to_vector, vector
 
 TWO_PI = 2.0 * math.pi
 
@@ -390,11 +390,6 @@ STEP = ("state, _last, _phi0, _tick_scale, _half, _modulus, _sensors, _window, c
 UPDATE = ("state, _c, _last, _nominal_c, _slip_wheel, _slip_start, _slip_end, _slip_ratio, "
           "_windows, t, duty_a, duty_b, power, _ub, _ra, _emf_per_rate, dt, p.substeps")
 """The plant's kernels' arguments: `RobotPlant.step` and `update` call them so."""
-
-
-def integers(values):
-    """Ints as the kernels take them: a list in Python, an int64 array compiled."""
-    return np.array(values, dtype=np.int64) if COMPILED else [int(v) for v in values]
 
 
 def _pairs(value, name):
