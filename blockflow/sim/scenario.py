@@ -25,6 +25,8 @@ import math
 from pydantic import Field, field_validator
 
 from ..block import Block, BlockParams, Input, Output, action
+from ..compiler.contract import Kernel
+from ..compiler.jit import integers, kernel, to_vector
 from ..registry import register
 from ..units import Seconds, to_ns
 from .pendulum_plant import Disturbance
@@ -62,6 +64,166 @@ METRICS: dict[str, tuple[str, str]] = {
 FINITE = ("duration_s", "rms_tip_error_m", "rms_phi_rad", "max_excursion_m")
 """Figures that are finite in every run that computed finite values (sums over every tick:
 a nan or inf anywhere stays in them); the others may be nan where they do not apply."""
+
+
+# the figures' state: floats (`f`) and times (`i`, ns; NONE: not yet)
+(MAX_ERR, SUM_ERR2, MAX_PHI, SUM_PHI2, MAX_EXCURSION, ORIGIN_X, ORIGIN_Y, OX, OY, COS, SIN,
+ PEAK_AFTER) = range(12)
+TICKS, T_FIRST, T_LAST, EXCURSION_AT, BELOW_SINCE, RECOVERED_AT, FALLEN_AT, PHASE = range(8)
+NONE = -(1 << 62)
+DBL_MIN = 2.2250738585072014e-308
+VELTKAMP = 134217729.0          # 2^27 + 1: splits a double into two halves (Dekker)
+
+
+@kernel
+def _square_into(v, csum, frac1, frac2):
+    """Dekker's lossless square of v added to csum, the error terms to frac1, frac2."""
+    t = v * VELTKAMP
+    hi = t - (t - v)
+    lo = v - hi
+    p = hi * hi
+    q = hi * lo + lo * hi
+    z = p + q
+    zz = p - z + q + lo * lo
+    total = csum + z
+    return total, frac1 + zz, frac2 + ((csum - total) + z)
+
+
+@kernel
+def hypot(x, y):
+    """sqrt(x^2 + y^2) as CPython 3.11's math.hypot computes it (vector_norm: scaled,
+    lossless squares, one differential correction), so that both paths (and the reference
+    run, recorded with math.hypot) agree bit for bit: numba's math.hypot is the C library's,
+    which differs in the last bit for ~0.6 % of arguments."""
+    x, y = abs(x), abs(y)
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if x != x or y != y:
+        return math.nan
+    big = x if x > y else y
+    if big == 0.0:
+        return big
+    factor = 1.0
+    e = math.frexp(big)[1]
+    if e < -1023:                       # subnormal: scaled up first
+        x, y, factor = x / DBL_MIN, y / DBL_MIN, DBL_MIN
+        e = math.frexp(x if x > y else y)[1]
+    scale = math.ldexp(1.0, -e)
+    csum, frac1, frac2 = _square_into(x * scale, 1.0, 0.0, 0.0)
+    csum, frac1, frac2 = _square_into(y * scale, csum, frac1, frac2)
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    # csum - h^2 by Dekker's product of -h and h
+    t, u = -h * VELTKAMP, h * VELTKAMP
+    hi1 = t - (t + h)
+    lo1 = -h - hi1
+    hi2 = u - (u - h)
+    lo2 = h - hi2
+    p = hi1 * hi2
+    q = hi1 * lo2 + lo1 * hi2
+    z = p + q
+    zz = p - z + q + lo1 * lo2
+    total = csum + z
+    frac2 += (csum - total) + z
+    frac1 += zz
+    h += (total - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return factor * (h / scale)
+
+
+@kernel
+def scenario_tick(t, pose, heading, rod_tip, tip_ref, phi, fallen, pose_stamp, rod_tip_stamp,
+                  tip_ref_stamp, f, i, phase_ticks, phase_max, phase_sum2, bounds, start,
+                  relative, disturbance, hold, excursion, threshold, tip):
+    """One tick of `Scenario` (its doc): the true tip and its error; from `start` on the
+    figures. Returns (tip_error, its stamp, tip's stamp)."""
+    if i[T_FIRST] == NONE and t >= start:
+        f[ORIGIN_X], f[ORIGIN_Y], i[T_FIRST] = pose[0], pose[1], t
+        if relative:
+            f[OX], f[OY] = f[ORIGIN_X], f[ORIGIN_Y]
+            a = (pose[2] if len(pose) > 2 else 0.0) - heading
+            f[COS], f[SIN] = math.cos(a), math.sin(a)
+    ox, oy = f[OX], f[OY]
+    dx, dy = pose[0] - ox, pose[1] - oy
+    c, s = f[COS], f[SIN]
+    x, y = c * dx + s * dy, c * dy - s * dx                   # R(-a) (pose - origin)
+    rx, ry = rod_tip[0], rod_tip[1]
+    tx, ty = x + c * rx + s * ry, y + c * ry - s * rx
+    tip[0], tip[1] = tx, ty
+    err = hypot(tip_ref[0] - tx, tip_ref[1] - ty)
+    stamp = pose_stamp
+    if rod_tip_stamp > stamp:
+        stamp = rod_tip_stamp
+    if tip_ref_stamp > stamp:
+        stamp = tip_ref_stamp
+    if i[T_FIRST] == NONE:
+        return err, stamp, stamp
+    i[T_LAST] = t
+    i[TICKS] += 1
+    if err > f[MAX_ERR]:
+        f[MAX_ERR] = err
+    err2 = err * err
+    f[SUM_ERR2] += err2                     # a nan error stays in the sum: non-finite
+    k = i[PHASE]
+    while t >= bounds[k + 1]:
+        k += 1
+    if k >= 0:
+        i[PHASE] = k
+        phase_ticks[k] += 1
+        phase_sum2[k] += err2
+        if err > phase_max[k]:
+            phase_max[k] = err
+    p0, p1 = abs(phi[0]), abs(phi[1])
+    tilt = p0 if p0 > p1 else p1
+    if tilt > f[MAX_PHI]:
+        f[MAX_PHI] = tilt
+    f[SUM_PHI2] += tilt * tilt
+    moved = hypot(dx + ox - f[ORIGIN_X], dy + oy - f[ORIGIN_Y])
+    if moved > f[MAX_EXCURSION]:
+        f[MAX_EXCURSION] = moved
+    if i[FALLEN_AT] == NONE and fallen >= 0.5:
+        i[FALLEN_AT] = t
+    if disturbance != NONE and t >= disturbance:
+        if tilt > f[PEAK_AFTER]:
+            f[PEAK_AFTER] = tilt
+        if i[EXCURSION_AT] == NONE:
+            if tilt >= excursion:
+                i[EXCURSION_AT] = t
+        elif i[RECOVERED_AT] == NONE:
+            if tilt >= threshold or i[FALLEN_AT] != NONE:
+                i[BELOW_SINCE] = NONE
+            elif i[BELOW_SINCE] == NONE:
+                i[BELOW_SINCE] = t
+            elif t - i[BELOW_SINCE] >= hold:
+                i[RECOVERED_AT] = i[BELOW_SINCE]
+    return err, stamp, stamp
+
+
+@kernel
+def scenario_step(t, pose, heading, rod_tip, tip_ref, phi, fallen, pose_stamp, rod_tip_stamp,
+                  tip_ref_stamp, f, i, phase_ticks, phase_max, phase_sum2, bounds, start,
+                  relative, disturbance, hold, excursion, threshold, tip):
+    """`scenario_tick` with a scalar heading."""
+    return scenario_tick(t, pose, float(heading), rod_tip, tip_ref, phi, fallen, pose_stamp,
+                         rod_tip_stamp, tip_ref_stamp, f, i, phase_ticks, phase_max,
+                         phase_sum2, bounds, start, relative, disturbance, hold, excursion,
+                         threshold, tip)
+
+
+@kernel
+def scenario_step_pose(t, pose, heading, rod_tip, tip_ref, phi, fallen, pose_stamp,
+                       rod_tip_stamp, tip_ref_stamp, f, i, phase_ticks, phase_max, phase_sum2,
+                       bounds, start, relative, disturbance, hold, excursion, threshold, tip):
+    """`scenario_tick` with the heading the last of a pose."""
+    return scenario_tick(t, pose, float(heading[len(heading) - 1]), rod_tip, tip_ref, phi,
+                         fallen, pose_stamp, rod_tip_stamp, tip_ref_stamp, f, i, phase_ticks,
+                         phase_max, phase_sum2, bounds, start, relative, disturbance, hold,
+                         excursion, threshold, tip)
+
+
+STEP = ("t, pose, heading, rod_tip, tip_ref, phi, fallen, @pose, @rod_tip, @tip_ref, _f, _i, "
+        "_phase_ticks, _phase_max, _phase_sum2, _bounds, _start_ns, _relative, _disturbance_ns, "
+        "_hold_ns, p.excursion, p.threshold, tip -> tip_error, @tip_error, @tip")
+"""The kernel's arguments (`Scenario.step` calls it so)."""
+
 
 
 @register("scenario")
@@ -130,99 +292,55 @@ class Scenario(Block):
     def setup(self):
         dist = self.p.disturbance
         self._dist_ns = None if dist is None else to_ns(dist.start)
+        self._disturbance_ns = NONE if dist is None else self._dist_ns
         self._hold_ns = to_ns(self.p.hold)
         self._start_ns = 0 if self.p.start is None else to_ns(self.p.start)
         self._relative = self.p.start is not None
         self._phase_names = list(self.p.phases)
         # the boundaries: phase i from _bounds[i] to _bounds[i + 1]; the last to the end
-        self._bounds = [to_ns(t) for t in self.p.phases.values()] + [1 << 62]
+        self._bounds = integers([to_ns(t) for t in self.p.phases.values()] + [1 << 62])
+        fn = scenario_step if self.heading.shape == () else scenario_step_pose
+        self.kernels = {"step": Kernel(fn, STEP)}
+        self._step = fn.compiled
         self.reset()
 
     @action
     def reset(self):
-        self._ticks = 0
-        self._t_first = self._t_last = None
-        self._max_err = self._sum_err2 = self._max_phi = self._sum_phi2 = 0.0
-        self._max_excursion = 0.0
-        self._origin = None
-        self._ox = self._oy = 0.0
-        self._cos, self._sin = 1.0, 0.0
-        self._excursion_at = None        # first tick with |phi| >= excursion after the push
-        self._peak_after = 0.0           # max |phi| from the push on
-        self._below_since = None         # start of the current calm stretch after that
-        self._recovered_at = None
-        self._fallen_at = None
-        n = len(self._phase_names)
-        self._phase = -1                 # the current phase (-1: before the first)
-        self._phase_ticks = [0] * n
-        self._phase_max = [0.0] * n
-        self._phase_sum2 = [0.0] * n
+        self._f = to_vector([0.0] * 12)
+        self._f[COS] = 1.0
+        self._i = integers([0] + [NONE] * 6 + [-1])
+        n = max(len(self._phase_names), 1)     # (one unused when there are none)
+        self._phase_ticks = integers([0] * n)
+        self._phase_max = to_vector([0.0] * n)
+        self._phase_sum2 = to_vector([0.0] * n)
 
     def step(self, t):
-        pose = self.pose.value.tolist()
-        if self._origin is None and t >= self._start_ns:
-            self._origin, self._t_first = (pose[0], pose[1]), t
-            if self._relative:
-                self._ox, self._oy = self._origin
-                heading = self.heading.value
-                if self.heading.shape != ():
-                    heading = heading[-1]
-                a = (pose[2] if len(pose) > 2 else 0.0) - float(heading)
-                self._cos, self._sin = math.cos(a), math.sin(a)
-        dx, dy = pose[0] - self._ox, pose[1] - self._oy
-        c, s = self._cos, self._sin
-        x, y = c * dx + s * dy, c * dy - s * dx                   # R(-a) (pose - origin)
-        rx, ry = self.rod_tip.value.tolist()
-        tx, ty = x + c * rx + s * ry, y + c * ry - s * rx
-        tip = self.tip.value
-        tip[0], tip[1] = tx, ty
-        ref = self.tip_ref.value
-        err = math.hypot(ref.item(0) - tx, ref.item(1) - ty)
-        self.tip_error.value = err
-        stamp = max(self.pose.timestamp, self.rod_tip.timestamp, self.tip_ref.timestamp)
-        self.tip.timestamp = self.tip_error.timestamp = stamp
+        """The kernel, called compiled."""
+        self.tip_error.value, self.tip_error.timestamp, self.tip.timestamp = self._step(
+            t, self.pose.value, self.heading.value, self.rod_tip.value, self.tip_ref.value,
+            self.phi.value, self.fallen.value, self.pose.timestamp, self.rod_tip.timestamp,
+            self.tip_ref.timestamp, self._f, self._i, self._phase_ticks, self._phase_max,
+            self._phase_sum2, self._bounds, self._start_ns, self._relative, self._disturbance_ns,
+            self._hold_ns, self.p.excursion, self.p.threshold, self.tip.value)
 
-        if self._origin is None:
-            return
-        self._t_last = t
-        self._ticks += 1
-        if err > self._max_err:
-            self._max_err = err
-        err2 = err * err
-        self._sum_err2 += err2                     # a nan error stays in the sum: non-finite
-        k = self._phase
-        while t >= self._bounds[k + 1]:
-            k += 1
-        if k >= 0:
-            self._phase = k
-            self._phase_ticks[k] += 1
-            self._phase_sum2[k] += err2
-            if err > self._phase_max[k]:
-                self._phase_max[k] = err
-        p0, p1 = self.phi.value.tolist()
-        tilt = abs(p0) if abs(p0) > abs(p1) else abs(p1)
-        if tilt > self._max_phi:
-            self._max_phi = tilt
-        self._sum_phi2 += tilt * tilt
-        excursion = math.hypot(dx + self._ox - self._origin[0], dy + self._oy - self._origin[1])
-        if excursion > self._max_excursion:
-            self._max_excursion = excursion
-        if self._fallen_at is None and self.fallen.value >= 0.5:
-            self._fallen_at = t
-        dist = self._dist_ns
-        if dist is not None and t >= dist:
-            if tilt > self._peak_after:
-                self._peak_after = tilt
-            if self._excursion_at is None:
-                if tilt >= self.p.excursion:
-                    self._excursion_at = t
-            elif self._recovered_at is None:
-                if tilt >= self.p.threshold or self._fallen_at is not None:
-                    self._below_since = None
-                elif self._below_since is None:
-                    self._below_since = t
-                elif t - self._below_since >= self._hold_ns:
-                    self._recovered_at = self._below_since
+    def _time(self, index) -> int | None:
+        """A time of the state (ns), None: not yet."""
+        value = int(self._i[index])
+        return None if value == NONE else value
+
+    # the figures so far, by name (`metrics` reads them; the kernel's arrays hold them)
+    _ticks = property(lambda self: int(self._i[TICKS]))
+    _t_first = property(lambda self: self._time(T_FIRST))
+    _t_last = property(lambda self: self._time(T_LAST))
+    _excursion_at = property(lambda self: self._time(EXCURSION_AT))
+    _recovered_at = property(lambda self: self._time(RECOVERED_AT))
+    _fallen_at = property(lambda self: self._time(FALLEN_AT))
+    _max_err = property(lambda self: float(self._f[MAX_ERR]))
+    _sum_err2 = property(lambda self: float(self._f[SUM_ERR2]))
+    _max_phi = property(lambda self: float(self._f[MAX_PHI]))
+    _sum_phi2 = property(lambda self: float(self._f[SUM_PHI2]))
+    _max_excursion = property(lambda self: float(self._f[MAX_EXCURSION]))
+    _peak_after = property(lambda self: float(self._f[PEAK_AFTER]))
 
     # ---- figures -------------------------------------------------------------------------
     @property
@@ -265,6 +383,7 @@ class Scenario(Block):
         }
         for name, ticks, peak, sum2 in zip(self._phase_names, self._phase_ticks,
                                            self._phase_max, self._phase_sum2):
+            ticks, peak, sum2 = int(ticks), float(peak), float(sum2)
             figures[f"max_tip_error_{name}_m"] = peak if ticks else NAN
             figures[f"rms_tip_error_{name}_m"] = math.sqrt(sum2 / ticks) if ticks else NAN
         recovery = self.recovery()
