@@ -8,6 +8,10 @@ whose only input is the base acceleration (3.1, Fig. 35); so by default the puls
 the angle the Hall board sees (`mode: measured`): the controller reacts to a tilt that is not
 there and so really tilts the rod, which is then seen when the pulse ends. `mode: state`
 instead pushes the rod itself by the angle for the window.
+
+The tick is two kernels (`blockflow.compiler`): `rod_outputs` (step) and `rod_update`
+(update), over the state vector and the block's flags and figures (`flags`); the block calls
+them compiled (numba) in Python too.
 """
 
 from __future__ import annotations

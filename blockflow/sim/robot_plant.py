@@ -38,6 +38,12 @@ constraints change as an inelastic impact (generalised momentum Sᵀ M qdot cons
 Encoders: `counts` are cumulative counter values like an fLink counter: floor of the motor
 angle in ticks since start (steering relative to its initial, unknown, angle), wrapping
 modulo 2^counter_bits (signed). The `encoder` block forms the deltas.
+
+The tick is two kernels (`blockflow.compiler`): `robot_outputs` (step) and `robot_update`
+(update, with the slip windows as tables), over the state vector, the constants (one float
+vector, `Constants` flattened, read by index) and `last` (what the update leaves for the
+next outputs). The block calls them compiled (numba) in Python too; a compiled domain runs
+them in its segment.
 """
 
 from __future__ import annotations
