@@ -154,7 +154,10 @@ def constants(values, compiled: bool = COMPILED):
     in order, a tuple's items one after another, a bool as 1.0 or 0.0; `offsets`)."""
     flat = []
     for value in values:
-        flat.extend(value) if isinstance(value, tuple) else flat.append(value)
+        if isinstance(value, tuple):
+            flat.extend(value)
+        else:
+            flat.append(value)
     return to_vector([float(v) for v in flat], compiled)
 
 
