@@ -27,6 +27,7 @@ from pydantic import Field, field_validator
 from ..block import Block, BlockParams, Input, Output, action
 from ..compiler.contract import Kernel
 from ..compiler.jit import integers, kernel, to_vector
+from ..compiler.maths import hypot
 from ..registry import register
 from ..units import Seconds, to_ns
 from .pendulum_plant import Disturbance
@@ -71,64 +72,6 @@ a nan or inf anywhere stays in them); the others may be nan where they do not ap
  PEAK_AFTER) = range(12)
 TICKS, T_FIRST, T_LAST, EXCURSION_AT, BELOW_SINCE, RECOVERED_AT, FALLEN_AT, PHASE = range(8)
 NONE = -(1 << 62)
-DBL_MIN = 2.2250738585072014e-308
-VELTKAMP = 134217729.0          # 2^27 + 1: splits a double into two halves (Dekker)
-
-
-@kernel
-def _square_into(v, csum, frac1, frac2):
-    """Dekker's lossless square of v added to csum, the error terms to frac1, frac2."""
-    t = v * VELTKAMP
-    hi = t - (t - v)
-    lo = v - hi
-    p = hi * hi
-    q = hi * lo + lo * hi
-    z = p + q
-    zz = p - z + q + lo * lo
-    total = csum + z
-    return total, frac1 + zz, frac2 + ((csum - total) + z)
-
-
-@kernel
-def hypot(x, y):
-    """sqrt(x^2 + y^2) as CPython 3.11's math.hypot computes it (vector_norm: scaled,
-    lossless squares, one differential correction), so that both paths (and the reference
-    run, recorded with math.hypot) agree bit for bit: numba's math.hypot is the C library's,
-    which differs in the last bit for ~0.6 % of arguments."""
-    x, y = abs(x), abs(y)
-    if math.isinf(x) or math.isinf(y):
-        return math.inf
-    if x != x or y != y:
-        return math.nan
-    big = x if x > y else y
-    if big == 0.0:
-        return big
-    factor = 1.0
-    e = math.frexp(big)[1]
-    if e < -1023:                       # subnormal: scaled up first
-        x, y, factor = x / DBL_MIN, y / DBL_MIN, DBL_MIN
-        e = math.frexp(x if x > y else y)[1]
-    scale = math.ldexp(1.0, -e)
-    csum, frac1, frac2 = _square_into(x * scale, 1.0, 0.0, 0.0)
-    csum, frac1, frac2 = _square_into(y * scale, csum, frac1, frac2)
-    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
-    # csum - h^2 by Dekker's product of -h and h
-    t, u = -h * VELTKAMP, h * VELTKAMP
-    hi1 = t - (t + h)
-    lo1 = -h - hi1
-    hi2 = u - (u - h)
-    lo2 = h - hi2
-    p = hi1 * hi2
-    q = hi1 * lo2 + lo1 * hi2
-    z = p + q
-    zz = p - z + q + lo1 * lo2
-    total = csum + z
-    frac2 += (csum - total) + z
-    frac1 += zz
-    h += (total - 1.0 + (frac1 + frac2)) / (2.0 * h)
-    return factor * (h / scale)
-
-
 @kernel
 def scenario_tick(t, pose, heading, rod_tip, tip_ref, phi, fallen, pose_stamp, rod_tip_stamp,
                   tip_ref_stamp, f, i, phase_ticks, phase_max, phase_sum2, bounds, start,

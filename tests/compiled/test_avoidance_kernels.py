@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from blockflow.blocks.omnimobot.avoidance import (
-    _descending_insertion, commanded_offset, cpython_hypot, descending, detect_obstacles,
+    _descending_insertion, commanded_offset, descending, detect_obstacles,
     important_points, limit_velocity, obstacle_rows, radial_speed, rotate, rotate_by_pose)
 from blockflow.compiler import jit
 
@@ -24,24 +24,6 @@ STAMPS = st.integers(-(1 << 62), 1 << 62)
 
 def bits(x: float) -> int:
     return int(np.float64(x).view(np.int64))
-
-
-# ---- hypot: CPython's, compiled -------------------------------------------------------------
-
-@examples
-@given(FLOATS, FLOATS)
-def test_cpython_hypot_is_math_hypot(x, y):
-    got = same_paths(cpython_hypot, x, y)
-    want = math.hypot(x, y)
-    assert (math.isnan(got) and math.isnan(want)) or bits(got) == bits(want)
-
-
-@examples
-@given(st.floats(-1e-300, 1e-300), st.floats(-1e-300, 1e-300),
-       st.floats(-1e300, 1e300), st.floats(1e-8, 1e8))
-def test_cpython_hypot_at_the_ends_of_the_range(tiny_x, tiny_y, huge, ratio):
-    for x, y in ((tiny_x, tiny_y), (huge, huge * ratio), (huge, tiny_x), (tiny_x * ratio, tiny_x)):
-        assert bits(same_paths(cpython_hypot, x, y)) == bits(math.hypot(x, y))
 
 
 # ---- safety_velocity_desired ----------------------------------------------------------------

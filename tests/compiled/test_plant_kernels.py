@@ -161,14 +161,6 @@ def test_clearance_step(t, pose, segments, s, exact):
 
 
 # ---- the scenario -----------------------------------------------------------------------------
-@examples
-@given(FLOATS, FLOATS)
-def test_hypot_is_pythons(x, y):
-    got = same_paths(scenario.hypot, x, y)
-    want = math.hypot(x, y)
-    assert got == want or (math.isnan(got) and math.isnan(want))
-
-
 def scenario_state(draw):
     f = draw(vectors(12))
     i = draw(st.lists(st.one_of(times, st.just(scenario.NONE)), min_size=8, max_size=8))
