@@ -82,7 +82,8 @@ def test_the_valid_pair_builds(tmp_path):
     folder = write(tmp_path)
     graph = build_file(str(folder / "graph.yaml"))
     assert graph.safety.level_name == "A"
-    order = [getattr(c, "__self__", c).name for c in graph.domains["control"].calls]
+    order = [(getattr(c, "block", None) or getattr(c, "__self__", c)).name   # (a kernel's call)
+             for c in graph.domains["control"].calls]
     assert order.index("src") < order.index("safety") < order.index("motor")
     assert graph.blocks["motor"].duty is graph.safety.gates["duty"]       # rebound input
     assert graph.safety.gates["duty"] in graph.blocks["motor"].input_signals
