@@ -68,7 +68,7 @@ class WorldClearance(Block):
 
     Cheap per tick: the exact distance d (to every segment) is computed only when the robot
     may have come nearer than the minimum so far, i.e. while d_last - (path since d_last)
-    < minimum; elsewhere a tick costs one square root. The minimum is exact all the same.
+    < minimum; elsewhere a tick costs one hypot. The minimum is exact all the same.
     """
 
     class Params(BlockParams):
