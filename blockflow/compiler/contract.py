@@ -33,7 +33,8 @@ with the `stamp: self` policy must be given so). Vector outputs are returned as 
 A block whose class defines no `step` (or `update`) of its own gets one made from the
 declaration (`python_call`), so the interpreted and the compiled path run the same function.
 A block may choose its kernels in `setup` (per shape or mode: `self.kernels = {...}`);
-`kernels = {}` or a port set it cannot serve leaves it to Python (`python_reason`).
+`kernels = {}` leaves it to Python; its attribute `python_reason` (a string) says why in the
+compiler's report (else "no kernel").
 """
 
 from __future__ import annotations

@@ -99,7 +99,9 @@ def _why_python(block, graph_policies) -> str | None:
     cls = type(block)
     kernels = kernels_of(block)
     if not kernels:
-        return "no kernel" if not getattr(cls, "transition", False) else "a transition"
+        if getattr(cls, "transition", False):
+            return "a transition"
+        return getattr(block, "python_reason", None) or "no kernel"
     if "step" not in kernels:
         return "no kernel for its step"
     if getattr(block, "update", None) is not None and "update" not in kernels:
@@ -141,7 +143,7 @@ def _kind_of(value) -> str | None:
             array = np.asarray(value)
         except (ValueError, TypeError):
             return None
-        if array.dtype.kind in "fiub" and array.size:
+        if array.dtype.kind in "fiub" or array.size == 0:
             return "array"
     return None
 
@@ -377,7 +379,7 @@ class _Compiler:
         if kind == "param":
             return f"par[{self.memory.add_param(block, path)}]"
         region, start, shape = self.memory.add_array(block, path, value)
-        size = max(int(np.prod(shape)), 1) if shape else 1
+        size = int(np.prod(shape)) if shape else 1
         name = "mem" if region == "memory" else "imem"
         expr = f"{name}[{start}:{start + size}]"
         if len(shape) > 1:

@@ -79,6 +79,8 @@ class Memory:
         self.params: list[tuple[object, str, int]] = []           # (block, attr path, index)
         self.arrays: list[tuple[object, str, str, int, tuple]] = []  # (block, attr, kind, start, shape)
         self._sizes = {"params": 0, "memory": 0, "imemory": 0}
+        self._originals: dict[int, np.ndarray] = {}
+        """Signal id → the array a buffered vector signal held before (`release`)."""
         self.finite_end = 0
 
     # ---- layout --------------------------------------------------------------------------
@@ -114,7 +116,7 @@ class Memory:
         array = np.asarray(value)
         kind = "imemory" if array.dtype.kind in "iub" else "memory"
         start = self._sizes[kind]
-        self._sizes[kind] += max(array.size, 1)
+        self._sizes[kind] += array.size
         self.arrays.append((block, path, kind, start, array.shape))
         return kind, start, array.shape
 
@@ -141,6 +143,10 @@ class Memory:
         """Is `signal` switched to this memory?"""
         return isinstance(signal, (BufferedScalar, BufferedArray)) and id(signal) in self.signals
 
+    def _view(self, kind: str, start: int, shape: tuple) -> np.ndarray:
+        size = int(np.prod(shape)) if shape else 1
+        return self.region(kind)[start:start + size].reshape(shape)
+
     def region(self, kind: str) -> np.ndarray:
         return {"memory": self.memory_values, "imemory": self.imemory_values}[kind]
 
@@ -158,6 +164,8 @@ class Memory:
             view = self.signal_values[start:start + size].reshape(signal.shape)
             view[...] = value
             self.stamp_values[stamp] = timestamp
+            if isinstance(value, np.ndarray) and value.dtype == np.float64:
+                self._originals[id(signal)] = value     # given its values back by `release`
             signal.__class__ = BufferedArray
             signal._view = view
         signal._stamps, signal._stamp_index = self.stamp_values, stamp
@@ -169,9 +177,11 @@ class Memory:
         for signal, _, _ in self.signals.values():
             if isinstance(signal, (BufferedScalar, BufferedArray)):
                 value, timestamp = signal.value, signal.timestamp
-                if isinstance(value, np.ndarray):
-                    value = value.copy()
+                original = self._originals.get(id(signal))
                 signal.__class__ = Signal
+                if original is not None:          # the array blocks may hold: its values
+                    original[...] = value
+                    value = original
                 signal.value, signal.timestamp = value, timestamp
         for (block, path, _, _, _), was_list in zip(self.arrays, self._lists):
             value = attribute(block, path)
@@ -184,8 +194,7 @@ class Memory:
         from .contract import attribute, set_attribute
         self._lists = []
         for block, path, kind, start, shape in self.arrays:
-            size = max(int(np.prod(shape)), 1) if shape else 1
-            view = self.region(kind)[start:start + size].reshape(shape)
+            view = self._view(kind, start, shape)
             value = attribute(block, path)
             self._lists.append(isinstance(value, (list, tuple)))
             if value is not view:
@@ -200,8 +209,7 @@ class Memory:
         from .contract import attribute, set_attribute
         for owner, path, kind, start, shape in self.arrays:
             if owner is block:
-                size = max(int(np.prod(shape)), 1) if shape else 1
-                view = self.region(kind)[start:start + size].reshape(shape)
+                view = self._view(kind, start, shape)
                 value = attribute(block, path)
                 if value is not view:
                     if np.shape(value) != shape:

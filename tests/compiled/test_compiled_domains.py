@@ -135,3 +135,14 @@ def test_a_kernel_that_raises_in_a_compiled_segment_is_named(compile):
     assert isinstance(result.error, ZeroDivisionError)
     assert result.failed_block == "inverse"
     assert executor.stats["control"].ticks == 20                 # t = 0 .. 19 ms ran
+
+
+@needs_numba
+def test_a_graph_run_compiled_then_interpreted_writes_into_the_arrays_its_blocks_hold():
+    """A buffered vector's own array gets its values back after a compiled run (a Python
+    block that holds `self.y.value` writes into the signal its readers see again)."""
+    graph = build_file(str(MIX))
+    held = graph.signal("ge.y").value
+    Executor(graph, compile=True).run(0.01, "sim")
+    assert graph.signal("ge.y").value is held
+    np.testing.assert_array_equal(held, [0.5, -4.0])
