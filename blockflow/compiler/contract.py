@@ -95,6 +95,20 @@ def port_names(block) -> tuple[set[str], set[str]]:
     return {p.name for p in ins}, {p.name for p in outs}
 
 
+def arguments(block, decl: Kernel):
+    """Each of the kernel's arguments as (kind, name): ("t", "t"), ("value", port),
+    ("stamp", port) or ("attribute", path) — what the names of the contract mean."""
+    inputs, outputs = port_names(block)
+    for name in decl.args:
+        port = name.lstrip("@")
+        if name == "t":
+            yield "t", name
+        elif port in inputs or port in outputs:
+            yield ("stamp" if name.startswith("@") else "value"), port
+        else:
+            yield "attribute", name
+
+
 def attribute(block, path: str):
     value = block
     for part in path.split("."):
@@ -115,18 +129,17 @@ def python_call(block, kind: str) -> Callable[[int], None]:
     kernel with the declared values and stores what it returns (attributes are read from
     the block every tick, so a retune or a reset that rebinds them is seen)."""
     decl = kernels_of(block)[kind]
-    inputs, outputs = port_names(block)
+    _, outputs = port_names(block)
     env = {"fn": decl.fn}
     args = []
-    for name in decl.args:
-        port = name.lstrip("@")
-        if name == "t":
+    for kind_of_arg, name in arguments(block, decl):
+        if kind_of_arg == "t":
             args.append("t")
-        elif port in inputs or port in outputs:
-            env[f"s_{port}"] = getattr(block, port)
-            args.append(f"s_{port}.{'timestamp' if name.startswith('@') else 'value'}")
-        else:
+        elif kind_of_arg == "attribute":
             args.append(f"self.{name}")
+        else:
+            env[f"s_{name}"] = getattr(block, name)
+            args.append(f"s_{name}.{'timestamp' if kind_of_arg == 'stamp' else 'value'}")
     lines = []
     targets = []
     for name in decl.returns:

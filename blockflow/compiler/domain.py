@@ -27,7 +27,7 @@ import numpy as np
 from .. import stamps as stamping
 from ..signal import Signal
 from . import jit
-from .contract import attribute, kernels_of, port_names
+from .contract import arguments, attribute, kernels_of
 from .memory import Memory
 
 COMPILATIONS = 0
@@ -106,11 +106,9 @@ def _why_python(block, graph_policies) -> str | None:
         return "no kernel for its step"
     if getattr(block, "update", None) is not None and "update" not in kernels:
         return "no kernel for its update"
-    inputs, outputs = port_names(block)
-    for kind, decl in kernels.items():
-        for name in decl.args:
-            port = name.lstrip("@")
-            if name == "t" or port in inputs or port in outputs:
+    for decl in kernels.values():
+        for kind, name in arguments(block, decl):
+            if kind != "attribute":
                 continue
             try:
                 value = attribute(block, name)
@@ -323,18 +321,16 @@ class _Compiler:
 
     def _kernel_lines(self, block, kind: str, segment: _Segment) -> None:
         decl = kernels_of(block)[kind]
-        inputs, outputs = port_names(block)
         args = []
-        for name in decl.args:
-            port = name.lstrip("@")
-            if name == "t":
+        for kind_of_arg, name in arguments(block, decl):
+            if kind_of_arg == "t":
                 args.append("t")
-            elif port in inputs or port in outputs:
-                signal = getattr(block, port)
-                args.append(self._stamp_expr(signal, segment) if name.startswith("@")
-                            else self._value_expr(signal, segment))
-            else:
+            elif kind_of_arg == "attribute":
                 args.append(self._attribute_expr(block, name))
+            elif kind_of_arg == "stamp":
+                args.append(self._stamp_expr(getattr(block, name), segment))
+            else:
+                args.append(self._value_expr(getattr(block, name), segment))
         targets = []
         for name in decl.returns:
             signal = getattr(block, name.lstrip("@"))
