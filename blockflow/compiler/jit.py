@@ -49,9 +49,11 @@ def _load_numba():
 
         if not numba.config.CACHE_DIR:
             # numba checks a cached function against its own file only, not the kernels it
-            # inlined from other files: a cache per revision of every kernel's source so far
-            # (and of this file) keeps it from going stale
-            files = sorted({Path(__file__).resolve()}
+            # inlined from other files: a cache per revision of blockflow's sources (and of
+            # any other file with a kernel so far) keeps it from going stale, the same in
+            # every process whatever it imported first
+            package = Path(__file__).resolve().parents[1]
+            files = sorted(set(package.rglob("*.py"))
                            | {Path(inspect.getfile(fn)).resolve() for fn in _pending})
             revision = hashlib.sha1(b"".join(f.read_bytes() for f in files)).hexdigest()
             numba.config.CACHE_DIR = str(cache_root() / f"numba-{revision[:12]}")
