@@ -79,6 +79,8 @@ class Memory:
         self.params: list[tuple[object, str, int]] = []           # (block, attr path, index)
         self.arrays: list[tuple[object, str, str, int, tuple]] = []  # (block, attr, kind, start, shape)
         self._sizes = {"params": 0, "memory": 0, "imemory": 0}
+        self._placed: dict[tuple[int, str], object] = {}
+        """(block id, attribute path) → its place (`add_param`, `add_array`)."""
         self._originals: dict[int, np.ndarray] = {}
         """Signal id → the array a buffered vector signal held before (`release`)."""
         self.finite_end = 0
@@ -100,25 +102,27 @@ class Memory:
         self.finite_end = self._signal_size
 
     def add_param(self, block, path: str) -> int:
-        for owner, name, index in self.params:
-            if owner is block and name == path:
-                return index
-        index = self._sizes["params"]
-        self.params.append((block, path, index))
-        self._sizes["params"] += 1
-        return index
+        """The index in `params` of a block's float attribute, added at the first call."""
+        key = (id(block), path)
+        if key not in self._placed:
+            index = self._sizes["params"]
+            self.params.append((block, path, index))
+            self._sizes["params"] += 1
+            self._placed[key] = index
+        return self._placed[key]
 
     def add_array(self, block, path: str, value) -> tuple[str, int, tuple]:
-        """(region, start, shape) of a block's array or list attribute."""
-        for owner, name, kind, start, shape in self.arrays:
-            if owner is block and name == path:
-                return kind, start, shape
-        array = np.asarray(value)
-        kind = "imemory" if array.dtype.kind in "iub" else "memory"
-        start = self._sizes[kind]
-        self._sizes[kind] += array.size
-        self.arrays.append((block, path, kind, start, array.shape))
-        return kind, start, array.shape
+        """(region, start, shape) of a block's array or list attribute, added at the first
+        call."""
+        key = (id(block), path)
+        if key not in self._placed:
+            array = np.asarray(value)
+            kind = "imemory" if array.dtype.kind in "iub" else "memory"
+            start = self._sizes[kind]
+            self._sizes[kind] += array.size
+            self.arrays.append((block, path, kind, start, array.shape))
+            self._placed[key] = (kind, start, array.shape)
+        return self._placed[key]
 
     # ---- the array -----------------------------------------------------------------------
     def allocate(self) -> None:
