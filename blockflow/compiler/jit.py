@@ -49,11 +49,12 @@ def _load_numba():
 
         if not numba.config.CACHE_DIR:
             # numba checks a cached function against its own file only, not the kernels it
-            # inlined from other files: a cache per revision of blockflow's sources (and of
-            # any other file with a kernel so far) keeps it from going stale, the same in
-            # every process whatever it imported first
+            # inlined from other files: a cache per revision of the files that define
+            # kernels (blockflow's, found by their text, the same in every process whatever
+            # it imported first, and any other file with a kernel so far) keeps it from
+            # going stale; an edit elsewhere (the runtime, the CLI) keeps the cache
             package = Path(__file__).resolve().parents[1]
-            files = sorted(set(package.rglob("*.py"))
+            files = sorted({f for f in package.rglob("*.py") if _defines_kernels(f)}
                            | {Path(inspect.getfile(fn)).resolve() for fn in _pending})
             revision = hashlib.sha1(b"".join(f.read_bytes() for f in files)).hexdigest()
             numba.config.CACHE_DIR = str(cache_root() / f"numba-{revision[:12]}")
@@ -72,6 +73,11 @@ def _load_numba():
         for fn in pending:
             _compile(fn)
     return _numba
+
+
+def _defines_kernels(path: Path) -> bool:
+    text = path.read_text(encoding="utf-8", errors="replace")
+    return "@kernel" in text or "compiled_as(" in text or path.name == "jit.py"
 
 
 def cache_root() -> Path:
