@@ -232,8 +232,7 @@ class Executor:
                 self._safe_outputs()
             self.recording.close({"stopped_by": self.stopped_by or "", "wall_time_s": wall,
                                   "error": "" if self.error is None else repr(self.error)})
-            for compiled in self.compiled.values():
-                compiled.release()
+            self._release_compiled()
             for block in self.graph.blocks.values():
                 try:
                     block.close()
@@ -274,10 +273,20 @@ class Executor:
             if compiled is not None:
                 compiled.sync(block)
 
-        self.tuner.on_change.append(
-            lambda changes: [sync(self.graph.blocks[c[1]]) for c in changes])
+        self._tuned = lambda changes: [sync(self.graph.blocks[c[1]]) for c in changes]
+        self.tuner.on_change.append(self._tuned)
         if self.graph.safety is not None:
             self.graph.safety.after_action = sync
+
+    def _release_compiled(self) -> None:
+        """The run is over: the graph as built again (plain signals, the blocks' own state)
+        and no hook left that would sync into this run's memory."""
+        for compiled in self.compiled.values():
+            compiled.release()
+        if self.compiled:
+            self.tuner.on_change.remove(self._tuned)
+            if self.graph.safety is not None:
+                self.graph.safety.after_action = None
 
     def _safe_outputs(self) -> None:
         """After the last tick of every domain: each gated output takes its value in the

@@ -43,7 +43,6 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
 
 NAME = re.compile(r"@?[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 
@@ -182,7 +181,3 @@ def bind_kernels(block) -> None:
         if own is not None and own is not getattr(Block, kind, None):
             continue                       # the class calls its kernel itself
         setattr(block, kind, python_call(block, kind))
-
-
-def is_float_array(value) -> bool:
-    return isinstance(value, np.ndarray) and value.dtype.kind == "f"

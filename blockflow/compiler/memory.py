@@ -24,7 +24,21 @@ import numpy as np
 from ..signal import Signal
 
 
-class BufferedScalar(Signal):
+class BufferedStamp(Signal):
+    """A Signal whose timestamp lives in a compiled domain's memory (int64 stamps)."""
+
+    __slots__ = ()
+
+    @property
+    def timestamp(self):
+        return self._stamps.item(self._stamp_index)
+
+    @timestamp.setter
+    def timestamp(self, value):
+        self._stamps[self._stamp_index] = value
+
+
+class BufferedScalar(BufferedStamp):
     """A scalar Signal whose value and timestamp live in a compiled domain's memory."""
 
     __slots__ = ()
@@ -37,16 +51,8 @@ class BufferedScalar(Signal):
     def value(self, value):
         self._buffer[self._index] = value
 
-    @property
-    def timestamp(self):
-        return self._stamps.item(self._stamp_index)
 
-    @timestamp.setter
-    def timestamp(self, value):
-        self._stamps[self._stamp_index] = value
-
-
-class BufferedArray(Signal):
+class BufferedArray(BufferedStamp):
     """An array Signal whose value (a view, written in place) and timestamp live in a
     compiled domain's memory. Assigning a value copies it into the view."""
 
@@ -60,13 +66,6 @@ class BufferedArray(Signal):
     def value(self, value):
         self._view[...] = value
 
-    @property
-    def timestamp(self):
-        return self._stamps.item(self._stamp_index)
-
-    @timestamp.setter
-    def timestamp(self, value):
-        self._stamps[self._stamp_index] = value
 
 
 class Memory:
@@ -145,7 +144,7 @@ class Memory:
 
     def buffers(self, signal: Signal) -> bool:
         """Is `signal` switched to this memory?"""
-        return isinstance(signal, (BufferedScalar, BufferedArray)) and id(signal) in self.signals
+        return isinstance(signal, BufferedStamp) and id(signal) in self.signals
 
     def _view(self, kind: str, start: int, shape: tuple) -> np.ndarray:
         size = int(np.prod(shape)) if shape else 1
@@ -179,7 +178,7 @@ class Memory:
         kernel attribute its own list or array again (a graph runs again as built)."""
         from .contract import attribute, set_attribute
         for signal, _, _ in self.signals.values():
-            if isinstance(signal, (BufferedScalar, BufferedArray)):
+            if isinstance(signal, BufferedStamp):
                 value, timestamp = signal.value, signal.timestamp
                 original = self._originals.get(id(signal))
                 signal.__class__ = Signal

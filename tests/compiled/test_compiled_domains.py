@@ -110,6 +110,7 @@ def test_a_graph_runs_twice_the_same_and_its_call_lists_stay_as_built():
         outputs.append(result.signal("g50.y")[1])
         assert graph.domains["control"].calls == calls
         assert type(graph.signal("g50.y")).__name__ == "Signal"     # plain again after it
+        assert executor.tuner.on_change == []       # no hook syncing into a finished run
     np.testing.assert_array_equal(outputs[0], outputs[1])
     np.testing.assert_array_equal(outputs[0], outputs[2])
 

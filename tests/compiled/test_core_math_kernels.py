@@ -1,4 +1,4 @@
-"""sum, product, saturation: their kernels' Python path = compiled path on any floats, and
+"""gain, sum, product, saturation: their kernels' Python path = compiled path on any floats, and
 each block in a graph run compiled as interpreted."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from blockflow.blocks.core.math import product, product_array, quotient, saturate, \
+from blockflow.blocks.core.math import gain, gain_elementwise, product, product_array, quotient, saturate, \
     saturate_array, signed_sum, signed_sum_array
 
 from .core_graphs import both_paths, needs_numba
@@ -113,3 +113,15 @@ def test_the_blocks_run_compiled_as_interpreted(tmp_path):
     compiled, report, _ = both_paths(tmp_path, GRAPH)
     mine = {"diff", "twice", "rest", "ratio", "inverse", "ratio3", "clamp", "clamp3"}
     assert mine <= compiled, report
+
+
+@examples
+@given(FLOATS, FLOATS)
+def test_gain(k, u):
+    same_paths(gain, k, u)
+
+
+@examples
+@given(vectors(3), vectors(3))
+def test_gain_elementwise(k, u):
+    same_paths(gain_elementwise, np.array(k), np.array(u), np.zeros(3))
