@@ -149,9 +149,13 @@ class NewestStamps:
     def add(self, roots: frozenset, signal: Signal) -> None:
         self.groups.setdefault(roots, []).append(signal)
 
-    def freeze(self) -> None:
-        """The per-tick form: (roots, with the clock?, outputs) per distinct root set."""
-        self.plan = [([r for r in roots if r is not CLOCK], CLOCK in roots, outputs)
+    def freeze(self, rank: dict[int, int]) -> None:
+        """The per-tick form: (roots, with the clock?, outputs) per distinct root set, the
+        roots in the order the domain first met them (`rank`: a set of Signals iterates by
+        their ids, which differ between processes; a compiled domain's generated code, and
+        so its cache, must not)."""
+        self.plan = [(sorted((r for r in roots if r is not CLOCK), key=lambda r: rank[id(r)]),
+                      CLOCK in roots, outputs)
                      for roots, outputs in self.groups.items()]
 
     def __call__(self, t: int) -> None:
@@ -173,6 +177,7 @@ def plan(order: list, outputs: dict, inputs: dict) -> tuple[Callable | None, lis
     each call runs just before that block's step.
     """
     roots_of: dict[int, frozenset] = {}
+    rank: dict[int, int] = {}               # id(root) -> when first met
     clock: list[Signal] = []
     calls: list = []
     current: NewestStamps | None = None
@@ -183,6 +188,7 @@ def plan(order: list, outputs: dict, inputs: dict) -> tuple[Callable | None, lis
             continue
         own: set = set()
         for signal in inputs.get(block, ()):
+            rank.setdefault(id(signal), len(rank))
             own |= roots_of.get(id(signal), frozenset((signal,)))
         own = frozenset(own) if own and own != _CLOCK_ONLY else _CLOCK_ONLY
         for signal, stamp in pairs:
@@ -200,5 +206,5 @@ def plan(order: list, outputs: dict, inputs: dict) -> tuple[Callable | None, lis
         if any(stamp == "self" for _, stamp in pairs):
             current = None
     for _, call in calls:
-        call.freeze()
+        call.freeze(rank)
     return (clock_stamps(clock) if clock else None), calls

@@ -147,3 +147,19 @@ def test_a_graph_run_compiled_then_interpreted_writes_into_the_arrays_its_blocks
     Executor(graph, compile=True).run(0.01, "sim")
     assert graph.signal("ge.y").value is held
     np.testing.assert_array_equal(held, [0.5, -4.0])
+
+
+def test_the_stamp_plan_lists_roots_in_the_order_the_domain_meets_them():
+    """A compiled domain's source (and so its cache entry) follows the stamp plan: the plan
+    must not follow a set's order, which is by the Signals' ids and differs per process."""
+    from blockflow import stamps
+    from blockflow.signal import Signal
+    roots = [Signal(f"r{i}") for i in range(40)]
+    order = ["a", "b"]
+    outputs = {"a": [(Signal("y"), "newest")], "b": [(Signal("z"), "newest")]}
+    inputs = {"a": roots[:20], "b": [outputs["a"][0][0], *roots[20:]]}
+    _, calls = stamps.plan(order, outputs, inputs)
+    ((_, call),) = calls
+    call_roots = [roots_ for roots_, _, _ in call.plan]
+    assert [r.name for r in call_roots[0]] == [f"r{i}" for i in range(20)]
+    assert [r.name for r in call_roots[1]] == [f"r{i}" for i in range(40)]
