@@ -405,7 +405,8 @@ class _Compiler:
         COMPILATIONS += 1
         header = ["import numpy as np", ""]
         for (module, name), alias in self.kernels.items():
-            header.append(f"from {module} import {name} as {alias}")
+            header.append(f"from {module} import {name} as _{alias}")
+            header.append(f"{alias} = _{alias}.compiled")
         bodies = list(enumerate(segments))
         offsets = self.memory.offsets
         views = [f"    sig = m[{offsets['signals'][0]}:{offsets['signals'][1]}]",
