@@ -54,11 +54,20 @@ def ticking(process, out: Path) -> None:
     """Wait until the run has written its first chunk of rows (on a busy machine the start,
     with the emulated laser, may take seconds), then a random (seeded) while."""
     for _ in range(1200):
-        if out.exists() and len(read(str(out)).frames.get("control", ())) > 0:
+        if rows_written(out) > 0:
             break
         assert process.poll() is None
         time.sleep(0.1)
     time.sleep(RNG.uniform(0.0, 1.5))
+
+
+def rows_written(out: Path) -> int:
+    """The control rows in `out` so far (0 before the writer has put the file's header in:
+    the file exists from its opening on, empty for a moment)."""
+    try:
+        return len(read(str(out)).frames.get("control", ()))
+    except (FileNotFoundError, ValueError):
+        return 0
 
 
 def same_prefix(part, whole) -> int:

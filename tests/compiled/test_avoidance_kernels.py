@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from blockflow.blocks.omnimobot.avoidance import (
     _descending_insertion, commanded_offset, descending, detect_obstacles,
     important_points, limit_velocity, obstacle_rows, radial_speed, rotate, rotate_by_pose)
+from blockflow.blocks.omnimobot.laser import ROW, carry_obstacles
 from blockflow.compiler import jit
 
 from .kernel_check import FLOATS, examples, finite, same_paths, vectors
@@ -239,3 +240,40 @@ def test_graph_report_lists_the_blocks_as_compiled(runs):
     assert set(BLOCKS) <= compiled, {n: r for d in executor.compiled.values()
                                      for n, r in d.python.items()}
     assert executor.compiled["control"].python["obstacles"] == "a transition"
+
+
+# ---- transition_laser_data's tick ------------------------------------------------------------
+
+@examples
+@given(NEAR, NEAR, NEAR, st.one_of(finite(0.0, 0.01), SPECIAL), STAMPS, vectors(3), vectors(3),
+       vectors(ROW * 4), st.integers(0, 4), st.booleans(), st.booleans(), st.booleans(),
+       st.integers(0, 4), st.integers(0, 5))
+def test_carry_obstacles(vx, vy, w, dt, t, pose, motion, rows, n, tangent, place, record,
+                         slot, filled):
+    """With the ring of 5 past poses at any slot and filling (`record_pose` with it)."""
+    same_paths(carry_obstacles, vx, vy, w, dt, t, pose, motion, rows, n, tangent, place,
+               record, [0.0] * 8, [7] * 5, [0.5] * 15, [slot, filled])
+
+
+@pytest.mark.parametrize("tangent", [True, False], ids=["tangent", "point"])
+def test_carry_obstacles_moves_a_point_ahead_by_the_robots_step(tangent):
+    """(4-7, 4-8) by hand: 0.1 s at 1 m/s forward brings the obstacle at (1, 0) to (0.9, 0)
+    (its tangent line x = 1 too); a quarter turn (w dt = pi/2) turns it to (0, -0.9)."""
+    pose, motion, out = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0]
+    rows = [1.0, 0.0, 1.0, 0.0, 1.0]                    # p, n, p . n
+    for fn in (carry_obstacles, carry_obstacles.compiled):
+        pose, motion, out = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0]
+        if fn is not carry_obstacles:
+            pose, motion, out, rows_ = (np.array(v) for v in (pose, motion, out, rows))
+        else:
+            rows_ = rows
+        ring = (np.zeros(3, dtype=np.int64), np.zeros(9), np.zeros(2, dtype=np.int64))
+        fn(1.0, 0.0, 0.0, 0.1, 5, pose, motion, rows_, 1, tangent, True, True, out, *ring)
+        assert list(out) == pytest.approx([0.9, 0.0], abs=1e-15)
+        assert list(pose) == pytest.approx([0.1, 0.0, 0.0])
+        assert ring[0].tolist() == [5, 0, 0] and ring[2].tolist() == [1, 1]
+        assert ring[1][:3].tolist() == pytest.approx([0.1, 0.0, 0.0])
+        fn(0.0, 0.0, math.pi / 2, 1.0, 6, pose, motion, rows_, 1, tangent, True, True, out, *ring)
+        assert list(out) == pytest.approx([0.0, -0.9], abs=1e-15)
+        assert list(pose) == pytest.approx([0.1, 0.0, math.pi / 2])
+        assert ring[0].tolist() == [5, 6, 0] and ring[2].tolist() == [2, 2]

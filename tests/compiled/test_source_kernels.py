@@ -4,6 +4,8 @@ noise stays Python (numpy's generator's stream; `python_reason`)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
@@ -165,3 +167,13 @@ def test_noise_stays_python(tmp_path):
     """, seconds=0.05)
     assert "noise" not in domain.compiled and "noise" in domain.python
     assert_compiled(domain, "gain")
+
+
+def test_a_chirp_far_past_its_sweep_is_nan_on_both_paths():
+    """Hypothesis found it: (f1/f0)^(τ/t1) overflows (Python raised OverflowError, the
+    compiled pow gave inf), and the cosine of inf (Python raised ValueError, compiled nan)."""
+    for clock, t, f0, f1, t1, amplitude, phase in (
+            ([1, 1_021_665_345_534], 0, 2.0, 1.0, 1.0, 0.0, 0.0),
+            ([1, 955_280_522_556], 68_719_476_636, 100.0, 1.0, 4.0, 97.0, 610.0)):
+        y = same_paths(sources.chirp_tick, clock, t, f0, f1, t1, True, amplitude, 0.0, phase)
+        assert math.isnan(y)

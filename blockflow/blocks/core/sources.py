@@ -308,13 +308,23 @@ class Ramp(_Timed):
 def chirp_value(f0, f1, t1, logarithmic, amplitude, offset, phase, tau):
     """y = offset + amplitude · cos(φ(τ) + phase), the instantaneous frequency going from f0
     at τ = 0 to f1 at τ = t1 (and on): linear φ = 2π (f0 τ + (f1 − f0) τ² / (2 t1));
-    logarithmic φ = 2π f0 t1 ((f1/f0)^(τ/t1) − 1) / ln(f1/f0) (scipy.signal.chirp's)."""
+    logarithmic φ = 2π f0 t1 ((f1/f0)^(τ/t1) − 1) / ln(f1/f0) (scipy.signal.chirp's).
+    Far past the sweep both paths give what the compiled maths does: a power too large is
+    inf, the cosine of ±inf nan (Python's math raises for both)."""
     if logarithmic and f0 != f1:
         beta = t1 / math.log(f1 / f0)
-        angle = 2.0 * math.pi * beta * f0 * (math.pow(f1 / f0, tau / t1) - 1.0)
+        try:
+            growth = math.pow(f1 / f0, tau / t1)
+        except Exception:
+            growth = math.inf
+        angle = 2.0 * math.pi * beta * f0 * (growth - 1.0)
     else:
         angle = 2.0 * math.pi * (f0 * tau + 0.5 * (f1 - f0) / t1 * tau * tau)
-    return offset + amplitude * math.cos(angle + phase)
+    try:
+        wave = math.cos(angle + phase)
+    except Exception:
+        wave = math.nan
+    return offset + amplitude * wave
 
 
 @kernel

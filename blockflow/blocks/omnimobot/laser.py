@@ -3,13 +3,13 @@ carries the obstacles from the laser domain (170 ms) to the control domain and a
 between scans (4-7, 4-8). The scanner blocks themselves: `laser_scanner` (the device,
 blockflow/io/urg/block.py) and `laser_scanner_sim` (blockflow/sim/laser.py).
 
-`transition_laser_data` has no kernel: a transition (its `write` runs in the laser domain,
-its buffers are Python objects), it stays a Python call between a compiled domain's segments.
+`transition_laser_data` has no kernel of its own: a transition (its `write` runs in the laser
+domain, its buffers are Python objects), it stays a Python call between a compiled domain's
+segments. Its per-tick arithmetic is one (`carry_obstacles`), which its step calls compiled.
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 import zlib
 from typing import Literal
@@ -18,9 +18,70 @@ import numpy as np
 from pydantic import Field
 
 from ...block import Block, BlockParams, Input, Output, action
+from ...compiler.jit import COMPILED, floats, integers, kernel, to_vector
 from ...registry import register
 from ...units import Seconds
+from .frames import rotation
 from .robot import SCANNER_OFFSET
+
+ROW = 5
+"""A loaded obstacle's row: px, py, nx, ny, p . n (at the last load, in {S'})."""
+
+
+@kernel
+def record_pose(t, pose, times, poses, ring):
+    """The pose at t into the ring of the past ticks (`ring`: next slot, slots filled)."""
+    i = ring[0]
+    times[i] = t
+    poses[3 * i] = pose[0]
+    poses[3 * i + 1] = pose[1]
+    poses[3 * i + 2] = pose[2]
+    size = len(times)
+    ring[0] = 0 if i + 1 == size else i + 1
+    if ring[1] < size:
+        ring[1] = ring[1] + 1
+
+
+@kernel
+def carry_obstacles(vx, vy, w, dt, t, pose, motion, rows, n, tangent, place, record, out,
+                    times, poses, ring):
+    """One control tick of the obstacles (Fig. 71): the robot's pose (x, y, theta in a fixed
+    frame) and the motion since the last load (`motion`: alpha, bx, by of x_now = R(alpha)
+    x_loaded + b) advanced by the velocity over dt with the first-order steps of (4-7, 4-8),
+    with `record` the pose recorded (`record_pose`), then, with `place`, the n loaded `rows`
+    (ROW floats each) moved into `out` (flat x, y pairs): with `tangent` the nearest point
+    of each tangent line, else the point itself."""
+    if dt > 0.0:
+        c, s = rotation(pose[2])
+        pose[0] = pose[0] + (c * vx - s * vy) * dt
+        pose[1] = pose[1] + (s * vx + c * vy) * dt
+        pose[2] = pose[2] + w * dt
+        if n:                                  # (4-7), then (4-8): b <- R(-w dt)(b - v dt)
+            c, s = rotation(w * dt)
+            bx, by = motion[1] - vx * dt, motion[2] - vy * dt
+            motion[1] = c * bx + s * by
+            motion[2] = -s * bx + c * by
+            motion[0] = motion[0] - w * dt      # A <- R(-w dt) A
+    if record:
+        record_pose(t, pose, times, poses, ring)
+    if place and n:
+        c, s = rotation(motion[0])
+        bx, by = motion[1], motion[2]
+        if tangent:                            # the nearest point of each tangent line:
+            # (A p0 + b) . (A n0) = p0 . n0 + (A^T b) . n0, at the normal A n0
+            ux, uy = c * bx + s * by, -s * bx + c * by
+            for k in range(n):
+                nx, ny = rows[ROW * k + 2], rows[ROW * k + 3]
+                d = rows[ROW * k + 4] + nx * ux + ny * uy
+                if d < 1e-9:
+                    d = 1e-9                    # never behind: no approach
+                out[2 * k] = d * (c * nx - s * ny)
+                out[2 * k + 1] = d * (s * nx + c * ny)
+        else:                                  # the point itself: A p0 + b
+            for k in range(n):
+                px, py = rows[ROW * k], rows[ROW * k + 1]
+                out[2 * k] = c * px - s * py + bx
+                out[2 * k + 1] = s * px + c * py + by
 
 
 class ObstacleBuffer:
@@ -133,9 +194,9 @@ class TransitionLaserData(Block):
         # which each tick's step (4-7, 4-8) is composed: cheaper than moving every point
         # obstacles: few rows, so plain floats (numpy's per-call cost would dominate)
         self._loaded = np.full((self._rows, 4), np.nan)
-        self._rows_loaded: list[tuple[float, float, float, float, float]] = []
-        """(px, py, nx, ny, p . n) per loaded obstacle."""
-        self._alpha = self._bx = self._by = 0.0
+        self._rows_loaded = to_vector([0.0] * (ROW * self._rows))
+        """The loaded obstacles' rows for `carry_obstacles`."""
+        self._motion = to_vector([0.0, 0.0, 0.0])     # alpha, bx, by
         self._n = 0
         self._shown = self._rows
         self._out_array = self._out_flat = None
@@ -143,10 +204,10 @@ class TransitionLaserData(Block):
         self._last_t = None
         # the robot's pose, integrated from 'velocity' in a fixed frame, tick by tick, with
         # the same first-order steps as (4-7, 4-8); ring buffer of (t, x, y, theta)
-        self._pose = (0.0, 0.0, 0.0)
-        self._hist: list = [None] * self._history_len     # (t, x, y, theta)
-        self._hist_i = 0
-        self._hist_n = 0
+        self._pose = to_vector([0.0, 0.0, 0.0])
+        self._times = integers([0] * self._history_len)
+        self._poses = to_vector([0.0] * (3 * self._history_len))
+        self._ring = integers([0, 0])
         self.buffers_written = 0
         self.buffers_used = 0
         self.unseen_kept = 0
@@ -179,49 +240,29 @@ class TransitionLaserData(Block):
         vx, vy, w = self.velocity.value.tolist()
         dt = 0.0 if self._last_t is None else (t - self._last_t) * 1e-9
         self._last_t = t
-        if dt > 0.0:
-            self._advance_pose(vx, vy, w, dt)
-            if self._n:                        # (4-7), then (4-8): b <- R(-w dt)(b - v dt)
-                c, s = math.cos(w * dt), math.sin(w * dt)
-                bx, by = self._bx - vx * dt, self._by - vy * dt
-                self._bx, self._by = c * bx + s * by, -s * bx + c * by
-                self._alpha -= w * dt          # A <- R(-w dt) A
-        self._record(t)
-
+        out = self.obstacles.value
+        if out is not self._out_array:         # a flat view for the kernel's writes
+            self._out_array = out
+            self._out_flat = _flat_view(out)
         buffer = self._published               # the one reading of the reference
-        if buffer is not None and buffer is not self._taken:
+        fresh = buffer is not None and buffer is not self._taken
+        carry_obstacles.compiled(vx, vy, w, dt, t, self._pose, self._motion, self._rows_loaded,
+                                 self._n, self._tangent, not fresh, True, self._out_flat,
+                                 self._times, self._poses, self._ring)
+        if fresh:
             self._taken = buffer
             if not buffer.intact():
                 self.checksum_mismatches += 1
             else:
                 self._load(buffer)
-
         n = self._n
-        out = self.obstacles.value
-        if out is not self._out_array:         # a flat view for fast element writes
-            self._out_array, self._out_flat = out, memoryview(out).cast("B").cast("d")
         if n < self._shown:
             out[n:self._shown] = np.nan
         self._shown = n
-        if n:
-            c, s = math.cos(self._alpha), math.sin(self._alpha)
-            bx, by = self._bx, self._by
-            flat, i = self._out_flat, 0
-            if self._tangent:                  # the nearest point of each tangent line:
-                # (A p0 + b) . (A n0) = p0 . n0 + (A^T b) . n0, at the normal A n0
-                ux, uy = c * bx + s * by, -s * bx + c * by
-                for _, _, nx, ny, foot in self._rows_loaded:
-                    d = foot + nx * ux + ny * uy
-                    if d < 1e-9:
-                        d = 1e-9                # never behind: no approach
-                    flat[i] = d * (c * nx - s * ny)
-                    flat[i + 1] = d * (s * nx + c * ny)
-                    i += 2
-            else:                              # the point itself: A p0 + b
-                for px, py, _, _, _ in self._rows_loaded:
-                    flat[i] = c * px - s * py + bx
-                    flat[i + 1] = s * px + c * py + by
-                    i += 2
+        if fresh:                              # the obstacles as loaded (or as they were)
+            carry_obstacles.compiled(vx, vy, w, 0.0, t, self._pose, self._motion,
+                                     self._rows_loaded, n, self._tangent, True, False,
+                                     self._out_flat, self._times, self._poses, self._ring)
         self.count.value = float(n)
         self.age.value = math.inf if self._measured is None else (t - self._measured) * 1e-9
         stamp = self.velocity.timestamp
@@ -235,9 +276,10 @@ class TransitionLaserData(Block):
         points = np.array(buffer.positions[:n], dtype=float)
         normals = points / np.hypot(points[:, 0], points[:, 1])[:, None]
         then = self._pose_at(buffer.timestamp)
+        now = floats(self._pose)
         if then is not None and n:
-            points = relative_motion(points, then, self._pose)
-            normals = relative_motion(normals, (0.0, 0.0, then[2]), (0.0, 0.0, self._pose[2]))
+            points = relative_motion(points, then, now)
+            normals = relative_motion(normals, (0.0, 0.0, then[2]), (0.0, 0.0, now[2]))
         kept = self._unseen(then) if self.p.keep_unseen else self._loaded[:0]
         kept = kept[:self._rows - n]
         state = self._loaded
@@ -246,9 +288,10 @@ class TransitionLaserData(Block):
         state[:n, 2:] = normals
         state[n:n + len(kept)] = kept
         self._n = n + len(kept)
-        self._rows_loaded = [(px, py, nx, ny, px * nx + py * ny)
-                             for px, py, nx, ny in state[:self._n].tolist()]
-        self._alpha = self._bx = self._by = 0.0
+        rows = self._rows_loaded
+        for k, (px, py, nx, ny) in enumerate(state[:self._n].tolist()):
+            rows[ROW * k:ROW * k + ROW] = (px, py, nx, ny, px * nx + py * ny)
+        self._motion[:] = (0.0, 0.0, 0.0)
         self.unseen_kept = len(kept)
         self._measured = buffer.timestamp
         self.buffers_used += 1
@@ -259,8 +302,8 @@ class TransitionLaserData(Block):
         state = self._current()
         if not len(state):
             return state
-        seen_from = state[:, :2] if then is None else relative_motion(state[:, :2], self._pose,
-                                                                      then)
+        seen_from = (state[:, :2] if then is None
+                     else relative_motion(state[:, :2], floats(self._pose), then))
         sx = seen_from[:, 0] - self.p.scanner_offset[0]
         sy = seen_from[:, 1] - self.p.scanner_offset[1]
         outside = np.abs(np.arctan2(sy, sx)) > self.p.field_of_view / 2
@@ -271,50 +314,48 @@ class TransitionLaserData(Block):
     def _current(self) -> np.ndarray:
         """The obstacles now: rows px, py, nx, ny in {S'} (the loaded ones moved by A, b)."""
         n = self._n
-        c, s = math.cos(self._alpha), math.sin(self._alpha)
+        alpha, bx, by = floats(self._motion)
+        c, s = math.cos(alpha), math.sin(alpha)
         rt = np.array([[c, s], [-s, c]])
         state = np.empty((n, 4))
         np.matmul(self._loaded[:n, :2], rt, out=state[:, :2])
-        state[:, 0] += self._bx
-        state[:, 1] += self._by
+        state[:, 0] += bx
+        state[:, 1] += by
         np.matmul(self._loaded[:n, 2:], rt, out=state[:, 2:])
         return state
 
-    def _advance_pose(self, vx, vy, w, dt):
-        x, y, th = self._pose
-        c, s = math.cos(th), math.sin(th)
-        self._pose = (x + (c * vx - s * vy) * dt, y + (s * vx + c * vy) * dt, th + w * dt)
-
-    def _record(self, t):
-        i = self._hist_i
-        x, y, th = self._pose
-        self._hist[i] = (t, x, y, th)
-        i += 1
-        self._hist_i = 0 if i == self._history_len else i
-        if self._hist_n < self._history_len:
-            self._hist_n += 1
-
     def _pose_at(self, t: int):
         """The recorded pose at time t (linear between ticks; the oldest if t is older)."""
-        n = self._hist_n
+        i, n = (int(v) for v in self._ring)
         if n == 0:
             return None
-        i = self._hist_i
-        ring = self._hist[i - n:i] if n <= i else self._hist[i - n:] + self._hist[:i]
-        if t >= ring[-1][0]:
-            return list(ring[-1][1:])
-        if t <= ring[0][0]:
-            if t < ring[0][0] and n == self._history_len:
+        order = np.arange(i - n, i) % self._history_len       # oldest first
+        times = np.asarray(self._times)[order]
+        poses = np.asarray(self._poses).reshape(-1, 3)[order].tolist()
+        if t >= times[-1]:
+            return poses[-1]
+        if t <= times[0]:
+            if t < times[0] and n == self._history_len:
                 self.too_old += 1
-            return list(ring[0][1:])
-        k = bisect.bisect_left(ring, t, key=lambda row: row[0])
-        (t0, *p0), (t1, *p1) = ring[k - 1], ring[k]
+            return poses[0]
+        k = int(np.searchsorted(times, t, side="left"))
+        t0, t1 = int(times[k - 1]), int(times[k])
         a = (t - t0) / (t1 - t0)
-        return [(1 - a) * u + a * v for u, v in zip(p0, p1)]
+        return [(1 - a) * u + a * v for u, v in zip(poses[k - 1], poses[k])]
 
     def summary(self):
         return {"buffers_written": self.buffers_written, "buffers_used": self.buffers_used,
                 "checksum_mismatches": self.checksum_mismatches, "scans_too_old": self.too_old}
+
+
+def _flat_view(out: np.ndarray):
+    """`out`'s elements in one dimension, written through: an array for the compiled kernel
+    (raises if `out` is not contiguous), a memoryview for the Python one (fast item writes)."""
+    if COMPILED:
+        flat = out.view()
+        flat.shape = (-1,)
+        return flat
+    return memoryview(out).cast("B").cast("d")
 
 
 def relative_motion(points: np.ndarray, then, now) -> np.ndarray:
