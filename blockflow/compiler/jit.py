@@ -186,6 +186,21 @@ def kernel(fn):
     return fn
 
 
+def entry(fn, *args):
+    """`fn` compiled for exactly the types of `args` (examples of every later call), called
+    through its compiled entry point: no type dispatch (~1 µs for 16 arguments instead of
+    numba's ~2.5 µs). For a Python block calling its kernel each tick over arrays it made
+    itself (float64 and int64, C-contiguous: the entry point does not check an array's
+    type); `fn` itself without numba."""
+    numba = load_numba()
+    if numba is None:
+        return fn
+    dispatcher = fn.compiled
+    signature = tuple(numba.typeof(a) for a in args)
+    dispatcher.compile(signature)
+    return dispatcher.overloads[signature].entry_point
+
+
 def vector(n: int):
     """A new vector of n floats (unset): a list in Python, a float64 array compiled."""
     return [0.0] * n

@@ -18,7 +18,7 @@ import numpy as np
 from pydantic import Field
 
 from ...block import Block, BlockParams, Input, Output, action
-from ...compiler.jit import COMPILED, floats, integers, kernel, to_vector
+from ...compiler.jit import COMPILED, entry, floats, integers, kernel, to_vector
 from ...registry import register
 from ...units import Seconds
 from .frames import rotation
@@ -200,6 +200,7 @@ class TransitionLaserData(Block):
         self._n = 0
         self._shown = self._rows
         self._out_array = self._out_flat = None
+        self._carry = None                     # carry_obstacles for the output's array
         self._measured = None                  # ns, when the current obstacles were measured
         self._last_t = None
         # the robot's pose, integrated from 'velocity' in a fixed frame, tick by tick, with
@@ -244,11 +245,14 @@ class TransitionLaserData(Block):
         if out is not self._out_array:         # a flat view for the kernel's writes
             self._out_array = out
             self._out_flat = _flat_view(out)
+            self._carry = entry(carry_obstacles, 0.0, 0.0, 0.0, 0.0, 0, self._pose,
+                                self._motion, self._rows_loaded, 0, True, True, True,
+                                self._out_flat, self._times, self._poses, self._ring)
         buffer = self._published               # the one reading of the reference
         fresh = buffer is not None and buffer is not self._taken
-        carry_obstacles.compiled(vx, vy, w, dt, t, self._pose, self._motion, self._rows_loaded,
-                                 self._n, self._tangent, not fresh, True, self._out_flat,
-                                 self._times, self._poses, self._ring)
+        self._carry(vx, vy, w, dt, t, self._pose, self._motion, self._rows_loaded, self._n,
+                    self._tangent, not fresh, True, self._out_flat, self._times, self._poses,
+                    self._ring)
         if fresh:
             self._taken = buffer
             if not buffer.intact():
@@ -260,9 +264,9 @@ class TransitionLaserData(Block):
             out[n:self._shown] = np.nan
         self._shown = n
         if fresh:                              # the obstacles as loaded (or as they were)
-            carry_obstacles.compiled(vx, vy, w, 0.0, t, self._pose, self._motion,
-                                     self._rows_loaded, n, self._tangent, True, False,
-                                     self._out_flat, self._times, self._poses, self._ring)
+            self._carry(vx, vy, w, 0.0, t, self._pose, self._motion, self._rows_loaded, n,
+                        self._tangent, True, False, self._out_flat, self._times, self._poses,
+                        self._ring)
         self.count.value = float(n)
         self.age.value = math.inf if self._measured is None else (t - self._measured) * 1e-9
         stamp = self.velocity.timestamp
