@@ -18,7 +18,7 @@ from ..block import Block, BlockParams, Input, Output, action
 from ..blocks.omnimobot.hall import Quad
 from ..blocks.omnimobot.robot import ADC_MAX, ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, MAGNET
 from ..compiler.contract import Kernel
-from ..compiler.jit import kernel
+from ..compiler.jit import COMPILED, entry, kernel, to_vector
 from ..registry import register
 
 
@@ -80,10 +80,11 @@ class HallSensorSim(Block):
     def setup(self):
         p = self.p
         self._half = 0.5 / p.scale
-        self._means, self._bias = [float(m) for m in p.means], [float(b) for b in p.bias]
+        self._means, self._bias = to_vector(p.means), to_vector(p.bias)
         self._magnet = float(p.magnet)
-        self._zeros = [0.0] * 4
+        self._zeros = to_vector([0.0] * 4)
         self.kernels = {} if p.noise > 0 else {"step": Kernel(hall_counts, STEP)}
+        self._counts = None                    # hall_counts for the output's array
         self.reset()
 
     @action
@@ -92,18 +93,22 @@ class HallSensorSim(Block):
         self._noise, self._next = [], 0      # noise drawn NOISE_BATCH ticks at a time
 
     def step(self, t):
-        """The kernel (in Python: it is cheap) with this tick's noise."""
+        """The kernel, called compiled, with this tick's noise."""
         noise = self._zeros
         if self.p.noise > 0:
             # the generator's stream is the same whether drawn 4 or 4 · NOISE_BATCH at a time
             i = self._next
             if i == len(self._noise):
-                self._noise, i = (self._rng.standard_normal(4 * NOISE_BATCH)
-                                  * self.p.noise).tolist(), 0
-            noise = self._noise[i:i + 4]
-            self._next = i + 4
-        hall_counts(self.phi.value.tolist(), self.present.value, self._means, self._bias,
-                    self._half, self._magnet, noise, self.counts.value)
+                drawn = self._rng.standard_normal((NOISE_BATCH, 4)) * self.p.noise
+                self._noise, i = (drawn if COMPILED else drawn.tolist()), 0
+            noise = self._noise[i]
+            self._next = i + 1
+        phi, counts = self.phi.value, self.counts.value
+        if self._counts is None:
+            self._counts = entry(hall_counts, phi, 0.0, self._means, self._bias, self._half,
+                                 self._magnet, self._zeros, counts)
+        self._counts(phi, float(self.present.value), self._means, self._bias, self._half,
+                     self._magnet, noise, counts)
 
 
 STEP = "phi, present, _means, _bias, _half, _magnet, _zeros, counts"
