@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 from blockflow.blocks.core.math import gain, gain_elementwise, product, product_array, quotient, saturate, \
     saturate_array, signed_sum, signed_sum_array
 
-from .core_graphs import both_paths, needs_numba
 from .kernel_check import FLOATS, examples, same_paths, vectors
+from .two_runs import assert_compiled, needs_numba, two_runs
 
 signs = st.lists(st.booleans(), min_size=1, max_size=4)
 
@@ -110,9 +110,8 @@ clamp3: {type: saturation, params: {lower: [-1, -0.5, 0], upper: [1, 0.5, 0.2]},
 
 @needs_numba
 def test_the_blocks_run_compiled_as_interpreted(tmp_path):
-    compiled, report, _ = both_paths(tmp_path, GRAPH)
-    mine = {"diff", "twice", "rest", "ratio", "inverse", "ratio3", "clamp", "clamp3"}
-    assert mine <= compiled, report
+    runs = two_runs(tmp_path, GRAPH)
+    assert_compiled(runs, "diff", "twice", "rest", "ratio", "inverse", "ratio3", "clamp", "clamp3")
 
 
 @examples

@@ -9,10 +9,10 @@ from blockflow.blocks.omnimobot.drive import (clamp, counter_delta, duty_cycles,
                                               joint_control, motor_voltage, positive_part,
                                               rate_scale)
 
-from .both_paths import compiled_only, run_both
 from .kernel_check import FLOATS, examples, same_paths, vectors
+from .two_runs import assert_compiled, needs_numba, two_runs
 
-pytestmark = compiled_only
+pytestmark = needs_numba
 """Without numba `fn.compiled` is `fn` on numpy arrays (x / 0.0: nan, no exception): nothing
 to compare."""
 
@@ -102,6 +102,5 @@ DRIVE = """
 
 def test_drive_graph_compiled_records_as_interpreted(tmp_path):
     retune = {"scaled.damping": 0.9, "clipped.max_position_error": 0.02, "pwm.duty_limit": 0.5}
-    compiled = run_both(DRIVE, tmp_path, 0.5, retune)["control"]
-    assert {"scaled", "clipped", "motor_model", "pwm", "encoder", "filtered"} \
-        <= set(compiled.compiled), compiled.report()
+    runs = two_runs(tmp_path, DRIVE, whole_graph=True, seconds=0.5, tune=retune)
+    assert_compiled(runs, "scaled", "clipped", "motor_model", "pwm", "encoder", "filtered")

@@ -10,8 +10,8 @@ from blockflow.blocks.core.dynamics import delay, delay_array, held, held_array,
     integrate_array, lowpass, lowpass_array, pd, pd_array, rate, rate_array, rate_limit, \
     rate_limit_array
 
-from .core_graphs import both_paths, needs_numba
 from .kernel_check import FLOATS, examples, finite, same_paths, vectors
+from .two_runs import assert_compiled, needs_numba, two_runs
 
 stamps = st.integers(-(1 << 62), 1 << 62)
 stamp_state = st.tuples(stamps, st.integers(0, 1)).map(list)
@@ -161,10 +161,9 @@ def reset_all(graph):
 def test_the_blocks_run_compiled_as_interpreted(tmp_path):
     # the resets change the blocks' memory between ticks, as a safety entry action does
     # (the executor syncs after those; here the memory is written in place)
-    compiled, report, result = both_paths(tmp_path, GRAPH, actions={70_000_000: reset_all},
-                                          domains="slow: {period: 7ms}")
-    mine = {"integral", "integral2", "limited2", "delayed", "delayed2", "speed", "speed2",
-            "smooth", "smooth2", "control", "control2", "gentle", "gentle2"}
-    assert mine <= compiled, report
-    _, speed = result.signal("speed.y")
+    runs = two_runs(tmp_path, GRAPH, actions={70_000_000: reset_all},
+                    domains="slow: {period: 7ms}")
+    assert_compiled(runs, "integral", "integral2", "limited2", "delayed", "delayed2", "speed",
+                    "speed2", "smooth", "smooth2", "control", "control2", "gentle", "gentle2")
+    _, speed = runs.interpreted.signal("speed.y")
     assert 0.0 in speed[1:20] and np.count_nonzero(speed) > 10     # held samples: 0

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from blockflow.blocks.omnimobot import frames
 
 from .kernel_check import FLOATS, examples, same_paths, vectors
-from .omnimobot_graphs import needs_numba, same_runs
+from .two_runs import assert_compiled, needs_numba, two_runs
 
 
 @examples
@@ -45,9 +45,10 @@ def test_turn(sign, u, angle, pose):
 @pytest.mark.parametrize("angle", ["heading.y", "pose.y"])
 @pytest.mark.parametrize("sign", [1, -1])
 def test_rotate_graph(tmp_path, angle, sign):
-    same_runs(tmp_path, f"""
+    runs = two_runs(tmp_path, f"""
 vector: {{type: noise, params: {{seed: 1, std: 0.5, shape: 2}}}}
 heading: {{type: noise, params: {{seed: 2, std: 3.0}}}}
 pose: {{type: noise, params: {{seed: 3, std: 3.0, shape: 3}}}}
 block: {{type: rotate, params: {{sign: {sign}}}, inputs: {{u: vector.y, angle: {angle}}}}}
-""", ["block.y"], ["block"])
+""", record=["block.y"])
+    assert_compiled(runs, "block")

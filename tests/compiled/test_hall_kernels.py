@@ -5,10 +5,10 @@ from hypothesis import given
 
 from blockflow.blocks.omnimobot.hall import hall_angles
 
-from .both_paths import compiled_only, run_both
 from .kernel_check import FLOATS, examples, same_paths, vectors
+from .two_runs import assert_compiled, needs_numba, two_runs
 
-pytestmark = compiled_only
+pytestmark = needs_numba
 """Without numba `fn.compiled` is `fn` on numpy arrays (x / 0.0: nan, no exception): nothing
 to compare."""
 
@@ -32,5 +32,5 @@ HALL = """
 
 
 def test_hall_graph_compiled_records_as_interpreted(tmp_path):
-    compiled = run_both(HALL, tmp_path, 0.5)["control"]
-    assert "hall" in compiled.compiled, compiled.report()
+    runs = two_runs(tmp_path, HALL, whole_graph=True, seconds=0.5)
+    assert_compiled(runs, "hall")

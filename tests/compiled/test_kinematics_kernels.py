@@ -19,7 +19,7 @@ from blockflow.blocks.omnimobot import kinematics as kin
 from blockflow.blocks.omnimobot import robot
 
 from .kernel_check import FLOATS, examples, finite, same_paths, vectors
-from .omnimobot_graphs import needs_numba, same_runs
+from .two_runs import assert_compiled, needs_numba, two_runs
 
 REAL = st.one_of(FLOATS, finite(-3.0, 3.0))
 """Any float, or one of the robot's size (where the slip and state branches are taken)."""
@@ -155,10 +155,11 @@ rates: {type: noise, params: {seed: 4, std: 4.0, shape: 6}}
 @pytest.mark.parametrize("frame", ["local", "global"])
 @pytest.mark.parametrize("form", ["thesis", "exact"])
 def test_inverse_jacobi_graph(tmp_path, frame, form):
-    same_runs(tmp_path, SOURCES + f"""
+    runs = two_runs(tmp_path, SOURCES + f"""
 block: {{type: inverse_jacobi, params: {{frame: {frame}, steer_form: {form}}},
         inputs: {{twist: twist.y, phi_lr: angles.y, phi_gl: heading.y}}}}
-""", ["block.qd"], ["block"])
+""", record=["block.qd"])
+    assert_compiled(runs, "block")
 
 
 @needs_numba
@@ -166,41 +167,45 @@ block: {{type: inverse_jacobi, params: {{frame: {frame}, steer_form: {form}}},
                                           ("lstsq", "thesis"), ("lstsq", "exact"),
                                           ("mean", "thesis")])
 def test_direct_jacobi_graph(tmp_path, method, form):
-    python = same_runs(tmp_path, SOURCES + f"""
+    runs = two_runs(tmp_path, SOURCES + f"""
 block: {{type: direct_jacobi, params: {{method: {method}, steer_form: {form}}},
         inputs: {{qd: rates.y, phi_lr: angles.y}}}}
-""", ["block.twist", "block.slip", "block.state"], ["block"])
+""", record=["block.twist", "block.slip", "block.state"])
+    assert_compiled(runs, "block")
     if method != "mean":                 # noise slips: the slip branches were taken
-        assert python.signal("block.slip")[1].any()
+        assert runs.interpreted.signal("block.slip")[1].any()
 
 
 @needs_numba
 def test_frames_graph(tmp_path):
-    same_runs(tmp_path, SOURCES + """
+    runs = two_runs(tmp_path, SOURCES + """
 to_g: {type: local_to_global, inputs: {twist: twist.y, phi_gl: heading.y}}
 to_l: {type: global_to_local, inputs: {twist: to_g.out, phi_gl: heading.y}}
-""", ["to_g.out", "to_l.out"], ["to_g", "to_l"])
+""", record=["to_g.out", "to_l.out"])
+    assert_compiled(runs, "to_g", "to_l")
 
 
 @needs_numba
 @pytest.mark.parametrize("wrap", [False, True])
 def test_odometry_graph(tmp_path, wrap):
-    python = same_runs(tmp_path, SOURCES + f"""
+    runs = two_runs(tmp_path, SOURCES + f"""
 block: {{type: odometry, params: {{wrap: {str(wrap).lower()}, initial_pose: [1.0, -2.0, 3.0]}},
         inputs: {{twist: twist.y}}}}
-""", ["block.pose", "block.phi_gl", "block.twist_g"], ["block"], seconds=1.0)
-    assert python.signal("block.pose")[1][-1].tolist() != [1.0, -2.0, 3.0]
+""", record=["block.pose", "block.phi_gl", "block.twist_g"], seconds=1.0)
+    assert_compiled(runs, "block")
+    assert runs.interpreted.signal("block.pose")[1][-1].tolist() != [1.0, -2.0, 3.0]
 
 
 @needs_numba
 def test_odometry_actions_during_a_compiled_run(tmp_path):
     """set_pose and reset change the pose and the clock in place: the compiled run sees them."""
     ms = 1_000_000
-    python = same_runs(tmp_path, SOURCES + """
+    runs = two_runs(tmp_path, SOURCES + """
 block: {type: odometry, inputs: {twist: twist.y}}
-""", ["block.pose", "block.phi_gl"], ["block"], seconds=0.5,
-        actions={200 * ms: lambda b: b["block"].set_pose(0.5, 0.25, None),
-                 400 * ms: lambda b: b["block"].reset()})
-    _, pose = python.signal("block.pose")
+""", record=["block.pose", "block.phi_gl"], seconds=0.5,
+        actions={200 * ms: lambda g: g.blocks["block"].set_pose(0.5, 0.25, None),
+                 400 * ms: lambda g: g.blocks["block"].reset()})
+    assert_compiled(runs, "block")
+    _, pose = runs.interpreted.signal("block.pose")
     assert pose[401].tolist() == [0.0, 0.0, 0.0] != pose[400].tolist()   # after the tick at 400 ms
     assert pose[201, :2].tolist() == pytest.approx([0.5, 0.25], abs=0.01)    # 1 ms after

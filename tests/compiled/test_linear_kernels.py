@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from blockflow.blocks.core import linear
 
-from .graph_runs import assert_compiled, run_both
 from .kernel_check import FLOATS, examples, same_paths, vectors
+from .two_runs import assert_compiled, needs_numba, two_runs
 
 SIZES = st.integers(1, 3)
 
@@ -68,8 +68,9 @@ def test_lti_vector_kernels(system, data):
     same_paths(linear.lti_from_scalar, a, b[::m][:n], c, d[::m][:p], x, u1, [0.0], np.zeros(p))
 
 
+@needs_numba
 def test_linear_blocks_run_compiled_as_interpreted(tmp_path):
-    domain = run_both(tmp_path, """
+    runs = two_runs(tmp_path, """
         u: {type: sine, params: {frequency: 5.0, amplitude: 2.0}}
         u3: {type: step, params: {time: 0.01, before: [0, 1, 2], after: [1, -1, 0.5]}}
         u2: {type: step, params: {time: 0.02, before: [0, 0], after: [1, -2]}}
@@ -91,5 +92,5 @@ def test_linear_blocks_run_compiled_as_interpreted(tmp_path):
         hp_lanes: {type: highpass, params: {cutoff: 10.0}, inputs: {u: u3.y}}
         static: {type: transfer_function, params: {num: [2.0], den: [4.0]}, inputs: {u: u.y}}
     """, seconds=0.1, resets=("tf", "tf_lanes", "ss_mimo", "hp"), reset_at=0.05)
-    assert_compiled(domain, "tf", "tf_tustin", "tf_lanes", "dtf", "ss_mimo", "ss_miso",
+    assert_compiled(runs, "tf", "tf_tustin", "tf_lanes", "dtf", "ss_mimo", "ss_miso",
                     "ss_simo", "hp", "hp_lanes", "static")

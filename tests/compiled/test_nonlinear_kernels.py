@@ -13,8 +13,8 @@ from blockflow.blocks.core import nonlinear as nl
 from blockflow.blocks.core import tables
 from blockflow.blocks.core.tables import CLIP, EXTEND
 
-from .graph_runs import assert_compiled, run_both
 from .kernel_check import FLOATS, examples, finite, same_paths, vectors
+from .two_runs import assert_compiled, needs_numba, two_runs
 
 SHAPE = (2, 3)
 """The vector kernels run on a matrix (their loops are over the flattened elements)."""
@@ -133,8 +133,9 @@ def test_abs(u, us):
 
 # ---- graphs -----------------------------------------------------------------------------
 
+@needs_numba
 def test_nonlinear_blocks_run_compiled_as_interpreted(tmp_path):
-    domain = run_both(tmp_path, """
+    runs = two_runs(tmp_path, """
         u: {type: sine, params: {frequency: 9.0, amplitude: 2.0}}
         w: {type: chirp, params: {f0: 3.0, f1: 20.0, duration: 0.2, offset: -0.3}}
         uv: {type: mux, params: {sizes: [1, 1]}, inputs: {u0: u.y, u1: w.y}}
@@ -163,17 +164,18 @@ def test_nonlinear_blocks_run_compiled_as_interpreted(tmp_path):
         size_v: {type: abs, inputs: {u: uv.y}}
     """, seconds=0.2, resets=("play", "play_v", "relay", "relay_v", "hold_v", "mean",
                               "mean_v"), reset_at=0.093)
-    assert_compiled(domain, "dead", "dead_v", "quant", "quant_v", "play", "play_v", "relay",
+    assert_compiled(runs, "dead", "dead_v", "quant", "quant_v", "play", "play_v", "relay",
                     "relay_v", "table", "table_v", "table_2d", "hold", "hold_v", "mean",
                     "mean_v", "low", "high_v", "size", "size_v")
 
 
+@needs_numba
 def test_expression_stays_python(tmp_path):
-    domain = run_both(tmp_path, """
+    runs = two_runs(tmp_path, """
         u: {type: sine, params: {frequency: 9.0}}
         f: {type: expression, params: {formula: "k * u * u", constants: {k: 3.0}},
             inputs: {u: u.y}}
         g: {type: abs, inputs: {u: f.y}}
     """, seconds=0.05)
-    assert "f" in domain.python
-    assert_compiled(domain, "u", "g")
+    assert "f" in runs.python
+    assert_compiled(runs, "u", "g")

@@ -10,10 +10,10 @@ from blockflow.blocks.omnimobot.pendulum import (K_FIELDS, S_SIZE, angular_accel
                                                  desired_angle, low_passed_difference, pd,
                                                  pendulum_step, tip_position)
 
-from .both_paths import compiled_only, run_both
 from .kernel_check import FLOATS, examples, same_paths, vectors
+from .two_runs import assert_compiled, needs_numba, two_runs
 
-pytestmark = compiled_only
+pytestmark = needs_numba
 """Without numba `fn.compiled` is `fn` on numpy arrays (x / 0.0: nan, no exception): nothing
 to compare."""
 
@@ -109,5 +109,5 @@ PENDULUM = """
 
 def test_pendulum_graph_compiled_records_as_interpreted(tmp_path):
     retune = {"windowed.tip.f0": 1.2, "windowed.velocity_window": 0.05, "plain.angle.D": 0.8}
-    compiled = run_both(PENDULUM, tmp_path, 1.0, retune)["control"]
-    assert {"windowed", "plain", "scalar_vel"} <= set(compiled.compiled), compiled.report()
+    runs = two_runs(tmp_path, PENDULUM, whole_graph=True, seconds=1.0, tune=retune)
+    assert_compiled(runs, "windowed", "plain", "scalar_vel")

@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 
 from blockflow.blocks.core.pid import pid_step
 
-from .graph_runs import assert_compiled, run_both
 from .kernel_check import FLOATS, examples, finite, same_paths, vectors
+from .two_runs import assert_compiled, needs_numba, two_runs
 
 GAINS = finite(-1e3, 1e3)
 
@@ -33,8 +33,9 @@ def test_pid_step(k, s3, started, r, y, track, enable):
     same_paths(pid_step, k, s3 + [started], r, y, track, enable)
 
 
+@needs_numba
 def test_pid_loop_runs_compiled_as_interpreted(tmp_path):
-    domain = run_both(tmp_path, """
+    runs = two_runs(tmp_path, """
         ref: {type: step, params: {time: 0.02, before: 0.0, after: 1.0}}
         gate: {type: pulse, params: {period: 0.1, duty: 0.7}}
         pid: {type: pid, params: {kp: 2.0, ki: 5.0, kd: 0.05, n: 10, lower: -3, upper: 3,
@@ -44,4 +45,4 @@ def test_pid_loop_runs_compiled_as_interpreted(tmp_path):
                 derivative: error, upper: 0.5}, inputs: {ref: ref.y, actual: plant.y}}
         plant: {type: unit_delay, params: {initial: 0.0}, inputs: {u: pid.y}}
     """, seconds=0.3, resets=("pid", "ideal"), reset_at=0.15)
-    assert_compiled(domain, "pid", "ideal")
+    assert_compiled(runs, "pid", "ideal")

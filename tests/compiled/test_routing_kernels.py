@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 from blockflow.blocks.core.routing import choose, demux_1, demux_2, demux_3, demux_parts, \
     mux_1, mux_2, mux_3, mux_parts, switch, switch_by_input
 
-from .core_graphs import both_paths, needs_numba
 from .kernel_check import FLOATS, examples, same_paths, vectors
+from .two_runs import assert_compiled, needs_numba, two_runs
 
 stamps = st.integers(-(1 << 62), 1 << 62)
 
@@ -137,9 +137,10 @@ def test_the_blocks_run_compiled_as_interpreted(tmp_path):
     # the select action between ticks, as a safety entry action would call it (the compiled
     # domain shares the block's `_current` memory: no sync needed)
     actions = {50_000_000: select("pick", 2), 120_000_000: select("pick_vector", 1)}
-    compiled, report, result = both_paths(tmp_path, GRAPH, actions=actions)
-    (_, picked), (_, wave), (_, other) = (result.signal(n) for n in ("pick.y", "wave.y", "other.y"))
+    runs = two_runs(tmp_path, GRAPH, actions=actions)
+    (_, picked), (_, wave), (_, other) = (runs.interpreted.signal(n)
+                                          for n in ("pick.y", "wave.y", "other.y"))
     assert picked[40] == other[40] and picked[60] == wave[60]
-    mine = {"stack", "split", "halves", "pick", "pick_vector", "by_wave", "by_wave_vector"}
-    assert mine <= compiled, report
-    assert not {"scalars", "many"} & compiled     # 4 scalars: more than one kernel call takes
+    assert_compiled(runs, "stack", "split", "halves", "pick", "pick_vector", "by_wave",
+                    "by_wave_vector")
+    assert not {"scalars", "many"} & runs.compiled     # 4 scalars: more than one kernel call takes

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from blockflow.blocks.core import sources, tables
 from blockflow.blocks.core.tables import CLIP, EXTEND, LINEAR, PREVIOUS
 
-from .graph_runs import assert_compiled, run_both
 from .kernel_check import FLOATS, examples, finite, same_paths, vectors
+from .two_runs import assert_compiled, needs_numba, two_runs
 
 TIMES = st.integers(-(1 << 40), 1 << 40)
 """Clock times [ns] (±18 minutes)."""
@@ -135,10 +135,11 @@ def test_interp1(xs, data, x, mode, extrapolation):
 
 # ---- graphs -----------------------------------------------------------------------------
 
+@needs_numba
 def test_sources_run_compiled_as_interpreted(tmp_path):
     data = tmp_path / "data.csv"
     data.write_text("t,a,b\n0,0,1\n0.05,1,-2\n0.1,0.5,3\n0.1,2,0\n0.15,-1,1\n")
-    domain = run_both(tmp_path, f"""
+    runs = two_runs(tmp_path, f"""
         step: {{type: step, params: {{time: 0.05, before: -1.0, after: 2.5}}}}
         step_v: {{type: step, params: {{time: 0.1, before: [1, 2], after: [3, -4]}}}}
         profile: {{type: profile, params: {{times: [0, 0.03, 0.03, 0.08], values: [0, 1, 2, -1],
@@ -156,17 +157,18 @@ def test_sources_run_compiled_as_interpreted(tmp_path):
         replay_v: {{type: from_file, params: {{file: "{data}", interpolation: previous}}}}
     """, seconds=0.2, resets=("step", "profile", "sine", "pulse", "clock", "replay_v"),
        reset_at=0.117)
-    assert_compiled(domain, "step", "step_v", "profile", "profile_v", "held", "sine", "ramp",
+    assert_compiled(runs, "step", "step_v", "profile", "profile_v", "held", "sine", "ramp",
                     "chirp", "chirp_log", "pulse", "clock", "replay", "replay_v")
 
 
+@needs_numba
 def test_noise_stays_python(tmp_path):
-    domain = run_both(tmp_path, """
+    runs = two_runs(tmp_path, """
         noise: {type: noise, params: {seed: 3, std: 0.5}}
         gain: {type: gain, params: {k: 2.0}, inputs: {u: noise.y}}
     """, seconds=0.05)
-    assert "noise" not in domain.compiled and "noise" in domain.python
-    assert_compiled(domain, "gain")
+    assert "noise" not in runs.compiled and "noise" in runs.python
+    assert_compiled(runs, "gain")
 
 
 def test_a_chirp_far_past_its_sweep_is_nan_on_both_paths():

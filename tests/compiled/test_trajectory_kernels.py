@@ -10,8 +10,8 @@ import numpy as np
 
 from blockflow.blocks.core.trajectory import Profile, _Piecewise, piecewise, trajectory
 
-from .core_graphs import both_paths, needs_numba
 from .kernel_check import FLOATS, examples, finite, same_paths
+from .two_runs import assert_compiled, needs_numba, two_runs
 
 knots = st.lists(st.tuples(finite(0.0, 100.0), finite()), min_size=1, max_size=8).map(
     lambda pairs: _Piecewise(Profile(times=sorted(t for t, _ in pairs),
@@ -55,7 +55,7 @@ path:
 
 @needs_numba
 def test_the_block_runs_compiled_as_interpreted(tmp_path):
-    compiled, report, result = both_paths(tmp_path, GRAPH)
-    assert "path" in compiled, report
-    _, ref = result.signal("path.tip_ref")
+    runs = two_runs(tmp_path, GRAPH)
+    assert_compiled(runs, "path")
+    _, ref = runs.interpreted.signal("path.tip_ref")
     assert ref[0].tolist() == [0.25, -0.5] and ref[-1][0] != 0.25
