@@ -15,8 +15,11 @@ import copy
 import math
 
 import numpy as np
+import pytest
 from hypothesis import settings
 from hypothesis import strategies as st
+
+from blockflow.compiler import jit
 
 examples = settings(deadline=None, max_examples=200)
 """The settings of a kernel's differential test (its first compiled call compiles)."""
@@ -66,7 +69,10 @@ def same(a, b, tolerance: float = 0.0, where: str = "") -> None:
 
 def same_paths(fn, *args, tolerance: float = 0.0):
     """Run both paths on copies of `args`; assert equal results and written arguments.
-    Returns the Python path's result. An exception must be the same on both paths."""
+    Returns the Python path's result. An exception must be the same on both paths.
+    Skipped without numba (or with BLOCKFLOW_NO_NUMBA=1): then there is one path only."""
+    if not jit.COMPILED:
+        pytest.skip("numba not installed or switched off: one path only")
     python_args = copy.deepcopy(list(args))
     compiled_args = compiled_arguments(copy.deepcopy(list(args)))
     try:
