@@ -84,7 +84,7 @@ class HallSensorSim(Block):
         self._magnet = float(p.magnet)
         self._zeros = to_vector([0.0] * 4)
         self.kernels = {} if p.noise > 0 else {"step": Kernel(hall_counts, STEP)}
-        self._counts = None                    # hall_counts for the output's array
+        self._hall_counts = None               # the kernel, compiled for these arrays
         self.reset()
 
     @action
@@ -104,11 +104,11 @@ class HallSensorSim(Block):
             noise = self._noise[i]
             self._next = i + 1
         phi, counts = self.phi.value, self.counts.value
-        if self._counts is None:
-            self._counts = entry(hall_counts, phi, 0.0, self._means, self._bias, self._half,
-                                 self._magnet, self._zeros, counts)
-        self._counts(phi, float(self.present.value), self._means, self._bias, self._half,
-                     self._magnet, noise, counts)
+        if self._hall_counts is None:
+            self._hall_counts = entry(hall_counts, phi, 0.0, self._means, self._bias,
+                                      self._half, self._magnet, self._zeros, counts)
+        self._hall_counts(phi, float(self.present.value), self._means, self._bias,
+                          self._half, self._magnet, noise, counts)
 
 
 STEP = "phi, present, _means, _bias, _half, _magnet, _zeros, counts"

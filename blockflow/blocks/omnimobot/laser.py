@@ -192,7 +192,6 @@ class TransitionLaserData(Block):
         # the obstacles as loaded, rows px, py, nx, ny in {S'} at the last load, and the
         # motion since then as one transform x_now = A x_loaded + b (A = R(alpha)), to
         # which each tick's step (4-7, 4-8) is composed: cheaper than moving every point
-        # obstacles: few rows, so plain floats (numpy's per-call cost would dominate)
         self._loaded = np.full((self._rows, 4), np.nan)
         self._rows_loaded = to_vector([0.0] * (ROW * self._rows))
         """The loaded obstacles' rows for `carry_obstacles`."""
@@ -200,11 +199,11 @@ class TransitionLaserData(Block):
         self._n = 0
         self._shown = self._rows
         self._out_array = self._out_flat = None
-        self._carry = None                     # carry_obstacles for the output's array
+        self._carry = None                     # carry_obstacles, compiled for these arrays
         self._measured = None                  # ns, when the current obstacles were measured
         self._last_t = None
         # the robot's pose, integrated from 'velocity' in a fixed frame, tick by tick, with
-        # the same first-order steps as (4-7, 4-8); ring buffer of (t, x, y, theta)
+        # the same first-order steps as (4-7, 4-8); a ring of the past ticks' (t; x, y, theta)
         self._pose = to_vector([0.0, 0.0, 0.0])
         self._times = integers([0] * self._history_len)
         self._poses = to_vector([0.0] * (3 * self._history_len))
