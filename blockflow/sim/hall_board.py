@@ -84,8 +84,10 @@ class HallSensorSim(Block):
         self._magnet = float(p.magnet)
         self._zeros = to_vector([0.0] * 4)
         self.kernels = {} if p.noise > 0 else {"step": Kernel(hall_counts, STEP)}
-        self._hall_counts = None               # the kernel, compiled for these arrays
         self.reset()
+        self._hall_counts = entry(hall_counts, np.zeros(2), 0.0, self._means, self._bias,
+                                  self._half, self._magnet, self._zeros, np.zeros(4))
+        """The kernel, compiled (or loaded) now, not in the first tick."""
 
     @action
     def reset(self):
@@ -104,9 +106,6 @@ class HallSensorSim(Block):
             noise = self._noise[i]
             self._next = i + 1
         phi, counts = self.phi.value, self.counts.value
-        if self._hall_counts is None:
-            self._hall_counts = entry(hall_counts, phi, 0.0, self._means, self._bias,
-                                      self._half, self._magnet, self._zeros, counts)
         self._hall_counts(phi, float(self.present.value), self._means, self._bias,
                           self._half, self._magnet, noise, counts)
 

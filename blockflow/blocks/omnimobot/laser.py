@@ -182,6 +182,11 @@ class TransitionLaserData(Block):
         self._unwritten = int(self.detected.timestamp)
         self._history_len = max(4, int(math.ceil(self.p.history / self.dt)) + 2)
         self.reset()
+        # compiled (or loaded) now: not in the first tick, which on a wall clock must not
+        # wait for numba
+        self._carry = entry(carry_obstacles, 0.0, 0.0, 0.0, 0.0, 0, self._pose, self._motion,
+                            self._rows_loaded, 0, True, True, True, _flat_view(np.zeros(2)),
+                            self._times, self._poses, self._ring)
 
     @action
     def reset(self):
@@ -199,7 +204,6 @@ class TransitionLaserData(Block):
         self._n = 0
         self._shown = self._rows
         self._out_array = self._out_flat = None
-        self._carry = None                     # carry_obstacles, compiled for these arrays
         self._measured = None                  # ns, when the current obstacles were measured
         self._last_t = None
         # the robot's pose, integrated from 'velocity' in a fixed frame, tick by tick, with
@@ -244,9 +248,6 @@ class TransitionLaserData(Block):
         if out is not self._out_array:         # a flat view for the kernel's writes
             self._out_array = out
             self._out_flat = _flat_view(out)
-            self._carry = entry(carry_obstacles, 0.0, 0.0, 0.0, 0.0, 0, self._pose,
-                                self._motion, self._rows_loaded, 0, True, True, True,
-                                self._out_flat, self._times, self._poses, self._ring)
         buffer = self._published               # the one reading of the reference
         fresh = buffer is not None and buffer is not self._taken
         self._carry(vx, vy, w, dt, t, self._pose, self._motion, self._rows_loaded, self._n,
