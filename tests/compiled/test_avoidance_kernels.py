@@ -259,14 +259,9 @@ def test_carry_obstacles(vx, vy, w, dt, t, pose, motion, rows, n, tangent, place
 def test_carry_obstacles_moves_a_point_ahead_by_the_robots_step(tangent):
     """(4-7, 4-8) by hand: 0.1 s at 1 m/s forward brings the obstacle at (1, 0) to (0.9, 0)
     (its tangent line x = 1 too); a quarter turn (w dt = pi/2) turns it to (0, -0.9)."""
-    pose, motion, out = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0]
     rows = [1.0, 0.0, 1.0, 0.0, 1.0]                    # p, n, p . n
     for fn in (carry_obstacles, carry_obstacles.compiled):
-        pose, motion, out = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0]
-        if fn is not carry_obstacles:
-            pose, motion, out, rows_ = (np.array(v) for v in (pose, motion, out, rows))
-        else:
-            rows_ = rows
+        pose, motion, out, rows_ = (np.array(v) for v in ([0.0] * 3, [0.0] * 3, [0.0] * 2, rows))
         ring = (np.zeros(3, dtype=np.int64), np.zeros(9), np.zeros(2, dtype=np.int64))
         fn(1.0, 0.0, 0.0, 0.1, 5, pose, motion, rows_, 1, tangent, True, True, out, *ring)
         assert list(out) == pytest.approx([0.9, 0.0], abs=1e-15)
