@@ -151,18 +151,20 @@ def cmd_run(args) -> int:
     quiet = args.summary == "json"        # stdout is the JSON; what is said goes to stderr
     say = sys.stderr if quiet else sys.stdout
     with contextlib.redirect_stdout(say):
-        print(f"running {args.file} for {duration:g} s on the {clock} clock ...", flush=True)
-        server, watcher = _control_console(graph, executor, args), None
-        monitor = Monitor(executor, duration, clock).start()
-        handlers = _stop_on_signals(executor)
+        handlers = _stop_on_signals(executor)   # before the line that says the run is on
+        server = watcher = monitor = None
         try:
+            print(f"running {args.file} for {duration:g} s on the {clock} clock ...", flush=True)
+            server = _control_console(graph, executor, args)
+            monitor = Monitor(executor, duration, clock).start()
             if args.watch:
                 from .tunefiles import Watcher
                 watcher = Watcher(graph, executor.tuner, _overrides(args.set))
             result = executor.run(duration, clock)
         finally:
             _restore(handlers)
-            monitor.stop()
+            if monitor is not None:
+                monitor.stop()
             if watcher is not None:
                 watcher.close()
             if server is not None:

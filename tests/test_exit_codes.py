@@ -49,14 +49,18 @@ def test_a_bug_exits_3_with_a_traceback_and_says_so(tmp_path, capsys):
 
 @pytest.mark.wall
 def test_interrupted_exits_130():
+    """A SIGINT sent the moment the run says it is on stops the run itself (at a tick
+    boundary, its summary printed), not the process in the middle of starting it: the
+    handlers are in place before that line (a SIGINT in the gap once hung a CI run)."""
     run = subprocess.Popen([sys.executable, "-m", "blockflow", "run", "graphs/example.yaml",
                             "--clock", "wall", "--duration", "60s"], cwd=REPO, text=True,
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
     try:
         assert run.stdout.readline().startswith("running graphs/example.yaml for 60 s")
         run.send_signal(signal.SIGINT)
-        _, err = run.communicate(timeout=30)
+        out, err = run.communicate(timeout=30)
     finally:
         run.kill()
     assert run.returncode == 130
-    assert "interrupted" in err and "Traceback" not in err
+    assert "stopped by SIGINT at" in err and "Traceback" not in err
+    assert "control" in out                      # the summary of the domain's ticks
