@@ -225,6 +225,11 @@ class Block:
     def start(self) -> None:
         """Open devices, start threads: called once just before the first tick."""
 
+    calls_compiled_kernels: bool = False
+    """True when its Python `step`/`update` call kernels compiled (`kernel.compiled`): the
+    run loads numba before its first tick (a wall clock's first tick must not wait ~1 s for
+    it), not the build (`blockflow validate` need not)."""
+
     @action
     def reset(self) -> None:
         """Restore the initial state (blocks with state override this)."""

@@ -728,6 +728,16 @@ def parser() -> argparse.ArgumentParser:
     return main
 
 
+def console() -> int:
+    """The `blockflow` command (`python -m blockflow`): `main`, then everything built so far
+    frozen out of the interpreter's final garbage collection, which would walk it for
+    nothing (numba's and the graph's objects: ~0.4 s of every command's exit). Files and
+    devices are closed by the commands themselves, not by that collection."""
+    status = main()
+    gc.freeze()
+    return status
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = parser().parse_args(argv)

@@ -319,6 +319,9 @@ class Executor:
     def _start_blocks(self) -> bool:
         """Open devices and threads, every block's, all before the first tick: the blocks
         that cannot start are all listed (`start_failures`) and the run ends before a tick."""
+        if any(block.calls_compiled_kernels for block in self.graph.blocks.values()):
+            from .compiler import jit
+            jit.load_numba()
         for block in self.graph.blocks.values():
             try:
                 block.start()

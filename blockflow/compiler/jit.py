@@ -201,6 +201,23 @@ def entry(fn, *args):
     return dispatcher.overloads[signature].entry_point
 
 
+def entry_at_start(block, name: str, fn, *args):
+    """`block.<name>` becomes `entry(fn, *args)`, made when the block starts (its `start`
+    calls the returned function) or at its first call, whichever comes first: not at build,
+    so `blockflow validate` loads no numba, and not in the first tick of a run, which on a
+    wall clock must not wait for it."""
+    def make():
+        compiled = entry(fn, *args)
+        setattr(block, name, compiled)
+        return compiled
+
+    def first_call(*call_args):
+        return make()(*call_args)
+
+    setattr(block, name, first_call)
+    return make
+
+
 def vector(n: int):
     """A new vector of n floats (unset): a list in Python, a float64 array compiled."""
     return [0.0] * n

@@ -71,6 +71,8 @@ class WorldClearance(Block):
     < minimum; elsewhere a tick costs one hypot. The minimum is exact all the same.
     """
 
+    calls_compiled_kernels = True
+
     class Params(BlockParams):
         world: str = Field(description="world file (blockflow/sim/world.py format), as the "
                            "laser emulator's")

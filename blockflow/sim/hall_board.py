@@ -18,7 +18,7 @@ from ..block import Block, BlockParams, Input, Output, action
 from ..blocks.omnimobot.hall import Quad
 from ..blocks.omnimobot.robot import ADC_MAX, ANGLE_OFFSET, HALL_MEANS, HALL_SCALE, MAGNET
 from ..compiler.contract import Kernel
-from ..compiler.jit import COMPILED, entry, kernel, to_vector
+from ..compiler.jit import COMPILED, entry_at_start, kernel, to_vector
 from ..registry import register
 
 
@@ -85,9 +85,12 @@ class HallSensorSim(Block):
         self._zeros = to_vector([0.0] * 4)
         self.kernels = {} if p.noise > 0 else {"step": Kernel(hall_counts, STEP)}
         self.reset()
-        self._hall_counts = entry(hall_counts, np.zeros(2), 0.0, self._means, self._bias,
-                                  self._half, self._magnet, self._zeros, np.zeros(4))
-        """The kernel, compiled (or loaded) now, not in the first tick."""
+        self._compile_kernel = entry_at_start(
+            self, "_hall_counts", hall_counts, np.zeros(2), 0.0, self._means, self._bias,
+            self._half, self._magnet, self._zeros, np.zeros(4))
+
+    def start(self):
+        self._compile_kernel()          # its compiled kernel now, not in the first tick
 
     @action
     def reset(self):

@@ -159,6 +159,8 @@ class PendulumPlant(Block):
     `present` is 0, the angles read 0 and nothing moves.
     """
 
+    calls_compiled_kernels = True
+
     class Params(RodParams):
         phi0: tuple[float, float] = Field((0.0, 0.0), description="initial angles [rad]")
         phi_d0: tuple[float, float] = Field((0.0, 0.0), description="initial rates [rad/s]")

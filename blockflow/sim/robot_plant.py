@@ -416,6 +416,8 @@ class RobotPlant(Block):
     `voltage` (6, applied during the last tick), `current` (6, last tick's end).
     """
 
+    calls_compiled_kernels = True
+
     feedthrough = False
     stamp = "clock"       # measurements of the state at the tick's time t
 
@@ -531,7 +533,7 @@ class RobotPlant(Block):
         self._phi0 = to_vector(s[STEERING])
         self._c = constants(self._nominal)      # the contacts now (slip windows change them)
         self.state = to_vector(s)
-        project_rates.compiled(self.state, self._c)
+        project_rates(self.state, self._c)     # once: no need to load numba at build
         self._last = to_vector([0.0] * LAST_SIZE)
 
     # ---- kinematics ------------------------------------------------------------------

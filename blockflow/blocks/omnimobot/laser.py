@@ -18,7 +18,7 @@ import numpy as np
 from pydantic import Field
 
 from ...block import Block, BlockParams, Input, Output, action
-from ...compiler.jit import COMPILED, entry, floats, integers, kernel, to_vector
+from ...compiler.jit import COMPILED, entry_at_start, floats, integers, kernel, to_vector
 from ...registry import register
 from ...units import Seconds
 from .frames import rotation
@@ -182,11 +182,13 @@ class TransitionLaserData(Block):
         self._unwritten = int(self.detected.timestamp)
         self._history_len = max(4, int(math.ceil(self.p.history / self.dt)) + 2)
         self.reset()
-        # compiled (or loaded) now: not in the first tick, which on a wall clock must not
-        # wait for numba
-        self._carry = entry(carry_obstacles, 0.0, 0.0, 0.0, 0.0, 0, self._pose, self._motion,
-                            self._rows_loaded, 0, True, True, True, _flat_view(np.zeros(2)),
-                            self._times, self._poses, self._ring)
+        self._compile_kernel = entry_at_start(
+            self, "_carry", carry_obstacles, 0.0, 0.0, 0.0, 0.0, 0, self._pose, self._motion,
+            self._rows_loaded, 0, True, True, True, _flat_view(np.zeros(2)), self._times,
+            self._poses, self._ring)
+
+    def start(self):
+        self._compile_kernel()          # its compiled kernel now, not in the first tick
 
     @action
     def reset(self):

@@ -1,0 +1,53 @@
+"""When numba is loaded: not to build or validate a graph (~1 s of `blockflow validate`
+otherwise), but before the first tick of a run whose blocks call compiled kernels from
+Python (the plants), and by then the Python blocks' own compiled kernels are made too."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from blockflow.compiler.jit import COMPILED
+
+REPO = Path(__file__).resolve().parents[2]
+needs_numba = pytest.mark.skipif(not COMPILED, reason="numba is not installed")
+
+
+def _python(code: str) -> str:
+    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.strip()
+
+
+@pytest.mark.parametrize("graph", ["sim", "omnimobot"])
+def test_validate_loads_no_numba(graph):
+    out = _python("import sys\nfrom blockflow.cli import main\n"
+                  f"status = main(['validate', 'graphs/{graph}.yaml'])\n"
+                  "print(status, 'numba' in sys.modules)")
+    assert out.splitlines()[-1] == "0 False"
+
+
+@needs_numba
+def test_a_run_loads_numba_and_the_blocks_kernels_before_its_first_tick():
+    out = _python(
+        "from blockflow.graph import build_file\nfrom blockflow.run import Executor\n"
+        "from blockflow.compiler import jit\n"
+        "graph = build_file('graphs/sim.yaml')\n"
+        "board = graph.blocks['board']\n"
+        "transition = graph.blocks['control.avoidance.obstacles']\n"
+        "seen = []\n"
+        "ex = Executor(graph)\n"
+        "ex.on_start.append(lambda clock, t: seen.append((jit._numba is not None,\n"
+        "    board._hall_counts.__name__, transition._carry.__name__)))\n"
+        "print(jit._numba is not None)\n"
+        "ex.run(0.002)\n"
+        "print(*seen[0])")
+    built, started = out.splitlines()[-2:]
+    assert built == "False"                          # the build loaded nothing
+    loaded, board, transition = started.split()
+    assert loaded == "True"
+    assert "first_call" not in board and "first_call" not in transition
