@@ -13,11 +13,17 @@ interpreted, with one warning.
 from __future__ import annotations
 
 import sys
+import threading
 
 from .. import stamps
 from . import jit
 
 _warned = False
+
+SLOW_COMPILE_S = 1.0
+"""A domain that takes longer than this to compile (or load) says so on stderr, once: the
+first compile of a graph's structure on a machine takes about a minute, and a run that
+prints nothing for that long looks hung."""
 
 
 def compile_calls(graph, domain, calls: list):
@@ -40,4 +46,13 @@ def compile_calls(graph, domain, calls: list):
         except Exception:
             continue
         policies[block.name] = {spec.name: stamps.policy(type(block), spec) for spec in outputs}
-    return compile_domain(domain, calls, graph, policies)
+    notice = threading.Timer(SLOW_COMPILE_S, print, args=(
+        f"compiling domain '{domain.name}' to machine code (numba): the first time on this "
+        f"machine takes about a minute; later runs load it from the cache "
+        f"({jit.cache_root()}) ...",), kwargs={"file": sys.stderr, "flush": True})
+    notice.daemon = True
+    notice.start()
+    try:
+        return compile_domain(domain, calls, graph, policies)
+    finally:
+        notice.cancel()
