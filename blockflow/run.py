@@ -248,15 +248,14 @@ class Executor:
     def _assemble(self) -> dict[str, list]:
         """Each domain's call list for this run: its own calls (compiled where asked), then
         the recorders'. (The graph's lists stay as built: a graph runs again the same.)"""
-        from .compiler import compile_calls
+        from .compiler import compile_domains
+        wanted = [(domain, list(domain.calls)) for domain in self.domains
+                  if (self.compile if self.compile is not None else domain.spec.compile)]
+        self.compiled.update(compile_domains(self.graph, wanted) if wanted else {})
         calls = {}
         for domain in self.domains:
-            own = list(domain.calls)
-            wanted = self.compile if self.compile is not None else domain.spec.compile
-            if wanted:
-                compiled = compile_calls(self.graph, domain, own)
-                self.compiled[domain.name] = compiled
-                own = compiled.calls
+            compiled = self.compiled.get(domain.name)
+            own = compiled.calls if compiled is not None else list(domain.calls)
             calls[domain.name] = own + self.extra_calls[domain.name]
         if self.compiled:
             self._sync_compiled()

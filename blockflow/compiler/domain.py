@@ -16,7 +16,6 @@ and why the others did not (`report`), and `sync(block)` for a block Python chan
 
 from __future__ import annotations
 
-import fcntl
 import functools
 import textwrap
 import time
@@ -28,6 +27,7 @@ from .. import stamps as stamping
 from ..signal import Signal
 from . import jit
 from .contract import arguments, attribute, kernels_of
+from .machine import compile_side_by_side, machine_code, segment_signature
 from .memory import Memory
 
 COMPILATIONS = 0
@@ -162,6 +162,24 @@ class _Segment:
 def compile_domain(domain, calls: list, graph, policies: dict) -> CompiledDomain:
     """The compiled form of `calls` (domain's call list, in order); `policies`: block →
     {output port: stamp policy}."""
+    return plan_domain(domain, calls, graph, policies).finish()
+
+
+class Planned:
+    """A domain's compiled form, planned: its segments' source generated (`functions`: the
+    (module, function name) of each), nothing compiled or bound yet; `finish()` compiles
+    (or loads) them and binds the domain's blocks to its memory."""
+
+    def __init__(self, result: CompiledDomain, compiler=None):
+        self.result, self.compiler = result, compiler
+        self.functions = [] if compiler is None else compiler.functions
+
+    def finish(self) -> CompiledDomain:
+        return self.result if self.compiler is None else self.compiler.finish()
+
+
+def plan_domain(domain, calls: list, graph, policies: dict) -> Planned:
+    """`compile_domain` up to the generated source."""
     result = CompiledDomain(domain.name, list(calls))
     numba = jit.load_numba()
     blocks = {}
@@ -172,7 +190,7 @@ def compile_domain(domain, calls: list, graph, policies: dict) -> CompiledDomain
         else:
             result.python[block.name] = reason
     if numba is None or not blocks:
-        return result
+        return Planned(result)
     items = []
     for call in calls:
         owner = getattr(call, "block", None) or getattr(call, "__self__", None)
@@ -188,7 +206,7 @@ def compile_domain(domain, calls: list, graph, policies: dict) -> CompiledDomain
         else:
             items.append(("python", call))
     compiler = _Compiler(blocks, graph)
-    return compiler.build(result, items, numba)
+    return Planned(result, compiler.plan(result, items, numba))
 
 
 class _Compiler:
@@ -217,7 +235,9 @@ class _Compiler:
             self.memory.add_signal(signal)
 
     # ---- items → segments ----------------------------------------------------------------
-    def build(self, result: CompiledDomain, items: list, numba) -> CompiledDomain:
+    def plan(self, result: CompiledDomain, items: list, numba) -> "_Compiler | None":
+        """The segments and their source (`functions`); None: nothing to compile."""
+        self.result, self.numba = result, numba
         groups: list = []            # ("python", call) | ("segment", [items])
         run: list = []
 
@@ -243,16 +263,26 @@ class _Compiler:
         flush()
         segments = [self._segment(group[1]) for group in groups if group[0] == "segment"]
         if not segments:
-            return result
+            return None
         self.memory.allocate()
         last = segments[-1]
         finite_end = self.memory.finite_end
         if finite_end:
             last.lines += ["    c = 0.0", f"    for i in range({finite_end}):",
                            "        c += sig[i]", "    m[0] = c"]
-        started = time.perf_counter()
-        functions, cached = self._compile_source(segments, numba)
-        result.compile_seconds = time.perf_counter() - started
+        self.groups, self.segments = groups, segments
+        self.module = self._generate(segments)
+        self.functions = [(self.module, f"segment{i}") for i in range(len(segments))]
+        self.fresh = False
+        """True: the caller compiled some of them just now (`compile_domains`)."""
+        self.started = time.perf_counter()
+        return self
+
+    def finish(self) -> CompiledDomain:
+        """Compile (or load) the segments, bind the blocks to the memory, make the calls."""
+        result, groups, segments = self.result, self.groups, self.segments
+        functions, cached = self._machine_code(self.numba)
+        result.compile_seconds = time.perf_counter() - self.started
         result.cached = cached
         result.source = self.source
         for signal_id, (signal, _, _) in self.memory.signals.items():
@@ -308,7 +338,6 @@ class _Compiler:
 
     def _segment(self, items: list) -> _Segment:
         segment = _Segment()
-        lines = segment.lines
         for item in items:
             if item[0] == "kernel":
                 _, block, kind, _ = item
@@ -400,7 +429,8 @@ class _Compiler:
                 lines.append(f"    ts[{stamp}] = s")
 
     # ---- source → machine code ------------------------------------------------------------
-    def _compile_source(self, segments: list, numba):
+    def _generate(self, segments: list):
+        """The segments' source, as a module of the cache (named by its text)."""
         global COMPILATIONS
         COMPILATIONS += 1
         header = ["import numpy as np", ""]
@@ -421,11 +451,15 @@ class _Compiler:
                        + "\n".join(views + segment.lines) + "\n")
         module = jit.generated_module("domain", source)
         self.source = module.__file__
-        signature = numba.types.void(numba.types.float64[::1], numba.types.int64)
+        return module
+
+    def _machine_code(self, numba):
+        """(each segment's call over the memory, all from the cache?): the ones not cached
+        yet compiled side by side first, unless the caller did (`compile_domains`)."""
+        cached = not (self.fresh or compile_side_by_side(numba, self.functions))
         functions = []
-        cached = True
-        for i in range(len(segments)):
-            entry, hit = machine_code(numba, module, f"segment{i}", signature)
+        for module, name in self.functions:
+            entry, hit = machine_code(numba, module, name, segment_signature(numba))
             cached = cached and hit
             functions.append(functools.partial(entry, self.memory.array))
         return functions, cached
@@ -476,31 +510,6 @@ class _Compiler:
         """The block whose kernel raised (the segment's last raise)."""
         run.__qualname__ = f"compiled segment ({len(segment.blocks)} blocks)"
         return run
-
-
-_LOADED: dict = {}
-"""(module, function) → its machine code's entry point, once per process."""
-
-
-def machine_code(numba, module, name: str, signature):
-    """(the entry point of `module.name` compiled for `signature`, from numba's disk cache?).
-    The entry point is the compiled function's own C wrapper: calling it skips the
-    dispatcher's type checks (~0.3 µs a call); `nogil`: a domain's thread lets the others
-    run while its segment does. Processes compiling the same module at once (a sweep's
-    workers, the test suite's) take turns on a lock file beside it: one compiles, the
-    others load its machine code from the cache."""
-    key = (module.__name__, name)
-    found = _LOADED.get(key)
-    if found is not None:
-        return found, True
-    with open(f"{module.__file__}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        dispatcher = numba.njit(signature, cache=True, nogil=True)(getattr(module, name))
-        stats = getattr(dispatcher, "stats", None)
-        hit = stats is None or bool(stats.cache_hits)
-        (overload,) = dispatcher.overloads.values()
-    _LOADED[key] = overload.entry_point
-    return overload.entry_point, hit
 
 
 def _flat(value: str, name: str, block) -> str:

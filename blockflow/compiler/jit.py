@@ -94,11 +94,9 @@ def generated_module(prefix: str, source: str):
     """Generated source as a module in a file of the cache (`cache_root()/generated`, named
     by the source's hash: numba caches a function by its file, so the same code is compiled
     once per machine), imported once per process."""
-    import importlib.util
     import sys
     digest = hashlib.sha1(source.encode()).hexdigest()[:16]
-    name = f"blockflow_{prefix}_{digest}"
-    module = sys.modules.get(name)
+    module = sys.modules.get(f"blockflow_{prefix}_{digest}")
     if module is not None:
         return module
     directory = cache_root() / "generated"
@@ -108,6 +106,17 @@ def generated_module(prefix: str, source: str):
         tmp = path.with_suffix(f".tmp{os.getpid()}")
         tmp.write_text(source)
         tmp.replace(path)
+    return generated_module_at(path)
+
+
+def generated_module_at(path: Path):
+    """The generated module in the file `path` (`generated_module`'s), imported once per
+    process under its own name (`blockflow_` and the file's)."""
+    import sys
+    name = f"blockflow_{path.stem}"
+    module = sys.modules.get(name)
+    if module is not None:
+        return module
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module

@@ -49,6 +49,6 @@ def copier(buffered: list, stamped: tuple, memory):
     signature = numba.types.void(numba.types.float64[::1], numba.types.float64[:, ::1],
                                  numba.types.int64[:, ::1], numba.types.int64,
                                  numba.types.int64)
-    from .domain import machine_code
+    from .machine import machine_code
     entry, _ = machine_code(numba, module, "record", signature)
     return functools.partial(entry, memory.array)
