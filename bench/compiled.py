@@ -10,7 +10,8 @@ Prints, each figure the median over interleaved rounds (compiled, interpreted, c
   `--compile` and without;
 - the control tick without the plants (`bench/control_tick.py`'s sum), compiled;
 - the first compile of graphs/sim.yaml (an empty cache) and a cached start (import, build
-  and the compiled domain loaded from the cache), each in a fresh process, CPU seconds.
+  and the compiled domains loaded from the cache), each in a fresh process: wall seconds,
+  and CPU seconds of the process and the compile workers it started.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,24 +68,23 @@ def process_cpu(args: list[str], env=None) -> float:
 
 
 START = r"""
-import sys, time
-t0 = time.process_time()
+import sys
 from blockflow.graph import build_file
 from blockflow.run import Executor
-from blockflow.compiler import compile_calls
+from blockflow.compiler import compile_domains
 graph = build_file(sys.argv[1])
 executor = Executor(graph)
-for domain in graph.domains.values():
-    compiled = compile_calls(graph, domain, list(domain.calls))
-print(time.process_time() - t0)
+compile_domains(graph, [(d, list(d.calls)) for d in graph.domains.values()])
 """
 
 
-def start_seconds(cache: str) -> float:
+def start_seconds(cache: str) -> tuple[float, float]:
+    """(wall, CPU) seconds of a fresh process that imports, builds and compiles (or loads)
+    every domain of graphs/sim.yaml (CPU: its own and its compile workers')."""
     env = dict(os.environ, BLOCKFLOW_CACHE=cache, PYTHONPATH=str(ROOT))
-    out = subprocess.run([sys.executable, "-c", START, SIM], check=True, capture_output=True,
-                         text=True, env=env)
-    return float(out.stdout.split()[-1])
+    started = time.perf_counter()
+    cpu = process_cpu([sys.executable, "-c", START, SIM], env)
+    return time.perf_counter() - started, cpu
 
 
 def main() -> int:
@@ -114,9 +115,13 @@ def main() -> int:
                     f"{'compiled' if compile else 'interpreted'}", 20.0 / cpu)
     if not args.skip_sim:
         with tempfile.TemporaryDirectory() as cache:
-            add("sim.yaml first compile, CPU s (empty cache, fresh process)", start_seconds(cache))
+            wall, cpu = start_seconds(cache)
+            add("sim.yaml first compile, wall s (empty cache, fresh process)", wall)
+            add("sim.yaml first compile, CPU s (with its compile workers)", cpu)
             for _ in range(args.rounds):
-                add("sim.yaml cached start, CPU s (import + build + load)", start_seconds(cache))
+                wall, cpu = start_seconds(cache)
+                add("sim.yaml cached start, wall s (import + build + load)", wall)
+                add("sim.yaml cached start, CPU s", cpu)
     width = max(len(name) for name in figures)
     for name, values in figures.items():
         print(f"{name:<{width}}  {statistics.median(values):10.3f}   "
