@@ -8,13 +8,15 @@
 
 A tick of a domain is one pass over its pre-built call list (graph.Domain.calls), run as
 straight-line code generated when the run starts (`straight_line`: a Python loop over the
-list costs ~15 ns a call more); the executor adds nothing per block. An overrun (a tick
+list costs ~15 ns a call more; a one-expression kernel's interpreted call runs in place, one
+call less per block); the executor adds nothing per block. An overrun (a tick
 longer than its period, wall clock only) is counted and reported to every `on_overrun`
 listener (the safety system).
 """
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import gc
 import heapq
@@ -346,9 +348,10 @@ class Executor:
         index = _failing_call(run, error)
         while True:
             name = _failing_block(error)
-            if name is None and index is not None:      # a compiled segment: its own count
-                failing = getattr(calls[index], "failing_block", None)
-                name = failing() if failing is not None else None
+            if name is None and index is not None:
+                failing = getattr(calls[index], "failing_block", None)   # a compiled segment
+                owner = getattr(calls[index], "block", None)              # a call run in place
+                name = failing() if failing is not None else getattr(owner, "name", None)
             if not any(listener(domain, name, error) for listener in self.on_error):
                 self.error, self.failed_block = error, name
                 return False
@@ -466,16 +469,40 @@ TICK_FILE = "<blockflow tick>"
 
 
 def straight_line(calls: list) -> Callable[[int], None]:
-    """`for call in calls: call(t)` as straight-line code: call i on line i + 2 of the
-    generated function (so a failing call is found from the traceback's line number)."""
-    names = [f"c{i}" for i in range(len(calls))]
-    source = (f"def tick(t, {''.join(f'{n}={n}, ' for n in names)}):\n"
-              + ("".join(f"    {n}(t)\n" for n in names) or "    pass\n"))
-    namespace = dict(zip(names, calls))
+    """`for call in calls: call(t)` as straight-line code, one line per call; a call that
+    is an interpreted kernel of one expression (`compiler.contract.python_call`: its `body`)
+    runs in place, its names renamed apart. `tick.line_calls[line]`: the index of the call
+    on that line (a failing call is found from the traceback's line number)."""
+    lines, namespace, line_calls = [], {}, [None, None]
+    for i, call in enumerate(calls):
+        body = getattr(call, "body", None)
+        if body is None:
+            namespace[f"c{i}"] = call
+            lines.append(f"c{i}(t)")
+        else:
+            statements, names = body
+            renamed = _Renamed({name: f"c{i}_{name}" for name in [*names, "r"]})
+            for statement in statements:
+                lines.append(ast.unparse(renamed.visit(ast.parse(statement))))
+            namespace.update((f"c{i}_{name}", value) for name, value in names.items())
+        line_calls += [i] * (len(lines) - len(line_calls) + 2)
+    source = (f"def tick(t, {''.join(f'{n}={n}, ' for n in namespace)}):\n"
+              + ("".join(f"    {line}\n" for line in lines) or "    pass\n"))
     exec(compile(source, TICK_FILE, "exec"), namespace)
     tick = namespace["tick"]
     tick.calls = list(calls)
+    tick.line_calls = line_calls
     return tick
+
+
+class _Renamed(ast.NodeTransformer):
+    """Names renamed by a table (the rest, `t` among them, kept)."""
+
+    def __init__(self, table: dict[str, str]):
+        self.table = table
+
+    def visit_Name(self, node: ast.Name) -> ast.Name:
+        return ast.copy_location(ast.Name(self.table.get(node.id, node.id), node.ctx), node)
 
 
 @contextlib.contextmanager
@@ -510,7 +537,7 @@ def _failing_call(run, error: BaseException) -> int | None:
     tb = error.__traceback__
     while tb is not None and tb.tb_frame.f_code is not run.__code__:
         tb = tb.tb_next
-    return None if tb is None else tb.tb_lineno - 2
+    return None if tb is None else run.line_calls[tb.tb_lineno]
 
 
 def _failing_block(error: BaseException) -> str | None:

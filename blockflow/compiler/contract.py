@@ -43,6 +43,8 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .inline import inlined
+
 
 NAME = re.compile(r"@?[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 
@@ -126,7 +128,8 @@ def set_attribute(block, path: str, value) -> None:
 def python_call(block, kind: str) -> Callable[[int], None]:
     """The interpreted path: `block.<kind>(t)` as one generated function that calls the
     kernel with the declared values and stores what it returns (attributes are read from
-    the block every tick, so a retune or a reset that rebinds them is seen)."""
+    the block every tick, so a retune or a reset that rebinds them is seen); a kernel that
+    is one expression is evaluated in place of the call (`inline`)."""
     decl = kernels_of(block)[kind]
     _, outputs = port_names(block)
     env = {"fn": decl.fn}
@@ -154,6 +157,10 @@ def python_call(block, kind: str) -> Callable[[int], None]:
         else:
             targets.append(f"s_{port}.value[...]")
     call = f"fn({', '.join(args)})"
+    inline = inlined(decl.fn, args, taken={"t", "r", "fn", "self", *env})
+    if inline is not None:                   # one expression: evaluated here, not called
+        call, names = inline
+        env.update(names)
     if len(targets) == 1:
         lines.append(f"    {targets[0]} = {call}")
     elif targets:
@@ -164,11 +171,14 @@ def python_call(block, kind: str) -> Callable[[int], None]:
     env["self"] = block                  # a local: a failing tick names its block
     defaults = ", ".join(f"{name}={name}" for name in env)      # locals: the fastest reads
     source = f"def {kind}(t, {defaults}):\n" + "\n".join(lines) + "\n"
+    names = dict(env)
     exec(compile(source, f"<kernel {kind} of {block.name}>", "exec"), env)
     function = env[kind]
     function.__qualname__ = f"{block.name}.{kind}"
     function.kernel = decl
     function.block = block
+    if inline is not None:           # its body, for the tick to run in place of the call
+        function.body = ([line.strip() for line in lines], names)
     return function
 
 
