@@ -162,13 +162,13 @@ def cmd_run(args) -> int:
                 watcher = Watcher(graph, executor.tuner, _overrides(args.set))
             result = executor.run(duration, clock)
         finally:
-            _restore(handlers)
             if monitor is not None:
                 monitor.stop()
             if watcher is not None:
                 watcher.close()
             if server is not None:
                 server.close()
+            _restore(handlers)          # last: a second Ctrl-C cannot cut the clean-up short
     if not result.started:                  # no tick ran: no summary, every device listed
         from .devices import not_started
         print("\n".join(f"blockflow: {line}" if i == 0 else line
@@ -780,4 +780,4 @@ def _discard_stdout() -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console())

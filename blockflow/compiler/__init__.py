@@ -15,18 +15,12 @@ interpreted, with one warning.
 from __future__ import annotations
 
 import sys
-import threading
+import time
 
 from .. import stamps
 from . import jit
 
 _warned = False
-
-SLOW_COMPILE_S = 1.0
-"""A domain that takes longer than this to compile (or load) says so on stderr, once: the
-first compile of a graph's structure on a machine takes about a minute, and a run that
-prints nothing for that long looks hung."""
-
 
 def compile_calls(graph, domain, calls: list):
     """The domain's `CompiledDomain` for this call list (interpreted, with one warning,
@@ -37,26 +31,26 @@ def compile_calls(graph, domain, calls: list):
 def compile_domains(graph, domains: list) -> dict:
     """Domain name → its `CompiledDomain`, for (domain, call list) pairs: every domain's
     segments planned first, those not in the cache yet compiled side by side
-    (`machine.compile_side_by_side`), then each domain bound to its memory."""
-    from .machine import compile_side_by_side
-    notice = threading.Timer(SLOW_COMPILE_S, print, args=(
-        f"compiling domain{'s' if len(domains) > 1 else ''} "
-        f"{', '.join(repr(d.name) for d, _ in domains)} to machine code "
-        f"(numba): the first time on this machine takes about a minute; later runs load it "
-        f"from the cache ({jit.cache_root()}) ...",), kwargs={"file": sys.stderr, "flush": True})
-    notice.daemon = True
-    notice.start()
-    try:
-        planned = {domain.name: _plan(graph, domain, calls) for domain, calls in domains}
-        functions = [f for p in planned.values() for f in p.functions]
-        if functions:
-            fresh = {(m.__name__, n) for m, n in compile_side_by_side(jit.load_numba(), functions)}
-            for plan in planned.values():
-                if plan.compiler is not None:
-                    plan.compiler.fresh = any((m.__name__, n) in fresh for m, n in plan.functions)
-        return {name: plan.finish() for name, plan in planned.items()}
-    finally:
-        notice.cancel()
+    (`machine.compile_side_by_side`; said on stderr, as it takes a while), then each domain
+    loaded and bound to its memory."""
+    from . import machine
+    planned = {domain.name: _plan(graph, domain, calls) for domain, calls in domains}
+    todo = machine.missing([f for plan in planned.values() for f in plan.functions])
+    if todo:
+        lacking = [name for name, plan in planned.items()
+                   if any(f in todo for f in plan.functions)]
+        print(f"compiling domain{'s' if len(lacking) > 1 else ''} "
+              f"{', '.join(repr(name) for name in lacking)} to machine code (numba): the "
+              f"first time on this machine takes about a minute; later runs load it from the "
+              f"cache ({jit.cache_root()}) ...", file=sys.stderr, flush=True)
+        started = time.perf_counter()
+        compiled = machine.compile_side_by_side(jit.load_numba(), todo)
+        seconds = time.perf_counter() - started
+        for plan in planned.values():
+            if plan.compiler is not None and any(f in todo for f in plan.functions):
+                plan.compiler.fresh = any(f in compiled for f in plan.functions)
+                plan.compiler.shared_seconds = seconds
+    return {name: plan.finish() for name, plan in planned.items()}
 
 
 def _plan(graph, domain, calls: list):

@@ -10,8 +10,10 @@ system, transitions, the laser driver) stay Python calls between the segments; a
 copies in the plain signals it reads before it runs and gives plain outputs the stamps it
 computed for them after.
 
-`compile_domain` returns a `CompiledDomain`: the new call list, which blocks ran compiled
-and why the others did not (`report`), and `sync(block)` for a block Python changed.
+`plan_domain` lays out the memory and generates the source; its `finish()` (after
+`compiler.compile_domains` has compiled what the cache lacks) returns a `CompiledDomain`:
+the new call list, which blocks ran compiled and why the others did not (`report`), and
+`sync(block)` for a block Python changed.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from .. import stamps as stamping
 from ..signal import Signal
 from . import jit
 from .contract import arguments, attribute, kernels_of
-from .machine import compile_side_by_side, machine_code, segment_signature
+from .machine import machine_code, segment_signature
 from .memory import Memory
 
 COMPILATIONS = 0
@@ -159,12 +161,6 @@ class _Segment:
         self.scattered: dict[int, Signal] = {}
 
 
-def compile_domain(domain, calls: list, graph, policies: dict) -> CompiledDomain:
-    """The compiled form of `calls` (domain's call list, in order); `policies`: block →
-    {output port: stamp policy}."""
-    return plan_domain(domain, calls, graph, policies).finish()
-
-
 class Planned:
     """A domain's compiled form, planned: its segments' source generated (`functions`: the
     (module, function name) of each), nothing compiled or bound yet; `finish()` compiles
@@ -179,7 +175,8 @@ class Planned:
 
 
 def plan_domain(domain, calls: list, graph, policies: dict) -> Planned:
-    """`compile_domain` up to the generated source."""
+    """The compiled form of `calls` (the domain's call list, in order), planned; `policies`:
+    block → {output port: stamp policy}."""
     result = CompiledDomain(domain.name, list(calls))
     numba = jit.load_numba()
     blocks = {}
@@ -274,15 +271,17 @@ class _Compiler:
         self.module = self._generate(segments)
         self.functions = [(self.module, f"segment{i}") for i in range(len(segments))]
         self.fresh = False
-        """True: the caller compiled some of them just now (`compile_domains`)."""
-        self.started = time.perf_counter()
+        """True: a compile worker compiled some of them just now (`compile_domains`)."""
+        self.shared_seconds = 0.0
+        """The time the side-by-side compile of the run's missing segments took."""
         return self
 
     def finish(self) -> CompiledDomain:
         """Compile (or load) the segments, bind the blocks to the memory, make the calls."""
         result, groups, segments = self.result, self.groups, self.segments
+        started = time.perf_counter()
         functions, cached = self._machine_code(self.numba)
-        result.compile_seconds = time.perf_counter() - self.started
+        result.compile_seconds = self.shared_seconds + time.perf_counter() - started
         result.cached = cached
         result.source = self.source
         for signal_id, (signal, _, _) in self.memory.signals.items():
@@ -454,9 +453,9 @@ class _Compiler:
         return module
 
     def _machine_code(self, numba):
-        """(each segment's call over the memory, all from the cache?): the ones not cached
-        yet compiled side by side first, unless the caller did (`compile_domains`)."""
-        cached = not (self.fresh or compile_side_by_side(numba, self.functions))
+        """(each segment's call over the memory, all from the cache, none compiled by a
+        worker?)."""
+        cached = not self.fresh
         functions = []
         for module, name in self.functions:
             entry, hit = machine_code(numba, module, name, segment_signature(numba))

@@ -1,15 +1,23 @@
 """Generated source → machine code: numba's disk cache, a lock per function, and the
-functions of one module compiled side by side in worker processes.
+functions a run still lacks compiled side by side in worker processes.
 
 A function is compiled once per machine and source (numba's cache under `jit.cache_root()`)
 and its entry point kept once per process. Processes that compile the same function at once
 (a sweep's workers, the test suite's) take turns on a lock file beside the module: one
-compiles, the others then load its machine code. A module's functions that are not compiled
-yet (`compiled/` markers in numba's cache folder, written after each compile or load) are
-compiled in parallel, one worker process per core (`python -m blockflow.compiler.machine
-FILE NAME`): the first compile of graphs/sim.yaml's control domain, four segments, takes
-~30 s on two cores instead of ~47 s. A worker that fails only leaves its function to the
-caller, which compiles it and reports the error itself.
+compiles, the others then load its machine code. After a compile or a load a marker is
+written in numba's cache folder (named by numba's version and the generated file's
+modification time, so that a newer numba or a rewritten file counts as not compiled).
+
+`compile_side_by_side` compiles the functions without a marker in worker processes
+(`python -P -m blockflow.compiler.machine FILE NAME`), as many at once as the process may use
+cores (or `$BLOCKFLOW_COMPILE_WORKERS`): the first compile of graphs/sim.yaml takes ~38 s of
+wall time on two cores instead of ~60 s. A worker imports the caller's blockflow first (and
+refuses to work with another one), runs in a session of its own (a Ctrl-C in the
+terminal stops the run, not the compile that the next run will load). It is used only when
+every kernel the module calls is one of blockflow's: a graph's own kernel files (`imports:`)
+have module names a new process cannot import, so the caller compiles those itself. A
+worker that fails leaves its function to the caller, which then compiles it and reports any
+error itself.
 """
 
 from __future__ import annotations
@@ -26,6 +34,10 @@ from . import jit
 _LOADED: dict = {}
 """(module, function) → its machine code's entry point, once per process."""
 
+COMPILED, FOUND = 0, 10
+"""A worker's exit status: it compiled its function; another process had (it found the
+marker once it held the lock)."""
+
 
 def segment_signature(numba):
     """A compiled segment's: `(m, t)`, the domain's memory and the tick's time."""
@@ -41,53 +53,106 @@ def machine_code(numba, module, name: str, signature):
     found = _LOADED.get(key)
     if found is not None:
         return found, True
-    with open(f"{module.__file__}.{name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        dispatcher = numba.njit(signature, cache=True, nogil=True)(getattr(module, name))
-        stats = getattr(dispatcher, "stats", None)
-        hit = stats is None or bool(stats.cache_hits)
-        (overload,) = dispatcher.overloads.values()
-        marker = _marker(numba, module, name)
-        marker.parent.mkdir(parents=True, exist_ok=True)
-        marker.touch()
-    _LOADED[key] = overload.entry_point
+    with _lock(module.__file__, name):
+        entry, hit = _compile(numba, module, name, signature)
+    _LOADED[key] = entry
+    return entry, hit
+
+
+def _compile(numba, module, name: str, signature):
+    """`machine_code`'s work, its lock held: compile or load, then the marker."""
+    dispatcher = numba.njit(signature, cache=True, nogil=True)(getattr(module, name))
+    stats = getattr(dispatcher, "stats", None)
+    hit = stats is None or bool(stats.cache_hits)
+    (overload,) = dispatcher.overloads.values()
+    marker = _marker(module.__file__, name)
+    marker.parent.mkdir(parents=True, exist_ok=True)
+    marker.touch()
     return overload.entry_point, hit
 
 
-def compile_side_by_side(numba, functions: list) -> list:
-    """Compile the segments `functions` ((module, name) pairs) that are not in the cache
-    yet, each in a worker process, as many at once as this process may use cores (none when
-    fewer than two are missing: the caller compiles one itself). Returns the missing ones."""
-    missing = [(module, name) for module, name in functions
-               if (module.__name__, name) not in _LOADED
-               and not _marker(numba, module, name).exists()]
-    workers = min(len(missing), len(os.sched_getaffinity(0)))
-    if workers < 2:
-        return missing
-    package = str(Path(jit.__file__).resolve().parents[2])
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(numba.config.CACHE_DIR),
-               PYTHONPATH=os.pathsep.join([package, *filter(None, [os.environ.get("PYTHONPATH")])]))
+def missing(functions: list) -> list:
+    """The (module, name) pairs of `functions` neither loaded here nor marked compiled, once
+    each."""
+    return list(dict.fromkeys(
+        (module, name) for module, name in functions
+        if (module.__name__, name) not in _LOADED and not _marker(module.__file__, name).exists()))
 
-    def work(function) -> None:
+
+def compile_side_by_side(numba, functions: list) -> list:
+    """Compile the `functions` ((module, name) pairs, all `missing`) in worker processes.
+    Returns those a worker compiled; the rest (a worker found it compiled by another
+    process, failed, or none was started: fewer than two functions or cores, or a kernel
+    module a new process cannot import) are left to `machine_code` in this process."""
+    workers = min(len(functions), _cores())
+    if workers < 2 or not all(_importable(module) for module, _ in functions):
+        return []
+    package = Path(jit.__file__).resolve().parents[1]
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(numba.config.CACHE_DIR),
+               BLOCKFLOW_PACKAGE=str(package),
+               PYTHONPATH=os.pathsep.join([str(package.parent),
+                                           *filter(None, [os.environ.get("PYTHONPATH")])]))
+
+    def work(function) -> bool:
         module, name = function
-        subprocess.run([sys.executable, "-m", "blockflow.compiler.machine", module.__file__,
-                        name], env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                       stderr=subprocess.DEVNULL, check=False)
+        done = subprocess.run(
+            [sys.executable, "-P", "-m", "blockflow.compiler.machine", module.__file__, name],
+            env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL, start_new_session=True, check=False)
+        return done.returncode == COMPILED
 
     with ThreadPoolExecutor(workers) as pool:
-        list(pool.map(work, missing))
-    return missing
+        compiled = list(pool.map(work, functions))
+    return [function for function, done in zip(functions, compiled) if done]
 
 
-def _marker(numba, module, name: str) -> Path:
-    return Path(numba.config.CACHE_DIR) / "compiled" / f"{module.__name__}.{name}"
+def _cores() -> int:
+    wanted = os.environ.get("BLOCKFLOW_COMPILE_WORKERS", "")
+    return int(wanted) if wanted.isdigit() else len(os.sched_getaffinity(0))
 
 
-def _worker(path: str, name: str) -> None:
-    numba = jit.load_numba()
-    module = jit.generated_module_at(Path(path))
-    machine_code(numba, module, name, segment_signature(numba))
+def _importable(module) -> bool:
+    """Does every kernel `module` (a generated one) calls live in blockflow's own package
+    (importable by name in a new process)?"""
+    return all(getattr(value, "__module__", "blockflow.").startswith("blockflow.")
+               for name, value in vars(module).items() if name.startswith("_k"))
+
+
+def _lock(path: str, name: str):
+    lock = open(f"{path}.{name}.lock", "w")
+
+    class Held:
+        def __enter__(self):
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            return self
+
+        def __exit__(self, *exc):
+            lock.close()
+
+    return Held()
+
+
+def _marker(path: str, name: str) -> Path:
+    import numba                                    # loaded: the caller has compiled with it
+    stamp = int(os.stat(path).st_mtime_ns)
+    return (Path(numba.config.CACHE_DIR) / "compiled" / numba.__version__
+            / f"{Path(path).stem}.{name}.{stamp}")
+
+
+def _worker(path: str, name: str) -> int:
+    """Compile `name` of the generated module at `path` with its lock held (taken before
+    numba is loaded: a worker waiting on another process's compile costs little)."""
+    import blockflow
+    if str(Path(blockflow.__file__).resolve().parent) != os.environ.get("BLOCKFLOW_PACKAGE"):
+        return 1                                  # another blockflow than the caller's
+    with _lock(path, name):
+        numba = jit.load_numba()
+        if _marker(path, name).exists():
+            return FOUND
+        module = jit.generated_module_at(Path(path))
+        _, hit = _compile(numba, module, name, segment_signature(numba))
+    return FOUND if hit else COMPILED
 
 
 if __name__ == "__main__":
-    _worker(*sys.argv[1:3])
+    sys.exit(_worker(*sys.argv[1:3]))

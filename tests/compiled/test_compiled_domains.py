@@ -163,18 +163,3 @@ def test_the_stamp_plan_lists_roots_in_the_order_the_domain_meets_them():
     call_roots = [roots_ for roots_, _, _ in call.plan]
     assert [r.name for r in call_roots[0]] == [f"r{i}" for i in range(20)]
     assert [r.name for r in call_roots[1]] == [f"r{i}" for i in range(40)]
-
-
-@needs_numba
-def test_a_compile_that_takes_long_says_so_once_and_a_quick_load_says_nothing(monkeypatch,
-                                                                              capsys):
-    import blockflow.compiler as compiler_package
-    run(CHAIN, True)                                 # compiled or loaded: in the cache now
-    capsys.readouterr()
-    run(CHAIN, True)                                 # a load well under SLOW_COMPILE_S
-    assert "compiling domain" not in capsys.readouterr().err
-    monkeypatch.setattr(compiler_package, "SLOW_COMPILE_S", 0.0)   # every compile is slow
-    run(CHAIN, True)
-    err = capsys.readouterr().err
-    assert err.count("compiling domain 'control' to machine code") == 1
-    assert "later runs load it from the cache" in err
