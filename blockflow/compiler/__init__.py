@@ -22,6 +22,7 @@ from . import jit
 
 _warned = False
 
+
 def compile_calls(graph, domain, calls: list):
     """The domain's `CompiledDomain` for this call list (interpreted, with one warning,
     when numba is missing or switched off)."""
