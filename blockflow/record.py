@@ -331,12 +331,18 @@ class Group:
         return values, stamps
 
     def memory(self) -> tuple[np.ndarray, np.ndarray]:
-        """All rows kept in memory (grow mode): values (N, width), stamps (N, 1 + signals)."""
+        """All rows kept in memory (grow mode): values (N, width), stamps (N, 1 + signals);
+        joined once for as long as no row is added (every signal's view reads them)."""
         if not hasattr(self, "values"):
             return np.zeros((0, 0)), np.zeros((0, 1), dtype=np.int64)
-        n = self.head - self.tail
-        parts = self.blocks + [(self.values[:n], self.stamps[:n])]
-        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+        head, joined = getattr(self, "_joined", (-1, None))
+        if head != self.head:
+            n = self.head - self.tail
+            parts = self.blocks + [(self.values[:n], self.stamps[:n])]
+            joined = (np.concatenate([p[0] for p in parts]),
+                      np.concatenate([p[1] for p in parts]))
+            self._joined = (self.head, joined)
+        return joined
 
 
 class SignalView:
@@ -365,7 +371,9 @@ class SignalView:
             values, stamps = self.group.memory()
             info = self.info
             index = self.group.infos.index(info)
-            arrays = (values[:, info.cols].reshape((len(values), *info.signal.shape)),
+            # its own columns, copied: a view would keep the whole group's rows alive for
+            # each signal (every output of sim.yaml read back: 4.7 GB instead of ~0.3)
+            arrays = (values[:, info.cols].reshape((len(values), *info.signal.shape)).copy(),
                       stamps[:, 0].copy(), stamps[:, 1 + index].copy())
             self._cache = (self.group.head, arrays)
         return arrays

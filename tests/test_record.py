@@ -188,6 +188,20 @@ def test_a_vector_given_as_new_arrays_of_any_dtype_is_recorded_by_value():
     assert stamps[:, 0].tolist() == list(range(8))
 
 
+def test_each_signal_read_back_holds_only_its_own_columns():
+    """A signal read back from memory is a copy of its columns, not a view of its group's
+    joined rows: reading every output of a long run kept one whole group per signal alive
+    (graphs/sim.yaml's 86: 4.7 GB). The group joins its rows once for all its signals."""
+    result = simulate(MULTIRATE, 0.5, record=["clock_ms.y", "counter.y", "feedback.y"])
+    for view in result.recorders.values():
+        joined = view.group.memory()
+        assert view.group.memory() is joined              # joined once while no row is added
+        assert not np.shares_memory(view.values, joined[0])
+        assert view.values.flags.c_contiguous
+        np.testing.assert_array_equal(view.values.reshape(len(joined[0]), -1),
+                                      joined[0][:, view.info.cols])
+
+
 def test_recording_is_exact_for_every_kind_of_value():
     """Scalars, vectors, a (32, 2) array, integers given by a block: exact float64."""
     result = simulate(MULTIRATE, 0.5, record=["clock_ms.y", "counter.y", "feedback.y"])
