@@ -15,6 +15,7 @@ from __future__ import annotations
 import ast
 import builtins
 import copy
+import functools
 import inspect
 import textwrap
 
@@ -26,7 +27,13 @@ _SCOPES = (ast.Lambda, ast.ListComp, ast.SetComp, ast.DictComp, ast.GeneratorExp
 def inlined(fn, args: list[str], taken: set[str]) -> tuple[str, dict] | None:
     """(the expression of `fn(*args)` with the arguments in place, {name: value} of the
     other names it reads), or None when `fn` is not one `return` of an expression over its
-    parameters, or reads a name in `taken` (the generated step's own)."""
+    parameters, or reads a name in `taken` (the generated step's own). Made once per kernel
+    and arguments (the blocks of one type give the same: 20,000 gains, one parse)."""
+    return _inlined(fn, tuple(args), frozenset(taken))
+
+
+@functools.lru_cache(maxsize=None)
+def _inlined(fn, args: tuple, taken: frozenset):
     body = _expression(fn)
     if body is None:
         return None
