@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ast
 import contextlib
+import functools
 import gc
 import heapq
 import os
@@ -481,9 +482,9 @@ def straight_line(calls: list) -> Callable[[int], None]:
             lines.append(f"c{i}(t)")
         else:
             statements, names = body
-            renamed = _Renamed({name: f"c{i}_{name}" for name in [*names, "r"]})
+            local = tuple(sorted({*names, "r"}))
             for statement in statements:
-                lines.append(ast.unparse(renamed.visit(ast.parse(statement))))
+                lines.append(_renamed(statement, local).replace(_PREFIX, f"c{i}_"))
             namespace.update((f"c{i}_{name}", value) for name, value in names.items())
         line_calls += [i] * (len(lines) - len(line_calls) + 2)
     source = (f"def tick(t, {''.join(f'{n}={n}, ' for n in namespace)}):\n"
@@ -493,6 +494,16 @@ def straight_line(calls: list) -> Callable[[int], None]:
     tick.calls = list(calls)
     tick.line_calls = line_calls
     return tick
+
+
+_PREFIX = "__call__"
+
+
+@functools.lru_cache(maxsize=None)
+def _renamed(statement: str, names: tuple) -> str:
+    """`statement` with each of `names` prefixed by `_PREFIX` (parsed once per statement
+    and names: the blocks of one type give the same; the prefix then becomes the call's)."""
+    return ast.unparse(_Renamed({name: _PREFIX + name for name in names}).visit(ast.parse(statement)))
 
 
 class _Renamed(ast.NodeTransformer):
