@@ -8,20 +8,21 @@ compiles, the others then load its machine code. After a compile or a load a mar
 written in numba's cache folder (named by numba's version and the generated file's
 modification time, so that a newer numba or a rewritten file counts as not compiled).
 
-`compile_side_by_side` compiles the functions without a marker in worker processes
-(`python -P -m blockflow.compiler.machine FILE NAME`), as many at once as the process may use
-cores (or `$BLOCKFLOW_COMPILE_WORKERS`): the first compile of graphs/sim.yaml takes ~38 s of
-wall time on two cores instead of ~60 s. A worker imports the caller's blockflow first (and
-refuses to work with another one), runs in a session of its own (a Ctrl-C in the
-terminal stops the run, not the compile that the next run will load). It is used only when
-every kernel the module calls is one of blockflow's: a graph's own kernel files (`imports:`)
-have module names a new process cannot import, so the caller compiles those itself. A
-worker that fails leaves its function to the caller, which then compiles it and reports any
-error itself.
+`compile_side_by_side` compiles the functions without a marker in worker processes (`python
+-P -m blockflow.compiler.machine FILE NAME`), as many at once as the process may use cores
+(or `$BLOCKFLOW_COMPILE_WORKERS`): the first compile of graphs/sim.yaml (`blockflow run
+--compile`, an empty cache) takes ~40 s of wall time on two cores instead of ~61 s. A worker
+imports the caller's blockflow first (and refuses to work with another one), runs in a
+session of its own (a Ctrl-C in the terminal stops the run, not the compile that the next
+run will load). It is used only when every kernel the module calls is one of blockflow's: a
+graph's own kernel files (`imports:`) have module names a new process cannot import, so the
+caller compiles those itself. A worker that fails leaves its function to the caller, which
+then compiles it and reports any error itself.
 """
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import subprocess
@@ -118,18 +119,12 @@ def _importable(module) -> bool:
                for name, value in vars(module).items() if name.startswith("_k"))
 
 
+@contextlib.contextmanager
 def _lock(path: str, name: str):
-    lock = open(f"{path}.{name}.lock", "w")
-
-    class Held:
-        def __enter__(self):
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            return self
-
-        def __exit__(self, *exc):
-            lock.close()
-
-    return Held()
+    """The function's lock file beside its module, held (one process at a time)."""
+    with open(f"{path}.{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
 
 
 def _marker(path: str, name: str) -> Path:
