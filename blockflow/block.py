@@ -226,9 +226,11 @@ class Block:
         """Open devices, start threads: called once just before the first tick."""
 
     calls_compiled_kernels: bool = False
-    """True when its Python `step`/`update` call kernels compiled (`kernel.compiled`): the
-    run loads numba before its first tick (a wall clock's first tick must not wait ~1 s for
-    it), not the build (`blockflow validate` need not)."""
+    """True when its Python `step`/`update` call its declared kernels compiled
+    (`kernel.compiled`, with the declared arguments): a run loads numba and their machine
+    code for the arguments' types before its first tick (a wall clock's first tick must not
+    wait ~1 s for numba, ~40 ms for each kernel), the build does not (`blockflow validate`
+    need not)."""
 
     @action
     def reset(self) -> None:

@@ -320,10 +320,19 @@ class Executor:
 
     def _start_blocks(self) -> bool:
         """Open devices and threads, every block's, all before the first tick: the blocks
-        that cannot start are all listed (`start_failures`) and the run ends before a tick."""
-        if any(block.calls_compiled_kernels for block in self.graph.blocks.values()):
-            from .compiler import jit
+        that cannot start are all listed (`start_failures`) and the run ends before a tick.
+        A block that calls its kernels compiled from Python has their machine code loaded
+        first (not by its first tick: a wall clock's must not wait ~1 s for numba and
+        ~40 ms for each kernel); one that runs in a compiled segment needs none of it."""
+        in_segments = {name for compiled in self.compiled.values() for name in compiled.compiled}
+        calling = [block for block in self.graph.blocks.values()
+                   if block.calls_compiled_kernels and block.name not in in_segments]
+        if calling:
+            from .compiler import contract, jit
             jit.load_numba()
+            for block in calling:
+                for decl in contract.kernels_of(block).values():
+                    jit.load_for(decl.fn, *contract.example_arguments(block, decl))
         for block in self.graph.blocks.values():
             try:
                 block.start()
@@ -520,9 +529,12 @@ class _Renamed(ast.NodeTransformer):
 def _collector_out_of_the_ticks():
     """No garbage collection inside a tick: what was built is frozen (never scanned again),
     automatic collection is off while the graph runs (blocks allocate no reference cycles
-    per tick) and comes back, with one collection, when the run ends."""
+    per tick) and comes back when the run ends. Only the young generations are collected
+    before: a full collection walks every object numba and the graph made (~65 ms here,
+    8 % of a compiled 20 s run of graphs/sim.yaml), and the old garbage it would find waits,
+    frozen, for the run's end."""
     was_enabled = gc.isenabled()
-    gc.collect()
+    gc.collect(1)
     gc.freeze()
     gc.disable()
     try:

@@ -110,6 +110,20 @@ def arguments(block, decl: Kernel):
             yield "attribute", name
 
 
+def example_arguments(block, decl: Kernel) -> list:
+    """The values the block would pass to its kernel now (t as 0): the types of its calls."""
+    values = []
+    for kind, name in arguments(block, decl):
+        if kind == "t":
+            values.append(0)
+        elif kind == "attribute":
+            values.append(attribute(block, name))
+        else:
+            signal = getattr(block, name)
+            values.append(signal.timestamp if kind == "stamp" else signal.value)
+    return values
+
+
 def attribute(block, path: str):
     value = block
     for part in path.split("."):

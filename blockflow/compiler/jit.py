@@ -210,6 +210,16 @@ def entry(fn, *args):
     return dispatcher.overloads[signature].entry_point
 
 
+def load_for(fn, *examples) -> None:
+    """Load (or compile) `fn.compiled`'s machine code for the types of `examples` now, so
+    that the first call with such arguments does not (~40 ms a function from the cache:
+    a block whose Python tick calls it does this before a wall-clock run's first tick).
+    The calls still dispatch on their arguments' types. Nothing without numba."""
+    numba = load_numba()
+    if numba is not None:
+        fn.compiled.compile(tuple(numba.typeof(a) for a in examples))
+
+
 def entry_at_start(block, name: str, fn, *args):
     """`block.<name>` becomes `entry(fn, *args)`, made when the block starts (its `start`
     calls the returned function) or at its first call, whichever comes first: not at build,

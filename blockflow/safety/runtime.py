@@ -291,20 +291,23 @@ class SafetySystem(Block):
 
     # ---- executor hooks -------------------------------------------------------------------
     def bind(self, executor) -> None:
-        """Listen to the executor's start, overruns, missed ticks, block errors and ticks."""
+        """Listen to the executor's start, overruns, missed ticks, block errors and (on the
+        wall clock, where overruns exist) ticks."""
         self._executor = executor
         executor.on_overrun.append(self._on_overrun)
         executor.on_error.append(self._on_error)
-        executor.on_tick.append(self._on_tick)
         for name, listener in (("on_start", self._on_start), ("on_missed", self._on_missed)):
             getattr(executor, name, []).append(listener)
 
     def _on_start(self, clock: str, origin_ns: int) -> None:
         self.origin_ns = origin_ns
+        executor = self._executor
+        if clock == "wall" and executor is not None and self._on_tick not in executor.on_tick:
+            executor.on_tick.append(self._on_tick)    # counts the ticks between overruns
         stall = self.fault_spec.stall_periods
-        if clock == "wall" and stall is not None and self._executor is not None:
+        if clock == "wall" and stall is not None and executor is not None:
             from .liveness import StallMonitor
-            self._monitor = StallMonitor(self._executor, stall, self.report)
+            self._monitor = StallMonitor(executor, stall, self.report)
             self._monitor.start()
 
     def close(self) -> None:

@@ -4,6 +4,7 @@ Python (the plants), and by then the Python blocks' own compiled kernels are mad
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -51,3 +52,30 @@ def test_a_run_loads_numba_and_the_blocks_kernels_before_its_first_tick():
     loaded, board, transition = started.split()
     assert loaded == "True"
     assert "first_call" not in board and "first_call" not in transition
+
+
+
+@needs_numba
+@pytest.mark.parametrize("compile", [False, True])
+def test_the_plants_kernels_are_loaded_before_the_first_tick_and_none_in_the_ticks(compile):
+    """The blocks that call their kernels compiled from Python (the plants, the clearance):
+    each kernel's machine code is there when the run starts, and no tick loads another
+    (loading them from the cache took 240 ms of the first tick of a wall-clock run). In a
+    compiled run they tick inside the segments."""
+    out = _python(
+        "import json\nfrom blockflow.graph import build_file\n"
+        "from blockflow.run import Executor\nfrom blockflow.compiler import contract\n"
+        "graph = build_file('graphs/sim.yaml')\n"
+        "fns = [d.fn for b in graph.blocks.values() if b.calls_compiled_kernels\n"
+        "       for d in contract.kernels_of(b).values()]\n"
+        "loaded = lambda: [len(f.compiled.overloads) for f in fns]\n"
+        "seen = []\n"
+        f"ex = Executor(graph, compile={compile})\n"
+        "ex.on_start.append(lambda clock, t: seen.append(loaded()))\n"
+        "ex.run(0.05)\n"
+        "print(json.dumps([seen[0], loaded()]))")
+    at_start, at_end = json.loads(out.splitlines()[-1])
+    assert len(at_start) == 5                 # robot and rod: step, update; the clearance
+    assert at_start == at_end
+    if not compile:
+        assert all(at_start)

@@ -69,13 +69,15 @@ class Signals(Block):
 @register("safety_test_sleeper")
 class Sleeper(Block):
     """Sleeps `sleep` seconds in every tick from tick `from_tick` on (forces overruns), in
-    `ticks` ticks only if not 0; `woke` holds the monotonic time after each sleep."""
+    `ticks` ticks only if not 0, in those that `pattern` marks (repeated) if not empty;
+    `woke` holds the monotonic time after each sleep."""
 
     class Params(BaseModel):
         model_config = ConfigDict(extra="forbid")
         sleep: float = 0.0
         from_tick: int = 0
         ticks: int = 0
+        pattern: list[bool] = []
 
     def setup(self):
         self.ticks = 0
@@ -84,7 +86,9 @@ class Sleeper(Block):
     def step(self, t):
         self.ticks += 1
         slept = self.ticks - self.p.from_tick
-        if slept > 0 and self.p.sleep > 0 and (self.p.ticks == 0 or slept <= self.p.ticks):
+        pattern = self.p.pattern
+        if slept > 0 and self.p.sleep > 0 and (self.p.ticks == 0 or slept <= self.p.ticks) \
+                and (not pattern or pattern[(slept - 1) % len(pattern)]):
             time.sleep(self.p.sleep)
             if len(self.woke) < 100:
                 self.woke.append(time.monotonic_ns())

@@ -55,6 +55,18 @@ def test_overruns_stop_the_watchdog_and_reach_the_emergency_level():
     assert power[-1] == 0.0 and np.all(voltage[-1] == 0.0)
 
 
+@pytest.mark.wall
+def test_on_the_wall_clock_an_in_time_tick_ends_a_row_of_overruns():
+    """Wall clock, 5 ms period: from tick 21 on the block sleeps 7 ms in two ticks of every
+    three: overruns in pairs, never three in a row, so no fault (the ticks between them
+    are counted on the wall clock only: a simulated run has no overruns)."""
+    result, safety = run({"sleep": 0.007, "from_tick": 20, "pattern": [True, True, False]},
+                         0.4, clock="wall")
+    assert result.error is None
+    assert result.stats["control"]["overruns"] >= 6
+    assert not safety.faulted and safety.level_name == "Running"
+
+
 def test_an_exception_in_a_block_is_a_fault_and_the_relay_keeps_the_power_off():
     """Sim clock: a block raises once in tick 100. Same tick: Emergency and zero duty;
     the watchdog never toggles again, so even after Resume (duty left to the graph again)
