@@ -8,6 +8,9 @@ Prints, each figure the median over interleaved rounds (compiled, interpreted, c
 - graphs/sim.yaml: 20 s simulated over the CPU time (user + sys) of the whole
   `blockflow run graphs/sim.yaml --duration 20` process (start-up included), with
   `--compile` and without;
+- the same run alone: 20 s simulated over the CPU time of `Executor.run` in a process that
+  has built the graph and run it once for 50 ms before (imports, build, numba and the
+  cache's machine code excluded), compiled and interpreted;
 - the control tick without the plants (`bench/control_tick.py`'s sum), compiled;
 - the first compile of graphs/sim.yaml (an empty cache) and a cached start (import, build
   and the compiled domains loaded from the cache), each in a fresh process: wall seconds,
@@ -78,6 +81,27 @@ compile_domains(graph, [(d, list(d.calls)) for d in graph.domains.values()])
 """
 
 
+RUN = r"""
+import sys, time
+from blockflow.graph import build_file
+from blockflow.run import Executor
+compile = sys.argv[2] == "1"
+Executor(build_file(sys.argv[1]), compile=compile).run(0.05)     # numba, the cache, warm
+executor = Executor(build_file(sys.argv[1]), compile=compile)
+started = time.process_time()
+executor.run(20.0)
+print(time.process_time() - started)
+"""
+
+
+def run_alone(compile: bool) -> float:
+    """20 s of graphs/sim.yaml over the CPU seconds of `Executor.run` alone."""
+    done = subprocess.run([sys.executable, "-c", RUN, SIM, "1" if compile else "0"],
+                          check=True, capture_output=True, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    return 20.0 / float(done.stdout.split()[-1])
+
+
 def start_seconds(cache: str) -> tuple[float, float]:
     """(wall, CPU) seconds of a fresh process that imports, builds and compiles (or loads)
     every domain of graphs/sim.yaml (CPU: its own and its compile workers')."""
@@ -113,6 +137,9 @@ def main() -> int:
                 cpu = process_cpu(run + (["--compile"] if compile else []), env)
                 add(f"sim.yaml × real time (20 s / process CPU) "
                     f"{'compiled' if compile else 'interpreted'}", 20.0 / cpu)
+            for compile in (True, False):
+                add(f"sim.yaml × real time, the run alone (20 s / CPU of Executor.run) "
+                    f"{'compiled' if compile else 'interpreted'}", run_alone(compile))
     if not args.skip_sim:
         with tempfile.TemporaryDirectory() as cache:
             wall, cpu = start_seconds(cache)

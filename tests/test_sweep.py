@@ -195,8 +195,11 @@ def test_the_same_sweep_on_a_dask_scheduler_gives_the_same_results(local, tmp_pa
 @pytest.mark.slow
 @pytest.mark.wall
 def test_an_interrupted_sweep_resumes_with_the_missing_runs_only(tmp_path, capsys):
+    """Ctrl-C after the first run: the runs done are kept, a second sweep runs the rest.
+    (3 s simulated a run, ~0.4 s here: with 1 s the five others could end before the
+    SIGINT came, on a busy machine.)"""
     out = tmp_path / "r.parquet"
-    args = ["sweep", GRAPH, "--vary", "pendulum.tip.f0=0.6:0.9:6", "--duration", "1",
+    args = ["sweep", GRAPH, "--vary", "pendulum.tip.f0=0.6:0.9:6", "--duration", "3",
             "--workers", "1", "-o", str(out)]
     proc = subprocess.Popen([sys.executable, "-m", "blockflow", *args], env=ENV, cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
