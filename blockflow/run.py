@@ -324,17 +324,17 @@ class Executor:
         A block that calls its kernels compiled from Python has their machine code loaded
         first (not by its first tick: a wall clock's must not wait ~1 s for numba and
         ~40 ms for each kernel); one that runs in a compiled segment needs none of it."""
+        from .compiler import contract, jit
         in_segments = {name for compiled in self.compiled.values() for name in compiled.compiled}
-        calling = [block for block in self.graph.blocks.values()
-                   if block.calls_compiled_kernels and block.name not in in_segments]
+        calling = {block.name for block in self.graph.blocks.values()
+                   if block.calls_compiled_kernels and block.name not in in_segments}
         if calling:
-            from .compiler import contract, jit
             jit.load_numba()
-            for block in calling:
-                for decl in contract.kernels_of(block).values():
-                    jit.load_for(decl.fn, *contract.example_arguments(block, decl))
         for block in self.graph.blocks.values():
             try:
+                if block.name in calling:
+                    for decl in contract.kernels_of(block).values():
+                        jit.load_for(decl.fn, *contract.example_arguments(block, decl))
                 block.start()
             except Exception as error:
                 self.start_failures.append((block.name, error))
