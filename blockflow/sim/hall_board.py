@@ -96,6 +96,18 @@ class HallSensorSim(Block):
     def reset(self):
         self._rng = np.random.default_rng(self.p.seed)
         self._noise, self._next = [], 0      # noise drawn NOISE_BATCH ticks at a time
+        self._source = self._usable = None   # the angles' array last looked at, and if as is
+
+    def _angles(self):
+        """The input's angles as the entry point reads any array, unchecked: float64,
+        C-contiguous, two. The source's array is looked at again only when it is another
+        object; another dtype or a strided view is converted, each tick (its values change)."""
+        phi = self.phi.value
+        if phi is not self._source:
+            self._source = phi
+            self._usable = (isinstance(phi, np.ndarray) and phi.dtype == np.float64
+                            and phi.flags.c_contiguous and phi.shape == (2,))
+        return phi if self._usable else np.ascontiguousarray(phi, dtype=np.float64).reshape(2)
 
     def step(self, t):
         """The kernel, called compiled, with this tick's noise."""
@@ -108,9 +120,8 @@ class HallSensorSim(Block):
                 self._noise, i = (drawn if COMPILED else drawn.tolist()), 0
             noise = self._noise[i]
             self._next = i + 1
-        phi, counts = self.phi.value, self.counts.value
-        self._hall_counts(phi, float(self.present.value), self._means, self._bias,
-                          self._half, self._magnet, noise, counts)
+        self._hall_counts(self._angles(), float(self.present.value), self._means, self._bias,
+                          self._half, self._magnet, noise, self.counts.value)
 
 
 STEP = "phi, present, _means, _bias, _half, _magnet, _zeros, counts"

@@ -34,3 +34,31 @@ HALL = """
 def test_hall_graph_compiled_records_as_interpreted(tmp_path):
     runs = two_runs(tmp_path, HALL, whole_graph=True, seconds=0.5)
     assert_compiled(runs, "hall")
+
+
+
+def test_the_simulated_board_reads_its_angles_as_floats_whatever_the_source_gives():
+    """hall_sensor_sim calls its kernel through an entry point of fixed types, which reads
+    an array argument as float64, C-contiguous, unchecked (a strided view's second angle
+    was read as the element after the first, ints as nan). Angles that come as ints, as
+    float32, as a list or as a strided view are taken as their values."""
+    import numpy as np
+    import pytest
+
+    from blockflow.block import make
+
+    def counts(phi):
+        board, inputs = make("hall_sensor_sim", {"noise": 0.0})
+        board.start()
+        inputs["phi"].value = phi
+        board.step(0)
+        return board.counts.value.tolist()
+
+    floats = counts(np.array([0.02, -0.01]))
+    assert counts(np.array([0.02, 9.0, -0.01])[::2]) == floats
+    assert counts([0.02, -0.01]) == floats
+    assert counts(np.array([1, -1])) == counts(np.array([1.0, -1.0]))
+    as_float32 = np.array([0.02, -0.01], dtype=np.float32)
+    assert counts(as_float32) == counts(as_float32.astype(float))
+    with pytest.raises(ValueError):
+        counts(np.zeros(3))
