@@ -54,7 +54,6 @@ def test_a_run_loads_numba_and_the_blocks_kernels_before_its_first_tick():
     assert "first_call" not in board and "first_call" not in transition
 
 
-
 @needs_numba
 @pytest.mark.parametrize("compile", [False, True])
 def test_the_plants_kernels_are_loaded_before_the_first_tick_and_none_in_the_ticks(compile):
