@@ -1,8 +1,12 @@
 """hall_calibration's kernel (blockflow/blocks/omnimobot/hall.py): Python path = compiled
-path on any floats, and the block in a small graph records the same compiled as interpreted."""
+path on any floats, and the block in a small graph records the same compiled as interpreted;
+the simulated board (blockflow/sim/hall_board.py) reads its angles right from any source."""
 
+import numpy as np
+import pytest
 from hypothesis import given
 
+from blockflow.block import make
 from blockflow.blocks.omnimobot.hall import hall_angles
 
 from .kernel_check import FLOATS, examples, same_paths, vectors
@@ -36,17 +40,11 @@ def test_hall_graph_compiled_records_as_interpreted(tmp_path):
     assert_compiled(runs, "hall")
 
 
-
 def test_the_simulated_board_reads_its_angles_as_floats_whatever_the_source_gives():
     """hall_sensor_sim calls its kernel through an entry point of fixed types, which reads
     an array argument as float64, C-contiguous, unchecked (a strided view's second angle
     was read as the element after the first, ints as nan). Angles that come as ints, as
     float32, as a list or as a strided view are taken as their values."""
-    import numpy as np
-    import pytest
-
-    from blockflow.block import make
-
     def counts(phi):
         board, inputs = make("hall_sensor_sim", {"noise": 0.0})
         board.start()
