@@ -157,6 +157,21 @@ class NewestStamps:
         self.plan = [(sorted((r for r in roots if r is not CLOCK), key=lambda r: rank[id(r)]),
                       CLOCK in roots, outputs)
                      for roots, outputs in self.groups.items()]
+        self.body = self._statements()
+
+    def _statements(self) -> tuple[list[str], dict]:
+        """`__call__` as statements the domain's tick runs in place (`run.straight_line`):
+        per root set `r = max(t, a.timestamp, ...)` (0 in place of t without the clock: the
+        same first maximum as the loop's `>`), then one chained store into its outputs."""
+        lines, names = [], {}
+        for g, (roots, clock, outputs) in enumerate(self.plan):
+            names.update((f"g{g}r{k}", root) for k, root in enumerate(roots))
+            names.update((f"g{g}o{k}", signal) for k, signal in enumerate(outputs))
+            start = "t" if clock else "0"
+            reads = "".join(f", g{g}r{k}.timestamp" for k in range(len(roots)))
+            lines.append(f"r = max({start}{reads})" if roots else f"r = {start}")
+            lines.append("".join(f"g{g}o{k}.timestamp = " for k in range(len(outputs))) + "r")
+        return lines, names
 
     def __call__(self, t: int) -> None:
         for roots, clock, outputs in self.plan:

@@ -209,3 +209,33 @@ def test_a_source_chain_is_stamped_in_one_pass():
     assert list(result.stamps("mixed.y")[:3]) == [0, ms, 2 * ms]          # held state + clock: t
     assert list(result.stamps("late_seen.y")[:3]) == [0, 0, ms]           # held state, with the transition
     assert result.stamps("late_seen.y")[10] == 9 * ms                      # newer than the slow domain's 7 ms
+
+
+def test_the_newest_stamps_run_in_the_tick_as_their_loop_does():
+    """The stamping calls of the 'newest' policy run inside the tick as straight-line
+    statements (`NewestStamps.body`, spliced in by `straight_line`): for any timestamps of
+    their roots, ties and negatives too, the outputs get the stamps the loop gives them."""
+    import random
+
+    from blockflow.run import straight_line
+    from blockflow.stamps import NewestStamps
+
+    graph = build_file(str(Path(__file__).parents[1] / "graphs" / "sim.yaml"))
+    stampers = [c for d in graph.domains.values() for c in d.calls if isinstance(c, NewestStamps)]
+    assert len(stampers) >= 4
+    rng = random.Random(7)
+    for stamper in stampers:
+        roots = {id(r): r for roots, _, _ in stamper.plan for r in roots}.values()
+        outputs = [s for _, _, outs in stamper.plan for s in outs]
+        tick = straight_line([stamper])
+        assert "max" in tick.__code__.co_names           # run in place, not called
+        for _ in range(200):
+            t = rng.choice([0, 5, 10**9])
+            for root in roots:
+                root.timestamp = rng.choice([-3, 0, 5, t, t + 1, 10**9])
+            stamper(t)
+            by_loop = [s.timestamp for s in outputs]
+            for s in outputs:
+                s.timestamp = -99
+            tick(t)
+            assert [s.timestamp for s in outputs] == by_loop
