@@ -195,29 +195,29 @@ def kernel(fn):
     return fn
 
 
+def load_for(fn, *examples):
+    """Load (or compile) `fn.compiled`'s machine code for the types of `examples` now, so
+    that the first call with such arguments does not (~40 ms a function from the cache:
+    a block whose Python tick calls it does this before a wall-clock run's first tick).
+    The calls still dispatch on their arguments' types. Returns those types (numba's
+    signature); None without numba."""
+    numba = load_numba()
+    if numba is None:
+        return None
+    signature = tuple(numba.typeof(a) for a in examples)
+    fn.compiled.compile(signature)
+    return signature
+
+
 def entry(fn, *args):
     """`fn` compiled for exactly the types of `args` (examples of every later call), called
     through its compiled entry point: no type dispatch (~1 µs for 16 arguments instead of
     numba's ~2.5 µs). For a Python block calling its kernel each tick over arrays it made
     itself (float64 and int64, C-contiguous: the entry point does not check an array's
-    type); `fn` itself without numba."""
-    numba = load_numba()
-    if numba is None:
-        return fn
-    dispatcher = fn.compiled
-    signature = tuple(numba.typeof(a) for a in args)
-    dispatcher.compile(signature)
-    return dispatcher.overloads[signature].entry_point
-
-
-def load_for(fn, *examples) -> None:
-    """Load (or compile) `fn.compiled`'s machine code for the types of `examples` now, so
-    that the first call with such arguments does not (~40 ms a function from the cache:
-    a block whose Python tick calls it does this before a wall-clock run's first tick).
-    The calls still dispatch on their arguments' types. Nothing without numba."""
-    numba = load_numba()
-    if numba is not None:
-        fn.compiled.compile(tuple(numba.typeof(a) for a in examples))
+    type; `HallSensorSim._angles` checks the one it takes from another block); `fn` itself
+    without numba."""
+    signature = load_for(fn, *args)
+    return fn if signature is None else fn.compiled.overloads[signature].entry_point
 
 
 def entry_at_start(block, name: str, fn, *args):
