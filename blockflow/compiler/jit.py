@@ -64,6 +64,7 @@ def _load_numba():
             return lambda n: np.empty(n)
 
         _import_array_maths_without_blas_check()
+        _slice_assignment_errors_unformatted()
         for fn, impl in _twins:
             _overload_twin(fn, impl)
 
@@ -147,6 +148,34 @@ def _import_array_maths_without_blas_check() -> None:
     finally:
         if name in sys.modules and sys.modules[name] is None:
             del sys.modules[name]
+
+
+def _slice_assignment_errors_unformatted() -> None:
+    """Compile a slice assignment from an array (`y[a:b] = u`) with numba's constant error
+    message for sizes that differ, not its message with both shapes.
+
+    numba (0.59 on, numba/numba#9972) lowers that check through `raise_with_shape_context`,
+    whose CPU overload formats the shapes with f-strings, `str.join` and `str(int)`: the
+    first slice assignment compiled in a process then takes ~4 s (those string functions
+    compiled), each further one ~0.2 s more than a loop. The first compile of graphs/sim.yaml
+    has ~20 of them in every worker process. The message without the shapes is numba's own
+    (its "generic" target's); a kernel's sizes are fixed when its domain is built, so the
+    error means a bug in the kernel either way."""
+    from numba.extending import overload
+    from numba.np import arrayobj
+    if not hasattr(arrayobj, "raise_with_shape_context"):
+        return                                     # another numba: its own check
+
+    def raise_with_shape_context(src_shapes, index_shape):
+        raise NotImplementedError
+
+    @overload(raise_with_shape_context)
+    def _constant_message(src_shapes, index_shape):
+        def impl(src_shapes, index_shape):
+            raise ValueError("cannot assign slice from input of different size")
+        return impl
+
+    arrayobj.raise_with_shape_context = raise_with_shape_context
 
 
 def _compile(fn):

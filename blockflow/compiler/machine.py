@@ -11,7 +11,7 @@ modification time, so that a newer numba or a rewritten file counts as not compi
 `compile_side_by_side` compiles the functions without a marker in worker processes (`python
 -P -m blockflow.compiler.machine FILE NAME`), as many at once as the process may use cores
 (or `$BLOCKFLOW_COMPILE_WORKERS`): the first compile of graphs/sim.yaml (`blockflow run
---compile`, an empty cache) takes ~40 s of wall time on two cores instead of ~61 s. A worker
+--compile`, an empty cache) takes ~40 s of wall time on two cores instead of ~60 s in one. A worker
 imports the caller's blockflow first (and refuses to work with another one), runs in a
 session of its own (a Ctrl-C in the terminal stops the run, not the compile that the next
 run will load). It is used only when every kernel the module calls is one of blockflow's: a

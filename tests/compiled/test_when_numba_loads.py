@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from blockflow.compiler.jit import COMPILED
@@ -78,3 +79,22 @@ def test_the_plants_kernels_are_loaded_before_the_first_tick_and_none_in_the_tic
     assert at_start == at_end
     if not compile:
         assert all(at_start)
+
+
+def _assign_middle(y, u):
+    y[1:3] = u
+
+
+@needs_numba
+def test_a_compiled_slice_assignment_still_refuses_another_size():
+    """numba loaded by blockflow (`jit._slice_assignment_errors_unformatted`) compiles the
+    size check of `y[a:b] = u` with a constant message: it still copies, and still refuses
+    an input of another size (instead of writing past the slice)."""
+    from blockflow.compiler import jit
+    assign = jit.load_numba().njit(_assign_middle)
+    y = np.zeros(4)
+    assign(y, np.array([1.0, 2.0]))
+    assert y.tolist() == [0.0, 1.0, 2.0, 0.0]
+    with pytest.raises(ValueError, match="cannot assign slice from input of different size"):
+        assign(y, np.ones(3))
+    assert y.tolist() == [0.0, 1.0, 2.0, 0.0]
