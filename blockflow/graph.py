@@ -7,6 +7,7 @@ execution order of every domain fixed by a topological sort of the data dependen
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -364,14 +365,34 @@ def _check_loops(nodes, connections, problems) -> set[str]:
     return looped
 
 
+def _output_signals(nodes, shapes) -> dict[str, dict[str, Signal]]:
+    """Block → port → its output signal. The arrays of a time domain's vector outputs are
+    views of one array, in the file's order: a recording of them copies a few pieces of
+    memory per tick, not one per signal (`record.Group`). A block may still give an output
+    another array."""
+    ports = [(name, node.domain, out.name, tuple(shapes.get((name, out.name)) or ()))
+             for name, node in nodes.items() for out in node.outputs]
+    sizes: dict[str, int] = {}
+    for _, domain, _, shape in ports:
+        sizes[domain] = sizes.get(domain, 0) + (math.prod(shape) if shape else 0)
+    arenas = {domain: np.zeros(size) for domain, size in sizes.items()}
+    used = dict.fromkeys(sizes, 0)
+    outputs: dict[str, dict[str, Signal]] = {name: {} for name in nodes}
+    for name, domain, port, shape in ports:
+        value = None
+        if shape:
+            start = used[domain]
+            used[domain] += math.prod(shape)
+            value = arenas[domain][start:used[domain]].reshape(shape)
+        outputs[name][port] = Signal(f"{name}.{port}", shape, value)
+    return outputs
+
+
 def _instantiate(loaded, nodes, connections, shapes, domains, problems, gates) -> Graph:
     """Blocks with their inputs bound; `gates` (block, port) → Signal replaces the producer
     of inputs the safety system drives."""
     feeds = {(dst, port): source for dst, port, source in connections}
-    outputs: dict[str, dict[str, Signal]] = {}
-    for name, node in nodes.items():
-        outputs[name] = {out.name: Signal(f"{name}.{out.name}", shapes.get((name, out.name)) or ())
-                         for out in node.outputs}
+    outputs = _output_signals(nodes, shapes)
     blocks: dict[str, Block] = {}
     connected: dict[str, list[str]] = {}
     for name, node in nodes.items():

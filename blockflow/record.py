@@ -199,15 +199,16 @@ class Group:
         scalars = [i for i in plain if i.signal.shape == ()]
         vectors = [i for i in plain if i.signal.shape != ()]
         self.infos = buffered + scalars + vectors     # the channels' order
+        in_memory = sorted(vectors, key=lambda i: _address(i.signal.value))   # few pieces
         column = 0
-        for info in buffered + vectors + scalars:
+        for info in buffered + in_memory + scalars:
             info.cols = slice(column, column + info.size)
             column += info.size
         self.width = column
         self.scalars = tuple(i.signal for i in scalars)
-        self.vectors = tuple(i.signal for i in vectors)
-        self.sizes = tuple(i.size for i in vectors)
-        self.signals = tuple(i.signal for i in buffered) + self.scalars + self.vectors
+        self.vectors = tuple(i.signal for i in in_memory)
+        self.sizes = tuple(i.size for i in in_memory)
+        self.signals = tuple(i.signal for i in self.infos)
         self.stamped = self.signals if stamps else ()
         self.rowbytes = 8 * self.width
         self.tbytes = 8 * (1 + len(self.stamped))
@@ -283,7 +284,7 @@ class Group:
                    and v.size == size for v, size in zip(values, self.sizes)):
             raise TypeError("not float64 arrays of the ports' sizes")
         if self.holds < HOLDS and all(v.size > 1 for v in values):
-            self.held, self.views = values, [memoryview(v) for v in values]
+            self.held, self.views = values, _pieces(values)
         else:                   # (a block that makes a new array every tick: just join them)
             self.held = self.views = None
         return b"".join(values)
@@ -343,6 +344,32 @@ class Group:
                       np.concatenate([p[1] for p in parts]))
             self._joined = (self.head, joined)
         return joined
+
+
+def _address(value) -> int:
+    """Where an array's data starts (0: not an array)."""
+    return value.__array_interface__["data"][0] if isinstance(value, np.ndarray) else 0
+
+
+def _pieces(arrays) -> list[memoryview]:
+    """The C-contiguous `arrays`' memory as memoryviews, in order; arrays that follow each
+    other in one C-contiguous array's memory (a domain's outputs: graph._output_signals)
+    as one."""
+    views: list[memoryview] = []
+    run: list = []                        # arrays following each other in one owner's memory
+    for array in [*arrays, None]:
+        if run and array is not None and array.base is run[0].base is not None \
+                and _address(array) == _address(run[-1]) + run[-1].nbytes:
+            run.append(array)
+            continue
+        if len(run) > 1 and isinstance(run[0].base, np.ndarray) and run[0].base.flags.c_contiguous:
+            offset = _address(run[0]) - _address(run[0].base)
+            size = _address(run[-1]) + run[-1].nbytes - _address(run[0])
+            views.append(memoryview(run[0].base).cast("B")[offset:offset + size])
+        else:
+            views.extend(memoryview(a) for a in run)
+        run = [array]
+    return views
 
 
 class SignalView:

@@ -188,6 +188,41 @@ def test_a_vector_given_as_new_arrays_of_any_dtype_is_recorded_by_value():
     assert stamps[:, 0].tolist() == list(range(8))
 
 
+def test_vectors_side_by_side_in_memory_are_copied_as_one_piece_and_recorded_by_value():
+    """A domain's vector outputs are views of one array (graph._output_signals): the tick
+    copies those that follow each other as one piece, whatever order they were recorded in;
+    an output given another array, or one rebound to a view of another's memory, is still
+    recorded as its own values."""
+    from blockflow.record import SignalInfo
+    from blockflow.signal import Signal
+
+    arena = np.zeros(9)
+    a, b, c = (Signal(f"x.{n}", (3,), arena[3 * k:3 * k + 3]) for k, n in enumerate("abc"))
+    own = Signal("y.own", (2,), np.zeros(2))
+    group = Group("control", 1, 1_000_000)
+    for signal in (c, own, a, b):
+        n = signal.shape[0]
+        group.infos.append(SignalInfo(signal.name, signal, "control", 1, n,
+                                      [f"{signal.name}.{i}" for i in range(n)], [""] * n, None))
+    group.compile(16)
+    expected = {s.name: [] for s in (a, b, c, own)}
+    for k in range(6):
+        arena[:] = np.arange(9) + 10.0 * k
+        own.value[:] = [-k, -2.0 * k]
+        if k == 3:
+            b.value = arena[1:4]                     # rebound: overlapping a's memory
+        if k == 4:
+            c.value = np.array([7.0, 8.0, 9.0])      # rebound: an array of its own
+        for s in (a, b, c, own):
+            expected[s.name].append(list(s.value))
+        group.tick(k)
+        if k == 0:
+            assert len(group.views) == 2             # a, b, c as one piece; own
+    values, _ = group.take(100)
+    for info in group.infos:
+        assert values[:, info.cols].tolist() == expected[info.name], info.name
+
+
 def test_each_signal_read_back_holds_only_its_own_columns():
     """A signal read back from memory is a copy of its columns, not a view of its group's
     joined rows: reading every output of a long run kept one whole group per signal alive
