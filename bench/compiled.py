@@ -14,7 +14,8 @@ Prints, each figure the median over interleaved rounds (compiled, interpreted, c
 - the control tick without the plants (`bench/control_tick.py`'s sum), compiled;
 - the first compile of graphs/sim.yaml (an empty cache) and a cached start (import, build
   and the compiled domains loaded from the cache), each in a fresh process: wall seconds,
-  and CPU seconds of the process and the compile workers it started.
+  and CPU seconds of the process and the compile workers it started; the domains that
+  `blockflow run --compile` compiles (not the laser domain, which says `compile: false`).
 """
 
 from __future__ import annotations
@@ -76,8 +77,8 @@ from blockflow.graph import build_file
 from blockflow.run import Executor
 from blockflow.compiler import compile_domains
 graph = build_file(sys.argv[1])
-executor = Executor(graph)
-compile_domains(graph, [(d, list(d.calls)) for d in graph.domains.values()])
+executor = Executor(graph, compile=True)
+compile_domains(graph, [(d, list(d.calls)) for d in executor.compiles()])
 """
 
 
@@ -104,7 +105,8 @@ def run_alone(compile: bool) -> float:
 
 def start_seconds(cache: str) -> tuple[float, float]:
     """(wall, CPU) seconds of a fresh process that imports, builds and compiles (or loads)
-    every domain of graphs/sim.yaml (CPU: its own and its compile workers')."""
+    the domains of graphs/sim.yaml that `--compile` compiles (CPU: its own and its compile
+    workers')."""
     env = dict(os.environ, BLOCKFLOW_CACHE=cache, PYTHONPATH=str(ROOT))
     started = time.perf_counter()
     cpu = process_cpu([sys.executable, "-c", START, SIM], env)

@@ -178,6 +178,11 @@ def cmd_run(args) -> int:
     print(format_summary(result, as_json=quiet))
     for compiled in executor.compiled.values():
         print(compiled.report(), file=say)
+    if args.compile:
+        for domain in executor.domains:
+            if domain.spec.compile is False:
+                print(f"domain '{domain.name}': not compiled (the graph says compile: false)",
+                      file=say)
     if output and fmt == "npz":
         result.save(output)
     if output:
@@ -643,8 +648,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--plots", metavar="DIR",
                    help="after the run, draw the graph's figures (plots:) as DIR/NAME.png")
     p.add_argument("--compile", action="store_true",
-                   help="run every domain compiled (as if each said compile: true; needs "
-                        "numba, the [fast] extra); says which blocks ran compiled")
+                   help="run every domain compiled (as if each said compile: true, but "
+                        "those that say compile: false; needs numba, the [fast] extra); says "
+                        "which blocks ran compiled")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("export", help="a recording's tables as parquet or csv files",

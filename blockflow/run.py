@@ -151,7 +151,8 @@ class Executor:
     def __init__(self, graph: Graph, compile: bool | None = None):
         self.graph = graph
         self.compile = compile
-        """True: compile every domain; False: none; None: the domains that say `compile: true`."""
+        """True: compile every domain but those that say `compile: false`; False: none; None:
+        the domains that say `compile: true`."""
         self.compiled: dict[str, object] = {}
         """Domain name → its `blockflow.compiler.domain.CompiledDomain` (once run)."""
         self.extra_calls: dict[str, list] = {d.name: [] for d in graph.domains.values()}
@@ -248,12 +249,18 @@ class Executor:
                       self.stopped_by, reached, clock, self._origin, self.tuner.log,
                       nonfinite, self.start_failures)
 
+    def compiles(self) -> list:
+        """The domains this run compiles (`compile`; a domain that says `compile: false` is
+        never compiled)."""
+        said = {domain.name: domain.spec.compile for domain in self.domains}
+        return [domain for domain in self.domains if said[domain.name] is not False
+                and (self.compile if self.compile is not None else bool(said[domain.name]))]
+
     def _assemble(self) -> dict[str, list]:
         """Each domain's call list for this run: its own calls (compiled where asked), then
         the recorders'. (The graph's lists stay as built: a graph runs again the same.)"""
         from .compiler import compile_domains
-        wanted = [(domain, list(domain.calls)) for domain in self.domains
-                  if (self.compile if self.compile is not None else domain.spec.compile)]
+        wanted = [(domain, list(domain.calls)) for domain in self.compiles()]
         self.compiled.update(compile_domains(self.graph, wanted) if wanted else {})
         calls = {}
         for domain in self.domains:

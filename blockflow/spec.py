@@ -27,8 +27,9 @@ class DomainSpec(Strict):
     cpu: int | None = Field(None, ge=0, description="pin the domain's thread to this CPU")
     default: bool = Field(False, description="blocks without 'domain:' run here (at most one "
                           "domain; with a single domain it is the default anyway)")
-    compile: bool = Field(False, description="run the blocks that have kernels as compiled "
-                          "machine code (numba, the [fast] extra; blockflow.compiler)")
+    compile: bool | None = Field(None, description="run the blocks that have kernels as "
+                                 "compiled machine code (numba, the [fast] extra; "
+                                 "blockflow.compiler); false: not even with --compile")
 
     @field_validator("period")
     @classmethod

@@ -69,7 +69,10 @@ params:
     blind_speed: null
 domains:
   control: {period: "${rate}", default: true}
-  laser: {period: 170ms}       # the scanner's time domain (4.4.2)
+  laser:                       # the scanner's time domain (4.4.2); not compiled, not even
+    period: 170ms              # with --compile: its tick is the emulator and the SCIP driver
+    compile: false             # in Python (1.1-1.4 ms compiled, 1.3 ms not), and compiling
+                               # its detection kernels took ~10-20 s of a first compile's CPU
 safety: ../safety/sim.yaml     # Fig. 61: the operator panel below walks it up to balancing
 run: {duration: 23s, clock: sim}
 record: [scenario.tip, scenario.tip_error, control.tip_ref, control.tip, rod.phi, control.phi,

@@ -163,3 +163,27 @@ def test_the_stamp_plan_lists_roots_in_the_order_the_domain_meets_them():
     call_roots = [roots_ for roots_, _, _ in call.plan]
     assert [r.name for r in call_roots[0]] == [f"r{i}" for i in range(20)]
     assert [r.name for r in call_roots[1]] == [f"r{i}" for i in range(40)]
+
+
+def test_a_domain_that_says_compile_false_is_not_compiled_even_with_compile(tmp_path, capsys):
+    """`--compile` compiles every domain but one that says `compile: false` (graphs/sim.yaml's
+    laser domain: Python devices, nothing its kernels would buy), and says so."""
+    from blockflow.cli import main
+    path = tmp_path / "two.yaml"
+    path.write_text("blockflow: 1\nname: two\n"
+                    "domains:\n  fast: {period: 1ms}\n  slow: {period: 10ms, compile: false}\n"
+                    "blocks:\n"
+                    "  a: {type: constant, domain: fast, params: {value: 1.0}}\n"
+                    "  b: {type: gain, domain: fast, params: {k: 2.0}, inputs: {u: a.y}}\n"
+                    "  c: {type: constant, domain: slow, params: {value: 3.0}}\n"
+                    "  d: {type: gain, domain: slow, params: {k: 2.0}, inputs: {u: c.y}}\n")
+    graph = build_file(str(path))
+    assert [d.name for d in Executor(graph, compile=True).compiles()] == ["fast"]
+    assert Executor(graph).compiles() == [] and Executor(graph, compile=False).compiles() == []
+    executor = Executor(graph, compile=True)
+    assert executor.run(0.02, "sim").error is None
+    assert set(executor.compiled) == {"fast"}
+    assert graph.signal("d.y").value == 6.0
+    assert main(["run", str(path), "--compile", "--duration", "0.02"]) == 0
+    said = capsys.readouterr()
+    assert "domain 'slow': not compiled (the graph says compile: false)" in said.out + said.err
