@@ -46,7 +46,9 @@ params:
   laser: {port: /dev/ttyPSC1}  # the URG-04LX on RS-232 (Appendix D); host:port for TCP
 domains:
   control: {period: "${rate}", default: true, priority: 80}   # SCHED_FIFO 80 (needs the right)
-  laser: {period: 170ms}       # the scanner's time domain (4.4.2)
+  laser:                       # the scanner's time domain (4.4.2); not compiled, not even
+    period: 170ms              # with --compile: its tick is the URG driver in Python (see
+    compile: false             # graphs/sim.yaml)
 safety: ../safety/levels.yaml  # Fig. 61, bound to the blocks below
 run: {duration: 3600s, clock: wall}
 blocks:
