@@ -141,3 +141,20 @@ def test_a_graphs_own_kernels_compile_as_the_caller_imported_them(tmp_path):
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout.strip().splitlines()[-1]) == [-9.0, -9.0, -9.0]
+
+
+def test_the_workers_take_the_longest_compile_first():
+    """`largest_first` orders a module's functions by the bytecode they and the kernels they
+    call hold: a segment calling the robot plant's kernels before one of two statements,
+    whatever their order in the module (graphs/sim.yaml: its smallest segment last)."""
+    from blockflow.compiler import jit
+    from blockflow.compiler.machine import largest_first
+    source = ("from blockflow.sim.robot_plant import robot_update as _k0\n"
+              "from blockflow.blocks.core.math import gain_elementwise as _k1\n\n\n"
+              "def segment0(m, t):\n    m[0] = t\n\n\n"
+              "def segment1(m, t):\n    _k1(m, m, m)\n\n\n"
+              "def segment2(m, t):\n    _k0(m, m, m, m, m, m, m, m, 0, t, m, m, 0.0, 0.0, 0.0, m,"
+              " 0.0, 1)\n")
+    module = jit.generated_module("order", source)
+    functions = [(module, f"segment{i}") for i in range(3)]
+    assert [name for _, name in largest_first(functions)] == ["segment2", "segment1", "segment0"]
