@@ -648,7 +648,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--plots", metavar="DIR",
                    help="after the run, draw the graph's figures (plots:) as DIR/NAME.png")
     p.add_argument("--compile", action="store_true",
-                   help="run every domain compiled (as if each said compile: true, but "
+                   help="run every domain compiled (as if each said compile: true, except "
                         "those that say compile: false; needs numba, the [fast] extra); says "
                         "which blocks ran compiled")
     p.set_defaults(func=cmd_run)

@@ -252,9 +252,8 @@ class Executor:
     def compiles(self) -> list:
         """The domains this run compiles (`compile`; a domain that says `compile: false` is
         never compiled)."""
-        said = {domain.name: domain.spec.compile for domain in self.domains}
-        return [domain for domain in self.domains if said[domain.name] is not False
-                and (self.compile if self.compile is not None else bool(said[domain.name]))]
+        return [domain for domain in self.domains if domain.spec.compile is not False
+                and (self.compile if self.compile is not None else bool(domain.spec.compile))]
 
     def _assemble(self) -> dict[str, list]:
         """Each domain's call list for this run: its own calls (compiled where asked), then

@@ -145,8 +145,8 @@ def test_a_graphs_own_kernels_compile_as_the_caller_imported_them(tmp_path):
 
 def test_the_workers_take_the_longest_compile_first():
     """`largest_first` orders a module's functions by the bytecode they and the kernels they
-    call hold: a segment calling the robot plant's kernels before one of two statements,
-    whatever their order in the module (graphs/sim.yaml: its smallest segment last)."""
+    call hold: a segment calling the robot plant's kernel, then one calling a gain, then one
+    of a single statement, whatever their order in the module."""
     from blockflow.compiler import jit
     from blockflow.compiler.machine import largest_first
     source = ("from blockflow.sim.robot_plant import robot_update as _k0\n"
