@@ -178,9 +178,10 @@ def cmd_run(args) -> int:
     print(format_summary(result, as_json=quiet))
     for compiled in executor.compiled.values():
         print(compiled.report(), file=say)
-    if args.compile:
+    if args.compile:                    # every domain, but those that say compile: false
+        compiled = executor.compiles()
         for domain in executor.domains:
-            if domain.spec.compile is False:
+            if domain not in compiled:
                 print(f"domain '{domain.name}': not compiled (the graph says compile: false)",
                       file=say)
     if output and fmt == "npz":

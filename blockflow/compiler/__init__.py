@@ -42,7 +42,7 @@ def compile_domains(graph, domains: list) -> dict:
                    if any(f in todo for f in plan.functions)]
         print(f"compiling domain{'s' if len(lacking) > 1 else ''} "
               f"{', '.join(repr(name) for name in lacking)} to machine code (numba): the "
-              f"first time on this machine takes 40 s or more; later runs load it from the "
+              f"first time on this machine takes half a minute or more; later runs load it from the "
               f"cache ({jit.cache_root()}) ...", file=sys.stderr, flush=True)
         started = time.perf_counter()
         compiled = machine.compile_side_by_side(jit.load_numba(), todo)
