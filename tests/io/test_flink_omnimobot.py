@@ -184,8 +184,12 @@ def test_no_motor_moves_before_the_levels_allow_it(run):
     _, bench, _ = run
     early = [t for t in bench.ticks if t[0] in ("Off", "Initializing", "Initialized")]
     asking = [t for t in early if t[3].max() > 0.1]
-    # the control system asks for torque (the stick is pushed, the wheels do not turn) ...
-    assert len(asking) >= 10 + 4 + HOLD
+    # the control system asks for torque (the stick is pushed, the wheels do not turn): the
+    # bench's 10 ticks in Off, every tick of Initializing (10 ms of the wall clock: 4 ticks,
+    # fewer when a busy machine skips one) and its HOLD ticks in Initialized ...
+    initializing = sum(t[0] == "Initializing" for t in early)
+    assert initializing >= 1
+    assert len(asking) >= 10 + initializing + HOLD
     # ... but the PWM registers stay 0
     assert all(pwm == [0] * 12 for _, pwm, *_ in early)
     assert len(early) > len(asking)             # before the first scan: no command at all
