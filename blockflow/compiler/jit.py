@@ -20,10 +20,13 @@ Kernels keep to what both paths run fast: floats, loops, and
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import inspect
 import os
+import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +60,7 @@ def _load_numba():
             files = sorted({f for f in package.rglob("*.py") if _defines_kernels(f)}
                            | {Path(inspect.getfile(fn)).resolve() for fn in _pending})
             revision = hashlib.sha1(b"".join(f.read_bytes() for f in files)).hexdigest()
-            numba.config.CACHE_DIR = str(cache_root() / f"numba-{revision[:12]}")
+            numba.config.CACHE_DIR = str(use_revision(cache_root(), revision[:12]))
 
         @overload(vector)
         def _vector_compiled(n):
@@ -79,6 +82,38 @@ def _load_numba():
 def _defines_kernels(path: Path) -> bool:
     text = path.read_text(encoding="utf-8", errors="replace")
     return "@kernel" in text or "compiled_as(" in text or path.name == "jit.py"
+
+
+KEEP_REVISIONS = 3
+"""Caches of other source revisions kept beside the one in use (the most recently used)."""
+
+IN_USE_S = 3600.0
+"""A revision's cache used this recently is kept whatever its rank (another process, an
+older checkout's, may be loading or writing it)."""
+
+
+def use_revision(root: Path, revision: str, now: float | None = None) -> Path:
+    """The cache folder of this source `revision` (`root/numba-REVISION`), marked used now
+    (its modification time). When the folder is new (blockflow upgraded, a kernel edited),
+    the caches of old revisions go: all but the `KEEP_REVISIONS` most recently used, unless
+    used within `IN_USE_S` (each holds the machine code of every kernel and segment
+    compiled with that revision: tens of MB for graphs/sim.yaml, never read again)."""
+    folder = root / f"numba-{revision}"
+    new = not folder.is_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    now = time.time() if now is None else now
+    os.utime(folder, (now, now))
+    if new:
+        others = []
+        for other in root.glob("numba-*"):
+            with contextlib.suppress(OSError):
+                if other != folder and other.is_dir():
+                    others.append((other.stat().st_mtime, other))
+        others.sort(reverse=True)
+        for used, other in others[KEEP_REVISIONS:]:
+            if now - used > IN_USE_S:
+                shutil.rmtree(other, ignore_errors=True)
+    return folder
 
 
 def cache_root() -> Path:

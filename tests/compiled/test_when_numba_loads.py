@@ -5,6 +5,7 @@ Python (the plants), and by then the Python blocks' own compiled kernels are mad
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -98,3 +99,63 @@ def test_a_compiled_slice_assignment_still_refuses_another_size():
     with pytest.raises(ValueError, match="cannot assign slice from input of different size"):
         assign(y, np.ones(3))
     assert y.tolist() == [0.0, 1.0, 2.0, 0.0]
+
+
+DAY = 86400.0
+
+
+def _revisions(root: Path, ages: dict) -> None:
+    """Cache folders of old source revisions, last used `ages` seconds before 1e9."""
+    for name, age in ages.items():
+        folder = root / f"numba-{name}"
+        (folder / "core_abc").mkdir(parents=True)
+        (folder / "core_abc" / "kernel.nbc").write_bytes(b"machine code")
+        os.utime(folder, (1e9 - age, 1e9 - age))
+
+
+def test_a_new_revision_removes_the_caches_of_all_but_the_few_recently_used(tmp_path,
+                                                                             monkeypatch):
+    from blockflow.compiler import jit
+    _revisions(tmp_path, {"a": 2 * DAY, "b": 3 * DAY, "c": 4 * DAY, "d": 5 * DAY,
+                          "e": 1800.0})
+    (tmp_path / "generated").mkdir()
+    (tmp_path / "numba-notes").write_text("a file, not a revision's folder")
+    folder = jit.use_revision(tmp_path, "new", now=1e9)
+    assert folder == tmp_path / "numba-new" and folder.is_dir()
+    assert folder.stat().st_mtime == 1e9
+    # the three most recently used of the others stay (e, a, b), c and d go
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "generated", "numba-a", "numba-b", "numba-e", "numba-new", "numba-notes"]
+    # a revision used within the hour stays whatever its rank; the others go
+    monkeypatch.setattr(jit, "KEEP_REVISIONS", 0)
+    jit.use_revision(tmp_path, "newer", now=1e9 + 60)
+    assert sorted(p.name for p in tmp_path.glob("numba-*")) == [
+        "numba-e", "numba-new", "numba-newer", "numba-notes"]
+
+
+def test_a_revision_already_cached_is_marked_used_and_removes_nothing(tmp_path):
+    from blockflow.compiler import jit
+    _revisions(tmp_path, {"a": 2 * DAY, "b": 3 * DAY, "c": 4 * DAY, "d": 5 * DAY,
+                          "e": 6 * DAY})
+    jit.use_revision(tmp_path, "d", now=1e9)
+    assert len(list(tmp_path.glob("numba-*"))) == 5
+    assert (tmp_path / "numba-d").stat().st_mtime == 1e9
+    assert (tmp_path / "numba-d" / "core_abc" / "kernel.nbc").read_bytes() == b"machine code"
+
+
+@needs_numba
+def test_loading_numba_uses_its_revisions_cache_and_forgets_old_ones(tmp_path):
+    """The caches of old revisions of the kernels' files (an upgrade, an edit) do not pile
+    up under `$BLOCKFLOW_CACHE` (tens of MB each)."""
+    _revisions(tmp_path, {"a": 2 * DAY, "b": 3 * DAY, "c": 4 * DAY, "d": 5 * DAY})
+    done = subprocess.run(
+        [sys.executable, "-c", "from blockflow.compiler import jit\n"
+                               "print(jit.load_numba().config.CACHE_DIR)"],
+        cwd=REPO, capture_output=True, text=True, timeout=300,
+        env={**{k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"},
+             "BLOCKFLOW_CACHE": str(tmp_path)})
+    assert done.returncode == 0, done.stderr
+    used = Path(done.stdout.strip())
+    assert used.parent == tmp_path and used.name.startswith("numba-") and used.is_dir()
+    assert sorted(p.name for p in tmp_path.glob("numba-*")) == sorted(
+        ["numba-a", "numba-b", "numba-c", used.name])
