@@ -13,17 +13,14 @@ disturbance added at the motor's input; joined by control.interconnect. The outp
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from blockflow.load import load
 from blockflow.run import simulate
 
-ct = pytest.importorskip("control")
-
 GRAPH = Path(__file__).resolve().parents[1] / "graphs" / "examples" / "dc_motor.yaml"
 
 
-def reference_loop(params, dt):
+def reference_loop(ct, params, dt):
     motor, pid = params["motor"], params["pid"]
     kp, ki, kd, n = pid["kp"], pid["ki"], pid["kd"], pid["n"]
     tf = (kd / kp) / n
@@ -45,6 +42,9 @@ def reference_loop(params, dt):
 
 
 def test_step_response_matches_python_controls_closed_loop():
+    # python-control (with the matplotlib it imports: ~1.3 s) is imported here, not at the
+    # top: every xdist worker imports every test file to collect it
+    import control as ct
     result = simulate(str(GRAPH))
     assert result.error is None
     dt = result.graph.domains["control"].period
@@ -54,7 +54,7 @@ def test_step_response_matches_python_controls_closed_loop():
     _, voltage = result.signal("pid.y")
     assert np.max(np.abs(voltage)) < 100.0                       # the limits stay inactive
     assert np.std(noise) > 0.4 and setpoint[-1] == 0.5           # a step and noise
-    loop = reference_loop(load(str(GRAPH)).spec.params, dt)
+    loop = reference_loop(ct, load(str(GRAPH)).spec.params, dt)
     expected = ct.forced_response(loop, T=np.arange(len(angle)) * dt,
                                   U=np.vstack([setpoint, noise])).outputs
     assert np.max(np.abs(angle - expected[0])) < 1e-9

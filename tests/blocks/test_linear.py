@@ -4,6 +4,8 @@ Each block's response to a step, an impulse and a random input equals `scipy.sig
 on the same discretised system to 1e-12 (|a − b| <= 1e-12 · max(1, |b|)), for zoh and tustin,
 SISO and a 2 × 2 MIMO state space; the filters against their analytic gains; bad params
 refused; the kernel compiled (numba) against its Python path.
+scipy.signal (~2 s to import) is imported in the tests that use it: every xdist worker
+imports every test file to collect it.
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ import math
 import numpy as np
 import pytest
 from pydantic import ValidationError
-from scipy import signal
 
 from blockflow.block import make
 from blockflow.blocks.core.linear import discrete_ss, discrete_tf, lti_step
@@ -54,6 +55,7 @@ SECOND = ([2.0, 1.0], [1.0, 3.0, 2.0])             # (2 s + 1) / (s² + 3 s + 2)
 @pytest.mark.parametrize("system", [MOTOR, SECOND], ids=["motor", "second"])
 @pytest.mark.parametrize("kind", sorted(INPUTS))
 def test_transfer_function_equals_dlsim(method, system, kind):
+    from scipy import signal
     num, den = system
     block, inputs = make("transfer_function", {"num": num, "den": den, "method": method}, dt=DT)
     u = INPUTS[kind]
@@ -74,6 +76,7 @@ def test_transfer_function_is_the_continuous_system_sampled():
 
 def test_tustin_prewarp_is_exact_at_its_frequency():
     """|G(e^{jωdt})| of tustin prewarped at f equals |G(jω)| at f: 1/(s+1) at 20 Hz, dt 10 ms."""
+    from scipy import signal
     f = 20.0
     a, b, c, d = discrete_tf([1.0], [1.0, 1.0], DT, "tustin", f)
     num, den = signal.ss2tf(a, b, c, d)
@@ -83,6 +86,7 @@ def test_tustin_prewarp_is_exact_at_its_frequency():
 
 @pytest.mark.parametrize("kind", sorted(INPUTS))
 def test_discrete_transfer_function_equals_dlsim(kind):
+    from scipy import signal
     num, den = [0.5, 0.2], [1.0, -1.2, 0.35]
     block, inputs = make("discrete_transfer_function", {"num": num, "den": den})
     _, expected = signal.dlsim((num, den, 1.0), INPUTS[kind])
@@ -120,6 +124,7 @@ MIMO_INPUTS = {"step": np.ones((N, 2)), "impulse": np.r_[[[1.0, -1.0]], np.zeros
 @pytest.mark.parametrize("method", ["zoh", "tustin"])
 @pytest.mark.parametrize("kind", sorted(MIMO_INPUTS))
 def test_state_space_mimo_equals_dlsim(method, kind):
+    from scipy import signal
     x0 = [0.5, -0.25]
     block, inputs = make("state_space", {"A": A, "B": B, "C": C, "D": D, "method": method,
                                          "x0": x0}, dt=DT)
@@ -131,6 +136,7 @@ def test_state_space_mimo_equals_dlsim(method, kind):
 
 @pytest.mark.parametrize("kind", sorted(MIMO_INPUTS))
 def test_discrete_state_space_equals_dlsim(kind):
+    from scipy import signal
     a = [[0.9, 0.1], [-0.2, 0.7]]
     block, inputs = make("state_space", {"A": a, "B": B, "C": C, "D": D, "discrete": True})
     _, expected, _ = signal.dlsim((np.array(a), np.array(B), np.array(C), np.array(D), 1.0),

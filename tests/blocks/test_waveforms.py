@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 from pydantic import ValidationError
-from scipy import signal
 
 from blockflow.block import make
 from blockflow.blocks.core import sources
@@ -47,6 +46,7 @@ def test_ramp_by_hand():
 
 @pytest.mark.parametrize("sweep", ["linear", "logarithmic"])
 def test_chirp_equals_scipy(sweep):
+    from scipy import signal
     params = {"f0": 1.0, "f1": 20.0, "duration": 2.0, "sweep": sweep, "amplitude": 1.5,
               "offset": 0.25, "phase": 0.3}
     block, _ = make("chirp", params)
