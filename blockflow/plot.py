@@ -332,7 +332,7 @@ def _over_time(ax, data: RunData, group, aliases) -> None:
                     units.append(unit)
     ax.set_ylabel(f"[{', '.join(units)}]" if units else "")
     ax.grid(True, linewidth=0.3)
-    ax.legend(fontsize=7, loc="best")
+    _legend(ax)
 
 
 def _plane(ax, data: RunData, group, aliases) -> None:
@@ -363,7 +363,15 @@ def _plane(ax, data: RunData, group, aliases) -> None:
     ax.set_ylabel(f"y [{uy}]" if uy else "y")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, linewidth=0.3)
-    ax.legend(fontsize=7, loc="best", title="o start, □ end", title_fontsize=7)
+    _legend(ax, title="o start, □ end", title_fontsize=7)
+
+
+def _legend(ax, **options) -> None:
+    """The axes' legend beside it, on the right: it never hides a line, and costs nothing
+    to place (loc="best" searched the lines' points for the emptiest corner: half of the
+    time of drawing graphs/sim.yaml's figures, 20 s of 1 kHz data)."""
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+              **options)
 
 
 def level_spans(data: RunData) -> list[tuple[float, float, str]]:

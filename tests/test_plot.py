@@ -73,6 +73,15 @@ def test_sim_tip_figure_overlays_setpoint_and_actual_with_units_and_levels(sim_d
     assert names == [name for _, name in data.levels]          # the spans' names, on top
     assert not axes[1].texts
     assert len(axes[1].patches) == len(data.levels)             # the spans, shaded
+    # each legend beside its axes, on the right: over no line, and the figure holds it
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    for ax in axes:
+        legend, box = ax.get_legend().get_window_extent(renderer), ax.get_window_extent(renderer)
+        assert box.x1 <= legend.x0 and legend.x1 <= fig.bbox.x1
+        assert box.y0 <= legend.y0 <= legend.y1 <= box.y1
 
 
 def test_sim_path_figure_draws_the_paths_in_the_plane_with_the_world(sim_data):
