@@ -4,9 +4,13 @@ to an MCAP file (blockflow/record.py), against the same run recording nothing.
     python bench/record_cost.py [--seconds S] [--rounds N] [--flush F] [--signals all|file]
 
 Runs alternate (without, with, without, ...: the shared machine's noise falls on both), each
-a fresh graph on the simulated clock for S s. Printed per round and as medians over the
-rounds: the recording's own call in the control domain, timed alone (its p50 against the
-tick's p50 without it: the figure least moved by a busy machine); the control domain's tick (mean and p50 of the executor's own per-tick timing; with
+a fresh graph on the simulated clock for S s (10 by default: long enough that the writer
+thread flushes while the ticks run, not only when the run closes the file). Printed per
+round and as medians over the rounds: the recording's own call in the control domain,
+timed alone (its p50 against the tick's p50 without it: the figure least moved by a busy
+machine); the writer thread's CPU time per control tick (gathering the rows into MCAP
+message records, zstd, the CRC, the file: off the ticks' thread, and mostly without the GIL);
+the control domain's tick (mean and p50 of the executor's own per-tick timing; with
 recording it includes the group's append to its ring), the run's wall time (which also pays
 the writer thread: it shares the GIL and, on a busy machine, the cores), the file's size.
 Figures only.
@@ -26,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from blockflow.graph import build_file  # noqa: E402
+from blockflow.record import McapWriter  # noqa: E402
 from blockflow.run import Executor  # noqa: E402
 
 SIM = str(ROOT / "graphs" / "sim.yaml")
@@ -55,8 +60,29 @@ class Timed:
         return (statistics.median(self.samples[:self.count]) - self.overhead) / 1e3
 
 
+class WriterCPU:
+    """The CPU time of the writer thread's drains (`McapWriter.drain`: the rows gathered
+    into message records, compressed, written; off the tick's thread)."""
+
+    seconds = 0.0
+
+    @classmethod
+    def install(cls) -> None:
+        drain = McapWriter.drain
+
+        def timed(writer):
+            start = time.thread_time()
+            try:
+                drain(writer)
+            finally:
+                cls.seconds += time.thread_time() - start
+
+        McapWriter.drain = timed
+
+
 def one(seconds: float, record: bool, folder: str, flush: float, which: str = "all",
         compile: bool | None = None) -> dict:
+    WriterCPU.seconds = 0.0
     graph = build_file(SIM)
     executor = Executor(graph, compile=compile)
     path = os.path.join(folder, "all.mcap")
@@ -81,15 +107,16 @@ def one(seconds: float, record: bool, folder: str, flush: float, which: str = "a
     mean = float(stats.run_ns[:ticks].mean()) / 1e3
     report = result.recording.report()
     call = timer.p50() if record else 0.0
+    writer = 1e6 * WriterCPU.seconds / max(stats.ticks, 1)
     return {"mean": mean, "p50": result.stats["control"]["run_p50_us"], "wall": wall,
-            "call": call,
+            "call": call, "writer": writer,
             "bytes": os.path.getsize(path) if record else 0, "signals": signals,
             "dropped": report["dropped"]}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--flush", type=float, default=1.0)
     parser.add_argument("--signals", choices=("all", "file"), default="all",
@@ -97,6 +124,7 @@ def main() -> None:
     parser.add_argument("--compile", action="store_true", help="every domain compiled")
     args = parser.parse_args()
     rows = {False: [], True: []}
+    WriterCPU.install()
     with tempfile.TemporaryDirectory() as folder:
         compile = True if args.compile else None
         one(0.2, True, folder, args.flush, compile=compile)   # warm-up: imports, numba, caches
@@ -107,13 +135,15 @@ def main() -> None:
                 print(f"round {k + 1} {'with   ' if record else 'without'}: control tick mean "
                       f"{figures['mean']:6.1f} µs, p50 {figures['p50']:6.1f} µs, wall "
                       f"{figures['wall']:5.2f} s" + (f", the recording's call p50 "
-                                                     f"{figures['call']:5.2f} µs, {figures['signals']} signals, "
+                                                     f"{figures['call']:5.2f} µs, writer "
+                                                     f"{figures['writer']:5.1f} µs CPU a tick, "
+                                                     f"{figures['signals']} signals, "
                                                      f"{figures['bytes'] / 1e6:.1f} MB, dropped "
                                                      f"{figures['dropped']}" if record else ""),
                       flush=True)
     first = rows[True][0]
     med = {r: {key: statistics.median(f[key] for f in rows[r])
-               for key in ("mean", "p50", "wall", "call")} for r in rows}
+               for key in ("mean", "p50", "wall", "call", "writer")} for r in rows}
     print(f"\nmedians over {args.rounds} rounds of {args.seconds:g} s simulated "
           f"({first['signals']} signals, every tick, {first['bytes'] / 1e6:.1f} MB):")
     for key, what in (("mean", "control tick mean"), ("p50", "control tick p50"),
@@ -125,6 +155,9 @@ def main() -> None:
     call, tick = med[True]["call"], med[False]["p50"]
     print(f"  the recording's call in the tick: p50 {call:.2f} µs = {100 * call / tick:.1f} % of "
           f"the control tick's p50 without it ({tick:.1f} µs)")
+    writer = med[True]["writer"]
+    print(f"  the writer thread (off the tick's thread): {writer:.1f} µs of CPU per control "
+          f"tick = {100 * writer / tick:.1f} % of that p50")
 
 
 if __name__ == "__main__":

@@ -96,13 +96,16 @@ class SignalInfo:
     doc: str = ""
     cols: slice = field(default_factory=lambda: slice(0))
     """Its columns in the group's value rows."""
+    finite: bool = True
+    """False for an output declared `Output(finite=False)` (NaN or inf by design): its
+    non-finite values are not counted (`McapWriter._check`)."""
 
 
 def describe(graph, signal: Signal, domain: str, every: int, name: str | None = None) -> SignalInfo:
     """Columns, units and field names of a signal from its port's declaration (an output
     `like` an input takes the names and units of the signal feeding that input)."""
     size = int(np.prod(signal.shape)) if signal.shape else 1
-    components, unit, doc = _port_meta(graph, signal.name)
+    components, unit, doc, finite = _port_meta(graph, signal.name)
     if components is not None and len(components) != size:
         components = None
     units = [u.strip() for u in unit.split(",")] if unit else [""]
@@ -115,28 +118,29 @@ def describe(graph, signal: Signal, domain: str, every: int, name: str | None = 
         columns, fields = [f"{name}.{c}" for c in components], list(components)
     else:
         columns, fields = [f"{name}.{i}" for i in range(size)], None
-    return SignalInfo(name, signal, domain, every, size, columns, units, fields, doc)
+    return SignalInfo(name, signal, domain, every, size, columns, units, fields, doc,
+                      finite=finite)
 
 
 def _port_meta(graph, name: str, depth: int = 0):
     block_name, _, port = name.rpartition(".")
     block = graph.blocks.get(block_name)
     if block is None or depth > 32:
-        return None, "", ""
+        return None, "", "", True
     try:
         _, outputs = type(block).ports(block.p)
     except Exception:               # a block without declared ports (the safety system)
         outputs = []
     spec = next((o for o in outputs if o.name == port), None)
     if spec is None:
-        return None, "", ""
+        return None, "", "", True
     components, unit = spec.components, spec.unit
     if spec.like and (components is None or not unit):
         source = getattr(block, spec.like, None)
         if isinstance(source, Signal):
-            c, u, _ = _port_meta(graph, source.name, depth + 1)
+            c, u, _, _ = _port_meta(graph, source.name, depth + 1)
             components, unit = components or c, unit or u
-    return components, unit, spec.doc
+    return components, unit, spec.doc, spec.finite
 
 
 # ---- the per-group ring the tick appends to ------------------------------------------------
@@ -583,6 +587,7 @@ class McapWriter:
         self._safety_seen = [None, 0, 0]          # log list, changes, ignored written
         self._tuned = 0                           # the tuner's changes written
         self.layouts: dict[Group, tuple] = {}
+        self.unchecked: dict[Group, np.ndarray] = {}   # columns of finite=False outputs
         self._pending_json: list = []
 
     # -- set-up --
@@ -623,6 +628,10 @@ class McapWriter:
                 template[f"c{c}"] = cid
                 template[f"e{c}"] = CDR_HEADER
             self.layouts[group] = (template, ids, _gather_index(template.dtype, group))
+            unchecked = np.zeros(group.width, dtype=bool)
+            for info in group.infos:
+                unchecked[info.cols] = not info.finite
+            self.unchecked[group] = unchecked
         self.json_ids = {}
         for topic, title in (("blockflow/levels", "a safety level change"),
                              ("blockflow/events", "a safety event, accepted or ignored"),
@@ -762,12 +771,17 @@ class McapWriter:
                     return
 
     def drain(self) -> None:
-        """Write every group's rows taken from its ring, the safety log, the gaps; fsync."""
+        """Write every group's rows taken from its ring, the safety log, the gaps; fsync.
+        The rows there when it starts (the ticks go on adding: those wait for the next
+        flush), in chunks of equal size up to CHUNK_BYTES."""
         for group in self.recording.groups.values():
             template, ids, index = self.layouts[group]
             limit = max(1, CHUNK_BYTES // template.dtype.itemsize)
-            while group.head > group.tail:
-                values, stamps = group.take(limit)
+            head = group.head
+            while group.tail < head:
+                pending = head - group.tail
+                chunks = -(-pending // limit)             # (rounded up, both)
+                values, stamps = group.take(-(-pending // chunks))
                 if self.error is not None:
                     self.lost += len(values)
                     continue
@@ -792,12 +806,17 @@ class McapWriter:
         self._chunk(rows, int(log[0]), int(log[-1]), {cid: n for cid in ids})
 
     def _check(self, group: Group, values, stamps) -> None:
-        """Count the rows with a non-finite value, per signal (the summary warns)."""
-        bad = ~np.isfinite(values)
-        if not bad.any():
+        """Count the rows with a non-finite value, per signal that must be finite (the
+        summary warns; `finite=False` outputs carry NaN by design). Three numpy calls a
+        chunk while all is finite: each call over a chunk lets go of the GIL and takes it
+        back from the ticks, and two a signal (graphs/sim.yaml's laser and avoidance
+        outputs always hold some NaN) doubled the writer's time."""
+        fine = np.isfinite(values)
+        fine |= self.unchecked[group]
+        if fine.all():
             return
         for info in group.infos:
-            rows = bad[:, info.cols].any(axis=1)
+            rows = ~fine[:, info.cols].all(axis=1)
             count = int(rows.sum())
             if count:
                 entry = self.nonfinite.setdefault(info.name, [0, None])

@@ -102,3 +102,28 @@ def test_with_a_safety_system_a_nan_is_a_fault_and_the_run_goes_on(tmp_path):
     [change] = graph.safety.log
     assert change.origin == "fault: block 'pwm' output 'c' is not finite (nan in 2 values) at t = 0.52 s"
     assert level.values[104] == 300 and level.values[105] == 100
+
+
+def test_a_recording_counts_the_rows_where_an_output_that_must_be_finite_is_not(tmp_path):
+    """The same poisoned run recorded to a file: `pwm.c` is NaN from tick 101 on (the
+    summary warns with the rows and the first time); `laser.ranges`-like outputs declared
+    finite=False are not counted (tests/test_record.py: graphs/sim.yaml's)."""
+    text = (HERE / "safety" / "graphs" / "faults.yaml").read_text()
+    text = text.replace("safety: ../levels/small.yaml",
+                        f"safety: {HERE / 'safety' / 'levels' / 'small.yaml'}")
+    text = text.replace("b: [0, 0, 0, 0, 0, 0]}", "b: [0, 0, 0, 0, 0, 0], c: [1.0, 2.0]}")
+    path = tmp_path / "faults.yaml"
+    path.write_text(text)
+    graph = build_file(str(path))
+    executor = Executor(graph)
+    executor.record("pwm.c")
+    executor.record_to(str(tmp_path / "rec.mcap"), flush=0.01)
+
+    def poison(domain, t):
+        if t == 100 * 5_000_000:
+            graph.blocks["pwm"].set("c", [np.nan, 2.0])
+    executor.on_tick.append(poison)
+    result = executor.run(1.0)
+    assert result.error is None
+    rows, first = result.recording.report()["nonfinite"]["pwm.c"]
+    assert (rows, first) == (100, 0.505)            # ticks 101 ... 200, at 5 ms

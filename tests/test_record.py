@@ -56,6 +56,10 @@ def test_the_file_holds_every_tick_with_named_columns_and_units(sim_file):
     t_laser, ranges = memory.signal("laser.ranges")
     np.testing.assert_array_equal(laser["t"], t_laser)
     np.testing.assert_array_equal(laser[[f"laser.ranges.{i}" for i in range(682)]], ranges)
+    # NaN where a ray has no return (no scan yet at t = 0): laser.ranges says finite=False,
+    # so the summary does not warn of it
+    assert np.isnan(ranges[0]).all()
+    assert result.recording.report()["nonfinite"] == {}
 
 
 @pytest.mark.slow
@@ -294,3 +298,20 @@ def test_export_of_a_file_that_is_no_recording_is_a_clean_error(tmp_path, capsys
     (tmp_path / "x.mcap").write_text("hello")
     assert main(["export", str(tmp_path / "x.mcap"), "--to", "csv"]) == 2
     assert "not an MCAP recording" in capsys.readouterr().err
+
+
+def test_a_flush_writes_the_rows_it_found_in_chunks_of_equal_size(tmp_path, monkeypatch):
+    """25 rows of the 1 ms domain, written once (at the end) with room for 10 rows of
+    message records in a chunk: chunks of 9, 8 and 8 rows, not 10, 10 and 5."""
+    from mcap.reader import make_reader
+
+    from blockflow import record
+    monkeypatch.setattr(record, "CHUNK_BYTES", 10 * record._row_dtype([1]).itemsize)
+    executor = Executor(build_file(MULTIRATE))
+    executor.record("counter.y")
+    executor.record_to(str(tmp_path / "m.mcap"), flush=100.0)
+    executor.run(0.024, "sim")
+    with open(tmp_path / "m.mcap", "rb") as handle:
+        chunks = make_reader(handle).get_summary().chunk_indexes
+    rows = [round((c.message_end_time - c.message_start_time) / 1e6) + 1 for c in chunks]
+    assert rows == [9, 8, 8]
