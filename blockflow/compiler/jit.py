@@ -100,9 +100,12 @@ def use_revision(root: Path, revision: str, now: float | None = None) -> Path:
     compiled with that revision: tens of MB for graphs/sim.yaml, never read again)."""
     folder = root / f"numba-{revision}"
     new = not folder.is_dir()
-    folder.mkdir(parents=True, exist_ok=True)
     now = time.time() if now is None else now
-    os.utime(folder, (now, now))
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        os.utime(folder, (now, now))
+    except OSError:               # a cache one may not write: numba says so when it caches
+        return folder
     if new:
         others = []
         for other in root.glob("numba-*"):

@@ -159,3 +159,11 @@ def test_loading_numba_uses_its_revisions_cache_and_forgets_old_ones(tmp_path):
     assert used.parent == tmp_path and used.name.startswith("numba-") and used.is_dir()
     assert sorted(p.name for p in tmp_path.glob("numba-*")) == sorted(
         ["numba-a", "numba-b", "numba-c", used.name])
+
+
+def test_a_cache_folder_one_may_not_write_is_left_as_it_is(tmp_path):
+    from blockflow.compiler import jit
+    _revisions(tmp_path, {"a": 2 * DAY, "b": 3 * DAY, "c": 4 * DAY, "d": 5 * DAY})
+    (tmp_path / "numba-new").write_text("not a folder: mkdir fails")
+    assert jit.use_revision(tmp_path, "new", now=1e9) == tmp_path / "numba-new"
+    assert len(list(tmp_path.glob("numba-*"))) == 5          # nothing removed
