@@ -369,7 +369,7 @@ def _plane(ax, data: RunData, group, aliases) -> None:
 def _legend(ax, **options) -> None:
     """The axes' legend beside it, on the right: it never hides a line, and costs nothing
     to place (loc="best" searched the lines' points for the emptiest corner: half of the
-    time of drawing graphs/sim.yaml's figures, 20 s of 1 kHz data)."""
+    time of drawing graphs/sim.yaml's figures, 23 s of 1 kHz data)."""
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
               **options)
 

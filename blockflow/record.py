@@ -780,7 +780,7 @@ class McapWriter:
             head = group.head
             while group.tail < head:
                 pending = head - group.tail
-                chunks = -(-pending // limit)             # (rounded up, both)
+                chunks = -(-pending // limit)         # as few as fit (ceil), equally full
                 values, stamps = group.take(-(-pending // chunks))
                 if self.error is not None:
                     self.lost += len(values)
@@ -810,7 +810,7 @@ class McapWriter:
         summary warns; `finite=False` outputs carry NaN by design). Three numpy calls a
         chunk while all is finite: each call over a chunk lets go of the GIL and takes it
         back from the ticks, and two a signal (graphs/sim.yaml's laser and avoidance
-        outputs always hold some NaN) doubled the writer's time."""
+        outputs always hold some NaN) doubled the writer's wall time."""
         fine = np.isfinite(values)
         fine |= self.unchecked[group]
         if fine.all():
