@@ -315,3 +315,35 @@ def test_a_flush_writes_the_rows_it_found_in_chunks_of_equal_size(tmp_path, monk
         chunks = make_reader(handle).get_summary().chunk_indexes
     rows = [round((c.message_end_time - c.message_start_time) / 1e6) + 1 for c in chunks]
     assert rows == [9, 8, 8]
+
+
+@pytest.mark.parametrize("stamps", [True, False])
+def test_each_message_is_published_at_its_signals_timestamp_when_the_file_keeps_them(
+        tmp_path, stamps):
+    """multirate.yaml: `scan_age.y` carries the 170 ms laser tick's time into the 1 ms
+    control ticks. With stamps kept, a message's publish time is its signal's timestamp
+    (as a run in memory gives it), else the tick's time, which is always its log time.
+    Every message's sequence is its row."""
+    from mcap.reader import make_reader
+
+    names = ["counter.y", "scan_age.y"]
+    executor = Executor(build_file(MULTIRATE))
+    for name in names:
+        executor.record(name)
+    executor.record_to(str(tmp_path / "m.mcap"), flush=0.05, stamps=stamps)
+    executor.run(0.5, "sim")
+    memory = simulate(MULTIRATE, 0.5, record=names)
+    with open(tmp_path / "m.mcap", "rb") as handle:
+        reader = make_reader(handle)
+        start = int(next(m for m in reader.iter_metadata() if m.name == "blockflow")
+                    .metadata["start_unix_ns"])
+        messages: dict = {}
+        for _, channel, message in reader.iter_messages(topics=names):
+            messages.setdefault(channel.topic, []).append(message)
+    ticks = [k * 1_000_000 for k in range(501)]
+    assert memory.stamps("scan_age.y")[300] == 170_000_000     # the laser tick's time
+    for name in names:
+        assert [m.sequence for m in messages[name]] == list(range(501))
+        assert [m.log_time - start for m in messages[name]] == ticks
+        published = [m.publish_time - start for m in messages[name]]
+        assert published == (memory.stamps(name).tolist() if stamps else ticks), name
