@@ -587,7 +587,8 @@ class McapWriter:
         self._safety_seen = [None, 0, 0]          # log list, changes, ignored written
         self._tuned = 0                           # the tuner's changes written
         self.layouts: dict[Group, tuple] = {}
-        self.unchecked: dict[Group, np.ndarray] = {}   # columns of finite=False outputs
+        """Per group: the message records' template, the channel ids, the gather index, the
+        columns not checked for NaN and inf (those of `finite=False` outputs)."""
         self._pending_json: list = []
 
     # -- set-up --
@@ -627,11 +628,11 @@ class McapWriter:
                 template[f"l{c}"] = 2 + 4 + 8 + 8 + 4 + 8 * info.size
                 template[f"c{c}"] = cid
                 template[f"e{c}"] = CDR_HEADER
-            self.layouts[group] = (template, ids, _gather_index(template.dtype, group))
             unchecked = np.zeros(group.width, dtype=bool)
             for info in group.infos:
                 unchecked[info.cols] = not info.finite
-            self.unchecked[group] = unchecked
+            self.layouts[group] = (template, ids, _gather_index(template.dtype, group),
+                                   unchecked)
         self.json_ids = {}
         for topic, title in (("blockflow/levels", "a safety level change"),
                              ("blockflow/events", "a safety event, accepted or ignored"),
@@ -775,7 +776,7 @@ class McapWriter:
         The rows there when it starts (the ticks go on adding: those wait for the next
         flush), in chunks of equal size up to CHUNK_BYTES."""
         for group in self.recording.groups.values():
-            template, ids, index = self.layouts[group]
+            template, ids, index, unchecked = self.layouts[group]
             limit = max(1, CHUNK_BYTES // template.dtype.itemsize)
             head = group.head
             while group.tail < head:
@@ -785,7 +786,7 @@ class McapWriter:
                 if self.error is not None:
                     self.lost += len(values)
                     continue
-                self._check(group, values, stamps)
+                self._check(group, unchecked, values, stamps)
                 self._rows(group, template, ids, index, values, stamps)
         self._json()
         self._sync()
@@ -805,14 +806,14 @@ class McapWriter:
         rows = np.concatenate(parts, axis=1).take(index, axis=1)
         self._chunk(rows, int(log[0]), int(log[-1]), {cid: n for cid in ids})
 
-    def _check(self, group: Group, values, stamps) -> None:
+    def _check(self, group: Group, unchecked, values, stamps) -> None:
         """Count the rows with a non-finite value, per signal that must be finite (the
         summary warns; `finite=False` outputs carry NaN by design). Three numpy calls a
         chunk while all is finite: each call over a chunk lets go of the GIL and takes it
         back from the ticks, and two a signal (graphs/sim.yaml's laser and avoidance
         outputs always hold some NaN) doubled the writer's wall time."""
         fine = np.isfinite(values)
-        fine |= self.unchecked[group]
+        fine |= unchecked
         if fine.all():
             return
         for info in group.infos:

@@ -78,8 +78,9 @@ def test_a_stable_run_reports_nothing(tmp_path):
     assert result.error is None and result.nonfinite == []
 
 
-def test_with_a_safety_system_a_nan_is_a_fault_and_the_run_goes_on(tmp_path):
-    """tests/safety/graphs/faults.yaml with one more output of `pwm` that nothing reads."""
+def poisoned_faults_graph(tmp_path):
+    """tests/safety/graphs/faults.yaml with one more output of `pwm` that nothing reads,
+    and the listener that makes it [nan, 2.0] after tick 100 (so in tick 101 on)."""
     text = (HERE / "safety" / "graphs" / "faults.yaml").read_text()
     text = text.replace("safety: ../levels/small.yaml",
                         f"safety: {HERE / 'safety' / 'levels' / 'small.yaml'}")
@@ -87,12 +88,17 @@ def test_with_a_safety_system_a_nan_is_a_fault_and_the_run_goes_on(tmp_path):
     path = tmp_path / "faults.yaml"
     path.write_text(text)
     graph = build_file(str(path))
-    executor = Executor(graph)
-    level = executor.record("safety.level")
 
-    def poison(domain, t):            # after tick 100: its output in tick 101
+    def poison(domain, t):
         if t == 100 * 5_000_000:
             graph.blocks["pwm"].set("c", [np.nan, 2.0])
+    return graph, poison
+
+
+def test_with_a_safety_system_a_nan_is_a_fault_and_the_run_goes_on(tmp_path):
+    graph, poison = poisoned_faults_graph(tmp_path)
+    executor = Executor(graph)
+    level = executor.record("safety.level")
     executor.on_tick.append(poison)
     result = executor.run(1.0)
     assert result.error is None and result.stats["control"]["ticks"] == 201
@@ -106,22 +112,12 @@ def test_with_a_safety_system_a_nan_is_a_fault_and_the_run_goes_on(tmp_path):
 
 def test_a_recording_counts_the_rows_where_an_output_that_must_be_finite_is_not(tmp_path):
     """The same poisoned run recorded to a file: `pwm.c` is NaN from tick 101 on (the
-    summary warns with the rows and the first time); `laser.ranges`-like outputs declared
-    finite=False are not counted (tests/test_record.py: graphs/sim.yaml's)."""
-    text = (HERE / "safety" / "graphs" / "faults.yaml").read_text()
-    text = text.replace("safety: ../levels/small.yaml",
-                        f"safety: {HERE / 'safety' / 'levels' / 'small.yaml'}")
-    text = text.replace("b: [0, 0, 0, 0, 0, 0]}", "b: [0, 0, 0, 0, 0, 0], c: [1.0, 2.0]}")
-    path = tmp_path / "faults.yaml"
-    path.write_text(text)
-    graph = build_file(str(path))
+    summary warns with the rows and the first time); outputs declared finite=False are not
+    counted (tests/test_record.py: graphs/sim.yaml's laser.ranges)."""
+    graph, poison = poisoned_faults_graph(tmp_path)
     executor = Executor(graph)
     executor.record("pwm.c")
     executor.record_to(str(tmp_path / "rec.mcap"), flush=0.01)
-
-    def poison(domain, t):
-        if t == 100 * 5_000_000:
-            graph.blocks["pwm"].set("c", [np.nan, 2.0])
     executor.on_tick.append(poison)
     result = executor.run(1.0)
     assert result.error is None
