@@ -66,8 +66,6 @@ def _load_numba():
         def _vector_compiled(n):
             return lambda n: np.empty(n)
 
-        _import_array_maths_without_blas_check()
-        _slice_assignment_errors_unformatted()
         for fn, impl in _twins:
             _overload_twin(fn, impl)
 
@@ -171,8 +169,8 @@ def load_numba():
 def _import_array_maths_without_blas_check() -> None:
     """Import numba's array maths with its BLAS probe answered "none".
 
-    When numba loads its first kernel (from the cache too) it imports `numba.np.arraymath`,
-    which probes for a BLAS by importing `scipy.linalg` when scipy is installed: 0.4-0.9 s
+    numba's first compile in a process (and, without `loads_light`, its first load from the
+    cache) imports `numba.np.arraymath`, which probes for a BLAS by importing `scipy.linalg` when scipy is installed: 0.4-0.9 s
     of CPU on this machine, more than the rest of numba's start. The kernels use no BLAS
     (only `np.correlate`/`np.convolve` would take the BLAS path); a kernel that needs
     one (`np.dot`, `np.linalg`) still gets it, as numba then imports scipy itself."""
@@ -219,7 +217,7 @@ def _slice_assignment_errors_unformatted() -> None:
 def _compile(fn):
     from numba.extending import register_jitable
     register_jitable(fn)
-    fn.compiled = _numba.njit(cache=True)(fn)
+    fn.compiled = loads_light(_numba.njit(cache=True)(fn))
 
 
 _twins: list = []
@@ -260,6 +258,43 @@ def kernel(fn):
         fn.compiled = load_and_call
         _pending.append(fn)
     return fn
+
+
+def loads_light(dispatcher):
+    """`dispatcher` (with numba's disk cache) loads a cached overload without numba's
+    refresh of its typing and lowering registries first: they type and lower new code, and
+    loading machine code needs only numba's runtime (0.3-0.4 s of CPU at the start of every
+    process that loads a cached kernel). A miss prepares what compiling needs
+    (`_before_compiling`), then numba compiles as always (its compiler refreshes them)."""
+    cache = dispatcher._cache
+    load = getattr(cache, "_load_overload", None)      # (no disk cache: numba's own path)
+    if load is None or "load_overload" in vars(cache):
+        return dispatcher
+    from numba.core.runtime import rtsys
+
+    def load_overload(sig, target_context):
+        rtsys.initialize(target_context)
+        with cache._guard_against_spurious_io_errors():
+            found = load(sig, target_context)
+        if found is None:
+            _before_compiling()
+        return found
+
+    cache.load_overload = load_overload
+    return dispatcher
+
+
+_prepared = False
+
+
+def _before_compiling() -> None:
+    """What the first compile in a process needs first (a process that only loads from the
+    cache never imports numba's array maths)."""
+    global _prepared
+    if not _prepared:
+        _prepared = True
+        _import_array_maths_without_blas_check()
+        _slice_assignment_errors_unformatted()
 
 
 def load_for(fn, *examples):

@@ -88,11 +88,13 @@ def _assign_middle(y, u):
 
 @needs_numba
 def test_a_compiled_slice_assignment_still_refuses_another_size():
-    """numba loaded by blockflow (`jit._slice_assignment_errors_unformatted`) compiles the
-    size check of `y[a:b] = u` with a constant message: it still copies, and still refuses
-    an input of another size (instead of writing past the slice)."""
+    """A kernel's first compile in a process (`jit._before_compiling`:
+    `_slice_assignment_errors_unformatted`) compiles the size check of `y[a:b] = u` with a
+    constant message: it still copies, and still refuses an input of another size (instead
+    of writing past the slice)."""
     from blockflow.compiler import jit
-    assign = jit.load_numba().njit(_assign_middle)
+    jit.load_numba()
+    assign = jit.kernel(_assign_middle).compiled
     y = np.zeros(4)
     assign(y, np.array([1.0, 2.0]))
     assert y.tolist() == [0.0, 1.0, 2.0, 0.0]
