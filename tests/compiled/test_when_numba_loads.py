@@ -82,6 +82,22 @@ def test_the_plants_kernels_are_loaded_before_the_first_tick_and_none_in_the_tic
         assert all(at_start)
 
 
+@needs_numba
+def test_a_cached_start_loads_the_machine_code_without_numbas_compiler():
+    """From a warm cache (the first run compiles what it lacks) a run, interpreted (the
+    plants' kernels) and compiled (the segments), loads its machine code without refreshing
+    numba's typing and lowering registries or importing its array maths
+    (`jit.loads_light`): what only a compile needs. (That the code loaded so computes what
+    the interpreted blocks do: tests/compiled/test_graphs_compiled.py.)"""
+    code = ("import sys\nfrom blockflow.run import simulate\n"
+            "errors = [simulate('graphs/sim.yaml', 0.02, compile=c).error for c in (0, 1)]\n"
+            "from numba.core.registry import cpu_target\n"
+            "print(errors, len(cpu_target.target_context._registries),\n"
+            "      'numba.np.arraymath' in sys.modules)")
+    _python(code)                                     # the cache warm
+    assert _python(code).splitlines()[-1] == "[None, None] 0 False"
+
+
 def _assign_middle(y, u):
     y[1:3] = u
 
