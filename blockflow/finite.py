@@ -107,6 +107,8 @@ class DomainCheck:
             if not isfinite(item(0)):
                 self(t)
         check_sum.__qualname__ = f"finite check ({self.domain.name}, compiled)"
+        check_sum.body = (["isfinite(item(0)) or check(t)"],
+                          {"isfinite": isfinite, "item": item, "check": self})
         return check_sum
 
     def _find(self, t: int) -> None:

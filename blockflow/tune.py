@@ -296,6 +296,7 @@ class Tuner:
             if queue:
                 self._apply(queue, t)
         boundary.__qualname__ = f"tune boundary ({domain})"
+        boundary.body = (["queue and apply(queue, t)"], {"queue": queue, "apply": self._apply})
         return boundary
 
     def _apply(self, queue: list, t: int) -> None:

@@ -18,7 +18,6 @@ the new call list, which blocks ran compiled and why the others did not (`report
 
 from __future__ import annotations
 
-import functools
 import textwrap
 import time
 from dataclasses import dataclass, field
@@ -460,7 +459,7 @@ class _Compiler:
         for module, name in self.functions:
             entry, hit = machine_code(numba, module, name, segment_signature(numba))
             cached = cached and hit
-            functions.append(functools.partial(entry, self.memory.array))
+            functions.append(entry)
         return functions, cached
 
     def _copy_in(self, signal: Signal) -> None:
@@ -473,39 +472,39 @@ class _Compiler:
             self.memory.signal_values[start:start + size] = np.ravel(value)
         self.memory.stamp_values[stamp] = signal.timestamp
 
-    def _runner(self, segment: _Segment, function):
+    def _runner(self, segment: _Segment, entry):
         """The call in the domain's list: copy in what the segment reads from Python, run
-        it, give the plain outputs it stamped their stamps."""
+        it (`entry(m, t)`), give the plain outputs it stamped their stamps. Its `body`: the
+        same statements, for the tick to run in place of the call (`run.straight_line`)."""
         gathered = [s for s in segment.gathered.values() if id(s) in self.live]
         scattered = list(segment.scattered.values())
-        if not gathered and not scattered:
-            run = function
-        else:
-            env = {"run": function, "sig": self.memory.signal_values,
-                   "ts": self.memory.stamp_values}
-            lines = []
-            for i, signal in enumerate(gathered):
-                start, stamp = self.memory.signals[id(signal)][1:]
-                env[f"g{i}"] = signal
-                if signal.shape == ():
-                    lines.append(f"    sig[{start}] = g{i}.value")
-                else:
-                    size = int(np.prod(signal.shape))
-                    lines.append(f"    sig[{start}:{start + size}] = g{i}.value.ravel()"
-                                 if len(signal.shape) > 1 else
-                                 f"    sig[{start}:{start + size}] = g{i}.value")
-                lines.append(f"    ts[{stamp}] = g{i}.timestamp")
-            lines.append("    run(t)")
-            for i, signal in enumerate(scattered):
-                stamp = self.memory.signals[id(signal)][2]
-                env[f"o{i}"] = signal
-                lines.append(f"    o{i}.timestamp = ts.item({stamp})")
-            source = "def segment(t):\n" + "\n".join(lines) + "\n"
-            exec(compile(source, "<blockflow segment>", "exec"), env)
-            run = env["segment"]
+        env = {"run": entry, "m": self.memory.array, "sig": self.memory.signal_values,
+               "ts": self.memory.stamp_values}
+        lines = []
+        for i, signal in enumerate(gathered):
+            start, stamp = self.memory.signals[id(signal)][1:]
+            env[f"g{i}"] = signal
+            if signal.shape == ():
+                lines.append(f"sig[{start}] = g{i}.value")
+            else:
+                size = int(np.prod(signal.shape))
+                lines.append(f"sig[{start}:{start + size}] = g{i}.value.ravel()"
+                             if len(signal.shape) > 1 else
+                             f"sig[{start}:{start + size}] = g{i}.value")
+            lines.append(f"ts[{stamp}] = g{i}.timestamp")
+        lines.append("run(m, t)")
+        for i, signal in enumerate(scattered):
+            stamp = self.memory.signals[id(signal)][2]
+            env[f"o{i}"] = signal
+            lines.append(f"o{i}.timestamp = ts.item({stamp})")
+        names = dict(env)
+        source = "def segment(t):\n" + "".join(f"    {line}\n" for line in lines)
+        exec(compile(source, "<blockflow segment>", "exec"), env)
+        run = env["segment"]
+        run.body = (lines, names)
         run.blocks = [b.name for b in segment.blocks]
-        names, check = list(self.numbers), self.memory.check
-        run.failing_block = lambda: names[int(check[1])]
+        numbers, check = list(self.numbers), self.memory.check
+        run.failing_block = lambda: numbers[int(check[1])]
         """The block whose kernel raised (the segment's last raise)."""
         run.__qualname__ = f"compiled segment ({len(segment.blocks)} blocks)"
         return run
