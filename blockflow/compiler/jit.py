@@ -170,8 +170,9 @@ def _import_array_maths_without_blas_check() -> None:
     """Import numba's array maths with its BLAS probe answered "none".
 
     numba's first compile in a process (and, without `loads_light`, its first load from the
-    cache) imports `numba.np.arraymath`, which probes for a BLAS by importing `scipy.linalg` when scipy is installed: 0.4-0.9 s
-    of CPU on this machine, more than the rest of numba's start. The kernels use no BLAS
+    cache) imports `numba.np.arraymath`, which probes for a BLAS by importing `scipy.linalg`
+    when scipy is installed: 0.4-0.9 s of CPU on this machine, more than the rest of numba's
+    start. The kernels use no BLAS
     (only `np.correlate`/`np.convolve` would take the BLAS path); a kernel that needs
     one (`np.dot`, `np.linalg`) still gets it, as numba then imports scipy itself."""
     import sys
@@ -267,14 +268,15 @@ def loads_light(dispatcher):
     process that loads a cached kernel). A miss prepares what compiling needs
     (`_before_compiling`), then numba compiles as always (its compiler refreshes them)."""
     cache = dispatcher._cache
-    load = getattr(cache, "_load_overload", None)      # (no disk cache: numba's own path)
-    if load is None or "load_overload" in vars(cache):
+    load = getattr(cache, "_load_overload", None)      # (no disk cache: numba's own path;
+    guard = getattr(cache, "_guard_against_spurious_io_errors", None)   # another numba: too)
+    if load is None or guard is None or "load_overload" in vars(cache):
         return dispatcher
     from numba.core.runtime import rtsys
 
     def load_overload(sig, target_context):
         rtsys.initialize(target_context)
-        with cache._guard_against_spurious_io_errors():
+        with guard():
             found = load(sig, target_context)
         if found is None:
             _before_compiling()
