@@ -431,10 +431,15 @@ class _Compiler:
         """The segments' source, as a module of the cache (named by its text)."""
         global COMPILATIONS
         COMPILATIONS += 1
-        header = ["import numpy as np", ""]
+        header = ["import numpy as np", "", "from blockflow.compiler.jit import compiled_form"]
+        aliases = list(self.kernels.values())
         for (module, name), alias in self.kernels.items():
             header.append(f"from {module} import {name} as _{alias}")
-            header.append(f"{alias} = _{alias}.compiled")
+            header.append(f"{alias} = _{alias}")
+        if aliases:                  # the segments' kernels compiled, before they compile
+            header += ["", "", "def bind():", f"    global {', '.join(aliases)}",
+                       f"    {', '.join(aliases)} = "
+                       f"{', '.join(f'compiled_form(_{a})' for a in aliases)}"]
         bodies = list(enumerate(segments))
         offsets = self.memory.offsets
         views = [f"    sig = m[{offsets['signals'][0]}:{offsets['signals'][1]}]",

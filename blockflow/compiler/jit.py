@@ -39,8 +39,10 @@ module: importing numba costs ~0.35 s, its first call of a cached kernel ~0.7 s 
 a graph without a plant (validate, the control graphs, most tests) need not pay."""
 
 _numba = None
-_pending: list = []
-"""Kernels defined before numba was loaded: made jitable and compiled when it is."""
+_pending: dict = {}
+"""Kernels without their compiled form yet (in the order defined): each gets it when first
+needed (`compiled_form`), all of them before the first compile in a process (a process that
+only loads machine code from the cache makes ~150 fewer of numba's dispatchers: ~0.1 s)."""
 
 
 def _load_numba():
@@ -70,11 +72,15 @@ def _load_numba():
             _overload_twin(fn, impl)
 
         _numba = numba
-        pending = list(_pending)
-        _pending.clear()
-        for fn in pending:
-            _compile(fn)
     return _numba
+
+
+def compiled_form(fn):
+    """`fn.compiled` as numba's dispatcher (numba loaded, the dispatcher made if not yet)."""
+    _load_numba()
+    if fn in _pending:
+        _compile(fn)
+    return fn.compiled
 
 
 def _defines_kernels(path: Path) -> bool:
@@ -217,6 +223,7 @@ def _slice_assignment_errors_unformatted() -> None:
 
 def _compile(fn):
     from numba.extending import register_jitable
+    _pending.pop(fn, None)
     register_jitable(fn)
     fn.compiled = loads_light(_numba.njit(cache=True)(fn))
 
@@ -249,24 +256,24 @@ def kernel(fn):
     """`fn`, made callable from compiled kernels, with `fn.compiled` (see the module doc)."""
     if not COMPILED:
         fn.compiled = fn
-    elif _numba is not None:
+    elif _prepared:
         _compile(fn)
     else:
         def load_and_call(*args):
-            _load_numba()
-            return fn.compiled(*args)
+            return compiled_form(fn)(*args)
 
         fn.compiled = load_and_call
-        _pending.append(fn)
+        _pending[fn] = None
     return fn
 
 
-def loads_light(dispatcher):
+def loads_light(dispatcher, before_compiling=None):
     """`dispatcher` (with numba's disk cache) loads a cached overload without numba's
     refresh of its typing and lowering registries first: they type and lower new code, and
     loading machine code needs only numba's runtime (0.3-0.4 s of CPU at the start of every
     process that loads a cached kernel). A miss prepares what compiling needs
-    (`_before_compiling`), then numba compiles as always (its compiler refreshes them)."""
+    (`_before_compiling`, then `before_compiling()`), then numba compiles as always (its
+    compiler refreshes them)."""
     cache = dispatcher._cache
     load = getattr(cache, "_load_overload", None)      # (no disk cache: numba's own path;
     guard = getattr(cache, "_guard_against_spurious_io_errors", None)   # another numba: too)
@@ -280,6 +287,8 @@ def loads_light(dispatcher):
             found = load(sig, target_context)
         if found is None:
             _before_compiling()
+            if before_compiling is not None:
+                before_compiling()
         return found
 
     cache.load_overload = load_overload
@@ -291,12 +300,15 @@ _prepared = False
 
 def _before_compiling() -> None:
     """What the first compile in a process needs first (a process that only loads from the
-    cache never imports numba's array maths)."""
+    cache never imports numba's array maths): also every kernel jitable, as numba types a
+    kernel's calls of the others by their names."""
     global _prepared
     if not _prepared:
         _prepared = True
         _import_array_maths_without_blas_check()
         _slice_assignment_errors_unformatted()
+    for fn in list(_pending):
+        _compile(fn)
 
 
 def load_for(fn, *examples):
@@ -309,7 +321,7 @@ def load_for(fn, *examples):
     if numba is None:
         return None
     signature = tuple(numba.typeof(a) for a in examples)
-    fn.compiled.compile(signature)
+    compiled_form(fn).compile(signature)
     return signature
 
 

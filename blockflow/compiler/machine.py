@@ -63,7 +63,8 @@ def machine_code(numba, module, name: str, signature):
 
 def _compile(numba, module, name: str, signature):
     """`machine_code`'s work, its lock held: compile or load, then the marker."""
-    dispatcher = jit.loads_light(numba.njit(cache=True, nogil=True)(getattr(module, name)))
+    dispatcher = jit.loads_light(numba.njit(cache=True, nogil=True)(getattr(module, name)),
+                                 getattr(module, "bind", None))
     dispatcher.compile(signature)
     stats = getattr(dispatcher, "stats", None)
     hit = stats is None or bool(stats.cache_hits)

@@ -62,14 +62,14 @@ def test_the_plants_kernels_are_loaded_before_the_first_tick_and_none_in_the_tic
     """The blocks that call their kernels compiled from Python (the plants, the clearance):
     each kernel's machine code is there when the run starts, and no tick loads another
     (loading them from the cache took 240 ms of the first tick of a wall-clock run). In a
-    compiled run they tick inside the segments."""
+    compiled run they tick inside the segments (their own compiled forms are never made)."""
     out = _python(
         "import json\nfrom blockflow.graph import build_file\n"
         "from blockflow.run import Executor\nfrom blockflow.compiler import contract\n"
         "graph = build_file('graphs/sim.yaml')\n"
         "fns = [d.fn for b in graph.blocks.values() if b.calls_compiled_kernels\n"
         "       for d in contract.kernels_of(b).values()]\n"
-        "loaded = lambda: [len(f.compiled.overloads) for f in fns]\n"
+        "loaded = lambda: [len(getattr(f.compiled, 'overloads', ())) for f in fns]\n"
         "seen = []\n"
         f"ex = Executor(graph, compile={compile})\n"
         "ex.on_start.append(lambda clock, t: seen.append(loaded()))\n"
