@@ -8,6 +8,11 @@ other kernels compiled (numba inlines them). numba without fastmath keeps every
 floating-point operation and its order, so both paths give the same numbers
 (tests/blocks/test_sim_kernels.py holds them equal).
 
+A start from the cache pays for loading machine code only: numba's dispatcher of a kernel
+is made when the kernel is first needed (`compiled_form`), and a cache hit is loaded without
+numba's typing and lowering registries (`loads_light`); what a compile needs comes before a
+process's first compile (`_before_compiling`).
+
 Kernels keep to what both paths run fast: floats, loops, and
 - vectors: lists of floats in Python, float64 arrays compiled (`vector`, `to_vector`,
   `floats` at the boundary; kernels index, slice and slice-assign them);
@@ -35,8 +40,8 @@ COMPILED = (os.environ.get("BLOCKFLOW_NO_NUMBA", "") in ("", "0")
             and importlib.util.find_spec("numba") is not None)
 """True when the blocks run the kernels compiled (numba installed and not switched off).
 numba itself is imported when a compiled kernel is first called (`.compiled`), not with this
-module: importing numba costs ~0.35 s, its first call of a cached kernel ~0.7 s more, which
-a graph without a plant (validate, the control graphs, most tests) need not pay."""
+module: importing numba costs ~0.3 s, which a graph without a plant (validate, the control
+graphs, most tests) need not pay."""
 
 _numba = None
 _pending: dict = {}
