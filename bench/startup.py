@@ -1,12 +1,15 @@
 """Start-up cost of a graph: imports, then load + build, each in a fresh interpreter.
 
-    python bench/startup.py [GRAPH] [--runs N] [--compare OTHER_CHECKOUT]
+    python bench/startup.py [GRAPH] [--runs N] [--compare OTHER_CHECKOUT] [--compiled]
 
 Prints the medians, in CPU seconds of the child process, of the import time
 (`blockflow.graph`, `.load`, `.run`), load (YAML, params, subsystems) and build (block
 look-up, validation, instantiation, ordering), with the bytecode cached (as for an installed
 package) and without (PYTHONDONTWRITEBYTECODE=1: every module compiled on each start, as
 this machine's environment sets it). `python -X importtime` shows where imports go.
+`--compiled` (numba installed) adds the rest of a cached start of `blockflow run --compile`:
+numba's import and the compiled domains' machine code loaded from the cache (a first run
+of each tree fills it).
 """
 
 from __future__ import annotations
@@ -34,11 +37,22 @@ loaded = load(sys.argv[2])
 t2 = time.process_time()
 graph = build(loaded)
 t3 = time.process_time()
-print(json.dumps({"import": t1 - t0, "load": t2 - t1, "build": t3 - t2, "blocks": len(graph.blocks)}))
+times = {"import": t1 - t0, "load": t2 - t1, "build": t3 - t2}
+if sys.argv[3] == "1":
+    import numba
+    t4 = time.process_time()
+    from blockflow.compiler import compile_domains
+    executor = blockflow.run.Executor(graph, compile=True)
+    compile_domains(graph, [(d, list(d.calls)) for d in executor.compiles()])
+    times.update(numba=t4 - t3, machine=time.process_time() - t4)
+print(json.dumps(times))
 """
 
+COLUMNS = ("import", "load", "build")
+COMPILED = ("numba", "machine")
 
-def run_once(root: str, graph: str, cached: bool, cache_dir: str) -> dict:
+
+def run_once(root: str, graph: str, cached: bool, cache_dir: str, compiled: bool) -> dict:
     env = dict(os.environ)
     env.pop("PYTHONPATH", None)
     if cached:                      # bytecode cached, as for any installed package
@@ -46,8 +60,8 @@ def run_once(root: str, graph: str, cached: bool, cache_dir: str) -> dict:
         env["PYTHONPYCACHEPREFIX"] = cache_dir
     else:                           # every module compiled from source on each start
         env["PYTHONDONTWRITEBYTECODE"] = "1"
-    out = subprocess.run([sys.executable, "-c", CHILD, root, graph], env=env,
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run([sys.executable, "-c", CHILD, root, graph, "1" if compiled else "0"],
+                         env=env, capture_output=True, text=True, check=True).stdout
     return json.loads(out)
 
 
@@ -58,25 +72,28 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=7)
     parser.add_argument("--compare", metavar="TREE", action="append", default=[],
                         help="another checkout to measure interleaved with this one")
+    parser.add_argument("--compiled", action="store_true",
+                        help="also numba's import and the compiled domains' cached machine code")
     args = parser.parse_args()
     trees = [str(ROOT), *args.compare]
+    columns = COLUMNS + (COMPILED if args.compiled else ())
     rows: dict[tuple, list[dict]] = {}
     with tempfile.TemporaryDirectory() as cache_dir:
-        for tree in trees:                          # warm the bytecode caches
-            run_once(tree, str(Path(tree) / args.graph), True, cache_dir)
+        for tree in trees:                 # warm the bytecode caches (and numba's)
+            run_once(tree, str(Path(tree) / args.graph), True, cache_dir, args.compiled)
         for _ in range(args.runs):
             for cached in (True, False):
                 for tree in trees:
-                    rows.setdefault((tree, cached), []).append(
-                        run_once(tree, str(Path(tree) / args.graph), cached, cache_dir))
-    print(f"{args.graph}: import (blockflow.graph, .load, .run), load, build; CPU s, median of "
-          f"{args.runs} fresh interpreters each, interleaved")
-    print(f"{'tree':<28}{'bytecode':>10}{'import':>8}{'load':>8}{'build':>8}{'total':>8}")
+                    rows.setdefault((tree, cached), []).append(run_once(
+                        tree, str(Path(tree) / args.graph), cached, cache_dir, args.compiled))
+    print(f"{args.graph}: {', '.join(columns)}; CPU s, median of {args.runs} fresh "
+          f"interpreters each, interleaved")
+    print(f"{'tree':<28}{'bytecode':>10}" + "".join(f"{c:>9}" for c in columns) + f"{'total':>9}")
     for (tree, cached), runs in rows.items():
-        med = {k: statistics.median(r[k] for r in runs) for k in ("import", "load", "build")}
-        total = statistics.median(r["import"] + r["load"] + r["build"] for r in runs)
-        print(f"{tree[-28:]:<28}{'cached' if cached else 'none':>10}{med['import']:>8.3f}"
-              f"{med['load']:>8.3f}{med['build']:>8.3f}{total:>8.3f}")
+        med = [statistics.median(r[c] for r in runs) for c in columns]
+        total = statistics.median(sum(r[c] for c in columns) for r in runs)
+        print(f"{tree[-28:]:<28}{'cached' if cached else 'none':>10}"
+              + "".join(f"{m:>9.3f}" for m in med) + f"{total:>9.3f}")
     return 0
 
 
