@@ -87,15 +87,19 @@ def test_a_cached_start_loads_the_machine_code_without_numbas_compiler():
     """From a warm cache (the first run compiles what it lacks) a run, interpreted (the
     plants' kernels) and compiled (the segments), loads its machine code without refreshing
     numba's typing and lowering registries or importing its array maths
-    (`jit.loads_light`): what only a compile needs. (That the code loaded so computes what
-    the interpreted blocks do: tests/compiled/test_graphs_compiled.py.)"""
-    code = ("import sys\nfrom blockflow.run import simulate\n"
+    (`jit.loads_light`): what only a compile needs; nor does it make numba's dispatchers
+    for the kernels it never calls compiled from Python, those inside the segments among
+    them (`jit.compiled_form`). (That the code loaded so computes what the interpreted blocks
+    do: tests/compiled/test_graphs_compiled.py.)"""
+    code = ("import sys\nfrom blockflow.run import simulate\nfrom blockflow.compiler import jit\n"
             "errors = [simulate('graphs/sim.yaml', 0.02, compile=c).error for c in (0, 1)]\n"
             "from numba.core.registry import cpu_target\n"
             "print(errors, len(cpu_target.target_context._registries),\n"
-            "      'numba.np.arraymath' in sys.modules)")
+            "      'numba.np.arraymath' in sys.modules, len(jit._pending))")
     _python(code)                                     # the cache warm
-    assert _python(code).splitlines()[-1] == "[None, None] 0 False"
+    *loaded, without_dispatcher = _python(code).splitlines()[-1].rsplit(" ", 1)
+    assert loaded == ["[None, None] 0 False"]
+    assert int(without_dispatcher) > 100              # of ~150 kernels
 
 
 def _assign_middle(y, u):
