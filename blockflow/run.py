@@ -488,8 +488,8 @@ def straight_line(calls: list) -> Callable[[int], None]:
     """`for call in calls: call(t)` as straight-line code, one line per call; a call with a
     `body` (its statements and their names: an interpreted kernel of one expression,
     `compiler.contract.python_call`; a compiled segment; the tune boundary; the compiled
-    finite check) runs in place, its names renamed apart. `tick.line_calls[line]`: the index of the call
-    on that line (a failing call is found from the traceback's line number)."""
+    finite check) runs in place, its names renamed apart. `tick.line_calls[line]`: the index
+    of the call on that line (a failing call is found from the traceback's line number)."""
     lines, namespace, line_calls = [], {}, [None, None]
     for i, call in enumerate(calls):
         body = getattr(call, "body", None)
