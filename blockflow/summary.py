@@ -6,7 +6,6 @@ significant digits; every time in seconds since the run's start."""
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import json
 import math
@@ -147,27 +146,15 @@ def _round(x: float) -> str:
 
 
 def _changes(result):
-    """The safety level changes, times since the run's start."""
+    """The safety level changes, times since the run's start (as the safety system logs
+    them: `SafetySystem._seconds`)."""
     safety = result.graph.safety
-    if safety is None:
-        return []
-    origin = getattr(result, "origin_ns", 0) * 1e-9
-    return [(round(c.t - origin, 9), c) for c in safety.log]
+    return [] if safety is None else [(c.t, c) for c in safety.log]
 
 
 def _figures(result) -> dict[str, dict]:
-    """Each block's figures; the safety system's level changes with times since the start
-    (on the wall clock the log has the clock's)."""
-    figures = {}
-    safety = result.graph.safety
-    for name, block in result.blocks.items():
-        values = block.summary()
-        if block is safety and values and getattr(result, "origin_ns", 0):
-            values = dict(values)
-            values["level changes"] = "".join(
-                f"\n    {dataclasses.replace(c, t=t)}" for t, c in _changes(result)) or "none"
-        figures[name] = values
-    return figures
+    """Each block's figures."""
+    return {name: block.summary() for name, block in result.blocks.items()}
 
 
 def _fmt(value) -> str:

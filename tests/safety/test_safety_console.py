@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import safety_blocks  # noqa: F401
 from safety_rig import LEVELS, transitions
@@ -139,3 +140,19 @@ def test_blockflow_run_shows_the_level_changes(capsys):
     assert re.search(r"safety:\s+0\.0500 s  Running \(300\) -> Emergency \(100\)  on Fault", out)
     assert "safety:\n  level: Emergency (100)\n  level changes: \n" in out
     assert out.count("Running (300) -> Emergency (100)") == 2      # as it happened, summary
+
+
+@pytest.mark.wall
+def test_on_the_wall_clock_the_summary_gives_the_level_changes_since_the_start(capsys):
+    """The safety system logs its level changes in seconds since the run's start, on the wall
+    clock too (where the ticks' times are the monotonic clock's): the summary, json and text,
+    shows them as logged, not shifted by the start once more (it gave -78140.14 s)."""
+    import json
+    assert main(["run", FAULTS, "--duration", "0.3", "--clock", "wall", "--set", "fail_at=10",
+                 "--summary", "json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    (change,) = data["level_changes"]
+    assert change["to"] == "Emergency (100)" and 0.04 <= change["t"] <= 0.3   # tick 10 of 5 ms
+    shown = re.search(r"(-?[\d.]+) s  Running \(300\) -> Emergency",
+                      data["blocks"]["safety"]["level changes"])
+    assert float(shown.group(1)) == round(change["t"], 4)
