@@ -231,6 +231,7 @@ class Scenario(Block):
     tip = Output(2, unit="m", doc="the true tip in {G} (2-60)", stamp="self",
                  components=("x", "y"))
     tip_error = Output((), unit="m", doc="|tip_ref − tip|", stamp="self")
+    calls_compiled_kernels = True
 
     def setup(self):
         dist = self.p.disturbance
@@ -244,7 +245,7 @@ class Scenario(Block):
         self._bounds = integers([to_ns(t) for t in self.p.phases.values()] + [1 << 62])
         fn = scenario_step if self.heading.shape == () else scenario_step_pose
         self.kernels = {"step": Kernel(fn, STEP)}
-        self._step = fn.compiled
+        self._kernel = fn
         self.reset()
 
     @action
@@ -259,7 +260,7 @@ class Scenario(Block):
 
     def step(self, t):
         """The kernel, called compiled."""
-        self.tip_error.value, self.tip_error.timestamp, self.tip.timestamp = self._step(
+        self.tip_error.value, self.tip_error.timestamp, self.tip.timestamp = self._kernel.compiled(
             t, self.pose.value, self.heading.value, self.rod_tip.value, self.tip_ref.value,
             self.phi.value, self.fallen.value, self.pose.timestamp, self.rod_tip.timestamp,
             self.tip_ref.timestamp, self._f, self._i, self._phase_ticks, self._phase_max,

@@ -59,16 +59,20 @@ def test_a_run_loads_numba_and_the_blocks_kernels_before_its_first_tick():
 @needs_numba
 @pytest.mark.parametrize("compile", [False, True])
 def test_the_plants_kernels_are_loaded_before_the_first_tick_and_none_in_the_ticks(compile):
-    """The blocks that call their kernels compiled from Python (the plants, the clearance):
-    each kernel's machine code is there when the run starts, and no tick loads another
-    (loading them from the cache took 240 ms of the first tick of a wall-clock run). In a
-    compiled run they tick inside the segments (their own compiled forms are never made)."""
+    """The blocks that call their kernels compiled from Python (the plants, the clearance,
+    the scenario figures) and the emulated laser's ray cast: each kernel's machine code is
+    there when the run starts, and no tick loads another (loading them from the cache took
+    240 ms of the first tick of a wall-clock run; the scenario's, 42 ms, made the safety
+    system fault for a stalled domain). In a compiled run the blocks tick inside the
+    segments (their own compiled forms are never made); the laser domain is not compiled."""
     out = _python(
         "import json\nfrom blockflow.graph import build_file\n"
         "from blockflow.run import Executor\nfrom blockflow.compiler import contract\n"
         "graph = build_file('graphs/sim.yaml')\n"
         "fns = [d.fn for b in graph.blocks.values() if b.calls_compiled_kernels\n"
         "       for d in contract.kernels_of(b).values()]\n"
+        "from blockflow.sim.urg.raycast import first_hits\n"
+        "fns.append(first_hits)\n"
         "loaded = lambda: [len(getattr(f.compiled, 'overloads', ())) for f in fns]\n"
         "seen = []\n"
         f"ex = Executor(graph, compile={compile})\n"
@@ -76,8 +80,9 @@ def test_the_plants_kernels_are_loaded_before_the_first_tick_and_none_in_the_tic
         "ex.run(0.05)\n"
         "print(json.dumps([seen[0], loaded()]))")
     at_start, at_end = json.loads(out.splitlines()[-1])
-    assert len(at_start) == 5                 # robot and rod: step, update; the clearance
+    assert len(at_start) == 7     # robot, rod: step, update; clearance, scenario; ray cast
     assert at_start == at_end
+    assert at_start[-1] >= 1
     if not compile:
         assert all(at_start)
 

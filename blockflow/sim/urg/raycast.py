@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ...compiler.jit import COMPILED, kernel
+from ...compiler.jit import COMPILED, kernel, load_for
 
 MARGIN_STEPS = 2
 """How far beyond a segment's angular extent (in steps of the fan) its rays are tried."""
@@ -77,6 +77,10 @@ class FanCaster:
         self._length = np.hypot(self._ex, self._ey)
         self._rows = [tuple(map(float, row)) for row in
                       np.column_stack([self._p, self._e, self._length])]
+        if self.compiled:            # its machine code now, not in the first scan's tick
+            rays = np.empty(n)
+            load_for(first_hits, rays, rays, self._px, self._py, self._ex, self._ey, 0.0, 0.0,
+                     rays)
 
     def cast(self, x: float, y: float, phi: float) -> np.ndarray:
         a = phi + self.angles
