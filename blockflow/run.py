@@ -37,6 +37,9 @@ from .record import Recording, SignalView
 
 SPIN_NS = 200_000          # wall clock: busy-wait the last 0.2 ms before a deadline
 STATS_WINDOW = 1 << 16     # percentiles over the last 65,536 ticks of a domain
+START_NS = 20_000_000
+"""Wall clock: the first tick, this long after the run's start is fixed (the domains'
+threads started and waiting for it, not late: a late first tick counts as missed ticks)."""
 
 
 class TickStats:
@@ -227,7 +230,7 @@ class Executor:
                         self.recording.begin(0)
                         self._run_sim(int(round(duration * 1e9)))
                     else:
-                        self._origin = self.origin_ns = time.monotonic_ns() + 2_000_000
+                        self._origin = self.origin_ns = time.monotonic_ns() + START_NS
                         self.recording.begin(self._origin)
                         self._run_wall(duration)
         finally:
