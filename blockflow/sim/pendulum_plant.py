@@ -27,7 +27,8 @@ from ..registry import register
 from ..units import Seconds, to_ns
 from .integrate import rk4
 from ..compiler.contract import Kernel
-from ..compiler.jit import constants, kernel, to_vector, vector
+from ..blocks.core.sources import elapsed
+from ..compiler.jit import constants, integers, kernel, to_vector, vector
 
 # the state vector: (phi, phi_d) of the x axis, then of the y axis; the input: (a_x, a_y)
 PHI_X, RATE_X, PHI_Y, RATE_Y = range(4)
@@ -79,13 +80,15 @@ def advance(x, u, c, h, steps):
 
 
 @kernel
-def rod_outputs(t, s, flags, dist, dist_on, dist_off, dist_state, placed, removed, l,
+def rod_outputs(t, clock, s, flags, dist, dist_on, dist_off, dist_state, placed, removed, l,
                 phi, phi_sensed, phi_d, tip):
-    """The outputs at t (`PendulumPlant.step`): present in [placed, removed); the pulse
-    (`dist` in [dist_on, dist_off)) added to the sensed angles, or with `dist_state` to the
-    rod's state at its start and taken back at its end (unless the rod fell); the angles,
-    rates and tip l sin phi (2-60), all 0 while the rod is not there. Returns (fallen,
-    present)."""
+    """The outputs at t (`PendulumPlant.step`), t counted from the first tick (`elapsed`
+    over `clock`; on the wall clock t is the monotonic clock's): present in [placed,
+    removed); the pulse (`dist` in [dist_on, dist_off)) added to the sensed angles, or with
+    `dist_state` to the rod's state at its start and taken back at its end (unless the rod
+    fell); the angles, rates and tip l sin phi (2-60), all 0 while the rod is not there.
+    Returns (fallen, present)."""
+    t = elapsed(clock, t)
     present = placed <= t < removed
     flags[PRESENT] = 1.0 if present else 0.0
     dx = dy = 0.0
@@ -113,10 +116,10 @@ def rod_outputs(t, s, flags, dist, dist_on, dist_off, dist_state, placed, remove
 
 
 @kernel
-def rod_update(t, s, flags, accel, c, dt, substeps, fall_limit, dt_ns):
+def rod_update(t, clock, s, flags, accel, c, dt, substeps, fall_limit, dt_ns):
     """While the rod is there and up (`PendulumPlant.update`): `substeps` RK4 steps of the
     state s (in place) with the base acceleration held; max |phi|; past `fall_limit` it has
-    fallen (at t + dt) and lies still at the limit."""
+    fallen (at t + dt, counted as `rod_outputs` counts) and lies still at the limit."""
     if flags[PRESENT] == 0.0 or flags[FALLEN] != 0.0:
         return
     u = vector(2)
@@ -128,7 +131,7 @@ def rod_update(t, s, flags, accel, c, dt, substeps, fall_limit, dt_ns):
         flags[MAX_PHI] = biggest
     if biggest > fall_limit:
         flags[FALLEN] = 1.0
-        flags[FALLEN_AT] = (t + dt_ns) * 1e-9
+        flags[FALLEN_AT] = (t - clock[1] + dt_ns) * 1e-9
         for phi in (PHI_X, PHI_Y):
             if abs(s[phi]) > fall_limit:
                 s[phi] = math.copysign(fall_limit, s[phi])
@@ -217,17 +220,18 @@ class PendulumPlant(Block):
         s[PHI_Y], s[RATE_Y] = float(p.phi0[1]), float(p.phi_d0[1])
         self._state = to_vector(s)
         self._flags = to_vector([0.0, 0.0, 0.0, max(abs(p.phi0[0]), abs(p.phi0[1])), math.nan])
+        self._clock = integers([0, 0])         # [started, the first tick's t] (`elapsed`)
 
     # ---- the kernels, called compiled (the RK4 in Python costs ~10 times more) -----------
     def step(self, t):
         self.fallen.value, self.present.value = rod_outputs.compiled(
-            t, self._state, self._flags, self._dist, self._dist_on, self._dist_off,
+            t, self._clock, self._state, self._flags, self._dist, self._dist_on, self._dist_off,
             self._dist_state, self._placed_ns, self._removed_ns, self.p.l, self.phi.value,
             self.phi_sensed.value, self.phi_d.value, self.tip.value)
 
     def update(self, t):
-        rod_update.compiled(t, self._state, self._flags, self.accel.value, self._c, self.dt,
-                            self.p.substeps, self.p.fall_limit, self._dt_ns)
+        rod_update.compiled(t, self._clock, self._state, self._flags, self.accel.value,
+                            self._c, self.dt, self.p.substeps, self.p.fall_limit, self._dt_ns)
 
     def summary(self):
         fallen_at = float(self._flags[FALLEN_AT])
@@ -236,7 +240,7 @@ class PendulumPlant(Block):
                 "fallen at [s]": None if math.isnan(fallen_at) else fallen_at}
 
 
-STEP = ("t, _state, _flags, _dist, _dist_on, _dist_off, _dist_state, _placed_ns, _removed_ns, "
-        "p.l, phi, phi_sensed, phi_d, tip -> fallen, present")
-UPDATE = "t, _state, _flags, accel, _c, dt, p.substeps, p.fall_limit, _dt_ns"
+STEP = ("t, _clock, _state, _flags, _dist, _dist_on, _dist_off, _dist_state, _placed_ns, "
+        "_removed_ns, p.l, phi, phi_sensed, phi_d, tip -> fallen, present")
+UPDATE = "t, _clock, _state, _flags, accel, _c, dt, p.substeps, p.fall_limit, _dt_ns"
 """The rod's kernels' arguments: `PendulumPlant.step` and `update` call them so."""

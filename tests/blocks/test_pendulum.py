@@ -143,6 +143,7 @@ def test_plant_falls_and_latches():
 def test_plant_measured_disturbance_only_in_the_sensed_angle():
     b, _ = plant({"disturbance": {}})   # the thesis's: 0.1 rad, 5 s, 0.24 s
     seen = {}
+    b.step(0)                           # the first tick: the times count from it
     for ms in (4999, 5000, 5239, 5240):
         b.step(ms * MS)
         seen[ms] = (b.phi.value[0], b.phi_sensed.value[0])
@@ -333,3 +334,21 @@ def test_plant_rod_placed_later():
     assert seen[9] == (0.0, 0.0) and seen[10] == (0.0, 0.0)
     with pytest.raises(ValueError, match="removed_at .* must come after placed_at"):
         plant({"placed_at": 2.0, "removed_at": 1.0})
+
+
+def test_plant_counts_its_times_from_its_first_tick():
+    """On the wall clock a tick's t is the monotonic clock's (78,000 s after boot here): the
+    rod is put on `placed_at` after the first tick, taken away `removed_at` after it, and
+    falls at a time counted from it, as on the simulated clock, where the first tick is 0."""
+    boot = 78_000 * 10**9
+    b, _ = plant({"phi0": [0.02, 0.0], "placed_at": "5ms", "removed_at": "900ms",
+                  "fall_limit": 0.4})
+    seen = []
+    for k in range(800):
+        b.step(boot + k * MS)
+        seen.append(b.present.value)
+        b.update(boot + k * MS)
+    assert seen[:5] == [0.0] * 5 and seen[5:] == [1.0] * 795
+    # |phi_x| = 0.02 cosh(6.861 t) from 5 ms reaches 0.4 at about 5 ms + acosh(20) / 6.861
+    assert b.summary()["fallen at [s]"] == pytest.approx(0.005 + math.acosh(20) / 6.861,
+                                                          abs=0.01)

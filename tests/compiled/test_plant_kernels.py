@@ -104,21 +104,25 @@ flags = st.tuples(st.sampled_from([0.0, 1.0]), st.sampled_from([0.0, 1.0]),
                   st.sampled_from([0.0, 1.0, 2.0]), FLOATS, FLOATS).map(list)
 
 
+clocks = st.tuples(st.sampled_from([0, 1]), times).map(list)    # [started, first tick's t]
+
+
 @examples
-@given(times, vectors(4, ANGLES), flags, vectors(2, ANGLES), times, times, st.booleans(), times,
-       times, FLOATS)
-def test_rod_outputs(t, s, flags, dist, on, off, state_mode, placed, removed, length):
+@given(times, clocks, vectors(4, ANGLES), flags, vectors(2, ANGLES), times, times,
+       st.booleans(), times, times, FLOATS)
+def test_rod_outputs(t, clock, s, flags, dist, on, off, state_mode, placed, removed, length):
     outputs = [np.zeros(2) for _ in range(4)]
-    same_paths(rod.rod_outputs, t, s, flags, dist, on, off, state_mode, placed, removed,
-               length, *outputs)
+    same_paths(rod.rod_outputs, t, clock, s, flags, dist, on, off, state_mode, placed,
+               removed, length, *outputs)
 
 
 @examples
-@given(times, vectors(4, ANGLES), flags, vectors(3, finite(-1e3, 1e3)),
+@given(times, clocks, vectors(4, ANGLES), flags, vectors(3, finite(-1e3, 1e3)),
        st.tuples(finite(0.0, 20.0), finite(0.0, 2.0), finite(9.0, 10.0)).map(list),
        st.integers(1, 3), st.one_of(finite(0.01, 1.5), st.just(math.nan)))
-def test_rod_update(t, s, flags, accel, c, substeps, limit):
-    same_paths(rod.rod_update, t, s, flags, accel, c, 0.001, substeps, limit, 1_000_000)
+def test_rod_update(t, clock, s, flags, accel, c, substeps, limit):
+    same_paths(rod.rod_update, t, clock, s, flags, accel, c, 0.001, substeps, limit,
+               1_000_000)
 
 
 # ---- the Hall board ---------------------------------------------------------------------------
