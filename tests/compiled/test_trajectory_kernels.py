@@ -36,10 +36,11 @@ def test_the_segment_is_bisects_for_any_hint(profile, start, s):
 
 
 @examples
-@given(knots, knots, knots, st.tuples(finite(), finite()), st.integers(0, 200 * 10**9))
-def test_trajectory(x, y, w, start, t):
+@given(knots, knots, knots, st.tuples(finite(), finite()), st.integers(0, 200 * 10**9),
+       st.tuples(st.sampled_from([0, 1]), st.integers(0, 200 * 10**9)).map(list))
+def test_trajectory(x, y, w, start, t, clock):
     tables = [v for p in (x, y, w) for v in (p.times, p.values, p.area)]
-    same_paths(trajectory, *tables, [0, 0, 0], *start, t, np.zeros(2), np.zeros(2))
+    same_paths(trajectory, *tables, [0, 0, 0], clock, *start, t, np.zeros(2), np.zeros(2))
 
 
 GRAPH = """\

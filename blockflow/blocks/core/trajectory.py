@@ -9,11 +9,12 @@ from __future__ import annotations
 
 from pydantic import Field, model_validator
 
-from ...block import Block, BlockParams, Output
+from ...block import Block, BlockParams, Output, action
 from ...compiler.contract import Kernel
 from ...compiler.jit import kernel
 from ...registry import register
 from ...units import Seconds
+from .sources import elapsed
 
 
 class Profile(BlockParams):
@@ -72,9 +73,10 @@ def piecewise(times, values, area, hint, k, s):
 
 
 @kernel
-def trajectory(xt, xv, xa, yt, yv, ya, wt, wv, wa, hint, x0, y0, t, tip_ref, tip_vel):
-    """tip_vel = (vx(s), vy(s)), tip_ref = start + their integrals, returns w(s); s = t [s]."""
-    s = t * 1e-9
+def trajectory(xt, xv, xa, yt, yv, ya, wt, wv, wa, hint, clock, x0, y0, t, tip_ref, tip_vel):
+    """tip_vel = (vx(s), vy(s)), tip_ref = start + their integrals, returns w(s); s [s]: the
+    time since the first tick (`elapsed` over `clock`; on the wall clock t is monotonic)."""
+    s = elapsed(clock, t) * 1e-9
     vx, x = piecewise(xt, xv, xa, hint, 0, s)
     vy, y = piecewise(yt, yv, ya, hint, 1, s)
     w = piecewise(wt, wv, wa, hint, 2, s)[0]
@@ -89,8 +91,9 @@ def trajectory(xt, xv, xa, yt, yv, ya, wt, wv, wa, hint, x0, y0, t, tip_ref, tip
 class Trajectory(Block):
     """tip_vel = (vx(t), vy(t)); tip_ref = start + integral of tip_vel; w_ref = w(t).
 
-    Every output is a function of the clock time t, stamped with t (the kernel keeps only
-    where its search for t's segment starts).
+    Every output is a function of the time since the block's first tick (or its reset), as
+    the sources count, stamped with the clock time t (the kernel keeps only where its search
+    for the time's segment starts).
     """
 
     class Params(BlockParams):
@@ -105,10 +108,16 @@ class Trajectory(Block):
 
     kernels = {"step": Kernel(trajectory, ", ".join(
         f"_{p}.{field}" for p in "xyw" for field in ("times", "values", "area"))
-        + ", _hint, _x0, _y0, t, tip_ref, tip_vel -> w_ref")}
+        + ", _hint, _clock, _x0, _y0, t, tip_ref, tip_vel -> w_ref")}
 
     def setup(self):
         self._x, self._y, self._w = (_Piecewise(self.p.vx), _Piecewise(self.p.vy),
                                      _Piecewise(self.p.w))
         self._x0, self._y0 = self.p.start
         self._hint = [0, 0, 0]
+        self._clock = [0, 0]
+
+    @action
+    def reset(self):
+        """Restart: the next tick is time 0 of the profiles."""
+        self._clock[0] = 0
