@@ -90,3 +90,19 @@ def test_with_the_tap_disabled_there_is_no_excursion_to_recover_from():
     # no disturbance at all: said so, not recovered
     result = simulate(GRAPH, 2.0, {"disturbance": None})
     assert metrics(result.blocks)["scenario.recovery"] == "no disturbance"
+
+
+def test_the_figures_count_from_the_first_tick():
+    """On the wall clock a tick's t is the monotonic clock's (78,000 s after boot here): the
+    scenario's start, phases and figures count from its first tick, as on the simulated
+    clock, where it is 0."""
+    from blockflow.block import make
+    boot, ms = 78_000 * 10**9, 10**6
+    b, _ = make("scenario", {"start": 1.0, "phases": {"rest": 1.0, "drive": 2.0}},
+                tip_ref=[0.1, 0.0], pose=[0.0, 0.0, 0.0], rod_tip=[0.0, 0.0], phi=[0.0, 0.0])
+    for k in range(3000):
+        b.step(boot + k * ms)
+    figures = b.metrics()
+    assert figures["start_s"] == 1.0 and figures["duration_s"] == pytest.approx(1.999)
+    assert figures["max_tip_error_rest_m"] == pytest.approx(0.1)
+    assert figures["max_tip_error_drive_m"] == pytest.approx(0.1)

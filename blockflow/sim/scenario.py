@@ -25,6 +25,7 @@ import math
 from pydantic import Field, field_validator
 
 from ..block import Block, BlockParams, Input, Output, action
+from ..blocks.core.sources import elapsed
 from ..compiler.contract import Kernel
 from ..compiler.jit import integers, kernel, to_vector
 from ..compiler.maths import hypot
@@ -141,30 +142,33 @@ def scenario_tick(t, pose, heading, rod_tip, tip_ref, phi, fallen, pose_stamp, r
 
 
 @kernel
-def scenario_step(t, pose, heading, rod_tip, tip_ref, phi, fallen, pose_stamp, rod_tip_stamp,
-                  tip_ref_stamp, f, i, phase_ticks, phase_max, phase_sum2, bounds, start,
-                  relative, disturbance, hold, excursion, threshold, tip):
-    """`scenario_tick` with a scalar heading."""
-    return scenario_tick(t, pose, float(heading), rod_tip, tip_ref, phi, fallen, pose_stamp,
-                         rod_tip_stamp, tip_ref_stamp, f, i, phase_ticks, phase_max,
-                         phase_sum2, bounds, start, relative, disturbance, hold, excursion,
-                         threshold, tip)
-
-
-@kernel
-def scenario_step_pose(t, pose, heading, rod_tip, tip_ref, phi, fallen, pose_stamp,
-                       rod_tip_stamp, tip_ref_stamp, f, i, phase_ticks, phase_max, phase_sum2,
-                       bounds, start, relative, disturbance, hold, excursion, threshold, tip):
-    """`scenario_tick` with the heading the last of a pose."""
-    return scenario_tick(t, pose, float(heading[len(heading) - 1]), rod_tip, tip_ref, phi,
+def scenario_step(t, clock, pose, heading, rod_tip, tip_ref, phi, fallen, pose_stamp,
+                  rod_tip_stamp, tip_ref_stamp, f, i, phase_ticks, phase_max, phase_sum2,
+                  bounds, start, relative, disturbance, hold, excursion, threshold, tip):
+    """`scenario_tick` with a scalar heading, at the time since the first tick (`elapsed`
+    over `clock`: on the wall clock t is the monotonic clock's)."""
+    return scenario_tick(elapsed(clock, t), pose, float(heading), rod_tip, tip_ref, phi,
                          fallen, pose_stamp, rod_tip_stamp, tip_ref_stamp, f, i, phase_ticks,
                          phase_max, phase_sum2, bounds, start, relative, disturbance, hold,
                          excursion, threshold, tip)
 
 
-STEP = ("t, pose, heading, rod_tip, tip_ref, phi, fallen, @pose, @rod_tip, @tip_ref, _f, _i, "
-        "_phase_ticks, _phase_max, _phase_sum2, _bounds, _start_ns, _relative, _disturbance_ns, "
-        "_hold_ns, p.excursion, p.threshold, tip -> tip_error, @tip_error, @tip")
+@kernel
+def scenario_step_pose(t, clock, pose, heading, rod_tip, tip_ref, phi, fallen, pose_stamp,
+                       rod_tip_stamp, tip_ref_stamp, f, i, phase_ticks, phase_max, phase_sum2,
+                       bounds, start, relative, disturbance, hold, excursion, threshold, tip):
+    """`scenario_tick` with the heading the last of a pose, at the time since the first tick
+    (as `scenario_step`)."""
+    return scenario_tick(elapsed(clock, t), pose, float(heading[len(heading) - 1]), rod_tip,
+                         tip_ref, phi, fallen, pose_stamp, rod_tip_stamp, tip_ref_stamp, f, i,
+                         phase_ticks, phase_max, phase_sum2, bounds, start, relative,
+                         disturbance, hold, excursion, threshold, tip)
+
+
+STEP = ("t, _clock, pose, heading, rod_tip, tip_ref, phi, fallen, @pose, @rod_tip, @tip_ref, "
+        "_f, _i, _phase_ticks, _phase_max, _phase_sum2, _bounds, _start_ns, _relative, "
+        "_disturbance_ns, _hold_ns, p.excursion, p.threshold, tip -> tip_error, @tip_error, "
+        "@tip")
 """The kernel's arguments (`Scenario.step` calls it so)."""
 
 
@@ -257,15 +261,18 @@ class Scenario(Block):
         self._phase_ticks = integers([0] * n)
         self._phase_max = to_vector([0.0] * n)
         self._phase_sum2 = to_vector([0.0] * n)
+        self._clock = integers([0, 0])         # [started, the first tick's t] (`elapsed`)
 
     def step(self, t):
         """The kernel, called compiled."""
-        self.tip_error.value, self.tip_error.timestamp, self.tip.timestamp = self._kernel.compiled(
-            t, self.pose.value, self.heading.value, self.rod_tip.value, self.tip_ref.value,
-            self.phi.value, self.fallen.value, self.pose.timestamp, self.rod_tip.timestamp,
-            self.tip_ref.timestamp, self._f, self._i, self._phase_ticks, self._phase_max,
-            self._phase_sum2, self._bounds, self._start_ns, self._relative, self._disturbance_ns,
-            self._hold_ns, self.p.excursion, self.p.threshold, self.tip.value)
+        self.tip_error.value, self.tip_error.timestamp, self.tip.timestamp = \
+            self._kernel.compiled(
+                t, self._clock, self.pose.value, self.heading.value, self.rod_tip.value,
+                self.tip_ref.value, self.phi.value, self.fallen.value, self.pose.timestamp,
+                self.rod_tip.timestamp, self.tip_ref.timestamp, self._f, self._i,
+                self._phase_ticks, self._phase_max, self._phase_sum2, self._bounds,
+                self._start_ns, self._relative, self._disturbance_ns, self._hold_ns,
+                self.p.excursion, self.p.threshold, self.tip.value)
 
     def _time(self, index) -> int | None:
         """A time of the state (ns), None: not yet."""

@@ -184,8 +184,9 @@ def test_scenario_step(data, t, pose, heading, rod_tip, tip_ref, phi, fallen, st
     args = (pose, heading, rod_tip, tip_ref, phi, fallen, *stamps, f, i, *tables, bounds,
             data.draw(times), relative, disturbance, 1_000_000, excursion, threshold,
             np.zeros(2))
-    same_paths(scenario.scenario_step, t, *args)
-    same_paths(scenario.scenario_step_pose, t, args[0], [0.0, 0.0, heading], *args[2:])
+    clock = data.draw(clocks)
+    same_paths(scenario.scenario_step, t, clock, *args)
+    same_paths(scenario.scenario_step_pose, t, clock, args[0], [0.0, 0.0, heading], *args[2:])
 
 
 # ---- the blocks in a graph: compiled = interpreted ----------------------------------------------
