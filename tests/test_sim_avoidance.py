@@ -258,6 +258,12 @@ def test_world_clearance_is_exact_and_says_whether_r_was_kept(tmp_path):
     assert block.exact < len(path)
     kept = "kept" if min(truth) >= 0.4 else "NOT kept"
     assert block.summary()["min distance to obstacles [m]"].endswith(f"r = 0.4 m {kept}")
+    # on the wall clock (t: 78,000 s after boot) the time is since the first tick, the same
+    late, inputs = make("world_clearance", {"world": str(world)}, pose=np.zeros(3))
+    for k, (x, y) in enumerate(path):
+        inputs["pose"].value = np.array([x, y, 0.0])
+        late.step(78_000 * 10**9 + k * 1_000_000)
+    assert late.at == block.at
     with pytest.raises(ValueError, match="world file not found"):
         make("world_clearance", {"world": str(tmp_path / "none.yaml")}, pose=np.zeros(3))
 

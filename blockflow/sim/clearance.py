@@ -15,6 +15,7 @@ import numpy as np
 from pydantic import Field
 
 from ..block import Block, BlockParams, Input, action
+from ..blocks.core.sources import elapsed
 from ..compiler.contract import Kernel
 from ..compiler.jit import COMPILED, integers, kernel, to_vector
 from ..registry import register
@@ -46,9 +47,11 @@ def distance_to_segments(segments, x, y):
 
 
 @kernel
-def clearance_step(t, pose, segments, s, exact):
+def clearance_step(t, clock, pose, segments, s, exact):
     """One tick of `WorldClearance` (its doc): the bound lowered by the path since the last
-    tick; the exact distance only where the bound is below the minimum."""
+    tick; the exact distance only where the bound is below the minimum; its time since the
+    first tick (`elapsed` over `clock`: on the wall clock t is the monotonic clock's)."""
+    t = elapsed(clock, t)
     x, y = float(pose[0]), float(pose[1])
     if s[HAS_LAST] != 0.0:
         dx, dy = x - s[LAST_X], y - s[LAST_Y]
@@ -95,12 +98,14 @@ class WorldClearance(Block):
     def reset(self):
         self._s = to_vector([math.inf, -math.inf, 0.0, 0.0, 0.0, math.nan, math.nan, math.nan])
         self._exact = integers([0])
+        self._clock = integers([0, 0])         # [started, the first tick's t] (`elapsed`)
 
-    kernels = {"step": Kernel(clearance_step, "t, pose, _segments, _s, _exact")}
+    kernels = {"step": Kernel(clearance_step, "t, _clock, pose, _segments, _s, _exact")}
 
     def step(self, t):
         """The kernel, called compiled (a Python loop over the segments is slow)."""
-        clearance_step.compiled(t, self.pose.value, self._segments, self._s, self._exact)
+        clearance_step.compiled(t, self._clock, self.pose.value, self._segments, self._s,
+                                self._exact)
 
     @property
     def min_distance(self) -> float:

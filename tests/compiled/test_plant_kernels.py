@@ -157,11 +157,11 @@ def test_distance_to_segments(segments, x, y):
 
 
 @examples
-@given(times, vectors(3), segment_tables,
+@given(times, clocks, vectors(3), segment_tables,
        st.tuples(FLOATS, FLOATS, FLOATS, FLOATS, st.sampled_from([0.0, 1.0]), FLOATS, FLOATS,
                  FLOATS).map(list), st.integers(0, 100))
-def test_clearance_step(t, pose, segments, s, exact):
-    same_paths(clearance.clearance_step, t, pose, segments, s, [exact])
+def test_clearance_step(t, clock, pose, segments, s, exact):
+    same_paths(clearance.clearance_step, t, clock, pose, segments, s, [exact])
 
 
 # ---- the scenario -----------------------------------------------------------------------------
