@@ -56,6 +56,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ..blocks.omnimobot import robot
 from ..block import Block, BlockParams, Input, Output, action
+from ..blocks.core.sources import elapsed
 from ..registry import register
 from ..units import Seconds
 from .integrate import rk4
@@ -348,13 +349,16 @@ def contacts_at(c, nominal, wheel, start, end, ratio, windows, t):
 
 
 @kernel
-def robot_update(x, c, last, nominal, wheel, start, end, ratio, windows, t, duty_a, duty_b,
-                 power_in, bridge_voltage, resistance, emf_per_rate, dt, substeps):
-    """One tick of the plant (`RobotPlant.update`): the contacts at t (a change: `impact`),
+def robot_update(x, c, last, nominal, wheel, start, end, ratio, windows, t, clock, duty_a,
+                 duty_b, power_in, bridge_voltage, resistance, emf_per_rate, dt, substeps):
+    """One tick of the plant (`RobotPlant.update`): the contacts at t, counted from the first
+    tick (`elapsed` over `clock`: on the wall clock t is the monotonic clock's; a change:
+    `impact`),
     the motor voltages u = U_bridge (duty_a - duty_b) (each duty clamped to 0..1, nan
     passes) held over the tick, `substeps` RK4 steps of x (in place), and for the next
     outputs (`last`) the tick's mean acceleration, the voltages and the currents
     i = (u - km i_g qd) / R_a (0 with the power off)."""
+    t = elapsed(clock, t)
     if windows:
         if contacts_at(c, nominal, wheel, start, end, ratio, windows, t):
             impact(x, c)
@@ -394,7 +398,8 @@ class SlipWindow(BlockParams):
 STEP = ("state, _last, _phi0, _tick_scale, _half, _modulus, _sensors, _window, counts, pose, "
         "twist, accel, phi_lr, qd, homing_sensor, voltage, current")
 UPDATE = ("state, _c, _last, _nominal_c, _slip_wheel, _slip_start, _slip_end, _slip_ratio, "
-          "_windows, t, duty_a, duty_b, power, _ub, _ra, _emf_per_rate, dt, p.substeps")
+          "_windows, t, _clock, duty_a, duty_b, power, _ub, _ra, _emf_per_rate, dt, "
+          "p.substeps")
 """The plant's kernels' arguments: `RobotPlant.step` and `update` call them so."""
 
 
@@ -535,6 +540,7 @@ class RobotPlant(Block):
         self.state = to_vector(s)
         project_rates(self.state, self._c)     # once: no need to load numba at build
         self._last = to_vector([0.0] * LAST_SIZE)
+        self._clock = integers([0, 0])         # [started, the first tick's t] (`elapsed`)
 
     # ---- kinematics ------------------------------------------------------------------
     def contact_joint_rates(self, twist, phi_lr, phi_gl=0.0) -> np.ndarray:
@@ -580,7 +586,7 @@ class RobotPlant(Block):
     def update(self, t):
         robot_update.compiled(
             self.state, self._c, self._last, self._nominal_c, self._slip_wheel,
-            self._slip_start, self._slip_end, self._slip_ratio, self._windows, t,
+            self._slip_start, self._slip_end, self._slip_ratio, self._windows, t, self._clock,
             self.duty_a.value, self.duty_b.value, self.power.value, self._ub, self._ra,
             self._emf_per_rate, self.dt, self.p.substeps)
 

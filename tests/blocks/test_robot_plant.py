@@ -192,6 +192,19 @@ def test_slip_window_frees_the_wheel_and_reengages_with_an_impact():
     assert plant.kinetic_energy() < 0.5 * energy               # inelastic
 
 
+def test_slip_windows_count_from_the_first_tick():
+    """On the wall clock a tick's t is the monotonic clock's (78,000 s after boot here): the
+    slip windows count from the plant's first tick, so the same run from there is the same."""
+    runs = []
+    for t0 in (0, 78_000 * 10**9):
+        plant, inp = make("robot_plant", {"initial_steering": [math.pi] * 3,
+                                          "slip": [{"wheel": 0, "start": "20ms", "end": "60ms"}]})
+        run(plant, inp, 0.1, t0=t0, duty_b=[0.5, 0, 0, 0, 0, 0])
+        runs.append((plant.qd.value.tolist(), plant.twist.value.tolist()))
+    assert runs[0] == runs[1]
+    assert runs[0][1][0] != 0.0        # the window began and ended: an impact, then it rolls
+
+
 def test_slip_with_contact_damping_drags_the_robot():
     plant, inp = make("robot_plant", {"initial_steering": [math.pi] * 3, "slip_damping": 200.0,
                                       "slip": [{"wheel": 1, "start": 0.0, "end": 1.0}]})

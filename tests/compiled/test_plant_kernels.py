@@ -34,6 +34,7 @@ ANGLES = st.one_of(finite(-1e3, 1e3), st.just(math.nan), st.just(-0.0))
 """Floats that may reach a sine or cosine (see the module doc)."""
 STATE = st.one_of(finite(-50.0, 50.0), st.just(math.nan), st.just(-0.0))
 times = st.integers(-10**12, 10**12)
+clocks = st.tuples(st.sampled_from([0, 1]), times).map(list)    # [started, first tick's t]
 
 
 def robot_constants(draw_sliding, radius):
@@ -89,22 +90,21 @@ def test_contacts_at(c, windows, t):
 
 @examples
 @given(vectors(plant.STATE_SIZE, STATE), contacts, vectors(6, FLOATS), vectors(6, FLOATS),
-       FLOATS, st.sampled_from([0, 2]), st.integers(1, 3), times)
-def test_robot_update(x, c, duty_a, duty_b, power, windows, substeps, t):
+       FLOATS, st.sampled_from([0, 2]), st.integers(1, 3), times, st.sampled_from([0, 7]))
+def test_robot_update(x, c, duty_a, duty_b, power, windows, substeps, t, first):
     """Any duty cycles and power (nan, inf: clamped or passed), states with nan, slip
-    windows that start and end around t (an impact) or none."""
+    windows that start and end around t (an impact) or none; the first tick at 0 or at
+    7 ns (t then counts from it)."""
     nominal = robot_constants((False,) * 3, (0.05,) * 3)
     wheel, start, end, ratio = [0, 2], [t - 5, t], [t + 5, t + 1], [0.2, math.nan]
     same_paths(plant.robot_update, x, c, [0.0] * plant.LAST_SIZE, nominal, wheel, start, end,
-               ratio, windows, t, duty_a, duty_b, power, 24.0, 1.6, [0.4] * 6, 0.001, substeps)
+               ratio, windows, t, [1, first], duty_a, duty_b, power, 24.0, 1.6, [0.4] * 6,
+               0.001, substeps)
 
 
 # ---- the pendulum plant ---------------------------------------------------------------------
 flags = st.tuples(st.sampled_from([0.0, 1.0]), st.sampled_from([0.0, 1.0]),
                   st.sampled_from([0.0, 1.0, 2.0]), FLOATS, FLOATS).map(list)
-
-
-clocks = st.tuples(st.sampled_from([0, 1]), times).map(list)    # [started, first tick's t]
 
 
 @examples
