@@ -39,8 +39,8 @@ def summary_data(result) -> dict:
         "warnings": warnings(result, report),
         "recording": {k: (str(v) if k == "error" and v is not None else v)
                       for k, v in report.items()} if report.get("path") else None,
-        "level_changes": [{"t": t, "from": c.source, "to": c.target, "event": c.event,
-                           "origin": c.origin} for t, c in _changes(result)],
+        "level_changes": [{"t": c.t, "from": c.source, "to": c.target, "event": c.event,
+                           "origin": c.origin} for c in _changes(result)],
         "tuning": [{"t": (t - result.origin_ns) * 1e-9, "block": block, "param": param,
                     "old": _plain(old), "new": _plain(new)}
                    for t, block, param, old, new in result.tuning],
@@ -149,7 +149,7 @@ def _changes(result):
     """The safety level changes, times since the run's start (as the safety system logs
     them: `SafetySystem._seconds`)."""
     safety = result.graph.safety
-    return [] if safety is None else [(c.t, c) for c in safety.log]
+    return [] if safety is None else list(safety.log)
 
 
 def _figures(result) -> dict[str, dict]:

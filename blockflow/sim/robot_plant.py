@@ -351,11 +351,10 @@ def contacts_at(c, nominal, wheel, start, end, ratio, windows, t):
 @kernel
 def robot_update(x, c, last, nominal, wheel, start, end, ratio, windows, t, clock, duty_a,
                  duty_b, power_in, bridge_voltage, resistance, emf_per_rate, dt, substeps):
-    """One tick of the plant (`RobotPlant.update`): the contacts at t, counted from the first
-    tick (`elapsed` over `clock`: on the wall clock t is the monotonic clock's; a change:
-    `impact`),
-    the motor voltages u = U_bridge (duty_a - duty_b) (each duty clamped to 0..1, nan
-    passes) held over the tick, `substeps` RK4 steps of x (in place), and for the next
+    """One tick of the plant (`RobotPlant.update`): the contacts at t (a change: `impact`),
+    t counted from the first tick (`elapsed` over `clock`; on the wall clock t is the
+    monotonic clock's), the motor voltages u = U_bridge (duty_a - duty_b) (each duty clamped
+    to 0..1, nan passes) held over the tick, `substeps` RK4 steps of x (in place), and for the next
     outputs (`last`) the tick's mean acceleration, the voltages and the currents
     i = (u - km i_g qd) / R_a (0 with the power off)."""
     t = elapsed(clock, t)

@@ -196,13 +196,13 @@ def test_slip_windows_count_from_the_first_tick():
     """On the wall clock a tick's t is the monotonic clock's (78,000 s after boot here): the
     slip windows count from the plant's first tick, so the same run from there is the same."""
     runs = []
-    for t0 in (0, 78_000 * 10**9):
-        plant, inp = make("robot_plant", {"initial_steering": [math.pi] * 3,
-                                          "slip": [{"wheel": 0, "start": "20ms", "end": "60ms"}]})
+    for t0, slip in ((0, True), (78_000 * 10**9, True), (0, False)):
+        windows = [{"wheel": 0, "start": "20ms", "end": "60ms"}] if slip else []
+        plant, inp = make("robot_plant", {"initial_steering": [math.pi] * 3, "slip": windows})
         run(plant, inp, 0.1, t0=t0, duty_b=[0.5, 0, 0, 0, 0, 0])
         runs.append((plant.qd.value.tolist(), plant.twist.value.tolist()))
     assert runs[0] == runs[1]
-    assert runs[0][1][0] != 0.0        # the window began and ended: an impact, then it rolls
+    assert runs[0] != runs[2]          # the window changed the run: it was there
 
 
 def test_slip_with_contact_damping_drags_the_robot():
