@@ -6,7 +6,8 @@ int64) array), each on its own copy of the arguments, and asserts that both retu
 and leave the same in every argument they write (bit for bit: NaN equals NaN, -0.0 is not
 0.0; `tolerance` > 0 for kernels whose compiled maths may round differently, stated per
 kernel). Strategies: `FLOATS` draws any float64 (nan, ±inf, -0.0 and subnormals included),
-`finite` only finite ones.
+`finite` only finite ones; `STAMPS` any timestamp a run can give (ns on its clock, from 0
+to 2**62 ns = 146 years: their int64 differences never overflow).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ examples = settings(deadline=None, max_examples=200)
 """The settings of a kernel's differential test (its first compiled call compiles)."""
 
 FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
+STAMPS = st.integers(0, 1 << 62)
 
 
 def finite(low: float = -1e6, high: float = 1e6):

@@ -15,12 +15,11 @@ from blockflow.blocks.omnimobot.avoidance import (
 from blockflow.blocks.omnimobot.laser import ROW, carry_obstacles
 from blockflow.compiler import jit
 
-from .kernel_check import FLOATS, examples, finite, same_paths, vectors
+from .kernel_check import FLOATS, STAMPS, examples, finite, same_paths, vectors
 
 SPECIAL = st.sampled_from([math.nan, math.inf, -math.inf, -0.0, 0.0, 1e-13, 5e-324])
 NEAR = st.one_of(finite(-3.0, 3.0), SPECIAL)
 """Distances and speeds of the scale the blocks see, and the special values."""
-STAMPS = st.integers(-(1 << 62), 1 << 62)
 
 
 def bits(x: float) -> int:

@@ -9,14 +9,13 @@ from blockflow.blocks.omnimobot.drive import (clamp, counter_delta, duty_cycles,
                                               joint_control, motor_voltage, positive_part,
                                               rate_scale)
 
-from .kernel_check import FLOATS, examples, same_paths, vectors
+from .kernel_check import FLOATS, STAMPS, examples, same_paths, vectors
 from .two_runs import assert_compiled, needs_numba, two_runs
 
 pytestmark = needs_numba
 """Without numba `fn.compiled` is `fn` on numpy arrays (x / 0.0: nan, no exception): nothing
 to compare."""
 
-STAMPS = st.integers(0, 1 << 62)
 BITS = st.integers(2, 64)
 """The encoder's counter widths: modulus 2^bits, half 2^(bits - 1) (the block's only ones)."""
 

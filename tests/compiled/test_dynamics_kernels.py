@@ -10,11 +10,10 @@ from blockflow.blocks.core.dynamics import delay, delay_array, held, held_array,
     integrate_array, lowpass, lowpass_array, pd, pd_array, rate, rate_array, rate_limit, \
     rate_limit_array
 
-from .kernel_check import FLOATS, examples, finite, same_paths, vectors
+from .kernel_check import FLOATS, STAMPS, examples, finite, same_paths, vectors
 from .two_runs import assert_compiled, needs_numba, two_runs
 
-stamps = st.integers(-(1 << 62), 1 << 62)
-stamp_state = st.tuples(stamps, st.integers(0, 1)).map(list)
+stamp_state = st.tuples(STAMPS, st.integers(0, 1)).map(list)
 ordered = st.tuples(FLOATS, FLOATS).filter(lambda p: not (p[0] > p[1]))
 
 
@@ -23,26 +22,26 @@ def arrays(n=3, elements=FLOATS):
 
 
 @examples
-@given(FLOATS, stamp_state, stamps)
+@given(FLOATS, stamp_state, STAMPS)
 def test_held(x, stamp, t):
     same_paths(held, [x], stamp, t)
 
 
 @examples
-@given(arrays(), stamp_state, stamps)
+@given(arrays(), stamp_state, STAMPS)
 def test_held_array(x, stamp, t):
     same_paths(held_array, x, stamp, t, np.zeros(3))
 
 
 @examples
-@given(FLOATS, stamp_state, FLOATS, ordered, FLOATS, FLOATS, stamps, FLOATS, stamps)
+@given(FLOATS, stamp_state, FLOATS, ordered, FLOATS, FLOATS, STAMPS, FLOATS, STAMPS)
 def test_integrate(x, stamp, initial, limits, dt, u, u_stamp, hold, hold_stamp):
     same_paths(integrate, [x], stamp, initial, *limits, dt, u, u_stamp, hold, hold_stamp)
 
 
 @examples
 @given(arrays(), stamp_state, arrays(), st.lists(ordered, min_size=3, max_size=3),
-       finite(0.0, 1.0), st.booleans(), arrays(), stamps, FLOATS, stamps)
+       finite(0.0, 1.0), st.booleans(), arrays(), STAMPS, FLOATS, STAMPS)
 def test_integrate_array(x, stamp, initial, limits, dt, limited, u, u_stamp, hold, hold_stamp):
     lower, upper = [p[0] for p in limits], [p[1] for p in limits]
     with np.errstate(all="ignore"):
@@ -51,25 +50,25 @@ def test_integrate_array(x, stamp, initial, limits, dt, limited, u, u_stamp, hol
 
 
 @examples
-@given(FLOATS, stamp_state, FLOATS, stamps)
+@given(FLOATS, stamp_state, FLOATS, STAMPS)
 def test_delay(x, stamp, u, u_stamp):
     same_paths(delay, [x], stamp, u, u_stamp)
 
 
 @examples
-@given(arrays(), stamp_state, arrays(), stamps)
+@given(arrays(), stamp_state, arrays(), STAMPS)
 def test_delay_array(x, stamp, u, u_stamp):
     same_paths(delay_array, x, stamp, u, u_stamp)
 
 
 @examples
-@given(FLOATS, stamp_state, FLOATS, stamps)
+@given(FLOATS, stamp_state, FLOATS, STAMPS)
 def test_rate(last, stamp, x, x_stamp):
     same_paths(rate, [last], stamp, x, x_stamp)
 
 
 @examples
-@given(arrays(), stamp_state, arrays(), stamps)
+@given(arrays(), stamp_state, arrays(), STAMPS)
 def test_rate_array(last, stamp, x, x_stamp):
     with np.errstate(all="ignore"):
         same_paths(rate_array, last, stamp, x, x_stamp, np.zeros(3))
@@ -89,15 +88,15 @@ def test_lowpass_array(alpha, u, y):
 
 
 @examples
-@given(FLOATS, FLOATS, st.booleans(), FLOATS, stamp_state, FLOATS, stamps, FLOATS, stamps)
+@given(FLOATS, FLOATS, st.booleans(), FLOATS, stamp_state, FLOATS, STAMPS, FLOATS, STAMPS)
 def test_pd(kp, kd, on_measurement, last, stamp, ref, ref_stamp, actual, actual_stamp):
     same_paths(pd, kp, kd, on_measurement, [last], stamp, ref, ref_stamp, actual,
                actual_stamp)
 
 
 @examples
-@given(arrays(), arrays(), st.booleans(), arrays(), stamp_state, arrays(), stamps, arrays(),
-       stamps)
+@given(arrays(), arrays(), st.booleans(), arrays(), stamp_state, arrays(), STAMPS, arrays(),
+       STAMPS)
 def test_pd_array(kp, kd, on_measurement, last, stamp, ref, ref_stamp, actual, actual_stamp):
     scratch = [np.zeros(3) for _ in range(3)]
     with np.errstate(all="ignore"):

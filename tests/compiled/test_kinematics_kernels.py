@@ -18,7 +18,7 @@ from blockflow.blocks.omnimobot import caster as km
 from blockflow.blocks.omnimobot import kinematics as kin
 from blockflow.blocks.omnimobot import robot
 
-from .kernel_check import FLOATS, examples, finite, same_paths, vectors
+from .kernel_check import FLOATS, STAMPS, examples, finite, same_paths, vectors
 from .two_runs import assert_compiled, needs_numba, two_runs
 
 REAL = st.one_of(FLOATS, finite(-3.0, 3.0))
@@ -26,7 +26,6 @@ REAL = st.one_of(FLOATS, finite(-3.0, 3.0))
 PAIR = st.tuples(REAL, REAL)
 PAIRS = st.tuples(PAIR, PAIR, PAIR)
 AXES = st.one_of(st.just(robot.AXIS_POSITIONS), PAIRS)
-STAMPS = st.integers(0, 1 << 62)
 POSITIVE = st.one_of(FLOATS, finite(1e-3, 1.0))
 zeros = [0.0, 0.0, 0.0]
 

@@ -13,7 +13,7 @@ from blockflow.blocks.core import nonlinear as nl
 from blockflow.blocks.core import tables
 from blockflow.blocks.core.tables import CLIP, EXTEND
 
-from .kernel_check import FLOATS, examples, finite, same_paths, vectors
+from .kernel_check import FLOATS, STAMPS, examples, finite, same_paths, vectors
 from .two_runs import assert_compiled, needs_numba, two_runs
 
 SHAPE = (2, 3)
@@ -85,7 +85,6 @@ def test_interp2(xs, ys, data, x, y, extrapolation):
     same_paths(tables.interp2, xs, ys, table, x, y, extrapolation)
 
 
-STAMPS = st.integers(0, 1 << 62)
 
 
 @examples

@@ -10,14 +10,13 @@ from blockflow.blocks.omnimobot.pendulum import (K_FIELDS, S_SIZE, angular_accel
                                                  desired_angle, low_passed_difference, pd,
                                                  pendulum_step, tip_position)
 
-from .kernel_check import FLOATS, examples, same_paths, vectors
+from .kernel_check import FLOATS, STAMPS, examples, same_paths, vectors
 from .two_runs import assert_compiled, needs_numba, two_runs
 
 pytestmark = needs_numba
 """Without numba `fn.compiled` is `fn` on numpy arrays (x / 0.0: nan, no exception): nothing
 to compare."""
 
-STAMPS = st.integers(-(1 << 62), 1 << 62)
 FLAG = st.sampled_from([0.0, 1.0])
 WINDOWED = K_FIELDS.index("windowed")
 

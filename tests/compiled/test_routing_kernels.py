@@ -8,10 +8,9 @@ from hypothesis import strategies as st
 from blockflow.blocks.core.routing import choose, demux_1, demux_2, demux_3, demux_parts, \
     mux_1, mux_2, mux_3, mux_parts, switch, switch_by_input
 
-from .kernel_check import FLOATS, examples, same_paths, vectors
+from .kernel_check import FLOATS, STAMPS, examples, same_paths, vectors
 from .two_runs import assert_compiled, needs_numba, two_runs
 
-stamps = st.integers(-(1 << 62), 1 << 62)
 
 
 def ends(parts):
@@ -65,7 +64,7 @@ def test_demux(scalars, vector_sizes, data):
 
 def inputs_of(data, n, element):
     values = [data.draw(element) for _ in range(n)]
-    return [x for value in values for x in (value, data.draw(stamps))]
+    return [x for value in values for x in (value, data.draw(STAMPS))]
 
 
 @examples
@@ -84,7 +83,7 @@ def test_switch_on_vectors(n, data):
 
 
 @examples
-@given(st.integers(1, 6), FLOATS, stamps, st.data())
+@given(st.integers(1, 6), FLOATS, STAMPS, st.data())
 def test_switch_by_input(n, index, index_stamp, data):
     current = [data.draw(st.integers(0, n - 1))]
     same_paths(switch_by_input, current, float(n - 1), index, index_stamp,
@@ -92,7 +91,7 @@ def test_switch_by_input(n, index, index_stamp, data):
 
 
 @examples
-@given(st.integers(1, 6), FLOATS, stamps, st.data())
+@given(st.integers(1, 6), FLOATS, STAMPS, st.data())
 def test_switch_by_input_on_vectors(n, index, index_stamp, data):
     current = [data.draw(st.integers(0, n - 1))]
     arrays = st.lists(FLOATS, min_size=2, max_size=2).map(np.array)
