@@ -15,12 +15,12 @@ REPO = Path(__file__).resolve().parents[1]
 SIM = str(REPO / "graphs" / "sim.yaml")
 LIGHT = str(REPO / "tests" / "graphs" / "tune" / "light.yaml")
 TIP_F0 = "control.pendulum.control.tip.f0"
-AT_NS = 10_000_000_000
-DURATION = 10.25
+AT_NS = 4_000_000_000            # a second into balancing (graphs/sim.yaml: from 3 s)
+DURATION = 4.25
 
 
 def _sim_run(change=None):
-    """graphs/sim.yaml to 10.25 s; `change(executor, block)` arranges the retune."""
+    """graphs/sim.yaml to 4.25 s; `change(executor, block)` arranges the retune."""
     executor = Executor(build_file(SIM))
     recorders = [executor.record(r) for r in executor.graph.loaded.spec.record]
     if change is not None:
@@ -31,7 +31,7 @@ def _sim_run(change=None):
 
 
 def _through_the_api(executor, block):
-    """executor.tune() called in the run, after the tick before 10 s: the next boundary."""
+    """executor.tune() called in the run, after the tick before 4 s: the next boundary."""
     def listener(domain, t):
         if domain.name == "control" and t == AT_NS - domain.period_ns:
             reply = executor.tune({TIP_F0: "1.2"})
@@ -40,7 +40,7 @@ def _through_the_api(executor, block):
 
 
 def _switched_by_hand(executor, block):
-    """The comparison: a scheduled switch of the block's params at the 10 s tick, before
+    """The comparison: a scheduled switch of the block's params at the 4 s tick, before
     its steps, written here without the tuner (p replaced, retune called)."""
     new = block.p.model_copy(update={"tip": block.p.tip.model_copy(update={"f0": 1.2})})
     control = executor.graph.domains["control"]
