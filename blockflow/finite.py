@@ -26,6 +26,8 @@ from operator import attrgetter
 
 import numpy as np
 
+from .tickcode import in_place
+
 _VALUE = attrgetter("value")
 ARRAY_EVERY = 8
 """The arrays are checked every this many ticks (the scalars every tick)."""
@@ -101,15 +103,10 @@ class DomainCheck:
         (0.1 µs, not 0.6), and calls the check itself when it is not finite."""
         if self.compiled is None or self.arrays or len(self.scalars) != 1:
             return None
-        item, isfinite = self.compiled.memory.check.item, math.isfinite
-
-        def check_sum(t: int) -> None:
-            if not isfinite(item(0)):
-                self(t)
-        check_sum.__qualname__ = f"finite check ({self.domain.name}, compiled)"
-        check_sum.body = (["isfinite(item(0)) or check(t)"],
-                          {"isfinite": isfinite, "item": item, "check": self})
-        return check_sum
+        return in_place(f"finite check ({self.domain.name}, compiled)",
+                        ["isfinite(item(0)) or check(t)"],
+                        {"isfinite": math.isfinite, "item": self.compiled.memory.check.item,
+                         "check": self})
 
     def _find(self, t: int) -> None:
         found, kept = [], []

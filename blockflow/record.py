@@ -148,7 +148,7 @@ def _port_meta(graph, name: str, depth: int = 0):
 def _writer(scalars: tuple[Signal, ...], vectors: tuple[Signal, ...], pack_row):
     """`write(group, mv, offset)`: one row of the values into `mv` at `offset`, as generated
     straight-line code (each signal's value read once, no loop, no list; as
-    `run.straight_line`): the vector arrays, when the same objects as held (tuple == compares
+    `tickcode.straight_line`): the vector arrays, when the same objects as held (tuple == compares
     identity first; a new array makes it False or raise), give the bytes of the views held,
     else `Group._hold` takes the new ones; one `pack_row` writes their bytes and the scalars."""
     s = [f"s{k}" for k in range(len(scalars))]

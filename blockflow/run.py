@@ -7,18 +7,16 @@
 - On both clocks the garbage collector is kept out of the ticks (frozen, then off).
 
 A tick of a domain is one pass over its pre-built call list (graph.Domain.calls), run as
-straight-line code generated when the run starts (`straight_line`: a Python loop over the
-list costs ~15 ns a call more; a one-expression kernel's interpreted call runs in place, one
-call less per block); the executor adds nothing per block. An overrun (a tick
+straight-line code generated when the run starts (`tickcode.straight_line`: a Python loop
+over the list costs ~15 ns a call more; a one-expression kernel's interpreted call runs in
+place, one call less per block); the executor adds nothing per block. An overrun (a tick
 longer than its period, wall clock only) is counted and reported to every `on_overrun`
 listener (the safety system).
 """
 
 from __future__ import annotations
 
-import ast
 import contextlib
-import functools
 import gc
 import heapq
 import os
@@ -34,6 +32,7 @@ from . import finite
 from .block import Block
 from .graph import Domain, Graph, build_file
 from .record import Recording, SignalView
+from .tickcode import straight_line
 
 SPIN_NS = 200_000          # wall clock: busy-wait the last 0.2 ms before a deadline
 STATS_WINDOW = 1 << 16     # percentiles over the last 65,536 ticks of a domain
@@ -482,57 +481,6 @@ class Executor:
             except OSError as error:
                 print(f"warning: domain '{domain.name}': no SCHED_FIFO priority {spec.priority} "
                       f"({error}); running with normal priority", file=sys.stderr)
-
-
-TICK_FILE = "<blockflow tick>"
-
-
-def straight_line(calls: list) -> Callable[[int], None]:
-    """`for call in calls: call(t)` as straight-line code, one line per call; a call with a
-    `body` (its statements and their names: an interpreted kernel of one expression,
-    `compiler.contract.python_call`; a compiled segment; the tune boundary; the compiled
-    finite check) runs in place, its names renamed apart. `tick.line_calls[line]`: the index
-    of the call on that line (a failing call is found from the traceback's line number)."""
-    lines, namespace, line_calls = [], {}, [None, None]
-    for i, call in enumerate(calls):
-        body = getattr(call, "body", None)
-        if body is None:
-            namespace[f"c{i}"] = call
-            lines.append(f"c{i}(t)")
-        else:
-            statements, names = body
-            local = tuple(sorted({*names, "r"}))
-            for statement in statements:
-                lines.append(_renamed(statement, local).replace(_PREFIX, f"c{i}_"))
-            namespace.update((f"c{i}_{name}", value) for name, value in names.items())
-        line_calls += [i] * (len(lines) - len(line_calls) + 2)
-    source = (f"def tick(t, {''.join(f'{n}={n}, ' for n in namespace)}):\n"
-              + ("".join(f"    {line}\n" for line in lines) or "    pass\n"))
-    exec(compile(source, TICK_FILE, "exec"), namespace)
-    tick = namespace["tick"]
-    tick.calls = list(calls)
-    tick.line_calls = line_calls
-    return tick
-
-
-_PREFIX = "__call__"
-
-
-@functools.lru_cache(maxsize=None)
-def _renamed(statement: str, names: tuple) -> str:
-    """`statement` with each of `names` prefixed by `_PREFIX` (parsed once per statement
-    and names: the blocks of one type give the same; the prefix then becomes the call's)."""
-    return ast.unparse(_Renamed({name: _PREFIX + name for name in names}).visit(ast.parse(statement)))
-
-
-class _Renamed(ast.NodeTransformer):
-    """Names renamed by a table (the rest, `t` among them, kept)."""
-
-    def __init__(self, table: dict[str, str]):
-        self.table = table
-
-    def visit_Name(self, node: ast.Name) -> ast.Name:
-        return ast.copy_location(ast.Name(self.table.get(node.id, node.id), node.ctx), node)
 
 
 @contextlib.contextmanager

@@ -160,7 +160,7 @@ class NewestStamps:
         self.body = self._statements()
 
     def _statements(self) -> tuple[list[str], dict]:
-        """`__call__` as statements the domain's tick runs in place (`run.straight_line`):
+        """`__call__` as statements the domain's tick runs in place (`tickcode.straight_line`):
         per root set `r = max(t, a.timestamp, ...)` (0 in place of t without the clock: the
         same first maximum as the loop's `>`), then one chained store into its outputs."""
         lines, names = [], {}

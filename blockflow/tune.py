@@ -33,6 +33,7 @@ from pydantic import BaseModel, ValidationError
 
 from .block import Block
 from .errors import ConfigError, did_you_mean
+from .tickcode import in_place
 
 TUNE_WORDS = ("get", "set", "list", "save", "log")
 
@@ -292,12 +293,8 @@ class Tuner:
 
     def _boundary(self, domain: str, queue: list):
         """The first call of each tick of `domain`: apply what waits for it."""
-        def boundary(t: int) -> None:
-            if queue:
-                self._apply(queue, t)
-        boundary.__qualname__ = f"tune boundary ({domain})"
-        boundary.body = (["queue and apply(queue, t)"], {"queue": queue, "apply": self._apply})
-        return boundary
+        return in_place(f"tune boundary ({domain})", ["queue and apply(queue, t)"],
+                        {"queue": queue, "apply": self._apply})
 
     def _apply(self, queue: list, t: int) -> None:
         with self._lock:

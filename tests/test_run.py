@@ -217,7 +217,7 @@ def test_the_newest_stamps_run_in_the_tick_as_their_loop_does():
     their roots, ties and negatives too, the outputs get the stamps the loop gives them."""
     import random
 
-    from blockflow.run import straight_line
+    from blockflow.tickcode import straight_line
     from blockflow.stamps import NewestStamps
 
     graph = build_file(str(Path(__file__).parents[1] / "graphs" / "sim.yaml"))

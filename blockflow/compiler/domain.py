@@ -26,6 +26,7 @@ import numpy as np
 
 from .. import stamps as stamping
 from ..signal import Signal
+from ..tickcode import in_place
 from . import jit
 from .contract import arguments, attribute, kernels_of
 from .machine import machine_code, segment_signature
@@ -480,7 +481,7 @@ class _Compiler:
     def _runner(self, segment: _Segment, entry):
         """The call in the domain's list: copy in what the segment reads from Python, run
         it (`entry(m, t)`), give the plain outputs it stamped their stamps. Its `body`: the
-        same statements, for the tick to run in place of the call (`run.straight_line`)."""
+        same statements, for the tick to run in place of the call (`tickcode.straight_line`)."""
         gathered = [s for s in segment.gathered.values() if id(s) in self.live]
         scattered = list(segment.scattered.values())
         env = {"run": entry, "m": self.memory.array, "sig": self.memory.signal_values,
@@ -502,11 +503,7 @@ class _Compiler:
             stamp = self.memory.signals[id(signal)][2]
             env[f"o{i}"] = signal
             lines.append(f"o{i}.timestamp = ts.item({stamp})")
-        names = dict(env)
-        source = "def segment(t):\n" + "".join(f"    {line}\n" for line in lines)
-        exec(compile(source, "<blockflow segment>", "exec"), env)
-        run = env["segment"]
-        run.body = (lines, names)
+        run = in_place("segment", lines, env, "<blockflow segment>")
         run.blocks = [b.name for b in segment.blocks]
         numbers, check = list(self.numbers), self.memory.check
         run.failing_block = lambda: numbers[int(check[1])]

@@ -1,5 +1,5 @@
 """One-expression kernels run in place in the interpreted tick (blockflow/compiler/inline.py,
-`run.straight_line`): the same numbers as calling them, and a failure still names its block."""
+`tickcode.straight_line`): the same numbers as calling them, and a failure still names its block."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ import numpy as np
 from blockflow.blocks.core.math import gain, quotient, signed_sum
 from blockflow.compiler.inline import inlined
 from blockflow.graph import build_file
-from blockflow.run import simulate, straight_line
+from blockflow.run import simulate
+from blockflow.tickcode import straight_line
 
 ROOT = Path(__file__).resolve().parents[2]
 CHAIN = ROOT / "graphs" / "bench" / "chain50.yaml"
