@@ -20,8 +20,11 @@ A levels file (`safety/levels.yaml`) declares, EEROS-style:
   event of its own (default: `event`).
 - `requires` of a level: inputs that must hold to enter it and to stay in it (a guard); an
   event into a level whose guard does not hold is refused, whatever its source, and the
-  level's own check of a required input is its way out. `powered: {outputs, requires}`: a
-  level in which one of those outputs is not held at 0 must require those inputs.
+  level's own check of a required input is its way out, to a level that requires nothing
+  (so that it is open whatever else failed in that tick). `powered: {outputs, requires}`: a
+  level in which one of those outputs is not held at 0 must require those inputs. A level
+  that leaves or toggles an output, or holds a powered one (any output, without `powered:`)
+  not at 0, must accept the fault event.
 
 - `blocks`: short names for the entry actions' blocks (`offset: control.robot_control.offset`);
   an entry action's block is looked up there first, then in the graph as written.
@@ -616,21 +619,27 @@ def _check_graph_of_levels(levels: Levels, problems: Problems) -> None:
             problems.add(levels.key_mark("events", event),
                          f"event '{event}' leads nowhere: no level accepts it")
     fault_events = levels.fault_events()
+    drives = set(levels.powered.outputs) if levels.powered is not None else set(levels.outputs)
     for name, level in levels.levels.items():
-        live = [o for o, rule in level.outputs.items() if rule.kind != "value"]
+        live = [o for o, rule in level.outputs.items() if rule.kind != "value"
+                or (o in drives and not _held_at_zero(rule))]
         for event in sorted(fault_events):
             if live and event not in level.events:
-                problems.add(level.mark, f"level '{name}' leaves or toggles "
+                problems.add(level.mark, f"level '{name}' leaves, toggles or holds not at 0 "
                                          f"{', '.join(map(repr, live))} but does not accept the "
                                          f"fault event '{event}'")
-        for input_name, value in level.requires.items():     # the way out must lead out
+        for input_name in level.requires:           # a failing guard's way out is always open
             check = level.checks.get(input_name)
-            target = levels.levels[level.events[check.event]] if check is not None and \
-                check.event in level.events else None
-            if target is not None and target.requires.get(input_name) == value:
+            if check is None or check.event not in level.events:
+                continue
+            target = levels.levels[level.events[check.event]]
+            needs = {**target.requires, **levels.transition_requires.get((name, check.event), {})}
+            if needs:
+                need = ", ".join(f"{i}: {str(v).lower()}" for i, v in needs.items())
                 problems.add(check.mark, f"level '{name}': input '{input_name}' failing raises "
-                                         f"'{check.event}', whose level '{target.name}' requires "
-                                         f"it too: it must lead to a level without that guard")
+                                         f"'{check.event}', which leads to '{target.name}' only "
+                                         f"if {need}: the level a failing guard leaves for must "
+                                         f"require nothing (else the level stays when both fail)")
     powered = levels.powered
     if powered is not None:
         for name, level in levels.levels.items():

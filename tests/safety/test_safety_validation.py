@@ -133,8 +133,39 @@ def test_fault_event_must_be_accepted_where_outputs_are_live(tmp_path):
     text = errors_of_levels(tmp_path, ("{check: true, event: Fault}", "{check: true, event: Go}"),
                             ("    events: {Fault: B}", "    events: {Go: B}"),
                             ("    events: {Go: A}", "    events: {Fault: A}"))
-    assert ("levels.yaml:14:5: level 'A' leaves or toggles 'duty' but does not accept the fault "
-            "event 'Fault'") in text
+    assert ("levels.yaml:14:5: level 'A' leaves, toggles or holds not at 0 'duty', 'led' but "
+            "does not accept the fault event 'Fault'") in text
+
+
+def test_a_level_holding_a_powered_output_not_at_0_must_accept_the_fault_event(tmp_path):
+    # a fixed duty drives the motor as `leave` does: a fault there must be able to stop it
+    no_fault_in_a = (("{check: true, event: Fault}", "{check: true, event: Go}"),
+                     ("    events: {Fault: B}", "    events: {Go: B}"),
+                     ("    events: {Go: A}", "    events: {Fault: A}"))
+    text = errors_of_levels(tmp_path, ("{duty: leave, led: 1}", "{duty: 0.3, led: 0}"),
+                            *no_fault_in_a)
+    assert ("levels.yaml:14:5: level 'A' leaves, toggles or holds not at 0 'duty' but does not "
+            "accept the fault event 'Fault'") in text
+    # with `powered:` naming what drives the motors, a lamp held at 1 does not count
+    path = write(tmp_path, replace=(("fault: {event: Fault}\n", "fault: {event: Fault}\n"
+                                     "powered: {outputs: [duty], requires: {ok: true}}\n"),
+                                    ("{duty: leave, led: 1}", "{duty: 0, led: 1}"),
+                                    *no_fault_in_a)) / "levels.yaml"
+    assert load_levels(str(path)).levels["A"].outputs["led"].value == 1
+
+
+def test_the_level_a_failing_guard_leaves_for_requires_nothing(tmp_path):
+    # A is left when `ok` fails; were B guarded by another input failing at the same time,
+    # the e-stop would find no way out and A would stay, powered
+    guarded_b = ("    inputs: {ok: ignore}\n    outputs: {duty: 0, led: 0}",
+                 "    requires: {ok2: true}\n    inputs: {ok: ignore, ok2: {check: true, event: Go}}\n"
+                 "    outputs: {duty: 0, led: 0}")
+    second_input = ("  ok: {source: src.ok}\n", "  ok: {source: src.ok}\n  ok2: {source: src.ok}\n")
+    a_checks_ok2 = ("    inputs: {ok: {check: true, event: Fault}}",
+                    "    requires: {ok: true}\n    inputs: {ok: {check: true, event: Fault}, ok2: ignore}")
+    text = errors_of_levels(tmp_path, second_input, guarded_b, a_checks_ok2)
+    assert ("level 'A': input 'ok' failing raises 'Fault', which leads to 'B' only if ok2: true: "
+            "the level a failing guard leaves for must require nothing") in text
 
 
 def test_all_problems_at_once(tmp_path):
