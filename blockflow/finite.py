@@ -8,14 +8,18 @@ scalars is finite (a NaN or an infinity anywhere makes it non-finite); every `AR
 ticks, so is the sum of the arrays, concatenated into a buffer allocated once (numpy's
 per-array overhead makes the arrays the costly part: ~0.3 µs each, 58 in graphs/sim.yaml's
 control domain). Only when a sum is not finite are the outputs looked at one by one: each
-non-finite output is reported once (`Found`: block, port, the tick it was found, value), it
-leaves the check, and
+non-finite output is reported (`Found`: block, port, the tick it was found, value) and leaves
+the check (it is not reported every tick it stays so), and
 
 - with a safety system: the system faults (its emergency level) and the run goes on;
 - without one: the tick raises `NonFiniteSignal` and the run ends (nothing could handle it).
 
 Either way the run's summary warns with block, port and time, and `blockflow run` exits
-non-zero. (A sum of finite values that overflows is not a fault: no output is found.)
+non-zero. (A sum of finite values that overflows is not a fault: no output is found.) Every
+`ARRAY_EVERY` ticks the outputs found are looked at again: one finite again is back in the
+check (its next NaN is found and reported again); one still not finite is back in it once
+the safety level has changed since it was found to another than the one its fault leads to
+(a level entered with it, as by a reset to a powered level, faults again).
 """
 
 from __future__ import annotations
@@ -67,6 +71,10 @@ class DomainCheck:
         self.signals = [(block.name, signal) for block in domain.order
                         for signal, finite in zip(block.output_signals, _declared(block))
                         if finite and _is_float(signal.value)]
+        self.out: list[tuple[str, object, tuple]] = []
+        """The outputs found not finite: (block, signal, `_staying()` then)."""
+        self.fast_sum = [True]
+        """[False] once the compiled sum is no longer the check (`fast`)."""
         self._resolve()
 
     def _resolve(self) -> None:
@@ -92,24 +100,48 @@ class DomainCheck:
                         [a.value.ravel() for a in self.arrays], out=self.buffer).sum()):
                     if not self.countdown:
                         self.countdown = ARRAY_EVERY
+                        if self.out:
+                            self._look_again()
                     return
         except (TypeError, ValueError):      # an output changed its type or size: look closer
             pass
         self.countdown = ARRAY_EVERY
         self._find(t)
 
+    def _look_again(self) -> None:
+        """The outputs found back in the check: those finite again, and all once the safety
+        level has changed since they were found, to another than their fault's."""
+        changes, level = self._staying()[0], getattr(self.safety, "level", None)
+        back = [item for item in self.out if changes > item[2][0] and level is not item[2][1]
+                or not _is_float(item[1].value) or np.all(np.isfinite(item[1].value))]
+        if back:
+            self.out = [item for item in self.out if item not in back]
+            self.signals += [(name, signal) for name, signal, _ in back]
+            self._resolve()
+
     def fast(self):
         """When only a compiled domain's sum is checked: the call that looks at it alone
         (0.1 µs, not 0.6), and calls the check itself when it is not finite."""
-        if self.compiled is None or self.arrays or len(self.scalars) != 1:
+        memory = getattr(self.compiled, "memory", None)     # (None: no kernel block)
+        if memory is None or self.arrays or len(self.scalars) != 1 \
+                or self.scalars[0] is not memory.check_sum:
             return None
         return in_place(f"finite check ({self.domain.name}, compiled)",
-                        ["isfinite(item(0)) or check(t)"],
-                        {"isfinite": math.isfinite, "item": self.compiled.memory.check.item,
-                         "check": self})
+                        ["fast[0] and isfinite(item(0)) or check(t)"],
+                        {"fast": self.fast_sum, "isfinite": math.isfinite,
+                         "item": memory.check.item, "check": self})
+
+    def _staying(self) -> tuple:
+        """(level changes so far, the level a fault leads to from the current one); with no
+        safety system (the run ends at the first output found) (0, None)."""
+        safety = self.safety
+        if getattr(safety, "level", None) is None:
+            return 0, None
+        return len(safety.log), safety.level.accepts.get(safety.levels.cause_event("nonfinite"))
 
     def _find(self, t: int) -> None:
         found, kept = [], []
+        staying = self._staying()
         for name, signal in self.signals:
             value = signal.value
             if not _is_float(value):
@@ -119,9 +151,10 @@ class DomainCheck:
             else:
                 port = signal.name.rpartition(".")[2]
                 found.append(Found(name, port, t - self.executor.origin_ns, _show(value)))
-        if self.compiled is not None and any(self.compiled.checks(s) for _, s in self.signals
-                                             if (_, s) not in kept):
+                self.out.append((name, signal, staying))
+        if self.compiled is not None and any(self.compiled.checks(s) for _, s, _ in self.out):
             self.compiled = None             # its sum stays non-finite: one by one from now
+            self.fast_sum[0] = False
         self.signals = kept
         self._resolve()
         self.report.extend(found)

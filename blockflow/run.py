@@ -219,9 +219,9 @@ class Executor:
         if clock not in ("sim", "wall"):
             raise ValueError(f"unknown clock {clock!r} (sim or wall)")
         self.calls = self._assemble()
-        self.recording.open(clock, self.compiled)
         self._origin = self.origin_ns = 0
         nonfinite = finite.install(self)        # one check per domain tick
+        self.recording.open(clock, self.compiled)
         try:
             if self._start_blocks():
                 with _collector_out_of_the_ticks():

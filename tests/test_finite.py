@@ -110,6 +110,53 @@ def test_with_a_safety_system_a_nan_is_a_fault_and_the_run_goes_on(tmp_path):
     assert level.values[104] == 300 and level.values[105] == 100
 
 
+def test_a_nan_that_comes_back_is_found_again(tmp_path):
+    # NaN from tick 101, finite again from 131, NaN again from 171: found at 104 (the arrays
+    # every 8th tick) and within 8 ticks of 171 (looked at again every 8 ticks, back in the
+    # check once finite); not in between, in Emergency, where its fault led
+    graph, poison = poisoned_faults_graph(tmp_path)
+    pwm = graph.blocks["pwm"]
+
+    def nan_twice(domain, t):
+        poison(domain, t)
+        if t == 130 * 5_000_000:
+            pwm.set("c", [1.0, 2.0])
+        elif t == 170 * 5_000_000:
+            pwm.set("c", [np.nan, 2.0])
+    executor = Executor(graph)
+    executor.on_tick.append(nan_twice)
+    result = executor.run(1.0)
+    ticks = [f.t_ns // 5_000_000 for f in result.nonfinite if (f.block, f.port) == ("pwm", "c")]
+    assert len(ticks) == 2 and ticks[0] == 104 and 171 <= ticks[1] <= 178, ticks
+
+
+def test_a_level_entered_while_a_nan_stays_faults_again(tmp_path):
+    # NaN from tick 101 for good: found at 104, the fault leads to Emergency; Resume at tick
+    # 150 enters Running with the NaN still there: found again, Emergency again
+    graph, poison = poisoned_faults_graph(tmp_path)
+    executor = Executor(graph)
+    executor.on_tick.append(poison)
+    executor.on_tick.append(lambda domain, t: t == 150 * 5_000_000
+                            and graph.safety.raise_event("Resume"))
+    result = executor.run(1.0)
+    ticks = [f.t_ns // 5_000_000 for f in result.nonfinite]
+    assert len(ticks) == 2 and ticks[0] == 104 and 151 <= ticks[1] <= 160, ticks
+    assert [c.target for c in graph.safety.log] == ["Emergency (100)", "Running (300)",
+                                                    "Emergency (100)"]
+
+
+def test_a_compiled_domain_without_a_kernel_block_checks_its_output(tmp_path):
+    path = tmp_path / "g.yaml"
+    path.write_text("blockflow: 1\ndomains: {control: {period: 1ms, compile: true}}\n"
+                    "blocks:\n  s: {type: safety_test_signals, params: {values: {a: 1.0}}}\n")
+    graph = build_file(str(path))
+    executor = Executor(graph)
+    executor.on_tick.append(lambda domain, t: t == 5_000_000 and graph.blocks["s"].set("a", np.inf))
+    result = executor.run(0.01)
+    assert isinstance(result.error, NonFiniteSignal)
+    assert [(f.block, f.port, f.t_ns) for f in result.nonfinite] == [("s", "a", 6_000_000)]
+
+
 def test_a_recording_counts_the_rows_where_an_output_that_must_be_finite_is_not(tmp_path):
     """The same poisoned run recorded to a file: `pwm.c` is NaN from tick 101 on (the
     summary warns with the rows and the first time); outputs declared finite=False are not
