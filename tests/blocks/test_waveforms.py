@@ -119,6 +119,19 @@ def test_from_file_one_column_previous_and_repeat(tmp_path):
     assert values(block, [0, 3 * S - 1]) == [10, 10]
 
 
+def test_from_file_repeat_reads_the_row_a_tick_lands_on(tmp_path):
+    # rows 0, 0.2, 0.4 s (0.4 is not a binary fraction: in seconds 2.0 % 0.4 = 0.39999...,
+    # and the tick at 2 s read the last segment's row 1, not row 0)
+    path = write_csv(tmp_path, "t,a\n0,0\n0.2,1\n0.4,2\n")
+    ms = S // 1000
+    for interpolation, expected in (("previous", [0, 1, 1, 0, 1, 0]),
+                                    ("linear", [0, 1, 1, 0, 1, 0.5])):
+        block, _ = make("from_file", {"file": path, "interpolation": interpolation,
+                                      "repeat": True})
+        assert values(block, [0, 1000 * ms, 1800 * ms, 2000 * ms, 2600 * ms, 2900 * ms]) == \
+            expected, interpolation
+
+
 @pytest.mark.parametrize("text, message", [
     ("x,a\n0,1\n", "header"), ("t\n0\n", "names no signal"), ("t,a\n0,1\n1\n", "2 numbers"),
     ("t,a\n1,1\n0,2\n", "non-decreasing"), ("t,a\n0,abc\n", "could not convert")])

@@ -8,7 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from blockflow.blocks.core.math import gain, gain_elementwise, product, product_array, quotient, saturate, \
-    saturate_array, signed_sum, signed_sum_array
+    saturate_array, saturate_each, signed_sum, signed_sum_array
 
 from .kernel_check import FLOATS, examples, same_paths, vectors
 from .two_runs import assert_compiled, needs_numba, two_runs
@@ -79,6 +79,37 @@ def test_saturate_array(bounds, u):
     lower, upper = [b[0] for b in bounds], [b[1] for b in bounds]
     y = same_paths(saturate_array, lower, upper, u, np.zeros(3))
     assert y is None
+
+
+@examples
+@given(st.lists(limits, min_size=6, max_size=6), vectors(6), st.sampled_from([(6,), (2, 3)]))
+def test_saturate_each(bounds, u, shape):
+    lower, upper = [np.reshape([b[i] for b in bounds], shape) for i in (0, 1)]
+    same_paths(saturate_each, lower, upper, np.reshape(u, shape), np.zeros(shape))
+
+
+MATRIX = """\
+c: {type: constant, params: {value: [[1.0, -2.0, 0.5], [3.0, 0.0, -0.7]]}}
+it: {type: integrator, params: {shape: [2, 3], lower: -0.004, upper: 0.01}, inputs: {u: c.y}}
+rl: {type: rate_limiter, params: {rising: 10.0, falling: 5.0, initial: 0.0}, inputs: {u: c.y}}
+"""
+
+
+@needs_numba
+def test_a_matrix_integrator_with_limits_and_rate_limiter_clamp_each_element(tmp_path):
+    # (the clamp compared whole rows: "the truth value of an array ... is ambiguous")
+    runs = two_runs(tmp_path, MATRIX, seconds=0.4, record=["it.y", "rl.y"])
+    assert_compiled(runs, "it", "rl")
+    u = np.array([[1.0, -2.0, 0.5], [3.0, 0.0, -0.7]])
+    it, rl = (runs.interpreted.signal(name)[1] for name in ("it.y", "rl.y"))
+    x, y = np.zeros((2, 3)), np.zeros((2, 3))
+    for k in range(len(it)):     # forward Euler from 0, then clamped; y from `initial` 0
+        x = np.clip(x + u * 0.001, -0.004, 0.01) if k else x
+        y = y + np.clip(u - y, -5.0 * 0.001, 10.0 * 0.001)
+        np.testing.assert_array_equal(it[k], x)
+        np.testing.assert_allclose(rl[k], y, rtol=0, atol=1e-15)
+    assert it[-1].tolist() == [[0.01, -0.004, 0.01], [0.01, 0.0, -0.004]]
+    assert rl[-1].tolist() == [[1.0, -2.0, 0.5], [3.0, 0.0, -0.7]]     # reached u, 0.3 s
 
 
 def test_saturate_array_lists_and_arrays_agree():

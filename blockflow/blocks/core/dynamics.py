@@ -20,7 +20,7 @@ from ...compiler.contract import Kernel
 from ...compiler.jit import kernel
 from ...registry import register
 from ...units import Seconds
-from .math import saturate_array
+from .math import saturate_each
 from .shapes import LimitOrList, ScalarOrList, as_value, broadcast_param, check_same_shapes, \
     check_shape, full, shape_of
 
@@ -128,15 +128,15 @@ def integrate(x, stamp, initial, lower, upper, dt, u, u_stamp, hold, hold_stamp)
 @kernel
 def integrate_array(x, stamp, initial, lower, upper, dt, limited, increment, u, u_stamp, hold,
                     hold_stamp):
-    """`integrate` for a vector x (dt an array of dt: see `shapes.full`; the clamp only when
-    `limited`)."""
+    """`integrate` for a vector or matrix x (dt an array of dt: see `shapes.full`; the clamp
+    only when `limited`)."""
     if hold != 0.0:
         x[...] = initial
     else:
         np.multiply(u, dt, increment)
         np.add(x, increment, x)
         if limited:
-            saturate_array(lower, upper, x, x)
+            saturate_each(lower, upper, x, x)
     stamp[0] = u_stamp if u_stamp > hold_stamp else hold_stamp
     stamp[1] = 1
 
@@ -508,11 +508,11 @@ def rate_limit(most, least, started, u, y):
 
 @kernel
 def rate_limit_array(most, least, started, change, u, y):
-    """`rate_limit` for vectors, y written in place (change: scratch; the clamp by
-    comparisons, as `saturate_array`)."""
+    """`rate_limit` for vectors and matrices, y written in place (change: scratch; the clamp
+    by comparisons, as `saturate_array`)."""
     if started[0]:
         np.subtract(u, y, change)
-        saturate_array(least, most, change, change)
+        saturate_each(least, most, change, change)
         np.add(y, change, y)
     else:
         y[...] = u

@@ -219,6 +219,17 @@ def saturate_array(lower, upper, u, y):
         y[i] = low if v < low else (high if v > high else v)
 
 
+@kernel
+def saturate_each(lower, upper, u, y):
+    """`saturate_array` for arrays of any shape (a matrix: its flat views; the limits of its
+    shape)."""
+    if y.ndim > 1:
+        n = y.size
+        saturate_array(lower.reshape(n), upper.reshape(n), u.reshape(n), y.reshape(n))
+    else:
+        saturate_array(lower, upper, u, y)
+
+
 @register("saturation")
 class Saturation(Block):
     """y = min(max(u, lower), upper); the limits are scalars or one per element."""

@@ -540,8 +540,9 @@ def _columns(p) -> list[int]:
 
 @kernel
 def replay_time(clock, t, times, repeat, span):
-    """τ [s], replayed with the period `span` from times[0] on when `repeat`."""
-    tau = elapsed(clock, t) * 1e-9
+    """τ [ns, a float], replayed with the period `span` [ns] from times[0] on when `repeat`
+    (the rows' times in whole ns: the phase is exact, a tick on a row's time reads that row)."""
+    tau = float(elapsed(clock, t))
     if repeat and tau > times[0]:
         tau = times[0] + (tau - times[0]) % span
     return tau
@@ -564,8 +565,9 @@ def replay_vector(clock, t, times, table, n, repeat, span, mode, y):
 @register("from_file")
 class FromFile(_Timed):
     """A recorded signal replayed: y(τ) interpolated in the file's (t, values) rows, τ = time
-    since the first tick [s]; linear between rows or the previous row's value; before the
-    first and after the last row the end values. One column: a scalar, several: a vector.
+    since the first tick (the rows' times taken to the ns); linear between rows or the
+    previous row's value; before the first and after the last row the end values. One
+    column: a scalar, several: a vector.
 
     Formats by suffix (`READERS`): CSV with a header `t,<name>,...` now; a relative path is
     relative to the working directory (write `${file_dir}/data.csv` for the graph's folder).
@@ -589,10 +591,10 @@ class FromFile(_Timed):
         p = self.p
         _, times, values = read_signals(p.file)
         columns = _columns(p)
-        self._times = times.tolist()
+        self._times = [float(to_ns(s)) for s in times.tolist()]      # ns
         self._table = values[:, columns].ravel().tolist()
         self._n = len(columns)
-        self._span = float(times[-1] - times[0])
+        self._span = self._times[-1] - self._times[0]
         if p.repeat and self._span <= 0:
             raise ValueError(f"{p.file}: repeat needs rows spanning a time")
         self._repeat = p.repeat
