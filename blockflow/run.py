@@ -35,6 +35,7 @@ from .record import Recording, SignalView
 from .tickcode import straight_line
 
 SPIN_NS = 200_000          # wall clock: busy-wait the last 0.2 ms before a deadline
+JOIN_S = 5.0               # wall clock: a domain's tick still running this long after a stop is said
 STATS_WINDOW = 1 << 16     # percentiles over the last 65,536 ticks of a domain
 START_NS = 20_000_000
 """Wall clock: the first tick, this long after the run's start is fixed (the domains'
@@ -172,6 +173,8 @@ class Executor:
         """`(clock, origin_ns)` before the first tick: the run's start on its clock."""
         self.origin_ns = 0
         self._stop = threading.Event()
+        self._abandon: threading.Event | None = None
+        """Set when the run waits for a domain stuck in its tick (`_join`); a stop gives up."""
         self.error: BaseException | None = None
         self.failed_block: str | None = None
         self.start_failures: list[tuple[str, BaseException]] = []
@@ -208,6 +211,8 @@ class Executor:
         call it): every domain stops, the gated outputs go to their safe values."""
         if self.stopped_by is None:
             self.stopped_by = reason
+        if self._abandon is not None:           # while the run waits for a stuck tick
+            self._abandon.set()
         self._stop.set()
 
     # ---- running -----------------------------------------------------------------------
@@ -219,7 +224,7 @@ class Executor:
         if clock not in ("sim", "wall"):
             raise ValueError(f"unknown clock {clock!r} (sim or wall)")
         self.calls = self._assemble()
-        self._origin = self.origin_ns = 0
+        self._origin = self.origin_ns = self.tuner.origin_ns = 0
         nonfinite = finite.install(self)        # one check per domain tick
         self.recording.open(clock, self.compiled)
         try:
@@ -230,6 +235,7 @@ class Executor:
                         self._run_sim(int(round(duration * 1e9)))
                     else:
                         self._origin = self.origin_ns = time.monotonic_ns() + START_NS
+                        self.tuner.origin_ns = self._origin
                         self.recording.begin(self._origin)
                         self._run_wall(duration)
         finally:
@@ -301,19 +307,31 @@ class Executor:
     def _safe_outputs(self) -> None:
         """After the last tick of every domain: each gated output takes its value in the
         start level (the safe one: motors off, watchdog still) and the blocks it drives step
-        once more, so the value reaches the devices; no domain runs after this."""
+        once more, in their domain's order, with those that a stateless one among them drives
+        (a saturation or a gain between a gate and its device), never the safety system: the
+        value reaches the devices. No domain runs after this."""
         safety = self.graph.safety
         if safety is None:
             return
         from .safety.runtime import write_value
 
         start = safety.levels.levels[safety.levels.start]
-        targets = []
+        driven = set()
         for name, gate in safety.plan.outputs.items():
             rule = start.outputs[name]
             write_value(gate.signal, rule.value if rule.kind == "value" else 0.0)
-            if gate.target is not None and gate.target[0] not in targets:
-                targets.append(gate.target[0])
+            if gate.target is not None:
+                driven.add(gate.target[0])
+        targets = []
+        for domain in self.graph.domains.values():
+            reached: set[int] = set()          # ids of the outputs of stateless blocks stepped
+            for block in domain.order:
+                if block is safety or not (block.name in driven or
+                                           any(id(s) in reached for s in block.input_signals)):
+                    continue
+                targets.append(block.name)
+                if block.update is None:
+                    reached.update(id(s) for s in block.output_signals)
         for name in targets:
             block = self.graph.blocks[name]
             stats = self.stats[self.graph.domain_of[name]]
@@ -433,8 +451,30 @@ class Executor:
                 self._stop.wait(min(remaining, 0.05))
         finally:
             self._stop.set()
-            for thread in threads:
-                thread.join(timeout=5)
+            self._join(threads)
+
+    def _join(self, threads: list[threading.Thread]) -> None:
+        """Wait for every domain thread to end its tick: the safe values are written after
+        the last tick, and no thread may write after them. A tick still running after
+        `JOIN_S` is said, and waited for; a second stop request (Ctrl-C again) gives it up
+        (the safe values are then written with that domain possibly still in its tick)."""
+        waited = time.monotonic()
+        for thread in threads:
+            thread.join(timeout=max(0.0, JOIN_S - (time.monotonic() - waited)))
+        stuck = [thread for thread in threads if thread.is_alive()]
+        if not stuck:
+            return
+        self._abandon = threading.Event()
+        names = ", ".join(f"'{thread.name}'" for thread in stuck)
+        print(f"blockflow: domain {names} still in its tick after {JOIN_S:g} s: waiting for it "
+              f"before the outputs go to their safe values (stop again to give it up)",
+              file=sys.stderr, flush=True)
+        while stuck and not self._abandon.is_set():
+            stuck[0].join(timeout=0.1)
+            stuck = [thread for thread in stuck if thread.is_alive()]
+        if stuck:
+            print(f"blockflow: gave up waiting for domain {names}: the safe values are written "
+                  f"while it may still be in its tick", file=sys.stderr, flush=True)
 
     def _domain_thread(self, domain: Domain) -> None:
         self._realtime_setup(domain)
@@ -443,8 +483,7 @@ class Executor:
         run = straight_line(calls)
         now = time.monotonic_ns
         deadline = self._origin
-        while not self._stop.is_set():
-            _wait_until(deadline)
+        while _wait_until(deadline, self._stop):
             start = now()
             if not self._tick(domain, calls, start, run):
                 self._stop.set()
@@ -503,13 +542,15 @@ def _collector_out_of_the_ticks():
             gc.enable()
 
 
-def _wait_until(deadline_ns: int) -> None:
-    """Sleep until shortly before the deadline, then spin to it."""
+def _wait_until(deadline_ns: int, stop: threading.Event) -> bool:
+    """Sleep until shortly before the deadline, then spin to it; False, at once, when the
+    run is stopped meanwhile (a domain of a long period does not tick after the stop)."""
     remaining = deadline_ns - time.monotonic_ns()
-    if remaining > SPIN_NS:
-        time.sleep((remaining - SPIN_NS) * 1e-9)
+    if remaining > SPIN_NS and stop.wait((remaining - SPIN_NS) * 1e-9):
+        return False
     while time.monotonic_ns() < deadline_ns:
         pass
+    return not stop.is_set()
 
 
 def _failing_call(run, error: BaseException) -> int | None:

@@ -47,6 +47,8 @@ class Reply:
     refused: list[str] = field(default_factory=list)
     pending: bool = False
     done: threading.Event = field(default_factory=threading.Event, repr=False)
+    origin_ns: int = 0
+    """The run's start on its clock: the times said count from it."""
 
     @property
     def ok(self) -> bool:
@@ -57,7 +59,8 @@ class Reply:
             return "refused: " + "; ".join(self.refused)
         if self.pending:
             return "queued (applied at the next tick of its domain)"
-        return "; ".join(f"{block}.{param}: {_text(old)} -> {_text(new)} at {t * 1e-9:.4f} s"
+        return "; ".join(f"{block}.{param}: {_text(old)} -> {_text(new)} at "
+                         f"{(t - self.origin_ns) * 1e-9:.4f} s"
                          for t, block, param, old, new in self.applied) or "nothing to change"
 
 
@@ -138,6 +141,8 @@ class Tuner:
         self.graph = graph
         self.log: list[tuple[int, str, str, Any, Any]] = []
         """Every applied change: (t_ns, block, param, old, new)."""
+        self.origin_ns = 0
+        """The run's start on its clock (the executor sets it): `at` counts from it."""
         self.texts: dict[tuple[str, str], str] = {}
         """(block, param) → the value as it was typed (for `save`), when given as text."""
         self._lock = threading.Lock()
@@ -198,7 +203,7 @@ class Tuner:
              at: float | None = None) -> Reply:
         """Check `changes` (path → value; a string is read as YAML, `5ms` as a unit) and
         queue them for the next tick boundary of each block's domain (`at`: not before
-        this time in s). `wait`: seconds to wait for them to land (a wall-clock run).
+        this time in s since the run's start, on either clock). `wait`: seconds to wait for them to land (a wall-clock run).
         Returns the Reply: refused with reasons (nothing changed), or applied/pending."""
         reply = Reply()
         by_block: dict[str, tuple[Block, dict[str, Any]]] = {}
@@ -298,11 +303,12 @@ class Tuner:
 
     def _apply(self, queue: list, t: int) -> None:
         with self._lock:
-            due = [g for g in queue if g.at_ns is None or g.at_ns <= t]
+            due = [g for g in queue if g.at_ns is None or g.at_ns <= t - self.origin_ns]
             for group in due:
                 queue.remove(group)
         for group in due:
             reply = group.reply
+            reply.origin_ns = self.origin_ns
             level = self._forbidden()
             if level or reply.refused:
                 if level:

@@ -9,6 +9,7 @@ import resource
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -157,3 +158,116 @@ def test_a_stop_puts_the_gated_outputs_to_their_safe_values_on_the_devices():
     plant = result.blocks["plant"]
     plant.step(3_302_000_000)                 # its outputs: the voltages it was given last
     np.testing.assert_array_equal(plant.voltage.value, 0.0)
+
+
+# ---- the stop itself, on small graphs (tests/safety/safety_blocks.py's blocks) ----------------
+sys.path.insert(0, str(ROOT / "tests" / "safety"))
+import safety_blocks  # noqa: E402,F401
+
+LEVELS = """\
+safety: 1
+start: Run
+fault: {event: Fault}
+outputs:
+  duty: {target: sat.u}
+events:
+  Fault: {}
+levels:
+  Run:
+    number: 1
+    outputs: {duty: leave}
+    events: {Fault: Run}
+"""
+
+GRAPH = """\
+blockflow: 1
+domains: {control: {period: 10ms}}
+safety: levels.yaml
+blocks:
+  sleeper: {type: safety_test_sleeper, params: {sleep: SLEEP, from_tick: 20, ticks: 1}}
+  source: {type: safety_test_signals, params: {values: {y: 0.7}}}
+  sat: {type: saturation, params: {lower: -1.0, upper: 0.5}, inputs: {u: source.y}}
+  device: {type: safety_test_sink, inputs: {u: sat.y}}
+"""
+
+
+def small_graph(tmp_path, sleep=0.0, period="10ms"):
+    (tmp_path / "levels.yaml").write_text(LEVELS)
+    (tmp_path / "graph.yaml").write_text(GRAPH.replace("SLEEP", str(sleep))
+                                         .replace("period: 10ms", f"period: {period}"))
+    return build_file(str(tmp_path / "graph.yaml"))
+
+
+@pytest.mark.parametrize("compile", [False, True])
+def test_the_safe_value_reaches_a_device_behind_another_block(tmp_path, compile):
+    # the gate drives sat, sat the device: both step once more after the last tick (before,
+    # only sat did, and the device kept its 0.5)
+    graph = small_graph(tmp_path)
+    executor = Executor(graph, compile=compile)
+    executor.on_tick.append(lambda domain, t: t >= 50_000_000 and executor.stop("SIGINT"))
+    result = executor.run(1.0)
+    assert result.stopped_by == "SIGINT"
+    given = [u for _, _, u, _ in graph.blocks["device"].given]
+    assert given[-2] == 0.5 and given[-1] == 0.0 and len(given) == 7
+
+
+def test_a_stop_waits_for_a_domain_stuck_in_its_tick(tmp_path, monkeypatch, capsys):
+    # tick 21 sleeps 1.5 s; the stop comes 0.3 s into it: the run waits for the tick to end
+    # (said after JOIN_S), then the safe value; the device takes nothing after that
+    from blockflow import run
+    monkeypatch.setattr(run, "JOIN_S", 0.3)
+    graph = small_graph(tmp_path, sleep=1.5)
+    executor = Executor(graph)
+    sleeper, device = graph.blocks["sleeper"], graph.blocks["device"]
+
+    def stop_while_asleep():
+        while sleeper.ticks < 21:
+            time.sleep(0.01)
+        time.sleep(0.3)
+        executor.stop("SIGINT")
+    threading.Thread(target=stop_while_asleep, daemon=True).start()
+    result = executor.run(5.0, "wall")
+    returned = time.monotonic_ns()
+    assert result.stopped_by == "SIGINT"
+    assert "domain 'control' still in its tick after 0.3 s: waiting for it" in capsys.readouterr().err
+    assert sleeper.woke and sleeper.woke[0] < returned
+    when, _, last, closed = device.given[-1]
+    assert last == 0.0 and not closed and when > sleeper.woke[0]   # the safe value, last
+    time.sleep(0.1)
+    assert device.given[-1][2] == 0.0 and all(not c for _, _, _, c in device.given)
+
+
+def test_a_second_stop_gives_up_waiting(tmp_path, monkeypatch, capsys):
+    from blockflow import run
+    monkeypatch.setattr(run, "JOIN_S", 0.2)
+    graph = small_graph(tmp_path, sleep=3.0)
+    executor = Executor(graph)
+    sleeper = graph.blocks["sleeper"]
+
+    def stop_twice():
+        while sleeper.ticks < 21:
+            time.sleep(0.01)
+        executor.stop("SIGINT")
+        time.sleep(0.5)
+        executor.stop("SIGINT")
+    threading.Thread(target=stop_twice, daemon=True).start()
+    started = time.monotonic()
+    result = executor.run(10.0, "wall")
+    assert time.monotonic() - started < 2.5 and not sleeper.woke   # did not wait the 3 s
+    assert result.stopped_by == "SIGINT"
+    assert "gave up waiting for domain 'control'" in capsys.readouterr().err
+    assert graph.blocks["device"].given[-1][2] == 0.0
+
+
+def test_a_domain_of_a_long_period_stops_at_once_and_ticks_no_more(tmp_path):
+    # 10 s period, stopped at 0.2 s: its thread waited for its next deadline in a sleep the
+    # stop did not end (5 s, then the run went on without it, and it ticked after the stop)
+    graph = small_graph(tmp_path, period="10s")
+    executor = Executor(graph)
+    threading.Timer(0.2, executor.stop, args=("SIGINT",)).start()
+    started = time.monotonic()
+    result = executor.run(30.0, "wall")
+    assert time.monotonic() - started < 1.0
+    assert result.stats["control"]["ticks"] == 1
+    time.sleep(0.2)
+    assert [u for _, _, u, _ in graph.blocks["device"].given] == [0.5, 0.0]

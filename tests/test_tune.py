@@ -172,3 +172,19 @@ def test_the_recording_lists_the_changes(tmp_path):
     assert tuning.to_dict("records") == [
         {"t": 0.5, "block": "pd", "param": "kp", "old": 2.0, "new": 5.0},
         {"t": 0.5, "block": "limit", "param": "upper", "old": 1.0, "new": 0.5}]
+
+
+@pytest.mark.wall
+def test_at_counts_from_the_runs_start_on_the_wall_clock():
+    # (it was compared with the monotonic clock's t: a change at=0.3 landed at once, and the
+    # reply said "at 85495.1234 s")
+    executor = Executor(build_file(LIGHT))
+    replies = []
+    executor.on_tick.append(lambda domain, t: not replies and replies.append(
+        executor.tune({"pd.kp": 5.0}, at=0.3)))
+    result = executor.run(0.6, "wall")
+    [reply] = replies
+    [(t, block, param, old, new)] = result.tuning
+    since_start = (t - result.origin_ns) * 1e-9
+    assert 0.3 <= since_start < 0.35 and (block, param, new) == ("pd", "kp", 5.0)
+    assert str(reply) == f"pd.kp: 2 -> 5 at {since_start:.4f} s"

@@ -111,3 +111,24 @@ class Raiser(Block):
         self.ticks += 1
         if self.ticks == self.p.at_tick or (self.ticks > self.p.at_tick and not self.p.once):
             raise RuntimeError(f"test failure in tick {self.ticks}")
+
+
+@register("safety_test_sink")
+class Sink(Block):
+    """A device: every value it is given, (monotonic ns, t, u, closed yet?), in `given`."""
+
+    class Params(BaseModel):
+        model_config = ConfigDict(extra="forbid")
+
+    @classmethod
+    def ports(cls, params):
+        return [PortSpec("u", ())], []
+
+    def setup(self):
+        self.given, self.closed = [], False
+
+    def step(self, t):
+        self.given.append((time.monotonic_ns(), t, self.u.value, self.closed))
+
+    def close(self):
+        self.closed = True
