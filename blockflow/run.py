@@ -36,6 +36,7 @@ from .tickcode import straight_line
 
 SPIN_NS = 200_000          # wall clock: busy-wait the last 0.2 ms before a deadline
 JOIN_S = 5.0               # wall clock: a domain's tick still running this long after a stop is said
+WAKE_NS = 50_000_000       # wall clock: a domain waiting for its deadline looks at the stop this often
 STATS_WINDOW = 1 << 16     # percentiles over the last 65,536 ticks of a domain
 START_NS = 20_000_000
 """Wall clock: the first tick, this long after the run's start is fixed (the domains'
@@ -236,6 +237,7 @@ class Executor:
                     else:
                         self._origin = self.origin_ns = time.monotonic_ns() + START_NS
                         self.tuner.origin_ns = self._origin
+                        self._end_ns = self._origin + int(round(duration * 1e9))
                         self.recording.begin(self._origin)
                         self._run_wall(duration)
         finally:
@@ -443,12 +445,9 @@ class Executor:
         try:
             for thread in threads:
                 thread.start()
-            end = time.monotonic() + duration
-            while not self._stop.is_set():
-                remaining = end - time.monotonic()
-                if remaining <= 0:
+            while not self._stop.wait(0.05):      # each domain ends after its tick at `duration`
+                if not any(thread.is_alive() for thread in threads):
                     break
-                self._stop.wait(min(remaining, 0.05))
         finally:
             self._stop.set()
             self._join(threads)
@@ -482,8 +481,8 @@ class Executor:
         calls, period = self.calls[domain.name], domain.period_ns
         run = straight_line(calls)
         now = time.monotonic_ns
-        deadline = self._origin
-        while _wait_until(deadline, self._stop):
+        deadline, last = self._origin, self._end_ns        # the last tick at `duration`
+        while deadline <= last and _wait_until(deadline, self._stop):
             start = now()
             if not self._tick(domain, calls, start, run):
                 self._stop.set()
@@ -543,14 +542,17 @@ def _collector_out_of_the_ticks():
 
 
 def _wait_until(deadline_ns: int, stop: threading.Event) -> bool:
-    """Sleep until shortly before the deadline, then spin to it; False, at once, when the
-    run is stopped meanwhile (a domain of a long period does not tick after the stop)."""
-    remaining = deadline_ns - time.monotonic_ns()
-    if remaining > SPIN_NS and stop.wait((remaining - SPIN_NS) * 1e-9):
-        return False
-    while time.monotonic_ns() < deadline_ns:
-        pass
-    return not stop.is_set()
+    """Sleep until shortly before the deadline (in sleeps of at most `WAKE_NS`), then spin
+    to it; False as soon as the run is stopped (a domain of a long period does not tick
+    after the stop, nor keep it waiting)."""
+    while not stop.is_set():
+        remaining = deadline_ns - time.monotonic_ns()
+        if remaining <= SPIN_NS:
+            while time.monotonic_ns() < deadline_ns:
+                pass
+            return not stop.is_set()
+        time.sleep(min(remaining - SPIN_NS, WAKE_NS) * 1e-9)
+    return False
 
 
 def _failing_call(run, error: BaseException) -> int | None:

@@ -69,6 +69,18 @@ def test_wall_clock_runs_multirate_graph_and_prints_statistics(capsys):
     assert "jitter p50/p99/max" in out and "overruns" in out
 
 
+@pytest.mark.wall
+def test_a_wall_clock_run_has_the_ticks_of_a_simulated_one():
+    # ticks at 0, period, ... up to the duration, as on the simulated clock: 0.5 s gives 501
+    # control ticks and the laser's at 0, 170 and 340 ms (the run ended 20 ms early, the
+    # first tick's delay, and a tick could run after the end)
+    wall, sim = (Executor(build_file(MULTIRATE)).run(0.5, clock) for clock in ("wall", "sim"))
+    for domain in ("control", "laser"):
+        assert wall.stats[domain]["ticks"] + wall.stats[domain]["missed"] == \
+            sim.stats[domain]["ticks"], domain
+    assert sim.stats["control"]["ticks"] == 501 and sim.stats["laser"]["ticks"] == 3
+
+
 def test_block_exception_stops_run_names_block_and_keeps_recording(tmp_path):
     sys.path.insert(0, str(Path(__file__).parent))
     import failing_block  # noqa: F401  (registers 'fail_after')
