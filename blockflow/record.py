@@ -596,7 +596,11 @@ class McapWriter:
         import zstandard
 
         self.compress = zstandard.ZstdCompressor(level=1).compress
-        self.handle = open(self.recording.path, "wb")
+        folder, name = os.path.split(self.recording.path)
+        self.temporary = os.path.join(folder, f".{name}.tmp-{os.getpid()}")
+        """Written until the run begins, then renamed to the path: a run that does not
+        start (a device missing) leaves a recording already there as it was."""
+        self.handle = open(self.temporary, "wb")
         records = self.records
         builder = self.Builder()
         builder._buffer.write(MAGIC)
@@ -652,6 +656,8 @@ class McapWriter:
         self._sync()
 
     def begin(self, origin_ns: int) -> None:
+        os.replace(self.temporary, self.recording.path)
+        self.temporary = None
         self.origin = origin_ns
         self.start_unix_ns = time.time_ns()
         for name, data in self._metadata().items():
@@ -878,6 +884,10 @@ class McapWriter:
         self._chunk(builder.end(), min(times), max(times), counts)
 
     def close(self, end: dict) -> None:
+        if self.temporary is not None:        # the run did not begin: no recording of it
+            self.handle.close()
+            os.unlink(self.temporary)
+            return
         self._stop.set()
         self._wake.set()
         if self.thread is not None:

@@ -265,6 +265,20 @@ def test_run_cli_output_extensions_and_record_need_a_file(tmp_path, capsys):
     assert len(rec.frames["control"]) == 201 and len(rec.frames["control-every10"]) == 21
 
 
+def test_a_run_that_does_not_start_leaves_a_recording_there_as_it_was(tmp_path, capsys):
+    # graphs/omnimobot.yaml without the robot: its devices cannot open, no tick runs; the
+    # file of an earlier run at the same path is not truncated (it was, to an empty one)
+    out = tmp_path / "rec.mcap"
+    assert main(["run", str(ROOT / "graphs" / "example.yaml"), "--duration", "0.2",
+                 "-o", str(out)]) == 0
+    before = out.read_bytes()
+    assert main(["run", str(ROOT / "graphs" / "omnimobot.yaml"), "--duration", "1",
+                 "-o", str(out)]) == 2
+    assert "not started" in capsys.readouterr().err
+    assert out.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["rec.mcap"]
+    assert read(str(out)).frames["control"].shape[0] == 201
+
+
 def test_record_section_as_a_mapping(tmp_path, capsys):
     graph = tmp_path / "g.yaml"
     graph.write_text(f"blockflow: 1\ndomains: {{c: {{period: 1ms}}}}\n"
