@@ -25,7 +25,8 @@ def _checked(seconds: float, value) -> float:
     if not math.isfinite(seconds):
         raise ValueError(f"a duration must be finite, got {value!r}")
     if abs(seconds) > MAX_SECONDS:
-        raise ValueError(f"{value!r} is {seconds:g} s, more than a year (the longest accepted)")
+        given = f"{value!r} is {seconds:g} s," if isinstance(value, str) else f"{seconds:g} s is"
+        raise ValueError(f"{given} more than a year (the longest accepted)")
     return seconds
 
 

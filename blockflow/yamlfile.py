@@ -31,6 +31,7 @@ traceback:
 from __future__ import annotations
 
 import gc
+import math
 import os
 import re
 from array import array
@@ -40,7 +41,6 @@ from pathlib import Path
 import yaml
 from yaml.events import (AliasEvent, DocumentEndEvent, MappingEndEvent, MappingStartEvent,
                          ScalarEvent, SequenceEndEvent, SequenceStartEvent, StreamEndEvent)
-from yaml.nodes import ScalarNode
 
 from .errors import ConfigError, Mark, Problem
 
@@ -59,7 +59,7 @@ HAVE_LIBYAML = _CParser is not None
 
 
 class Loader(yaml.SafeLoader):
-    """PyYAML's SafeLoader with YAML 1.2 booleans (for one-off values, e.g. `--set`)."""
+    """PyYAML's own parser, where libyaml is missing (its events are composed here)."""
 
 
 CORE = "tag:yaml.org,2002:"
@@ -67,14 +67,34 @@ STR, INT, FLOAT, BOOL, NULL = (CORE + t for t in ("str", "int", "float", "bool",
 SEQ, MAP = CORE + "seq", CORE + "map"
 CORE_TAGS = "!!str, !!int, !!float, !!bool, !!null, !!seq, !!map"
 _BOOL_RE = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
-_KEEP = {INT, FLOAT, NULL}           # implicit resolution: no timestamp, merge, value or 1.1 bool
-Loader.yaml_implicit_resolvers = {
-    first: [(tag, regexp) for tag, regexp in resolvers if tag in _KEEP]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-Loader.add_implicit_resolver(BOOL, _BOOL_RE, list("tTfF"))
-_RESOLVERS = Loader.yaml_implicit_resolvers
+_NULL_RE = re.compile(r"^(?:~|null|Null|NULL|)$")
+_INT_RE = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+_FLOAT_RE = re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+                       r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$")
+_RESOLVERS: dict[str, list] = {}
+"""A plain scalar's tag by the YAML 1.2 core schema, by its first character: `010` is 10
+(not 1.1's octal 8), `1:30` and `1_000` stay strings (not 1.1's 90 and 1000), `1e-3` is a
+float (1.1: a string); no timestamp, merge or value tags, no 1.1 booleans."""
+for _tag, _regexp, _firsts in ((NULL, _NULL_RE, ["", "~", "n", "N"]), (BOOL, _BOOL_RE, "tTfF"),
+                               (INT, _INT_RE, "-+0123456789"),
+                               (FLOAT, _FLOAT_RE, "-+.0123456789")):
+    for _first in _firsts:
+        _RESOLVERS.setdefault(_first, []).append((_tag, _regexp))
 _NULLS = {"", "~", "null", "Null", "NULL"}
-_CONSTRUCTOR = yaml.constructor.SafeConstructor()
+_SPECIAL_FLOATS = {".inf": math.inf, "+.inf": math.inf, "-.inf": -math.inf, ".nan": math.nan}
+
+
+def _core_int(value: str) -> int:
+    """An !!int of the YAML 1.2 core schema (decimal, 0o octal, 0x hexadecimal)."""
+    if value[:2] in ("0o", "0x"):
+        return int(value[2:], 8 if value[1] == "o" else 16)
+    return int(value)
+
+
+def _core_float(value: str) -> float:
+    """A !!float of the YAML 1.2 core schema (.inf, -.inf, .nan in any of their cases)."""
+    special = _SPECIAL_FLOATS.get(value.lower())
+    return float(value) if special is None else special
 
 
 def _max_bytes() -> int:
@@ -224,10 +244,8 @@ def _scalar(event, problems: list):
             return value[0] in "tT"
     elif tag == INT or tag == FLOAT:
         try:
-            node = ScalarNode(tag, value)
-            return (_CONSTRUCTOR.construct_yaml_int(node) if tag == INT
-                    else _CONSTRUCTOR.construct_yaml_float(node))
-        except (ValueError, TypeError, OverflowError, IndexError):
+            return _core_int(value) if tag == INT else _core_float(value)
+        except (ValueError, OverflowError):
             pass
     else:
         problems.append((_pos(event.start_mark), _unknown_tag(tag)))

@@ -50,8 +50,8 @@ def test_the_levels_file_loads(tmp_path):
 
 
 @pytest.mark.parametrize("after,message", [
-    ("1e308", "'1e308' is 1e+308 s, more than a year (the longest accepted)"),
-    ("1.0e+308", "1e+308 is 1e+308 s, more than a year (the longest accepted)"),
+    ("1e308", "1e+308 s is more than a year (the longest accepted)"),
+    ("1.0e+308", "1e+308 s is more than a year (the longest accepted)"),
     (".nan", "a duration must be finite, got nan"),
     (".inf", "a duration must be finite, got inf"),
     ("1kHz", "'1kHz' is a frequency; a duration is meant here (write it with s, ms, us or ns, "
@@ -160,5 +160,5 @@ def test_a_bad_value_from_a_reference_names_the_parameter(tmp_path, capsys):
         f"should be a valid list (the value of ${{k}}, used at {path}:8:31)\n")
     assert main(["validate", "--set", "k=2", "--set", "rate=1e300", str(path)]) == 1
     assert capsys.readouterr().err == (
-        f"--set rate=1e300:1:6: domains.control.period: Value error, '1e300' is 1e+300 s, more "
+        f"--set rate=1e300:1:6: domains.control.period: Value error, 1e+300 s is more "
         f"than a year (the longest accepted) (the value of ${{rate}}, used at {path}:5:29)\n")

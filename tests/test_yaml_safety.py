@@ -3,6 +3,7 @@ merge keys, and every parser error at FILE:LINE:COL. The malformed files themsel
 tests/bad/ (checked by tests/test_validation.py); these are the cases a file there cannot show.
 """
 
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -174,6 +175,19 @@ def test_merge_keys_copy_the_keys_a_mapping_does_not_give(tmp_path):
         f"parse string as a number; or Input should be a valid list"]
     graph.write_text(MERGE_GRAPH.replace("{k: x}", "{k: 0.5}"))
     assert len(build_file(str(graph)).blocks) == 4
+
+
+def test_numbers_are_read_by_the_yaml_1_2_core_schema():
+    # PyYAML's YAML 1.1 read 010 as 8, 1:30 as 90, 1_000 as 1000 and 1e-3 as a string
+    doc = parse("a: [010, 1:30, 1_000, 1e-3, 0x1f, 0o17, 0b11, +3, -0, 1., .5]\n"
+                "b: [.inf, -.Inf, +.INF, .NaN]\nc: [~, null, Null, '', off, 12ms]\n", "t.yaml")
+    assert doc.data["a"] == [10, "1:30", "1_000", 0.001, 31, 15, "0b11", 3, 0, 1.0, 0.5]
+    assert [type(v) for v in doc.data["a"]] == [int, str, str, float, int, int, str, int,
+                                                 int, float, float]
+    assert doc.data["b"][:3] == [math.inf, -math.inf, math.inf] and math.isnan(doc.data["b"][3])
+    assert doc.data["c"] == [None, None, None, "", "off", "12ms"]
+    assert problems("a: !!int 1.5\nb: !!float x\n") == [
+        "t.yaml:1:4: '1.5' is not a valid !!int", "t.yaml:2:4: 'x' is not a valid !!float"]
 
 
 def test_set_values_are_read_with_the_same_rules(tmp_path, capsys):
