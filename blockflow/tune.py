@@ -71,6 +71,9 @@ class _Group:
     reply: Reply
     blocks: list[tuple[Block, BaseModel, dict[str, Any]]]    # block, new params, path → new
     at_ns: int | None = None
+    texts: dict[tuple[str, str], str] = field(default_factory=dict)
+    """(block, param) → the value as typed (the command's), kept in `Tuner.texts` for the
+    changes that land."""
 
 
 def _text(value) -> str:
@@ -144,7 +147,8 @@ class Tuner:
         self.origin_ns = 0
         """The run's start on its clock (the executor sets it): `at` counts from it."""
         self.texts: dict[tuple[str, str], str] = {}
-        """(block, param) → the value as it was typed (for `save`), when given as text."""
+        """(block, param) → the value as it was typed (for `save`), when the change that
+        landed last was given as text."""
         self._lock = threading.Lock()
         self._queues: dict[str, list[_Group]] = {}
         self.on_change: list = []
@@ -207,6 +211,7 @@ class Tuner:
         Returns the Reply: refused with reasons (nothing changed), or applied/pending."""
         reply = Reply()
         by_block: dict[str, tuple[Block, dict[str, Any]]] = {}
+        texts: dict[tuple[str, str], str] = {}
         for path, value in changes.items():
             try:
                 block, param = self.resolve(path)
@@ -219,7 +224,7 @@ class Tuner:
                 reply.refused.append(f"{path}: {reason}")
                 continue
             if isinstance(value, str):
-                self.texts[(block.name, param)] = value.strip()
+                texts[(block.name, param)] = value.strip()
                 value = _read(value)
             by_block.setdefault(block.name, (block, {}))[1][param] = value
         level = self._forbidden()
@@ -233,7 +238,7 @@ class Tuner:
                 continue
             domain = self.graph.domain_of[name]
             group = groups.setdefault(domain, _Group(reply, [], None if at is None
-                                                     else int(round(at * 1e9))))
+                                                     else int(round(at * 1e9)), texts))
             group.blocks.append((block, new, values))
         if reply.refused or not groups:
             reply.done.set()
@@ -325,6 +330,11 @@ class Tuner:
                 for param in values:
                     change = (t, block.name, param, _value(old_params, param), _value(new, param))
                     changes.append(change)
+                    text = group.texts.get((block.name, param))
+                    if text is None:
+                        self.texts.pop((block.name, param), None)
+                    else:
+                        self.texts[(block.name, param)] = text
             self.log.extend(changes)
             reply.applied.extend(changes)
             self._land(reply)

@@ -93,3 +93,36 @@ def test_what_cannot_go_into_a_file_says_so_and_a_patch_takes_everything(tmp_pat
     sets = dict(line[len("--set "):].split("=", 1) for line in patch.read_text().splitlines())
     again = build_file(str(path), sets)
     assert (again.blocks["c"].p.value, again.blocks["l"].p.upper) == (5.0, 1.5)
+
+
+def test_a_refused_command_leaves_nothing_for_save(tmp_path):
+    """The text of a refused command is not what save writes: the value that landed is
+    (it wrote 1.3, refused with nosuch.x, while get said 1.2)."""
+    sim = _copy(tmp_path)
+    graph = build_file(str(sim))
+    executor = Executor(graph)
+    f0 = "control.pendulum.control.tip.f0"
+    assert executor.tune({f0: "1.2"}, at=0.0).ok
+    refused = executor.tune({f0: "1.3", "nosuch.x": "2"}, at=0.0)
+    assert not refused.ok and refused.refused[0].startswith("nosuch.x: no block")
+    assert executor.tuner.command("set control.pendulum.control.tip.f0=1.4 "
+                                  "control.pendulum.control.tip.D=-1").startswith("refused: ")
+    executor.run(0.005)
+    assert executor.tuner.get(f0) == 1.2
+    assert save(graph, executor.tuner) == [f"{sim}:32:15: {f0} = 1.2"]
+    assert "tip: {f0: 1.2, D: 1.0}" in sim.read_text()
+    patch = tmp_path / "tuned.txt"
+    save(graph, executor.tuner, patch=str(patch))
+    assert patch.read_text() == f"--set {f0}=1.2\n"
+
+
+def test_a_later_change_given_as_a_number_is_saved_as_that_number(tmp_path):
+    sim = _copy(tmp_path)
+    graph = build_file(str(sim))
+    executor = Executor(graph)
+    f0 = "control.pendulum.control.tip.f0"
+    executor.tune({f0: "1.2"}, at=0.0)
+    executor.tune({f0: 0.75}, at=0.002)         # as the watcher gives it: no text
+    executor.run(0.005)
+    assert save(graph, executor.tuner) == [f"{sim}:32:15: {f0} = 0.75"]
+
