@@ -46,7 +46,7 @@ def save(graph, tuner, patch: str | None = None) -> list[str]:
         _write(patch, "\n".join(lines) + "\n")
         return [f"{patch}: {line}" for line in lines]
     edits: dict[str, dict[tuple, tuple[str, str]]] = {}
-    report = []
+    report, written_at = [], []     # the lines naming where a value went: filled in below
     for (block, param), value in values.items():
         flat = graph.loaded.blocks[block]
         written, _ = flat.written(tuple(param.split(".")))
@@ -70,16 +70,23 @@ def save(graph, tuner, patch: str | None = None) -> list[str]:
                           f"= {previous[0]}")
             continue
         edits[path][written.path] = (text, name)
-        report.append(f"{written.mark()}: {name} = {text}")
+        written_at.append((len(report), path, written.path))
+        report.append(f"{name} = {text}")
+    marks = {}
     for path, changes in edits.items():
         with open(path, encoding="utf-8") as handle:
             source = handle.read()
-        _write(path, replace_scalars(source, {key: text for key, (text, _) in changes.items()}))
+        values = {key: text for key, (text, _) in changes.items()}
+        _write(path, replace_scalars(source, values, marks.setdefault(path, {})))
+    for index, path, key in written_at:     # the file as it is now: edited since the start?
+        line, col = marks[path][key]
+        report[index] = f"{path}:{line}:{col}: {report[index]}"
     return report
 
 
-def replace_scalars(source: str, values: dict[tuple, str]) -> str:
-    """`source` with the scalar at each key path replaced by its text (nothing else moves)."""
+def replace_scalars(source: str, values: dict[tuple, str], marks: dict | None = None) -> str:
+    """`source` with the scalar at each key path replaced by its text (nothing else moves).
+    `marks`: filled with key path → (line, column) of each scalar (1-based)."""
     from ruamel.yaml import YAML
     from ruamel.yaml.nodes import ScalarNode
 
@@ -90,6 +97,8 @@ def replace_scalars(source: str, values: dict[tuple, str]) -> str:
         if not isinstance(node, ScalarNode):
             raise ValueError(f"no scalar at {'.'.join(map(str, path))}")
         spans.append((node.start_mark.index, node.end_mark.index, text))
+        if marks is not None:
+            marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
     for start, end, text in sorted(spans, reverse=True):
         source = source[:start] + text + source[end:]
     return source

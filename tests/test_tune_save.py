@@ -126,3 +126,14 @@ def test_a_later_change_given_as_a_number_is_saved_as_that_number(tmp_path):
     executor.run(0.005)
     assert save(graph, executor.tuner) == [f"{sim}:32:15: {f0} = 0.75"]
 
+
+def test_save_names_the_line_it_wrote_in_a_file_edited_since_the_start(tmp_path):
+    sim = _copy(tmp_path)
+    graph = build_file(str(sim))
+    executor = Executor(graph)
+    executor.tune({"control.pendulum.control.tip.f0": "1.2"}, at=0.0)
+    executor.run(0.005)
+    lines = sim.read_text().splitlines(keepends=True)
+    sim.write_text("".join(["# a comment\n", "# and another\n", *lines]))     # 2 lines down
+    assert save(graph, executor.tuner) == [f"{sim}:34:15: control.pendulum.control.tip.f0 = 1.2"]
+    assert sim.read_text().splitlines()[33] == "    tip: {f0: 1.2, D: 1.0}"
