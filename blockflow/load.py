@@ -499,8 +499,16 @@ def _apply_overrides(params: ParamScope, overrides: list[Override], blocks: dict
         for part in override.path[:-1]:
             target = target.get(part) if isinstance(target, dict) else None
         if isinstance(target, dict) and override.path[-1] in target:     # a param first
-            _merge_into(target, override.path[-1], override.value, override.merge)
-            params.set_by[override.path] = override
+            unknown = _unknown_keys(target[override.path[-1]], override.value) \
+                if override.merge else []
+            for sub in unknown:                   # a mapping merges only into what exists
+                name = ".".join((*override.path, *sub))
+                problems.add(override.mark(sub, key=True),
+                             f"no parameter '{name}' in {params.doc.path}"
+                             + did_you_mean(name, params.names()))
+            if not unknown:
+                _merge_into(target, override.path[-1], override.value, override.merge)
+                params.set_by[override.path] = override
             continue
         if isinstance(blocks, dict) and head in blocks and rest:          # then a block's
             routed.setdefault(head, []).append(Override(rest, override.value, override.text,
@@ -515,6 +523,20 @@ def _apply_overrides(params: ParamScope, overrides: list[Override], blocks: dict
             f"no parameter '{override.name}' in {params.doc.path}"
         problems.add(override.name_mark(), what + did_you_mean(override.name, names))
     return routed
+
+
+def _unknown_keys(into, update, path: tuple = ()) -> list[tuple]:
+    """The key paths of the mapping `update` that the mapping `into` lacks (none when either
+    is no mapping: the value replaces)."""
+    if not (isinstance(into, dict) and isinstance(update, dict)):
+        return []
+    missing = []
+    for key, value in update.items():
+        if key not in into:
+            missing.append((*path, key))
+        else:
+            missing += _unknown_keys(into[key], value, (*path, key))
+    return missing
 
 
 def _merge_into(target: dict, key, value, merge: bool = True) -> None:

@@ -5,6 +5,6 @@ domains: {control: {period: 1ms}}
 blocks:
   c: {type: constant, params: {value: 1}}
   pd: {type: pd, params: "${gains}", inputs: {ref: c.y, actual: c.y}}
-# a key the block does not know, merged in by --set: placed in the argument
+# a key the param does not have, merged in by --set: placed in the argument
 # set: gains={kpp: 3}
-# expect: --set 'gains={kpp: 3}':1:8: block 'pd' (pd): params: unknown key 'kpp' (did you mean 'kp'?); allowed: kp, kd, f0, D, derivative (used at tests/bad/set/unknown_key_in_value.yaml:7:26)
+# expect: --set 'gains={kpp: 3}':1:8: no parameter 'gains.kpp' in tests/bad/set/unknown_key_in_value.yaml (did you mean 'gains.kp'?)
