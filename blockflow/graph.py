@@ -417,9 +417,27 @@ def _instantiate(loaded, nodes, connections, shapes, domains, problems, gates) -
             problems.extend(error)
         except (ValueError, TypeError, KeyError) as error:
             problems.add(node.flat.mark(), f"block '{name}' ({node.flat.spec.type}): {error}")
+        except Exception as error:
+            if _in_library(node.cls):
+                raise                         # a bug of blockflow's: the CLI says so
+            problems.add(node.flat.mark(), f"block '{name}' ({node.flat.spec.type}): "
+                                           f"{_raised_in(error)}")
     if problems:
         return None, None
     return Graph(loaded, blocks, domains, connections, {n: nodes[n].domain for n in nodes}), connected
+
+
+def _in_library(cls) -> bool:
+    """A block type of blockflow's own library (not one a graph imports)."""
+    return cls.__module__.split(".")[0] == "blockflow"
+
+
+def _raised_in(error: BaseException) -> str:
+    """What a block of the user's raised, and where: the innermost line of the traceback."""
+    import traceback
+    frames = traceback.extract_tb(error.__traceback__)
+    where = f" (at {frames[-1].filename}:{frames[-1].lineno})" if frames else ""
+    return f"its set-up raised {type(error).__name__}: {error}{where}"
 
 
 def _order(nodes, connections, blocks, domains, safety=None) -> None:

@@ -44,3 +44,28 @@ def test_params_of_an_imported_block_are_checked_at_their_position(tmp_path):
         build_file(str(graph))
     assert str(error.value).startswith(f"{graph}:10:")
     assert "params: a: Input should be a valid number" in str(error.value)
+
+
+def test_an_imported_block_whose_set_up_raises_is_an_error_at_its_entry(tmp_path, capsys):
+    # not blockflow's bug ("internal error", a traceback, exit 3): the block, where it
+    # raised in the user's file, exit 1
+    from blockflow.cli import main
+    (tmp_path / "bad_setup_blocks.py").write_text(
+        "from blockflow.block import Block, Input, Output\n"
+        "from blockflow.registry import register\n\n\n"
+        "@register('bad_setup_test')\n"
+        "class BadSetup(Block):\n"
+        "    u = Input(())\n"
+        "    y = Output(())\n\n"
+        "    def setup(self):\n"
+        "        raise RuntimeError('forgot to calibrate')\n")
+    graph = tmp_path / "g.yaml"
+    graph.write_text("blockflow: 1\nimports: [bad_setup_blocks.py]\n"
+                     "domains: {control: {period: 1ms}}\nblocks:\n"
+                     "  c: {type: constant, params: {value: 1.0}}\n"
+                     "  b: {type: bad_setup_test, inputs: {u: c.y}}\n")
+    assert main(["validate", str(graph)]) == 1
+    err = capsys.readouterr().err
+    assert f"{graph}:6:6: block 'b' (bad_setup_test): its set-up raised RuntimeError: forgot " \
+           f"to calibrate (at {tmp_path / 'bad_setup_blocks.py'}:11)" in err
+    assert "Traceback" not in err and "internal error" not in err
