@@ -2,9 +2,11 @@
 of graphs/balance.yaml on Dask: a LocalCluster of 2 workers, the same sweep on a `dask
 scheduler` and a `dask worker` started here (on 127.0.0.1), and a resume after Ctrl-C."""
 
+import contextlib
 import json
 import math
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -19,7 +21,8 @@ from blockflow.cli import main
 from blockflow.errors import ConfigError
 from blockflow.sweep import engine, results
 from blockflow.sweep.files import graph_files, materialize
-from blockflow.sweep.plan import Draw, Plan, parse_spec, read_sweep_file, run_key
+from blockflow.sweep.plan import Draw, Plan, file_marks, parse_spec, read_sweep_file, run_key
+from blockflow.sweep.task import run_one
 
 ROOT = Path(__file__).resolve().parents[1]
 GRAPH = str(ROOT / "graphs" / "balance.yaml")
@@ -96,12 +99,77 @@ def test_bad_paths_and_metrics_stop_the_sweep_before_it_runs(tmp_path, capsys):
     out = tmp_path / "r.parquet"
     assert main(["sweep", GRAPH, "--vary", "pendulum.tip.f00=1,2", "-o", str(out)]) == 1
     err = capsys.readouterr().err
-    assert err.startswith("--set pendulum.tip.f00=1:") and "no parameter 'tip.f00'" in err
+    assert err.startswith("--vary pendulum.tip.f00=1:") and "no parameter 'tip.f00'" in err
     assert "did you mean 'tip.f0'?" in err
     assert main(["sweep", GRAPH, "--vary", "pendulum.tip.f0=1,2", "--metric", "scenario.rms",
                  "-o", str(out)]) == 1
     assert "--metric scenario.rms: no such metric" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_path_varied_twice_or_inside_another_is_refused(tmp_path, capsys):
+    out = tmp_path / "r.parquet"
+    for twice in (["pendulum.tip.f0=0.5", "pendulum.tip.f0=0.9"],
+                  ["pendulum.tip={f0: 0.5}", "pendulum.tip.f0=0.9"],
+                  ["pendulum.tip.f0=0.9", "pendulum.tip={f0: 0.5}"]):
+        assert main(["sweep", GRAPH, "--vary", twice[0], "--vary", twice[1],
+                     "-o", str(out)]) == 1
+        err = capsys.readouterr().err
+        assert "--vary pendulum.tip.f0 is" in err and ("given twice" in err or
+                                                      "inside --vary pendulum.tip:" in err), err
+    assert not out.exists()
+    with pytest.raises(ValueError, match="inside --vary a.b"):
+        Plan("g", {"a.b.c": [1], "a.b": [{"c": 2}]})
+    assert len(Plan("g", {"a.b": [1], "a.bc": [2, 3]}).runs) == 2     # only a prefix
+
+
+def test_workers_below_one_are_an_argument_error(tmp_path):
+    out = tmp_path / "r.parquet"
+    for workers in ("-2", "0"):
+        proc = subprocess.run([sys.executable, "-m", "blockflow", "sweep", GRAPH, "--vary",
+                               "pendulum.tip.f0=0.5", "--workers", workers, "-o", str(out)],
+                              env=ENV, cwd=tmp_path, capture_output=True, text=True,
+                              timeout=60)              # it hung at a cluster of -2
+        assert proc.returncode == 1 and "--workers: must be at least 1" in proc.stderr
+    assert not out.exists()
+
+
+def test_a_missing_folder_is_refused_before_any_run(tmp_path, capsys, monkeypatch):
+    missing = tmp_path / "missing"
+    for option in (["-o", str(missing / "r.parquet")],
+                   ["-o", str(tmp_path / "r.parquet"), "--plot", str(missing / "p.png")]):
+        assert main(["sweep", GRAPH, "--vary", "pendulum.tip.f0=0.5", "--duration", "0.1",
+                     "--workers", "1", *option]) == 1
+        assert "its folder does not exist" in capsys.readouterr().err
+    assert not missing.exists() and not (tmp_path / "r.parquet").exists()
+
+    @contextlib.contextmanager
+    def no_scheduler(workers, scheduler):
+        raise OSError("Timed out trying to connect")
+        yield
+
+    monkeypatch.setattr(engine, "client", no_scheduler)
+    sweep = engine.prepare(Plan(GRAPH, {"pendulum.tip.f0": [0.5]}), GRAPH, 0.1)
+    with pytest.raises(OSError):
+        engine.run(sweep, str(tmp_path / "r.parquet"), scheduler="tcp://127.0.0.1:1")
+    assert not (tmp_path / "r.parquet").exists()          # nothing ran: no empty folder
+
+
+def test_a_bad_case_is_placed_in_the_sweep_file(tmp_path, capsys):
+    """A case's path the graph lacks stops the sweep at the sweep file's line; a case's
+    value that does not fit is its run's row, placed there too."""
+    path = tmp_path / "s.yaml"
+    path.write_text(f"sweep:\n  graph: {GRAPH}\n  cases:\n    bad:\n      hall.nois: 1\n")
+    assert main(["sweep", str(path), "-o", str(tmp_path / "r.parquet")]) == 1
+    assert capsys.readouterr().err.startswith(f"{path}:5:7: no parameter 'hall.nois'")
+    path.write_text(f"sweep:\n  graph: {GRAPH}\n  cases:\n    bad:\n      hall.noise: -1\n")
+    spec = read_sweep_file(str(path))
+    plan = Plan(spec.graph, {}, spec.cases, marks=file_marks(spec, str(path)))
+    sweep = engine.prepare(plan, GRAPH, 0.1)
+    (run,) = plan.runs
+    row = run_one(sweep.files, run["overrides"], 0.1, [], plan.written(run))
+    assert row["status"] == "invalid" and row["message"].startswith(f"{path}:5:7: "), row
+    assert "noise" in row["message"]
 
 
 # ---- whole sweeps ------------------------------------------------------------------------------
@@ -138,15 +206,38 @@ def test_a_local_sweep_writes_one_row_per_run(local):
 
 
 @pytest.mark.slow
-def test_a_failing_run_is_a_row_with_its_status(tmp_path):
+def test_a_failing_run_is_a_row_with_its_status(tmp_path, capsys):
     out = tmp_path / "r.parquet"
     assert main(["sweep", GRAPH, "--vary", "hall.noise=0.5,-1", "--duration", "0.2",
                  "--workers", "1", "--metric", "scenario.rms_*", "-o", str(out)]) == 0
     bad, good = sorted(rows(out), key=lambda r: r["hall.noise"])
     assert bad["status"] == "invalid" and "balance.yaml:" in bad["message"], bad
+    assert bad["message"].startswith("--vary hall.noise=-1:1:"), bad    # not --set
+    said = next(line for line in capsys.readouterr().out.splitlines() if "=-1:" in line)
+    assert said.startswith("[") and "invalid (" in said                # the reason, too
+    assert said.endswith(f": {bad['message'].splitlines()[0]}"), said
     assert "noise" in bad["message"] and bad["scenario.rms_tip_error_m"] is None
     assert good["status"] == "ok" and good["scenario.rms_tip_error_m"] > 0
     assert set(good) >= {"scenario.rms_tip_error_rest_m"} and "scenario.rod" not in good
+
+
+@pytest.mark.slow
+def test_a_rerun_after_the_graph_changed_is_refused(tmp_path, capsys):
+    """The results remember the text of the graph's files: an edit since is refused, as
+    another duration is (it skipped every run and kept the old graph's rows)."""
+    shutil.copytree(ROOT / "graphs" / "control", tmp_path / "control")
+    graph = tmp_path / "balance.yaml"
+    graph.write_text(Path(GRAPH).read_text())
+    out = tmp_path / "r.parquet"
+    args = ["sweep", str(graph), "--vary", "pendulum.tip.f0=0.9", "--duration", "0.1",
+            "--workers", "1", "-o", str(out)]
+    assert main(args) == 0
+    graph.write_text(graph.read_text().replace("hall: {noise: 0.5", "hall: {noise: 5.0"))
+    assert "hall: {noise: 5.0" in graph.read_text()
+    capsys.readouterr()
+    assert main(args) == 2
+    assert "the graph or a file it names has changed; use another -o" in capsys.readouterr().err
+    assert len(rows(out)) == 1
 
 
 def free_port():

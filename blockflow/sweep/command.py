@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -21,7 +22,7 @@ def add_parser(sub) -> None:
     p.add_argument("file", metavar="FILE", help="a graph file, or a sweep file (sweep:)")
     p.add_argument("--vary", action="append", metavar="PATH=SPEC",
                    help="a parameter path (as --set takes it) and its values")
-    p.add_argument("--samples", type=int, metavar="N", help="Monte Carlo samples")
+    p.add_argument("--samples", type=_at_least_one, metavar="N", help="Monte Carlo samples")
     p.add_argument("--seed", type=int, metavar="S", help="Monte Carlo seed (default 0)")
     p.add_argument("--metric", action="append", metavar="NAME",
                    help="a metric column (fnmatch pattern; default: every scenario figure)")
@@ -33,23 +34,47 @@ def add_parser(sub) -> None:
     p.add_argument("--plot", metavar="FILE.png", help="draw the results (a heat map for two "
                                                        "varied values)")
     p.add_argument("--plot-metric", metavar="NAME", help="the metric to draw")
-    p.add_argument("--workers", type=int, metavar="N",
+    p.add_argument("--workers", type=_at_least_one, metavar="N",
                    help="local worker processes (default: the core count)")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786",
                    help="run on this Dask cluster instead of a local one")
     p.set_defaults(func=main)
 
 
+def _at_least_one(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
+    return value
+
+
+def _missing_folder(args) -> str | None:
+    """The first of -o and --plot whose folder does not exist or is not writable (checked
+    before any run, as `run -o` does)."""
+    for option, path in (("--output", args.output), ("--plot", args.plot)):
+        if path and not os.access(os.path.dirname(os.path.abspath(path)), os.W_OK):
+            return f"{option} {path}: its folder does not exist or is not writable"
+    return None
+
+
 def main(args) -> int:
     from ..cli import EXIT_FAILED, EXIT_INVALID, EXIT_OK
     from . import engine, results
-    from .plan import Plan, file_vary, parse_vary, read_sweep_file
+    from .plan import Plan, file_marks, file_vary, parse_vary, read_sweep_file
     from .plot import plot
 
+    missing = _missing_folder(args)
+    if missing:
+        print(f"blockflow: {missing}", file=sys.stderr)
+        return EXIT_INVALID
     spec = read_sweep_file(args.file)
     try:
         vary = file_vary(spec, args.file) if spec else {}
-        vary.update(parse_vary(args.vary))
+        given = parse_vary(args.vary)
+        vary.update(given)
     except ValueError as error:
         print(f"blockflow: {error}", file=sys.stderr)
         return EXIT_INVALID
@@ -58,9 +83,11 @@ def main(args) -> int:
               file=sys.stderr)
         return EXIT_INVALID
     try:
+        marks = file_marks(spec, args.file) if spec else {}
         plan = Plan(spec.graph if spec else args.file, vary, spec.cases if spec else {},
                     args.samples or (spec.samples if spec else 1),
-                    args.seed if args.seed is not None else (spec.seed if spec else 0))
+                    args.seed if args.seed is not None else (spec.seed if spec else 0),
+                    {k: m for k, m in marks.items() if k not in given})
         sweep = engine.prepare(plan, plan.graph,
                                args.duration or (spec.duration if spec else None),
                                args.metric or (spec.metrics if spec else []))
@@ -77,8 +104,10 @@ def main(args) -> int:
         values = " ".join(f"{p}={row[p]:g}" if isinstance(row[p], float) else f"{p}={row[p]}"
                           for p in plan.names)
         what = " ".join(filter(None, [f"[{row['case']}]" if row["case"] else "", values]))
-        print(f"[{done}/{total}] {what}: {row['status']} {figure} "
-              f"({row.get('wall_s') or 0:.2f} s)".rstrip(), flush=True)
+        reason = (row.get("message") or "").partition("\n")[0]
+        wall = f"({row.get('wall_s') or 0:.2f} s)"
+        said = " ".join(filter(None, [row["status"], figure, wall]))
+        print(f"[{done}/{total}] {what}: {said}" + (f": {reason}" if reason else ""), flush=True)
 
     try:
         outcome = engine.run(sweep, args.output, args.workers, args.scheduler, progress)

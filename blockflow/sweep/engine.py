@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from ..errors import ConfigError, did_you_mean
 from . import results
 from .files import GraphFiles, graph_files
-from .plan import Plan, run_key
+from .plan import Plan, as_written, run_key
 from .task import LOST, run_one
 
 RETRIES = 2
@@ -58,12 +58,13 @@ def prepare(plan: Plan, graph: str, duration: float | None = None,
     from ..sim.scenario import metric_kinds
 
     built = build_file(graph)
-    first = {}
+    first, marks = {}, {}
     for run in plan.runs:                        # every path once, with a value it takes
         first.update({p: v for p, v in run["overrides"].items() if p not in first})
+        marks.update({p: m for p, m in plan.written(run).items() if p not in marks})
     unknown = [p for p in load(graph, first).problems if p.mark.path.startswith("--set")]
     if unknown:                                  # a path the graph does not have
-        raise ConfigError(unknown)
+        raise as_written(ConfigError(unknown), first, marks)
     if duration is None:
         duration = built.loaded.spec.run.duration
     if duration is None:
@@ -120,7 +121,8 @@ def run(sweep: Sweep, output: str, workers: int | None = None, scheduler: str | 
     """Run the sweep's runs not yet in `output` (a results folder) and write their rows."""
     from distributed import as_completed
 
-    done = results.done(output, sweep.schema, sweep.graph_name, sweep.duration)
+    done = results.done(output, sweep.schema, sweep.graph_name, sweep.files.digest,
+                        sweep.duration)
     todo = [run for run in sweep.plan.runs if run_key(run) not in done]
     outcome = Outcome(len(sweep.plan.runs), len(sweep.plan.runs) - len(todo))
     if not todo:
@@ -132,8 +134,9 @@ def run(sweep: Sweep, output: str, workers: int | None = None, scheduler: str | 
         try:
             for i, run in enumerate(todo):
                 future = dask.submit(run_one, sweep.files, run["overrides"], sweep.duration,
-                                     names, key=f"blockflow-run-{sweep.files.digest[:8]}-{i}-"
-                                                f"{os.urandom(4).hex()}",
+                                     names, sweep.plan.written(run),
+                                     key=f"blockflow-run-{sweep.files.digest[:8]}-{i}-"
+                                         f"{os.urandom(4).hex()}",
                                      pure=False, retries=RETRIES)
                 futures[future] = run
             finished = as_completed(futures)
@@ -165,7 +168,8 @@ def _row(future, run: dict, sweep: Sweep) -> dict:
     except Exception as error:                   # its workers died every time
         row = {"status": LOST, "message": f"{type(error).__name__}: {error}"}
     row.update(run=run_key(run), case=run["case"], sample=run["sample"],
-               graph=sweep.graph_name, duration_s=sweep.duration)
+               graph=sweep.graph_name, graph_sha256=sweep.files.digest,
+               duration_s=sweep.duration)
     row.update(run["overrides"])
     return row
 

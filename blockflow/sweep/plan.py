@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..errors import ConfigError, Problem
+from ..errors import ConfigError, Mark, Problem
 from ..units import Seconds
 
 
@@ -171,10 +171,18 @@ class Plan:
     cases: dict[str, dict[str, Any]] = field(default_factory=dict)
     samples: int = 1
     seed: int = 0
+    marks: dict = field(default_factory=dict)
+    """Where a sweep file wrote a varied path (key: the path) or a case's value (key:
+    (case, path)); the paths not in it are `--vary` arguments."""
     runs: list[dict] = field(init=False)
     """Each run: {"case": name or "", "sample": i, "overrides": {path: value}}."""
 
     def __post_init__(self):
+        for outer in self.vary:
+            for inner in self.vary:
+                if inner.startswith(outer + "."):
+                    raise ValueError(f"--vary {inner} is inside --vary {outer}: each run "
+                                     f"would set {inner} twice; vary one of them")
         draws = {p: s for p, s in self.vary.items() if isinstance(s, Draw)}
         if self.samples > 1 and not draws:
             raise ValueError("--samples is for Monte Carlo: vary a path with normal(mu,sigma) "
@@ -190,6 +198,12 @@ class Plan:
                     values = dict(zip(grid, combo)) | {p: v[i] for p, v in drawn.items()}
                     self.runs.append({"case": case, "sample": i if draws else 0,
                                       "overrides": {**base, **values}})
+
+    def written(self, run: dict) -> dict[str, Mark]:
+        """Where the sweep file wrote each of the run's overrides (not: a `--vary`)."""
+        marks = {p: self.marks.get(p if p in self.vary else (run["case"], p))
+                 for p in run["overrides"]}
+        return {p: mark for p, mark in marks.items() if mark is not None}
 
     @property
     def monte_carlo(self) -> bool:
@@ -221,15 +235,20 @@ def run_key(run: dict) -> str:
 
 def parse_vary(pairs: list[str]) -> dict[str, list | Draw]:
     """`--vary PATH=SPEC` arguments → {path: values or Draw}; ValueError when bad."""
-    vary = {}
+    vary, given = {}, {}
     for pair in pairs or ():
         path, sep, spec = pair.partition("=")
         if not sep or not path.strip():
             raise ValueError(f"--vary expects PATH=SPEC, got {pair!r}")
+        path = path.strip()
+        if path in given:
+            raise ValueError(f"--vary {path} is given twice ({given[path]!r} and {pair!r}): "
+                             f"give all its values in one --vary")
+        given[path] = pair
         try:
-            vary[path.strip()] = parse_spec(spec)
+            vary[path] = parse_spec(spec)
         except ValueError as error:
-            raise ValueError(f"--vary {path.strip()}: {error}") from None
+            raise ValueError(f"--vary {path}: {error}") from None
     return vary
 
 
@@ -248,3 +267,33 @@ def file_vary(spec: SweepFile, path: str) -> dict[str, list | Draw]:
         raise ConfigError(problems)
     return vary
 
+
+def file_marks(spec: SweepFile, path: str) -> dict:
+    """Where the sweep file at `path` writes its varied paths and its cases' values (the keys
+    of Plan.marks)."""
+    from ..yamlfile import read
+
+    doc = read(path)
+    marks = {name: doc.key_mark(("sweep", "vary", name)) for name in spec.vary}
+    for case, values in spec.cases.items():
+        marks.update({(case, name): doc.key_mark(("sweep", "cases", case, name))
+                      for name in values})
+    return marks
+
+
+def as_written(error: ConfigError, overrides: dict, marks: dict[str, Mark]) -> ConfigError:
+    """`error` (of a graph loaded with `overrides`) with the problems that the loader placed in
+    an override's `--set PATH=VALUE` placed where the sweep got the value: the sweep file's
+    line (`marks[path]`), else its `--vary PATH=VALUE`."""
+    from ..load import overrides_from
+
+    by_label = {o.name_mark().path: o for o in overrides_from(overrides)}
+    problems = []
+    for problem in error.problems:
+        override = by_label.get(problem.mark.path)
+        mark = problem.mark
+        if override is not None:
+            mark = marks.get(override.name) or Mark(
+                "--vary" + mark.path.removeprefix("--set"), mark.line, mark.col)
+        problems.append(Problem(mark, problem.message))
+    return ConfigError(problems)

@@ -8,7 +8,8 @@ part has the sweep's one schema (`schema`), known before the first run: the key 
 varied values, status, message, timing, and the metrics (float64 or string).
 
 Resume: `done(folder)` gives the keys of the runs already there (all but the `lost`); a
-sweep writes only the others. A folder holding another sweep's columns is refused.
+sweep writes only the others. A folder holding another sweep's columns, graph (its files'
+texts: `graph_sha256`, GraphFiles.digest) or duration is refused.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from .task import LOST
 
 COLUMNS = [("run", pa.string()), ("case", pa.string()), ("sample", pa.int64()),
            ("status", pa.string()), ("message", pa.string()), ("wall_s", pa.float64()),
-           ("worker", pa.string()), ("graph", pa.string()), ("duration_s", pa.float64())]
+           ("worker", pa.string()), ("graph", pa.string()), ("graph_sha256", pa.string()),
+           ("duration_s", pa.float64())]
 """The columns before the varied values and the metrics."""
 
 
@@ -61,7 +63,6 @@ class Parts:
         if os.path.exists(folder) and not os.path.isdir(folder):
             raise ValueError(f"{folder}: a file, not a results folder (a sweep writes a "
                              f"folder of part files)")
-        os.makedirs(folder, exist_ok=True)
         self.folder, self.schema, self.flush_s = folder, schema, flush_s
         self.rows: list[dict] = []
         self.written = 0
@@ -77,6 +78,8 @@ class Parts:
         if not self.rows:
             return
         table = pa.Table.from_pylist(self.rows, schema=self.schema)
+        if not os.path.isdir(self.folder):       # at the first row: none when none ran
+            os.mkdir(self.folder)
         name = f"part-{time.time_ns()}-{uuid.uuid4().hex[:8]}.parquet"
         hidden = os.path.join(self.folder, f".{name}.tmp")
         pq.write_table(table, hidden)
@@ -100,9 +103,10 @@ def read(folder: str) -> pa.Table:
     return table.take(sorted(last.values())) if len(last) < len(keys) else table
 
 
-def done(folder: str, schema: pa.Schema, graph: str, duration: float) -> set[str]:
+def done(folder: str, schema: pa.Schema, graph: str, digest: str,
+         duration: float) -> set[str]:
     """The keys of the runs `folder` already holds (not the lost ones); ValueError when it
-    holds another sweep (other columns, another graph or duration)."""
+    holds another sweep (other columns, another graph, graph text or duration)."""
     files = parts(folder) if os.path.isdir(folder) else []
     keys = set()
     for name in files:
@@ -113,12 +117,18 @@ def done(folder: str, schema: pa.Schema, graph: str, duration: float) -> set[str
                                                if there.field(f.name).type != f.type]
             raise ValueError(f"{folder} holds another sweep (columns differ: "
                              f"{', '.join(differ[:5])}); use another -o")
-        table = pq.read_table(name, columns=["run", "status", "graph", "duration_s"])
-        for key, status, their_graph, their_duration in zip(
+        table = pq.read_table(name, columns=["run", "status", "graph", "graph_sha256",
+                                             "duration_s"])
+        for key, status, their_graph, their_digest, their_duration in zip(
                 *(c.to_pylist() for c in table.columns)):
             if (their_graph, their_duration) != (graph, duration):
                 raise ValueError(f"{folder} holds a sweep of {their_graph} for "
                                  f"{their_duration:g} s, not of {graph} for {duration:g} s; "
+                                 f"use another -o")
+            if their_digest != digest:
+                raise ValueError(f"{folder} holds a sweep of {graph} as its files read then "
+                                 f"(sha256 {their_digest[:12]}), not as they read now "
+                                 f"({digest[:12]}): the graph or a file it names has changed; "
                                  f"use another -o")
             if status != LOST:
                 keys.add(key)

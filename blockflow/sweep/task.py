@@ -27,12 +27,14 @@ LOST = "lost"
 
 
 def run_one(files: GraphFiles, overrides: dict, duration: float | None,
-            names: list[str]) -> dict:
+            names: list[str], marks: dict | None = None) -> dict:
     """Run the graph (its files as text) with `overrides` for `duration` s; the row:
-    status, message, wall_s, worker and the metrics `names` (see the module)."""
+    status, message, wall_s, worker and the metrics `names` (see the module). A problem
+    in an override is placed in the sweep file (`marks`: Plan.written) or its `--vary`."""
     from ..errors import ConfigError
     from ..run import simulate
     from ..sim import scenario
+    from .plan import as_written
 
     started = time.perf_counter()
     row = {"status": OK, "message": ""}
@@ -44,7 +46,8 @@ def run_one(files: GraphFiles, overrides: dict, duration: float | None,
         figures = scenario.metrics(result.blocks)
         row["status"], row["message"] = judge(result, figures)
     except ConfigError as error:
-        row["status"], row["message"] = INVALID, str(error)
+        row["status"] = INVALID
+        row["message"] = str(as_written(error, overrides, marks or {}))
     except Exception as error:                   # a run's failure is its row, not the sweep's
         row["status"] = ERROR
         row["message"] = f"{type(error).__name__}: {error}\n{traceback.format_exc(limit=-3)}"
