@@ -203,9 +203,11 @@ def cmd_run(args) -> int:
         where = f"block '{result.failed_block}'" if result.failed_block else "a block"
         ticks = sum(s["ticks"] for s in result.stats.values())
         verb = "raised" if ticks else "could not start:"
+        when = f" (at {result.simulated:.4g} s)" if ticks else ""
         if isinstance(result.error, NonFiniteSignal):
-            where, verb = "the run stopped:", "no safety system handles"
-        print(f"error: {where} {verb} {type(result.error).__name__}: {result.error}", file=sys.stderr)
+            where, verb, when = "the run stopped:", "no safety system handles", ""
+        print(f"error: {where} {verb} {type(result.error).__name__}: {result.error}{when}",
+              file=sys.stderr)
         return EXIT_FAILED
     if result.nonfinite:
         print(f"error: {len(result.nonfinite)} output(s) became NaN or infinite, the first: "

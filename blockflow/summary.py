@@ -99,9 +99,11 @@ def _headline(result) -> str:
     speed = f" ({result.simulated / result.wall_time:.1f}x real time)" if result.wall_time else ""
     stopped = f", stopped by {result.stopped_by} at {result.simulated:.3f} s" \
         if result.stopped_by else ""
+    if result.error is not None and not result.stopped_by:
+        stopped = f", ended by an error at {result.simulated:.3f} s"
     if result.clock == "wall":
         return f"ran {result.simulated:.3f} s of {result.duration:g} s on the wall clock{stopped}"
-    if result.stopped_by:
+    if stopped:
         return (f"ran {result.simulated:.3f} s of {result.duration:g} s simulated in "
                 f"{result.wall_time:.2f} s wall time{speed}{stopped}")
     return f"ran {result.duration:g} s simulated in {result.wall_time:.2f} s wall time{speed}"

@@ -17,12 +17,16 @@ REPO = Path(__file__).resolve().parents[1]
 
 @register("test_buggy")
 class Buggy(Block):
-    """A test-only block with a bug in its setup (an AttributeError)."""
+    """A test-only block with a bug in its setup (an AttributeError), as if it were one of
+    the library's (a block a graph imports that raises is the user's error: exit 1)."""
 
     y = Output(())
 
     def setup(self):
         self.nothing.value = 1.0
+
+
+Buggy.__module__ = "blockflow.blocks.test_buggy"
 
 
 def test_ok_and_invalid_input(tmp_path, capsys):
