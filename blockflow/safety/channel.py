@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import socket
 import socketserver
+import stat
 import sys
 import threading
 from collections.abc import Callable
@@ -34,7 +35,7 @@ class CommandServer:
 
     def __init__(self, safety, path: str):
         self.path = path
-        if os.path.exists(path):
+        if os.path.lexists(path):
             _remove_stale(path)
         command = _command(safety)
 
@@ -52,7 +53,11 @@ class CommandServer:
         class Server(socketserver.ThreadingMixIn, socketserver.UnixStreamServer):
             daemon_threads = True
 
-        self._server = Server(path, Handler)
+        try:
+            self._server = Server(path, Handler)
+        except OSError as error:
+            raise OSError(f"{path}: cannot serve commands there: "
+                          f"{error.strerror or error}") from None
         self._thread = threading.Thread(target=self._server.serve_forever, args=(0.05,),
                                         name="safety-socket", daemon=True)
         self._thread.start()
@@ -68,7 +73,10 @@ class CommandServer:
 
 
 def _remove_stale(path: str) -> None:
-    """A socket file left by a run that ended: remove it; refuse if someone listens."""
+    """A socket file left by a run that ended: remove it; refuse if someone listens, and
+    any other file (it is not ours to remove)."""
+    if not stat.S_ISSOCK(os.lstat(path).st_mode):
+        raise OSError(f"{path} exists and is not a socket: not removed (name another path)")
     probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
         probe.connect(path)

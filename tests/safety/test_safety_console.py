@@ -3,6 +3,7 @@
 
 import io
 import re
+import socket
 from pathlib import Path
 
 import numpy as np
@@ -99,12 +100,39 @@ def test_the_socket_channel(tmp_path):
         server.close()
     assert not Path(path).exists()
     # a stale socket file from an earlier run is replaced
-    Path(path).write_text("")
+    stale = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    stale.bind(path)
+    stale.close()
     server = channel.serve(safety, path)
     try:
         assert channel.send(path, "level").startswith("level Running")
     finally:
         server.close()
+
+
+def test_the_socket_is_not_served_over_another_file(tmp_path):
+    """Any file but a stale socket stays: `--control-socket important.txt` deleted it."""
+    safety = build_file(FAULTS).safety
+    important = tmp_path / "important.txt"
+    important.write_text("keep me\n")
+    with pytest.raises(OSError, match="important.txt exists and is not a socket"):
+        channel.serve(safety, str(important))
+    assert important.read_text() == "keep me\n"
+    (tmp_path / "folder").mkdir()
+    with pytest.raises(OSError, match="folder exists and is not a socket"):
+        channel.serve(safety, str(tmp_path / "folder"))
+    missing = str(tmp_path / "nonexist" / "s.sock")
+    with pytest.raises(OSError, match=f"^{re.escape(missing)}: cannot serve commands there: "
+                                      f"No such file or directory$"):
+        channel.serve(safety, missing)
+
+
+def test_blockflow_run_refuses_a_control_socket_over_a_file(tmp_path, capsys):
+    important = tmp_path / "important.txt"
+    important.write_text("keep me\n")
+    assert main(["run", FAULTS, "--duration", "0.05", "--control-socket", str(important)]) == 2
+    assert f"{important} exists and is not a socket" in capsys.readouterr().err
+    assert important.read_text() == "keep me\n"
 
 
 def test_keyboard_lines():
