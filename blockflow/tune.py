@@ -36,6 +36,9 @@ from .errors import ConfigError, did_you_mean
 from .tickcode import in_place
 
 TUNE_WORDS = ("get", "set", "list", "save", "log")
+MAX_PATHS = 64
+"""The most paths one `get` or `set` command may name: each costs time in the socket's
+thread, which the domains' threads wait for (the GIL); a line of thousands stalled them."""
 
 
 @dataclass
@@ -361,6 +364,8 @@ class Tuner:
                    "[--patch FILE]"
         word, rest = words[0], words[1:]
         if word == "get":
+            if len(rest) > MAX_PATHS:
+                return f"refused: get takes at most {MAX_PATHS} paths in one command"
             lines = []
             for path in rest or ["?"]:
                 try:
@@ -375,8 +380,11 @@ class Tuner:
         if word == "log":
             return "\n".join(format_change(c) for c in self.log) or "no changes yet"
         if word == "set":
+            pairs = _pairs(" ".join(rest))
+            if len(pairs) > MAX_PATHS:
+                return f"refused: set takes at most {MAX_PATHS} values in one command"
             changes = {}
-            for pair in _pairs(" ".join(rest)):
+            for pair in pairs:
                 name, sep, value = pair.partition("=")
                 if not sep:
                     return f"set expects PATH=VALUE, got {pair!r}"

@@ -9,7 +9,7 @@ import pytest
 
 from blockflow.graph import build_file
 from blockflow.run import Executor
-from blockflow.tune import Tuner, tunable_fields
+from blockflow.tune import MAX_PATHS, Tuner, tunable_fields
 
 REPO = Path(__file__).resolve().parents[1]
 SIM = str(REPO / "graphs" / "sim.yaml")
@@ -111,6 +111,18 @@ def test_refusals_change_nothing():
     assert tuner.log == []
     assert {name: block.p for name, block in graph.blocks.items()} == before
 
+
+
+def test_a_command_names_a_bounded_number_of_paths():
+    """A socket line of thousands of paths kept the socket's thread (and the GIL) busy for
+    seconds, in the did-you-mean of each unknown one: the control missed its ticks."""
+    tuner = Executor(build_file(LIGHT)).tuner
+    assert tuner.command("get " + "pd.kp " * MAX_PATHS) == "\n".join(["pd.kp = 2"] * MAX_PATHS)
+    assert tuner.command("get " + "pdd.kp " * (MAX_PATHS + 1)) == \
+        f"refused: get takes at most {MAX_PATHS} paths in one command"
+    assert tuner.command("set " + " ".join(f"p{i}.kp=1" for i in range(MAX_PATHS + 1))) == \
+        f"refused: set takes at most {MAX_PATHS} values in one command"
+    assert tuner.command("set " + " ".join(["pd.kp=3"] * MAX_PATHS)).startswith("queued")
 
 def test_a_level_that_forbids_tuning_refuses():
     graph = build_file(LIGHT)

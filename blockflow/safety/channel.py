@@ -4,7 +4,7 @@ Every line is handed to `SafetySystem.operator_command`: an event marked `operat
 (queued for the next tick), or `help`, `level`, `log` — or to any `command(line) -> reply`
 given instead (`blockflow run --control-socket` gives one that also takes the tune
 commands, blockflow.tune). Over the socket each line gets one reply line (line breaks in a
-reply become " | "). From a shell::
+reply become " | "); a line longer than `MAX_LINE` is refused unread. From a shell::
 
     blockflow run graphs/sim.yaml --clock wall --safety-socket /tmp/omnimobot.sock &
     echo Approval | socat - UNIX-CONNECT:/tmp/omnimobot.sock
@@ -22,6 +22,12 @@ import stat
 import sys
 import threading
 from collections.abc import Callable
+
+MAX_LINE = 16 * 1024
+"""The longest command line the socket takes, in bytes (a longer one is refused unread and
+not echoed): ample for a `tune set` of `MAX_PATHS` values, and what a line costs the
+serving thread stays within a few ms, which the domains' threads would wait for (the GIL; a
+10 MB line stalled the control for ~0.2 s)."""
 
 
 def _command(handler) -> Callable[[str], str]:
@@ -41,12 +47,17 @@ class CommandServer:
 
         class Handler(socketserver.StreamRequestHandler):
             def handle(self):
-                for raw in self.rfile:
-                    line = raw.decode("utf-8", "replace").strip()
-                    try:
-                        reply = command(line) if line else ""
-                    except Exception as error:          # never kill the server
-                        reply = f"error: {type(error).__name__}: {error}"
+                while raw := self.rfile.readline(MAX_LINE + 1):
+                    if len(raw) > MAX_LINE:             # refused unread, not echoed
+                        while raw and not raw.endswith(b"\n"):
+                            raw = self.rfile.readline(MAX_LINE)
+                        reply = f"refused: a command line is at most {MAX_LINE // 1024} KiB"
+                    else:
+                        line = raw.decode("utf-8", "replace").strip()
+                        try:
+                            reply = command(line) if line else ""
+                        except Exception as error:      # never kill the server
+                            reply = f"error: {type(error).__name__}: {error}"
                     self.wfile.write((reply.replace("\n", " | ") + "\n").encode("utf-8"))
                     self.wfile.flush()
 

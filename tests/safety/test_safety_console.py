@@ -135,6 +135,25 @@ def test_blockflow_run_refuses_a_control_socket_over_a_file(tmp_path, capsys):
     assert important.read_text() == "keep me\n"
 
 
+def test_a_line_too_long_is_refused_unread_and_the_socket_serves_on(tmp_path):
+    safety = build_file(FAULTS).safety
+    path = str(tmp_path / "safety.sock")
+    server = channel.serve(safety, path)
+    try:
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as client:
+            client.settimeout(10)
+            client.connect(path)
+            client.sendall(b"x" * 10_000_000 + b"\nlevel\n")
+            replies = client.makefile("rb")
+            refused = replies.readline()
+            assert refused == b"refused: a command line is at most 16 KiB\n"   # no echo
+            assert replies.readline().startswith(b"level Running")   # the same connection
+        assert channel.send(path, "x" * (channel.MAX_LINE - 1)).startswith("unknown command")
+        assert channel.send(path, "level").startswith("level Running")
+    finally:
+        server.close()
+
+
 def test_keyboard_lines():
     safety = build_file(FAULTS).safety
     replies = []
