@@ -97,6 +97,7 @@ def build(loaded: LoadedGraph, *, safety: bool = True, stamps_per_block: bool = 
     domains = _domains(loaded, problems)
     nodes = _nodes(loaded, domains, problems)
     connections = _connect(nodes, problems)
+    _check_recorded(nodes, loaded.record, problems)
     needs.check(nodes, loaded, domains, problems)
     problems.raise_if_any()
     looped = _check_loops(nodes, connections, problems)
@@ -239,6 +240,20 @@ def _connect(nodes: dict[str, _Node], problems: Problems) -> list[Connection]:
                 continue
             connections.append((name, spec.name, source))
     return connections
+
+
+def _check_recorded(nodes, record, problems) -> None:
+    """Each `record:` entry names an output of its block (the block was found when loaded)."""
+    for source in record:
+        producer = nodes.get(source.block)
+        if producer is None:
+            continue                 # not a block of the graph's own (the safety system)
+        outputs = [p.name for p in producer.outputs]
+        if source.port not in outputs:
+            problems.add(source.mark, f"record: block '{source.block}' "
+                                      f"({producer.flat.spec.type}) has no output "
+                                      f"'{source.port}'{did_you_mean(source.port, outputs)}; "
+                                      f"outputs: {', '.join(outputs) or 'none'}")
 
 
 def _default_shape(spec: PortSpec):

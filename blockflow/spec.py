@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import re
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator,
-                      model_validator)
+from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError,
+                      field_validator, model_validator)
 from pydantic.dataclasses import dataclass
 
 from .errors import Mark, Problem, did_you_mean
@@ -64,6 +64,13 @@ class RecordEntry(Strict):
     every: int = Field(1, ge=1, description="record every N-th tick of its domain")
 
 
+def by_shape(other, mapping):
+    """`other | mapping`, the alternative taken by the value's shape (a mapping or not): a
+    bad value gets that alternative's errors only (not also "should be a valid list")."""
+    return Annotated[Annotated[other, Tag("other")] | Annotated[mapping, Tag("mapping")],
+                     Discriminator(lambda value: "mapping" if isinstance(value, dict) else "other")]
+
+
 class RecordSpec(Strict):
     """The `record:` section as a mapping: the file, how often it is flushed, the signals."""
 
@@ -73,7 +80,15 @@ class RecordSpec(Strict):
     stamps: bool = Field(False, description="keep each signal's timestamp too (the time its "
                                             "data was taken; costs the tick about as much "
                                             "as the values)")
-    signals: list[str | RecordEntry] = Field(default_factory=list)
+    signals: list[by_shape(str, RecordEntry)] = Field(default_factory=list)
+
+    @field_validator("file")
+    @classmethod
+    def _known_format(cls, file):
+        if file is not None:
+            from .record import file_format
+            file_format(file)                     # ValueError: the formats there are
+        return file
 
 
 class PlotGroup(Strict):
@@ -117,7 +132,7 @@ class GraphSpec(Strict):
                                description="Python modules or files (relative to this file) "
                                "whose @register blocks the graph uses")
     run: RunSpec = Field(default_factory=RunSpec)
-    record: list[str | RecordEntry] | RecordSpec = Field(
+    record: by_shape(list[by_shape(str, RecordEntry)], RecordSpec) = Field(
         default_factory=list, description="signals 'block.port' recorded every tick (or "
                                           "{signal, every}), or {file, flush, signals}")
     blocks: dict[str, BlockSpec] = Field(default_factory=dict)
@@ -168,7 +183,7 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
         if item["type"] in _EXTRA:
             mark = doc.key_mark(path)
             message = f"unknown key '{loc[-1]}'"
-            allowed = _fields(model, loc[:-1])
+            allowed = _fields(model, loc[:-1], written_data)
             if allowed:
                 message += did_you_mean(str(loc[-1]), allowed)
                 message += f"; allowed: {', '.join(allowed)}"
@@ -261,18 +276,22 @@ def _written(data, loc: tuple, kind: str) -> tuple:
     return tuple(kept)
 
 
-def _fields(model, loc) -> list[str]:
-    """Field names allowed at `loc` inside `model` (for 'unknown key' messages)."""
+def _fields(model, loc, data=None) -> list[str]:
+    """Field names allowed at `loc` inside `model` (for 'unknown key' messages); `data`,
+    the value validated, picks the alternative of a union (a mapping: the model itself, not
+    a list of them)."""
     if model is None:
         return []
     current = model
     for part in loc:
+        data = data.get(part) if isinstance(data, dict) else \
+            data[part] if isinstance(data, list) and isinstance(part, int) \
+            and 0 <= part < len(data) else None
         field = _model_fields(current).get(part)
         if field is None:
-            # inside a dict[str, Model]: skip the key
+            # inside a dict[str, Model] or a list of them: skip the key or index
             continue
-        annotation = field.annotation
-        current = _model_in(annotation)
+        current = _model_in(field.annotation, data)
         if current is None:
             return []
     return list(_model_fields(current))
@@ -283,12 +302,24 @@ def _model_fields(model) -> dict:
     return getattr(model, "model_fields", None) or getattr(model, "__pydantic_fields__", {})
 
 
-def _model_in(annotation):
-    if isinstance(annotation, type) and (issubclass(annotation, BaseModel) or
-                                         hasattr(annotation, "__pydantic_fields__")):
+def _model_in(annotation, data=None):
+    """The model an annotation holds (the first of a union; for a mapping `data`, one the
+    union holds itself before one inside a list or dict)."""
+    if _is_model(annotation):
         return annotation
-    for arg in getattr(annotation, "__args__", ()) or ():
-        found = _model_in(arg)
+    args = getattr(annotation, "__args__", ()) or ()
+    if isinstance(data, dict):
+        for arg in args:
+            inner = getattr(arg, "__origin__", arg) if hasattr(arg, "__metadata__") else arg
+            if _is_model(inner):
+                return inner
+    for arg in args:
+        found = _model_in(arg, data)
         if found is not None:
             return found
     return None
+
+
+def _is_model(annotation) -> bool:
+    return isinstance(annotation, type) and (issubclass(annotation, BaseModel) or
+                                             hasattr(annotation, "__pydantic_fields__"))
