@@ -133,7 +133,12 @@ def cmd_run(args) -> int:
         if not spec.plots:
             print(f"blockflow: --plots: {args.file} declares no figures (plots:)", file=sys.stderr)
             return EXIT_INVALID
-        from .plot import recorded
+        from .plot import make_directory, recorded
+        try:
+            make_directory(args.plots)
+        except ValueError as error:
+            print(f"blockflow: --plots {error}", file=sys.stderr)
+            return EXIT_INVALID
         plotted = [(reference, 1) for reference in recorded(graph, spec.plots)]
     wanted = ([(r, e) for r, e, _ in spec.recorded()] + extra if output else []) + plotted
     for reference, every in wanted:
@@ -295,6 +300,7 @@ def cmd_plot(args) -> int:
               f" or --signals a,b", file=sys.stderr)
         return EXIT_INVALID
     output = args.output or f"{name}.png"
+    plot.check_output(output)                  # (ValueError: exit 1) before the run
     if graph_file:
         aliases = plot.flat_names(loaded, {name: spec})
     if args.rec.endswith((".yaml", ".yml")):
@@ -323,12 +329,11 @@ def _run_for_plot(args, spec):
         graph = build_file(args.rec, _overrides(args.set))
     duration = args.duration or graph.loaded.spec.run.duration or 10.0
     executor = Executor(graph)
-    for reference in plot.recorded(graph, {"figure": spec}):
-        try:
+    try:
+        for reference in plot.recorded(graph, {"figure": spec}):
             executor.record(reference)
-        except KeyError as error:
-            print(f"blockflow: {reference}: {error.args[0]}", file=sys.stderr)
-            return None
+    except KeyError as error:                  # a name of --signals (main: exit 1)
+        raise ValueError(f"--signals {error.args[0]}") from None
     print(f"running {args.rec} for {duration:g} s on the sim clock ...", flush=True)
     result = executor.run(duration, "sim")
     if result.error is not None:
@@ -747,6 +752,20 @@ def console() -> int:
     return status
 
 
+_INVALID = (ValueError, FileNotFoundError, IsADirectoryError, NotADirectoryError,
+            FileExistsError)
+"""Errors that reach `main` from what the command was given (a file that is not there or
+not of its kind, a bad value): invalid input, exit 1; any other OSError (a full disk, a
+device) failed the command, exit 2."""
+
+
+def _said(error: BaseException) -> str:
+    """An OSError as 'PATH: what' (not '[Errno 2] No such file or directory: ...')."""
+    if isinstance(error, OSError) and error.filename is not None and error.strerror:
+        return f"{error.filename}: {error.strerror.lower()}"
+    return str(error)
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = parser().parse_args(argv)
@@ -758,8 +777,8 @@ def main(argv: list[str] | None = None) -> int:
         except (OSError, ValueError) as error:
             if isinstance(error, BrokenPipeError):
                 raise
-            print(f"blockflow: {error}", file=sys.stderr)
-            status = EXIT_FAILED
+            print(f"blockflow: {_said(error)}", file=sys.stderr)
+            status = EXIT_INVALID if isinstance(error, _INVALID) else EXIT_FAILED
         sys.stdout.flush()             # a closed pipe shows here, not at the interpreter's exit
         return status
     except BrokenPipeError:

@@ -87,8 +87,13 @@ def recorded(graph, plots: dict) -> list[str]:
                 name = parse(reference)[0]
                 try:
                     graph.signal(name)
-                except KeyError:
-                    name = name.rpartition(".")[0]
+                except KeyError as error:     # block.port.COMPONENT: the port's signal
+                    port = name.rpartition(".")[0]
+                    try:
+                        graph.signal(port)
+                    except KeyError:
+                        raise KeyError(f"{reference}: {error.args[0]}") from None
+                    name = port
                 if name not in names:
                     names.append(name)
     return names
@@ -409,9 +414,29 @@ def write_figures(plots: dict, data: RunData, directory: str, extension: str = "
     return written
 
 
-def save(fig, path: str) -> None:
+def check_output(path: str) -> None:
+    """ValueError unless the extension is a format and the folder is there to write to
+    (asked before a run that the figure is drawn from, not after it)."""
     extension = os.path.splitext(path)[1].lstrip(".").lower()
     if extension not in FORMATS:
         raise ValueError(f"{path}: the extension picks the format: one of "
                          f"{', '.join('.' + f for f in FORMATS)}")
+    if not os.access(os.path.dirname(os.path.abspath(path)), os.W_OK):
+        raise ValueError(f"{path}: its folder does not exist or is not writable")
+
+
+def make_directory(directory: str) -> None:
+    """The folder the figures go to, made now (before the run); ValueError if it cannot be."""
+    if os.path.exists(directory) and not os.path.isdir(directory):
+        raise ValueError(f"{directory}: exists and is not a folder")
+    try:
+        os.makedirs(directory, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"{directory}: cannot be made ({error.strerror.lower()})") from None
+    if not os.access(directory, os.W_OK):
+        raise ValueError(f"{directory}: is not writable")
+
+
+def save(fig, path: str) -> None:
+    check_output(path)
     fig.savefig(path, dpi=120)

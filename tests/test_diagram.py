@@ -97,7 +97,7 @@ def test_dot_output_and_stdout(tmp_path, capsys):
 
 
 def test_unknown_extension_is_refused(tmp_path, capsys):
-    assert main(["graph", NESTED, "-o", str(tmp_path / "x.jpeg")]) == 2
+    assert main(["graph", NESTED, "-o", str(tmp_path / "x.jpeg")]) == 1
     assert "the extension picks the format" in capsys.readouterr().err
 
 

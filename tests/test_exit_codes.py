@@ -8,25 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from blockflow.block import Block, Output
 from blockflow.cli import main
-from blockflow.registry import register
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-@register("test_buggy")
-class Buggy(Block):
-    """A test-only block with a bug in its setup (an AttributeError), as if it were one of
-    the library's (a block a graph imports that raises is the user's error: exit 1)."""
-
-    y = Output(())
-
-    def setup(self):
-        self.nothing.value = 1.0
-
-
-Buggy.__module__ = "blockflow.blocks.test_buggy"
 
 
 def test_ok_and_invalid_input(tmp_path, capsys):
@@ -42,9 +26,18 @@ def test_ok_and_invalid_input(tmp_path, capsys):
     assert "Traceback" not in capsys.readouterr().err
 
 
-def test_a_bug_exits_3_with_a_traceback_and_says_so(tmp_path, capsys):
+def test_a_bug_exits_3_with_a_traceback_and_says_so(tmp_path, capsys, monkeypatch):
+    # a library block with a bug in its setup (an AttributeError); an imported block's
+    # error is the user's (exit 1, tests/test_library_imports.py)
+    from blockflow.blocks.core.math import Gain
+
+    def setup(self):
+        self.nothing.value = 1.0
+    monkeypatch.setattr(Gain, "setup", setup)
     path = tmp_path / "g.yaml"
-    path.write_text("blockflow: 1\ndomains: {c: {period: 1ms}}\nblocks:\n  b: {type: test_buggy}\n")
+    path.write_text("blockflow: 1\ndomains: {c: {period: 1ms}}\nblocks:\n"
+                    "  c: {type: constant, params: {value: 1.0}}\n"
+                    "  b: {type: gain, params: {k: 2.0}, inputs: {u: c.y}}\n")
     assert main(["validate", str(path)]) == 3
     err = capsys.readouterr().err
     assert err.startswith("Traceback") and "AttributeError" in err

@@ -177,3 +177,25 @@ def test_the_plot_format_is_the_extension(tmp_path):
     fig = plot.figure(plot.from_result(result), plot.signals_spec([["position.y"]]))
     with pytest.raises(ValueError, match="the extension picks the format"):
         plot.save(fig, str(tmp_path / "x.jpg"))
+
+
+def test_what_the_figure_cannot_be_is_said_before_the_run(tmp_path, capsys):
+    # the output's format, the --plots folder, the names of --signals: exit 1 before the
+    # simulation (they were found after it, or named the wrong reference)
+    cases = [
+        (["plot", EXAMPLE, "--signals", "position.y", "-o", str(tmp_path / "p.jpg")],
+         f"{tmp_path / 'p.jpg'}: the extension picks the format: one of .png, .svg, .pdf"),
+        (["plot", EXAMPLE, "--signals", "nosuch.y"], "--signals nosuch.y: 'nosuch.y': no block"),
+        (["plot", EXAMPLE, "--signals", "position.z"],
+         "--signals position.z: block 'position' has no output 'z'"),
+        (["plot", EXAMPLE, "--signals", "position"],
+         "--signals position: 'position' is not a 'block.port' reference"),
+        (["run", SIM, "--duration", "0.1", "--plots", str(tmp_path / "a_file")],
+         f"--plots {tmp_path / 'a_file'}: exists and is not a folder"),
+    ]
+    (tmp_path / "a_file").write_text("kept")
+    for argv, said in cases:
+        assert main(argv) == 1, argv
+        out, err = capsys.readouterr()
+        assert said in err and "running" not in out, (argv, err)
+    assert (tmp_path / "a_file").read_text() == "kept"

@@ -310,7 +310,7 @@ def test_a_wall_clock_recording_counts_from_the_runs_start(tmp_path):
 
 def test_export_of_a_file_that_is_no_recording_is_a_clean_error(tmp_path, capsys):
     (tmp_path / "x.mcap").write_text("hello")
-    assert main(["export", str(tmp_path / "x.mcap"), "--to", "csv"]) == 2
+    assert main(["export", str(tmp_path / "x.mcap"), "--to", "csv"]) == 1
     assert "not an MCAP recording" in capsys.readouterr().err
 
 

@@ -235,7 +235,7 @@ def test_a_rerun_after_the_graph_changed_is_refused(tmp_path, capsys):
     graph.write_text(graph.read_text().replace("hall: {noise: 0.5", "hall: {noise: 5.0"))
     assert "hall: {noise: 5.0" in graph.read_text()
     capsys.readouterr()
-    assert main(args) == 2
+    assert main(args) == 1
     assert "the graph or a file it names has changed; use another -o" in capsys.readouterr().err
     assert len(rows(out)) == 1
 
