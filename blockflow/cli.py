@@ -535,7 +535,8 @@ def describe_block(cls) -> str:
     if fields:
         lines += ["", "params:"]
         for name, field in fields.items():
-            default = "required" if field.is_required() else f"default {field.get_default()!r}"
+            default = "required" if field.is_required() else \
+                f"default {field.get_default(call_default_factory=True)!r}"
             lines.append(f"  {name} ({default}): {field.description or ''}".rstrip(": "))
     if cls.transition:
         lines += ["", "transition: its input comes from another time domain"]
@@ -608,6 +609,17 @@ def _positive_seconds(text: str) -> float:
     if seconds <= 0:
         raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
     return seconds
+
+
+def _count(text: str) -> int:
+    """A whole number >= 0 (an argument)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
+    return value
 
 
 def _add_set(p: argparse.ArgumentParser) -> None:
@@ -698,7 +710,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--output", "-o", metavar="OUT.svg|.png|.pdf|.dot",
                    help="the file to write, its format by its extension (default: the dot "
                         "source on stdout)")
-    p.add_argument("--depth", type=int, metavar="N",
+    p.add_argument("--depth", type=_count, metavar="N",
                    help="open N levels of subsystems; deeper ones are one node each "
                         "(default: all)")
     _add_set(p)

@@ -104,8 +104,10 @@ def _max_bytes() -> int:
     try:
         value = int(text)
     except ValueError:
-        raise ConfigError([Problem(Mark(MAX_BYTES_ENV, 1, 1),
-                                   f"{MAX_BYTES_ENV} must be a number of bytes, got {text!r}")]) from None
+        value = 0
+    if value <= 0:
+        raise ConfigError([Problem(Mark(MAX_BYTES_ENV, 1, 1), f"{MAX_BYTES_ENV} must be a "
+                                   f"positive number of bytes, got {text!r}")])
     return value
 
 

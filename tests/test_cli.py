@@ -232,3 +232,9 @@ def test_blocks_subsystem_explains_subsystems(capsys):
         assert word in out, word
     assert main(["blocks", "subsytem"]) == 1
     assert "did you mean 'subsystem'?" in capsys.readouterr().err
+
+
+def test_a_params_default_made_by_a_factory_is_shown(capsys):
+    assert main(["blocks", "expression"]) == 0
+    out = capsys.readouterr().out
+    assert "  constants (default {}): named numbers" in out and "PydanticUndefined" not in out

@@ -114,3 +114,10 @@ def test_without_dot_it_writes_the_dot_file_and_says_how_to_install(tmp_path):
     assert dot.read_text().startswith("digraph")
     assert "no graphviz program 'dot'" in done.stderr and "apt-get install graphviz" in done.stderr
     assert f"dot -Tsvg {dot} -o {out}" in done.stderr
+
+
+def test_a_negative_depth_is_an_argument_error(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["graph", NESTED, "--depth", "-1"])
+    assert stop.value.code != 0
+    assert "argument --depth: must be 0 or more, got -1" in capsys.readouterr().err

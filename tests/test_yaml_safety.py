@@ -79,9 +79,11 @@ def test_the_file_size_limit_is_set_by_argument_or_environment(tmp_path, monkeyp
     assert "file too large: more than 50 bytes" in capsys.readouterr().err
     monkeypatch.setenv("BLOCKFLOW_YAML_MAX_BYTES", "1000")
     assert main(["validate", str(graph)]) == 0
-    monkeypatch.setenv("BLOCKFLOW_YAML_MAX_BYTES", "lots")
-    assert main(["validate", str(graph)]) == 1
-    assert "BLOCKFLOW_YAML_MAX_BYTES must be a number of bytes, got 'lots'" in capsys.readouterr().err
+    for text in ("lots", "-1", "0"):
+        monkeypatch.setenv("BLOCKFLOW_YAML_MAX_BYTES", text)
+        assert main(["validate", str(graph)]) == 1
+        assert f"BLOCKFLOW_YAML_MAX_BYTES must be a positive number of bytes, got '{text}'" in \
+            capsys.readouterr().err
 
 
 def test_an_endless_file_is_read_only_up_to_the_limit(monkeypatch):
