@@ -116,7 +116,10 @@ def parse(text: str) -> Expression:
     source = ast.unparse(body)
     code = compile(f"lambda {', '.join(arguments)}: {source}", "<expression>", "eval")
     function = eval(code, {"__builtins__": {}, "_pow": _pow, **FUNCTIONS})
-    return Expression(text, tuple(names), source, function)
+    expression = Expression(text, tuple(names), source, function)
+    if not names:                # a constant: its value (or its overflow) is known now
+        expression.evaluate()
+    return expression
 
 
 def _pow(base, exponent):
@@ -170,7 +173,7 @@ class _Check(ast.NodeTransformer):
 
     def visit_Call(self, node: ast.Call):
         if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
-            name = node.func.id if isinstance(node.func, ast.Name) else "this"
+            name = node.func.id if isinstance(node.func, ast.Name) else ast.unparse(node.func)
             known = ", ".join(sorted(FUNCTIONS))
             self.refuse(node, f"calling {name!r} (functions: {known})")
         if node.keywords:

@@ -46,7 +46,7 @@ def test_names_in_order_and_once():
     ("a + (b := 2)", 6, "assignment"),
     ("1 + * 2", 5, "not an expression"),
     ("", 1, "empty"),
-    ("f(x)(y)", 1, "calling 'this'"),
+    ("f(x)(y)", 1, "calling 'f(x)'"),
     ("x + sqrt", 5, "the name 'sqrt'"),
     ("None", 1, "None"),
 ])
@@ -66,6 +66,16 @@ def test_refused_with_column(text, column, words):
 def test_arithmetic_errors_are_expression_errors(text, words):
     with pytest.raises(ExpressionError, match=words):
         parse(text)({"x": 0})
+
+
+@pytest.mark.parametrize("text, words", [
+    ("9 ** 9 ** 9 ** 9", "overflows"), ("1 / 0", "division by zero"),
+    ("sqrt(-1)", "math domain error")])
+def test_a_constant_formula_is_evaluated_when_it_is_read(text, words):
+    # (its error came when the run started: "could not start: OverflowError")
+    with pytest.raises(ExpressionError, match=words):
+        parse(text)
+    assert parse("2 ** 10").evaluate() == 1024
 
 
 def test_long_and_deep_texts_are_refused_quickly():
