@@ -20,8 +20,8 @@ def summary_data(result) -> dict:
     wall = result.clock == "wall"
     domains = {}
     for name, s in result.stats.items():
-        entry = {"ticks": s["ticks"], "period_s": s["period_us"] * 1e-6,
-                 "period_mean_s": s["period_mean_us"] * 1e-6,
+        entry = {"ticks": s["ticks"], "period_s": s["period_us"] / 1e6,     # (0.17, not
+                 "period_mean_s": s["period_mean_us"] / 1e6,                # 0.16999999999999998)
                  "run_us": {"p50": s["run_p50_us"], "p99": s["run_p99_us"], "max": s["run_max_us"]},
                  "overruns": s["overruns"], "missed": s["missed"]}
         if wall:

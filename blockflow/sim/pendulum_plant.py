@@ -235,9 +235,11 @@ class PendulumPlant(Block):
 
     def summary(self):
         fallen_at = float(self._flags[FALLEN_AT])
-        return {"max |phi| [rad]": float(self._flags[MAX_PHI]),
-                "fallen": bool(self._flags[FALLEN]),
-                "fallen at [s]": None if math.isnan(fallen_at) else fallen_at}
+        figures = {"max |phi| [rad]": float(self._flags[MAX_PHI]),
+                   "fallen": bool(self._flags[FALLEN])}
+        if not math.isnan(fallen_at):
+            figures["fallen at [s]"] = fallen_at
+        return figures
 
 
 STEP = ("t, _clock, _state, _flags, _dist, _dist_on, _dist_off, _dist_state, _placed_ns, "
