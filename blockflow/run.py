@@ -482,7 +482,8 @@ class Executor:
         run = straight_line(calls)
         now = time.monotonic_ns
         deadline, last = self._origin, self._end_ns        # the last tick at `duration`
-        while deadline <= last and _wait_until(deadline, self._stop):
+        stop = self._stop
+        while deadline <= last and not stop.is_set() and _wait_until(deadline, stop):
             start = now()
             if not self._tick(domain, calls, start, run):
                 self._stop.set()
@@ -543,16 +544,19 @@ def _collector_out_of_the_ticks():
 
 def _wait_until(deadline_ns: int, stop: threading.Event) -> bool:
     """Sleep until shortly before the deadline (in sleeps of at most `WAKE_NS`), then spin
-    to it; False as soon as the run is stopped (a domain of a long period does not tick
-    after the stop, nor keep it waiting)."""
-    while not stop.is_set():
+    to it; False when the run is stopped during a sleep (a domain of a long period does
+    not tick after the stop, nor keep it waiting). Nothing but the spin between its end
+    and the deadline."""
+    while True:
         remaining = deadline_ns - time.monotonic_ns()
         if remaining <= SPIN_NS:
-            while time.monotonic_ns() < deadline_ns:
-                pass
-            return not stop.is_set()
+            break
+        if stop.is_set():
+            return False
         time.sleep(min(remaining - SPIN_NS, WAKE_NS) * 1e-9)
-    return False
+    while time.monotonic_ns() < deadline_ns:
+        pass
+    return True
 
 
 def _failing_call(run, error: BaseException) -> int | None:
