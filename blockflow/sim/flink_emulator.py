@@ -12,13 +12,13 @@ write-only-where-output) is not modelled, so the emulator's pin changes and a bl
 must not interleave inside one tick — tests drive them in turn.
 
 `blockflow emulate flink IMAGE` (or `python -m blockflow.sim.flink_emulator IMAGE`) writes the
-OmniMoBot's image to IMAGE.
+OmniMoBot's image to IMAGE; a file already there is replaced only if it is such an image.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
+import stat
 import sys
 from dataclasses import dataclass
 
@@ -67,22 +67,7 @@ class FlinkEmulator:
     def __init__(self, path: str, layout=OMNIMOBOT):
         self.path = path
         self.layout = tuple(layout)
-        self.bases: list[int] = []
-        image = bytearray()
-        for spec in self.layout:
-            base, size = len(image), _size(spec)
-            self.bases.append(base)
-            image += bytes(size)
-            _put(image, base + flink.TYPE_OFFSET,
-                 (spec.function << 16) | (spec.sub_function << 8) | spec.version)
-            _put(image, base + flink.SIZE_OFFSET, size)
-            _put(image, base + flink.CHANNELS_OFFSET, spec.channels)
-            _put(image, base + flink.UNIQUE_ID_OFFSET, spec.unique_id)
-            if spec.function in (Function.PWM, Function.DIGITAL_IO):
-                _put(image, base + flink.FUNCTION_OFFSET, spec.base_clock)
-            elif spec.function == Function.ANALOG_INPUT:
-                _put(image, base + flink.AIN_RESOLUTION, spec.resolution)
-        image += bytes(flink.HEADER_SIZE)          # an empty header ends the scan
+        image, self.bases = _image(self.layout)
         with open(path, "wb") as handle:
             handle.write(image)
         self._fd = os.open(path, os.O_RDWR | os.O_CLOEXEC)
@@ -151,21 +136,68 @@ class FlinkEmulator:
         self.write(Function.ANALOG_INPUT, flink.ain_value(channel), value, index)
 
 
+def _image(layout) -> tuple[bytearray, list[int]]:
+    """The register image of `layout` as the emulator starts it, and the subdevices' bases."""
+    image, bases = bytearray(), []
+    for spec in layout:
+        base, size = len(image), _size(spec)
+        bases.append(base)
+        image += bytes(size)
+        _put(image, base + flink.TYPE_OFFSET,
+             (spec.function << 16) | (spec.sub_function << 8) | spec.version)
+        _put(image, base + flink.SIZE_OFFSET, size)
+        _put(image, base + flink.CHANNELS_OFFSET, spec.channels)
+        _put(image, base + flink.UNIQUE_ID_OFFSET, spec.unique_id)
+        if spec.function in (Function.PWM, Function.DIGITAL_IO):
+            _put(image, base + flink.FUNCTION_OFFSET, spec.base_clock)
+        elif spec.function == Function.ANALOG_INPUT:
+            _put(image, base + flink.AIN_RESOLUTION, spec.resolution)
+    image += bytes(flink.HEADER_SIZE)          # an empty header ends the scan
+    return image, bases
+
+
 def _put(image: bytearray, offset: int, value: int) -> None:
     image[offset:offset + 4] = (value & 0xFFFFFFFF).to_bytes(4, sys.byteorder)
 
 
+def is_image(path: str, layout=OMNIMOBOT) -> bool:
+    """Is `path` a register image the emulator wrote with `layout`: a regular file of its
+    size with its subdevice headers (the registers may hold anything)?"""
+    image, bases = _image(tuple(layout))
+    try:
+        if not stat.S_ISREG(os.lstat(path).st_mode) or os.path.getsize(path) != len(image):
+            return False
+        with open(path, "rb") as handle:
+            data = handle.read(len(image))
+    except OSError:
+        return False
+    return all(data[base:base + flink.HEADER_SIZE] == image[base:base + flink.HEADER_SIZE]
+               for base in bases)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    from ..cli import EXIT_INVALID, EXIT_OK, _Parser
+
+    parser = _Parser(
         prog="blockflow emulate flink",
         description="Write the OmniMoBot's emulated fLink register image; point the fLink "
-                    "blocks' 'device:' at it.")
+                    "blocks' 'device:' at it. An existing file is overwritten only if it is "
+                    "such an image.")
     parser.add_argument("image", help="the file to write")
     args = parser.parse_args(argv)
-    FlinkEmulator(args.image).close()
+    if os.path.lexists(args.image) and not is_image(args.image):
+        print(f"blockflow emulate flink: {args.image} exists and is not a register image of "
+              f"the emulator: not overwritten (remove it, or name another file)", file=sys.stderr)
+        return EXIT_INVALID
+    try:
+        FlinkEmulator(args.image).close()
+    except OSError as error:
+        print(f"blockflow emulate flink: cannot write {args.image}: {error.strerror or error}",
+              file=sys.stderr)
+        return EXIT_INVALID
     for info in flink.FlinkDevice(args.image).subdevices:
         print(info.describe())
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

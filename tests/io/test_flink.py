@@ -163,3 +163,31 @@ def test_a_character_device_goes_through_the_driver_ioctl():
 def test_neither_device_nor_file(tmp_path):
     with pytest.raises(FlinkError, match="neither a character device nor a register image"):
         FlinkDevice(str(tmp_path))
+
+
+def test_emulate_flink_writes_an_image_but_never_over_another_file(tmp_path, capsys):
+    """`blockflow emulate flink victim.yaml` replaced a graph file by a register image."""
+    from blockflow.cli import main
+
+    victim = tmp_path / "victim.yaml"
+    victim.write_text("blockflow: 1\n")
+    assert main(["emulate", "flink", str(victim)]) == 1
+    assert victim.read_text() == "blockflow: 1\n"
+    assert f"{victim} exists and is not a register image of the emulator: not overwritten" \
+        in capsys.readouterr().err
+    image = tmp_path / "flink0.img"
+    assert main(["emulate", "flink", str(image)]) == 0
+    assert "#1 PWM (12 channels, unique id 0x10)" in capsys.readouterr().out
+    fresh = image.read_bytes()
+    with open(image, "r+b") as handle:          # a run wrote its registers: still the image
+        handle.seek(0x40 + flink.FUNCTION_OFFSET + 4)
+        handle.write(b"\x01\x02\x03\x04")
+    assert main(["emulate", "flink", str(image)]) == 0       # written afresh
+    assert image.read_bytes() == fresh
+    image.write_bytes(fresh + b"\0")            # another size: not the emulator's image
+    assert main(["emulate", "flink", str(image)]) == 1
+    assert main(["emulate", "flink", str(tmp_path / "nonexist" / "x.img")]) == 1
+    assert "cannot write" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:    # a usage error: invalid input, as everywhere
+        main(["emulate", "flink"])
+    assert exit_.value.code == 1

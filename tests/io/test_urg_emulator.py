@@ -467,3 +467,48 @@ def test_over_a_pty_the_unit_hears_and_answers_only_at_its_bit_rate():
     finally:
         os.close(fd)
         emu.close()
+
+
+@pytest.mark.parametrize("args", [["--tcp", "99999"], ["--tcp", "-1"], ["--error-rate", "5"],
+                                  ["--error-rate", "nan"], ["--noise", "-1"],
+                                  ["--drop-every", "-2"], ["--bogus"]])
+def test_main_refuses_bad_arguments_as_invalid_input(args, capsys):
+    """Exit 1 (README's table), no traceback: --tcp 99999 was an OverflowError from bind
+    (exit 3), --error-rate 5 was taken, and argparse's own errors exited 2."""
+    from blockflow import cli
+    from blockflow.sim.urg.cli import build_parser
+
+    with pytest.raises(SystemExit) as exit_:
+        build_parser().parse_args(args)         # what main parses first
+    assert exit_.value.code == 1
+    if args in (["--tcp", "99999"], ["--bogus"]):     # fails at once on the old code too
+        with pytest.raises(SystemExit) as exit_:
+            cli.main(["emulate", "urg", *args])
+        assert exit_.value.code == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "usage: blockflow emulate urg" in err
+
+
+def test_main_refuses_a_bad_world_file_as_invalid_input(tmp_path, capsys):
+    world = tmp_path / "world.yaml"
+    world.write_text("walls: [\n")
+    assert main(["--world", str(world), "--tcp", "0"]) == 1
+    assert main(["--world", str(tmp_path / "nonexist.yaml"), "--tcp", "0"]) == 1
+    assert f"{tmp_path / 'nonexist.yaml'}:1:1: file not found" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="error_rate is a fraction from 0 to 1, got 5"):
+        UrgEmulator(error_rate=5)
+
+
+@pytest.mark.wall
+def test_main_says_a_port_in_use_and_exits_2():
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        done = subprocess.run([sys.executable, "-m", "blockflow", "emulate", "urg", "--tcp",
+                               str(port)], capture_output=True, text=True, timeout=60,
+                              cwd=Path(__file__).resolve().parents[2])
+    assert done.returncode == 2
+    assert done.stderr.startswith(f"blockflow emulate urg: cannot listen on 127.0.0.1:{port}: ")

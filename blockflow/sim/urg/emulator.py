@@ -79,6 +79,10 @@ class UrgEmulator:
         self.clock = clock
         self.noise_mm = float(noise_mm)
         self.error_rate = float(error_rate)
+        if not self.noise_mm >= 0.0:
+            raise ValueError(f"noise_mm must be at least 0, got {noise_mm}")
+        if not 0.0 <= self.error_rate <= 1.0:
+            raise ValueError(f"error_rate is a fraction from 0 to 1, got {error_rate}")
         self.wire_speed = bool(wire_speed)
         self._rng = np.random.default_rng(seed)
         self._pose = tuple(float(v) for v in pose)
