@@ -67,8 +67,8 @@ class CommandServer:
         try:
             self._server = Server(path, Handler)
         except OSError as error:
-            raise OSError(f"{path}: cannot serve commands there: "
-                          f"{error.strerror or error}") from None
+            raise type(error)(f"{path}: cannot serve commands there: "
+                              f"{error.strerror or error}") from None
         self._thread = threading.Thread(target=self._server.serve_forever, args=(0.05,),
                                         name="safety-socket", daemon=True)
         self._thread.start()
@@ -87,7 +87,8 @@ def _remove_stale(path: str) -> None:
     """A socket file left by a run that ended: remove it; refuse if someone listens, and
     any other file (it is not ours to remove)."""
     if not stat.S_ISSOCK(os.lstat(path).st_mode):
-        raise OSError(f"{path} exists and is not a socket: not removed (name another path)")
+        raise FileExistsError(f"{path} exists and is not a socket: not removed (name another "
+                              f"path)")
     probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
         probe.connect(path)

@@ -130,9 +130,13 @@ def test_the_socket_is_not_served_over_another_file(tmp_path):
 def test_blockflow_run_refuses_a_control_socket_over_a_file(tmp_path, capsys):
     important = tmp_path / "important.txt"
     important.write_text("keep me\n")
-    assert main(["run", FAULTS, "--duration", "0.05", "--control-socket", str(important)]) == 2
+    assert main(["run", FAULTS, "--duration", "0.05", "--control-socket", str(important)]) == 1
     assert f"{important} exists and is not a socket" in capsys.readouterr().err
     assert important.read_text() == "keep me\n"
+    missing = tmp_path / "nonexist" / "s.sock"
+    assert main(["run", FAULTS, "--duration", "0.05", "--control-socket", str(missing)]) == 1
+    assert f"blockflow: {missing}: cannot serve commands there: No such file or directory" \
+        in capsys.readouterr().err
 
 
 def test_a_line_too_long_is_refused_unread_and_the_socket_serves_on(tmp_path):
