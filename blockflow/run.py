@@ -498,8 +498,9 @@ class Executor:
                 for listener in self.on_overrun:
                     listener(domain, start, run_ns)
             deadline += period
-            if end > deadline:                 # fell behind: skip the ticks already missed
-                missed = (end - deadline) // period + 1
+            if end > deadline and deadline <= last:     # fell behind: skip the ticks missed
+                missed = min((end - deadline) // period + 1,   # (none after the last tick)
+                             (last - deadline) // period + 1)
                 stats.missed += missed
                 deadline += missed * period
                 for listener in self.on_missed:
