@@ -394,9 +394,15 @@ def format_summary(result, as_json: bool = False) -> str:
 
 
 def cmd_export(args) -> int:
-    from .record import export
+    from .record import export_recording, read
 
-    for path in export(args.recording, args.to, args.output):
+    recording = read(args.recording)
+    if recording.truncated:              # a crash or a kill: what it had written reads back
+        rows = ", ".join(f"{name}: {len(frame)} rows" for name, frame in recording.frames.items())
+        print(f"warning: {args.recording} was cut short (the run was killed or crashed): "
+              f"exported up to its last whole chunk ({rows or 'no rows'})", file=sys.stderr)
+    base = args.output if args.output is not None else os.path.splitext(args.recording)[0]
+    for path in export_recording(recording, args.to, base):
         print(path)
     return EXIT_OK
 

@@ -1130,13 +1130,16 @@ def _frame(pd, key: str, members: list, parts: list, start_unix: int):
 def export(path: str, to: str, out: str | None = None) -> list[str]:
     """Write one table per frame (and the safety events) as parquet or csv files named
     OUT.FRAME.EXT (OUT: the recording's path without .mcap). Returns the paths."""
+    return export_recording(read(path), to, out if out is not None else os.path.splitext(path)[0])
+
+
+def export_recording(recording: "Recorded", to: str, base: str) -> list[str]:
+    """`export` of a recording already read."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     if to not in ("parquet", "csv"):
         raise ValueError(f"export: --to parquet or csv, not {to!r}")
-    recording = read(path)
-    base = out if out is not None else os.path.splitext(path)[0]
     tables = dict(recording.frames)
     if len(recording.events):
         tables["events"] = recording.events

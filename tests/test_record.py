@@ -308,6 +308,23 @@ def test_a_wall_clock_recording_counts_from_the_runs_start(tmp_path):
     assert rec.meta["clock"] == "wall"
 
 
+def test_export_of_a_cut_file_says_so(tmp_path, capsys):
+    # a file killed before its first chunk exported empty tables and said nothing
+    path = tmp_path / "m.mcap"
+    assert main(["run", str(ROOT / "graphs" / "example.yaml"), "--duration", "0.2",
+                 "-o", str(path)]) == 0
+    data = path.read_bytes()
+    for cut, rows in ((400, 0), (len(data) - 40, 201)):
+        (tmp_path / "cut.mcap").write_bytes(data[:cut])
+        capsys.readouterr()
+        assert main(["export", str(tmp_path / "cut.mcap"), "--to", "csv"]) == 0
+        err = capsys.readouterr().err
+        assert "cut.mcap was cut short (the run was killed or crashed): exported up to its " \
+               f"last whole chunk (control: {rows} rows)" in err, err
+    assert main(["export", str(path), "--to", "csv"]) == 0
+    assert "cut short" not in capsys.readouterr().err
+
+
 def test_export_of_a_file_that_is_no_recording_is_a_clean_error(tmp_path, capsys):
     (tmp_path / "x.mcap").write_text("hello")
     assert main(["export", str(tmp_path / "x.mcap"), "--to", "csv"]) == 1
