@@ -127,6 +127,9 @@ def cmd_run(args) -> int:
             print(f"blockflow: --output {output}: its folder does not exist or is not writable",
                   file=sys.stderr)
             return EXIT_INVALID
+        if os.path.isdir(output):
+            print(f"blockflow: --output {output}: is a folder", file=sys.stderr)
+            return EXIT_INVALID
     executor = Executor(graph, compile=True if args.compile else None)
     plotted = []
     if args.plots:

@@ -137,7 +137,7 @@ class DomainCheck:
         safety = self.safety
         if getattr(safety, "level", None) is None:
             return 0, None
-        return len(safety.log), safety.level.accepts.get(safety.levels.cause_event("nonfinite"))
+        return safety.changes, safety.level.accepts.get(safety.levels.cause_event("nonfinite"))
 
     def _find(self, t: int) -> None:
         found, kept = [], []

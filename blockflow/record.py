@@ -43,6 +43,7 @@ Reading (`read(PATH)`, `export`), the contract the plots build on:
 from __future__ import annotations
 
 import datetime
+import errno
 import json
 import os
 import re
@@ -596,11 +597,17 @@ class McapWriter:
         import zstandard
 
         self.compress = zstandard.ZstdCompressor(level=1).compress
-        folder, name = os.path.split(self.recording.path)
+        path = self.recording.path
+        folder, name = os.path.split(path)
         self.temporary = os.path.join(folder, f".{name}.tmp-{os.getpid()}")
         """Written until the run begins, then renamed to the path: a run that does not
         start (a device missing) leaves a recording already there as it was."""
-        self.handle = open(self.temporary, "wb")
+        try:
+            if os.path.isdir(path):           # (found now, before any block starts)
+                raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), path)
+            self.handle = open(self.temporary, "wb")
+        except OSError as error:              # said of the path asked for, not the temporary
+            raise type(error)(error.errno, error.strerror, path) from None
         records = self.records
         builder = self.Builder()
         builder._buffer.write(MAGIC)

@@ -174,8 +174,8 @@ class Executor:
         """`(clock, origin_ns)` before the first tick: the run's start on its clock."""
         self.origin_ns = 0
         self._stop = threading.Event()
-        self._abandon: threading.Event | None = None
-        """Set when the run waits for a domain stuck in its tick (`_join`); a stop gives up."""
+        self._stops = 0
+        """Stop requests so far (`stop`); one while the run waits for a tick gives it up."""
         self.error: BaseException | None = None
         self.failed_block: str | None = None
         self.start_failures: list[tuple[str, BaseException]] = []
@@ -212,8 +212,7 @@ class Executor:
         call it): every domain stops, the gated outputs go to their safe values."""
         if self.stopped_by is None:
             self.stopped_by = reason
-        if self._abandon is not None:           # while the run waits for a stuck tick
-            self._abandon.set()
+        self._stops += 1                        # (one during `_join`: give the wait up)
         self._stop.set()
 
     # ---- running -----------------------------------------------------------------------
@@ -445,8 +444,10 @@ class Executor:
         try:
             for thread in threads:
                 thread.start()
+            late = self._end_ns + max(domain.period_ns for domain in self.domains)
             while not self._stop.wait(0.05):      # each domain ends after its tick at `duration`
-                if not any(thread.is_alive() for thread in threads):
+                if not any(thread.is_alive() for thread in threads) or \
+                        time.monotonic_ns() > late:        # (one still in its tick: `_join`)
                     break
         finally:
             self._stop.set()
@@ -455,25 +456,22 @@ class Executor:
     def _join(self, threads: list[threading.Thread]) -> None:
         """Wait for every domain thread to end its tick: the safe values are written after
         the last tick, and no thread may write after them. A tick still running after
-        `JOIN_S` is said, and waited for; a second stop request (Ctrl-C again) gives it up
-        (the safe values are then written with that domain possibly still in its tick)."""
-        waited = time.monotonic()
-        for thread in threads:
-            thread.join(timeout=max(0.0, JOIN_S - (time.monotonic() - waited)))
+        `JOIN_S` is said, and waited for; a stop request while waiting (Ctrl-C again) gives
+        it up (the safe values are then written with that domain possibly still in its
+        tick)."""
+        asked, since, said = self._stops, time.monotonic(), False
         stuck = [thread for thread in threads if thread.is_alive()]
-        if not stuck:
-            return
-        self._abandon = threading.Event()
-        names = ", ".join(f"'{thread.name}'" for thread in stuck)
-        print(f"blockflow: domain {names} still in its tick after {JOIN_S:g} s: waiting for it "
-              f"before the outputs go to their safe values (stop again to give it up)",
-              file=sys.stderr, flush=True)
-        while stuck and not self._abandon.is_set():
-            stuck[0].join(timeout=0.1)
+        while stuck and self._stops == asked:
+            stuck[0].join(timeout=0.05)
             stuck = [thread for thread in stuck if thread.is_alive()]
+            if stuck and not said and time.monotonic() - since >= JOIN_S:
+                said = True
+                print(f"blockflow: domain {_names(stuck)} still in its tick after {JOIN_S:g} "
+                      f"s: waiting for it before the outputs go to their safe values (stop "
+                      f"again to give it up)", file=sys.stderr, flush=True)
         if stuck:
-            print(f"blockflow: gave up waiting for domain {names}: the safe values are written "
-                  f"while it may still be in its tick", file=sys.stderr, flush=True)
+            print(f"blockflow: gave up waiting for domain {_names(stuck)}: the safe values are "
+                  f"written while it may still be in its tick", file=sys.stderr, flush=True)
 
     def _domain_thread(self, domain: Domain) -> None:
         self._realtime_setup(domain)
@@ -541,6 +539,10 @@ def _collector_out_of_the_ticks():
         gc.unfreeze()
         if was_enabled:
             gc.enable()
+
+
+def _names(threads: list[threading.Thread]) -> str:
+    return ", ".join(f"'{thread.name}'" for thread in threads)
 
 
 def _wait_until(deadline_ns: int, stop: threading.Event) -> bool:

@@ -378,7 +378,8 @@ class Tuner:
             return "\n".join(f"{p} = {_text(self.get(p))}" for p in self.paths(prefix)) or \
                 f"no tunable params{f' under {prefix!r}' if prefix else ''}"
         if word == "log":
-            return "\n".join(format_change(c) for c in self.log) or "no changes yet"
+            return "\n".join(format_change((c[0] - self.origin_ns, *c[1:]))  # since the start
+                             for c in self.log) or "no changes yet"
         if word == "set":
             pairs = _pairs(" ".join(rest))
             if len(pairs) > MAX_PATHS:

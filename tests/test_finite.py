@@ -2,11 +2,13 @@
 named with block, port and time in the summary, a non-zero exit; with a safety system it is
 a fault (the emergency level) and the run goes on."""
 
+import collections
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from blockflow.cli import main
 from blockflow import finite
@@ -130,10 +132,14 @@ def test_a_nan_that_comes_back_is_found_again(tmp_path):
     assert len(ticks) == 2 and ticks[0] == 104 and 171 <= ticks[1] <= 178, ticks
 
 
-def test_a_level_entered_while_a_nan_stays_faults_again(tmp_path):
+@pytest.mark.parametrize("log_full", [False, True])
+def test_a_level_entered_while_a_nan_stays_faults_again(tmp_path, log_full):
     # NaN from tick 101 for good: found at 104, the fault leads to Emergency; Resume at tick
-    # 150 enters Running with the NaN still there: found again, Emergency again
+    # 150 enters Running with the NaN still there: found again, Emergency again. Also when
+    # the log of level changes (a ring) is full, as after a long run (its length stays)
     graph, poison = poisoned_faults_graph(tmp_path)
+    if log_full:                     # (the ring's length stays 1 from the start)
+        graph.safety.log = collections.deque(["an older change"], maxlen=1)
     executor = Executor(graph)
     executor.on_tick.append(poison)
     executor.on_tick.append(lambda domain, t: t == 150 * 5_000_000
@@ -141,8 +147,10 @@ def test_a_level_entered_while_a_nan_stays_faults_again(tmp_path):
     result = executor.run(1.0)
     ticks = [f.t_ns // 5_000_000 for f in result.nonfinite]
     assert len(ticks) == 2 and ticks[0] == 104 and 151 <= ticks[1] <= 160, ticks
-    assert [c.target for c in graph.safety.log] == ["Emergency (100)", "Running (300)",
-                                                    "Emergency (100)"]
+    assert graph.safety.changes == 3 and graph.safety.level_name == "Emergency"
+    if not log_full:
+        assert [c.target for c in graph.safety.log] == ["Emergency (100)", "Running (300)",
+                                                        "Emergency (100)"]
 
 
 def test_a_compiled_domain_without_a_kernel_block_checks_its_output(tmp_path):

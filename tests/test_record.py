@@ -308,6 +308,21 @@ def test_a_wall_clock_recording_counts_from_the_runs_start(tmp_path):
     assert rec.meta["clock"] == "wall"
 
 
+def test_a_recording_path_that_cannot_be_is_refused_before_the_run(tmp_path, capsys):
+    # said of the path given (not of the hidden file written first), before any block starts
+    (tmp_path / "d.mcap").mkdir()
+    assert main(["run", str(ROOT / "graphs" / "example.yaml"), "--duration", "0.1",
+                 "-o", str(tmp_path / "d.mcap")]) == 1
+    out, err = capsys.readouterr()
+    assert f"--output {tmp_path / 'd.mcap'}: is a folder" in err and "running" not in out
+    executor = Executor(build_file(str(ROOT / "graphs" / "example.yaml")))
+    executor.record("position.y")
+    executor.record_to(str(tmp_path / "no" / "x.mcap"))
+    with pytest.raises(FileNotFoundError) as error:
+        executor.run(0.1)
+    assert error.value.filename == str(tmp_path / "no" / "x.mcap")
+
+
 def test_export_of_a_cut_file_says_so(tmp_path, capsys):
     # a file killed before its first chunk exported empty tables and said nothing
     path = tmp_path / "m.mcap"

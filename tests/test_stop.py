@@ -237,9 +237,8 @@ def test_a_stop_waits_for_a_domain_stuck_in_its_tick(tmp_path, monkeypatch, caps
     assert device.given[-1][2] == 0.0 and all(not c for _, _, _, c in device.given)
 
 
-def test_a_second_stop_gives_up_waiting(tmp_path, monkeypatch, capsys):
-    from blockflow import run
-    monkeypatch.setattr(run, "JOIN_S", 0.2)
+def test_a_second_stop_gives_up_waiting(tmp_path, capsys):
+    # (also before JOIN_S, 5 s, has passed: one in that time was lost)
     graph = small_graph(tmp_path, sleep=3.0)
     executor = Executor(graph)
     sleeper = graph.blocks["sleeper"]
@@ -257,6 +256,20 @@ def test_a_second_stop_gives_up_waiting(tmp_path, monkeypatch, capsys):
     assert result.stopped_by == "SIGINT"
     assert "gave up waiting for domain 'control'" in capsys.readouterr().err
     assert graph.blocks["device"].given[-1][2] == 0.0
+
+
+def test_a_run_that_ends_while_a_domain_is_stuck_says_so_and_waits(tmp_path, monkeypatch,
+                                                                   capsys):
+    # 0.3 s, tick 21 (0.2 s) sleeps 1.5 s: past the end the run goes to `_join` (it waited
+    # for the thread to end by itself, silently)
+    from blockflow import run
+    monkeypatch.setattr(run, "JOIN_S", 0.3)
+    graph = small_graph(tmp_path, sleep=1.5)
+    sleeper = graph.blocks["sleeper"]
+    result = Executor(graph).run(0.3, "wall")
+    assert result.stopped_by is None and sleeper.woke and sleeper.woke[0] < time.monotonic_ns()
+    assert "domain 'control' still in its tick after 0.3 s: waiting for it" in \
+        capsys.readouterr().err
 
 
 def test_a_domain_of_a_long_period_stops_at_once_and_ticks_no_more(tmp_path):

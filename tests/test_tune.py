@@ -200,3 +200,4 @@ def test_at_counts_from_the_runs_start_on_the_wall_clock():
     since_start = (t - result.origin_ns) * 1e-9
     assert 0.3 <= since_start < 0.6 and (block, param, new) == ("pd", "kp", 5.0)
     assert str(reply) == f"pd.kp: 2 -> 5 at {since_start:.4f} s"
+    assert executor.tuner.command("log") == f"{since_start:10.4f} s  pd.kp: 2 -> 5"
