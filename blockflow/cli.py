@@ -162,8 +162,10 @@ def cmd_run(args) -> int:
         handlers = _stop_on_signals(executor)   # before the line that says the run is on
         server = watcher = monitor = None
         try:
+            command = _commands(graph, executor, args)
+            server = _control_socket(command, args)   # (a bad path: refused before the run)
             print(f"running {args.file} for {duration:g} s on the {clock} clock ...", flush=True)
-            server = _control_console(graph, executor, args)
+            _consoles(graph, command)
             monitor = Monitor(executor, duration, clock).start()
             if args.watch:
                 from .tunefiles import Watcher
@@ -346,23 +348,35 @@ def _run_for_plot(args, spec):
     return plot.from_result(result)
 
 
-def _control_console(graph, executor, args):
-    """The run's command channel: the keyboard (a terminal) and `--control-socket` (or
-    `--safety-socket`, the same) take the safety system's operator commands and the tune
-    commands (blockflow.tune). Returns the socket server (or None)."""
-    from .safety import channel
+def _commands(graph, executor, args):
+    """The run's command channel: the safety system's operator commands and the tune
+    commands (blockflow.tune), as one `command(line) -> reply`."""
     from .tune import console
     from .tunefiles import saver
 
+    return console(executor.tuner, graph.safety, saver(graph, executor.tuner,
+                                                       _overrides(args.set)))
+
+
+def _control_socket(command, args):
+    """`--control-socket` (or `--safety-socket`, the same) serving `command`: the server,
+    or None."""
+    from .safety import channel
+
     socket_path = args.control_socket or args.safety_socket
-    save = saver(graph, executor.tuner, _overrides(args.set))
-    command = console(executor.tuner, graph.safety, save)
+    return channel.serve(command, socket_path) if socket_path else None
+
+
+def _consoles(graph, command) -> None:
+    """The safety system's level changes said as they come; the keyboard (a terminal)
+    taking `command`."""
+    from .safety import channel
+
     if graph.safety is not None:
         _safety_console(graph.safety)
     if sys.stdin is not None and sys.stdin.isatty():
         print("type help for commands (tune: get, set, list, log, save)", flush=True)
         channel.keyboard(command)
-    return channel.serve(command, socket_path) if socket_path else None
 
 
 def cmd_tune(args) -> int:
@@ -382,7 +396,7 @@ def cmd_tune(args) -> int:
 
 def _safety_console(safety) -> None:
     """Print the level and each change (the operator's commands come through
-    `_control_console`: the keyboard on a terminal, `--control-socket`)."""
+    `_commands`: the keyboard on a terminal, `--control-socket`)."""
     print(f"safety: level {safety.level.label}", flush=True)
     safety.on_level_change = lambda change: print(f"safety: {change}", flush=True)
 

@@ -131,7 +131,9 @@ def test_blockflow_run_refuses_a_control_socket_over_a_file(tmp_path, capsys):
     important = tmp_path / "important.txt"
     important.write_text("keep me\n")
     assert main(["run", FAULTS, "--duration", "0.05", "--control-socket", str(important)]) == 1
-    assert f"{important} exists and is not a socket" in capsys.readouterr().err
+    out, err = capsys.readouterr()
+    assert f"{important} exists and is not a socket" in err
+    assert "running" not in out                    # refused before the run says it is on
     assert important.read_text() == "keep me\n"
     missing = tmp_path / "nonexist" / "s.sock"
     assert main(["run", FAULTS, "--duration", "0.05", "--control-socket", str(missing)]) == 1
