@@ -308,10 +308,9 @@ def cmd_plot(args) -> int:
     plot.check_output(output)                  # (ValueError: exit 1) before the run
     if graph_file:
         aliases = plot.flat_names(loaded, {name: spec})
+    failed = False
     if args.rec.endswith((".yaml", ".yml")):
-        data = _run_for_plot(args, spec)
-        if data is None:
-            return EXIT_FAILED
+        data, failed = _run_for_plot(args, spec)
     else:
         data = plot.read(args.rec)
     try:
@@ -319,13 +318,14 @@ def cmd_plot(args) -> int:
     except KeyError as error:
         print(f"blockflow: {error.args[0]}", file=sys.stderr)
         return EXIT_INVALID
-    print(f"figure written to {output}")
-    return EXIT_OK
+    print(f"figure written to {output}" + (" (of the run up to its error)" if failed else ""))
+    return EXIT_FAILED if failed else EXIT_OK
 
 
 def _run_for_plot(args, spec):
     """`blockflow plot GRAPH.yaml`: run the graph on the simulated clock, recording what the
-    figure draws (with its own record: list), and return the data (None: it failed)."""
+    figure draws (with its own record: list); return the data (up to its error, if a block
+    raised) and whether it failed."""
     from . import plot
     from .graph import build_file
     from .run import Executor
@@ -343,9 +343,8 @@ def _run_for_plot(args, spec):
     result = executor.run(duration, "sim")
     if result.error is not None:
         print(f"error: block '{result.failed_block}' raised {type(result.error).__name__}: "
-              f"{result.error}", file=sys.stderr)
-        return None
-    return plot.from_result(result)
+              f"{result.error} (at {result.simulated:.4g} s)", file=sys.stderr)
+    return plot.from_result(result), result.error is not None
 
 
 def _commands(graph, executor, args):

@@ -199,3 +199,18 @@ def test_what_the_figure_cannot_be_is_said_before_the_run(tmp_path, capsys):
         out, err = capsys.readouterr()
         assert said in err and "running" not in out, (argv, err)
     assert (tmp_path / "a_file").read_text() == "kept"
+
+
+def test_a_run_that_raises_still_draws_what_it_ran(tmp_path, capsys):
+    # the figure of the ticks before the error, exit 2 (it wrote none)
+    graph = tmp_path / "g.yaml"
+    graph.write_text("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
+                     "  c: {type: step, params: {time: 1s, before: 1.0, after: 0.0}}\n"
+                     "  e: {type: expression, params: {formula: '1 / u'}, inputs: {u: c.y}}\n")
+    out = tmp_path / "e.png"
+    assert main(["plot", str(graph), "--signals", "c.y,e.y", "--duration", "2",
+                 "-o", str(out)]) == 2
+    said, err = capsys.readouterr()
+    assert "block 'e' raised ZeroDivisionError" in err and "(at 0.999 s)" in err
+    assert "(of the run up to its error)" in said
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
