@@ -193,6 +193,8 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
         else:
             mark = doc.mark(path)
             message = item["msg"]
+            if not loc and origin is not None and isinstance(written_data, dict):
+                message += _set_note(origin, written_data)     # a check of the whole params
         used = via = None
         if origin is not None and item["type"] != "missing":
             written, via = origin(loc, item["type"] in _EXTRA)
@@ -223,6 +225,14 @@ def pydantic_problems(error: ValidationError, doc: Doc, base: tuple = (),
                 text += f" (used at {used})"
         problems.append(Problem(mark, f"{context}{text}"))
     return problems
+
+
+def _set_note(origin, data: dict) -> str:
+    """` (with --set A=1, --set B=2)`: the `--set`s that gave values of `data`, for a check
+    of them together (it has no one place to point at)."""
+    given = [origin((key,), False)[0].path for key in data]
+    sets = sorted({path for path in given if str(path).startswith("--set ")})
+    return f" (with {', '.join(sets)})" if sets else ""
 
 
 _WHOLE_REFERENCE = re.compile(r"^\s*\$\{\s*([^}]+?)\s*\}\s*$")
