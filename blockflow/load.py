@@ -683,6 +683,12 @@ def _collect(scope: Scope, into: dict[str, FlatBlock], problems: Problems) -> No
         _collect(child, into, problems)
 
 
+def _included(block: "FlatBlock | None") -> str:
+    """` (the subsystem of block 'x', FILE:LINE:COL)` for a problem of a file a block
+    includes, which the file's own position does not tell."""
+    return "" if block is None else f" (the subsystem of block '{block.name}', {block.mark('file')})"
+
+
 def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatBlock | None,
                parent_params: ParamScope | None, overrides: list[Override], problems: Problems,
                stack: list[str]) -> Scope | None:
@@ -693,10 +699,12 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
             problems.add(parent_block.mark("file"),
                          f"block '{parent_block.name}': subsystem file not found: {path}")
         else:
-            problems.extend(error)
+            problems.items.extend(Problem(p.mark, p.message + _included(parent_block))
+                                  for p in error.problems)
         return None
     if not isinstance(doc.data, dict):
-        problems.add(doc.mark(()), "a graph file must be a mapping with 'blockflow: 1' and 'blocks:'")
+        problems.add(doc.mark(()), "a graph file must be a mapping with 'blockflow: 1' and "
+                                   "'blocks:'" + _included(parent_block))
         return None
     data = doc.data
     raw_params = data.get("params") or {}
