@@ -441,24 +441,27 @@ class Executor:
                    for d in self.domains]
         for listener in self.on_start:
             listener("wall", self._origin)
+        ended = False                 # by its time: each domain ends after its tick there
         try:
             for thread in threads:
                 thread.start()
-            late = self._end_ns + max(domain.period_ns for domain in self.domains)
-            while not self._stop.wait(0.05):      # each domain ends after its tick at `duration`
+            while not self._stop.wait(0.05):
                 if not any(thread.is_alive() for thread in threads) or \
-                        time.monotonic_ns() > late:        # (one still in its tick: `_join`)
+                        time.monotonic_ns() > self._end_ns:
+                    ended = True
                     break
         finally:
+            if not ended:             # a stop, a block's error, the main thread interrupted
+                self._stop.set()
+            self._join(threads)       # (ended: the late ticks still run, a stuck one is said)
             self._stop.set()
-            self._join(threads)
 
     def _join(self, threads: list[threading.Thread]) -> None:
         """Wait for every domain thread to end its tick: the safe values are written after
         the last tick, and no thread may write after them. A tick still running after
-        `JOIN_S` is said, and waited for; a stop request while waiting (Ctrl-C again) gives
-        it up (the safe values are then written with that domain possibly still in its
-        tick)."""
+        `JOIN_S` (after the stop, or after the run's end) is said, and waited for; a stop
+        request while waiting (Ctrl-C again) gives it up (the safe values are then written
+        with that domain possibly still in its tick)."""
         asked, since, said = self._stops, time.monotonic(), False
         stuck = [thread for thread in threads if thread.is_alive()]
         while stuck and self._stops == asked:
@@ -467,8 +470,8 @@ class Executor:
             if stuck and not said and time.monotonic() - since >= JOIN_S:
                 said = True
                 print(f"blockflow: domain {_names(stuck)} still in its tick after {JOIN_S:g} "
-                      f"s: waiting for it before the outputs go to their safe values (stop "
-                      f"again to give it up)", file=sys.stderr, flush=True)
+                      f"s: waiting for it before the outputs go to their safe values (a "
+                      f"further stop, Ctrl-C, gives it up)", file=sys.stderr, flush=True)
         if stuck:
             print(f"blockflow: gave up waiting for domain {_names(stuck)}: the safe values are "
                   f"written while it may still be in its tick", file=sys.stderr, flush=True)

@@ -272,6 +272,32 @@ def test_a_run_that_ends_while_a_domain_is_stuck_says_so_and_waits(tmp_path, mon
         capsys.readouterr().err
 
 
+def test_a_stuck_domain_is_said_beside_a_slow_one_and_no_late_tick_is_lost(tmp_path,
+                                                                           monkeypatch, capsys):
+    # a 10 s domain beside: the run waited for the end + its period, silently; and a domain
+    # late at its last ticks lost one (neither ticked nor missed) when the run set the stop
+    from blockflow import run
+    monkeypatch.setattr(run, "JOIN_S", 0.3)
+    (tmp_path / "levels.yaml").write_text(LEVELS + "domain: control\n")
+    (tmp_path / "graph.yaml").write_text(
+        GRAPH.replace("SLEEP", "1.5").replace("domains: {control: {period: 10ms}}",
+                                              "domains: {control: {period: 10ms, default: true},"
+                                              " slow: {period: 10s}}")
+        + "  slow_one: {type: constant, domain: slow, params: {value: 1.0}}\n")
+    graph = build_file(str(tmp_path / "graph.yaml"))
+    started = time.monotonic()
+    Executor(graph).run(0.3, "wall")
+    assert time.monotonic() - started < 5.0
+    assert "domain 'control' still in its tick after 0.3 s" in capsys.readouterr().err
+    graph = small_graph(tmp_path)
+    executor = Executor(graph)
+    executor.on_tick.append(lambda domain, t: t - executor.origin_ns == 290_000_000
+                            and time.sleep(0.1))
+    result = executor.run(0.3, "wall")
+    stats = result.stats["control"]
+    assert stats["ticks"] + stats["missed"] == 31
+
+
 def test_a_domain_of_a_long_period_stops_at_once_and_ticks_no_more(tmp_path):
     # 10 s period, stopped at 0.2 s: its thread waited for its next deadline in a sleep the
     # stop did not end (5 s, then the run went on without it, and it ticked after the stop)

@@ -191,13 +191,16 @@ def test_at_counts_from_the_runs_start_on_the_wall_clock():
     # (it was compared with the monotonic clock's t: a change at=0.3 landed at once, and the
     # reply said "at 85495.1234 s")
     executor = Executor(build_file(LIGHT))
-    replies = []
+    replies, ticks = [], []
     executor.on_tick.append(lambda domain, t: not replies and replies.append(
         executor.tune({"pd.kp": 5.0}, at=0.3)))
+    executor.on_tick.append(lambda domain, t: ticks.append(t))
     result = executor.run(0.6, "wall")
     [reply] = replies
     [(t, block, param, old, new)] = result.tuning
     since_start = (t - result.origin_ns) * 1e-9
-    assert 0.3 <= since_start < 0.6 and (block, param, new) == ("pd", "kp", 5.0)
+    # at the first tick from 0.3 s on (however late the machine made the ticks)
+    assert t == min(tick for tick in ticks if tick - result.origin_ns >= 300_000_000)
+    assert since_start >= 0.3 and (block, param, new) == ("pd", "kp", 5.0)
     assert str(reply) == f"pd.kp: 2 -> 5 at {since_start:.4f} s"
     assert executor.tuner.command("log") == f"{since_start:10.4f} s  pd.kp: 2 -> 5"
