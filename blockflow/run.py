@@ -463,9 +463,14 @@ class Executor:
         request while waiting (Ctrl-C again) gives it up (the safe values are then written
         with that domain possibly still in its tick)."""
         asked, since, said = self._stops, time.monotonic(), False
+        stopping = self._stop.is_set()        # (not: the run reached its end)
         stuck = [thread for thread in threads if thread.is_alive()]
-        while stuck and self._stops == asked:
-            stuck[0].join(timeout=0.05)
+        while stuck:
+            if self._stops != asked:          # a stop came while the run waits
+                if stopping:
+                    break                     # a further one: give the wait up
+                stopping, asked = True, self._stops     # the first: the domains end at
+            stuck[0].join(timeout=0.05)                 # their next boundary, as ever
             stuck = [thread for thread in stuck if thread.is_alive()]
             if stuck and not said and time.monotonic() - since >= JOIN_S:
                 said = True

@@ -270,6 +270,16 @@ def test_a_run_that_ends_while_a_domain_is_stuck_says_so_and_waits(tmp_path, mon
     assert result.stopped_by is None and sleeper.woke and sleeper.woke[0] < time.monotonic_ns()
     assert "domain 'control' still in its tick after 0.3 s: waiting for it" in \
         capsys.readouterr().err
+    # one stop while it waits past the end: the domains end at their next boundary (the
+    # tick is still waited for); only a second one gives the wait up
+    graph = small_graph(tmp_path, sleep=1.5)
+    sleeper, executor = graph.blocks["sleeper"], None
+    executor = Executor(graph)
+    threading.Timer(0.6, executor.stop, args=("SIGINT",)).start()
+    result = executor.run(0.3, "wall")
+    err = capsys.readouterr().err
+    assert result.stopped_by == "SIGINT" and sleeper.woke and "gave up" not in err
+    assert graph.blocks["device"].given[-1][2] == 0.0          # the safe value, last
 
 
 def test_a_stuck_domain_is_said_beside_a_slow_one_and_no_late_tick_is_lost(tmp_path,
