@@ -8,6 +8,7 @@ import contextlib
 import gc
 import os
 import json
+import math
 import re
 import shutil
 import signal
@@ -633,15 +634,18 @@ def _positive_seconds(text: str) -> float:
     return seconds
 
 
-def _count(text: str) -> int:
-    """A whole number >= 0 (an argument)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
-    return value
+def within(kind, low, high=math.inf):
+    """An argparse type: a number of `kind` from `low` to `high` (nan is refused)."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not low <= value <= high:
+            bound = f"at least {low}" if high == math.inf else f"from {low} to {high}"
+            raise argparse.ArgumentTypeError(f"must be {bound}, got {text}")
+        return value
+    return parse
 
 
 def _add_set(p: argparse.ArgumentParser) -> None:
@@ -732,7 +736,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--output", "-o", metavar="OUT.svg|.png|.pdf|.dot",
                    help="the file to write, its format by its extension (default: the dot "
                         "source on stdout)")
-    p.add_argument("--depth", type=_count, metavar="N",
+    p.add_argument("--depth", type=within(int, 0), metavar="N",
                    help="open N levels of subsystems; deeper ones are one node each "
                         "(default: all)")
     _add_set(p)

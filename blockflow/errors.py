@@ -60,3 +60,9 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
     """` (did you mean 'x'?)` for the closest choice, or ``."""
     close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
     return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def no_output(block: str, kind: str, port: str, outputs: list[str]) -> str:
+    """`block 'b' (kind) has no output 'p' (did you mean ...); outputs: ...`."""
+    return (f"block '{block}' ({kind}) has no output '{port}'{did_you_mean(port, outputs)}; "
+            f"outputs: {', '.join(outputs) or 'none'}")

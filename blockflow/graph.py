@@ -16,7 +16,7 @@ import numpy as np
 from . import needs, registry, stamps
 from .digraph import Digraph, acyclic, find_cycle, strongly_connected, topological_indices
 from .block import Block, PortSpec, instantiate
-from .errors import ConfigError, Problems, did_you_mean
+from .errors import ConfigError, Problems, did_you_mean, no_output
 from .load import FlatBlock, LoadedGraph, Source, contains_undefined, load
 from .signal import Signal
 from .spec import DomainSpec, validate
@@ -233,10 +233,8 @@ def _connect(nodes: dict[str, _Node], problems: Problems) -> list[Connection]:
                 continue  # its own problem was reported
             outputs = [p.name for p in producer.outputs]
             if source.port not in outputs:
-                problems.add(source.mark, f"block '{name}': input '{spec.name}': block "
-                                          f"'{source.block}' ({producer.flat.spec.type}) has no output "
-                                          f"'{source.port}'{did_you_mean(source.port, outputs)}; "
-                                          f"outputs: {', '.join(outputs) or 'none'}")
+                problems.add(source.mark, f"block '{name}': input '{spec.name}': " + no_output(
+                    source.block, producer.flat.spec.type, source.port, outputs))
                 continue
             connections.append((name, spec.name, source))
     return connections
@@ -250,10 +248,8 @@ def _check_recorded(nodes, record, problems) -> None:
             continue                 # not a block of the graph's own (the safety system)
         outputs = [p.name for p in producer.outputs]
         if source.port not in outputs:
-            problems.add(source.mark, f"record: block '{source.block}' "
-                                      f"({producer.flat.spec.type}) has no output "
-                                      f"'{source.port}'{did_you_mean(source.port, outputs)}; "
-                                      f"outputs: {', '.join(outputs) or 'none'}")
+            problems.add(source.mark, "record: " + no_output(
+                source.block, producer.flat.spec.type, source.port, outputs))
 
 
 def _default_shape(spec: PortSpec):

@@ -120,4 +120,4 @@ def test_a_negative_depth_is_an_argument_error(capsys):
     with pytest.raises(SystemExit) as stop:
         main(["graph", NESTED, "--depth", "-1"])
     assert stop.value.code != 0
-    assert "argument --depth: must be 0 or more, got -1" in capsys.readouterr().err
+    assert "argument --depth: must be at least 0, got -1" in capsys.readouterr().err

@@ -273,8 +273,7 @@ def test_a_run_that_ends_while_a_domain_is_stuck_says_so_and_waits(tmp_path, mon
     # one stop while it waits past the end: the domains end at their next boundary (the
     # tick is still waited for); only a second one gives the wait up
     graph = small_graph(tmp_path, sleep=1.5)
-    sleeper, executor = graph.blocks["sleeper"], None
-    executor = Executor(graph)
+    sleeper, executor = graph.blocks["sleeper"], Executor(graph)
     threading.Timer(0.6, executor.stop, args=("SIGINT",)).start()
     result = executor.run(0.3, "wall")
     err = capsys.readouterr().err

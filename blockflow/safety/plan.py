@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..digraph import Digraph, shortest_path
-from ..errors import Problems, did_you_mean
+from ..errors import Problems, did_you_mean, no_output
 from ..signal import Signal
 from .runtime import NAME, CompiledLevel, SafetySystem, write_value
 from .spec import Levels, SourceRef
@@ -181,8 +181,8 @@ def prepare(safety: LoadedSafety, nodes: dict, connections: list, shapes: dict, 
             continue
         ports = [p.name for p in node.outputs]
         if ref.port not in ports:
-            problems.add(ref.mark, f"{what}: block '{ref.block}' ({node.flat.spec.type}) has no output "
-                                   f"'{ref.port}'{did_you_mean(ref.port, ports)}; outputs: {', '.join(ports)}")
+            problems.add(ref.mark, f"{what}: " + no_output(ref.block, node.flat.spec.type,
+                                                            ref.port, ports))
             continue
         shape = shapes.get((ref.block, ref.port))
         limit = levels.below.get(name)

@@ -7,6 +7,8 @@ import argparse
 import os
 import sys
 
+from ..cli import within
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
@@ -22,7 +24,7 @@ def add_parser(sub) -> None:
     p.add_argument("file", metavar="FILE", help="a graph file, or a sweep file (sweep:)")
     p.add_argument("--vary", action="append", metavar="PATH=SPEC",
                    help="a parameter path (as --set takes it) and its values")
-    p.add_argument("--samples", type=_at_least_one, metavar="N", help="Monte Carlo samples")
+    p.add_argument("--samples", type=within(int, 1), metavar="N", help="Monte Carlo samples")
     p.add_argument("--seed", type=int, metavar="S", help="Monte Carlo seed (default 0)")
     p.add_argument("--metric", action="append", metavar="NAME",
                    help="a metric column (fnmatch pattern; default: every scenario figure)")
@@ -34,21 +36,11 @@ def add_parser(sub) -> None:
     p.add_argument("--plot", metavar="FILE.png", help="draw the results (a heat map for two "
                                                        "varied values)")
     p.add_argument("--plot-metric", metavar="NAME", help="the metric to draw")
-    p.add_argument("--workers", type=_at_least_one, metavar="N",
+    p.add_argument("--workers", type=within(int, 1), metavar="N",
                    help="local worker processes (default: the core count)")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786",
                    help="run on this Dask cluster instead of a local one")
     p.set_defaults(func=main)
-
-
-def _at_least_one(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
-    return value
 
 
 def _missing_folder(args) -> str | None:

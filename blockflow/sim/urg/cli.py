@@ -4,30 +4,15 @@ on a pty or TCP until interrupted."""
 from __future__ import annotations
 
 import argparse
-import math
 import signal
 import sys
 import threading
 import time
 from pathlib import Path
 
-from ...cli import EXIT_FAILED, EXIT_INVALID, EXIT_OK, _Parser
+from ...cli import EXIT_FAILED, EXIT_INVALID, EXIT_OK, _Parser, within
 from ...errors import ConfigError
 from .emulator import DEFAULT_TCP_PORT, UrgEmulator
-
-
-def _within(kind, low, high=math.inf):
-    """An argparse type: a number of `kind` from `low` to `high`."""
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not low <= value <= high:
-            bound = f"at least {low}" if high == math.inf else f"from {low} to {high}"
-            raise argparse.ArgumentTypeError(f"must be {bound}, got {text}")
-        return value
-    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,32 +22,32 @@ def build_parser() -> argparse.ArgumentParser:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--pty", action="store_true",
                        help="serve on a pseudo-terminal and print its path (the default)")
-    where.add_argument("--tcp", nargs="?", type=_within(int, 0, 65535), const=DEFAULT_TCP_PORT,
+    where.add_argument("--tcp", nargs="?", type=within(int, 0, 65535), const=DEFAULT_TCP_PORT,
                        metavar="PORT",
                        help=f"listen on TCP (default port {DEFAULT_TCP_PORT})")
     p.add_argument("--host", default="127.0.0.1", help="TCP address to bind (default 127.0.0.1)")
     p.add_argument("--world", type=Path, help="world YAML file (walls, boxes, segments)")
     p.add_argument("--pose", type=float, nargs=3, default=(0.0, 0.0, 0.0),
                    metavar=("X", "Y", "PHI"), help="sensor pose in m, m, rad")
-    p.add_argument("--noise", type=_within(float, 0.0), default=0.0, metavar="MM",
+    p.add_argument("--noise", type=within(float, 0.0), default=0.0, metavar="MM",
                    help="standard deviation of range noise in mm")
-    p.add_argument("--error-rate", type=_within(float, 0.0, 1.0), default=0.0,
+    p.add_argument("--error-rate", type=within(float, 0.0, 1.0), default=0.0,
                    help="fraction of steps replaced by error codes (0 to 1)")
     p.add_argument("--seed", type=int, help="random seed for noise and errors")
     p.add_argument("--wire-speed", action="store_true",
                    help="pace output at the current bit rate (115200 baud: ~185 ms per full scan)")
-    p.add_argument("--baud", type=_within(int, 1), default=19200,
+    p.add_argument("--baud", type=within(int, 1), default=19200,
                    help="power-on bit rate (default 19200); over the pty the unit hears and "
                    "answers only at its rate: a client sets it on the pty and may switch it "
                    "with SS, as on the RS-232 unit")
     p.add_argument("--scip1", action="store_true", help="start in SCIP 1.1 (as after power-up)")
-    p.add_argument("--corrupt-every", type=_within(int, 0), default=0, metavar="N",
+    p.add_argument("--corrupt-every", type=within(int, 0), default=0, metavar="N",
                    help="give every Nth scan reply a bad checksum")
-    p.add_argument("--drop-every", type=_within(int, 0), default=0, metavar="N",
+    p.add_argument("--drop-every", type=within(int, 0), default=0, metavar="N",
                    help="drop bytes from every Nth scan reply")
-    p.add_argument("--silent-after", type=_within(float, 0.0), metavar="S",
+    p.add_argument("--silent-after", type=within(float, 0.0), metavar="S",
                    help="go silent S seconds after start (for --silent-for seconds)")
-    p.add_argument("--silent-for", type=_within(float, 0.0), default=3.0, metavar="S",
+    p.add_argument("--silent-for", type=within(float, 0.0), default=3.0, metavar="S",
                    help="length of the silence (default 3 s)")
     return p
 
