@@ -51,6 +51,17 @@ class Found:
                 f"at t = {self.t_ns * 1e-9:.6g} s")
 
 
+@dataclass(frozen=True, eq=False)
+class _Out:
+    """An output found not finite: its block, its signal, the safety system's level changes
+    then and the level its fault leads to (it stays out of the check there)."""
+
+    block: str
+    signal: object
+    changes: int
+    fault_level: object
+
+
 class NonFiniteSignal(ArithmeticError):
     """A block's output became NaN or infinite, and no safety system handles it."""
 
@@ -71,8 +82,8 @@ class DomainCheck:
         self.signals = [(block.name, signal) for block in domain.order
                         for signal, finite in zip(block.output_signals, _declared(block))
                         if finite and _is_float(signal.value)]
-        self.out: list[tuple[str, object, tuple]] = []
-        """The outputs found not finite: (block, signal, `_staying()` then)."""
+        self.out: list[_Out] = []
+        """The outputs found not finite, out of the check."""
         self.fast_sum = [True]
         """[False] once the compiled sum is no longer the check (`fast`)."""
         self._resolve()
@@ -111,12 +122,13 @@ class DomainCheck:
     def _look_again(self) -> None:
         """The outputs found back in the check: those finite again, and all once the safety
         level has changed since they were found, to another than their fault's."""
-        changes, level = self._staying()[0], getattr(self.safety, "level", None)
-        back = [item for item in self.out if changes > item[2][0] and level is not item[2][1]
-                or not _is_float(item[1].value) or np.all(np.isfinite(item[1].value))]
+        changes, level = self._level()
+        back = [out for out in self.out if not _is_float(out.signal.value)
+                or np.all(np.isfinite(out.signal.value))
+                or (changes > out.changes and level is not out.fault_level)]
         if back:
-            self.out = [item for item in self.out if item not in back]
-            self.signals += [(name, signal) for name, signal, _ in back]
+            self.out = [out for out in self.out if out not in back]
+            self.signals += [(out.block, out.signal) for out in back]
             self._resolve()
 
     def fast(self):
@@ -131,17 +143,17 @@ class DomainCheck:
                         {"fast": self.fast_sum, "isfinite": math.isfinite,
                          "item": memory.check.item, "check": self})
 
-    def _staying(self) -> tuple:
-        """(level changes so far, the level a fault leads to from the current one); with no
-        safety system (the run ends at the first output found) (0, None)."""
-        safety = self.safety
-        if getattr(safety, "level", None) is None:
-            return 0, None
-        return safety.changes, safety.level.accepts.get(safety.levels.cause_event("nonfinite"))
+    def _level(self) -> tuple:
+        """(the safety system's level changes so far, its level); (0, None) without one (the
+        run then ends at the first output found)."""
+        level = getattr(self.safety, "level", None)
+        return (0, None) if level is None else (self.safety.changes, level)
 
     def _find(self, t: int) -> None:
         found, kept = [], []
-        staying = self._staying()
+        changes, level = self._level()
+        fault_level = None if level is None else \
+            level.accepts.get(self.safety.levels.cause_event("nonfinite"))
         for name, signal in self.signals:
             value = signal.value
             if not _is_float(value):
@@ -151,8 +163,8 @@ class DomainCheck:
             else:
                 port = signal.name.rpartition(".")[2]
                 found.append(Found(name, port, t - self.executor.origin_ns, _show(value)))
-                self.out.append((name, signal, staying))
-        if self.compiled is not None and any(self.compiled.checks(s) for _, s, _ in self.out):
+                self.out.append(_Out(name, signal, changes, fault_level))
+        if self.compiled is not None and any(self.compiled.checks(o.signal) for o in self.out):
             self.compiled = None             # its sum stays non-finite: one by one from now
             self.fast_sum[0] = False
         self.signals = kept
