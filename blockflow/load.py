@@ -686,7 +686,9 @@ def _collect(scope: Scope, into: dict[str, FlatBlock], problems: Problems) -> No
 def _included(block: "FlatBlock | None") -> str:
     """` (the subsystem of block 'x', FILE:LINE:COL)` for a problem of a file a block
     includes, which the file's own position does not tell."""
-    return "" if block is None else f" (the subsystem of block '{block.name}', {block.mark('file')})"
+    if block is None:
+        return ""
+    return f" (the subsystem of block '{block.name}', {block.mark('file')})"
 
 
 def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatBlock | None,

@@ -35,8 +35,8 @@ from .record import Recording, SignalView
 from .tickcode import straight_line
 
 SPIN_NS = 200_000          # wall clock: busy-wait the last 0.2 ms before a deadline
-JOIN_S = 5.0               # wall clock: a domain's tick still running this long after a stop is said
-WAKE_NS = 50_000_000       # wall clock: a domain waiting for its deadline looks at the stop this often
+JOIN_S = 5.0               # wall clock: a tick still running this long after the stop is said
+WAKE_NS = 50_000_000       # wall clock: a domain waiting for its deadline looks at the stop
 STATS_WINDOW = 1 << 16     # percentiles over the last 65,536 ticks of a domain
 START_NS = 20_000_000
 """Wall clock: the first tick, this long after the run's start is fixed (the domains'

@@ -210,7 +210,8 @@ class Tuner:
              at: float | None = None) -> Reply:
         """Check `changes` (path → value; a string is read as YAML, `5ms` as a unit) and
         queue them for the next tick boundary of each block's domain (`at`: not before
-        this time in s since the run's start, on either clock). `wait`: seconds to wait for them to land (a wall-clock run).
+        this time in s since the run's start, on either clock). `wait`: seconds to wait for
+        them to land (a wall-clock run).
         Returns the Reply: refused with reasons (nothing changed), or applied/pending."""
         reply = Reply()
         by_block: dict[str, tuple[Block, dict[str, Any]]] = {}
