@@ -1,10 +1,7 @@
 """`blockflow graph`: the block diagram (blockflow/diagram.py), checked in the SVG that the
 graphviz program `dot` draws (clusters and nodes by their titles) and in the dot source."""
 
-import os
 import shutil
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -101,19 +98,18 @@ def test_unknown_extension_is_refused(tmp_path, capsys):
     assert "the extension picks the format" in capsys.readouterr().err
 
 
-@pytest.mark.wall
-def test_without_dot_it_writes_the_dot_file_and_says_how_to_install(tmp_path):
+def test_without_dot_it_writes_the_dot_file_and_says_how_to_install(tmp_path, monkeypatch,
+                                                                   capsys):
     """A PATH without the graphviz programs: the .dot is written beside the asked-for file."""
-    env = dict(os.environ, PATH=str(tmp_path / "empty"), PYTHONPATH=str(ROOT))
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
     out = tmp_path / "nested.svg"
-    done = subprocess.run([sys.executable, "-m", "blockflow", "graph", NESTED, "-o", str(out)],
-                          env=env, capture_output=True, text=True, cwd=tmp_path)
-    assert done.returncode == 2, done.stderr
+    assert main(["graph", NESTED, "-o", str(out)]) == 2
+    stderr = capsys.readouterr().err
     assert not out.exists()
     dot = tmp_path / "nested.dot"
     assert dot.read_text().startswith("digraph")
-    assert "no graphviz program 'dot'" in done.stderr and "apt-get install graphviz" in done.stderr
-    assert f"dot -Tsvg {dot} -o {out}" in done.stderr
+    assert "no graphviz program 'dot'" in stderr and "apt-get install graphviz" in stderr
+    assert f"dot -Tsvg {dot} -o {out}" in stderr
 
 
 def test_a_negative_depth_is_an_argument_error(capsys):

@@ -2,7 +2,7 @@
 first tick and every missing one is listed, with a hint; a run that never started prints no
 summary and exits 2; prompts only for a terminal; nothing is allocated by the duration."""
 
-import subprocess
+import os
 import sys
 import tracemalloc
 from pathlib import Path
@@ -34,13 +34,14 @@ def test_the_robot_graph_without_the_robot_lists_every_missing_device(tmp_path, 
     assert "type help" not in out                         # stdin is not a terminal here
 
 
-def test_the_keyboard_prompt_only_for_a_terminal():
-    out = subprocess.run([sys.executable, "-m", "blockflow", "run", "graphs/sim.yaml",
-                          "--duration", "10ms"], cwd=REPO, capture_output=True, text=True,
-                         stdin=subprocess.DEVNULL, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert "safety: level Off (100)\n" in out.stdout
-    assert "type help" not in out.stdout
+def test_the_keyboard_prompt_only_for_a_terminal(monkeypatch, capsys):
+    with open(os.devnull) as devnull:
+        monkeypatch.setattr(sys, "stdin", devnull)            # not a terminal
+        status = main(["run", str(REPO / "graphs" / "sim.yaml"), "--duration", "10ms"])
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    assert "safety: level Off (100)\n" in out
+    assert "type help" not in out
 
 
 def test_nothing_is_allocated_by_the_duration():

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from blockflow.cli import main
 from blockflow.graph import build_file
 from blockflow.run import Executor
 from blockflow.safety import channel
@@ -29,6 +30,15 @@ PATIENCE = 60.0             # a deadline for a machine under load, not a timing 
 def _blockflow(*args) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "blockflow", *map(str, args)], env=ENV,
                           capture_output=True, text=True, timeout=PATIENCE)
+
+
+def _tune(capsys, *args) -> subprocess.CompletedProcess:
+    """`blockflow tune ...` called in this process (the run is the other process): its exit
+    code and output, as `_blockflow` gives them without starting an interpreter for each."""
+    capsys.readouterr()
+    status = main(["tune", *map(str, args)])
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(["blockflow", "tune", *map(str, args)], status, out, err)
 
 
 class Run:
@@ -78,7 +88,7 @@ def _wait_for_socket(path: Path):
 
 @pytest.mark.wall
 @pytest.mark.slow
-def test_retuned_from_another_process(tmp_path):
+def test_retuned_from_another_process(tmp_path, capsys):
     sock = tmp_path / "control.sock"
     run = Run(LIGHT / "light.yaml", "--control-socket", sock)
     try:
@@ -93,7 +103,7 @@ def test_retuned_from_another_process(tmp_path):
             "plant.initial=3": "refused: plant.initial: block 'plant' (integrator) derives",
         }
         for change, reason in refused.items():
-            reply = _blockflow("tune", sock, "set", change, "pd.kd=0.7")
+            reply = _tune(capsys, sock, "set", change, "pd.kd=0.7")
             assert reply.returncode == 1 and reply.stdout.startswith(reason), reply.stdout
         # the same socket carries the safety system's commands
         assert channel.send(str(sock), "Lock").startswith("Lock queued")
@@ -101,14 +111,14 @@ def test_retuned_from_another_process(tmp_path):
         while not channel.send(str(sock), "level").startswith("level Locked"):
             assert time.monotonic() < deadline
             time.sleep(0.05)
-        reply = _blockflow("tune", sock, "set", "pd.kp=7")
+        reply = _tune(capsys, sock, "set", "pd.kp=7")
         assert (reply.returncode, reply.stdout) == (
             1, "refused: tuning is forbidden in safety level Locked (200)\n")
-        got = _blockflow("tune", sock, "get", "pd.kp", "pd.kd", "limit.upper")
+        got = _tune(capsys, sock, "get", "pd.kp", "pd.kd", "limit.upper")
         assert got.stdout == "pd.kp = 5\npd.kd = 0.1\nlimit.upper = 0.8\n"   # nothing else
-        log = _blockflow("tune", sock, "log").stdout.splitlines()
+        log = _tune(capsys, sock, "log").stdout.splitlines()
         assert [line.split("s  ", 1)[1] for line in log] == ["pd.kp: 2 -> 5", "limit.upper: 1 -> 0.8"]
-        listed = _blockflow("tune", sock, "list", "pd.").stdout
+        listed = _tune(capsys, sock, "list", "pd.").stdout
         assert listed == "pd.kp = 5\npd.kd = 0.1\npd.f0 = None\npd.D = None\n"
     finally:
         run.stop()
@@ -138,7 +148,7 @@ def _write(path: Path, text: str):
 
 @pytest.mark.wall
 @pytest.mark.slow
-def test_watch_applies_a_gain_edit_and_reports_a_rewire(tmp_path):
+def test_watch_applies_a_gain_edit_and_reports_a_rewire(tmp_path, capsys):
     for name in ("light.yaml", "levels.yaml"):
         shutil.copy(LIGHT / name, tmp_path / name)
     graph = tmp_path / "light.yaml"
@@ -153,13 +163,13 @@ def test_watch_applies_a_gain_edit_and_reports_a_rewire(tmp_path):
         _write(graph, edited)
         line = run.wait_for("watch: applied")
         assert "pd.kp: 2 -> 4 at " in line
-        assert _blockflow("tune", sock, "get", "pd.kp").stdout == "pd.kp = 4\n"
+        assert _tune(capsys, sock, "get", "pd.kp").stdout == "pd.kp = 4\n"
         rewired = edited.replace("inputs: {u: pd.y}", "inputs: {u: setpoint.y}")
         assert rewired != edited
         _write(graph, rewired.replace("kp: 4.0", "kp: 6.0"))
         line = run.wait_for("watch: structural change, not applied")
         assert line.endswith("block 'limit': inputs rewired (u)")
-        assert _blockflow("tune", sock, "get", "pd.kp").stdout == "pd.kp = 4\n"   # unchanged
+        assert _tune(capsys, sock, "get", "pd.kp").stdout == "pd.kp = 4\n"   # unchanged
         _write(graph, edited.replace("kd: \"${gains.kd}\"}", "kd: \"${gains.kd}\", "
                                                              "derivative: measurement}"))
         line = run.wait_for("watch: structural change, not applied")

@@ -4,8 +4,6 @@ tests/bad/ (checked by tests/test_validation.py); these are the cases a file the
 """
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -201,16 +199,14 @@ def test_set_values_are_read_with_the_same_rules(tmp_path, capsys):
     assert "Traceback" not in capsys.readouterr().err
 
 
-def test_a_world_file_with_a_syntax_error_is_positioned_by_validate(tmp_path):
+def test_a_world_file_with_a_syntax_error_is_positioned_by_validate(tmp_path, capsys):
     """`blockflow validate` of a graph whose laser world cannot be parsed: FILE:LINE:COL, exit 1."""
     worlds = tmp_path / "worlds"
     worlds.mkdir()
     (worlds / "w.yaml").write_text("walls:\n  - [[0, 0], [1, 1]\nboxes: []\n")
-    done = subprocess.run([sys.executable, "-m", "blockflow.cli", "validate", "graphs/sim.yaml",
-                           "--set", f"laser.world={worlds / 'w.yaml'}"],
-                          cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert done.returncode == 1
-    assert done.stderr.strip() == (f"{worlds / 'w.yaml'}:3:1: YAML syntax error: expected ',' or "
+    assert main(["validate", str(REPO / "graphs" / "sim.yaml"),
+                 "--set", f"laser.world={worlds / 'w.yaml'}"]) == 1
+    assert capsys.readouterr().err.strip() == (f"{worlds / 'w.yaml'}:3:1: YAML syntax error: expected ',' or "
                                    f"']', but got '<scalar>' (while parsing a flow sequence at line 2)")
 
 
