@@ -179,6 +179,21 @@ def rows(folder):
 
 
 @pytest.fixture(scope="module")
+def cluster():
+    """The scheduler of one LocalCluster worker, for the sweeps whose cluster is not what they
+    test (a failing run's row, a refused rerun, a resume): with `--workers 1` each started its
+    own (~2.5 s of a worker process's start and imports). The LocalCluster of `--workers` is
+    `local`'s and the interrupted sweep's."""
+    import logging
+
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as local_cluster:
+        yield local_cluster.scheduler_address
+
+
+@pytest.fixture(scope="module")
 def local(tmp_path_factory):
     out = tmp_path_factory.mktemp("local") / "results.parquet"
     assert main(["sweep", GRAPH, *GRID, "--workers", "2", "-o", str(out)]) == 0
@@ -206,10 +221,10 @@ def test_a_local_sweep_writes_one_row_per_run(local):
 
 
 @pytest.mark.slow
-def test_a_failing_run_is_a_row_with_its_status(tmp_path, capsys):
+def test_a_failing_run_is_a_row_with_its_status(tmp_path, capsys, cluster):
     out = tmp_path / "r.parquet"
     assert main(["sweep", GRAPH, "--vary", "hall.noise=0.5,-1", "--duration", "0.2",
-                 "--workers", "1", "--metric", "scenario.rms_*", "-o", str(out)]) == 0
+                 "--scheduler", cluster, "--metric", "scenario.rms_*", "-o", str(out)]) == 0
     bad, good = sorted(rows(out), key=lambda r: r["hall.noise"])
     assert bad["status"] == "invalid" and "balance.yaml:" in bad["message"], bad
     assert bad["message"].startswith("--vary hall.noise=-1:1:"), bad    # not --set
@@ -222,7 +237,7 @@ def test_a_failing_run_is_a_row_with_its_status(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_a_rerun_after_the_graph_changed_is_refused(tmp_path, capsys):
+def test_a_rerun_after_the_graph_changed_is_refused(tmp_path, capsys, cluster):
     """The results remember the text of the graph's files: an edit since is refused, as
     another duration is (it skipped every run and kept the old graph's rows)."""
     shutil.copytree(ROOT / "graphs" / "control", tmp_path / "control")
@@ -230,7 +245,7 @@ def test_a_rerun_after_the_graph_changed_is_refused(tmp_path, capsys):
     graph.write_text(Path(GRAPH).read_text())
     out = tmp_path / "r.parquet"
     args = ["sweep", str(graph), "--vary", "pendulum.tip.f0=0.9", "--duration", "0.1",
-            "--workers", "1", "-o", str(out)]
+            "--scheduler", cluster, "-o", str(out)]
     assert main(args) == 0
     graph.write_text(graph.read_text().replace("hall: {noise: 0.5", "hall: {noise: 5.0"))
     assert "hall: {noise: 5.0" in graph.read_text()
@@ -284,14 +299,17 @@ def test_the_same_sweep_on_a_dask_scheduler_gives_the_same_results(local, tmp_pa
 
 @pytest.mark.slow
 @pytest.mark.wall
-def test_an_interrupted_sweep_resumes_with_the_missing_runs_only(tmp_path, capsys):
+def test_an_interrupted_sweep_resumes_with_the_missing_runs_only(tmp_path, capsys, cluster):
     """Ctrl-C after the first run: the runs done are kept, a second sweep runs the rest.
     (3 s simulated a run, ~0.4 s here: with 1 s the five others could end before the
-    SIGINT came, on a busy machine.)"""
+    SIGINT came, on a busy machine.) The interrupted sweep is `blockflow sweep` on its own
+    LocalCluster; the same sweep again runs on the module's cluster (a run's key is its
+    values, not where it ran)."""
     out = tmp_path / "r.parquet"
     args = ["sweep", GRAPH, "--vary", "pendulum.tip.f0=0.6:0.9:6", "--duration", "3",
-            "--workers", "1", "-o", str(out)]
-    proc = subprocess.Popen([sys.executable, "-m", "blockflow", *args], env=ENV, cwd=tmp_path,
+            "-o", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "blockflow", *args, "--workers", "1"],
+                            env=ENV, cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     try:
@@ -308,6 +326,7 @@ def test_an_interrupted_sweep_resumes_with_the_missing_runs_only(tmp_path, capsy
     first = rows(out)
     assert 1 <= len(first) < 6
     capsys.readouterr()
+    args += ["--scheduler", cluster]
     assert main(args) == 0
     said = capsys.readouterr().out
     assert f"ran {6 - len(first)} runs" in said and f"skipped {len(first)} already" in said
