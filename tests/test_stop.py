@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from blockflow.cli import main
 from blockflow.graph import build_file
 from blockflow.record import read
 from blockflow.run import Executor
@@ -28,14 +29,15 @@ RNG = np.random.default_rng(12)
 pytestmark = [pytest.mark.slow, pytest.mark.wall]
 
 
-def command(out: Path) -> list[str]:
-    return [sys.executable, "-m", "blockflow", "run", SIM, "--duration", str(DURATION),
-            "-o", str(out), "--flush", "0.2"]
+def arguments(out: Path) -> list[str]:
+    """`blockflow run` of the tests here, recording to `out`."""
+    return ["run", SIM, "--duration", str(DURATION), "-o", str(out), "--flush", "0.2"]
 
 
 def start(out: Path, **kwargs) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONDONTWRITEBYTECODE": "1"}
-    process = subprocess.Popen(command(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    process = subprocess.Popen([sys.executable, "-m", "blockflow", *arguments(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, env=env, cwd=out.parent, **kwargs)
     assert process.stdout.readline().startswith("running ")
     return process
@@ -43,11 +45,10 @@ def start(out: Path, **kwargs) -> subprocess.Popen:
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The same run, not interrupted."""
+    """The same run, not interrupted (the same command, in this process: its process is not
+    what the tests compare)."""
     out = tmp_path_factory.mktemp("ref") / "rec.mcap"
-    process = start(out)
-    stdout, stderr = process.communicate(timeout=300)
-    assert process.returncode == 0, stderr
+    assert main(arguments(out)) == 0
     return read(str(out))
 
 
