@@ -52,6 +52,10 @@ def select_important(points: np.ndarray, radius: float, tolerance: float = 0.0) 
     return chosen[:important_points(points, radius, tolerance, chosen)].tolist()
 
 
+FLOAT_MAX = 1.7976931348623157e308
+"""The largest float: the run's limit when the nearest distance + tolerance overflows."""
+
+
 @kernel
 def important_points(points, radius, tolerance, chosen):
     """The important points (4.4.1.1), nearest first, into `chosen`; returns their number.
@@ -63,34 +67,39 @@ def important_points(points, radius, tolerance, chosen):
     (that of the mean of its two ends) is taken: on a wall, whose distances near the foot
     point differ by less than the sensor's resolution or noise, the plain nearest is off to
     one side, and its tilted tangent would push the robot sideways along the wall.
+
+    The candidates are kept as their distances, inf for a point no longer (or never) one,
+    so that one argmin finds the nearest and one comparison a run's neighbour.
     """
-    dist = np.hypot(points[:, 0], points[:, 1])
-    candidate = dist < radius                  # NaN: False
+    x, y = points[:, 0], points[:, 1]
+    dist = np.hypot(x, y)
+    left = np.where(dist < radius, dist, np.inf)     # NaN: inf
     k = 0
     last = len(dist) - 1
-    while candidate.any():
-        nearest = np.flatnonzero(candidate)[np.argmin(dist[candidate])]
-        limit = dist[nearest] + tolerance
+    while last >= 0:
+        nearest = left.argmin()                      # the first of equal ones
+        if left[nearest] == np.inf:
+            break
+        limit = min(left[nearest] + tolerance, FLOAT_MAX)   # finite: inf is no candidate
         low = high = nearest
-        while low > 0 and candidate[low - 1] and dist[low - 1] <= limit:
+        while low > 0 and left[low - 1] <= limit:
             low -= 1
-        while high < last and candidate[high + 1] and dist[high + 1] <= limit:
+        while high < last and left[high + 1] <= limit:
             high += 1
         if high > low:                     # the ray nearest to the run's middle direction
-            mid = points[low] + points[high]
-            cosine = (points[low:high + 1, 0] * mid[0] + points[low:high + 1, 1] * mid[1]) \
-                / dist[low:high + 1]
-            i = low + np.argmax(cosine)
+            mx, my = x[low] + x[high], y[low] + y[high]
+            cosine = (x[low:high + 1] * mx + y[low:high + 1] * my) / dist[low:high + 1]
+            i = low + cosine.argmax()
         else:
             i = nearest
         chosen[k] = i
         k += 1
-        candidate[i] = False
+        left[i] = np.inf
         d = dist[i]
         if d <= 1e-12:
             continue                       # a point at the origin has no tangent
-        along = points[:, 0] * (points[i, 0] / d) + points[:, 1] * (points[i, 1] / d)
-        candidate &= along < d - tolerance
+        along = x * (x[i] / d) + y * (y[i] / d)
+        left = np.where(along < d - tolerance, left, np.inf)
     return k
 
 

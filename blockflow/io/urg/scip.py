@@ -13,6 +13,7 @@ empty line, so every reply ends in LF LF. Payload lines carry a checksum charact
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass, field
 
@@ -142,13 +143,22 @@ def decode_array(data: bytes, nchars: int) -> np.ndarray:
     """Decode a data string of `nchars`-character values into an int64 array."""
     if len(data) % nchars:
         raise FrameError(f"data length {len(data)} is not a multiple of {nchars}")
-    a = np.frombuffer(data, dtype=np.uint8).reshape(-1, nchars)
-    if a.size and (a.min() < 0x30 or a.max() > 0x30 + 63):
+    values = _decoded(np.frombuffer(data, dtype=np.uint8), nchars)
+    if values is None:
         raise FrameError("data contains characters outside the SCIP encoding range")
-    out = a[:, 0].astype(np.int64) - 0x30
+    return values
+
+
+def _decoded(chars: np.ndarray, nchars: int) -> np.ndarray | None:
+    """The values of `chars` (uint8, a multiple of `nchars` long); None if a character is
+    outside the encoding range."""
+    digits = chars - np.uint8(0x30)            # below 0x30: wraps to 208 and more
+    if digits.size and digits.max() > 63:
+        return None
+    out = digits[0::nchars].astype(np.int64)
     for k in range(1, nchars):
         out <<= 6
-        out |= a[:, k] - 0x30
+        out |= digits[k::nchars]
     return out
 
 
@@ -188,6 +198,34 @@ def join_data_lines(lines: list[bytes]) -> bytes:
                                  f"{BLOCK_CHARS} (truncated or merged line)")
         parts.append(check_line(line))
     return b"".join(parts)
+
+
+@functools.lru_cache(maxsize=16)
+def _block_layout(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Of data lines of `n` bytes in all, full blocks and a shorter last one, joined without
+    their LFs: where each line begins, where its sum is, and where the data characters are."""
+    starts = np.arange(0, n, BLOCK_CHARS + 1)
+    sums = np.minimum(starts + BLOCK_CHARS, n - 1)
+    chars = np.ones(n, dtype=bool)
+    chars[sums] = False
+    return starts, sums, np.flatnonzero(chars)
+
+
+def decode_data_lines(lines: list[bytes], nchars: int) -> np.ndarray:
+    """`decode_array(join_data_lines(lines), nchars)` in one numpy pass over the lines when
+    they are full blocks and a last one of 1..64 characters with every sum right and every
+    value complete and in range; otherwise that, which raises the error it finds."""
+    if (lines and 2 <= len(lines[-1]) <= BLOCK_CHARS + 1
+            and set(map(len, lines[:-1])) <= {BLOCK_CHARS + 1}):
+        a = np.frombuffer(b"".join(lines), dtype=np.uint8)
+        starts, sums, chars = _block_layout(len(a))
+        given = a[sums]            # each line's sum: of the line, less the sum character
+        if (((np.add.reduceat(a, starts) - given) & 0x3F) + 0x30 == given).all() \
+                and len(chars) % nchars == 0:
+            values = _decoded(a.take(chars), nchars)
+            if values is not None:
+                return values
+    return decode_array(join_data_lines(lines), nchars)
 
 
 # ---------------------------------------------------------------- commands
@@ -363,7 +401,7 @@ def parse_scan_payload(payload: list[bytes], nchars: int) -> tuple[int, np.ndarr
         raise FrameError(f"timestamp line {_show(payload[0])} is not 4 characters + checksum")
     if len(payload) < 2:
         raise FrameError("scan reply without data")
-    return decode(ts), decode_array(join_data_lines(payload[1:]), nchars)
+    return decode(ts), decode_data_lines(payload[1:], nchars)
 
 
 # ---------------------------------------------------------------- framing
@@ -378,6 +416,12 @@ def stream_echo_pattern(echo: bytes) -> bytes:
     after the 13th count the scans left [S-11], the rest (and the `;tag`) stay."""
     body, sep, tag = echo.partition(b";")
     return re.escape(body[:13]) + rb"[0-9]{2}" + (re.escape(b";" + tag) if sep else b"")
+
+
+@functools.lru_cache(maxsize=64)
+def _line_end_regex(patterns: tuple[bytes, ...]) -> re.Pattern:
+    """Any of the echo `patterns` ending a line (before its LF; an echo has none)."""
+    return re.compile(rb"(?:" + rb"|".join(patterns) + rb")(?=\n)")
 
 
 def is_status_line(line: bytes) -> bool:
@@ -410,7 +454,6 @@ class Framer:
         self._feeds = 0
         self._start: int | None = None
         self._echo = None                 # compiled: an awaited echo at a line's end
-        self._names: tuple[bytes, ...] = ()
         self._cut: tuple[int, int] | None = None   # (line, offset) of an echo just seen
         self.replies = 0
         self.resyncs = 0
@@ -421,11 +464,7 @@ class Framer:
     def await_echoes(self, *patterns: bytes) -> None:
         """Resynchronise on these echoes (`echo_pattern`, `stream_echo_pattern`) from now on,
         in place of those awaited before."""
-        if not patterns:
-            self._echo, self._names = None, ()
-            return
-        self._echo = re.compile(rb"(?:" + rb"|".join(patterns) + rb")\Z")
-        self._names = tuple({p[:2] for p in patterns})   # command names: never escaped
+        self._echo = _line_end_regex(patterns) if patterns else None
 
     def reset(self) -> None:
         """Drop any partial reply (after a reconnect or a timeout)."""
@@ -439,13 +478,15 @@ class Framer:
         """Bytes of an incomplete reply held."""
         return len(self._buf) + sum(len(x) + 1 for x in self._lines)
 
-    def _echo_at(self, line: bytes) -> int:
-        """Where an awaited echo that ends `line` begins; -1 if none does."""
-        for name in self._names:
-            if name in line:
-                m = self._echo.search(line)
-                return m.start() if m else -1
-        return -1
+    def _echoes(self, text: bytes) -> dict[int, int]:
+        """{line: where in it an awaited echo that ends it begins} for the lines of `text`
+        (whole lines, each ended by LF), found in one search."""
+        found = {}
+        for m in self._echo.finditer(text):
+            at = m.start()
+            begins = text.rfind(LF, 0, at) + 1
+            found[text.count(LF, 0, begins)] = at - begins
+        return found
 
     def feed(self, data: bytes) -> list[list[bytes]]:
         self._feeds += 1
@@ -456,14 +497,16 @@ class Framer:
         self._buf += data
         out: list[list[bytes]] = []
         buf = self._buf
+        pieces, echoes = (), {}
         if LF in data:      # the whole lines at once, the partial one kept
             cut = buf.rindex(LF) + 1
-            pieces = bytes(buf[:cut]).split(LF)[:-1]
+            text = bytes(buf[:cut])
             del buf[:cut]
-        else:
-            pieces = ()
+            pieces = text.split(LF)[:-1]
+            if self._echo is not None:
+                echoes = self._echoes(text)
         lines = self._lines
-        for line in pieces:
+        for j, line in enumerate(pieces):
             if not line:
                 self._cut = None
                 if lines:
@@ -482,10 +525,9 @@ class Framer:
                     out.append(broken)
                     self.resyncs += 1
                     self._lines = lines = [lines[i][at:]]
-            if self._names:
-                at = self._echo_at(line)
-                if at > 0 or (at == 0 and lines):
-                    self._cut = (len(lines), at)
+            at = echoes.get(j, -1) if echoes else -1
+            if at > 0 or (at == 0 and lines):
+                self._cut = (len(lines), at)
             lines.append(line)
             if len(lines) > self.MAX_LINES:
                 self.overflows += 1

@@ -180,6 +180,8 @@ class MemoryLink:
         if event is not None:
             wait = min(wait, max(event - self.clock.now(), 0.0))
         self.clock.sleep(wait)
+        if not self._tx and (event is None or self.clock.now() < event):
+            return b""                  # the poll ran out before the next byte was due
         return self._take()
 
     def flush_input(self) -> None:
@@ -200,10 +202,11 @@ class MemoryLink:
         silent_until = self.device.faults.silent_until
         if now < silent_until:
             return silent_until
-        times = [t for t in (self.device.next_due(),) if t is not None]
+        due = self.device.next_due()
         if self._tx and self.wire_speed:
-            times.append(self._sent_until + len(self._tx) * 10.0 / self.line_baud)
-        return min(times) if times else None
+            sent = self._sent_until + len(self._tx) * 10.0 / self.line_baud
+            due = sent if due is None else min(due, sent)
+        return due
 
     def _take(self) -> bytes:
         """The bytes the host receives by now (b'' if none)."""
