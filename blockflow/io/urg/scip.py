@@ -250,6 +250,7 @@ def parse_command(line: bytes) -> Command:
     return Command(name, params, tag if sep else None, line)
 
 
+@functools.lru_cache(maxsize=256)
 def format_command(name: str, params: str = "", tag: str | None = None) -> bytes:
     """A command line with LF, e.g. format_command('GD', '0044072501', 'a') → b'GD0044072501;a\\n'."""
     line = (name + params).encode("ascii")
@@ -262,6 +263,7 @@ def format_command(name: str, params: str = "", tag: str | None = None) -> bytes
     return line + LF
 
 
+@functools.lru_cache(maxsize=256)
 def scan_params(start: int, end: int, cluster: int) -> str:
     """The 10-character parameter string of GD/GS (and the first 10 of MD/MS)."""
     for name, value, width in (("start", start, 4), ("end", end, 4), ("cluster", cluster, 2)):
@@ -406,11 +408,13 @@ def parse_scan_payload(payload: list[bytes], nchars: int) -> tuple[int, np.ndarr
 
 # ---------------------------------------------------------------- framing
 
+@functools.lru_cache(maxsize=256)
 def echo_pattern(echo: bytes) -> bytes:
     """The regular expression of the echo of command line `echo` (without its LF)."""
     return re.escape(echo)
 
 
+@functools.lru_cache(maxsize=256)
 def stream_echo_pattern(echo: bytes) -> bytes:
     """The echo of every message of the MD/MS stream started by `echo`: its 2 characters
     after the 13th count the scans left [S-11], the rest (and the `;tag`) stay."""

@@ -11,6 +11,7 @@ only on the (simulated) clock.
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import termios
@@ -157,6 +158,9 @@ class MemoryLink:
         self._tx = bytearray()                 # device output not yet read by the host
         self._marks: deque[tuple[int, int]] = deque()   # (byte count, new rate after it)
         self._sent_until = clock.now()         # wire speed: when the line has sent _tx[:0]
+        self._quiet: tuple[float, float] | None = None
+        """(t, the device's silent_until then): no byte arrives before clock time t, found
+        by a read whose poll ran out first; a write or a new silence ends it."""
 
     # -------------------------------------------------------------- transport interface
     def set_baudrate(self, rate: int) -> None:
@@ -167,21 +171,31 @@ class MemoryLink:
         now = self.clock.now()
         if now < self.device.faults.silent_until or self.baudrate != self.line_baud:
             return
+        self._quiet = None
         for line in self._splitter.feed(data):
             self.device.receive(line, now)
 
     def read(self) -> bytes:
         self._check()
-        data = self._take()
-        if data:
-            return data
+        quiet = self._quiet
+        if (quiet is not None and self.clock.now() < quiet[0]
+                and quiet[1] == self.device.faults.silent_until):
+            event = quiet[0]            # nothing due yet: as the last read found
+        else:
+            data = self._take()
+            if data:
+                return data
+            event = self._next_event()
         wait = self.poll
-        event = self._next_event()
         if event is not None:
             wait = min(wait, max(event - self.clock.now(), 0.0))
         self.clock.sleep(wait)
         if not self._tx and (event is None or self.clock.now() < event):
-            return b""                  # the poll ran out before the next byte was due
+            # the poll ran out before the next byte was due
+            self._quiet = (math.inf if event is None else event,
+                           self.device.faults.silent_until)
+            return b""
+        self._quiet = None
         return self._take()
 
     def flush_input(self) -> None:
