@@ -17,9 +17,17 @@ The suite runs on every core (pytest-xdist, `-n auto --dist loadgroup --no-loads
 runs run once, and the files sharing one of the session's runs go to the same worker.
 """
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+settings.register_profile("thorough", max_examples=1000)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+"""The property tests draw hypothesis's default 100 examples each (a test asking for its own
+number keeps it); `HYPOTHESIS_PROFILE=thorough python -m pytest` draws 1000 where a test
+does not say."""
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM_GRAPH = str(ROOT / "graphs" / "sim.yaml")

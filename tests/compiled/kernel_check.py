@@ -5,9 +5,10 @@ as given) and `fn.compiled` as a compiled domain does (every list or array a flo
 int64) array), each on its own copy of the arguments, and asserts that both return the same
 and leave the same in every argument they write (bit for bit: NaN equals NaN, -0.0 is not
 0.0; `tolerance` > 0 for kernels whose compiled maths may round differently, stated per
-kernel). Strategies: `FLOATS` draws any float64 (nan, ±inf, -0.0 and subnormals included),
-`finite` only finite ones; `STAMPS` any timestamp a run can give (ns on its clock, from 0
-to 2**62 ns = 146 years: their int64 differences never overflow).
+kernel). Strategies: `FLOATS` draws any float64 (subnormals included), one in ten of them
+nan, ±inf or -0.0 on purpose; `finite` only finite ones; `STAMPS` any timestamp a run can
+give (ns on its clock, from 0 to 2**62 ns = 146 years: their int64 differences never
+overflow).
 """
 
 from __future__ import annotations
@@ -22,10 +23,17 @@ from hypothesis import strategies as st
 
 from blockflow.compiler import jit
 
-examples = settings(deadline=None, max_examples=200)
-"""The settings of a kernel's differential test (its first compiled call compiles)."""
+examples = settings(deadline=None)
+"""The settings of a kernel's differential test (its first compiled call compiles): as many
+examples as the profile says (hypothesis's default 100; `HYPOTHESIS_PROFILE=thorough`,
+tests/conftest.py, runs 1000)."""
 
-FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
+SPECIAL = st.sampled_from([math.nan, math.inf, -math.inf, -0.0])
+FLOATS = st.integers(0, 9).flatmap(
+    lambda k: SPECIAL if k == 9 else st.floats(allow_nan=True, allow_infinity=True, width=64))
+"""Any float64; one in ten is nan, inf, -inf or -0.0 (hypothesis's own floats drew them
+rarely: nan 4, ±inf 2 and -0.0 once in 2000 draws here), and a failing example shrinks
+towards ordinary floats (k → 0)."""
 STAMPS = st.integers(0, 1 << 62)
 
 
