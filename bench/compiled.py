@@ -11,11 +11,12 @@ Prints, each figure the median over interleaved rounds (compiled, interpreted, c
 - the same run alone: 20 s simulated over the CPU time of `Executor.run` in a process that
   has built the graph and run it once for 50 ms before (imports, build, numba and the
   cache's machine code excluded), compiled and interpreted;
-- the control tick without the plants (`bench/control_tick.py`'s sum), compiled;
 - the first compile of graphs/sim.yaml (an empty cache) and a cached start (import, build
   and the compiled domains loaded from the cache), each in a fresh process: wall seconds,
   and CPU seconds of the process and the compile workers it started; the domains that
   `blockflow run --compile` compiles (not the laser domain, which says `compile: false`).
+
+The OmniMoBot's control tick compiled (without the plants): `bench/control_tick.py --compile`.
 """
 
 from __future__ import annotations
