@@ -23,11 +23,11 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+# The property tests draw hypothesis's default 100 examples each (a test asking for its own
+# number keeps it); `HYPOTHESIS_PROFILE=thorough python -m pytest` draws 1000 where a test
+# does not say.
 settings.register_profile("thorough", max_examples=1000)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
-"""The property tests draw hypothesis's default 100 examples each (a test asking for its own
-number keeps it); `HYPOTHESIS_PROFILE=thorough python -m pytest` draws 1000 where a test
-does not say."""
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM_GRAPH = str(ROOT / "graphs" / "sim.yaml")
