@@ -19,6 +19,8 @@ and takes its int64 views itself (a numba call costs ~130 ns per array argument)
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..signal import Signal
@@ -225,10 +227,10 @@ class Memory:
             if owner is block:
                 self.param_values[index] = float(attribute(block, path))
 
-    @property
+    @functools.cached_property
     def check_sum(self) -> "CheckSum":
         """An object whose `value` is the check sum (`blockflow.finite` sums it with the
-        plain scalars)."""
+        plain scalars), one per memory (the finite check knows it by identity)."""
         return CheckSum(self.check)
 
 

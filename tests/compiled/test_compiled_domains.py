@@ -54,6 +54,8 @@ def test_chain50_runs_as_one_compiled_segment_with_the_interpreted_values_and_st
     domain = compiled.compiled["control"]
     assert len(domain.segments) == 1 and len(domain.compiled) == 51 and not domain.python
     assert fast.signal("g50.y")[1][-1] == pytest.approx(1.0001 ** 50)
+    # the finite check only reads the segment's sum (not the check that sums outputs)
+    assert compiled.calls["control"][-1].__qualname__ == "finite check (control, compiled)"
 
 
 @needs_numba
