@@ -186,7 +186,7 @@ def cmd_run(args) -> int:
                         for i, line in enumerate(not_started(result.start_failures))),
               file=sys.stderr)
         return EXIT_FAILED
-    print(format_summary(result, as_json=quiet))
+    print(format_summary(result, as_json=quiet, levels_said=graph.safety is not None))
     for compiled in executor.compiled.values():
         print(compiled.report(), file=say)
     if args.compile:                    # every domain, but those that say compile: false
@@ -401,13 +401,14 @@ def _safety_console(safety) -> None:
     safety.on_level_change = lambda change: print(f"safety: {change}", flush=True)
 
 
-def format_summary(result, as_json: bool = False) -> str:
+def format_summary(result, as_json: bool = False, levels_said: bool = False) -> str:
     """The run's summary: what ran and how long, a table of the domains' timing (jitter on
     the wall clock only), warnings, the recording, then each block's figures. `as_json`:
-    the same as JSON, for scripts."""
+    the same as JSON, for scripts (with every level change); `levels_said`: the level
+    changes were printed as they came, the text gives their number only."""
     from .summary import summary_json, summary_text
 
-    return summary_json(result) if as_json else summary_text(result)
+    return summary_json(result) if as_json else summary_text(result, levels_said)
 
 
 def cmd_export(args) -> int:

@@ -72,7 +72,9 @@ def warnings(result, report: dict) -> list[str]:
     return found
 
 
-def summary_text(result) -> str:
+def summary_text(result, levels_said: bool = False) -> str:
+    """`levels_said`: the safety level changes were printed as they came (`blockflow run`
+    does): the safety system's figures give their number, not the list once more."""
     data = summary_data(result)
     lines = [_headline(result)]
     lines.append(_table(result, data))
@@ -88,7 +90,11 @@ def summary_text(result) -> str:
         lines.append("tuned while running:")
         lines.extend(f"  {format_change((t - result.origin_ns, *rest))}"
                      for t, *rest in result.tuning)
+    safety = result.graph.safety
     for name, figures in _figures(result).items():
+        if levels_said and safety is not None and name == safety.name \
+                and "level changes" in figures:
+            figures = {**figures, "level changes": f"{safety.changes} (said above)"}
         if figures:
             lines.append(f"{name}:")
             lines.extend(f"  {key}: {_fmt(value)}" for key, value in figures.items())

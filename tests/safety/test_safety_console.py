@@ -191,8 +191,9 @@ def test_blockflow_run_shows_the_level_changes(capsys):
     assert "safety: level Running (300)" in out
     # trouble steps after the safety system: its fault takes effect at the next tick
     assert re.search(r"safety:\s+0\.0500 s  Running \(300\) -> Emergency \(100\)  on Fault", out)
-    assert "safety:\n  level: Emergency (100)\n  level changes: \n" in out
-    assert out.count("Running (300) -> Emergency (100)") == 2      # as it happened, summary
+    # said once, as it happened; the summary gives the number
+    assert "safety:\n  level: Emergency (100)\n  level changes: 1 (said above)\n" in out
+    assert out.count("Running (300) -> Emergency (100)") == 1
 
 
 @pytest.mark.wall
