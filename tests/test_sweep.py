@@ -172,6 +172,22 @@ def test_a_bad_case_is_placed_in_the_sweep_file(tmp_path, capsys):
     assert "noise" in row["message"]
 
 
+def test_a_case_that_sets_a_varied_path_is_refused(tmp_path, capsys):
+    """The varied value would replace the case's in every run of it: refused at the case's
+    line in the sweep file, or as an argument error (no file)."""
+    path = tmp_path / "s.yaml"
+    path.write_text(f"sweep:\n  graph: {GRAPH}\n  vary:\n    pendulum.tip.f0: [0.4, 0.5]\n"
+                    f"  cases:\n    slow:\n      pendulum.tip: {{f0: 0.3}}\n")
+    assert main(["sweep", str(path), "-o", str(tmp_path / "r.parquet")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"{path}:7:7: case 'slow' sets pendulum.tip, which the sweep varies "
+                          f"(pendulum.tip.f0)"), err
+    assert not (tmp_path / "r.parquet").exists()
+    with pytest.raises(ValueError, match="case 'x' sets a.b, which the sweep varies"):
+        Plan("g", {"a.b": [1, 2]}, {"x": {"a.b": 3}})
+    assert len(Plan("g", {"a.b": [1, 2]}, {"x": {"a.bc": 3}}).runs) == 2     # only a prefix
+
+
 # ---- whole sweeps ------------------------------------------------------------------------------
 def rows(folder):
     table = results.read(str(folder))

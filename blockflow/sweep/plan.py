@@ -183,6 +183,16 @@ class Plan:
                 if inner.startswith(outer + "."):
                     raise ValueError(f"--vary {inner} is inside --vary {outer}: each run "
                                      f"would set {inner} twice; vary one of them")
+        for case, values in self.cases.items():
+            for path in values:
+                varied = next((v for v in self.vary if _overlap(v, path)), None)
+                if varied is None:
+                    continue
+                message = (f"case '{case}' sets {path}, which the sweep varies ({varied}): "
+                           f"each of its runs would take the varied value; set it in the case "
+                           f"or vary it, not both")
+                mark = self.marks.get((case, path))
+                raise ValueError(message) if mark is None else ConfigError([Problem(mark, message)])
         draws = {p: s for p, s in self.vary.items() if isinstance(s, Draw)}
         if self.samples > 1 and not draws:
             raise ValueError("--samples is for Monte Carlo: vary a path with normal(mu,sigma) "
@@ -225,6 +235,11 @@ class Plan:
                     max(steps) - min(steps) > 1e-9 * max(abs(s) for s in steps):
                 return "log"
         return "linear"
+
+
+def _overlap(a: str, b: str) -> bool:
+    """Do the override paths a and b set the same value (equal, or one inside the other)?"""
+    return a == b or a.startswith(b + ".") or b.startswith(a + ".")
 
 
 def run_key(run: dict) -> str:
