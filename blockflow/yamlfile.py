@@ -245,8 +245,9 @@ def _scalar(event, problems: list):
         if _BOOL_RE.match(value):
             return value[0] in "tT"
     elif tag == INT or tag == FLOAT:
-        try:
-            return _core_int(value) if tag == INT else _core_float(value)
+        try:                     # the core schema's forms only (Python's int() takes 1_000)
+            if (_INT_RE if tag == INT else _FLOAT_RE).match(value):
+                return _core_int(value) if tag == INT else _core_float(value)
         except (ValueError, OverflowError):
             pass
     else:
