@@ -238,7 +238,7 @@ def test_rod_lost_at_speed_the_robot_brakes_below_5_mm_s_before_the_duties_go_to
 
 
 # ---- what a person sees ------------------------------------------------------------------------
-def test_blockflow_run_prints_each_level_change_and_lists_them_in_the_summary(capsys):
+def test_blockflow_run_prints_each_level_change_once_and_the_summary_counts_them(capsys):
     assert main(["run", GRAPH, "--duration", "3.1"]) == 0
     out = capsys.readouterr().out
     live, summary = out.split("ran 3.1 s simulated", 1)
@@ -246,7 +246,8 @@ def test_blockflow_run_prints_each_level_change_and_lists_them_in_the_summary(ca
     for source, target, event, origin, _ in SEQUENCE:
         line = (f"{NUMBERS[source]}) -> {target} ({NUMBERS[target]})  on {event} ({origin})")
         assert f"s  {source} ({line}" in live, line
-        assert f"s  {source} ({line}" in summary, line
+        assert line not in summary, line
+    assert f"  level changes: {len(SEQUENCE)} (said above)\n" in summary
     assert "safety:     3.0000 s  Drive_joystick (420) -> Drive_joystick_Pendulum (440)" in live
     assert "  level: Drive_joystick_Pendulum (440)\n" in summary
     assert "scenario:\n  start_s: 3\n  duration_s: 0.1\n" in summary
