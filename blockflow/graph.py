@@ -99,10 +99,13 @@ def build(loaded: LoadedGraph, *, safety: bool = True, stamps_per_block: bool = 
     connections = _connect(nodes, problems)
     _check_recorded(nodes, loaded.record, problems)
     needs.check(nodes, loaded, domains, problems)
-    # among the blocks and connections that are valid: a loop there is one whatever else
-    # is wrong, and is said with the rest, not only once they are fixed
+    # a loop among the valid blocks and connections is one whatever else is wrong: said with
+    # the problems so far, which then stop the build (the shapes would only echo them);
+    # without them the shapes and domains are checked too, all said at once
+    earlier = bool(problems.items)
     looped = _check_loops(nodes, connections, problems)
-    problems.raise_if_any()
+    if earlier:
+        problems.raise_if_any()
     shapes = _infer_shapes(nodes, connections, problems, quiet=looped)
     _check_shapes(nodes, connections, shapes, problems)
     _check_domains(nodes, connections, problems)
