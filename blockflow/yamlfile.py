@@ -66,11 +66,11 @@ CORE = "tag:yaml.org,2002:"
 STR, INT, FLOAT, BOOL, NULL = (CORE + t for t in ("str", "int", "float", "bool", "null"))
 SEQ, MAP = CORE + "seq", CORE + "map"
 CORE_TAGS = "!!str, !!int, !!float, !!bool, !!null, !!seq, !!map"
-_BOOL_RE = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
-_NULL_RE = re.compile(r"^(?:~|null|Null|NULL|)$")
-_INT_RE = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+_BOOL_RE = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)\Z")
+_NULL_RE = re.compile(r"^(?:~|null|Null|NULL|)\Z")
+_INT_RE = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)\Z")
 _FLOAT_RE = re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
-                       r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$")
+                       r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))\Z")
 _RESOLVERS: dict[str, list] = {}
 """A plain scalar's tag by the YAML 1.2 core schema, by its first character: `010` is 10
 (not 1.1's octal 8), `1:30` and `1_000` stay strings (not 1.1's 90 and 1000), `1e-3` is a

@@ -189,9 +189,11 @@ def test_numbers_are_read_by_the_yaml_1_2_core_schema():
     assert problems("a: !!int 1.5\nb: !!float x\n") == [
         "t.yaml:1:4: '1.5' is not a valid !!int", "t.yaml:2:4: 'x' is not a valid !!float"]
     # a tag takes the core schema's forms, not all that Python's int() and float() read
-    assert problems("a: !!int 1_000\nb: !!float 1_0.5\nc: !!int ' 7'\n") == [
+    assert problems("a: !!int 1_000\nb: !!float 1_0.5\nc: !!int ' 7'\nd: !!int \"7\\n\"\n"
+                    "e: !!bool \"true\\n\"\n") == [
         "t.yaml:1:4: '1_000' is not a valid !!int", "t.yaml:2:4: '1_0.5' is not a valid !!float",
-        "t.yaml:3:4: ' 7' is not a valid !!int"]
+        "t.yaml:3:4: ' 7' is not a valid !!int", "t.yaml:4:4: '7\\n' is not a valid !!int",
+        "t.yaml:5:4: 'true\\n' is not a valid !!bool"]
 
 
 def test_set_values_are_read_with_the_same_rules(tmp_path, capsys):
