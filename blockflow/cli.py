@@ -166,7 +166,7 @@ def cmd_run(args) -> int:
             command = _commands(graph, executor, args)
             server = _control_socket(command, args)   # (a bad path: refused before the run)
             print(f"running {args.file} for {duration:g} s on the {clock} clock ...", flush=True)
-            _consoles(graph, command)
+            levels_said = _consoles(graph, command)
             monitor = Monitor(executor, duration, clock).start()
             if args.watch:
                 from .tunefiles import Watcher
@@ -186,7 +186,7 @@ def cmd_run(args) -> int:
                         for i, line in enumerate(not_started(result.start_failures))),
               file=sys.stderr)
         return EXIT_FAILED
-    print(format_summary(result, as_json=quiet, levels_said=graph.safety is not None))
+    print(format_summary(result, as_json=quiet, levels_said=levels_said))
     for compiled in executor.compiled.values():
         print(compiled.report(), file=say)
     if args.compile:                    # every domain, but those that say compile: false
@@ -367,9 +367,9 @@ def _control_socket(command, args):
     return channel.serve(command, socket_path) if socket_path else None
 
 
-def _consoles(graph, command) -> None:
+def _consoles(graph, command) -> bool:
     """The safety system's level changes said as they come; the keyboard (a terminal)
-    taking `command`."""
+    taking `command`. True when there is a safety system whose changes are said."""
     from .safety import channel
 
     if graph.safety is not None:
@@ -377,6 +377,7 @@ def _consoles(graph, command) -> None:
     if sys.stdin is not None and sys.stdin.isatty():
         print("type help for commands (tune: get, set, list, log, save)", flush=True)
         channel.keyboard(command)
+    return graph.safety is not None
 
 
 def cmd_tune(args) -> int:

@@ -94,7 +94,8 @@ def summary_text(result, levels_said: bool = False) -> str:
     for name, figures in _figures(result).items():
         if levels_said and safety is not None and name == safety.name \
                 and "level changes" in figures:
-            figures = {**figures, "level changes": f"{safety.changes} (said above)"}
+            figures = {**figures, "level changes":
+                       f"{safety.changes} (said above)" if safety.changes else "none"}
         if figures:
             lines.append(f"{name}:")
             lines.extend(f"  {key}: {_fmt(value)}" for key, value in figures.items())

@@ -194,6 +194,8 @@ def test_blockflow_run_shows_the_level_changes(capsys):
     # said once, as it happened; the summary gives the number
     assert "safety:\n  level: Emergency (100)\n  level changes: 1 (said above)\n" in out
     assert out.count("Running (300) -> Emergency (100)") == 1
+    assert main(["run", FAULTS, "--duration", "0.02", "--set", "fail_at=1000"]) == 0
+    assert "  level: Running (300)\n  level changes: none\n" in capsys.readouterr().out
 
 
 @pytest.mark.wall
