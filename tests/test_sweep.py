@@ -177,13 +177,16 @@ def test_a_case_that_sets_a_varied_path_is_refused(tmp_path, capsys):
     line in the sweep file, or as an argument error (no file)."""
     path = tmp_path / "s.yaml"
     path.write_text(f"sweep:\n  graph: {GRAPH}\n  vary:\n    pendulum.tip.f0: [0.4, 0.5]\n"
-                    f"  cases:\n    slow:\n      pendulum.tip: {{f0: 0.3}}\n")
+                    f"  cases:\n    slow:\n      pendulum.tip: {{f0: 0.3}}\n"
+                    f"    fast:\n      hall.noise: 0\n      pendulum.tip.f0: 0.6\n")
     assert main(["sweep", str(path), "-o", str(tmp_path / "r.parquet")]) == 1
-    err = capsys.readouterr().err
-    assert err.startswith(f"{path}:7:7: case 'slow' sets pendulum.tip, which the sweep varies "
-                          f"(pendulum.tip.f0)"), err
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"{path}:7:7: case 'slow' sets pendulum.tip and the sweep varies "
+                   f"pendulum.tip.f0: set it in the case or vary it, not both",
+                   f"{path}:10:7: case 'fast' sets pendulum.tip.f0 and the sweep varies "
+                   f"pendulum.tip.f0: set it in the case or vary it, not both"], err
     assert not (tmp_path / "r.parquet").exists()
-    with pytest.raises(ValueError, match="case 'x' sets a.b, which the sweep varies"):
+    with pytest.raises(ValueError, match="case 'x' sets a.b and the sweep varies a.b: "):
         Plan("g", {"a.b": [1, 2]}, {"x": {"a.b": 3}})
     assert len(Plan("g", {"a.b": [1, 2]}, {"x": {"a.bc": 3}}).runs) == 2     # only a prefix
 

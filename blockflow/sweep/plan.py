@@ -183,16 +183,7 @@ class Plan:
                 if inner.startswith(outer + "."):
                     raise ValueError(f"--vary {inner} is inside --vary {outer}: each run "
                                      f"would set {inner} twice; vary one of them")
-        for case, values in self.cases.items():
-            for path in values:
-                varied = next((v for v in self.vary if _overlap(v, path)), None)
-                if varied is None:
-                    continue
-                message = (f"case '{case}' sets {path}, which the sweep varies ({varied}): "
-                           f"each of its runs would take the varied value; set it in the case "
-                           f"or vary it, not both")
-                mark = self.marks.get((case, path))
-                raise ValueError(message) if mark is None else ConfigError([Problem(mark, message)])
+        self._refuse_cases_setting_varied_paths()
         draws = {p: s for p, s in self.vary.items() if isinstance(s, Draw)}
         if self.samples > 1 and not draws:
             raise ValueError("--samples is for Monte Carlo: vary a path with normal(mu,sigma) "
@@ -208,6 +199,23 @@ class Plan:
                     values = dict(zip(grid, combo)) | {p: v[i] for p, v in drawn.items()}
                     self.runs.append({"case": case, "sample": i if draws else 0,
                                       "overrides": {**base, **values}})
+
+    def _refuse_cases_setting_varied_paths(self) -> None:
+        """A case and `vary` setting the same value (one path, or one inside the other) would
+        leave each run of the case to whichever is applied last: every such pair refused, at
+        the case's line in the sweep file (ConfigError), or ValueError without one."""
+        placed, unplaced = [], []
+        for case, values in self.cases.items():
+            for path in values:
+                for varied in (v for v in self.vary if _overlap(v, path)):
+                    message = (f"case '{case}' sets {path} and the sweep varies {varied}: "
+                               f"set it in the case or vary it, not both")
+                    mark = self.marks.get((case, path))
+                    (unplaced if mark is None else placed).append((mark, message))
+        if placed:
+            raise ConfigError([Problem(mark, message) for mark, message in placed])
+        if unplaced:
+            raise ValueError("; ".join(message for _, message in unplaced))
 
     def written(self, run: dict) -> dict[str, Mark]:
         """Where the sweep file wrote each of the run's overrides (not: a `--vary`)."""
