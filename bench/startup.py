@@ -2,7 +2,8 @@
 
     python bench/startup.py [GRAPH] [--runs N] [--compare OTHER_CHECKOUT] [--compiled]
 
-Prints the medians, in CPU seconds of the child process, of the import time
+Prints the medians, in CPU seconds of a child process that starts as the `blockflow`
+command does (`blockflow.command.prepare`: one BLAS thread), of the import time
 (`blockflow.graph`, `.load`, `.run`), load (YAML, params, subsystems) and build (block
 look-up, validation, instantiation, ordering), with the bytecode cached (as for an installed
 package) and without (PYTHONDONTWRITEBYTECODE=1: every module compiled on each start, as
@@ -26,8 +27,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
-import json, sys, time
+import json, os, sys, time
 sys.path.insert(0, sys.argv[1])
+# as the blockflow command starts (one BLAS thread); an older tree's sets nothing (looked for
+# in the tree: an import would find this checkout's, which pip's editable install points to)
+if os.path.exists(os.path.join(sys.argv[1], "blockflow", "command.py")):
+    from blockflow.command import prepare
+    prepare()
 t0 = time.process_time()
 from blockflow.graph import build
 from blockflow.load import load

@@ -783,10 +783,11 @@ def parser() -> argparse.ArgumentParser:
 
 
 def console() -> int:
-    """The `blockflow` command (`python -m blockflow`): `main`, then everything built so far
-    frozen out of the interpreter's final garbage collection, which would walk it for
-    nothing (numba's and the graph's objects: ~0.4 s of every command's exit). Files and
-    devices are closed by the commands themselves, not by that collection."""
+    """The command line of the `blockflow` command (after `blockflow.command` has set its
+    process up): `main`, then everything built so far frozen out of the interpreter's final
+    garbage collection, which would walk it for nothing (numba's and the graph's objects:
+    ~0.4 s of every command's exit). Files and devices are closed by the commands
+    themselves, not by that collection."""
     status = main()
     gc.freeze()
     return status

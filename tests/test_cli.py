@@ -1,5 +1,6 @@
 """The command line: help on every command, the block library listing, clean errors."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -46,6 +47,21 @@ def test_console_script_runs_the_example_graph():
                            "--duration", "1"], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "control" in done.stdout and "5001" not in done.stdout and "1001" in done.stdout
+
+
+def test_the_command_runs_blas_on_one_thread_and_a_library_import_changes_nothing():
+    child = ("import os, sys; import blockflow.graph; "
+             "print(os.environ.get('OPENBLAS_NUM_THREADS', 'unset')); "
+             "sys.argv = ['blockflow', 'blocks', 'gain']; from blockflow.command import console; "
+             "console(); print(os.environ.get('OPENBLAS_NUM_THREADS', 'unset'))")
+    plain = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    for env, expected in ((plain, ["unset", "1"]), (dict(plain, OPENBLAS_NUM_THREADS="2"),
+                                                   ["2", "2"])):     # the user's value kept
+        done = subprocess.run([sys.executable, "-c", child], env=env, capture_output=True,
+                              text=True, timeout=60)
+        assert done.returncode == 0, done.stderr
+        lines = done.stdout.split()
+        assert [lines[0], lines[-1]] == expected, done.stdout
 
 
 def test_run_with_bad_set_value_is_a_clean_error(capsys):

@@ -1,0 +1,27 @@
+"""The `blockflow` command's process (`python -m blockflow` too): its settings, made before
+numpy loads, then the command line (`blockflow.cli`). Importing blockflow as a library
+changes nothing of the process."""
+
+from __future__ import annotations
+
+import os
+
+PROCESS_ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1"}
+"""The command's defaults (a value set by the user is kept). Blocks compute with vectors of
+a few elements, which BLAS runs on the calling thread: a BLAS thread pool would only wait
+beside the domains' threads on the robot's cores, and starting OpenBLAS's pool costs ~0.1 s
+of CPU in every process on a 2-core machine (bench/startup.py). The command's child
+processes (sweep and compile workers) inherit them."""
+
+
+def prepare() -> None:
+    """Set the command's defaults in this process's environment."""
+    for name, value in PROCESS_ENVIRONMENT.items():
+        os.environ.setdefault(name, value)
+
+
+def console() -> int:
+    """The `blockflow` command."""
+    prepare()
+    from .cli import console as command_line
+    return command_line()
