@@ -74,6 +74,8 @@ def process_cpu(args: list[str], env=None) -> float:
 
 START = r"""
 import sys
+from blockflow.command import prepare
+prepare()                                    # as the blockflow command starts
 from blockflow.graph import build_file
 from blockflow.run import Executor
 from blockflow.compiler import compile_domains
@@ -85,6 +87,8 @@ compile_domains(graph, [(d, list(d.calls)) for d in executor.compiles()])
 
 RUN = r"""
 import sys, time
+from blockflow.command import prepare
+prepare()                                    # as the blockflow command starts
 from blockflow.graph import build_file
 from blockflow.run import Executor
 compile = sys.argv[2] == "1"
