@@ -372,12 +372,13 @@ def _consoles(graph, command) -> bool:
     taking `command`. True when there is a safety system whose changes are said."""
     from .safety import channel
 
-    if graph.safety is not None:
+    said = graph.safety is not None
+    if said:
         _safety_console(graph.safety)
     if sys.stdin is not None and sys.stdin.isatty():
         print("type help for commands (tune: get, set, list, log, save)", flush=True)
         channel.keyboard(command)
-    return graph.safety is not None
+    return said
 
 
 def cmd_tune(args) -> int:

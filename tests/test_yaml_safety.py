@@ -212,8 +212,9 @@ def test_a_world_file_with_a_syntax_error_is_positioned_by_validate(tmp_path, ca
     (worlds / "w.yaml").write_text("walls:\n  - [[0, 0], [1, 1]\nboxes: []\n")
     assert main(["validate", str(REPO / "graphs" / "sim.yaml"),
                  "--set", f"laser.world={worlds / 'w.yaml'}"]) == 1
-    assert capsys.readouterr().err.strip() == (f"{worlds / 'w.yaml'}:3:1: YAML syntax error: expected ',' or "
-                                   f"']', but got '<scalar>' (while parsing a flow sequence at line 2)")
+    assert capsys.readouterr().err.strip() == (
+        f"{worlds / 'w.yaml'}:3:1: YAML syntax error: expected ',' or ']', but got '<scalar>' "
+        f"(while parsing a flow sequence at line 2)")
 
 
 def test_a_syntax_error_in_a_large_file_keeps_libyamls_message():
