@@ -485,7 +485,6 @@ def _order(nodes, connections, blocks, domains, safety=None) -> None:
             edges += [(node("step", safety.name), node("step", dst)) for dst in safety.feeds
                       if nodes[dst].cls.feedthrough]
         labels = list(ids)
-        del ids
         order = [labels[i] for i in topological_indices(
             [(index[name], kind) for kind, name in labels], edges)]
         domain.order = [blocks[name] for kind, name in order if kind == "step"]

@@ -4,7 +4,6 @@ never end in a traceback or a hang: validation either accepts the file or report
 each at FILE:LINE:COL of a file that exists. 500 cases on the quicker graphs (the bench runs
 10,000 over every graph file)."""
 
-import shutil
 import sys
 from pathlib import Path
 

@@ -1,6 +1,5 @@
 """Params, subsystems nested to any depth, units, overrides and third-party blocks."""
 
-import sys
 import textwrap
 from pathlib import Path
 

@@ -79,7 +79,7 @@ class Runner:
         return value > 0.5
 
     def tick(self, raise_at: int | None = None) -> None:
-        s, rig = self.rig.safety, self.rig
+        s = self.rig.safety
         before_level, before_changes = s.level, s.changes
         faulted_before = s.faulted
         watchdog_before = float(s.gates["watchdog"].value)
