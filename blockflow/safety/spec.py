@@ -628,6 +628,16 @@ def _check_graph_of_levels(levels: Levels, problems: Problems) -> None:
                 problems.add(level.mark, f"level '{name}' leaves, toggles or holds not at 0 "
                                          f"{', '.join(map(repr, live))} but does not accept the "
                                          f"fault event '{event}'")
+            elif event in level.events:             # a fault is raised once: it must land
+                target = levels.levels[level.events[event]]
+                needs = {**target.requires, **levels.transition_requires.get((name, event), {})}
+                if needs:
+                    need = ", ".join(f"{i}: {str(v).lower()}" for i, v in needs.items())
+                    problems.add(level.event_marks.get(event, level.mark),
+                                 f"level '{name}': the fault event '{event}' leads to "
+                                 f"'{target.name}' only if {need}: a fault's level must require "
+                                 f"nothing (a fault is raised once; when the guard fails it is "
+                                 f"ignored and the level stays)")
         for input_name in level.requires:           # a failing guard's way out is always open
             check = level.checks.get(input_name)
             if check is None or check.event not in level.events:

@@ -168,6 +168,18 @@ def test_the_level_a_failing_guard_leaves_for_requires_nothing(tmp_path):
             "the level a failing guard leaves for must require nothing") in text
 
 
+def test_the_level_a_fault_leads_to_requires_nothing(tmp_path):
+    # a fault is raised once: were B guarded by `ok`, a fault while `ok` fails would be
+    # ignored for good and A, which leaves the duty to the controller, would stay
+    a_ignores_ok = ("    inputs: {ok: {check: true, event: Fault}}", "    inputs: {ok: ignore}")
+    guarded_b = ("    inputs: {ok: ignore}\n    outputs: {duty: 0, led: 0}",
+                 "    requires: {ok: true}\n    inputs: {ok: {check: true, event: Go}}\n"
+                 "    outputs: {duty: 0, led: 0}")
+    text = errors_of_levels(tmp_path, a_ignores_ok, guarded_b)
+    assert ("levels.yaml:17:21: level 'A': the fault event 'Fault' leads to 'B' only if "
+            "ok: true: a fault's level must require nothing") in text
+
+
 def test_all_problems_at_once(tmp_path):
     text = errors_of_levels(tmp_path, ("    events: {Go: A}", "    events: {Goo: A}"),
                             ("    outputs: {duty: 0, led: 0}", "    outputs: {duty: 0}"))
