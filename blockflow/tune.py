@@ -16,13 +16,17 @@ block's params: `control.pendulum.control.tip.f0`. One command may set several t
   every tick of a domain (`boundary`) applies what waits there before any block steps:
   `block.p` replaced and `block.retune(changed)` called, so a tick never sees half of a
   command's values in that domain (a command touching two domains lands in each at its
-  next tick). The level is checked again there.
+  next tick). The level is checked again where the command lands first, and that decides
+  for all its domains. A block retuned by another command since the check is checked
+  again; a refusal there, or a retune hook that raises, leaves its domain's blocks as they
+  were and refuses the rest of the command.
 - Every applied change is logged as `(t_ns, block, param, old, new)` (`Tuner.log`), t_ns
   being the time of the first tick that used the new value.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import types
 import typing
@@ -52,19 +56,25 @@ class Reply:
     done: threading.Event = field(default_factory=threading.Event, repr=False)
     origin_ns: int = 0
     """The run's start on its clock: the times said count from it."""
+    allowed: bool | None = None
+    """Whether the safety level allowed the command where it landed first (None: not yet);
+    its parts in the other domains follow that decision."""
 
     @property
     def ok(self) -> bool:
         return not self.refused
 
     def __str__(self) -> str:
+        applied = "; ".join(f"{block}.{param}: {_text(old)} -> {_text(new)} at "
+                            f"{(t - self.origin_ns) * 1e-9:.4f} s"
+                            for t, block, param, old, new in self.applied)
         if self.refused:
-            return "refused: " + "; ".join(self.refused)
+            refused = "refused: " + "; ".join(self.refused)
+            return f"{refused} (applied before that, in another domain: {applied})" \
+                if applied else refused
         if self.pending:
             return "queued (applied at the next tick of its domain)"
-        return "; ".join(f"{block}.{param}: {_text(old)} -> {_text(new)} at "
-                         f"{(t - self.origin_ns) * 1e-9:.4f} s"
-                         for t, block, param, old, new in self.applied) or "nothing to change"
+        return applied or "nothing to change"
 
 
 @dataclass
@@ -72,7 +82,8 @@ class _Group:
     """The part of one command that lands in one domain."""
 
     reply: Reply
-    blocks: list[tuple[Block, BaseModel, dict[str, Any]]]    # block, new params, path → new
+    blocks: list[tuple[Block, BaseModel, dict[str, Any], BaseModel]]
+    """block, its new params, path → new value, the params they were checked against"""
     at_ns: int | None = None
     texts: dict[tuple[str, str], str] = field(default_factory=dict)
     """(block, param) → the value as typed (the command's), kept in `Tuner.texts` for the
@@ -214,6 +225,10 @@ class Tuner:
         them to land (a wall-clock run).
         Returns the Reply: refused with reasons (nothing changed), or applied/pending."""
         reply = Reply()
+        if at is not None and not math.isfinite(at):
+            reply.refused.append(f"at {at}: not a time (seconds since the run's start)")
+            reply.done.set()
+            return reply
         by_block: dict[str, tuple[Block, dict[str, Any]]] = {}
         texts: dict[tuple[str, str], str] = {}
         for path, value in changes.items():
@@ -243,7 +258,7 @@ class Tuner:
             domain = self.graph.domain_of[name]
             group = groups.setdefault(domain, _Group(reply, [], None if at is None
                                                      else int(round(at * 1e9)), texts))
-            group.blocks.append((block, new, values))
+            group.blocks.append((block, new, values, block.p))
         if reply.refused or not groups:
             reply.done.set()
             return reply
@@ -318,32 +333,70 @@ class Tuner:
         for group in due:
             reply = group.reply
             reply.origin_ns = self.origin_ns
-            level = self._forbidden()
-            if level or reply.refused:
-                if level:
-                    reply.refused.append(f"tuning became forbidden (level {level}) before it "
-                                         f"landed")
-                self._land(reply)
-                continue
-            changes = []
-            for block, new, values in group.blocks:
-                old_params = block.p
-                block.p = new
-                if block.retune is not None:
-                    block.retune(tuple(values))
-                for param in values:
-                    change = (t, block.name, param, _value(old_params, param), _value(new, param))
-                    changes.append(change)
-                    text = group.texts.get((block.name, param))
-                    if text is None:
-                        self.texts.pop((block.name, param), None)
-                    else:
-                        self.texts[(block.name, param)] = text
+            changes = self._change(group, t) if self._allowed(reply) and not reply.refused \
+                else []
             self.log.extend(changes)
             reply.applied.extend(changes)
             self._land(reply)
-            for listener in self.on_change:
-                listener(changes)
+            if changes:
+                for listener in self.on_change:
+                    listener(changes)
+
+    def _allowed(self, reply: Reply) -> bool:
+        """Does the level allow the command? Decided where it lands first, for all its
+        domains: a command lands whole or not at all."""
+        with self._lock:
+            if reply.allowed is None:
+                level = self._forbidden()
+                reply.allowed = level is None
+                if level:
+                    reply.refused.append(f"tuning became forbidden (level {level}) before "
+                                         f"it landed")
+            return reply.allowed
+
+    def _change(self, group: _Group, t: int) -> list:
+        """Replace the group's blocks' params and call their retune hooks: the changes, or
+        none (the reply refused) when a block's params changed since the check and the new
+        values no longer fit them, or a retune hook raised (the blocks as before)."""
+        done, changes = [], []
+        for block, new, values, checked in group.blocks:
+            if block.p is not checked:         # another command changed it since: check again
+                new, problems = self._validated(block, values)
+                if problems:
+                    self._undo(done)
+                    group.reply.refused.extend(problems)
+                    return []
+            old = block.p
+            block.p = new
+            done.append((block, old, values))
+            try:
+                if block.retune is not None:
+                    block.retune(tuple(values))
+            except Exception as error:
+                self._undo(done)
+                group.reply.refused.append(f"{block.name}: its retune raised "
+                                           f"{type(error).__name__}: {error}")
+                return []
+        for block, old, values in done:
+            for param in values:
+                changes.append((t, block.name, param, _value(old, param), _value(block.p, param)))
+                text = group.texts.get((block.name, param))
+                if text is None:
+                    self.texts.pop((block.name, param), None)
+                else:
+                    self.texts[(block.name, param)] = text
+        return changes
+
+    @staticmethod
+    def _undo(done: list) -> None:
+        """The blocks' params as they were, their retune hooks called on them again."""
+        for block, old, values in reversed(done):
+            block.p = old
+            if block.retune is not None:
+                try:
+                    block.retune(tuple(values))
+                except Exception:              # its first call raised already: said there
+                    pass
 
     def _land(self, reply: Reply) -> None:
         with self._lock:                 # the domains of one command land in their threads

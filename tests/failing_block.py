@@ -2,7 +2,7 @@
 
 from pydantic import BaseModel
 
-from blockflow.block import Block, Input, Output
+from blockflow.block import Block, BlockParams, Input, Output
 from blockflow.compiler.contract import Kernel
 from blockflow.compiler.jit import kernel
 from blockflow.registry import register
@@ -79,3 +79,25 @@ class Reciprocal(Block):
     u = Input(())
     y = Output(())
     kernels = {"step": Kernel(reciprocal, "u -> y")}
+
+
+@register("retune_fails")
+class RetuneFails(Block):
+    """y = k · u; its retune hook raises for k above 10 (which its setup accepts)."""
+
+    class Params(BlockParams):
+        k: float = 1.0
+
+    u = Input(())
+    y = Output(())
+
+    def setup(self):
+        self.k = self.p.k
+
+    def retune(self, changed):
+        if self.p.k > 10:
+            raise RuntimeError("k above 10")
+        self.k = self.p.k
+
+    def step(self, t):
+        self.y.value = self.k * self.u.value

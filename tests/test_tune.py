@@ -147,6 +147,56 @@ def test_a_queued_change_is_refused_if_the_level_forbids_it_when_it_lands():
     assert graph.blocks["pd"].p.kp == 2.0 and executor.tuner.log == []
 
 
+def test_two_queued_commands_for_one_block_both_hold():
+    # the second was checked against the params before the first landed: it must not put
+    # the first one's value back when it lands
+    executor = Executor(build_file(LIGHT))
+    first = executor.tune({"pd.kp": 5.0}, at=0.2)
+    second = executor.tune({"pd.kd": 0.3}, at=0.5)
+    result = executor.run(1.0)
+    assert first.ok and second.ok
+    p = executor.graph.blocks["pd"].p
+    assert (p.kp, p.kd) == (5.0, 0.3)
+    assert result.tuning == [(200_000_000, "pd", "kp", 2.0, 5.0), (500_000_000, "pd", "kd", 0.1, 0.3)]
+
+
+def test_a_command_over_two_domains_lands_whole_when_the_level_changes_between():
+    # the level turns Locked (tuning: forbidden) in control's tick after the command landed
+    # there, before slow's tick of the same time: where it landed first decides for both
+    graph = build_file(str(REPO / "tests" / "graphs" / "tune" / "two_domains.yaml"))
+    executor = Executor(graph)
+    reply = executor.tune({"pd.kp": 5.0, "g.k": 3.0}, at=0.5)
+    executor.on_tick.append(lambda d, t: d.name == "control" and t == 490_000_000
+                            and graph.safety.operator_command("Lock"))
+    result = executor.run(1.0)
+    assert graph.safety.level.name == "Locked"
+    assert reply.ok and (graph.blocks["pd"].p.kp, graph.blocks["g"].p.k) == (5.0, 3.0)
+    assert sorted(result.tuning) == [(500_000_000, "g", "k", 1.0, 3.0),
+                                     (500_000_000, "pd", "kp", 2.0, 5.0)]
+
+
+def test_a_retune_hook_that_raises_leaves_the_block_as_it_was_and_the_others_land():
+    import failing_block  # noqa: F401  (the retune_fails block)
+    executor = Executor(build_file(str(REPO / "tests" / "graphs" / "tune" / "retune_fails.yaml")))
+    failing = executor.tune({"fails.k": 20.0}, at=0.5)
+    other = executor.tune({"pd.kp": 7.0}, at=0.5)
+    result = executor.run(1.0)
+    assert result.error is None
+    assert failing.refused == ["fails: its retune raised RuntimeError: k above 10"]
+    assert not failing.pending and failing.done.is_set()
+    block = executor.graph.blocks["fails"]
+    assert (block.p.k, block.k) == (1.0, 1.0)
+    assert other.ok and executor.graph.blocks["pd"].p.kp == 7.0
+    assert result.tuning == [(500_000_000, "pd", "kp", 2.0, 7.0)]
+
+
+def test_a_time_that_is_not_finite_is_refused():
+    executor = Executor(build_file(LIGHT))
+    for at in (float("nan"), float("inf")):
+        reply = executor.tune({"pd.kp": 3.0}, at=at)
+        assert reply.refused == [f"at {at}: not a time (seconds since the run's start)"]
+
+
 def test_what_is_tunable_by_default():
     from blockflow import registry
     assert tunable_fields(registry.get("pd").Params) == ["kp", "kd", "f0", "D"]

@@ -1,6 +1,7 @@
 # Two levels for the tune tests: params may be retuned in Tuning, not in Locked.
 safety: 1
 name: tune-light
+domain: control
 start: Tuning
 fault: {event: Fault}
 outputs:
