@@ -585,7 +585,7 @@ class McapWriter:
         self.time_range = [None, None]
         self._wake = threading.Event()
         self._stop = threading.Event()
-        self._safety_seen = [None, 0, 0]          # log list, changes, ignored written
+        self._safety_seen = [None, None, None]    # log ring, the last change and ignored event written
         self._tuned = 0                           # the tuner's changes written
         self.layouts: dict[Group, tuple] = {}
         """Per group: the message records' template, the channel ids, the gather index, the
@@ -842,11 +842,12 @@ class McapWriter:
         pending = self._pending_json
         self._pending_json = []
         safety = self.recording.graph.safety
-        if safety is not None:               # its rings keep the latest; its counters all
+        if safety is not None:               # its rings keep the latest
             seen = self._safety_seen
             if seen[0] is not safety.log:
-                seen[:] = [safety.log, 0, 0]
-            for change in _newest(safety.log, safety.changes - seen[1]):
+                seen[:] = [safety.log, None, None]
+            changes, seen[1] = _since(safety.log, seen[1])
+            for change in changes:
                 t = change.t                 # already since the run's start
                 name = change.target.rsplit(" (", 1)[0]
                 pending.append(("blockflow/levels", t, {"t": t, "level": name, "label": change.target,
@@ -855,19 +856,19 @@ class McapWriter:
                 pending.append(("blockflow/events", t, {"t": t, "event": change.event,
                                                         "origin": change.origin,
                                                         "outcome": f"{change.source} -> {change.target}"}))
-            seen[1] = safety.changes
-            for item in _newest(safety.ignored, safety.ignored_count - seen[2]):
+            ignored, seen[2] = _since(safety.ignored, seen[2])
+            for item in ignored:
                 t = item.t
                 pending.append(("blockflow/events", t, {"t": t, "event": item.event, "origin": item.origin,
                                                         "outcome": f"ignored in {item.level}: {item.reason}"}))
-            seen[2] = safety.ignored_count
         tuner = getattr(self.recording.graph, "_tuner", None)
         if tuner is not None:
-            for t_ns, block, param, old, value in tuner.log[self._tuned:]:
+            tuned = tuner.log[self._tuned:]      # (it only grows; taken once)
+            self._tuned += len(tuned)
+            for t_ns, block, param, old, value in tuned:
                 t = (t_ns - self.origin) * 1e-9
                 pending.append(("blockflow/tuning", t, {"t": t, "block": block, "param": param,
                                                         "old": _jsonable(old), "new": _jsonable(value)}))
-            self._tuned = len(tuner.log)
         for group in self.recording.groups.values():
             while group.gaps:
                 first, last, rows = group.gaps.popleft()
@@ -1167,12 +1168,15 @@ def export_recording(recording: "Recorded", to: str, base: str) -> list[str]:
     return written
 
 
-def _newest(ring, count: int) -> list:
-    """The `count` newest items of a ring (a deque with maxlen): those it still holds."""
-    if count <= 0:
-        return []
+def _since(ring, last) -> tuple[list, object]:
+    """(the items of a ring (a deque with maxlen) after `last`, the newest item): all it
+    holds when `last` is None or gone. Taken from one copy of the ring, so that an item a
+    domain thread appends meanwhile is neither lost nor taken twice (the next call has it)."""
     items = list(ring)
-    return items[-count:] if count < len(items) else items
+    for i in range(len(items) - 1, -1, -1):
+        if items[i] is last:
+            return items[i + 1:], items[-1]
+    return items, (items[-1] if items else last)
 
 
 def _jsonable(value):

@@ -393,3 +393,44 @@ def test_each_message_is_published_at_its_signals_timestamp_when_the_file_keeps_
         assert [m.log_time - start for m in messages[name]] == ticks
         published = [m.publish_time - start for m in messages[name]]
         assert published == (memory.stamps(name).tolist() if stamps else ticks), name
+
+
+def test_a_change_made_while_the_writer_takes_the_changes_is_written_next_time(tmp_path,
+                                                                               monkeypatch):
+    # the domain thread lands a retune while the writer thread formats the ones it took:
+    # it must reach the file (it was counted as written and lost)
+    from blockflow import record
+    executor = Executor(build_file(str(Path(__file__).parent / "graphs" / "tune" / "light.yaml")))
+    executor.record("pd.y")
+    executor.record_to(str(tmp_path / "rec.mcap"), flush=0.05)
+    executor.tune({"pd.kp": 3.0}, at=0.1)
+    landed = []
+    jsonable = record._jsonable
+
+    def land_one_meanwhile(value):
+        if not landed:
+            landed.append(True)
+            executor.tuner.log.append((executor.tuner.log[-1][0] + 10_000_000, "pd", "kd", 0.1, 0.5))
+        return jsonable(value)
+
+    monkeypatch.setattr(record, "_jsonable", land_one_meanwhile)
+    executor.run(1.0)
+    tuning = read(str(tmp_path / "rec.mcap")).tuning
+    assert list(zip(tuning["param"], tuning["new"])) == [("kp", 3.0), ("kd", 0.5)]
+
+
+def test_the_safety_rings_are_taken_after_the_last_item_written():
+    from collections import deque
+
+    from blockflow.record import _since
+    ring = deque(maxlen=3)
+    assert _since(ring, None) == ([], None)
+    a, b, c, d, e = (object() for _ in range(5))
+    ring.extend([a, b])
+    assert _since(ring, None) == ([a, b], b)
+    ring.append(c)
+    assert _since(ring, b) == ([c], c) and _since(ring, c) == ([], c)
+    ring.extend([d, e])                              # c is still held: d and e are new
+    assert _since(ring, c) == ([d, e], e)
+    ring.extend([a, b, c])                           # e is gone: all it holds
+    assert _since(ring, e) == ([a, b, c], c)
