@@ -71,16 +71,34 @@ def save(graph, tuner, patch: str | None = None) -> list[str]:
         edits[path][written.path] = (text, name)
         written_at.append((len(report), path, written.path))
         report.append(f"{name} = {text}")
-    marks = {}
-    for path, changes in edits.items():
+    marks, texts = {}, {}
+    for path, changes in edits.items():          # every file edited first, then written
         with open(path, encoding="utf-8") as handle:
             source = handle.read()
         values = {key: text for key, (text, _) in changes.items()}
-        _write(path, replace_scalars(source, values, marks.setdefault(path, {})))
+        texts[path] = _replaced(path, source, values, marks.setdefault(path, {}))
+    for path, text in texts.items():
+        _write(path, text)
     for index, path, key in written_at:     # the file as it is now: edited since the start?
         line, col = marks[path][key]
         report[index] = f"{path}:{line}:{col}: {report[index]}"
     return report
+
+
+def _replaced(path: str, source: str, values: dict[tuple, str], marks: dict) -> str:
+    """`replace_scalars` on a file's text; ValueError naming the file's place when it is no
+    longer valid YAML (edited since the run started)."""
+    from ruamel.yaml.error import MarkedYAMLError, YAMLError
+    try:
+        return replace_scalars(source, values, marks)
+    except MarkedYAMLError as error:
+        mark = error.problem_mark or error.context_mark
+        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else path
+        raise ValueError(f"{where}: {error.problem or error.context} (the file is not valid "
+                         f"YAML now): nothing saved") from None
+    except YAMLError as error:
+        raise ValueError(f"{path}: {error} (the file is not valid YAML now): nothing "
+                         f"saved") from None
 
 
 def replace_scalars(source: str, values: dict[tuple, str], marks: dict | None = None) -> str:

@@ -137,3 +137,22 @@ def test_save_names_the_line_it_wrote_in_a_file_edited_since_the_start(tmp_path)
     sim.write_text("".join(["# a comment\n", "# and another\n", *lines]))     # 2 lines down
     assert save(graph, executor.tuner) == [f"{sim}:34:15: control.pendulum.control.tip.f0 = 1.2"]
     assert sim.read_text().splitlines()[33] == "    tip: {f0: 1.2, D: 1.0}"
+
+
+def test_a_file_no_longer_valid_yaml_is_said_and_nothing_is_saved(tmp_path):
+    # two values in two files; the second file was broken since the start: neither is written
+    sim = _copy(tmp_path)
+    control = tmp_path / "graphs" / "control" / "control_system.yaml"
+    graph = build_file(str(sim))
+    executor = Executor(graph)
+    executor.tune({"control.pendulum.control.tip.f0": "1.2", "control.steering_mid.k": "0.25"},
+                  at=0.0)
+    executor.run(0.005)
+    broken = control.read_text() + "  broken: {type: [\n"
+    control.write_text(broken)
+    before = sim.read_text()
+    from blockflow.tunefiles import saver
+    reply = saver(graph, executor.tuner)([])
+    assert reply.startswith(f"save: {control}:") and reply.endswith(
+        "(the file is not valid YAML now): nothing saved")
+    assert sim.read_text() == before and control.read_text() == broken

@@ -48,16 +48,12 @@ class CommandServer:
         class Handler(socketserver.StreamRequestHandler):
             def handle(self):
                 while raw := self.rfile.readline(MAX_LINE + 1):
-                    if len(raw) > MAX_LINE:             # refused unread, not echoed
+                    if len(raw.rstrip(b"\n")) > MAX_LINE:   # refused unread, not echoed
                         while raw and not raw.endswith(b"\n"):
                             raw = self.rfile.readline(MAX_LINE)
                         reply = f"refused: a command line is at most {MAX_LINE // 1024} KiB"
                     else:
-                        line = raw.decode("utf-8", "replace").strip()
-                        try:
-                            reply = command(line) if line else ""
-                        except Exception as error:      # never kill the server
-                            reply = f"error: {type(error).__name__}: {error}"
+                        reply = _answer(command, raw.decode("utf-8", "replace"))
                     self.wfile.write((reply.replace("\n", " | ") + "\n").encode("utf-8"))
                     self.wfile.flush()
 
@@ -100,6 +96,16 @@ def _remove_stale(path: str) -> None:
     raise OSError(f"{path}: another run is serving safety commands there")
 
 
+def _answer(command, line: str) -> str:
+    """The reply to one command line: a command that raises replies with its error (the
+    socket's server and the keyboard's thread go on reading)."""
+    line = line.strip()
+    try:
+        return command(line) if line else ""
+    except Exception as error:
+        return f"error: {type(error).__name__}: {error}"
+
+
 def serve(safety, path: str) -> CommandServer:
     return CommandServer(safety, path)
 
@@ -127,7 +133,7 @@ def keyboard(safety, stream=None, write: Callable[[str], None] | None = None) ->
 
     def read():
         for line in stream:
-            reply = command(line)
+            reply = _answer(command, line)
             if reply:
                 write(reply)
 

@@ -154,7 +154,8 @@ def test_a_line_too_long_is_refused_unread_and_the_socket_serves_on(tmp_path):
             refused = replies.readline()
             assert refused == b"refused: a command line is at most 16 KiB\n"   # no echo
             assert replies.readline().startswith(b"level Running")   # the same connection
-        assert channel.send(path, "x" * (channel.MAX_LINE - 1)).startswith("unknown command")
+        assert channel.send(path, "x" * channel.MAX_LINE).startswith("unknown command")
+        assert channel.send(path, "x" * (channel.MAX_LINE + 1)).startswith("refused")
         assert channel.send(path, "level").startswith("level Running")
     finally:
         server.close()
@@ -165,6 +166,17 @@ def test_keyboard_lines():
     replies = []
     channel.keyboard(safety, io.StringIO("help\n\nlevel\nBreak\n"), replies.append).join(2)
     assert len(replies) == 3 and replies[1].startswith("level Running")
+
+
+def test_a_command_that_raises_is_the_keyboard_s_reply_and_the_next_line_is_read():
+    def command(line):
+        if line == "boom":
+            raise RuntimeError("the command failed")
+        return f"read {line}"
+
+    replies = []
+    channel.keyboard(command, io.StringIO("boom\nlevel\n"), replies.append).join(2)
+    assert replies == ["error: RuntimeError: the command failed", "read level"]
 
 
 def test_summary_lists_the_level_changes():
