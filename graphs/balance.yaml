@@ -9,7 +9,7 @@ description: >
   0.24 s) at 1 s; from 4 s the tip drives 0.75 m in x (0.5 m/s, ramped over 0.5 s).
 params:
   pendulum:                    # best simulation (3.2.2); first guess: f0 0.159 / 1.59, D 0.7
-    tip: {f0: 0.91514, D: 1.0}
+    tip: {f0: 0.91514, D: 1.0, kd_divisor: 1}
     angle: {f0: 3.18310, D: 1.0, kd_divisor: 20}
   disturbance: {start: 1s, duration: 0.24s, angle: [0.1, 0.0], mode: measured}
   path:

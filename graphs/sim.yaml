@@ -29,7 +29,7 @@ description: >
 params:
   rate: 1ms                    # control period (the robot: 400Hz)
   pendulum:                    # best simulation (3.2.2): kp = 33.06, kd = 11.5; 400, 2
-    tip: {f0: 0.91514, D: 1.0}
+    tip: {f0: 0.91514, D: 1.0, kd_divisor: 1}
     angle: {f0: 3.18310, D: 1.0, kd_divisor: 20}
     derivative_tau: 5ms
     velocity_limit: null

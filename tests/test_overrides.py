@@ -69,6 +69,22 @@ def test_a_mapping_merges_deeply(tmp_path):
     assert (graph.blocks["p"].p.k, graph.blocks["d"].p.k) == (7.0, 2.0)
 
 
+@pytest.mark.parametrize("graph", ["graphs/sim.yaml", "graphs/balance.yaml"])
+def test_the_first_guess_gains_as_the_readme_gives_them(graph, monkeypatch):
+    # README.md and graphs/sim.yaml's description: the thesis's first guess (3.2.1) as two
+    # --set arguments; their mappings merge only into keys the file gives
+    import re
+    monkeypatch.chdir(REPO)
+    readme = (REPO / "README.md").read_text()
+    sets = dict(arg.split("=", 1) for arg in re.findall(r"--set '(pendulum\.\w+=\{[^}]*\})'",
+                                                         readme))
+    assert sorted(sets) == ["pendulum.angle", "pendulum.tip"]
+    p = build_file(graph, sets).blocks[("control." if "sim" in graph else "")
+                                       + "pendulum.control"].p
+    assert (p.tip.f0, p.tip.D, p.tip.kd_divisor) == (0.159, 0.7, 1.0)
+    assert (p.angle.f0, p.angle.D, p.angle.kd_divisor) == (1.59, 0.7, 1.0)
+
+
 def test_a_param_and_a_block_of_one_name(monkeypatch):
     """control_system.yaml has a param `pendulum` and a subsystem block `pendulum`: a path
     the param has is the param's, any other goes to the block."""
