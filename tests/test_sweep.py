@@ -341,7 +341,7 @@ def test_an_interrupted_sweep_resumes_with_the_missing_runs_only(tmp_path, capsy
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    assert proc.returncode == 2 and "interrupted" in rest, rest
+    assert proc.returncode == 130 and "interrupted" in rest, rest
     first = rows(out)
     assert 1 <= len(first) < 6
     capsys.readouterr()

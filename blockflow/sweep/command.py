@@ -53,7 +53,7 @@ def _missing_folder(args) -> str | None:
 
 
 def main(args) -> int:
-    from ..cli import EXIT_FAILED, EXIT_INVALID, EXIT_OK
+    from ..cli import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK
     from . import engine, results
     from .plan import Plan, file_marks, file_vary, parse_vary, read_sweep_file
     from .plot import plot
@@ -106,7 +106,7 @@ def main(args) -> int:
     except KeyboardInterrupt:
         print(f"interrupted: the finished runs are in {args.output}; the same command "
               f"resumes", file=sys.stderr)
-        return EXIT_FAILED
+        return EXIT_INTERRUPTED
     counts = ", ".join(f"{n} {s}" for s, n in sorted(outcome.statuses.items()))
     print(f"ran {outcome.ran} runs ({counts or 'none'}), skipped {outcome.skipped} already "
           f"in {args.output}")
