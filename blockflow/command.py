@@ -5,6 +5,7 @@ changes nothing of the process."""
 from __future__ import annotations
 
 import os
+import sys
 
 PROCESS_ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1"}
 """The command's defaults (a value set by the user is kept). Blocks compute with vectors of
@@ -23,5 +24,9 @@ def prepare() -> None:
 def console() -> int:
     """The `blockflow` command."""
     prepare()
-    from .cli import console as command_line
+    try:
+        from .cli import console as command_line
+    except KeyboardInterrupt:               # Ctrl-C while the command's modules load
+        print("blockflow: interrupted", file=sys.stderr)
+        return 130                          # blockflow.cli.EXIT_INTERRUPTED
     return command_line()

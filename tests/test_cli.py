@@ -64,6 +64,23 @@ def test_the_command_runs_blas_on_one_thread_and_a_library_import_changes_nothin
         assert [lines[0], lines[-1]] == expected, done.stdout
 
 
+@pytest.mark.wall
+def test_ctrl_c_while_the_command_loads_is_an_interruption_not_a_traceback():
+    # a SIGINT delivered while blockflow.cli is being imported (its numpy, pydantic ...)
+    child = ("import os, signal, sys\n"
+             "class Interrupt:\n"
+             "    def find_spec(self, name, path=None, target=None):\n"
+             "        if name == 'blockflow.cli':\n"
+             "            os.kill(os.getpid(), signal.SIGINT)\n"
+             "sys.meta_path.insert(0, Interrupt())\n"
+             "sys.argv = ['blockflow', 'blocks']\n"
+             "from blockflow.command import console\n"
+             "sys.exit(console())\n")
+    done = subprocess.run([sys.executable, "-c", child], cwd=REPO, capture_output=True,
+                          text=True, timeout=60)
+    assert (done.returncode, done.stderr) == (130, "blockflow: interrupted\n")
+
+
 def test_run_with_bad_set_value_is_a_clean_error(capsys):
     status = main(["run", str(REPO / "graphs/example.yaml"), "--set", "pd.f0=fast"])
     err = capsys.readouterr().err
