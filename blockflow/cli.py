@@ -422,6 +422,10 @@ def cmd_export(args) -> int:
         print(f"warning: {args.recording} was cut short (the run was killed or crashed): "
               f"exported up to its last whole chunk ({rows or 'no rows'})", file=sys.stderr)
     base = args.output if args.output is not None else os.path.splitext(args.recording)[0]
+    if not os.access(os.path.dirname(os.path.abspath(base)), os.W_OK):
+        print(f"blockflow: -o {base}: its folder does not exist or is not writable",
+              file=sys.stderr)
+        return EXIT_INVALID
     for path in export_recording(recording, args.to, base):
         print(path)
     return EXIT_OK
@@ -450,6 +454,8 @@ subsystem  (built into the loader: include another graph file as one block)
 
   The included file declares what it exposes and no domains of its own:
 
+  blockflow: 1
+  params: {kp: 1.0}               # its defaults, which the including block overrides
   inputs: [u]                     # used inside as in.u
   outputs: {y: pd.y}              # read outside as ctrl.y
   blocks:

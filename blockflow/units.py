@@ -56,11 +56,11 @@ def parse_seconds(value, *, frequency: bool = True) -> float:
     if unit.lower() in ("hz", "khz"):
         if not frequency:
             raise ValueError(f"{value!r} is a frequency; a duration is meant here "
-                             f"(write it with s, ms, us or ns, e.g. '1ms')")
+                             f"(write it with s, ms, us, ns or min, e.g. '1ms')")
         if number <= 0:
             raise ValueError(f"frequency must be positive, got {value!r}")
         return _checked(1.0 / (number * (1000.0 if unit.lower() == "khz" else 1.0)), value)
-    units = "s, ms, us, ns, Hz or kHz" if frequency else "s, ms, us or ns"
+    units = "s, ms, us, ns, min, Hz or kHz" if frequency else "s, ms, us, ns or min"
     raise ValueError(f"unknown unit {unit!r} in {value!r} (use {units})")
 
 

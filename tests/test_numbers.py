@@ -54,8 +54,8 @@ def test_the_levels_file_loads(tmp_path):
     ("1.0e+308", "1e+308 s is more than a year (the longest accepted)"),
     (".nan", "a duration must be finite, got nan"),
     (".inf", "a duration must be finite, got inf"),
-    ("1kHz", "'1kHz' is a frequency; a duration is meant here (write it with s, ms, us or ns, "
-             "e.g. '1ms')"),
+    ("1kHz", "'1kHz' is a frequency; a duration is meant here (write it with s, ms, us, ns or "
+             "min, e.g. '1ms')"),
 ])
 def test_a_level_timeout_is_a_finite_duration(tmp_path, after, message):
     error = levels_error(tmp_path, "    events: {Go: A}",

@@ -346,6 +346,17 @@ def test_export_of_a_file_that_is_no_recording_is_a_clean_error(tmp_path, capsys
     assert "not an MCAP recording" in capsys.readouterr().err
 
 
+def test_export_into_a_missing_folder_is_refused_as_the_run_refuses_it(tmp_path, capsys):
+    path = tmp_path / "m.mcap"
+    assert main(["run", str(ROOT / "graphs" / "example.yaml"), "--duration", "0.01",
+                 "-o", str(path)]) == 0
+    capsys.readouterr()
+    base = tmp_path / "missing" / "rec"
+    assert main(["export", str(path), "--to", "csv", "-o", str(base)]) == 1
+    assert capsys.readouterr().err == \
+        f"blockflow: -o {base}: its folder does not exist or is not writable\n"
+
+
 def test_a_flush_writes_the_rows_it_found_in_chunks_of_equal_size(tmp_path, monkeypatch):
     """25 rows of the 1 ms domain, written once (at the end) with room for 10 rows of
     message records in a chunk: chunks of 9, 8 and 8 rows, not 10, 10 and 5."""
