@@ -212,9 +212,9 @@ def cmd_run(args) -> int:
         status = EXIT_FAILED
     if result.error is not None:
         where = f"block '{result.failed_block}'" if result.failed_block else "a block"
-        ticks = sum(s["ticks"] for s in result.stats.values())
-        verb = "raised" if ticks else "could not start:"
-        when = f" (at {result.simulated:.4g} s)" if ticks else ""
+        started = not result.start_failures
+        verb = "raised" if started else "could not start:"
+        when = f" (at {result.simulated:.4g} s)" if started else ""
         if isinstance(result.error, NonFiniteSignal):
             where, verb, when = "the run stopped:", "no safety system handles", ""
         print(f"error: {where} {verb} {type(result.error).__name__}: {result.error}{when}",

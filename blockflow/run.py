@@ -178,6 +178,8 @@ class Executor:
         """Stop requests so far (`stop`); one while the run waits for a tick gives it up."""
         self.error: BaseException | None = None
         self.failed_block: str | None = None
+        self.failed_ns: int | None = None
+        """The clock's time of the tick in which the error that ended the run was raised."""
         self.start_failures: list[tuple[str, BaseException]] = []
         """(block, error) of every block whose `start()` failed (the run did not start)."""
         if graph.safety is not None:
@@ -251,8 +253,9 @@ class Executor:
                     block.close()
                 except Exception as error:  # closing must not lose the result
                     print(f"warning: closing block '{block.name}' failed: {error}", file=sys.stderr)
-        reached = max(((s.last_start or 0) - self._origin for s in self.stats.values()
-                       if s.ticks), default=0) * 1e-9
+        reached = max([(s.last_start or 0) - self._origin for s in self.stats.values()
+                       if s.ticks] + ([self.failed_ns - self._origin]       # the failing tick
+                                      if self.failed_ns is not None else []), default=0) * 1e-9
         return Result(self.graph, duration, {n: s.summary() for n, s in self.stats.items()},
                       self.recorders, self.error, self.failed_block, wall, self.recording,
                       self.stopped_by, reached, clock, self._origin, self.tuner.log,
@@ -390,7 +393,7 @@ class Executor:
                 owner = getattr(calls[index], "block", None)              # a call run in place
                 name = failing() if failing is not None else getattr(owner, "name", None)
             if not any(listener(domain, name, error) for listener in self.on_error):
-                self.error, self.failed_block = error, name
+                self.error, self.failed_block, self.failed_ns = error, name, t
                 return False
             if index is None:
                 return True

@@ -251,3 +251,19 @@ def test_the_newest_stamps_run_in_the_tick_as_their_loop_does():
                 s.timestamp = -99
             tick(t)
             assert [s.timestamp for s in outputs] == by_loop
+
+
+def test_a_block_error_is_said_at_the_tick_that_raised_it(tmp_path, capsys):
+    # u reaches 0 at 0.7 s (0.5 - (t - 0.2 s)): 1 / u raises in that tick, not the one before;
+    # raised in the first tick it is a tick's error too, not a failed start
+    from blockflow.cli import main
+    path = tmp_path / "g.yaml"
+    for ramp, at in (("{slope: -1.0, initial: 0.5, start: 0.2s}", "0.7"), ("{slope: -1.0}", "0")):
+        path.write_text("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
+                        f"  r: {{type: ramp, params: {ramp}}}\n"
+                        "  d: {type: expression, params: {formula: 1 / u}, inputs: {u: r.y}}\n")
+        assert main(["run", str(path), "--duration", "1"]) == 2
+        out, err = capsys.readouterr()
+        assert f"ended by an error at {float(at):.3f} s" in out, out
+        assert f"error: block 'd' raised ZeroDivisionError: float division by zero (at {at} s)" \
+            in err, err
