@@ -180,6 +180,8 @@ class Override:
     text: str
     doc: Doc | None = field(default=None, compare=False, repr=False)
     merge: bool = True
+    unread: Problem | None = field(default=None, compare=False, repr=False)
+    """Why the text is not YAML (then the value is the text itself)."""
 
     @property
     def name(self) -> str:
@@ -208,17 +210,18 @@ def overrides_from(values: dict[str, Any] | list[Override] | None) -> list[Overr
         return values
     result = []
     for name, value in values.items():
-        doc, merge = None, isinstance(value, str)
+        doc, merge, unread = None, isinstance(value, str), None
         if isinstance(value, str):
             text = f"{name}={value}"
             try:
                 doc = parse(value, "--set")
                 value = doc.data
-            except ConfigError:
-                pass
+            except ConfigError as error:
+                unread = error.problems[0]
         else:
             text = f"{name}={value!r}"
-        result.append(Override(tuple(str(name).strip().split(".")), value, text, doc, merge))
+        result.append(Override(tuple(str(name).strip().split(".")), value, text, doc, merge,
+                               unread))
     return result
 
 
@@ -499,8 +502,18 @@ def _apply_overrides(params: ParamScope, overrides: list[Override], blocks: dict
         for part in override.path[:-1]:
             target = target.get(part) if isinstance(target, dict) else None
         if isinstance(target, dict) and override.path[-1] in target:     # a param first
-            unknown = _unknown_keys(target[override.path[-1]], override.value) \
-                if override.merge else []
+            given = target[override.path[-1]]
+            if override.merge and isinstance(given, dict) and not isinstance(override.value, dict):
+                keys = ", ".join(map(str, given)) or "none"
+                unread = override.unread
+                problems.add(Mark(override.name_mark().path, 1, unread.mark.col
+                                  + len(override.name) + 1) if unread else override.mark(),
+                             (f"{unread.message}: " if unread else "")
+                             + f"'{override.name}' is a mapping in {params.doc.path} (keys: "
+                             f"{keys}); give a mapping, {override.name}={{KEY: VALUE}}, or one "
+                             f"of its keys, {override.name}.KEY=VALUE")
+                continue
+            unknown = _unknown_keys(given, override.value) if override.merge else []
             for sub in unknown:                   # a mapping merges only into what exists
                 name = ".".join((*override.path, *sub))
                 problems.add(override.mark(sub, key=True),
