@@ -45,9 +45,13 @@ def test_value_specs():
     assert parse_spec("log:0.1:10:3") == pytest.approx([0.1, 1.0, 10.0])
     assert parse_spec("normal(1, 0.5)") == Draw("normal", 1.0, 0.5)
     assert parse_spec("uniform(-1,1)") == Draw("uniform", -1.0, 1.0)
+    assert parse_spec("a:b,normal") == ["a:b", "normal"]          # text, not a misspelt form
     for bad, message in [("log:0:1:3", "a, b > 0"), ("0:1:0", "whole number"),
                          ("normal(1,0)", "sigma"), ("uniform(2,1)", "b > a"),
-                         ("0:x:3", "not a number"), ("log:1:2", "three parts")]:
+                         ("0:x:3", "not a number"), ("log:1:2", "three parts"),
+                         ("1:2", "a range is a:b:n"), ("0.1:0.5:3:4", "a range is a:b:n"),
+                         ("1,2:3", "'2:3': a range is a:b:n"),
+                         ("normal(0.5)", "a draw is normal"), ("uniform (1)", "a draw is")]:
         with pytest.raises(ValueError, match=message):
             parse_spec(bad)
 

@@ -76,6 +76,7 @@ def parse_spec(text: str) -> list | Draw:
     from ..yamlfile import parse
     values = []
     for item in _split(text):
+        _refuse_a_misspelt_form(item.strip(), text)
         try:
             values.append(parse(item, "--vary").data)
         except ConfigError:
@@ -83,6 +84,19 @@ def parse_spec(text: str) -> list | Draw:
     if not values:
         raise ValueError("an empty value spec")
     return values
+
+
+_NUMBERS_WITH_COLONS = re.compile(r"[-+]?[\d.][\d.eE+-]*(:[-+]?[\d.][\d.eE+-]*)+")
+
+
+def _refuse_a_misspelt_form(item: str, spec: str) -> None:
+    """A value that can only be a range or a draw written wrong (`1:2`, `normal(0.5)`) is
+    refused here, not taken as text that every run then refuses."""
+    where = spec if item == spec else f"{spec}: {item!r}"
+    if _NUMBERS_WITH_COLONS.fullmatch(item):
+        raise ValueError(f"{where}: a range is a:b:n (from, to, how many) or log:a:b:n")
+    if re.match(r"(normal|uniform)\s*\(", item):
+        raise ValueError(f"{where}: a draw is normal(mu,sigma) or uniform(a,b), two numbers")
 
 
 def _number(text: str, spec: str) -> float:
