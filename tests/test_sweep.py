@@ -392,3 +392,16 @@ def test_plots_of_a_map_and_of_monte_carlo(tmp_path):
     assert plot(table(sweep, lambda k: "ok"), sweep, str(png), "scenario.max_phi_rad")
     with pytest.raises(ValueError, match="not a float metric"):
         plot(table(sweep, lambda k: "ok"), sweep, str(png), "scenario.recovery")
+
+
+def test_a_run_that_ends_before_the_scenario_began_has_no_figures_not_ok():
+    # graphs/sim.yaml's scenario counts from 3 s: a 0.05 s run has none of its figures
+    from blockflow.run import simulate
+    from blockflow.sim import scenario
+    from blockflow.sweep.task import judge
+    result = simulate(str(ROOT / "graphs" / "sim.yaml"), 0.05)
+    assert judge(result, scenario.metrics(result.blocks)) == (
+        "no figures", "scenario: the run ended at 0.05 s, before its first counted tick (a "
+                      "longer duration)")
+    result = simulate(GRAPH, 0.05)                  # balance.yaml's counts from the start
+    assert judge(result, scenario.metrics(result.blocks))[0] == "ok"

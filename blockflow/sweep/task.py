@@ -7,6 +7,7 @@ A run never raises: whatever happens is its row's `status` and `message`:
   non-finite    a figure that sums every tick (scenario.FINITE) is nan or inf
   fallen        the rod fell
   no excursion  the disturbance never tilted the rod to `excursion`: nothing was tested
+  no figures    the run ended before a scenario block counted its first tick
 The metrics are those of `blockflow.sim.scenario.metrics` (what the run reached; nan or
 None where it got no figures).
 """
@@ -20,8 +21,8 @@ import traceback
 
 from .files import GraphFiles, materialize
 
-OK, INVALID, ERROR, NON_FINITE, FALLEN, NO_EXCURSION = (
-    "ok", "invalid", "error", "non-finite", "fallen", "no excursion")
+OK, INVALID, ERROR, NON_FINITE, FALLEN, NO_EXCURSION, NO_FIGURES = (
+    "ok", "invalid", "error", "non-finite", "fallen", "no excursion", "no figures")
 LOST = "lost"
 """Not a run's status: its worker was lost more often than Dask retries (resume redoes it)."""
 
@@ -62,11 +63,16 @@ def run_one(files: GraphFiles, overrides: dict, duration: float | None,
 
 def judge(result, figures: dict) -> tuple[str, str]:
     """(status, message) of a finished simulation (see the module)."""
-    from ..sim.scenario import FINITE, NO_EXCURSION as SAID_NO_EXCURSION
+    from ..sim.scenario import FINITE, NO_EXCURSION as SAID_NO_EXCURSION, Scenario
 
     if result.error is not None:
         where = f"block '{result.failed_block}'" if result.failed_block else "a block"
         return ERROR, f"{where} raised {type(result.error).__name__}: {result.error}"
+    silent = [name for name, block in result.blocks.items()
+              if isinstance(block, Scenario) and not block.metrics()]
+    if silent:
+        return NO_FIGURES, (f"{', '.join(silent)}: the run ended at {result.simulated:g} s, "
+                            f"before its first counted tick (a longer duration)")
     bad = [name for name, value in figures.items()
            if name.rpartition(".")[2] in FINITE and not math.isfinite(value)]
     if bad:
