@@ -92,6 +92,18 @@ def test_with_the_tap_disabled_there_is_no_excursion_to_recover_from():
     assert metrics(result.blocks)["scenario.recovery"] == "no disturbance"
 
 
+def test_a_run_that_ends_within_hold_of_the_tap_has_not_judged_the_recovery():
+    # 0.2 s after the tap the rod is tilted past the excursion but cannot have been calm
+    # for HOLD: not "NOT recovered"
+    result = simulate(GRAPH, TAP + 0.2)
+    m = metrics(result.blocks)
+    assert m["scenario.peak_phi_after_disturbance_rad"] > EXCURSION
+    assert m["scenario.recovery"] == "the run ended too soon"
+    assert result.blocks["scenario"].summary()["disturbance"] == (
+        "at 1 s, not judged: the run ended 0.200 s later, before |phi| could stay below "
+        "0.01 rad for 1 s")
+
+
 def test_the_figures_count_from_the_first_tick():
     """On the wall clock a tick's t is the monotonic clock's (78,000 s after boot here): the
     scenario's start, phases and figures count from its first tick, as on the simulated

@@ -38,6 +38,8 @@ NAN = float("nan")
 # the recovery's outcome (metric `recovery`)
 RECOVERED, NOT_RECOVERED, NO_EXCURSION = "recovered", "not recovered", "no excursion"
 AFTER_THE_RUN, NO_DISTURBANCE = "after the end of the run", "no disturbance"
+TOO_SOON = "the run ended too soon"
+"""The run ended less than `hold` after the disturbance: recovery could not be judged."""
 STAYED_UP, FELL = "stayed up", "fell"
 
 METRICS: dict[str, tuple[str, str]] = {
@@ -56,7 +58,8 @@ METRICS: dict[str, tuple[str, str]] = {
     "peak_phi_after_disturbance_rad": ("rad", "max |phi| from the disturbance on (nan: none "
                                               "or after the run)"),
     "recovery": ("", f"{RECOVERED}, {NOT_RECOVERED}, {NO_EXCURSION} (|phi| never reached "
-                     f"`excursion`), {AFTER_THE_RUN} or {NO_DISTURBANCE}"),
+                     f"`excursion`), {TOO_SOON} (less than `hold` after the disturbance), "
+                     f"{AFTER_THE_RUN} or {NO_DISTURBANCE}"),
     "recovery_time_s": ("s", "from the disturbance to the start of the calm stretch (nan: "
                              "not recovered)"),
     "rod": ("", f"{STAYED_UP} or {FELL}"),
@@ -309,7 +312,11 @@ class Scenario(Block):
             return RECOVERED
         if self._t_last is None or self._t_last < self._dist_ns:
             return AFTER_THE_RUN
-        return NOT_RECOVERED if self._excursion_at is not None else NO_EXCURSION
+        if self._excursion_at is None:
+            return NO_EXCURSION
+        if self._t_last - self._dist_ns < self.p.hold * 1e9:
+            return TOO_SOON
+        return NOT_RECOVERED
 
     def metric_kinds(self) -> dict[str, type]:
         """Every metric's name → float or str, in the order of metrics() (known before the
@@ -370,6 +377,11 @@ class Scenario(Block):
                                           f"{self.p.excursion:g} rad): nothing to recover from")
             elif recovery == NOT_RECOVERED:
                 figures["disturbance"] = f"{at}NOT recovered"
+            elif recovery == TOO_SOON:
+                figures["disturbance"] = (f"{at}not judged: the run ended "
+                                          f"{(self._t_last - self._dist_ns) * 1e-9:.3f} s later, "
+                                          f"before |phi| could stay below "
+                                          f"{self.p.threshold:g} rad for {self.p.hold:g} s")
             else:
                 figures["disturbance"] = f"{at}{recovery}"
         return figures
