@@ -285,7 +285,12 @@ def cmd_plot(args) -> int:
 
     groups = [[s.strip() for s in text.split(",") if s.strip()] for text in args.signals or ()]
     graph_file = args.graph or (args.rec if args.rec.endswith((".yaml", ".yml")) else None)
-    plots, aliases = {}, {}
+    plots, aliases, data = {}, {}, None
+    if graph_file is None and args.figure:          # the graph the recording names
+        data = plot.read(args.rec)
+        recorded = (getattr(data, "meta", None) or {}).get("graph")
+        if recorded and os.path.isfile(recorded):
+            graph_file = recorded
     if graph_file:
         from .load import load
         loaded = load(graph_file, _overrides(args.set))
@@ -293,10 +298,14 @@ def cmd_plot(args) -> int:
     if args.figure:
         if args.figure not in plots:
             from .errors import did_you_mean
+            if graph_file is None:
+                print(f"blockflow: --figure {args.figure}: {args.rec} names no graph file that "
+                      f"is still there, whose plots: section has the figures; give --graph "
+                      f"FILE", file=sys.stderr)
+                return EXIT_INVALID
             known = ", ".join(plots) or "none"
             print(f"blockflow: no figure '{args.figure}'{did_you_mean(args.figure, plots)}"
-                  f" in {graph_file or '(no graph: give --graph FILE)'}; figures: {known}",
-                  file=sys.stderr)
+                  f" in {graph_file}; figures: {known}", file=sys.stderr)
             return EXIT_INVALID
         spec, name = plots[args.figure], args.figure
     elif groups:
@@ -312,7 +321,7 @@ def cmd_plot(args) -> int:
     failed = False
     if args.rec.endswith((".yaml", ".yml")):
         data, failed = _run_for_plot(args, spec)
-    else:
+    elif data is None:
         data = plot.read(args.rec)
     try:
         plot.save(plot.figure(data, spec, name, aliases), output)

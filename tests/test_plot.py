@@ -172,6 +172,25 @@ def test_plot_names_the_figures_it_knows(capsys):
     assert "say what to plot" in capsys.readouterr().err
 
 
+def test_a_recordings_figure_comes_from_the_graph_it_names(tmp_path, capsys):
+    # no --graph: the figures of the graph file the recording names, while it is there
+    graph = tmp_path / "g.yaml"
+    graph.write_text(Path(EXAMPLE).read_text() + "plots:\n  step:\n    groups:\n"
+                     "      - {setpoints: [setpoint.y], signals: [position.y]}\n")
+    rec = tmp_path / "rec.mcap"
+    assert main(["run", str(graph), "--duration", "1", "--record", "setpoint.y",
+                 "-o", str(rec)]) == 0
+    capsys.readouterr()
+    png = tmp_path / "step.png"
+    assert main(["plot", str(rec), "--figure", "step", "-o", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    graph.unlink()
+    assert main(["plot", str(rec), "--figure", "step", "-o", str(png)]) == 1
+    assert capsys.readouterr().err == (
+        f"blockflow: --figure step: {rec} names no graph file that is still there, whose "
+        f"plots: section has the figures; give --graph FILE\n")
+
+
 def test_the_plot_format_is_the_extension(tmp_path):
     result = simulate(EXAMPLE, duration=0.1)
     fig = plot.figure(plot.from_result(result), plot.signals_spec([["position.y"]]))
