@@ -6,8 +6,10 @@
   ruamel.yaml, whose nodes know where each scalar starts and ends, and the new text replaces
   exactly that span, so comments, order, flow style and spacing stay as they were (a full
   ruamel dump would restyle `{a: 1}` mappings, `null`s and aligned columns). A value
-  written as an expression, given by `--set` or not written at all (a default) is not
-  saved to a file: `save(..., patch=FILE)` writes `--set` lines for every tuned value.
+  written as an expression, given by `--set`, not written at all (a default), or whose
+  definition other params read too (the files, loaded again with it in place, would give
+  another param another number) is not saved to a file: `save(..., patch=FILE)` writes
+  `--set` lines for every tuned value.
 - `Watcher`: on saving any of the graph's files (watchfiles), build the graph again; when
   only tunable values changed, retune them live (one command, so they land together) and
   print what changed; otherwise print what is structural and keep running unchanged.
@@ -33,9 +35,12 @@ def tuned(tuner) -> dict[tuple[str, str], Any]:
     return current
 
 
-def save(graph, tuner, patch: str | None = None) -> list[str]:
+def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
     """Write the tuned values into their files (or `patch`: a file of `--set` lines).
-    Returns one line per value: where it went, or why it did not."""
+    Returns one line per value: where it went, or why it did not. A value is not saved
+    when its definition is read by other params too: the graph's files with it in place
+    (loaded as the run was, `overrides`: its `--set`, in a temporary copy of them) would
+    give another param another number, or would not load."""
     values = tuned(tuner)
     if not values:
         return ["nothing tuned yet"]
@@ -44,8 +49,8 @@ def save(graph, tuner, patch: str | None = None) -> list[str]:
                  for (block, param), value in values.items()]
         _write(patch, "\n".join(lines) + "\n")
         return [f"{patch}: {line}" for line in lines]
-    edits: dict[str, dict[tuple, tuple[str, str]]] = {}
-    report, written_at = [], []     # the lines naming where a value went: filled in below
+    edits: dict[str, dict[tuple, tuple[str, list[str]]]] = {}
+    report, written_at = [], {}     # the lines naming where a value went: filled in below
     for (block, param), value in values.items():
         flat = graph.loaded.blocks[block]
         written, _ = flat.written(tuple(param.split(".")))
@@ -65,24 +70,112 @@ def save(graph, tuner, patch: str | None = None) -> list[str]:
         path = written.doc.path
         previous = edits.setdefault(path, {}).get(written.path)
         if previous is not None and previous[0] != text:
-            report.append(f"{name}: not saved: {written.mark()} also gives {previous[1]} "
+            report.append(f"{name}: not saved: {written.mark()} also gives {previous[1][0]} "
                           f"= {previous[0]}")
             continue
-        edits[path][written.path] = (text, name)
-        written_at.append((len(report), path, written.path))
+        edits[path].setdefault(written.path, (text, []))[1].append(name)
+        written_at[name] = (len(report), path, written.path, written.mark())
         report.append(f"{name} = {text}")
+    sources = {}
+    for path in edits:
+        with open(path, encoding="utf-8") as handle:
+            sources[path] = handle.read()
+        _replaced(path, sources[path], {}, {})        # still YAML? (else nothing is saved)
+    files = _Files(graph, overrides) if edits else None
+    for path, changes in edits.items():          # each value alone: what else it changes
+        for key, (text, names) in list(changes.items()):
+            problem = files.what_else_changes(
+                {path: _replaced(path, sources[path], {key: text}, {})}, names)
+            if problem:
+                del changes[key]
+                for name in names:
+                    index, _, _, mark = written_at.pop(name)
+                    report[index] = f"{name}: not saved: {mark} {problem}; save --patch"
     marks, texts = {}, {}
     for path, changes in edits.items():          # every file edited first, then written
-        with open(path, encoding="utf-8") as handle:
-            source = handle.read()
-        values = {key: text for key, (text, _) in changes.items()}
-        texts[path] = _replaced(path, source, values, marks.setdefault(path, {}))
+        if changes:
+            texts[path] = _replaced(path, sources[path],
+                                    {key: text for key, (text, _) in changes.items()},
+                                    marks.setdefault(path, {}))
     for path, text in texts.items():
         _write(path, text)
-    for index, path, key in written_at:     # the file as it is now: edited since the start?
+    for index, path, key, _ in written_at.values():   # the file as it is now: edited since?
         line, col = marks[path][key]
         report[index] = f"{path}:{line}:{col}: {report[index]}"
     return report
+
+
+class _Files:
+    """The graph's files, loaded again in a temporary copy with some texts replaced: what a
+    save would give each param (`what_else_changes`)."""
+
+    def __init__(self, graph, overrides):
+        from .sweep.files import graph_files
+
+        self.graph, self.overrides = graph, overrides
+        self.files = graph_files(graph.loaded.path)
+        top = os.path.abspath(graph.loaded.path)
+        self.root = top[:len(top) - len(self.files.top)]
+        self._before = None
+
+    def what_else_changes(self, texts: dict[str, str], names: list[str]) -> str | None:
+        """Why `texts` in place of their files would change another param than `names`
+        (the numbers, or why they would not load); None: they would not."""
+        if self._before is None:
+            self._before = self._params({})
+            if isinstance(self._before, str):
+                raise ValueError(f"the graph's files do not load now ({self._before})")
+        after = self._params(texts)
+        if isinstance(after, str):
+            return f"would make the files not load ({after})"
+        changed = [f"{block}.{param} {old} -> {new}"
+                   for block, params in self._before.items() if block in after
+                   for param, (old, new) in _numbers_apart(params, after[block])
+                   if f"{block}.{param}" not in names]
+        if changed:
+            return f"is read by other params too (saved, it would change {', '.join(changed)})"
+        return None
+
+    def _params(self, texts: dict[str, str]):
+        """Block → its params (plain data) from the files with `texts` in place, or the
+        first problem when they do not load."""
+        import tempfile
+
+        from .load import load
+
+        edited = dict(self.files.texts)
+        edited.update({os.path.relpath(os.path.abspath(path), self.root): text
+                       for path, text in texts.items()})
+        with tempfile.TemporaryDirectory(prefix="blockflow-save-") as folder:
+            for name, text in edited.items():
+                target = os.path.join(folder, name)
+                os.makedirs(os.path.dirname(target), exist_ok=True)
+                with open(target, "w", encoding="utf-8") as handle:
+                    handle.write(text)
+            try:
+                loaded = load(os.path.join(folder, self.files.top), self.overrides)
+                if loaded.problems:
+                    raise ConfigError(loaded.problems)
+                return {name: type(block.p).model_validate(loaded.blocks[name].spec.params
+                                                           or {}).model_dump()
+                        for name, block in self.graph.blocks.items() if name in loaded.blocks}
+            except (ConfigError, ValueError) as error:
+                return str(error).replace(folder + os.sep, "").splitlines()[0]
+
+
+def _numbers_apart(running, reloaded, path: str = ""):
+    """(path, (running, reloaded)) of the numbers that differ (nested dicts and lists)."""
+    if isinstance(running, dict) and isinstance(reloaded, dict):
+        for key in running:
+            if key in reloaded:
+                yield from _numbers_apart(running[key], reloaded[key], f"{path}{key}.")
+    elif isinstance(running, list) and isinstance(reloaded, list) and \
+            len(running) == len(reloaded):
+        for i, (a, b) in enumerate(zip(running, reloaded)):
+            yield from _numbers_apart(a, b, f"{path}{i}.")
+    elif isinstance(running, (int, float)) and isinstance(reloaded, (int, float)) and \
+            running != reloaded and not (running != running and reloaded != reloaded):
+        yield path.rstrip("."), (running, reloaded)
 
 
 def _replaced(path: str, source: str, values: dict[tuple, str], marks: dict) -> str:
@@ -146,8 +239,9 @@ def _raw(written):
 def _yaml(tuner, block: str, param: str, value) -> str:
     """The value as YAML text: as it was typed when it was (`2ms`), else its plain form."""
     typed = tuner.texts.get((block, param))
-    if typed is not None and "\n" not in typed and "#" not in typed:
-        return typed
+    if typed is not None and "\n" not in typed and "#" not in typed and \
+            isinstance(_read_text(typed), bool) == isinstance(value, bool):
+        return typed                       # (not `true` for a number the model made of it)
     if isinstance(value, bool):
         return "true" if value else "false"
     if value is None:
@@ -156,6 +250,11 @@ def _yaml(tuner, block: str, param: str, value) -> str:
         return repr(value)
     import json
     return json.dumps(value)
+
+
+def _read_text(text: str):
+    from .tune import _read
+    return _read(text)
 
 
 def _write(path: str, text: str) -> None:
@@ -176,7 +275,7 @@ def saver(graph, tuner, overrides=None):
         elif words:
             return "save: takes nothing (into the files the values came from) or --patch FILE"
         try:
-            return "\n".join(save(graph, tuner, patch))
+            return "\n".join(save(graph, tuner, patch, overrides))
         except (OSError, ValueError, ConfigError) as error:
             return f"save: {error}"
     return command

@@ -55,10 +55,10 @@ def test_save_rewrites_only_the_changed_values_of_a_copy_of_sim_yaml(tmp_path):
                       f"{sim}:33:29: control.pendulum.control.angle.D = 0.9"]
     after = sim.read_text()
     assert _changed_lines(before[sim], after) == [
-        "-    tip: {f0: 0.91514, D: 1.0}",
+        "-    tip: {f0: 0.91514, D: 1.0, kd_divisor: 1}",
         "-    angle: {f0: 3.18310, D: 1.0, kd_divisor: 20}",
         "-    derivative_tau: 5ms",
-        "+    tip: {f0: 1.2, D: 1.0}",
+        "+    tip: {f0: 1.2, D: 1.0, kd_divisor: 1}",
         "+    angle: {f0: 3.18310, D: 0.9, kd_divisor: 20}",
         "+    derivative_tau: 2ms"]
     for path, text in before.items():          # the subsystems' files: untouched
@@ -82,10 +82,11 @@ def test_what_cannot_go_into_a_file_says_so_and_a_patch_takes_everything(tmp_pat
     executor.run(0.01)
     assert save(graph, executor.tuner) == [
         f"c.value: not saved: {path}:5:39 computes it (${{K / tau}}); save --patch",
-        f"{path}:2:13: g.k = 3.0",
+        f"g.k: not saved: {path}:2:13 is read by other params too (saved, it would change "
+        f"c.value 4.0 -> 6.0); save --patch",         # K: c.value's ${K / tau} reads it too
         "l.upper: not saved: given by --set l.upper=2 (save --patch)",
         f"{path}:8:37: p.kd = 0.25"]
-    assert path.read_text() == text.replace("K: 2.0", "K: 3.0").replace("kd: 0}", "kd: 0.25}")
+    assert path.read_text() == text.replace("kd: 0}", "kd: 0.25}")
     patch = tmp_path / "tuned.txt"
     save(graph, executor.tuner, patch=str(patch))
     assert patch.read_text() == ("--set c.value=5.0\n--set g.k=3.0\n--set l.upper=1.5\n"
@@ -110,7 +111,7 @@ def test_a_refused_command_leaves_nothing_for_save(tmp_path):
     executor.run(0.005)
     assert executor.tuner.get(f0) == 1.2
     assert save(graph, executor.tuner) == [f"{sim}:32:15: {f0} = 1.2"]
-    assert "tip: {f0: 1.2, D: 1.0}" in sim.read_text()
+    assert "tip: {f0: 1.2, D: 1.0, kd_divisor: 1}" in sim.read_text()
     patch = tmp_path / "tuned.txt"
     save(graph, executor.tuner, patch=str(patch))
     assert patch.read_text() == f"--set {f0}=1.2\n"
@@ -136,7 +137,7 @@ def test_save_names_the_line_it_wrote_in_a_file_edited_since_the_start(tmp_path)
     lines = sim.read_text().splitlines(keepends=True)
     sim.write_text("".join(["# a comment\n", "# and another\n", *lines]))     # 2 lines down
     assert save(graph, executor.tuner) == [f"{sim}:34:15: control.pendulum.control.tip.f0 = 1.2"]
-    assert sim.read_text().splitlines()[33] == "    tip: {f0: 1.2, D: 1.0}"
+    assert sim.read_text().splitlines()[33] == "    tip: {f0: 1.2, D: 1.0, kd_divisor: 1}"
 
 
 def test_a_file_no_longer_valid_yaml_is_said_and_nothing_is_saved(tmp_path):
@@ -156,3 +157,39 @@ def test_a_file_no_longer_valid_yaml_is_said_and_nothing_is_saved(tmp_path):
     assert reply.startswith(f"save: {control}:") and reply.endswith(
         "(the file is not valid YAML now): nothing saved")
     assert sim.read_text() == before and control.read_text() == broken
+
+
+def _light(tmp_path) -> Path:
+    shutil.copytree(REPO / "tests" / "graphs" / "tune", tmp_path / "tune")
+    return tmp_path / "tune" / "light.yaml"
+
+
+def test_a_definition_other_params_read_too_is_not_saved(tmp_path):
+    # limit.upper is "${limit}", which limit.lower's "${-limit}" reads too: saving 0.5 into
+    # `limit` would give lower -0.5, a value the run never had
+    light = _light(tmp_path)
+    before = light.read_text()
+    graph = build_file(str(light))
+    executor = Executor(graph)
+    executor.tune({"limit.upper": 0.5, "pd.kp": 5.0}, at=0.0)
+    executor.run(0.02)
+    assert save(graph, executor.tuner) == [
+        f"limit.upper: not saved: {light}:8:10 is read by other params too (saved, it would "
+        f"change limit.lower -1.0 -> -0.5); save --patch",
+        f"{light}:7:15: pd.kp = 5.0"]
+    assert light.read_text() == before.replace("kp: 2.0", "kp: 5.0")
+    again = build_file(str(light))
+    assert (again.blocks["limit"].p.lower, again.blocks["limit"].p.upper) == (-1.0, 1.0)
+
+
+def test_a_number_typed_as_a_word_is_saved_as_the_number(tmp_path):
+    # `set limit.upper=true`: the model took it as 1.0; `true` in the file would break
+    # ${-limit}
+    light = _light(tmp_path)
+    graph = build_file(str(light))
+    executor = Executor(graph)
+    assert executor.tuner.command("set limit.upper=true").startswith("queued")
+    executor.run(0.02)
+    assert save(graph, executor.tuner) == [f"{light}:8:10: limit.upper = 1.0"]
+    assert "  limit: 1.0 " in light.read_text()
+    assert build_file(str(light)).blocks["limit"].p.lower == -1.0
