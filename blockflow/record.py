@@ -444,7 +444,11 @@ class Recording:
         """Record output 'block.port' every `every`-th tick of its domain. Returns its view and
         the group when the group is new (its `tick` goes into the domain's call list)."""
         if reference in self.views:
-            return self.views[reference], None
+            view = self.views[reference]
+            if view.group.every != int(every):
+                raise ValueError(f"record {reference}: recorded every {view.group.every} "
+                                 f"tick(s) already, not also every {int(every)}: give it once")
+            return view, None
         signal = self.graph.signal(reference)
         domain = self.graph.domain_of[signal.name.rpartition(".")[0]]
         key = (domain, int(every))
@@ -665,6 +669,7 @@ class McapWriter:
     def begin(self, origin_ns: int) -> None:
         os.replace(self.temporary, self.recording.path)
         self.temporary = None
+        _sync_folder(self.recording.path)        # the new name survives a power loss too
         self.origin = origin_ns
         self.start_unix_ns = time.time_ns()
         for name, data in self._metadata().items():
@@ -1166,6 +1171,20 @@ def export_recording(recording: "Recorded", to: str, base: str) -> list[str]:
             pq.write_table(table.cast(schema), target)
         written.append(target)
     return written
+
+
+def _sync_folder(path: str) -> None:
+    """fsync the folder holding `path` (a rename is durable once its folder is)."""
+    try:
+        folder = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(folder)
+    except OSError:                          # a file system that cannot: nothing more to do
+        pass
+    finally:
+        os.close(folder)
 
 
 def _since(ring, last) -> tuple[list, object]:

@@ -445,3 +445,11 @@ def test_the_safety_rings_are_taken_after_the_last_item_written():
     assert _since(ring, c) == ([d, e], e)
     ring.extend([a, b, c])                           # e is gone: all it holds
     assert _since(ring, e) == ([a, b, c], c)
+
+
+def test_a_signal_asked_at_two_rates_is_refused(tmp_path, capsys):
+    # graphs/example.yaml records position.y every tick; --record position.y@10 kept only that
+    assert main(["run", str(ROOT / "graphs" / "example.yaml"), "--duration", "0.1",
+                 "-o", str(tmp_path / "r.mcap"), "--record", "position.y@10"]) == 1
+    assert "record position.y: recorded every 1 tick(s) already, not also every 10: give it " \
+           "once" in capsys.readouterr().err
