@@ -293,12 +293,12 @@ def graph_files(loaded) -> list[str]:
         if scope.doc.path not in files:
             files.append(scope.doc.path)
         scopes.extend(scope.subsystems.values())
-    levels = getattr(loaded.safety, "levels", None)
-    if loaded.safety_path:
-        files.append(loaded.safety_path)
-    while levels is not None and levels.extends:      # the levels file it extends, and on
-        files.append(levels.extends)
-        levels = getattr(levels, "base", None)
+    if loaded.safety_path:                            # the levels file, those it extends
+        from .safety.spec import extends_chain
+        try:
+            files.extend(extends_chain(loaded.safety_path))
+        except ConfigError:                           # unreadable: the build says so
+            files.append(loaded.safety_path)
     return list(dict.fromkeys(os.path.abspath(f) for f in files))
 
 

@@ -181,3 +181,14 @@ def test_watch_applies_a_gain_edit_and_reports_a_rewire(tmp_path, capsys):
         assert "pd.kp: 4 -> 5 at " in run.wait_for("watch: applied")
     finally:
         run.stop()
+
+
+def test_watch_reads_every_levels_file_the_graph_s_levels_extend():
+    # tests/safety/graphs/stub.yaml: safety ../levels/flat.yaml, which extends
+    # safety/sim.yaml, which extends safety/levels.yaml
+    from blockflow.load import load
+    from blockflow.tunefiles import graph_files
+    stub = REPO / "tests" / "safety" / "graphs" / "stub.yaml"
+    files = graph_files(load(str(stub)))
+    assert files[-3:] == [str(REPO / "tests" / "safety" / "levels" / "flat.yaml"),
+                          str(REPO / "safety" / "sim.yaml"), str(REPO / "safety" / "levels.yaml")]

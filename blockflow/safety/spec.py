@@ -294,6 +294,21 @@ def parse_ref(text: str, mark: Mark, problems: Problems, what: str, allow_index:
                      None if index is None else int(index), mark)
 
 
+def extends_chain(path: str) -> list[str]:
+    """A levels file and the files it `extends:`, in turn (each read for its `extends:`
+    only; a cycle ends the chain, `load_levels` reports it)."""
+    from ..yamlfile import read
+
+    chain = []
+    while path is not None and path not in chain:
+        chain.append(path)
+        data = read(path).data
+        base = data.get("extends") if isinstance(data, dict) else None
+        path = os.path.normpath(os.path.join(os.path.dirname(path), base)) \
+            if isinstance(base, str) else None
+    return chain
+
+
 def load_levels(path: str, _stack: tuple = ()) -> Levels:
     """Read and validate a levels file on its own (no graph); raise ConfigError."""
     doc = read(path)

@@ -31,6 +31,7 @@ class GraphFiles:
 def graph_files(path: str) -> GraphFiles:
     """Every file the graph at `path` names (see the module), read as text."""
     from ..load import load
+    from ..safety.spec import extends_chain
 
     loaded = load(path)
     paths = []
@@ -42,7 +43,7 @@ def graph_files(path: str) -> GraphFiles:
 
     scopes(loaded.scope)
     if loaded.safety_path:
-        paths.extend(_levels_chain(loaded.safety_path))
+        paths.extend(extends_chain(loaded.safety_path))
     for block in loaded.blocks.values():
         paths.extend(_data_files(block.spec.params))
     paths = list(dict.fromkeys(os.path.abspath(p) for p in paths))
@@ -53,20 +54,6 @@ def graph_files(path: str) -> GraphFiles:
             texts[os.path.relpath(name, root)] = handle.read()
     digest = hashlib.sha256(repr(sorted(texts.items())).encode()).hexdigest()
     return GraphFiles(os.path.relpath(os.path.abspath(path), root), texts, digest)
-
-
-def _levels_chain(path: str) -> list[str]:
-    """A levels file and the files it `extends:`, in turn (blockflow.safety.spec)."""
-    from ..yamlfile import read
-
-    chain = []
-    while path is not None and path not in chain:
-        chain.append(path)
-        data = read(path).data
-        base = data.get("extends") if isinstance(data, dict) else None
-        path = os.path.normpath(os.path.join(os.path.dirname(path), base)) \
-            if isinstance(base, str) else None
-    return chain
 
 
 def _data_files(value) -> list[str]:
