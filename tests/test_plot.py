@@ -230,6 +230,6 @@ def test_a_run_that_raises_still_draws_what_it_ran(tmp_path, capsys):
     assert main(["plot", str(graph), "--signals", "c.y,e.y", "--duration", "2",
                  "-o", str(out)]) == 2
     said, err = capsys.readouterr()
-    assert "block 'e' raised ZeroDivisionError" in err and "(at 0.999 s)" in err
+    assert "block 'e' raised ZeroDivisionError" in err and "(at 1 s)" in err   # its tick
     assert "(of the run up to its error)" in said
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
