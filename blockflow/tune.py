@@ -16,10 +16,11 @@ block's params: `control.pendulum.control.tip.f0`. One command may set several t
   every tick of a domain (`boundary`) applies what waits there before any block steps:
   `block.p` replaced and `block.retune(changed)` called, so a tick never sees half of a
   command's values in that domain (a command touching two domains lands in each at its
-  next tick). The level is checked again where the command lands first, and that decides
-  for all its domains. A block retuned by another command since the check is checked
-  again; a refusal there, or a retune hook that raises, leaves its domain's blocks as they
-  were and refuses the rest of the command.
+  next tick). The level is checked again at each landing: a domain whose tick finds
+  tuning forbidden refuses its part, and the reply says what was applied where and what
+  was refused ("partly applied: ...; refused: ..."). A block retuned by another command
+  since the check is checked again; a refusal there, or a retune hook that raises, leaves
+  that domain's blocks as they were.
 - Every applied change is logged as `(t_ns, block, param, old, new)` (`Tuner.log`), t_ns
   being the time of the first tick that used the new value.
 """
@@ -38,6 +39,7 @@ from pydantic import BaseModel, ValidationError
 from .block import Block
 from .errors import ConfigError, did_you_mean
 from .tickcode import in_place
+from .units import MAX_SECONDS
 
 TUNE_WORDS = ("get", "set", "list", "save", "log")
 MAX_PATHS = 64
@@ -48,7 +50,8 @@ thread, which the domains' threads wait for (the GIL); a line of thousands stall
 @dataclass
 class Reply:
     """What became of one tune command: `applied` changes (filled when they land),
-    `refused` reasons (then nothing changed), `pending` while queued."""
+    `refused` reasons (a command refused when it was checked changed nothing; a part refused
+    where it landed leaves the parts applied in other domains), `pending` while queued."""
 
     applied: list[tuple] = field(default_factory=list)
     refused: list[str] = field(default_factory=list)
@@ -56,9 +59,6 @@ class Reply:
     done: threading.Event = field(default_factory=threading.Event, repr=False)
     origin_ns: int = 0
     """The run's start on its clock: the times said count from it."""
-    allowed: bool | None = None
-    """Whether the safety level allowed the command where it landed first (None: not yet);
-    its parts in the other domains follow that decision."""
 
     @property
     def ok(self) -> bool:
@@ -70,8 +70,7 @@ class Reply:
                             for t, block, param, old, new in self.applied)
         if self.refused:
             refused = "refused: " + "; ".join(self.refused)
-            return f"{refused} (applied before that, in another domain: {applied})" \
-                if applied else refused
+            return f"partly applied: {applied}; {refused}" if applied else refused
         if self.pending:
             return "queued (applied at the next tick of its domain)"
         return applied or "nothing to change"
@@ -84,6 +83,7 @@ class _Group:
     reply: Reply
     blocks: list[tuple[Block, BaseModel, dict[str, Any], BaseModel]]
     """block, its new params, path → new value, the params they were checked against"""
+    domain: str = ""
     at_ns: int | None = None
     texts: dict[tuple[str, str], str] = field(default_factory=dict)
     """(block, param) → the value as typed (the command's), kept in `Tuner.texts` for the
@@ -225,8 +225,9 @@ class Tuner:
         them to land (a wall-clock run).
         Returns the Reply: refused with reasons (nothing changed), or applied/pending."""
         reply = Reply()
-        if at is not None and not math.isfinite(at):
-            reply.refused.append(f"at {at}: not a time (seconds since the run's start)")
+        if at is not None and not (math.isfinite(at) and abs(at) <= MAX_SECONDS):
+            reply.refused.append(f"at {at}: not a time (seconds since the run's start, at "
+                                 f"most a year)")
             reply.done.set()
             return reply
         by_block: dict[str, tuple[Block, dict[str, Any]]] = {}
@@ -256,14 +257,14 @@ class Tuner:
                 reply.refused.extend(problems)
                 continue
             domain = self.graph.domain_of[name]
-            group = groups.setdefault(domain, _Group(reply, [], None if at is None
+            group = groups.setdefault(domain, _Group(reply, [], domain, None if at is None
                                                      else int(round(at * 1e9)), texts))
             group.blocks.append((block, new, values, block.p))
         if reply.refused or not groups:
             reply.done.set()
             return reply
         reply.pending = True
-        reply._left = len(groups)
+        reply._left = reply._domains = len(groups)
         with self._lock:
             for domain, group in groups.items():
                 self._queues[domain].append(group)
@@ -333,26 +334,18 @@ class Tuner:
         for group in due:
             reply = group.reply
             reply.origin_ns = self.origin_ns
-            changes = self._change(group, t) if self._allowed(reply) and not reply.refused \
-                else []
+            level = self._forbidden()
+            if level:
+                where = f" in domain {group.domain}" if reply._domains > 1 else ""
+                reply.refused.append(f"tuning became forbidden (level {level}) before it "
+                                     f"landed{where}")
+            changes = [] if level else self._change(group, t)
             self.log.extend(changes)
             reply.applied.extend(changes)
             self._land(reply)
             if changes:
                 for listener in self.on_change:
                     listener(changes)
-
-    def _allowed(self, reply: Reply) -> bool:
-        """Does the level allow the command? Decided where it lands first, for all its
-        domains: a command lands whole or not at all."""
-        with self._lock:
-            if reply.allowed is None:
-                level = self._forbidden()
-                reply.allowed = level is None
-                if level:
-                    reply.refused.append(f"tuning became forbidden (level {level}) before "
-                                         f"it landed")
-            return reply.allowed
 
     def _change(self, group: _Group, t: int) -> list:
         """Replace the group's blocks' params and call their retune hooks: the changes, or
@@ -361,7 +354,10 @@ class Tuner:
         done, changes = [], []
         for block, new, values, checked in group.blocks:
             if block.p is not checked:         # another command changed it since: check again
-                new, problems = self._validated(block, values)
+                try:
+                    new, problems = self._validated(block, values)
+                except Exception as error:     # (a setup that raises what it should not)
+                    problems = [f"{block.name}: {type(error).__name__}: {error}"]
                 if problems:
                     self._undo(done)
                     group.reply.refused.extend(problems)

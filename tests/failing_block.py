@@ -101,3 +101,25 @@ class RetuneFails(Block):
 
     def step(self, t):
         self.y.value = self.k * self.u.value
+
+
+@register("setup_divides")
+class SetupDivides(Block):
+    """y = u / (a·k − 5): its setup raises ZeroDivisionError for a·k = 5 (a = 1 with k = 5
+    is fine for each alone against the other's default)."""
+
+    class Params(BlockParams):
+        a: float = 0.0
+        k: float = 1.0
+
+    u = Input(())
+    y = Output(())
+
+    def setup(self):
+        self.g = 1.0 / (self.p.a * self.p.k - 5.0)
+
+    def retune(self, changed):
+        self.setup()
+
+    def step(self, t):
+        self.y.value = self.g * self.u.value

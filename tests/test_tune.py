@@ -160,9 +160,9 @@ def test_two_queued_commands_for_one_block_both_hold():
     assert result.tuning == [(200_000_000, "pd", "kp", 2.0, 5.0), (500_000_000, "pd", "kd", 0.1, 0.3)]
 
 
-def test_a_command_over_two_domains_lands_whole_when_the_level_changes_between():
+def test_a_command_over_two_domains_is_refused_where_the_level_forbids_it_and_says_so():
     # the level turns Locked (tuning: forbidden) in control's tick after the command landed
-    # there, before slow's tick of the same time: where it landed first decides for both
+    # there, before slow's tick of the same time: slow refuses its part, the reply says both
     graph = build_file(str(REPO / "tests" / "graphs" / "tune" / "two_domains.yaml"))
     executor = Executor(graph)
     reply = executor.tune({"pd.kp": 5.0, "g.k": 3.0}, at=0.5)
@@ -170,9 +170,11 @@ def test_a_command_over_two_domains_lands_whole_when_the_level_changes_between()
                             and graph.safety.operator_command("Lock"))
     result = executor.run(1.0)
     assert graph.safety.level.name == "Locked"
-    assert reply.ok and (graph.blocks["pd"].p.kp, graph.blocks["g"].p.k) == (5.0, 3.0)
-    assert sorted(result.tuning) == [(500_000_000, "g", "k", 1.0, 3.0),
-                                     (500_000_000, "pd", "kp", 2.0, 5.0)]
+    assert (graph.blocks["pd"].p.kp, graph.blocks["g"].p.k) == (5.0, 1.0)
+    assert result.tuning == [(500_000_000, "pd", "kp", 2.0, 5.0)]
+    assert not reply.ok and str(reply) == (
+        "partly applied: pd.kp: 2 -> 5 at 0.5000 s; refused: tuning became forbidden "
+        "(level Locked (200)) before it landed in domain slow")
 
 
 def test_a_retune_hook_that_raises_leaves_the_block_as_it_was_and_the_others_land():
@@ -190,11 +192,30 @@ def test_a_retune_hook_that_raises_leaves_the_block_as_it_was_and_the_others_lan
     assert result.tuning == [(500_000_000, "pd", "kp", 2.0, 7.0)]
 
 
-def test_a_time_that_is_not_finite_is_refused():
+def test_a_second_command_that_no_longer_fits_is_refused_where_it_lands(tmp_path):
+    # each fits the params it was checked against; landed after the first, the second's
+    # setup divides by zero: refused there, the run goes on
+    import failing_block  # noqa: F401  (the setup_divides block)
+    path = tmp_path / "g.yaml"
+    path.write_text("blockflow: 1\ndomains: {control: {period: 10ms}}\nblocks:\n"
+                    "  c: {type: constant, params: {value: 1.0}}\n"
+                    "  r: {type: setup_divides, inputs: {u: c.y}}\n")
+    executor = Executor(build_file(str(path)))
+    first = executor.tune({"r.a": 1.0}, at=0.1)
+    second = executor.tune({"r.k": 5.0}, at=0.2)
+    result = executor.run(0.5)
+    assert result.error is None and first.ok
+    assert second.refused == ["r: ZeroDivisionError: float division by zero"]
+    assert (executor.graph.blocks["r"].p.k, result.tuning) == (1.0, [(100_000_000, "r", "a",
+                                                                      0.0, 1.0)])
+
+
+def test_a_time_that_is_not_a_run_s_time_is_refused():
     executor = Executor(build_file(LIGHT))
-    for at in (float("nan"), float("inf")):
+    for at in (float("nan"), float("inf"), 1e300):
         reply = executor.tune({"pd.kp": 3.0}, at=at)
-        assert reply.refused == [f"at {at}: not a time (seconds since the run's start)"]
+        assert reply.refused == [f"at {at}: not a time (seconds since the run's start, at "
+                                 f"most a year)"]
 
 
 def test_what_is_tunable_by_default():
