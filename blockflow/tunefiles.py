@@ -8,7 +8,7 @@
   ruamel dump would restyle `{a: 1}` mappings, `null`s and aligned columns). A value
   written as an expression, given by `--set`, not written at all (a default), or whose
   definition other params read too (the files, loaded again with it in place, would give
-  another param another number) is not saved to a file: `save(..., patch=FILE)` writes
+  another param a number the run does not have) is not saved to a file: `save(..., patch=FILE)` writes
   `--set` lines for every tuned value.
 - `Watcher`: on saving any of the graph's files (watchfiles), build the graph again; when
   only tunable values changed, retune them live (one command, so they land together) and
@@ -39,8 +39,8 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
     """Write the tuned values into their files (or `patch`: a file of `--set` lines).
     Returns one line per value: where it went, or why it did not. A value is not saved
     when its definition is read by other params too: the graph's files with it in place
-    (loaded as the run was, `overrides`: its `--set`, in a temporary copy of them) would
-    give another param another number, or would not load."""
+    (loaded as the run was, `overrides`: its `--set`; `_Check`) would give another param a
+    number the run does not have, or would not load."""
     values = tuned(tuner)
     if not values:
         return ["nothing tuned yet"]
@@ -58,11 +58,11 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
         if written.override is not None:
             report.append(f"{name}: not saved: given by {written.mark().path} (save --patch)")
             continue
-        raw = _raw(written)
         if not written.exact:
             report.append(f"{name}: not saved: not written in a file (a default of the block); "
                           f"add it, or save --patch")
             continue
+        raw = _raw(written)
         if isinstance(raw, str) and "${" in raw:
             report.append(f"{name}: not saved: {written.mark()} computes it ({raw}); save --patch")
             continue
@@ -81,16 +81,12 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
         with open(path, encoding="utf-8") as handle:
             sources[path] = handle.read()
         _replaced(path, sources[path], {}, {})        # still YAML? (else nothing is saved)
-    files = _Files(graph, overrides) if edits else None
-    for path, changes in edits.items():          # each value alone: what else it changes
-        for key, (text, names) in list(changes.items()):
-            problem = files.what_else_changes(
-                {path: _replaced(path, sources[path], {key: text}, {})}, names)
-            if problem:
-                del changes[key]
-                for name in names:
-                    index, _, _, mark = written_at.pop(name)
-                    report[index] = f"{name}: not saved: {mark} {problem}; save --patch"
+    for refused, problem in _Check(graph, overrides).refused(edits, sources).items():
+        path, key = refused
+        _, names = edits[path].pop(key)
+        for name in names:
+            index, _, _, mark = written_at.pop(name)
+            report[index] = f"{name}: not saved: {mark} {problem}; save --patch"
     marks, texts = {}, {}
     for path, changes in edits.items():          # every file edited first, then written
         if changes:
@@ -105,62 +101,89 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
     return report
 
 
-class _Files:
-    """The graph's files, loaded again in a temporary copy with some texts replaced: what a
-    save would give each param (`what_else_changes`)."""
+class _Check:
+    """What saving values would do to the other params: the graph's files loaded again
+    with the edited texts in place of theirs (blockflow.yamlfile.texts_in_place: nothing
+    written, every path as it is), as the run loaded them (its `--set`), compared with the
+    files as they are and with the running blocks."""
 
     def __init__(self, graph, overrides):
-        from .sweep.files import graph_files
-
         self.graph, self.overrides = graph, overrides
-        self.files = graph_files(graph.loaded.path)
-        top = os.path.abspath(graph.loaded.path)
-        self.root = top[:len(top) - len(self.files.top)]
-        self._before = None
+        self.before = None
 
-    def what_else_changes(self, texts: dict[str, str], names: list[str]) -> str | None:
-        """Why `texts` in place of their files would change another param than `names`
-        (the numbers, or why they would not load); None: they would not."""
-        if self._before is None:
-            self._before = self._params({})
-            if isinstance(self._before, str):
-                raise ValueError(f"the graph's files do not load now ({self._before})")
+    def refused(self, edits: dict, sources: dict) -> dict:
+        """(path, key) → why that value may not be saved: it changes another param's
+        number that the run does not have, or the files would not load. One load of all
+        the values together, and the files as they are; a value alone only when the
+        values together change something (which of them does?)."""
+        values = {(path, key): text for path, changes in edits.items()
+                  for key, (text, _) in changes.items()}
+        if not values:
+            return {}
+        self.before = self._params({})
+        if isinstance(self.before, str):
+            raise ValueError(f"the graph's files do not load now ({self.before})")
+        names = [name for changes in edits.values() for _, names in changes.values()
+                 for name in names]
+        if self._problem(values, sources, names) is None:
+            return {}
+        refused = {}
+        for item in values:
+            problem = self._problem({item: values[item]}, sources, names)
+            if problem is not None:
+                refused[item] = problem
+        kept = {item: text for item, text in values.items() if item not in refused}
+        together = self._problem(kept, sources, names) if kept else None
+        if together is not None:                   # each alone is fine, together not
+            refused.update({item: f"{together}, with the others saved" for item in kept})
+        return refused
+
+    def _problem(self, values: dict, sources: dict, names: list[str]) -> str | None:
+        texts = {}
+        for path in {path for path, _ in values}:
+            texts[path] = replace_scalars(sources[path], {key: text for (p, key), text
+                                                          in values.items() if p == path})
         after = self._params(texts)
         if isinstance(after, str):
             return f"would make the files not load ({after})"
-        changed = [f"{block}.{param} {old} -> {new}"
-                   for block, params in self._before.items() if block in after
-                   for param, (old, new) in _numbers_apart(params, after[block])
-                   if f"{block}.{param}" not in names]
+        changed = []
+        for block, params in self.before.items():
+            running = self.graph.blocks[block].p.model_dump()
+            now = after.get(block, params)
+            unlike_the_run = dict(_numbers_apart(running, now))
+            for param, (old, new) in _numbers_apart(params, now):
+                if f"{block}.{param}" not in names and param in unlike_the_run:
+                    changed.append(f"{block}.{param} {old} -> {new}")
         if changed:
             return f"is read by other params too (saved, it would change {', '.join(changed)})"
         return None
 
     def _params(self, texts: dict[str, str]):
-        """Block → its params (plain data) from the files with `texts` in place, or the
-        first problem when they do not load."""
-        import tempfile
-
+        """Block → its params (plain data) from the files with `texts` in their place, or
+        the first problem (FILE:LINE:COL: ...) when they do not load."""
         from .load import load
+        from .spec import validate
+        from .yamlfile import texts_in_place
 
-        edited = dict(self.files.texts)
-        edited.update({os.path.relpath(os.path.abspath(path), self.root): text
-                       for path, text in texts.items()})
-        with tempfile.TemporaryDirectory(prefix="blockflow-save-") as folder:
-            for name, text in edited.items():
-                target = os.path.join(folder, name)
-                os.makedirs(os.path.dirname(target), exist_ok=True)
-                with open(target, "w", encoding="utf-8") as handle:
-                    handle.write(text)
-            try:
-                loaded = load(os.path.join(folder, self.files.top), self.overrides)
-                if loaded.problems:
-                    raise ConfigError(loaded.problems)
-                return {name: type(block.p).model_validate(loaded.blocks[name].spec.params
-                                                           or {}).model_dump()
-                        for name, block in self.graph.blocks.items() if name in loaded.blocks}
-            except (ConfigError, ValueError) as error:
-                return str(error).replace(folder + os.sep, "").splitlines()[0]
+        try:
+            with texts_in_place(texts):
+                loaded = load(self.graph.loaded.path, self.overrides)
+        except ConfigError as error:
+            return str(error.problems[0])
+        if loaded.problems:
+            return str(loaded.problems[0])
+        params = {}
+        for name, block in self.graph.blocks.items():
+            flat = loaded.blocks.get(name)
+            if flat is None:
+                continue
+            model, problems = validate(type(block.p), flat.spec.params or {}, flat.doc,
+                                       flat.path + ("params",),
+                                       context=f"block '{name}': params: ", origin=flat.origin)
+            if model is None:
+                return str(problems[0])
+            params[name] = model.model_dump()
+        return params
 
 
 def _numbers_apart(running, reloaded, path: str = ""):

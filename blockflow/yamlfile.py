@@ -30,6 +30,8 @@ traceback:
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import gc
 import math
 import os
@@ -501,11 +503,30 @@ def _too_big(size: int, limit: int) -> str:
             f"{MAX_BYTES_ENV} to change it)" if size > limit else "")
 
 
+_IN_PLACE: contextvars.ContextVar[dict | None] = contextvars.ContextVar("in_place", default=None)
+
+
+@contextlib.contextmanager
+def texts_in_place(texts: dict[str, str]):
+    """Within it (in this thread), `read` parses `texts[path]` (absolute paths) instead of
+    the file: a graph loaded as it would be with some of its files edited, before they
+    are (blockflow.tunefiles.save)."""
+    token = _IN_PLACE.set({os.path.abspath(path): text for path, text in texts.items()})
+    try:
+        yield
+    finally:
+        _IN_PLACE.reset(token)
+
+
 def read(path: str | Path, *, max_bytes: int | None = None, max_depth: int = MAX_DEPTH,
          max_alias_values: int = MAX_ALIAS_VALUES) -> Doc:
     """Read and parse a YAML file; every problem is a ConfigError at FILE:LINE:COL."""
     path = str(path)
     limit = _max_bytes() if max_bytes is None else max_bytes
+    in_place = _IN_PLACE.get()
+    if in_place and os.path.abspath(path) in in_place:
+        return parse(in_place[os.path.abspath(path)], path, max_depth=max_depth,
+                     max_alias_values=max_alias_values, max_bytes=limit)
     try:
         with open(path, "rb") as handle:
             raw = handle.read(limit + 1)

@@ -193,3 +193,62 @@ def test_a_number_typed_as_a_word_is_saved_as_the_number(tmp_path):
     assert save(graph, executor.tuner) == [f"{light}:8:10: limit.upper = 1.0"]
     assert "  limit: 1.0 " in light.read_text()
     assert build_file(str(light)).blocks["limit"].p.lower == -1.0
+
+
+def test_save_in_a_graph_with_its_own_block_file(tmp_path):
+    # imports: my_blocks.py — the check loads the files where they are, the blocks' file too
+    shutil.copytree(REPO / "tests" / "graphs" / "custom", tmp_path / "custom",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    affine = tmp_path / "custom" / "affine.yaml"
+    graph = build_file(str(affine))
+    executor = Executor(graph)
+    executor.tune({"f.a": 4.0}, at=0.0)
+    executor.run(0.002)
+    assert save(graph, executor.tuner) == [f"{affine}:10:38: f.a = 4.0"]
+    assert "a: 4.0, b: 1" in affine.read_text()
+
+
+def test_a_shared_definition_is_saved_when_the_run_has_what_it_gives_the_others(tmp_path):
+    # limit.upper and limit.lower both tuned (0.5, -0.5): `limit: 0.5` gives the run's values
+    light = _light(tmp_path)
+    graph = build_file(str(light))
+    executor = Executor(graph)
+    executor.tune({"limit.upper": 0.5, "limit.lower": -0.5}, at=0.0)
+    executor.run(0.02)
+    assert save(graph, executor.tuner) == [
+        f"{light}:8:10: limit.upper = 0.5",
+        f"limit.lower: not saved: {light}:18:45 computes it (${{-limit}}); save --patch"]
+    again = build_file(str(light)).blocks["limit"].p
+    assert (again.lower, again.upper) == (-0.5, 0.5)
+
+
+def test_values_harmless_alone_are_not_saved_when_together_they_change_another(tmp_path):
+    # gm.k = ${min(a, b)}: a = 2 alone or b = 2 alone leaves min(a, b) = 1; both, 2
+    path = tmp_path / "g.yaml"
+    path.write_text("blockflow: 1\nparams: {a: 1.0, b: 1.0}\ndomains: {control: {period: 1ms}}\n"
+                    "blocks:\n  c: {type: constant, params: {value: 2}}\n"
+                    "  ga: {type: gain, params: {k: \"${a}\"}, inputs: {u: c.y}}\n"
+                    "  gb: {type: gain, params: {k: \"${b}\"}, inputs: {u: c.y}}\n"
+                    "  gm: {type: gain, params: {k: \"${min(a, b)}\"}, inputs: {u: c.y}}\n")
+    before = path.read_text()
+    graph = build_file(str(path))
+    executor = Executor(graph)
+    executor.tune({"ga.k": 2.0, "gb.k": 2.0}, at=0.0)
+    executor.run(0.002)
+    assert save(graph, executor.tuner) == [
+        f"ga.k: not saved: {path}:2:13 is read by other params too (saved, it would change "
+        f"gm.k 1.0 -> 2.0), with the others saved; save --patch",
+        f"gb.k: not saved: {path}:2:21 is read by other params too (saved, it would change "
+        f"gm.k 1.0 -> 2.0), with the others saved; save --patch"]
+    assert path.read_text() == before
+
+
+def test_a_tuned_default_is_said_not_saved():
+    # a param the file does not give (the block's default): said, not a KeyError
+    graph = build_file(str(REPO / "graphs" / "sim.yaml"))
+    executor = Executor(graph)
+    executor.tune({"control.robot_control.pwm.duty_limit": 0.9}, at=0.0)
+    executor.run(0.002)
+    assert save(graph, executor.tuner) == [
+        "control.robot_control.pwm.duty_limit: not saved: not written in a file (a default "
+        "of the block); add it, or save --patch"]
