@@ -702,7 +702,7 @@ class McapWriter:
         start = datetime.datetime.fromtimestamp(self.start_unix_ns / 1e9, datetime.timezone.utc)
         info = {"version": __version__, "start_time": start.isoformat(),
                 "start_unix_ns": str(self.start_unix_ns), "clock": self.clock,
-                "graph": loaded.path}
+                "graph": os.path.abspath(loaded.path)}   # (a later plot, from anywhere)
         info.update({k: str(v) for k, v in self.recording.meta.items()})
         return {
             "blockflow": info,

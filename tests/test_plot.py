@@ -172,18 +172,22 @@ def test_plot_names_the_figures_it_knows(capsys):
     assert "say what to plot" in capsys.readouterr().err
 
 
-def test_a_recordings_figure_comes_from_the_graph_it_names(tmp_path, capsys):
+def test_a_recordings_figure_comes_from_the_graph_it_names(tmp_path, capsys, monkeypatch):
     # no --graph: the figures of the graph file the recording names, while it is there
+    # (run with a relative path, plotted from another folder)
     graph = tmp_path / "g.yaml"
     graph.write_text(Path(EXAMPLE).read_text() + "plots:\n  step:\n    groups:\n"
                      "      - {setpoints: [setpoint.y], signals: [position.y]}\n")
     rec = tmp_path / "rec.mcap"
-    assert main(["run", str(graph), "--duration", "1", "--record", "setpoint.y",
-                 "-o", str(rec)]) == 0
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "g.yaml", "--duration", "1", "--record", "setpoint.y",
+                 "-o", "rec.mcap"]) == 0
+    monkeypatch.chdir(ROOT)
     capsys.readouterr()
     png = tmp_path / "step.png"
     assert main(["plot", str(rec), "--figure", "step", "-o", str(png)]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
+    assert plot.read(str(rec)).meta["graph"] == str(graph)      # absolute: from anywhere
     graph.unlink()
     assert main(["plot", str(rec), "--figure", "step", "-o", str(png)]) == 1
     assert capsys.readouterr().err == (

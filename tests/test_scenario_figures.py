@@ -102,6 +102,12 @@ def test_a_run_that_ends_within_hold_of_the_tap_has_not_judged_the_recovery():
     assert result.blocks["scenario"].summary()["disturbance"] == (
         "at 1 s, not judged: the run ended 0.200 s later, before |phi| could stay below "
         "0.01 rad for 1 s")
+    # 2 s after it, calm for its last 0.751 s: not judged either (NOT recovered before)
+    result = simulate(GRAPH, TAP + 2.0)
+    assert metrics(result.blocks)["scenario.recovery"] == "the run ended too soon"
+    assert result.blocks["scenario"].summary()["disturbance"] == (
+        "at 1 s, not judged: the run ended 2.000 s later, |phi| below 0.01 rad for its last "
+        "0.751 s, less than 1 s")
 
 
 def test_the_figures_count_from_the_first_tick():

@@ -39,7 +39,8 @@ NAN = float("nan")
 RECOVERED, NOT_RECOVERED, NO_EXCURSION = "recovered", "not recovered", "no excursion"
 AFTER_THE_RUN, NO_DISTURBANCE = "after the end of the run", "no disturbance"
 TOO_SOON = "the run ended too soon"
-"""The run ended less than `hold` after the disturbance: recovery could not be judged."""
+"""The run ended less than `hold` after the disturbance, or while |phi| had been calm for
+less than `hold`: recovery could not be judged."""
 STAYED_UP, FELL = "stayed up", "fell"
 
 METRICS: dict[str, tuple[str, str]] = {
@@ -58,7 +59,8 @@ METRICS: dict[str, tuple[str, str]] = {
     "peak_phi_after_disturbance_rad": ("rad", "max |phi| from the disturbance on (nan: none "
                                               "or after the run)"),
     "recovery": ("", f"{RECOVERED}, {NOT_RECOVERED}, {NO_EXCURSION} (|phi| never reached "
-                     f"`excursion`), {TOO_SOON} (less than `hold` after the disturbance), "
+                     f"`excursion`), {TOO_SOON} (less than `hold` after the disturbance, or "
+                     f"calm for less than `hold` at the end), "
                      f"{AFTER_THE_RUN} or {NO_DISTURBANCE}"),
     "recovery_time_s": ("s", "from the disturbance to the start of the calm stretch (nan: "
                              "not recovered)"),
@@ -288,6 +290,7 @@ class Scenario(Block):
     _t_last = property(lambda self: self._time(T_LAST))
     _excursion_at = property(lambda self: self._time(EXCURSION_AT))
     _recovered_at = property(lambda self: self._time(RECOVERED_AT))
+    _below_since = property(lambda self: self._time(BELOW_SINCE))
     _fallen_at = property(lambda self: self._time(FALLEN_AT))
     _max_err = property(lambda self: float(self._f[MAX_ERR]))
     _sum_err2 = property(lambda self: float(self._f[SUM_ERR2]))
@@ -314,8 +317,8 @@ class Scenario(Block):
             return AFTER_THE_RUN
         if self._excursion_at is None:
             return NO_EXCURSION
-        if self._t_last - self._dist_ns < self.p.hold * 1e9:
-            return TOO_SOON
+        if self._t_last - self._dist_ns < self.p.hold * 1e9 or self._below_since is not None:
+            return TOO_SOON                   # (calm at the end, for less than `hold`)
         return NOT_RECOVERED
 
     def metric_kinds(self) -> dict[str, type]:
@@ -378,10 +381,14 @@ class Scenario(Block):
             elif recovery == NOT_RECOVERED:
                 figures["disturbance"] = f"{at}NOT recovered"
             elif recovery == TOO_SOON:
-                figures["disturbance"] = (f"{at}not judged: the run ended "
-                                          f"{(self._t_last - self._dist_ns) * 1e-9:.3f} s later, "
-                                          f"before |phi| could stay below "
-                                          f"{self.p.threshold:g} rad for {self.p.hold:g} s")
+                ended = (self._t_last - self._dist_ns) * 1e-9
+                later = f"{at}not judged: the run ended {ended:.3f} s later"
+                calm = self._below_since
+                figures["disturbance"] = (
+                    f"{later}, before |phi| could stay below {self.p.threshold:g} rad for "
+                    f"{self.p.hold:g} s" if calm is None else
+                    f"{later}, |phi| below {self.p.threshold:g} rad for its last "
+                    f"{(self._t_last - calm) * 1e-9:.3f} s, less than {self.p.hold:g} s")
             else:
                 figures["disturbance"] = f"{at}{recovery}"
         return figures
