@@ -74,11 +74,18 @@ def test_recovery_is_the_start_of_the_first_calm_stretch_after_the_disturbance()
 
 def test_not_recovered_when_the_calm_stretch_is_too_short_or_the_rod_fell():
     b, i = scenario({"disturbance": {"start": "0s"}, "hold": "5ms", "excursion": 0.02})
-    run_tilts(b, i, [0.02, 0, 0, 0, 0.02, 0, 0])              # calm for 3 ms only
+    run_tilts(b, i, [0.02, 0, 0, 0, 0.02, 0, 0, 0.02])        # calm for 3 ms, then 2 ms only
     assert b.recovery_time is None
     assert b.summary()["disturbance"] == "at 0 s, NOT recovered"
     assert b.metrics()["recovery"] == "not recovered"
     assert math.isnan(b.metrics()["recovery_time_s"])
+    # ended while calm for less than hold: not judged (it might yet have recovered)
+    b, i = scenario({"disturbance": {"start": "0s"}, "hold": "5ms", "excursion": 0.02})
+    run_tilts(b, i, [0.02, 0, 0, 0, 0.02, 0, 0])
+    assert b.metrics()["recovery"] == "the run ended too soon"
+    assert b.summary()["disturbance"] == ("at 0 s, not judged: the run ended 0.006 s later, "
+                                          "|phi| below 0.01 rad for its last 0.001 s, less "
+                                          "than 0.005 s")
     b, i = scenario({"disturbance": {"start": "0s"}, "hold": "2ms", "start": "0s"})
     run_tilts(b, i, [0.02, 0.5, 0, 0, 0, 0], fallen_at=1)      # a fallen rod lies still
     assert b.recovery_time is None
