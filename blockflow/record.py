@@ -589,7 +589,7 @@ class McapWriter:
         self.time_range = [None, None]
         self._wake = threading.Event()
         self._stop = threading.Event()
-        self._safety_seen = [None, None, None]    # log ring, the last change and ignored event written
+        self._safety_seen = [None, None, None]    # log ring, last change, last ignored written
         self._tuned = 0                           # the tuner's changes written
         self.layouts: dict[Group, tuple] = {}
         """Per group: the message records' template, the channel ids, the gather index, the

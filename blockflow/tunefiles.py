@@ -8,8 +8,8 @@
   ruamel dump would restyle `{a: 1}` mappings, `null`s and aligned columns). A value
   written as an expression, given by `--set`, not written at all (a default), or whose
   definition other params read too (the files, loaded again with it in place, would give
-  another param a number the run does not have) is not saved to a file: `save(..., patch=FILE)` writes
-  `--set` lines for every tuned value.
+  another param a number the run does not have) is not saved to a file:
+  `save(..., patch=FILE)` writes `--set` lines for every tuned value.
 - `Watcher`: on saving any of the graph's files (watchfiles), build the graph again; when
   only tunable values changed, retune them live (one command, so they land together) and
   print what changed; otherwise print what is structural and keep running unchanged.

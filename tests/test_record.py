@@ -421,7 +421,8 @@ def test_a_change_made_while_the_writer_takes_the_changes_is_written_next_time(t
     def land_one_meanwhile(value):
         if not landed:
             landed.append(True)
-            executor.tuner.log.append((executor.tuner.log[-1][0] + 10_000_000, "pd", "kd", 0.1, 0.5))
+            later = executor.tuner.log[-1][0] + 10_000_000
+            executor.tuner.log.append((later, "pd", "kd", 0.1, 0.5))
         return jsonable(value)
 
     monkeypatch.setattr(record, "_jsonable", land_one_meanwhile)

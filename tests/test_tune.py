@@ -157,7 +157,8 @@ def test_two_queued_commands_for_one_block_both_hold():
     assert first.ok and second.ok
     p = executor.graph.blocks["pd"].p
     assert (p.kp, p.kd) == (5.0, 0.3)
-    assert result.tuning == [(200_000_000, "pd", "kp", 2.0, 5.0), (500_000_000, "pd", "kd", 0.1, 0.3)]
+    assert result.tuning == [(200_000_000, "pd", "kp", 2.0, 5.0),
+                             (500_000_000, "pd", "kd", 0.1, 0.3)]
 
 
 def test_a_command_over_two_domains_is_refused_where_the_level_forbids_it_and_says_so():
