@@ -66,8 +66,11 @@ def test_the_command_runs_blas_on_one_thread_and_a_library_import_changes_nothin
 
 @pytest.mark.wall
 def test_ctrl_c_while_the_command_loads_is_an_interruption_not_a_traceback():
-    # a SIGINT delivered while blockflow.cli is being imported (its numpy, pydantic ...)
+    # a SIGINT delivered while blockflow.cli is being imported (its numpy, pydantic ...);
+    # Python's own handler set, as in a terminal (a job started in the background of a
+    # script inherits SIGINT ignored)
     child = ("import os, signal, sys\n"
+             "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
              "class Interrupt:\n"
              "    def find_spec(self, name, path=None, target=None):\n"
              "        if name == 'blockflow.cli':\n"
