@@ -196,16 +196,31 @@ def test_a_number_typed_as_a_word_is_saved_as_the_number(tmp_path):
 
 
 def test_save_in_a_graph_with_its_own_block_file(tmp_path):
-    # imports: my_blocks.py — the check loads the files where they are, the blocks' file too
-    shutil.copytree(REPO / "tests" / "graphs" / "custom", tmp_path / "custom",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    affine = tmp_path / "custom" / "affine.yaml"
-    graph = build_file(str(affine))
+    # imports: scale_blocks.py — the check loads the files where they are, the blocks' file
+    # too (a copy elsewhere would import it again: "registered twice"). Its own type name:
+    # tests/graphs/custom/my_blocks.py may be loaded in this process already
+    (tmp_path / "scale_blocks.py").write_text(
+        "from blockflow.block import Block, BlockParams, Input, Output\n"
+        "from blockflow.registry import register\n\n\n"
+        "@register('save_test_scale')\n"
+        "class Scale(Block):\n"
+        "    class Params(BlockParams):\n"
+        "        a: float = 1.0\n\n"
+        "    u = Input(())\n"
+        "    y = Output(())\n\n"
+        "    def step(self, t):\n"
+        "        self.y.value = self.p.a * self.u.value\n")
+    graph_file = tmp_path / "scale.yaml"
+    graph_file.write_text("blockflow: 1\nimports: [scale_blocks.py]\n"
+                          "domains: {control: {period: 1ms}}\nblocks:\n"
+                          "  c: {type: constant, params: {value: 2}}\n"
+                          "  f: {type: save_test_scale, params: {a: 3.0}, inputs: {u: c.y}}\n")
+    graph = build_file(str(graph_file))
     executor = Executor(graph)
     executor.tune({"f.a": 4.0}, at=0.0)
     executor.run(0.002)
-    assert save(graph, executor.tuner) == [f"{affine}:10:38: f.a = 4.0"]
-    assert "a: 4.0, b: 1" in affine.read_text()
+    assert save(graph, executor.tuner) == [f"{graph_file}:6:42: f.a = 4.0"]
+    assert "params: {a: 4.0}" in graph_file.read_text()
 
 
 def test_a_shared_definition_is_saved_when_the_run_has_what_it_gives_the_others(tmp_path):
