@@ -178,7 +178,7 @@ def from_result(result, only=None) -> RunData:
         levels = [(0.0, log[0].source if log else graph.safety.level.label)]
         levels += [(max(0.0, change.t - origin * 1e-9), change.target) for change in log]
     frames = {name: pd.DataFrame(columns) for name, columns in tables.items()}
-    return RunData(frames, units, levels, meta={"graph": graph.loaded.path})
+    return RunData(frames, units, levels, meta={"graph": os.path.abspath(graph.loaded.path)})
 
 
 def _port(graph, block: str, port: str):

@@ -81,12 +81,21 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
         with open(path, encoding="utf-8") as handle:
             sources[path] = handle.read()
         _replaced(path, sources[path], {}, {})        # still YAML? (else nothing is saved)
-    for refused, problem in _Check(graph, overrides).refused(edits, sources).items():
-        path, key = refused
+
+    def refuse(path, key, problem):
         _, names = edits[path].pop(key)
         for name in names:
             index, _, _, mark = written_at.pop(name)
             report[index] = f"{name}: not saved: {mark} {problem}; save --patch"
+
+    for path, changes in edits.items():               # each one where it goes
+        for key, (text, _) in list(changes.items()):
+            try:
+                replace_scalars(sources[path], {key: text})
+            except ValueError as error:
+                refuse(path, key, f"cannot take it: {error}")
+    for (path, key), problem in _Check(graph, overrides).refused(edits, sources).items():
+        refuse(path, key, problem)
     marks, texts = {}, {}
     for path, changes in edits.items():          # every file edited first, then written
         if changes:
@@ -105,62 +114,71 @@ class _Check:
     """What saving values would do to the other params: the graph's files loaded again
     with the edited texts in place of theirs (blockflow.yamlfile.texts_in_place: nothing
     written, every path as it is), as the run loaded them (its `--set`), compared with the
-    files as they are and with the running blocks."""
+    files as they are and with the running blocks (a number they do not have is a
+    change), and the domains' periods and the run's settings (not tunable: any change)."""
 
     def __init__(self, graph, overrides):
         self.graph, self.overrides = graph, overrides
         self.before = None
 
     def refused(self, edits: dict, sources: dict) -> dict:
-        """(path, key) → why that value may not be saved: it changes another param's
-        number that the run does not have, or the files would not load. One load of all
-        the values together, and the files as they are; a value alone only when the
-        values together change something (which of them does?)."""
+        """(path, key) → why that value may not be saved. One load of all the values
+        together (and one of the files as they are); when that changes something, each
+        value alone, then the others added one by one, each kept only if the set still
+        changes nothing."""
         values = {(path, key): text for path, changes in edits.items()
                   for key, (text, _) in changes.items()}
         if not values:
             return {}
-        self.before = self._params({})
+        self.before = self._numbers({})
         if isinstance(self.before, str):
             raise ValueError(f"the graph's files do not load now ({self.before})")
-        names = [name for changes in edits.values() for _, names in changes.values()
-                 for name in names]
-        if self._problem(values, sources, names) is None:
+        if self._problem(values, sources) is None:
             return {}
-        refused = {}
+        refused = {item: problem for item in values
+                   if (problem := self._problem({item: values[item]}, sources)) is not None}
+        kept: dict = {}
         for item in values:
-            problem = self._problem({item: values[item]}, sources, names)
-            if problem is not None:
-                refused[item] = problem
-        kept = {item: text for item, text in values.items() if item not in refused}
-        together = self._problem(kept, sources, names) if kept else None
-        if together is not None:                   # each alone is fine, together not
-            refused.update({item: f"{together}, with the others saved" for item in kept})
+            if item in refused:
+                continue
+            problem = self._problem({**kept, item: values[item]}, sources) if kept else None
+            if problem is None:
+                kept[item] = values[item]
+            else:
+                with_ = ", ".join(name for path, key in kept for name in edits[path][key][1])
+                refused[item] = f"{problem}, saved with {with_}"
         return refused
 
-    def _problem(self, values: dict, sources: dict, names: list[str]) -> str | None:
+    def _problem(self, values: dict, sources: dict) -> str | None:
         texts = {}
-        for path in {path for path, _ in values}:
-            texts[path] = replace_scalars(sources[path], {key: text for (p, key), text
-                                                          in values.items() if p == path})
-        after = self._params(texts)
+        try:
+            for path in {path for path, _ in values}:
+                texts[path] = replace_scalars(sources[path], {key: text for (p, key), text
+                                                              in values.items() if p == path})
+        except ValueError as error:
+            return f"cannot take it ({error})"
+        after = self._numbers(texts)
         if isinstance(after, str):
             return f"would make the files not load ({after})"
         changed = []
         for block, params in self.before.items():
-            running = self.graph.blocks[block].p.model_dump()
             now = after.get(block, params)
-            unlike_the_run = dict(_numbers_apart(running, now))
-            for param, (old, new) in _numbers_apart(params, now):
-                if f"{block}.{param}" not in names and param in unlike_the_run:
-                    changed.append(f"{block}.{param} {old} -> {new}")
+            if block is None:                          # the graph's own: any change
+                changed += [f"{name} {old} -> {new}"
+                            for name, (old, new) in _numbers_apart(params, now)]
+                continue
+            unlike_the_run = dict(_numbers_apart(self.graph.blocks[block].p.model_dump(), now))
+            changed += [f"{block}.{param} {old} -> {new}"
+                        for param, (old, new) in _numbers_apart(params, now)
+                        if param in unlike_the_run]
         if changed:
-            return f"is read by other params too (saved, it would change {', '.join(changed)})"
+            return f"is read by other values too (saved, it would change {', '.join(changed)})"
         return None
 
-    def _params(self, texts: dict[str, str]):
-        """Block → its params (plain data) from the files with `texts` in their place, or
-        the first problem (FILE:LINE:COL: ...) when they do not load."""
+    def _numbers(self, texts: dict[str, str]):
+        """Block → its params (plain data), and None → the domains' and the run's settings,
+        from the files with `texts` in their place; or the first problem (FILE:LINE:COL:
+        ...) when they do not load."""
         from .load import load
         from .spec import validate
         from .yamlfile import texts_in_place
@@ -172,7 +190,9 @@ class _Check:
             return str(error.problems[0])
         if loaded.problems:
             return str(loaded.problems[0])
-        params = {}
+        numbers = {None: {"domains": {name: domain.model_dump() for name, domain
+                                      in loaded.spec.domains.items()},
+                          "run": loaded.spec.run.model_dump()}}
         for name, block in self.graph.blocks.items():
             flat = loaded.blocks.get(name)
             if flat is None:
@@ -182,8 +202,8 @@ class _Check:
                                        context=f"block '{name}': params: ", origin=flat.origin)
             if model is None:
                 return str(problems[0])
-            params[name] = model.model_dump()
-        return params
+            numbers[name] = model.model_dump()
+        return numbers
 
 
 def _numbers_apart(running, reloaded, path: str = ""):
@@ -224,15 +244,22 @@ def replace_scalars(source: str, values: dict[tuple, str], marks: dict | None = 
     from ruamel.yaml.nodes import ScalarNode
 
     root = YAML(typ="rt").compose(source)
-    spans = []
+    spans: dict[tuple[int, int], str] = {}
     for path, text in values.items():
         node = _node(root, path)
+        where = ".".join(map(str, path))
+        if node is None:
+            raise ValueError(f"nothing at {where} now (the file was edited since the run "
+                             f"started)")
         if not isinstance(node, ScalarNode):
-            raise ValueError(f"no scalar at {'.'.join(map(str, path))}")
-        spans.append((node.start_mark.index, node.end_mark.index, text))
+            raise ValueError(f"{where} is a list or a mapping in the file, not one value")
+        span = (node.start_mark.index, node.end_mark.index)
+        if spans.setdefault(span, text) != text:          # one scalar by two paths (an alias)
+            raise ValueError(f"{where} is also written by another value saved (an alias), "
+                             f"with {spans[span]}")
         if marks is not None:
             marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
-    for start, end, text in sorted(spans, reverse=True):
+    for (start, end), text in sorted(spans.items(), reverse=True):
         source = source[:start] + text + source[end:]
     return source
 

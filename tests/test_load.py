@@ -124,3 +124,23 @@ def test_record_accepts_a_subsystems_exposed_output():
     np.testing.assert_array_equal(exposed, inner)
     with pytest.raises(KeyError, match="has no output 'z'"):
         simulate(NESTED, 0.01, record=["outer.z"])
+
+
+def test_texts_in_place_are_read_in_their_thread_only_and_until_the_block_ends(tmp_path):
+    # tune save's check: the edited text for a file, not the file, in this thread only
+    import threading
+
+    from blockflow.yamlfile import read, texts_in_place
+    path = tmp_path / "a.yaml"
+    path.write_text("k: 1\n")
+    seen = []
+    try:
+        with texts_in_place({str(path): "k: 2\n"}):
+            thread = threading.Thread(target=lambda: seen.append(read(str(path)).data["k"]))
+            thread.start()
+            thread.join()
+            seen.append(read(str(path)).data["k"])
+            raise RuntimeError("a load that raises")
+    except RuntimeError:
+        pass
+    assert seen == [1, 2] and read(str(path)).data["k"] == 1

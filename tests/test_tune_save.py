@@ -82,7 +82,7 @@ def test_what_cannot_go_into_a_file_says_so_and_a_patch_takes_everything(tmp_pat
     executor.run(0.01)
     assert save(graph, executor.tuner) == [
         f"c.value: not saved: {path}:5:39 computes it (${{K / tau}}); save --patch",
-        f"g.k: not saved: {path}:2:13 is read by other params too (saved, it would change "
+        f"g.k: not saved: {path}:2:13 is read by other values too (saved, it would change "
         f"c.value 4.0 -> 6.0); save --patch",         # K: c.value's ${K / tau} reads it too
         "l.upper: not saved: given by --set l.upper=2 (save --patch)",
         f"{path}:8:37: p.kd = 0.25"]
@@ -174,7 +174,7 @@ def test_a_definition_other_params_read_too_is_not_saved(tmp_path):
     executor.tune({"limit.upper": 0.5, "pd.kp": 5.0}, at=0.0)
     executor.run(0.02)
     assert save(graph, executor.tuner) == [
-        f"limit.upper: not saved: {light}:8:10 is read by other params too (saved, it would "
+        f"limit.upper: not saved: {light}:8:10 is read by other values too (saved, it would "
         f"change limit.lower -1.0 -> -0.5); save --patch",
         f"{light}:7:15: pd.kp = 5.0"]
     assert light.read_text() == before.replace("kp: 2.0", "kp: 5.0")
@@ -250,12 +250,11 @@ def test_values_harmless_alone_are_not_saved_when_together_they_change_another(t
     executor = Executor(graph)
     executor.tune({"ga.k": 2.0, "gb.k": 2.0}, at=0.0)
     executor.run(0.002)
-    assert save(graph, executor.tuner) == [
-        f"ga.k: not saved: {path}:2:13 is read by other params too (saved, it would change "
-        f"gm.k 1.0 -> 2.0), with the others saved; save --patch",
-        f"gb.k: not saved: {path}:2:21 is read by other params too (saved, it would change "
-        f"gm.k 1.0 -> 2.0), with the others saved; save --patch"]
-    assert path.read_text() == before
+    assert save(graph, executor.tuner) == [                # the first kept, then not both
+        f"{path}:2:13: ga.k = 2.0",
+        f"gb.k: not saved: {path}:2:21 is read by other values too (saved, it would change "
+        f"gm.k 1.0 -> 2.0), saved with ga.k; save --patch"]
+    assert path.read_text() == before.replace("a: 1.0", "a: 2.0")
 
 
 def test_a_tuned_default_is_said_not_saved():
@@ -267,3 +266,53 @@ def test_a_tuned_default_is_said_not_saved():
     assert save(graph, executor.tuner) == [
         "control.robot_control.pwm.duty_limit: not saved: not written in a file (a default "
         "of the block); add it, or save --patch"]
+
+
+def _tuned_and_saved(tmp_path, text: str, changes: dict):
+    path = tmp_path / "g.yaml"
+    path.write_text(text)
+    graph = build_file(str(path))
+    executor = Executor(graph)
+    executor.tune(changes, at=0.0)
+    executor.run(0.002)
+    return path, save(graph, executor.tuner)
+
+
+def test_one_scalar_reached_by_two_params_is_not_written_twice(tmp_path):
+    # an alias: ga's and gb's k are one scalar; 2.0 and 3.25 cannot both go there (it wrote
+    # "k: 2.05"); the same value for both goes there once
+    text = ("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
+            "  c: {type: constant, params: {value: 2}}\n"
+            "  ga: {type: gain, params: &p {k: 1.0}, inputs: {u: c.y}}\n"
+            "  gb: {type: gain, params: *p, inputs: {u: c.y}}\n")
+    path, said = _tuned_and_saved(tmp_path, text, {"ga.k": 2.0, "gb.k": 3.25})
+    assert said == [
+        f"ga.k: not saved: {path}:5:35 is read by other values too (saved, it would change "
+        f"gb.k 1.0 -> 2.0); save --patch",
+        f"gb.k: not saved: {path}:5:35 is read by other values too (saved, it would change "
+        f"ga.k 1.0 -> 3.25); save --patch"]
+    assert path.read_text() == text
+    path, said = _tuned_and_saved(tmp_path, text, {"ga.k": 2.25, "gb.k": 2.25})
+    assert path.read_text() == text.replace("k: 1.0", "k: 2.25")
+
+
+def test_a_definition_a_domain_period_reads_is_not_saved(tmp_path):
+    text = ("blockflow: 1\nparams: {dt: 0.001}\ndomains: {control: {period: \"${dt}\"}}\n"
+            "blocks:\n  c: {type: constant, params: {value: 2}}\n"
+            "  g: {type: gain, params: {k: \"${dt}\"}, inputs: {u: c.y}}\n")
+    path, said = _tuned_and_saved(tmp_path, text, {"g.k": 0.01})
+    assert said == [f"g.k: not saved: {path}:2:14 is read by other values too (saved, it would "
+                    f"change domains.control.period 0.001 -> 0.01); save --patch"]
+    assert path.read_text() == text
+
+
+def test_a_list_in_the_file_is_said_and_the_other_values_are_saved(tmp_path):
+    text = ("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
+            "  c: {type: constant, params: {value: [1.0, 1.0]}}\n"
+            "  v: {type: gain, params: {k: [1.0, 2.0]}, inputs: {u: c.y}}\n"
+            "  g: {type: gain, params: {k: 1.0}, inputs: {u: c.y}}\n")
+    path, said = _tuned_and_saved(tmp_path, text, {"v.k": [3.0, 4.0], "g.k": 7.0})
+    assert said == [f"v.k: not saved: {path}:5:31 cannot take it: blocks.v.params.k is a list "
+                    f"or a mapping in the file, not one value; save --patch",
+                    f"{path}:6:31: g.k = 7.0"]
+    assert path.read_text() == text.replace("k: 1.0}", "k: 7.0}")
