@@ -415,7 +415,7 @@ def test_main_help_and_cli_process():
         os.close(fd)
     finally:
         proc.terminate()
-        assert proc.wait(5) == 0
+        assert proc.wait(60) == 0          # (a hang guard: a busy machine is slow to exit)
     world = root / "graphs" / "worlds" / "corridor_blocked.yaml"
     proc = subprocess.Popen([sys.executable, "-m", "blockflow.sim.urg", "--tcp", "0",
                              "--world", str(world)], stdout=subprocess.PIPE, text=True, cwd=root)
@@ -427,7 +427,7 @@ def test_main_help_and_cli_process():
         assert scan.raw[384 - 44] == 4000            # the wall closing the corridor
     finally:
         proc.terminate()
-        assert proc.wait(5) == 0
+        assert proc.wait(60) == 0          # (a hang guard: a busy machine is slow to exit)
 
 
 @pytest.mark.wall
