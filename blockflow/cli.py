@@ -124,9 +124,7 @@ def cmd_run(args) -> int:
         except ValueError as error:
             print(f"blockflow: --output {error}", file=sys.stderr)
             return EXIT_INVALID
-        if not os.access(os.path.dirname(os.path.abspath(output)), os.W_OK):
-            print(f"blockflow: --output {output}: its folder does not exist or is not writable",
-                  file=sys.stderr)
+        if _no_folder_for("--output", output):
             return EXIT_INVALID
         if os.path.isdir(output):
             print(f"blockflow: --output {output}: is a folder", file=sys.stderr)
@@ -367,6 +365,16 @@ def _commands(graph, executor, args):
                                                        _overrides(args.set)))
 
 
+def _no_folder_for(option: str, path: str) -> bool:
+    """Is the folder a file `path` (given with `option`) would go into missing or not
+    writable? Said on stderr (asked before a run, not after it)."""
+    if os.access(os.path.dirname(os.path.abspath(path)), os.W_OK):
+        return False
+    print(f"blockflow: {option} {path}: its folder does not exist or is not writable",
+          file=sys.stderr)
+    return True
+
+
 def _control_socket(command, args):
     """`--control-socket` (or `--safety-socket`, the same) serving `command`: the server,
     or None."""
@@ -431,9 +439,7 @@ def cmd_export(args) -> int:
         print(f"warning: {args.recording} was cut short (the run was killed or crashed): "
               f"exported up to its last whole chunk ({rows or 'no rows'})", file=sys.stderr)
     base = args.output if args.output is not None else os.path.splitext(args.recording)[0]
-    if not os.access(os.path.dirname(os.path.abspath(base)), os.W_OK):
-        print(f"blockflow: -o {base}: its folder does not exist or is not writable",
-              file=sys.stderr)
+    if _no_folder_for("-o", base):
         return EXIT_INVALID
     for path in export_recording(recording, args.to, base):
         print(path)

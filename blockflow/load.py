@@ -192,8 +192,9 @@ class Override:
         argument."""
         label = f"--set {shlex.quote(self.text)}"
         offset = self.text.find("=") + 1
-        if self.doc is None:
-            return Mark(label, 1, offset + 1 if sub is not None else 1)
+        if self.doc is None:                # a Python value, or text that is not YAML
+            col = self.unread.mark.col if self.unread is not None else 1   # (its error)
+            return Mark(label, 1, offset + col if sub is not None else 1)
         mark = self.doc.key_mark(sub) if key and sub else self.doc.mark(sub)
         return Mark(label, mark.line, mark.col + offset if mark.line == 1 else mark.col)
 
@@ -506,9 +507,7 @@ def _apply_overrides(params: ParamScope, overrides: list[Override], blocks: dict
             if override.merge and isinstance(given, dict) and not isinstance(override.value, dict):
                 keys = ", ".join(map(str, given)) or "none"
                 unread = override.unread
-                problems.add(Mark(override.name_mark().path, 1, unread.mark.col
-                                  + len(override.name) + 1) if unread else override.mark(),
-                             (f"{unread.message}: " if unread else "")
+                problems.add(override.mark(), (f"{unread.message}: " if unread else "")
                              + f"'{override.name}' is a mapping in {params.doc.path} (keys: "
                              f"{keys}); give a mapping, {override.name}={{KEY: VALUE}}, or one "
                              f"of its keys, {override.name}.KEY=VALUE")

@@ -88,12 +88,6 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
             index, _, _, mark = written_at.pop(name)
             report[index] = f"{name}: not saved: {mark} {problem}; save --patch"
 
-    for path, changes in edits.items():               # each one where it goes
-        for key, (text, _) in list(changes.items()):
-            try:
-                replace_scalars(sources[path], {key: text})
-            except ValueError as error:
-                refuse(path, key, f"cannot take it: {error}")
     for (path, key), problem in _Check(graph, overrides).refused(edits, sources).items():
         refuse(path, key, problem)
     marks, texts = {}, {}
@@ -122,10 +116,10 @@ class _Check:
         self.before = None
 
     def refused(self, edits: dict, sources: dict) -> dict:
-        """(path, key) → why that value may not be saved. One load of all the values
-        together (and one of the files as they are); when that changes something, each
-        value alone, then the others added one by one, each kept only if the set still
-        changes nothing."""
+        """(path, key) → why that value may not be saved (one its file cannot take, or one
+        that changes another). One load of all the values together (and one of the files
+        as they are); when that changes something, each value alone, then the others added
+        one by one, each kept only if the set still changes nothing."""
         values = {(path, key): text for path, changes in edits.items()
                   for key, (text, _) in changes.items()}
         if not values:
@@ -288,9 +282,11 @@ def _raw(written):
 
 def _yaml(tuner, block: str, param: str, value) -> str:
     """The value as YAML text: as it was typed when it was (`2ms`), else its plain form."""
+    from .tune import _read
+
     typed = tuner.texts.get((block, param))
     if typed is not None and "\n" not in typed and "#" not in typed and \
-            isinstance(_read_text(typed), bool) == isinstance(value, bool):
+            isinstance(_read(typed), bool) == isinstance(value, bool):
         return typed                       # (not `true` for a number the model made of it)
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -300,11 +296,6 @@ def _yaml(tuner, block: str, param: str, value) -> str:
         return repr(value)
     import json
     return json.dumps(value)
-
-
-def _read_text(text: str):
-    from .tune import _read
-    return _read(text)
 
 
 def _write(path: str, text: str) -> None:

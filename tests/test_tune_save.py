@@ -312,7 +312,7 @@ def test_a_list_in_the_file_is_said_and_the_other_values_are_saved(tmp_path):
             "  v: {type: gain, params: {k: [1.0, 2.0]}, inputs: {u: c.y}}\n"
             "  g: {type: gain, params: {k: 1.0}, inputs: {u: c.y}}\n")
     path, said = _tuned_and_saved(tmp_path, text, {"v.k": [3.0, 4.0], "g.k": 7.0})
-    assert said == [f"v.k: not saved: {path}:5:31 cannot take it: blocks.v.params.k is a list "
-                    f"or a mapping in the file, not one value; save --patch",
+    assert said == [f"v.k: not saved: {path}:5:31 cannot take it (blocks.v.params.k is a list "
+                    f"or a mapping in the file, not one value); save --patch",
                     f"{path}:6:31: g.k = 7.0"]
     assert path.read_text() == text.replace("k: 1.0}", "k: 7.0}")
