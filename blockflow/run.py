@@ -174,6 +174,9 @@ class Executor:
         """`(clock, origin_ns)` before the first tick: the run's start on its clock."""
         self.origin_ns = 0
         self._stop = threading.Event()
+        self._ended = False
+        """The run's last tick is over: a stop asked now (a signal while the recording closes)
+        does not make it a stopped run."""
         self._stops = 0
         """Stop requests so far (`stop`); one while the run waits for a tick gives it up."""
         self.error: BaseException | None = None
@@ -212,6 +215,8 @@ class Executor:
     def stop(self, reason: str = "stop") -> None:
         """Ask the run to end at the next tick boundary (thread-safe; a signal handler may
         call it): every domain stops, the gated outputs go to their safe values."""
+        if self._ended:                        # after the last tick: the run ended as it did
+            return
         if self.stopped_by is None:
             self.stopped_by = reason
         self._stops += 1                        # (one during `_join`: give the wait up)
@@ -225,6 +230,7 @@ class Executor:
         started = time.perf_counter()
         if clock not in ("sim", "wall"):
             raise ValueError(f"unknown clock {clock!r} (sim or wall)")
+        self._ended = False
         self.calls = self._assemble()
         self._origin = self.origin_ns = self.tuner.origin_ns = 0
         nonfinite = finite.install(self)        # one check per domain tick
@@ -242,6 +248,7 @@ class Executor:
                         self.recording.begin(self._origin)
                         self._run_wall(duration)
         finally:
+            self._ended = True
             wall = time.perf_counter() - started
             if self.stopped_by is not None:
                 self._safe_outputs()

@@ -21,10 +21,11 @@ from blockflow.cli import main
 from blockflow.graph import build_file
 from blockflow.record import read
 from blockflow.run import Executor
+from blockflow.summary import summary_text
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM = str(ROOT / "graphs" / "sim.yaml")
-DURATION = 12.0                 # long enough that the signal comes while it runs (~4 s here)
+DURATION = 12.0                 # 12,000 control rows: the signal comes in the first half
 RNG = np.random.default_rng(12)
 pytestmark = [pytest.mark.slow, pytest.mark.wall]
 
@@ -53,14 +54,15 @@ def reference(tmp_path_factory):
 
 
 def ticking(process, out: Path) -> None:
-    """Wait until the run has written its first chunk of rows (on a busy machine the start,
-    with the emulated laser, may take seconds), then a random (seeded) while."""
-    for _ in range(1200):
-        if rows_written(out) > 0:
-            break
+    """Wait until the run has written a random (seeded) number of rows, in the first half of
+    the run. (A random while after the first rows was not that: on a quiet machine the run,
+    at 7x real time, had ended when the signal came.)"""
+    target = RNG.integers(1, int(DURATION * 1000) // 2)
+    for _ in range(2400):
+        if rows_written(out) >= target:
+            return
         assert process.poll() is None
-        time.sleep(0.1)
-    time.sleep(RNG.uniform(0.0, 1.5))
+        time.sleep(0.05)
 
 
 def rows_written(out: Path) -> int:
@@ -197,6 +199,18 @@ def small_graph(tmp_path, sleep=0.0, period="10ms"):
     (tmp_path / "graph.yaml").write_text(GRAPH.replace("SLEEP", str(sleep))
                                          .replace("period: 10ms", f"period: {period}"))
     return build_file(str(tmp_path / "graph.yaml"))
+
+
+def test_a_stop_after_the_last_tick_leaves_the_run_as_it_ended(tmp_path):
+    # a signal while the recording closes: the run had run its time, but it was said
+    # "stopped by SIGTERM" (exit 130) while its recording said it ran to its end
+    graph = small_graph(tmp_path)
+    executor = Executor(graph)
+    graph.blocks["device"].close = lambda: executor.stop("SIGTERM")    # after the last tick
+    result = executor.run(0.3)
+    assert result.stopped_by is None and result.simulated == pytest.approx(0.3)
+    assert "stopped" not in summary_text(result)
+    assert graph.blocks["device"].given[-1][2] == 0.5            # no safe value either
 
 
 @pytest.mark.parametrize("compile", [False, True])
