@@ -58,6 +58,7 @@ class JoystickDevice:
         self.disconnects = 0
         self.reconnects = 0
         self._fd: int | None = None
+        self._fragment = b""                  # the start of an event a read split
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -73,6 +74,7 @@ class JoystickDevice:
     def start(self, required: bool = True) -> None:
         """Open the device (raise JoystickError if `required` and it is missing) and start
         the reader thread."""
+        self._fragment = b""
         try:
             self._fd = self._open()
             self.connected = True
@@ -132,12 +134,16 @@ class JoystickDevice:
         self._fd = None
         self.connected = False
         self.disconnects += 1
+        self._fragment = b""
         self.axes[:] = [0] * MAX_AXES
         self.buttons[:] = [0] * MAX_BUTTONS
 
     def parse(self, data: bytes) -> None:
-        """Apply the whole events in `data`; count garbled events and a trailing fragment."""
+        """Apply the whole events in `data`, after the fragment the last read ended with (a
+        pipe or pty, unlike the kernel's joydev, may split an event); count garbled events."""
+        data = self._fragment + data
         whole = len(data) - len(data) % JS_EVENT.size
+        self._fragment = data[whole:]
         axes, buttons = self.axes, self.buttons
         for _time, value, kind, number in JS_EVENT.iter_unpack(data[:whole]):
             kind &= ~JS_EVENT_INIT
@@ -149,8 +155,6 @@ class JoystickDevice:
                 self.garbled += 1
                 continue
             self.events += 1
-        if whole != len(data):
-            self.garbled += 1
 
 
 @register("joystick")

@@ -1,6 +1,7 @@
 """The joystick block against real 8-byte `struct js_event`s written to a FIFO and to a
 pseudo-terminal standing in for /dev/input/js0: init events, axes → velocities with dead
-band and scale, buttons, garbled events and a trailing fragment, unplugging and replugging."""
+band and scale, buttons, garbled events and an event split over two reads, unplugging and
+replugging."""
 
 import os
 import struct
@@ -94,7 +95,7 @@ def test_events_to_velocity_and_buttons(fifo):
 
 
 @pytest.mark.wall
-def test_garbled_events_and_a_trailing_fragment_are_counted_and_skipped(fifo):
+def test_garbled_events_are_counted_and_skipped_and_a_split_event_is_joined(fifo):
     block = joystick(fifo)
     block.start()
     writer = os.open(fifo, os.O_WRONLY)
@@ -103,19 +104,20 @@ def test_garbled_events_and_a_trailing_fragment_are_counted_and_skipped(fifo):
         wait_for(lambda: block._device.events == 4)
         bad_type = event(0x04, 1, -32767)            # neither button nor axis
         bad_button = event(BUTTON, 1, 7)             # a button is 0 or 1
-        fragment = event(AXIS, 1, -32767)[:5]        # a short, trailing piece of an event
-        os.write(writer, event(AXIS, 0, 32767) + bad_type + bad_button + fragment)
-        wait_for(lambda: block._device.garbled == 3)
-        assert block._device.events == 5
+        release = event(AXIS, 0, 0)
+        os.write(writer, event(AXIS, 0, 32767) + bad_type + bad_button + release[:5])
+        wait_for(lambda: block._device.garbled == 2 and block._device.events == 5)
         block.step(0)
         # only the one good event took effect: axis 0 full right -> vy = -0.5
         assert block.velocity.value.tolist() == [0.0, pytest.approx(-0.5), 0.0]
         assert block.buttons.value[1] == 0.0
-        os.write(writer, event(AXIS, 0, 0))          # the stream goes on after the fragment
-        wait_for(lambda: block._device.events == 6)
+        # the rest of the release: joined to its first 5 bytes (they were dropped as a
+        # fragment, the rest read 5 bytes off, and the stick stayed at full right)
+        os.write(writer, release[5:] + event(BUTTON, 1, 1))
+        wait_for(lambda: block._device.events == 7)
         block.step(MS)
-        assert block.velocity.value.tolist() == [0.0, 0.0, 0.0]
-        assert block.summary()["garbled"] == 3
+        assert block.velocity.value.tolist() == [0.0, 0.0, 0.0] and block.buttons.value[1] == 1.0
+        assert block.summary()["garbled"] == 2
     finally:
         os.close(writer)
         block.close()

@@ -512,3 +512,62 @@ def test_a_scan_of_256_of_257_values_is_not_delivered(emulator):
         stats = drv.stats
     assert stats.wrong_length == 1 and short[0] not in [s.device_time_ms for s in seen]
     assert all(len(s) == 257 for s in seen)
+
+
+def test_single_mode_a_late_gd_reply_is_not_taken_for_the_next_ones(emulator):
+    # the unit answers nothing for 1.8 s after scan 1: the GD sent 0.5 s later times out
+    # (1 s), the next is sent, and both replies come at 1.8 s, the late one first. Without a
+    # tag per GD it was taken for the waiting one's, and from then on every scan was the
+    # previous GD's reply (a period older than it looked, for good)
+    emu = sim(emulator, WALL)
+    seen = []
+    hook = fault_after(1, lambda: emu.answer_late(1.8))
+    with on_sim(emu, mode="single", period=0.5,
+                on_scan=lambda s: (seen.append((s, emu.clock.now())), hook(s))) as drv:
+        eventually(lambda: len(seen) >= 8)
+        stats = drv.stats
+    t0 = emu.device._t0
+    ages = [received - (t0 + scan.device_time_ms / 1000) for scan, received in seen]
+    assert max(ages[-5:]) < 0.25 and stats.discarded == 1 and stats.connects == 1
+
+
+def test_a_line_that_never_pauses_is_no_reply():
+    # noise without a pause (a wrong bit rate, another device on the port): the request
+    # waited for as long as bytes came, and with it the fall-back rates, the reconnect and
+    # close()
+    import os
+    import tty
+    from blockflow.io.urg.client import ScipClient, ScipTimeout
+    from blockflow.io.urg.transport import SerialTransport
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    stop = threading.Event()
+
+    def noise():
+        os.set_blocking(master, False)
+        while not stop.is_set():
+            try:
+                os.write(master, bytes(0x80 | (i * 37 & 0x7F) for i in range(64)))
+                os.read(master, 4096)             # what the host writes
+            except OSError:
+                pass
+            time.sleep(0.005)
+    threading.Thread(target=noise, daemon=True).start()
+    transport = SerialTransport(os.ttyname(slave), 115200)
+    client = ScipClient(transport, reply_timeout=0.3)
+    outcome = []
+
+    def ask():
+        try:
+            client.request("QT")
+        except ScipTimeout as error:
+            outcome.append(error)
+    asking = threading.Thread(target=ask, daemon=True)
+    asking.start()
+    asking.join(30)                                          # (a hang guard)
+    stop.set()
+    transport.close()
+    os.close(master)
+    os.close(slave)
+    assert outcome and client.stats.bytes_received > 0

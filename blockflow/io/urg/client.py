@@ -97,6 +97,9 @@ class ScipClient:
         """(DMIN, DMAX) in mm: the distances the device measures (its PP reply)."""
         self._stream: tuple[bytes, int, int, int, int] | None = None
         self._stream_echo: tuple[bytes, ...] = ()
+        self._scans_asked = 0
+        """GD/GS requests so far: each has its own tag, so that the late reply of one that
+        timed out is not taken for the next one's."""
 
     # -------------------------------------------------------------- plumbing
     def send(self, line: bytes) -> None:
@@ -123,9 +126,8 @@ class ScipClient:
                 st.split_replies += f.split_replies - before[1]
                 st.multi_reply_reads += f.multi_reply_reads - before[2]
                 st.resyncs += f.resyncs - before[3]
-                continue
-            if self.clock.now() >= deadline:
-                return None
+            if not self._pending and self.clock.now() >= deadline:
+                return None     # (also while bytes keep coming: noise is no reply)
 
     def request(self, name: str, params: str = "", *, timeout: float | None = None,
                 ok: tuple[str, ...] | None = ("00",), tag: str | None = None) -> Reply:
@@ -255,9 +257,11 @@ class ScipClient:
                  *, timeout: float | None = None, seq: int = 0) -> Scan:
         """GD (3-char) or GS (2-char): one scan. The laser must be on (else StatusError '10')."""
         name = {3: "GD", 2: "GS"}[encoding]
+        self._scans_asked += 1
         reply = self.request(name, scan_params(start, end, cluster),
                              timeout=timeout if timeout is not None else self.data_timeout(
-                                 start, end, cluster, encoding))
+                                 start, end, cluster, encoding),
+                             tag=str(self._scans_asked % 1_000_000))
         return self._to_scan(reply, encoding, start, end, max(cluster, 1), seq)
 
     def start_continuous(self, start: int = 44, end: int = 725, cluster: int = 1,

@@ -93,6 +93,9 @@ class Faults:
     truncate_every: int = 0
     silent_until: float = 0.0
     """Clock time (s) until which the device neither reads nor sends (a hung unit)."""
+    late_until: float = 0.0
+    """Clock time (s) until which the device reads commands but answers none: their replies
+    leave then, in order (a unit that answers late)."""
     mutate: Callable[[bytes], bytes] | None = None
     """Applied to every scan reply's bytes as sent (tests: garbled bytes on the wire)."""
 
@@ -181,7 +184,7 @@ class UrgDevice:
     def _reply(self, echo: bytes, status: str, payload=(), *, now: float, ready: float = 0.0,
                new_baud: int | None = None, producer=None) -> None:
         """Queue a command reply; replies leave in command order."""
-        due = max(now, ready, self._cmd_due)
+        due = max(now, ready, self._cmd_due, self.faults.late_until)
         self._cmd_due = due
         if producer is None:
             data = format_reply(echo, status, list(payload))

@@ -193,6 +193,10 @@ class UrgEmulator:
         """Neither read nor answer for `seconds` (a hung unit); then carry on."""
         self.device.faults.silent_until = self.clock.now() + seconds
 
+    def answer_late(self, seconds: float) -> None:
+        """Read commands but answer none for `seconds`; then every reply owed, in order."""
+        self.device.faults.late_until = self.clock.now() + seconds
+
     def disconnect(self) -> None:
         """Drop the current TCP client or in-memory line (the server keeps listening)."""
         with self._link_lock:
