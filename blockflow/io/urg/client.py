@@ -97,9 +97,6 @@ class ScipClient:
         """(DMIN, DMAX) in mm: the distances the device measures (its PP reply)."""
         self._stream: tuple[bytes, int, int, int, int] | None = None
         self._stream_echo: tuple[bytes, ...] = ()
-        self._scans_asked = 0
-        """GD/GS requests so far: each has its own tag, so that the late reply of one that
-        timed out is not taken for the next one's."""
 
     # -------------------------------------------------------------- plumbing
     def send(self, line: bytes) -> None:
@@ -254,14 +251,14 @@ class ScipClient:
                          resolution=resolution, seq=seq)
 
     def get_scan(self, start: int = 44, end: int = 725, cluster: int = 1, encoding: int = 3,
-                 *, timeout: float | None = None, seq: int = 0) -> Scan:
-        """GD (3-char) or GS (2-char): one scan. The laser must be on (else StatusError '10')."""
+                 *, timeout: float | None = None, seq: int = 0, tag: str | None = None) -> Scan:
+        """GD (3-char) or GS (2-char): one scan. The laser must be on (else StatusError '10').
+        A tag of its own for each request keeps the late reply of one that timed out from
+        being taken for the next one's (the echoes are the same)."""
         name = {3: "GD", 2: "GS"}[encoding]
-        self._scans_asked += 1
         reply = self.request(name, scan_params(start, end, cluster),
                              timeout=timeout if timeout is not None else self.data_timeout(
-                                 start, end, cluster, encoding),
-                             tag=str(self._scans_asked % 1_000_000))
+                                 start, end, cluster, encoding), tag=tag)
         return self._to_scan(reply, encoding, start, end, max(cluster, 1), seq)
 
     def start_continuous(self, start: int = 44, end: int = 725, cluster: int = 1,

@@ -87,6 +87,7 @@ class UrgDriver:
         self._stats = DriverStats()
         self._latest: Scan | None = None
         self._seq = 0
+        self._asked = 0                    # GD/GS requests (single mode): their tags
         self._cond = threading.Condition()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -240,8 +241,10 @@ class UrgDriver:
                 if self.mode == "continuous":
                     scan = client.read_scan(self.clock.now() + 0.1, self._seq + 1)
                 else:
+                    self._asked += 1         # a tag per GD: a late reply is not the next's
                     scan = client.get_scan(self.start_step, self.end_step, self.cluster,
-                                           self.encoding, seq=self._seq + 1)
+                                           self.encoding, seq=self._seq + 1,
+                                           tag=str(self._asked % 1_000_000))
             except ChecksumError as exc:
                 st.checksum_errors += 1
                 self._note(f"dropped scan: {exc}")
