@@ -571,3 +571,52 @@ def test_a_line_that_never_pauses_is_no_reply():
     os.close(master)
     os.close(slave)
     assert outcome and client.stats.bytes_received > 0
+
+
+def test_a_bit_rate_the_urg_04lx_has_not_is_refused_before_the_start(tmp_path, capsys):
+    # 38400 passed `blockflow validate`; at the start SS answered 04, and the driver tried
+    # the handshake again and again, never a scan
+    from blockflow.cli import main
+
+    graph = tmp_path / "laser.yaml"
+    graph.write_text("blockflow: 1\ndomains: {laser: {period: 100ms}}\nblocks:\n"
+                     "  laser: {type: laser_scanner, params: {port: /dev/null,\n"
+                     "                                        baudrate: 38400}}\n")
+    assert main(["validate", str(graph)]) == 1
+    err = capsys.readouterr().err
+    assert f"{graph}:5:" in err and "baudrate" in err and "115200" in err
+    with pytest.raises(ValueError, match="baudrate 38400: the URG-04LX's are 19200, 57600, 115200"):
+        UrgDriver("/dev/null", baudrate=38400)
+
+
+def test_a_pp_reply_of_no_resolution_is_said_and_the_urg_04lxs_used(emulator, caplog):
+    # ARES:0 with every checksum right: each scan was a ZeroDivisionError, counted as an
+    # internal error ("a bug in blockflow"), and the driver reconnected for ever
+    emu = sim(emulator, WALL)
+    emu.device.parameters["ARES"] = "0"
+    seen = []
+    with on_sim(emu, on_scan=seen.append) as drv:
+        eventually(lambda: len(seen) >= 2)
+        stats = drv.stats
+    assert stats.internal_errors == 0 and stats.connects == 1
+    assert seen[0].raw.tolist() == wall_mm(np.arange(44, 726)).tolist()
+    assert seen[0].angles[384 - 44] == 0.0                  # the URG-04LX's front, 384 of 1024
+    assert "PP says AFRT 384, ARES 0" in caplog.text
+
+
+def test_a_scan_with_a_garbled_echo_is_a_dropped_scan(emulator):
+    # the echo has no checksum: a scan whose echo lost a character was discarded as "not
+    # for us", counted nowhere a user looks (every other scan gone, the summary all 0)
+    emu = sim(emulator, WALL)
+    sent = [0]
+
+    def mutate(data):
+        sent[0] += 1
+        return data if sent[0] % 2 else data[:5] + b"5" + data[6:]      # MD004... -> MD005...
+    emu.faults.mutate = mutate
+    seen = []
+    with on_sim(emu, on_scan=seen.append) as drv:
+        eventually(lambda: len(seen) >= 6)
+        stats = drv.stats
+    assert stats.malformed >= 5 and stats.dropped == stats.malformed and stats.discarded == 0
+    assert set(np.diff([s.device_time_ms for s in seen]).tolist()) == {200}   # every other one

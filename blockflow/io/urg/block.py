@@ -75,7 +75,8 @@ class ScanBlock(Block):
 class LaserScannerParams(ScanParams):
     port: str = Field("/dev/ttyPSC1", description="the scanner: a serial device or pty, or "
                       "'host:port' (TCP)")
-    baudrate: int = Field(115200, description="serial bit rate to switch to with SS")
+    baudrate: Literal[19200, 57600, 115200] = Field(
+        115200, description="serial bit rate to switch to with SS (the URG-04LX's rates)")
     max_age: Duration = Field(0.5, gt=0, description="the oldest scan that is still fresh "
                               "(output `fresh`; 115200 baud: a full MD scan every 200 ms)")
 
@@ -153,5 +154,6 @@ class LaserScanner(ScanBlock):
             stats = self._driver.stats
             out.update(checksum_errors=stats.checksum_errors, dropped=stats.dropped,
                        wrong_length=stats.wrong_length, out_of_range=stats.out_of_range,
-                       timeouts=stats.timeouts, disconnects=stats.disconnects)
+                       timeouts=stats.timeouts, disconnects=stats.disconnects,
+                       discarded=stats.discarded)
         return out

@@ -60,6 +60,7 @@ class DriverStats:
     """Times the framer found an echo before the previous reply's end (`scip.Framer`)."""
     status_errors: int = 0
     discarded: int = 0
+    """Replies that were not the one waited for (another command's, a late one)."""
     repeats: int = 0
     timeouts: int = 0
     disconnects: int = 0
@@ -95,6 +96,8 @@ class ScipClient:
         self.parameters_info: dict[str, str] = dict(URG04LX_PARAMETERS)
         self.limits = self._limits()
         """(DMIN, DMAX) in mm: the distances the device measures (its PP reply)."""
+        self.front = self._front()
+        """(AFRT, ARES): the front step and the steps per turn (its PP reply)."""
         self._stream: tuple[bytes, int, int, int, int] | None = None
         self._stream_echo: tuple[bytes, ...] = ()
 
@@ -190,6 +193,11 @@ class ScipClient:
         info = parse_keyvalues(self.request("PP").payload)
         self.parameters_info.update(info)
         self.limits = self._limits()
+        self.front = self._front()
+        if "ARES" in info and tuple(map(str, self.front)) != (info.get("AFRT"), info["ARES"]):
+            log.warning("URG: PP says AFRT %s, ARES %s: not a front step of 0 <= AFRT < ARES; "
+                        "the URG-04LX's %d of %d are used", info.get("AFRT"), info["ARES"],
+                        *self.front)
         return info
 
     def _limits(self) -> tuple[int, int]:
@@ -236,16 +244,21 @@ class ScipClient:
             self.request("TM", "2", ok=("00", "03"))
 
     def _front(self) -> tuple[int, int]:
+        """(AFRT, ARES) of the PP reply; the URG-04LX's unless they are numbers with
+        0 <= AFRT < ARES (a resolution of 0 turned every scan into a ZeroDivisionError)."""
         try:
-            return int(self.parameters_info["AFRT"]), int(self.parameters_info["ARES"])
+            front, resolution = int(self.parameters_info["AFRT"]), int(self.parameters_info["ARES"])
         except (KeyError, ValueError):
-            return 384, 1024
+            front, resolution = 0, 0
+        if not 0 <= front < resolution:
+            front, resolution = int(URG04LX_PARAMETERS["AFRT"]), int(URG04LX_PARAMETERS["ARES"])
+        return front, resolution
 
     def _to_scan(self, reply: Reply, nchars: int, start: int, end: int, cluster: int,
                  seq: int) -> Scan:
         ts, raw = parse_scan_payload(reply.payload, nchars)
         check_scan_values(raw, scan_value_count(start, end, cluster), *self.limits)
-        front, resolution = self._front()
+        front, resolution = self.front
         return make_scan(raw, start=start, end=end, cluster=cluster,
                          host_time_ns=reply.host_time_ns, device_time_ms=ts, front=front,
                          resolution=resolution, seq=seq)
@@ -287,6 +300,8 @@ class ScipClient:
                 return None
             body = reply.echo.partition(b";")[0]
             if not (body.startswith(prefix) and len(body) == len(prefix) + 2):
+                if reply.status == "99":   # a scan, its echo garbled (the echo has no sum)
+                    raise FrameError(f"a scan's echo {reply.echo[:40]!r} is not the stream's")
                 self.stats.discarded += 1
                 continue
             status = reply.check_status()

@@ -29,7 +29,7 @@ from .clock import WALL_CLOCK
 from .client import DriverStats, ScipClient, ScipTimeout, connect
 from .scan import Scan
 from .scip import ChecksumError, FrameError, InvalidScan, ScipError, StatusError, TruncatedError
-from .transport import DEFAULT_BAUDRATE, Disconnected, open_transport
+from .transport import BAUDRATES, DEFAULT_BAUDRATE, Disconnected, open_transport
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +67,9 @@ class UrgDriver:
             raise ValueError(f"cluster {cluster} outside 0..99")
         if not 0 <= interval <= 9:
             raise ValueError(f"interval {interval} outside 0..9")
+        if int(baudrate) not in BAUDRATES:
+            raise ValueError(f"baudrate {baudrate}: the URG-04LX's are "
+                             f"{', '.join(map(str, BAUDRATES))}")
         self.port_spec = port_spec
         self.start_step, self.end_step = int(start), int(end)
         self.cluster = max(int(cluster), 1)

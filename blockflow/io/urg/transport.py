@@ -13,6 +13,8 @@ import socket
 
 from .scip import ScipError
 
+BAUDRATES = (19200, 57600, 115200)
+"""The URG-04LX's serial rates [S-16] (SS answers 04 to 38400 and to the faster ones)."""
 DEFAULT_BAUDRATE = 115200
 FALLBACK_BAUDRATES = (19200, 115200, 57600)
 """Rates tried when the device does not answer at the configured one (19200: RS-232 default)."""

@@ -133,6 +133,8 @@ class UrgDevice:
         self.scip1 = scip1
         self.serial = serial
         self.faults = Faults()
+        self.parameters = dict(URG04LX_PARAMETERS)
+        """What PP answers (a faulty unit's, or another model's, for a test)."""
         self.laser = False
         self.tm_mode = False
         self.motor_level = 0
@@ -270,7 +272,7 @@ class UrgDevice:
                               ("PROT", "SCIP 2.0"), ("SERI", self.serial)])
 
     def _pp(self, cmd, now):
-        self._info(cmd, now, list(URG04LX_PARAMETERS.items()))
+        self._info(cmd, now, list(self.parameters.items()))
 
     def _ii(self, cmd, now):
         def produce():
