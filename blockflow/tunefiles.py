@@ -407,6 +407,11 @@ def differences(old: dict, new: dict) -> list[str]:
     return sorted(said)
 
 
+LIVE_MS = 50
+"""The watch thread's wait for a change before it says it waits on (the first one: the
+watch is on)."""
+
+
 class Watcher:
     """Watch the graph's files while it runs (a thread); see the module docstring."""
 
@@ -423,10 +428,18 @@ class Watcher:
         folders = sorted({os.path.dirname(f) for f in self.files})
         files = set(self.files)
 
+        live = threading.Event()
+
         def loop():
-            for _ in watchfiles.watch(*folders, stop_event=self._stop, recursive=False,
-                                      debounce=debounce_ms, raise_interrupt=False,
-                                      watch_filter=lambda change, path: os.path.abspath(path) in files):
+            # (the empty sets of the timeouts say that the watch is on: its first)
+            for changes in watchfiles.watch(*folders, stop_event=self._stop, recursive=False,
+                                            debounce=debounce_ms, raise_interrupt=False,
+                                            rust_timeout=LIVE_MS, yield_on_timeout=True,
+                                            watch_filter=lambda change, path:
+                                            os.path.abspath(path) in files):
+                live.set()
+                if not changes:
+                    continue
                 try:
                     self.reload()
                 except Exception as error:        # never take the run down
@@ -434,6 +447,7 @@ class Watcher:
 
         self._thread = threading.Thread(target=loop, name="watch", daemon=True)
         self._thread.start()
+        live.wait(5.0)          # said once a save is seen (one right after was missed)
         self.write(f"watch: {len(self.files)} files: "
                    + ", ".join(os.path.relpath(f) for f in self.files))
 

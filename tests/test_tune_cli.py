@@ -183,6 +183,29 @@ def test_watch_applies_a_gain_edit_and_reports_a_rewire(tmp_path, capsys):
         run.stop()
 
 
+@pytest.mark.wall
+def test_a_save_right_after_the_watch_is_said_is_seen(tmp_path, monkeypatch):
+    # "watch: N files" was said before the watch thread had its file watch: a save made
+    # then was never seen. Here the watch starts 0.2 s late (a busy machine)
+    import watchfiles.main
+    from blockflow.tunefiles import Watcher
+
+    notify = watchfiles.main.RustNotify
+    monkeypatch.setattr(watchfiles.main, "RustNotify",
+                        lambda *args: (time.sleep(0.2), notify(*args))[1])
+    for name in ("light.yaml", "levels.yaml"):
+        shutil.copy(LIGHT / name, tmp_path / name)
+    graph = build_file(str(tmp_path / "light.yaml"))
+    said = queue.Queue()
+    watcher = Watcher(graph, Executor(graph).tuner, write=said.put)
+    try:
+        assert said.get(timeout=PATIENCE).startswith("watch: 2 files")
+        _write(tmp_path / "light.yaml", (tmp_path / "light.yaml").read_text())
+        assert said.get(timeout=10.0) == "watch: saved, nothing changed"
+    finally:
+        watcher.close()
+
+
 def test_watch_reads_every_levels_file_the_graph_s_levels_extend():
     # tests/safety/graphs/stub.yaml: safety ../levels/flat.yaml, which extends
     # safety/sim.yaml, which extends safety/levels.yaml
