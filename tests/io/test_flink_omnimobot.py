@@ -14,6 +14,7 @@ outputs watchdog 3, emergency LED 4, power LED 5.
 
 import builtins
 import os
+import shutil
 import struct
 from pathlib import Path
 
@@ -32,6 +33,7 @@ from blockflow.safety.spec import load_levels
 ROOT = Path(__file__).resolve().parents[2]
 GRAPH = str(ROOT / "graphs" / "omnimobot.yaml")
 LEVELS = load_levels(str(ROOT / "safety" / "levels.yaml"))
+LIVENESS = "fault: {event: Fault, overruns: 3, missed: 10, stall_periods: 40}"
 EVENT = struct.Struct("=IhBB")                       # joydev's js_event
 ESTOP, APPROVAL, RESET, HOMING = 0, 1, 2, (6, 7, 8)  # digital inputs
 WATCHDOG, LED_EMERGENCY, LED_POWER = 3, 4, 5         # digital outputs
@@ -116,6 +118,14 @@ class Bench:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("omnimobot")
+    # the robot's files, but for the liveness faults: a freeze of the test process of 25 ms
+    # (a container's CPU quota, a busy host) is 10 missed ticks at 400 Hz, a fault, and the
+    # walk through Fig. 61 stuck (tests/safety/test_safety_reproducers.py tests those faults)
+    shutil.copytree(ROOT / "graphs", tmp / "graphs")
+    shutil.copytree(ROOT / "safety", tmp / "safety")
+    levels = tmp / "safety" / "levels.yaml"
+    assert LIVENESS in levels.read_text()
+    levels.write_text(levels.read_text().replace(LIVENESS, "fault: {event: Fault}"))
     image, fifo = str(tmp / "flink0.img"), tmp / "js0"
     os.mkfifo(fifo)
     # a writer (O_RDWR does not wait for a reader) queues joydev's init events: left stick
@@ -132,7 +142,7 @@ def run(tmp_path_factory):
     try:
         for channel, counts in enumerate([2020, 2013, 2044, 2028]):   # no rod (4.3.1.1)
             fpga.set_analog(channel, counts)
-        graph = build_file(GRAPH, {"flink": image, "joystick.device": str(fifo),
+        graph = build_file(str(tmp / "graphs" / "omnimobot.yaml"), {"flink": image, "joystick.device": str(fifo),
                                    "laser.port": pty})
         executor = Executor(graph)
         bench = Bench(graph, executor, fpga)
