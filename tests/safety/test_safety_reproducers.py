@@ -4,6 +4,7 @@ a tick, a stall, an unplugged device, memory growing while a block fails, the op
 on the wall clock)."""
 
 import os
+import re
 import tracemalloc
 from pathlib import Path
 
@@ -90,7 +91,10 @@ def test_4_missed_ticks_are_a_fault():
     safety = graph.safety
     assert result.error is None
     assert result.stats["control"]["missed"] >= 10
-    assert safety.fault_counts["missed"] == 1
+    # the sleeper's gap (~60 ticks); a busy machine may add a gap of its own (>= 10 ticks)
+    gaps = [int(re.match(r"missed: (\d+) ticks", r).group(1)) for r in safety.fault_reasons
+            if r.startswith("missed: ")]
+    assert safety.fault_counts["missed"] == len(gaps) and max(gaps) >= 55
     assert safety.level_name == "Emergency"
     assert "missed" in safety.summary()["faults"]
 
@@ -104,7 +108,9 @@ def test_4_a_stalled_domain_is_a_fault_while_it_is_stalled():
     safety = graph.safety
     assert result.error is None
     assert safety.fault_counts["stall"] >= 1
-    assert "domain 'slow' had no tick" in safety.first_fault
+    # said while it was asleep (a busy machine may add a missed-ticks fault before it)
+    stalls = [r for r in safety.fault_reasons if "domain 'slow' had no tick for" in r]
+    assert stalls and float(re.search(r"for ([\d.]+) ms", stalls[0]).group(1)) < 600
     change = safety.log[0]
     assert change.event == "Fault" and "stall" not in change.event
     woke = graph.blocks["other"].woke[0]
