@@ -187,16 +187,17 @@ blockflow: 1
 domains: {control: {period: 10ms}}
 safety: levels.yaml
 blocks:
-  sleeper: {type: safety_test_sleeper, params: {sleep: SLEEP, from_tick: 20, ticks: 1}}
+  sleeper: {type: safety_test_sleeper, params: {sleep: SLEEP, from_tick: FROM, ticks: 1}}
   source: {type: safety_test_signals, params: {values: {y: 0.7}}}
   sat: {type: saturation, params: {lower: -1.0, upper: 0.5}, inputs: {u: source.y}}
   device: {type: safety_test_sink, inputs: {u: sat.y}}
 """
 
 
-def small_graph(tmp_path, sleep=0.0, period="10ms"):
+def small_graph(tmp_path, sleep=0.0, period="10ms", from_tick=20):
     (tmp_path / "levels.yaml").write_text(LEVELS)
     (tmp_path / "graph.yaml").write_text(GRAPH.replace("SLEEP", str(sleep))
+                                         .replace("FROM", str(from_tick))
                                          .replace("period: 10ms", f"period: {period}"))
     return build_file(str(tmp_path / "graph.yaml"))
 
@@ -275,11 +276,12 @@ def test_a_second_stop_gives_up_waiting(tmp_path, capsys):
 
 def test_a_run_that_ends_while_a_domain_is_stuck_says_so_and_waits(tmp_path, monkeypatch,
                                                                    capsys):
-    # 0.3 s, tick 21 (0.2 s) sleeps 1.5 s: past the end the run goes to `_join` (it waited
-    # for the thread to end by itself, silently)
+    # 0.3 s, the first tick sleeps 1.5 s: past the end the run goes to `_join` (it waited
+    # for the thread to end by itself, silently). (The first: a later one is skipped as
+    # missed when the thread starts late on a busy machine)
     from blockflow import run
     monkeypatch.setattr(run, "JOIN_S", 0.3)
-    graph = small_graph(tmp_path, sleep=1.5)
+    graph = small_graph(tmp_path, sleep=1.5, from_tick=0)
     sleeper = graph.blocks["sleeper"]
     result = Executor(graph).run(0.3, "wall")
     assert result.stopped_by is None and sleeper.woke and sleeper.woke[0] < time.monotonic_ns()
@@ -287,7 +289,7 @@ def test_a_run_that_ends_while_a_domain_is_stuck_says_so_and_waits(tmp_path, mon
         capsys.readouterr().err
     # one stop while it waits past the end: the domains end at their next boundary (the
     # tick is still waited for); only a second one gives the wait up
-    graph = small_graph(tmp_path, sleep=1.5)
+    graph = small_graph(tmp_path, sleep=1.5, from_tick=0)
     sleeper, executor = graph.blocks["sleeper"], Executor(graph)
     threading.Timer(0.6, executor.stop, args=("SIGINT",)).start()
     result = executor.run(0.3, "wall")
@@ -304,7 +306,8 @@ def test_a_stuck_domain_is_said_beside_a_slow_one_and_no_late_tick_is_lost(tmp_p
     monkeypatch.setattr(run, "JOIN_S", 0.3)
     (tmp_path / "levels.yaml").write_text(LEVELS + "domain: control\n")
     (tmp_path / "graph.yaml").write_text(
-        GRAPH.replace("SLEEP", "1.5").replace("domains: {control: {period: 10ms}}",
+        GRAPH.replace("SLEEP", "1.5").replace("FROM", "0")
+        .replace("domains: {control: {period: 10ms}}",
                                               "domains: {control: {period: 10ms, default: true},"
                                               " slow: {period: 10s}}")
         + "  slow_one: {type: constant, domain: slow, params: {value: 1.0}}\n")
@@ -315,11 +318,12 @@ def test_a_stuck_domain_is_said_beside_a_slow_one_and_no_late_tick_is_lost(tmp_p
     assert "domain 'control' still in its tick after 0.3 s" in capsys.readouterr().err
     graph = small_graph(tmp_path)
     executor = Executor(graph)
-    executor.on_tick.append(lambda domain, t: t - executor.origin_ns == 290_000_000
-                            and time.sleep(0.1))
+    late = []           # the first tick from 0.29 s on takes 0.1 s (once)
+    executor.on_tick.append(lambda domain, t: t - executor.origin_ns >= 290_000_000
+                            and not late and (late.append(t), time.sleep(0.1)))
     result = executor.run(0.3, "wall")
     stats = result.stats["control"]
-    assert stats["ticks"] + stats["missed"] == 31
+    assert late and stats["ticks"] + stats["missed"] == 31
 
 
 def test_a_domain_of_a_long_period_stops_at_once_and_ticks_no_more(tmp_path):
@@ -327,7 +331,8 @@ def test_a_domain_of_a_long_period_stops_at_once_and_ticks_no_more(tmp_path):
     # stop did not end (5 s, then the run went on without it, and it ticked after the stop)
     graph = small_graph(tmp_path, period="10s")
     executor = Executor(graph)
-    threading.Timer(0.2, executor.stop, args=("SIGINT",)).start()
+    stop = threading.Timer(0.2, executor.stop, args=("SIGINT",))
+    executor.on_tick.append(lambda domain, t: stop.ident or stop.start())   # from the 1st tick
     started = time.monotonic()
     result = executor.run(30.0, "wall")
     assert time.monotonic() - started < 1.0
