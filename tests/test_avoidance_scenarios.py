@@ -283,8 +283,11 @@ def test_point_graph_on_the_wall_clock_two_threads():
           f"x = {poses[-1, 0]:.3f}, buffers {obstacles.buffers_written} written / "
           f"{obstacles.buffers_used} used, overruns {result.stats['control']['overruns']}")
     assert closest >= R_MIN
-    assert obstacles.checksum_mismatches == 0 and obstacles.buffers_used >= 12
-    assert poses[-1, 0] > 1.5                   # it drove (at most 2.4 m), short of the wall
+    # (the plant steps 2.5 ms per tick it runs: what a busy machine skips, it does not drive)
+    ticks, laser_ticks = result.stats["control"]["ticks"], result.stats["laser"]["ticks"]
+    assert obstacles.checksum_mismatches == 0 and obstacles.buffers_used >= 0.7 * laser_ticks
+    assert poses[-1, 0] > 0.6 * 0.8 * 0.0025 * ticks    # it drove (at most 2.4 m), short of the wall
+    assert ticks > 200                                  # of 1200
 
 
 @pytest.mark.slow
