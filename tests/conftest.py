@@ -24,10 +24,11 @@ import pytest
 from hypothesis import settings
 
 # The property tests draw hypothesis's default 100 examples each (a test asking for its own
-# number keeps it); `HYPOTHESIS_PROFILE=thorough python -m pytest` draws 1000 where a test
-# does not say.
-settings.register_profile("thorough", max_examples=1000)
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+# number keeps it), with no deadline (a pause of a busy machine is no failure);
+# `HYPOTHESIS_PROFILE=thorough python -m pytest` draws 1000 where a test does not say.
+settings.register_profile("blockflow", deadline=None)
+settings.register_profile("thorough", parent=settings.get_profile("blockflow"), max_examples=1000)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "blockflow"))
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM_GRAPH = str(ROOT / "graphs" / "sim.yaml")
