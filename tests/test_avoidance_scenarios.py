@@ -286,7 +286,7 @@ def test_point_graph_on_the_wall_clock_two_threads():
     # (the plant steps 2.5 ms per tick it runs: what a busy machine skips, it does not drive)
     ticks, laser_ticks = result.stats["control"]["ticks"], result.stats["laser"]["ticks"]
     assert obstacles.checksum_mismatches == 0 and obstacles.buffers_used >= 0.7 * laser_ticks
-    assert poses[-1, 0] > 0.6 * 0.8 * 0.0025 * ticks    # it drove (at most 2.4 m), short of the wall
+    assert poses[-1, 0] > 0.6 * 0.8 * 0.0025 * ticks    # it drove (<= 2.4 m), short of the wall
     assert ticks > 200                                  # of 1200
 
 

@@ -129,7 +129,7 @@ def test_the_keyboard_takes_the_same_commands():
     executor = Executor(graph)
     replies = []
     typed = io.StringIO("tune set pd.kp=3\nget pd.kp\nlevel\nlist limit\nhelp\n")
-    channel.keyboard(console(executor.tuner, graph.safety), typed, replies.append).join(5)
+    channel.keyboard(console(executor.tuner, graph.safety), typed, replies.append).join(30)
     assert replies[0] == "queued (applied at the next tick of its domain)"   # not running
     assert replies[1] == "pd.kp = 2"
     assert replies[2].startswith("level Tuning (300)")

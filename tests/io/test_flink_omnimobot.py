@@ -142,8 +142,8 @@ def run(tmp_path_factory):
     try:
         for channel, counts in enumerate([2020, 2013, 2044, 2028]):   # no rod (4.3.1.1)
             fpga.set_analog(channel, counts)
-        graph = build_file(str(tmp / "graphs" / "omnimobot.yaml"), {"flink": image, "joystick.device": str(fifo),
-                                   "laser.port": pty})
+        graph = build_file(str(tmp / "graphs" / "omnimobot.yaml"),
+                           {"flink": image, "joystick.device": str(fifo), "laser.port": pty})
         executor = Executor(graph)
         bench = Bench(graph, executor, fpga)
         executor.on_tick.append(bench)

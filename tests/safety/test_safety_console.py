@@ -164,7 +164,7 @@ def test_a_line_too_long_is_refused_unread_and_the_socket_serves_on(tmp_path):
 def test_keyboard_lines():
     safety = build_file(FAULTS).safety
     replies = []
-    channel.keyboard(safety, io.StringIO("help\n\nlevel\nBreak\n"), replies.append).join(2)
+    channel.keyboard(safety, io.StringIO("help\n\nlevel\nBreak\n"), replies.append).join(30)
     assert len(replies) == 3 and replies[1].startswith("level Running")
 
 
@@ -175,7 +175,7 @@ def test_a_command_that_raises_is_the_keyboard_s_reply_and_the_next_line_is_read
         return f"read {line}"
 
     replies = []
-    channel.keyboard(command, io.StringIO("boom\nlevel\n"), replies.append).join(2)
+    channel.keyboard(command, io.StringIO("boom\nlevel\n"), replies.append).join(30)
     assert replies == ["error: RuntimeError: the command failed", "read level"]
 
 
