@@ -15,9 +15,9 @@ _BLOCK_PREFIX = re.compile(r"^block '([^']*)': ")
 
 
 def check_path(kind: str, path: str, block: str) -> None:
-    """A device given as a file path (`/dev/ttyPSC1`, not `host:port`) must exist now, so
-    that it is listed with the run's other missing devices rather than found later."""
-    if (path.startswith("/") or path.startswith(".")) and not os.path.exists(path):
+    """A device file (`/dev/ttyPSC1`) must exist now, so that it is listed with the run's
+    other missing devices rather than found later."""
+    if not os.path.exists(path):
         raise FileNotFoundError(f"block '{block}': {kind} {path} not found")
 
 

@@ -394,6 +394,23 @@ def test_laser_scanner_sim_survives_a_corrupt_reply(world_file):
         block.close()
 
 
+@pytest.mark.parametrize("port", ["dev/no-such-urg", "tcp://no-such-host:10940"])
+def test_a_relative_device_path_is_checked_at_start_and_a_tcp_port_is_not(port, tmp_path,
+                                                                          monkeypatch):
+    # 'dev/ttyACM0' (a typo) was not checked: only paths from / or . were; the driver then
+    # said 'disconnected' for ever
+    monkeypatch.chdir(tmp_path)
+    block, _ = make("laser_scanner", {"port": port})
+    try:
+        if port.startswith("tcp"):
+            block.start()                              # (the driver tries it in its thread)
+        else:
+            with pytest.raises(FileNotFoundError, match=f"laser port {port} not found"):
+                block.start()
+    finally:
+        block.close()
+
+
 def test_laser_scanner_without_its_device_never_raises_in_a_tick():
     # a device path that is not there fails at start (listed with the run's other missing
     # devices, blockflow/devices.py); the ticks still never raise: no scans, closes cleanly

@@ -124,8 +124,11 @@ class LaserScanner(ScanBlock):
     def start(self):
         from ...devices import check_path
         from .driver import UrgDriver
+        from .transport import parse_port_spec
         p = self.p
-        check_path("laser port", p.port, self.name)     # listed with the other missing devices
+        kind, where, _ = parse_port_spec(p.port)
+        if kind == "serial" and not where.upper().startswith("COM"):
+            check_path("laser port", where, self.name)  # listed with the other missing devices
         self._driver = UrgDriver(p.port, p.start, p.end, p.cluster, p.encoding,
                                  mode="continuous", baudrate=p.baudrate).start()
 
