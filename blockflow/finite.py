@@ -7,7 +7,8 @@ One check per tick (`DomainCheck`, the last call of the domain's call list): the
 scalars is finite (a NaN or an infinity anywhere makes it non-finite); every `ARRAY_EVERY`
 ticks, so is the sum of the arrays, concatenated into a buffer allocated once (numpy's
 per-array overhead makes the arrays the costly part: ~0.3 µs each, 58 in graphs/sim.yaml's
-control domain). Only when a sum is not finite are the outputs looked at one by one: each
+control domain; a compiled domain's sum of its kernels' outputs, `blockflow.compiler.memory`,
+counts the same ticks). Only when a sum is not finite are the outputs looked at one by one: each
 non-finite output is reported (`Found`: block, port, the tick it was found, value) and leaves
 the check (it is not reported every tick it stays so), and
 
@@ -94,13 +95,14 @@ class DomainCheck:
         # (after a compiled output was found non-finite the sum stays so: `compiled` is None)
         scalars = [s for s in own if not isinstance(s.value, np.ndarray)]
         arrays = [s for s in own if isinstance(s.value, np.ndarray)]
+        self.countdown = 1                   # the arrays in the first tick, then every 8th
         if len(own) < len(self.signals):
             scalars.append(compiled.memory.check_sum)
+            compiled.memory.check[2] = self.countdown   # its arrays' countdown, in step
         self.scalars, self.arrays = scalars, arrays
         self.total = _summing(scalars)
         self.buffer = np.empty(sum(s.value.size for s in arrays))
         self.flat = all(s.value.ndim == 1 for s in arrays)
-        self.countdown = 1                   # the arrays in the first tick, then every 8th
 
     def __call__(self, t: int) -> None:
         try:

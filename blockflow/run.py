@@ -291,7 +291,8 @@ class Executor:
 
     def _sync_compiled(self) -> None:
         """A retune or a safety entry action changes a compiled block in Python: copy its
-        constants and memory into its domain's memory before the next compiled call."""
+        constants and memory into its domain's memory before the next compiled call. A
+        retune that would change what the code holds as a literal is refused."""
         by_block = {name: compiled for compiled in self.compiled.values()
                     for name in compiled.blocks}
 
@@ -300,8 +301,14 @@ class Executor:
             if compiled is not None:
                 compiled.sync(block)
 
-        self._tuned = lambda changes: [sync(self.graph.blocks[c[1]]) for c in changes]
+        def changes_code(block, candidate) -> str | None:
+            compiled = by_block.get(block.name)
+            return None if compiled is None else compiled.changes_code(block, candidate)
+
+        self._tuned, self._fixed = (lambda changes: [sync(self.graph.blocks[c[1]])
+                                                     for c in changes]), changes_code
         self.tuner.on_change.append(self._tuned)
+        self.tuner.fixed.append(self._fixed)
         if self.graph.safety is not None:
             self.graph.safety.after_action = sync
 
@@ -312,6 +319,7 @@ class Executor:
             compiled.release()
         if self.compiled:
             self.tuner.on_change.remove(self._tuned)
+            self.tuner.fixed.remove(self._fixed)
             if self.graph.safety is not None:
                 self.graph.safety.after_action = None
 
@@ -392,19 +400,25 @@ class Executor:
             return self._after_error(domain, calls, t, error, run)
 
     def _after_error(self, domain: Domain, calls, t: int, error: Exception, run) -> bool:
+        """The error said to the `on_error` listeners; handled: the tick's calls after the
+        failing one run. A compiled segment that raised first has the rest of its own
+        tick done in Python (`in_python`: its blocks after the failing kernel, as an
+        interpreted tick); one whose copy-in raised (nothing of it ran) runs all of its
+        blocks in Python, and what they raise, if anything, is the error said."""
         index = _failing_call(run, error)
         while True:
-            name = _failing_block(error)
-            if name is None and index is not None:
-                failing = getattr(calls[index], "failing_block", None)   # a compiled segment
-                owner = getattr(calls[index], "block", None)              # a call run in place
-                name = failing() if failing is not None else getattr(owner, "name", None)
-            if not any(listener(domain, name, error) for listener in self.on_error):
+            call = None if index is None else calls[index]
+            in_python = getattr(call, "in_python", None)          # a compiled segment
+            rest, name = in_python() if in_python is not None else ([], _failing_block(error))
+            if name is None and call is not None:
+                name = getattr(getattr(call, "block", None), "name", None)   # run in place
+            if (in_python is None or name is not None) and \
+                    not any(listener(domain, name, error) for listener in self.on_error):
                 self.error, self.failed_block, self.failed_ns = error, name, t
                 return False
             if index is None:
                 return True
-            i = index + 1
+            calls, i = rest + calls[index + 1:], 0
             try:
                 while i < len(calls):
                     calls[i](t)

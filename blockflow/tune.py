@@ -21,6 +21,8 @@ block's params: `control.pendulum.control.tip.f0`. One command may set several t
   was refused ("partly applied: ...; refused: ..."). A block retuned by another command
   since the check is checked again; a refusal there, or a retune hook that raises, leaves
   that domain's blocks as they were.
+- A change that would alter what running code fixed (`Tuner.fixed`: an int or bool a
+  compiled domain's code holds as a literal) is refused, when checked and where it lands.
 - Every applied change is logged as `(t_ns, block, param, old, new)` (`Tuner.log`), t_ns
   being the time of the first tick that used the new value.
 """
@@ -167,6 +169,11 @@ class Tuner:
         self._queues: dict[str, list[_Group]] = {}
         self.on_change: list = []
         """Listeners `(changes)` called in the domain's thread after a group landed."""
+        self.fixed: list = []
+        """Checks `(block, candidate) -> reason | None` of a change against what the running
+        code fixed (a compiled domain's int and bool literals): `candidate` is a trial
+        instance with the new params when the command is checked, the block itself after its
+        retune hook where it lands; a reason refuses it (the block as before)."""
         for name, domain in graph.domains.items():
             queue: list[_Group] = []
             self._queues[name] = queue
@@ -308,10 +315,16 @@ class Tuner:
         if not same:
             return None, [f"{block.name}: the change would change the block's ports"]
         try:
-            _trial_setup(block, new)
+            trial = _trial_setup(block, new)
         except (ValueError, TypeError, KeyError) as error:
             return None, [f"{block.name}: {error}"]
-        return new, []
+        reason = self._fixed(block, trial, values)
+        return (None, [reason]) if reason else (new, [])
+
+    def _fixed(self, block: Block, candidate, values: dict) -> str | None:
+        """The first `fixed` check's reason, after the params changed (`values`)."""
+        reason = next(filter(None, (check(block, candidate) for check in self.fixed)), None)
+        return reason and f"{', '.join(f'{block.name}.{p}' for p in values)}: {reason}"
 
     def _forbidden(self) -> str | None:
         """The current safety level's label when it forbids tuning."""
@@ -372,6 +385,11 @@ class Tuner:
                 self._undo(done)
                 group.reply.refused.append(f"{block.name}: its retune raised "
                                            f"{type(error).__name__}: {error}")
+                return []
+            reason = self._fixed(block, block, values)
+            if reason:
+                self._undo(done)
+                group.reply.refused.append(reason)
                 return []
         for block, old, values in done:
             for param in values:
@@ -497,17 +515,17 @@ def _ports(cls, params) -> list:
     return [(p.name, p.shape, p.like) for p in [*inputs, *outputs]]
 
 
-def _trial_setup(block: Block, params: BaseModel) -> None:
+def _trial_setup(block: Block, params: BaseModel) -> Block:
     """Set up a throwaway instance with the new params on the block's inputs and fresh
-    outputs: what `setup()` refuses (a limit list for a scalar input) is refused here, in
-    the thread that asked, not at the boundary inside a tick."""
+    outputs (returned): what `setup()` refuses (a limit list for a scalar input) is refused
+    here, in the thread that asked, not at the boundary inside a tick."""
     from .block import instantiate
     from .signal import Signal
     cls = type(block)
     inputs, outputs = cls.ports(params)
     given = {p.name: getattr(block, p.name) for p in inputs}
     fresh = {p.name: Signal(p.name, getattr(block, p.name).shape) for p in outputs}
-    instantiate(cls, block.name, params, given, block.dt, fresh)
+    return instantiate(cls, block.name, params, given, block.dt, fresh)
 
 
 def console(tuner: Tuner, safety=None, save=None):

@@ -8,7 +8,9 @@ cached on disk (the file is named by its source, which names slots, not values: 
 gain changes the params array, not the code). Blocks without a kernel (devices, the safety
 system, transitions, the laser driver) stay Python calls between the segments; a segment
 copies in the plain signals it reads before it runs and gives plain outputs the stamps it
-computed for them after.
+computed for them after. A segment that raises has the rest of its tick done in Python
+(`in_python`): the blocks after the failing kernel step and update through their Python
+calls, over the same memory, as an interpreted tick goes on after a handled error.
 
 `plan_domain` lays out the memory and generates the source; its `finish()` (after
 `compiler.compile_domains` has compiled what the cache lacks) returns a `CompiledDomain`:
@@ -52,11 +54,30 @@ class CompiledDomain:
     cached: bool = False
     source: object = None
     """The generated module's file (named by its source: the same code, the same file)."""
+    literals: list = field(default_factory=list)
+    """(block, attribute path, value) of each int or bool the code holds as a literal."""
 
     def sync(self, block) -> None:
         """A compiled block's params or memory changed in Python: copy them in."""
         if self.memory is not None and self.blocks.get(block.name) is block:
             self.memory.sync(block)
+
+    def changes_code(self, block, candidate) -> str | None:
+        """Why `candidate` (the block retuned, or a trial instance with the new params) cannot
+        run in this code: an int or bool its kernels read that the code holds as a literal
+        would change (the code stays as compiled); None when nothing would."""
+        if self.blocks.get(block.name) is not block:
+            return None
+        for owner, path, value in self.literals:
+            if owner is block:
+                try:
+                    new = attribute(candidate, path)
+                except AttributeError:
+                    continue
+                if _kind_of(new) != "literal" or new != value:
+                    return (f"changes the compiled code ({block.name}.{path}: {value!r} -> "
+                            f"{new!r}, a literal there): not retunable while compiled")
+        return None
 
     def buffers(self, signal: Signal) -> bool:
         """Does this signal live in the memory (a kernel's output)?"""
@@ -152,9 +173,12 @@ def _kind_of(value) -> str | None:
 
 class _Segment:
     """One compiled segment: its source lines, its blocks, the plain signals it copies in
-    (`gathered`) and those it stamps for Python (`scattered`)."""
+    (`gathered`) and those it stamps for Python (`scattered`), its items (the domain's calls
+    it runs) and the number in `m[1]` of each kernel item (`numbers`: number → position)."""
 
-    def __init__(self):
+    def __init__(self, items: list):
+        self.items = items
+        self.numbers: dict[int, int] = {}
         self.lines: list[str] = []
         self.blocks: list = []
         self.gathered: dict[int, Signal] = {}
@@ -218,14 +242,21 @@ class _Compiler:
         self.kernels: dict = {}
         self._clock_ids: set[int] = set()
         """Buffered outputs stamped with the clock: their producer's segment stamps them."""
-        self.numbers: dict[str, int] = {}
-        """Block name → its number in `m[1]` while its kernel runs."""
+        self.kernel_items: list[str] = []
+        """The block of each kernel item, by its number in `m[1]` (set while it runs)."""
+        self.literals: list[tuple] = []
+        """(block, attribute path, value) of every int or bool the code holds as a literal."""
         from .. import finite
-        checked, unchecked = [], []
+        scalars, arrays, unchecked = [], [], []
         for block in blocks.values():
             for signal, is_finite in zip(block.output_signals, finite._declared(block)):
-                (checked if is_finite else unchecked).append(signal)
-        for signal in checked:
+                (unchecked if not is_finite else scalars if signal.shape == () else
+                 arrays).append(signal)
+        for signal in scalars:
+            self.memory.add_signal(signal)
+        self.memory.mark_finite_end()
+        self.scalar_end = self.memory.finite_end
+        for signal in arrays:
             self.memory.add_signal(signal)
         self.memory.mark_finite_end()
         for signal in unchecked:
@@ -262,11 +293,8 @@ class _Compiler:
         if not segments:
             return None
         self.memory.allocate()
-        last = segments[-1]
-        finite_end = self.memory.finite_end
-        if finite_end:
-            last.lines += ["    c = 0.0", f"    for i in range({finite_end}):",
-                           "        c += sig[i]", "    m[0] = c"]
+        self.check_lines = _check_lines(self.scalar_end, self.memory.finite_end)
+        segments[-1].lines += self.check_lines
         self.groups, self.segments = groups, segments
         self.module = self._generate(segments)
         self.functions = [(self.module, f"segment{i}") for i in range(len(segments))]
@@ -298,7 +326,8 @@ class _Compiler:
             if group[0] == "python":
                 calls.append(group[1])
             else:
-                calls.append(self._runner(segments[index], functions[index]))
+                calls.append(self._runner(segments[index], functions[index],
+                                          last=index == len(segments) - 1))
                 index += 1
         result.calls = calls
         result.memory = self.memory
@@ -308,6 +337,7 @@ class _Compiler:
         for name in self.blocks:
             if name not in result.compiled:
                 result.python[name] = "its calls are not in the domain's tick"
+        result.literals = self.literals
         return result
 
     # ---- one segment's source --------------------------------------------------------------
@@ -336,12 +366,13 @@ class _Compiler:
         return self.kernels[key]
 
     def _segment(self, items: list) -> _Segment:
-        segment = _Segment()
-        for item in items:
+        segment = _Segment(items)
+        for position, item in enumerate(items):
             if item[0] == "kernel":
                 _, block, kind, _ = item
                 if block not in segment.blocks:
                     segment.blocks.append(block)
+                segment.numbers[len(self.kernel_items)] = position
                 self._kernel_lines(block, kind, segment)
             else:
                 self._newest_lines(item[1], segment)
@@ -373,7 +404,8 @@ class _Compiler:
         call = f"{self._kernel_name(decl.fn)}({', '.join(args)})"
         lines = segment.lines
         lines.append(f"    # {block.name}.{kind}")
-        lines.append(f"    m[1] = {self._number(block)}.0")
+        lines.append(f"    m[1] = {len(self.kernel_items)}.0")
+        self.kernel_items.append(block.name)
         if len(targets) == 1:
             lines.append(f"    {targets[0]} = {_flat(call, decl.returns[0], block)}")
         elif targets:
@@ -386,12 +418,6 @@ class _Compiler:
             for signal in self._clock_outputs(block):
                 lines.append(f"    {self._stamp_expr(signal, segment)} = t")
 
-    def _number(self, block) -> int:
-        """The block's number in `m[1]` while its kernel runs."""
-        if block.name not in self.numbers:
-            self.numbers[block.name] = len(self.numbers)
-        return self.numbers[block.name]
-
     def _clock_outputs(self, block) -> list[Signal]:
         return [s for s in block.output_signals if id(s) in self._clock_ids]
 
@@ -399,6 +425,7 @@ class _Compiler:
         value = attribute(block, path)
         kind = _kind_of(value)
         if kind == "literal":
+            self.literals.append((block, path, value))
             return repr(bool(value)) if isinstance(value, (bool, np.bool_)) else repr(int(value))
         if kind == "param":
             return f"par[{self.memory.add_param(block, path)}]"
@@ -434,7 +461,11 @@ class _Compiler:
         COMPILATIONS += 1
         header = ["import numpy as np", "", "from blockflow.compiler.jit import compiled_form"]
         aliases = list(self.kernels.values())
+        digests = {module: jit.outside_digest(module) for module, _ in self.kernels}
         for (module, name), alias in self.kernels.items():
+            digest = digests.pop(module, None)      # (once per module)
+            if digest:                      # a graph's own file: its text names the code
+                header.append(f"# {module}: {digest}")
             header.append(f"from {module} import {name} as _{alias}")
             header.append(f"{alias} = _{alias}")
         if aliases:                  # the segments' kernels compiled, before they compile
@@ -452,7 +483,7 @@ class _Compiler:
         for i, segment in bodies:
             names = ", ".join(b.name for b in segment.blocks)
             source += (f"\n\ndef segment{i}(m, t):\n    \"\"\"{names}\"\"\"\n"
-                       + "\n".join(views + segment.lines) + "\n")
+                       + "\n".join(views + segment.lines + ["    m[1] = -1.0"]) + "\n")
         module = jit.generated_module("domain", source)
         self.source = module.__file__
         return module
@@ -478,10 +509,12 @@ class _Compiler:
             self.memory.signal_values[start:start + size] = np.ravel(value)
         self.memory.stamp_values[stamp] = signal.timestamp
 
-    def _runner(self, segment: _Segment, entry):
+    def _runner(self, segment: _Segment, entry, last: bool):
         """The call in the domain's list: copy in what the segment reads from Python, run
         it (`entry(m, t)`), give the plain outputs it stamped their stamps. Its `body`: the
-        same statements, for the tick to run in place of the call (`tickcode.straight_line`)."""
+        same statements, for the tick to run in place of the call (`tickcode.straight_line`).
+        A scalar is copied in times 1.0 (the same float): a value that is no number (None)
+        raises there, not in the memory as NaN. Its `in_python()`: after it raised."""
         gathered = [s for s in segment.gathered.values() if id(s) in self.live]
         scattered = list(segment.scattered.values())
         env = {"run": entry, "m": self.memory.array, "sig": self.memory.signal_values,
@@ -491,7 +524,7 @@ class _Compiler:
             start, stamp = self.memory.signals[id(signal)][1:]
             env[f"g{i}"] = signal
             if signal.shape == ():
-                lines.append(f"sig[{start}] = g{i}.value")
+                lines.append(f"sig[{start}] = g{i}.value * 1.0")
             else:
                 size = int(np.prod(signal.shape))
                 lines.append(f"sig[{start}:{start + size}] = g{i}.value.ravel()"
@@ -505,11 +538,65 @@ class _Compiler:
             lines.append(f"o{i}.timestamp = ts.item({stamp})")
         run = in_place("segment", lines, env, "<blockflow segment>")
         run.blocks = [b.name for b in segment.blocks]
-        numbers, check = list(self.numbers), self.memory.check
-        run.failing_block = lambda: numbers[int(check[1])]
-        """The block whose kernel raised (the segment's last raise)."""
+        run.in_python = self._in_python(segment, last)
         run.__qualname__ = f"compiled segment ({len(segment.blocks)} blocks)"
         return run
+
+    def _in_python(self, segment: _Segment, last: bool):
+        """`in_python()`, after the segment raised: (the Python calls that do what its code
+        left undone this tick, the block whose kernel raised). Its kernel items after that
+        one step or update through their blocks' Python calls (over the same memory: the
+        buffered signals, the attribute views), with the stamps its lines give and the
+        finite check's sum; None in place of a block: its copy-in raised (a Python block's
+        output that is no number), nothing of it ran, all of it runs in Python, and the
+        kernel that cannot take the value raises as interpreted. (The failing kernel is not
+        run again: its error is numba's, whose text may differ from Python's: "division by
+        zero", not "float division by zero".)"""
+        stamps, calls = [], []
+        for item in segment.items:
+            if item[0] == "kernel":
+                _, block, kind, call = item
+                clock = self._clock_outputs(block) if kind == "step" else []
+                stamps.append([stamping.clock_stamps(clock)] if clock else [])
+                calls.append(call)
+            else:
+                stamps.append([])
+                calls.append(item[1])
+        check = []
+        if last and self.memory.finite_end:
+            namespace = {"m": self.memory.array, "sig": self.memory.signal_values}
+            exec("def check(t, m=m, sig=sig):\n" + "\n".join(self.check_lines), namespace)
+            check = [namespace["check"]]
+        done = [[call, *stamp] for call, stamp in zip(calls, stamps)]
+        positions, names, marker = segment.numbers, self.kernel_items, self.memory.check
+
+        def in_python():
+            number = int(marker[1])
+            marker[1] = -1.0                  # (the segment's code leaves it so when it ends)
+            at = positions.get(number)
+            if at is None:                    # its copy-in raised
+                return [c for item in done for c in item] + check, None
+            return stamps[at] + [c for item in done[at + 1:] for c in item] + check, \
+                names[number]
+
+        return in_python
+
+
+def _check_lines(scalars: int, end: int) -> list[str]:
+    """The finite check's sum of the last segment, into `m[0]`: the checked scalar outputs
+    every tick, the arrays (`scalars` to `end`) every `finite.ARRAY_EVERY` ticks, counted
+    down in `m[2]` as `finite.DomainCheck` counts its own (it sets `m[2]` when it resets)."""
+    from ..finite import ARRAY_EVERY
+    if not end:
+        return []
+    lines = ["    c = 0.0"]
+    if scalars:
+        lines += [f"    for i in range({scalars}):", "        c += sig[i]"]
+    if end > scalars:
+        lines += ["    k = m[2] - 1.0", "    if k <= 0.0:", f"        k = {float(ARRAY_EVERY)}",
+                  f"        for i in range({scalars}, {end}):", "            c += sig[i]",
+                  "    m[2] = k"]
+    return lines + ["    m[0] = c"]
 
 
 def _flat(value: str, name: str, block) -> str:

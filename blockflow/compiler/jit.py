@@ -13,6 +13,13 @@ is made when the kernel is first needed (`compiled_form`), and a cache hit is lo
 numba's typing and lowering registries (`loads_light`); what a compile needs comes before a
 process's first compile (`_before_compiling`).
 
+Where the paths differ (keep kernels off these): a math domain error raises in Python
+(`math.sqrt(-1.0)`, `math.log(0.0)`: ValueError) and gives NaN (-inf for the log of 0)
+compiled, the C library's result (the finite check then finds it in the block's output);
+`int(x)` of a float beyond an int64 (or NaN, inf) is a Python int (or raises) in Python, an
+undefined int64 compiled; an error's text is numba's ("division by zero" for Python's
+"float division by zero").
+
 Kernels keep to what both paths run fast: floats, loops, and
 - vectors: lists of floats in Python, float64 arrays compiled (`vector`, `to_vector`,
   `floats` at the boundary; kernels index, slice and slice-assign them);
@@ -28,8 +35,8 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import importlib.util
-import inspect
 import os
+import re
 import shutil
 import time
 from pathlib import Path
@@ -59,13 +66,12 @@ def _load_numba():
 
         if not numba.config.CACHE_DIR:
             # numba checks a cached function against its own file only, not the kernels it
-            # inlined from other files: a cache per revision of the files that define
-            # kernels (blockflow's, found by their text, the same in every process whatever
-            # it imported first, and any other file with a kernel so far) keeps it from
-            # going stale; an edit elsewhere (the runtime, the CLI) keeps the cache
-            package = Path(__file__).resolve().parents[1]
-            files = sorted({f for f in package.rglob("*.py") if _defines_kernels(f)}
-                           | {Path(inspect.getfile(fn)).resolve() for fn in _pending})
+            # inlined from other files nor the globals it baked in: a cache per revision of
+            # blockflow's files the kernels depend on (`revision_files`: found by their
+            # text, the same in every process whatever it imported first) keeps it from
+            # going stale; an edit elsewhere (the runtime, the CLI) keeps the cache. (A
+            # graph's own kernel files: in the generated source, `outside_digest`.)
+            files = revision_files(Path(__file__).resolve().parents[1])
             revision = hashlib.sha1(b"".join(f.read_bytes() for f in files)).hexdigest()
             numba.config.CACHE_DIR = str(use_revision(cache_root(), revision[:12]))
 
@@ -88,9 +94,83 @@ def compiled_form(fn):
     return fn.compiled
 
 
-def _defines_kernels(path: Path) -> bool:
-    text = path.read_text(encoding="utf-8", errors="replace")
+def _defines_kernels(path: Path, text: str) -> bool:
     return "@kernel" in text or "compiled_as(" in text or path.name == "jit.py"
+
+
+_IMPORT = re.compile(r"\n(?:from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n#]*)"
+                     r"|import[ \t]+([^\n#]*))")
+"""A module-level import (at the start of a line: those bind the module's globals; the
+text searched from a newline before its first, which is ~8 times faster than `^` and re.M)."""
+
+
+def _imported(path: Path, text: str, package: str | None = None):
+    """(module names, the names imported from them) of the module-level imports in `text`
+    (the module at `path`, of `package` for a relative import): `from a.b import c, d` gives
+    ("a.b", ["c", "d"]), `import a.b as x` ("a.b", [])."""
+    for dots, module, names, plain in _IMPORT.findall("\n" + text):
+        if plain:
+            for name in plain.split(","):
+                yield name.split()[0] if name.split() else "", []
+            continue
+        if dots:
+            if package is None:
+                continue
+            base = package.split(".")[:len(package.split(".")) - len(dots) + 1]
+            module = ".".join(base + ([module] if module else []))
+        yield module, [n.split()[0] for n in names.strip("() \t").replace("\n", " ").split(",")
+                       if n.split()]
+
+
+def revision_files(package: Path) -> list[Path]:
+    """The files of the package the kernels' machine code depends on: those that define
+    kernels and every file they import at module level, and those import, ... (a kernel
+    reads their globals: the Hall board's `ADC_MAX` from `blocks/omnimobot/robot.py`;
+    numba bakes a global's value into the code)."""
+    modules = {}                                    # dotted name → (file, its package, text)
+    for path in package.rglob("*.py"):
+        parts = path.relative_to(package.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        modules[name] = (path, ".".join(parts[:-1]),
+                         path.read_text(encoding="utf-8", errors="replace"))
+    todo = [name for name, (path, _, text) in modules.items() if _defines_kernels(path, text)]
+    seen = set(todo)
+    while todo:
+        path, here, text = modules[todo.pop()]
+        for module, names in _imported(path, text, here):
+            for found in (module, *(f"{module}.{n}" for n in names)):
+                if found in modules and found not in seen:
+                    seen.add(found)
+                    todo.append(found)
+    return sorted(modules[name][0] for name in seen)
+
+
+def outside_digest(module_name: str) -> str | None:
+    """For a kernel module outside blockflow (a graph's `imports:` file): a digest of its
+    file's text and of the files it imports at module level that are neither blockflow's nor
+    installed (the graph's own helpers), transitively; None for blockflow's own (the cache
+    revision covers those). The generated source of a segment that calls its kernels
+    holds it: an edit makes new code, compiled again."""
+    import sys
+    import sysconfig
+    if module_name.split(".")[0] == "blockflow":
+        return None
+    installed = tuple(str(Path(p).resolve()) for key in ("stdlib", "platstdlib", "purelib",
+                                                         "platlib")
+                      if (p := sysconfig.get_paths().get(key)))
+    digest, seen, todo = hashlib.sha1(), set(), [module_name]
+    while todo:
+        module = sys.modules.get(todo.pop())
+        path = getattr(module, "__file__", None)
+        if path is None or path in seen or str(Path(path).resolve()).startswith(installed):
+            continue
+        seen.add(path)
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
+        digest.update(text.encode())
+        for imported, names in _imported(Path(path), text, module.__package__ or None):
+            if imported.split(".")[0] != "blockflow":
+                todo += [imported, *(f"{imported}.{n}" for n in names)]
+    return digest.hexdigest()[:16]
 
 
 KEEP_REVISIONS = 3

@@ -2,9 +2,11 @@
 
     m = [ check | signals | params | memory | stamps (int64) | int memory (int64) ]
 
-- `check` (two floats): the sum of the finite-checked signals after the domain's last
-  compiled segment (`blockflow.finite` looks at it instead of at each signal), and the
-  number of the block whose kernel runs (a segment that raises names its block by it);
+- `check` (three floats): the sum of the finite-checked signals after the domain's last
+  compiled segment (`blockflow.finite` looks at it instead of at each signal: the scalars
+  every tick, the arrays every `finite.ARRAY_EVERY` ticks, as it checks Python's), the
+  number of the kernel item that runs (-1 between segments: a segment that raises names its
+  block by it and goes on in Python after it) and the arrays' countdown;
 - `signals`: the value of every output a kernel produces and of every input a kernel reads
   from elsewhere (those are copied in before each segment that reads them);
 - `params`: the kernels' float constants (re-read when a block is retuned);
@@ -99,7 +101,8 @@ class Memory:
         return found[1], found[2]
 
     def mark_finite_end(self) -> None:
-        """The signals added so far are the finite-checked ones."""
+        """The signals added so far are the finite-checked ones (the scalars, then the
+        arrays: `domain._check_lines`)."""
         self.finite_end = self._signal_size
 
     def add_param(self, block, path: str) -> int:
@@ -128,7 +131,7 @@ class Memory:
     # ---- the array -----------------------------------------------------------------------
     def allocate(self) -> None:
         """One float64 array for all regions; views of it; the current values copied in."""
-        sizes = {"check": 2, "signals": self._signal_size, "params": self._sizes["params"],
+        sizes = {"check": 3, "signals": self._signal_size, "params": self._sizes["params"],
                  "memory": self._sizes["memory"], "stamps": len(self._order),
                  "imemory": self._sizes["imemory"]}
         self.offsets, at = {}, 0
@@ -138,6 +141,7 @@ class Memory:
         self.array = np.zeros(at)
         view = lambda name: self.array[slice(*self.offsets[name])]   # noqa: E731
         self.check = view("check")
+        self.check[1:] = -1.0, 1.0            # no kernel running; the arrays at the first tick
         self.signal_values = view("signals")
         self.param_values = view("params")
         self.memory_values = view("memory")
