@@ -620,3 +620,35 @@ def test_a_scan_with_a_garbled_echo_is_a_dropped_scan(emulator):
         stats = drv.stats
     assert stats.malformed >= 5 and stats.dropped == stats.malformed and stats.discarded == 0
     assert set(np.diff([s.device_time_ms for s in seen]).tolist()) == {200}   # every other one
+
+
+def test_a_handshake_with_a_unit_still_streaming_at_19200_waits_for_the_scan():
+    # a reconnect: the unit streams full scans (~1.1 s each at 19200 baud); the QT's reply
+    # leaves after the scan on the wire. The request's deadline (1 s, held while bytes come
+    # since 32ac122) ran out first: a failed connect of 4.4 s (the fall-back rates tried)
+    from blockflow.io.urg.client import ScipClient
+
+    emu = UrgEmulator(WALL, clock=SimClock(), wire_speed=True, baudrate=19200)
+    try:
+        streaming = ScipClient(emu.open_link(19200), clock=emu.clock)
+        streaming.handshake(None)
+        streaming.start_continuous()
+        assert streaming.read_scan(emu.clock.now() + 3) is not None
+        line = emu.open_link(19200)
+        got = 0
+        while got < 2200:                     # a scan is 2137 bytes: the next one just began
+            got += len(line.read())
+        client = ScipClient(line, clock=emu.clock, reply_timeout=1.0)
+        assert client.handshake(None) == "scip2"
+    finally:
+        emu.close()
+
+
+def test_a_pp_reply_of_a_zero_padded_front_is_taken_without_a_word(emulator, caplog):
+    # AFRT:0384 is 384: it was said to be no front step (the text was compared, not the number)
+    emu = sim(emulator, WALL)
+    emu.device.parameters["AFRT"] = "0384"
+    seen = []
+    with on_sim(emu, on_scan=seen.append):
+        eventually(lambda: len(seen) >= 1)
+    assert seen[0].angles[384 - 44] == 0.0 and "PP says" not in caplog.text

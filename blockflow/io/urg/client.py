@@ -23,8 +23,9 @@ from dataclasses import dataclass
 
 from .clock import WALL_CLOCK
 from .scan import Scan, make_scan
-from .scip import (URG04LX_PARAMETERS, ChecksumError, FrameError, Framer, Reply, ScipError,
-                   StatusError, check_line, check_scan_values, decode, echo_pattern,
+from .scip import (URG04LX_MAX_STEP, URG04LX_PARAMETERS, ChecksumError, FrameError, Framer,
+                   Reply, ScipError, StatusError, check_line, check_scan_values, decode,
+                   echo_pattern,
                    format_command, parse_keyvalues, parse_scan_payload, reply_from_lines,
                    scan_message_bytes, scan_params, scan_value_count, stream_echo_pattern)
 from .transport import FALLBACK_BAUDRATES, Disconnected
@@ -96,7 +97,7 @@ class ScipClient:
         self.parameters_info: dict[str, str] = dict(URG04LX_PARAMETERS)
         self.limits = self._limits()
         """(DMIN, DMAX) in mm: the distances the device measures (its PP reply)."""
-        self.front = self._front()
+        self.front = self._front()[0]
         """(AFRT, ARES): the front step and the steps per turn (its PP reply)."""
         self._stream: tuple[bytes, int, int, int, int] | None = None
         self._stream_echo: tuple[bytes, ...] = ()
@@ -163,7 +164,7 @@ class ScipClient:
         """
         self.send(b"\n")
         self._stream, self._stream_echo = None, ()
-        reply = self.request("QT", ok=None)
+        reply = self.request("QT", ok=None, timeout=self._after_a_scan())
         status = reply.check_status()
         found = "scip2"
         if status == "E":
@@ -193,11 +194,11 @@ class ScipClient:
         info = parse_keyvalues(self.request("PP").payload)
         self.parameters_info.update(info)
         self.limits = self._limits()
-        self.front = self._front()
-        if "ARES" in info and tuple(map(str, self.front)) != (info.get("AFRT"), info["ARES"]):
+        self.front, given = self._front()
+        if not given:
             log.warning("URG: PP says AFRT %s, ARES %s: not a front step of 0 <= AFRT < ARES; "
-                        "the URG-04LX's %d of %d are used", info.get("AFRT"), info["ARES"],
-                        *self.front)
+                        "the URG-04LX's %d of %d are used", self.parameters_info.get("AFRT"),
+                        self.parameters_info.get("ARES"), *self.front)
         return info
 
     def _limits(self) -> tuple[int, int]:
@@ -220,12 +221,12 @@ class ScipClient:
     def laser_off(self) -> str:
         """QT: laser off, MD/MS stopped."""
         self._stream, self._stream_echo = None, ()
-        return self.request("QT").status
+        return self.request("QT", timeout=self._after_a_scan()).status
 
     def reset(self) -> str:
         """RS: laser off, motor speed, bit rate and timer back to defaults."""
         self._stream, self._stream_echo = None, ()
-        return self.request("RS").status
+        return self.request("RS", timeout=self._after_a_scan()).status
 
     def set_motor_speed(self, level: int) -> str:
         """CR: '00' changed, '03' already at that speed."""
@@ -234,7 +235,7 @@ class ScipClient:
     def device_time(self) -> int:
         """The device timer in ms, via TM0 / TM1 / TM2 (the laser goes off)."""
         self._stream, self._stream_echo = None, ()
-        self.request("TM", "0", ok=("00", "02"))
+        self.request("TM", "0", ok=("00", "02"), timeout=self._after_a_scan())
         try:
             reply = self.request("TM", "1")
             if not reply.payload:
@@ -243,16 +244,17 @@ class ScipClient:
         finally:
             self.request("TM", "2", ok=("00", "03"))
 
-    def _front(self) -> tuple[int, int]:
-        """(AFRT, ARES) of the PP reply; the URG-04LX's unless they are numbers with
-        0 <= AFRT < ARES (a resolution of 0 turned every scan into a ZeroDivisionError)."""
+    def _front(self) -> tuple[tuple[int, int], bool]:
+        """((AFRT, ARES), True) of the PP reply; ((the URG-04LX's), False) unless they are
+        numbers with 0 <= AFRT < ARES (a resolution of 0 turned every scan into a
+        ZeroDivisionError)."""
         try:
             front, resolution = int(self.parameters_info["AFRT"]), int(self.parameters_info["ARES"])
         except (KeyError, ValueError):
             front, resolution = 0, 0
         if not 0 <= front < resolution:
-            front, resolution = int(URG04LX_PARAMETERS["AFRT"]), int(URG04LX_PARAMETERS["ARES"])
-        return front, resolution
+            return (int(URG04LX_PARAMETERS["AFRT"]), int(URG04LX_PARAMETERS["ARES"])), False
+        return (front, resolution), True
 
     def _to_scan(self, reply: Reply, nchars: int, start: int, end: int, cluster: int,
                  seq: int) -> Scan:
@@ -312,6 +314,15 @@ class ScipClient:
                 log.warning("URG: scan status %s", status)
                 continue
             return self._to_scan(reply, nchars, start, end, cluster, seq)
+
+    def _after_a_scan(self) -> float:
+        """The reply timeout of a command that may come while the unit streams scans (the
+        handshake's QT: a reconnect to a unit still streaming): its reply leaves after the
+        scan on the wire, ~1.1 s at 19200 baud for a full one."""
+        rate = getattr(self.transport, "baudrate", 0) if getattr(
+            self.transport, "is_serial", False) else 0
+        full = scan_message_bytes(0, URG04LX_MAX_STEP, 1, 3, True) * 10 / rate if rate else 0
+        return self.reply_timeout + full
 
     def data_timeout(self, start: int, end: int, cluster: int, encoding: int,
                      interval: int = 0) -> float:
