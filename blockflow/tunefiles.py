@@ -429,27 +429,36 @@ class Watcher:
         files = set(self.files)
 
         live = threading.Event()
+        failed = []
 
         def loop():
             # (the empty sets of the timeouts say that the watch is on: its first)
-            for changes in watchfiles.watch(*folders, stop_event=self._stop, recursive=False,
-                                            debounce=debounce_ms, raise_interrupt=False,
-                                            rust_timeout=LIVE_MS, yield_on_timeout=True,
-                                            watch_filter=lambda change, path:
-                                            os.path.abspath(path) in files):
+            try:
+                for changes in watchfiles.watch(*folders, stop_event=self._stop,
+                                                recursive=False, debounce=debounce_ms,
+                                                raise_interrupt=False, rust_timeout=LIVE_MS,
+                                                yield_on_timeout=True,
+                                                watch_filter=lambda change, path:
+                                                os.path.abspath(path) in files):
+                    live.set()
+                    if not changes:
+                        continue
+                    try:
+                        self.reload()
+                    except Exception as error:        # never take the run down
+                        self.write(f"watch: {type(error).__name__}: {error}")
+            except Exception as error:     # no watch (inotify's limit reached, a folder gone)
+                failed.append(f"{type(error).__name__}: {error}")
                 live.set()
-                if not changes:
-                    continue
-                try:
-                    self.reload()
-                except Exception as error:        # never take the run down
-                    self.write(f"watch: {type(error).__name__}: {error}")
 
         self._thread = threading.Thread(target=loop, name="watch", daemon=True)
         self._thread.start()
         live.wait(5.0)          # said once a save is seen (one right after was missed)
-        self.write(f"watch: {len(self.files)} files: "
-                   + ", ".join(os.path.relpath(f) for f in self.files))
+        if failed:
+            self.write(f"watch: not watching the files: {failed[0]}")
+        else:
+            self.write(f"watch: {len(self.files)} files: "
+                       + ", ".join(os.path.relpath(f) for f in self.files))
 
     def reload(self) -> str:
         """Build the graph from the files again and apply or report the difference."""

@@ -206,6 +206,23 @@ def test_a_save_right_after_the_watch_is_said_is_seen(tmp_path, monkeypatch):
         watcher.close()
 
 
+def test_a_watch_that_cannot_start_says_so(tmp_path, monkeypatch):
+    # (inotify's limit reached: it said "watch: 2 files", 5 s late, with no watch)
+    import watchfiles.main
+    from blockflow.tunefiles import Watcher
+
+    def refused(*args):
+        raise OSError(28, "OS file watch limit reached")
+    monkeypatch.setattr(watchfiles.main, "RustNotify", refused)
+    for name in ("light.yaml", "levels.yaml"):
+        shutil.copy(LIGHT / name, tmp_path / name)
+    graph = build_file(str(tmp_path / "light.yaml"))
+    said = []
+    Watcher(graph, Executor(graph).tuner, write=said.append).close()
+    assert said == ["watch: not watching the files: OSError: [Errno 28] OS file watch limit "
+                    "reached"]
+
+
 def test_watch_reads_every_levels_file_the_graph_s_levels_extend():
     # tests/safety/graphs/stub.yaml: safety ../levels/flat.yaml, which extends
     # safety/sim.yaml, which extends safety/levels.yaml
