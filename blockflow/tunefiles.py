@@ -408,8 +408,8 @@ def differences(old: dict, new: dict) -> list[str]:
 
 
 LIVE_MS = 50
-"""The watch thread's wait for a change before it says it waits on (the first one: the
-watch is on)."""
+"""How long the watch thread waits for a change before it says it is waiting (an empty set
+of changes): the first time says the watch is on."""
 
 
 class Watcher:

@@ -59,8 +59,9 @@ def test_overruns_stop_the_watchdog_and_reach_the_emergency_level():
 def test_on_the_wall_clock_an_in_time_tick_ends_a_row_of_overruns():
     """Wall clock, 5 ms period: from tick 21 on the block sleeps 7 ms in every other tick:
     many overruns, never three in a row, so no fault (a machine that stopped the process
-    for 5 ms inside one of the ticks between, which last microseconds, would make three). The ticks between them are counted on the wall clock only:
-    a simulated run has no overruns."""
+    for 5 ms inside one of the ticks between, which last microseconds, would make three).
+    The ticks between them are counted on the wall clock only: a simulated run has no
+    overruns."""
     result, safety = run({"sleep": 0.007, "from_tick": 20, "pattern": [True, False]},
                          0.4, clock="wall")
     assert result.error is None

@@ -25,9 +25,9 @@ from .clock import WALL_CLOCK
 from .scan import Scan, make_scan
 from .scip import (URG04LX_MAX_STEP, URG04LX_PARAMETERS, ChecksumError, FrameError, Framer,
                    Reply, ScipError, StatusError, check_line, check_scan_values, decode,
-                   echo_pattern,
-                   format_command, parse_keyvalues, parse_scan_payload, reply_from_lines,
-                   scan_message_bytes, scan_params, scan_value_count, stream_echo_pattern)
+                   echo_pattern, format_command, parse_keyvalues, parse_scan_payload,
+                   reply_from_lines, scan_message_bytes, scan_params, scan_value_count,
+                   stream_echo_pattern)
 from .transport import FALLBACK_BAUDRATES, Disconnected
 
 log = logging.getLogger(__name__)
@@ -248,8 +248,9 @@ class ScipClient:
         """((AFRT, ARES), True) of the PP reply; ((the URG-04LX's), False) unless they are
         numbers with 0 <= AFRT < ARES (a resolution of 0 turned every scan into a
         ZeroDivisionError)."""
+        info = self.parameters_info
         try:
-            front, resolution = int(self.parameters_info["AFRT"]), int(self.parameters_info["ARES"])
+            front, resolution = int(info["AFRT"]), int(info["ARES"])
         except (KeyError, ValueError):
             front, resolution = 0, 0
         if not 0 <= front < resolution:
