@@ -188,6 +188,8 @@ class Group:
         self.skip = 0
         self.dropped = 0
         self.gap = None                    # [first t, last t, rows] of the drops going on
+        self.unrecordable: dict[str, list] = {}
+        """Signal → [its first tick time, why] for values no float64 holds (NaN written)."""
         self.gaps: deque = deque()
         self.mode = "grow"                 # grow (memory), wait (sim clock), drop (wall clock)
         self.space = threading.Event()
@@ -298,7 +300,11 @@ class Group:
         self.held = self.views = None
         row = self.values[i]
         for info in self.infos:
-            row[info.cols] = np.ravel(np.asarray(info.signal.value, dtype=float))
+            try:
+                row[info.cols] = np.ravel(np.asarray(info.signal.value, dtype=float))
+            except (TypeError, ValueError, OverflowError) as error:   # 10**400, a complex
+                row[info.cols] = np.nan
+                self.unrecordable.setdefault(info.name, [t, f"{type(error).__name__}: {error}"])
         self.stamps[i] = [t, *[int(s.timestamp) for s in self.stamped]]
 
     def _full(self, t: int) -> bool:
@@ -436,6 +442,7 @@ class Recording:
         self.flush = FLUSH_S
         self.writer: McapWriter | None = None
         self.meta: dict = {}
+        self.origin_ns = 0
         self.stamps = False
         """A file keeps each signal's timestamp (as the message's publish_time) only when
         asked: packing them costs the tick about as much as the values (in memory: always)."""
@@ -491,6 +498,7 @@ class Recording:
     def begin(self, origin_ns: int) -> None:
         """Just before the first tick (at `origin_ns` on the run's clock): the start time,
         the metadata, the writer thread."""
+        self.origin_ns = origin_ns
         if self.writer is not None:
             self.writer.begin(origin_ns)
 
@@ -505,7 +513,8 @@ class Recording:
 
     # for the summary
     def report(self) -> dict:
-        """Rows, drops, gaps, the file's size, the writer's error, non-finite values."""
+        """Rows, drops, gaps, the file's size, the writer's error, non-finite values, values
+        no float64 holds."""
         writer = self.writer
         return {
             "path": self.path,
@@ -516,6 +525,9 @@ class Recording:
             "error": writer.error if writer else None,
             "lost": writer.lost if writer else 0,
             "nonfinite": dict(writer.nonfinite) if writer else {},
+            "unrecordable": {name: ((t - self.origin_ns) * 1e-9, why)
+                             for g in self.groups.values()
+                             for name, (t, why) in g.unrecordable.items()},
         }
 
 

@@ -50,7 +50,7 @@ def summary_data(result) -> dict:
 
 
 def summary_json(result) -> str:
-    return json.dumps(summary_data(result), indent=2, default=str)
+    return json.dumps(_plain(summary_data(result)), indent=2, allow_nan=False)
 
 
 def warnings(result, report: dict) -> list[str]:
@@ -69,6 +69,9 @@ def warnings(result, report: dict) -> list[str]:
     found.extend(str(item) for item in getattr(result, "nonfinite", ()))
     for name, (rows, first) in sorted(report.get("nonfinite", {}).items()):
         found.append(f"non-finite values: {name} in {rows} rows, first at {first:.4f} s")
+    for name, (first, why) in sorted(report.get("unrecordable", {}).items()):
+        found.append(f"recording: {name} held a value no float64 holds ({why}), first at "
+                     f"{first:.4f} s: recorded as NaN")
     return found
 
 
@@ -177,8 +180,14 @@ def _fmt(value) -> str:
 
 
 def _plain(value):
+    """JSON's own values, in lists and mappings too: a non-finite float as its text ("nan",
+    "inf": JSON has none), numpy's as Python's, anything else as its text."""
     if isinstance(value, (np.ndarray, np.generic)):
         value = value.tolist()
     if isinstance(value, float) and not math.isfinite(value):
         return str(value)
-    return value if isinstance(value, (int, float, str, bool, list, type(None))) else str(value)
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    return value if isinstance(value, (int, float, str, bool, type(None))) else str(value)

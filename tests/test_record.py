@@ -454,3 +454,28 @@ def test_a_signal_asked_at_two_rates_is_refused(tmp_path, capsys):
                  "-o", str(tmp_path / "r.mcap"), "--record", "position.y@10"]) == 1
     assert "record position.y: recorded every 1 tick(s) already, not also every 10: give it " \
            "once" in capsys.readouterr().err
+
+
+def test_a_value_no_float64_holds_is_recorded_as_nan_and_said(tmp_path, capsys):
+    # 10**400 (an int output): the run ended with "a block raised OverflowError" naming no
+    # block nor signal, and nothing recorded; without -o it ran
+    (tmp_path / "huge.py").write_text(
+        "from blockflow.block import Block, Output\n"
+        "from blockflow.registry import register\n\n"
+        "@register('huge_int')\n"
+        "class HugeInt(Block):\n"
+        "    y = Output(finite=False)\n"
+        "    z = Output()\n\n"
+        "    def step(self, t):\n"
+        "        self.y.value, self.z.value = 10**400 if t >= 2_000_000 else 1, 2.0\n")
+    (tmp_path / "g.yaml").write_text(
+        "blockflow: 1\nimports: [huge.py]\ndomains: {control: {period: 1ms}}\n"
+        "record: [h.y, h.z]\nblocks:\n  h: {type: huge_int}\n")
+    out = tmp_path / "rec.mcap"
+    assert main(["run", str(tmp_path / "g.yaml"), "--duration", "0.004", "-o", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert ("recording: h.y held a value no float64 holds (OverflowError: int too large to "
+            "convert to float), first at 0.0020 s: recorded as NaN") in said
+    frame = read(str(out)).frames["control"]
+    assert frame["h.y"].tolist()[:2] == [1.0, 1.0] and frame["h.y"].iloc[2:].isna().all()
+    assert frame["h.z"].tolist() == [2.0] * 5

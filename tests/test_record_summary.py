@@ -29,6 +29,32 @@ def test_summary_json_is_for_scripts(capsys):
     assert data["blocks"] == {}
 
 
+def test_summary_json_is_strict_json_with_nan_in_a_blocks_figures(tmp_path, capsys):
+    # a figure [nan, nan, nan] (the robot plant's pose after a run went non-finite) was
+    # written as NaN, which JSON has not: json.loads took it, a strict reader not
+    (tmp_path / "nan_blocks.py").write_text(
+        "from blockflow.block import Block, Output\n"
+        "from blockflow.registry import register\n\n"
+        "@register('summary_of_nan')\n"
+        "class SummaryOfNan(Block):\n"
+        "    y = Output()\n\n"
+        "    def step(self, t):\n"
+        "        self.y.value = 1.0\n\n"
+        "    def summary(self):\n"
+        "        return {'pose': [float('nan')] * 3, 'limits': (float('-inf'), 1.0),\n"
+        "                'by_axis': {'x': float('nan')}}\n")
+    (tmp_path / "g.yaml").write_text(
+        "blockflow: 1\nimports: [nan_blocks.py]\ndomains: {control: {period: 1ms}}\n"
+        "blocks:\n  n: {type: summary_of_nan}\n")
+    assert main(["run", str(tmp_path / "g.yaml"), "--duration", "0.01", "--summary", "json"]) == 0
+
+    def refuse(constant):
+        raise ValueError(f"{constant} is no JSON")
+    data = json.loads(capsys.readouterr().out, parse_constant=refuse)
+    assert data["blocks"]["n"] == {"pose": ["nan", "nan", "nan"], "limits": ["-inf", 1.0],
+                                   "by_axis": {"x": "nan"}}
+
+
 def test_the_text_summary_is_a_table_with_units_and_no_jitter_on_the_simulated_clock():
     text = format_summary(simulate(MULTIRATE, 0.5))
     lines = text.splitlines()
