@@ -1165,14 +1165,16 @@ def export_recording(recording: "Recorded", to: str, base: str) -> list[str]:
 
     if to not in ("parquet", "csv"):
         raise ValueError(f"export: --to parquet or csv, not {to!r}")
+    from .load import EVENTS_TABLE
+
     tables = dict(recording.frames)
     if len(recording.events):
-        tables["events"] = recording.events
+        tables[EVENTS_TABLE] = recording.events       # (no domain takes its name: load)
     written = []
     for name, frame in tables.items():
         target = f"{base}.{name}.{to}"
         if to == "csv":
-            frame.to_csv(target, index=False, float_format="%.17g")
+            frame.to_csv(target, index=False, float_format=_float_text)
         else:
             table = pa.Table.from_pandas(frame, preserve_index=False)
             fields = [f.with_metadata({"unit": recording.units[f.name]})
@@ -1183,6 +1185,12 @@ def export_recording(recording: "Recorded", to: str, base: str) -> list[str]:
             pq.write_table(table.cast(schema), target)
         written.append(target)
     return written
+
+
+def _float_text(value) -> str:
+    """The shortest text that reads back as the same float: -0.0 and 1.0 stay floats (with
+    `%.17g` they read back as the int 0 and 1)."""
+    return repr(float(value))
 
 
 def _sync_folder(path: str) -> None:

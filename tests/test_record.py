@@ -113,7 +113,7 @@ def test_export_round_trips_exactly(sim_file, tmp_path):
         assert list(parquet.columns) == list(frame.columns)
         pd.testing.assert_frame_equal(parquet, frame, check_exact=True)
         csv = pd.read_csv(tmp_path / f"c.{name}.csv")
-        pd.testing.assert_frame_equal(csv, frame, check_exact=True, check_dtype=False)
+        pd.testing.assert_frame_equal(csv, frame, check_exact=True)      # floats, all of them
     events = pd.read_parquet(tmp_path / "p.events.parquet")
     assert list(events["event"]) == list(rec.events["event"])
     import pyarrow.parquet as pq
@@ -479,3 +479,31 @@ def test_a_value_no_float64_holds_is_recorded_as_nan_and_said(tmp_path, capsys):
     frame = read(str(out)).frames["control"]
     assert frame["h.y"].tolist()[:2] == [1.0, 1.0] and frame["h.y"].iloc[2:].isna().all()
     assert frame["h.z"].tolist() == [2.0] * 5
+
+
+def test_csv_export_keeps_negative_zero_and_whole_numbers_as_floats(tmp_path):
+    # written with %.17g, -0.0 and 1.0 read back as the ints 0 and 1
+    (tmp_path / "g.yaml").write_text(
+        "blockflow: 1\ndomains: {control: {period: 1ms}}\nrecord: [z.y, one.y]\nblocks:\n"
+        "  z: {type: constant, params: {value: -0.0}}\n"
+        "  one: {type: constant, params: {value: 1.0}}\n")
+    out = tmp_path / "rec.mcap"
+    assert main(["run", str(tmp_path / "g.yaml"), "--duration", "0.002", "-o", str(out)]) == 0
+    assert main(["export", str(out), "--to", "csv"]) == 0
+    csv = pd.read_csv(tmp_path / "rec.control.csv")
+    assert csv["z.y"].dtype == csv["one.y"].dtype == np.float64
+    assert np.signbit(csv["z.y"]).all() and csv["one.y"].tolist() == [1.0] * 3
+
+
+@pytest.mark.parametrize("name", ["events", "events-every2", "../up"])
+def test_a_domain_name_that_would_name_a_table_twice_or_a_path_is_refused(tmp_path, capsys,
+                                                                          name):
+    # 'events' took the export's safety-events table's name (the domain's rows were
+    # overwritten); 'events-every2' a decimated group's (rows merged, some lost); '../up'
+    # made the export write outside its folder
+    (tmp_path / "g.yaml").write_text(
+        f"blockflow: 1\ndomains: {{'{name}': {{period: 1ms}}}}\nblocks:\n"
+        "  c: {type: constant, params: {value: 1.0}}\n")
+    assert main(["validate", str(tmp_path / "g.yaml")]) == 1
+    err = capsys.readouterr().err
+    assert f"g.yaml:2:11: domain name '{name}' must be an identifier" in err
