@@ -141,8 +141,10 @@ def cmd_run(args) -> int:
         except ValueError as error:
             print(f"blockflow: --plots {error}", file=sys.stderr)
             return EXIT_INVALID
-        plotted = [(reference, 1) for reference in recorded(graph, spec.plots)]
-    wanted = ([(r, e) for r, e, _ in spec.recorded()] + extra if output else []) + plotted
+        plotted = recorded(graph, spec.plots)
+    asked = [(r, e) for r, e, _ in spec.recorded()] + extra if output else []
+    named = {r for r, _ in asked}           # (a figure draws a signal at the rate it is asked)
+    wanted = asked + [(r, 1) for r in plotted if r not in named]
     for reference, every in wanted:
         try:
             executor.record(reference, every)

@@ -507,3 +507,18 @@ def test_a_domain_name_that_would_name_a_table_twice_or_a_path_is_refused(tmp_pa
     assert main(["validate", str(tmp_path / "g.yaml")]) == 1
     err = capsys.readouterr().err
     assert f"g.yaml:2:11: domain name '{name}' must be an identifier" in err
+
+
+def test_run_with_plots_draws_a_signal_the_graph_records_decimated(tmp_path, capsys):
+    # the figure's signal was added again at every tick, and the run refused: "recorded
+    # every 10 tick(s) already, not also every 1: give it once" (the graph gave it once)
+    (tmp_path / "g.yaml").write_text(
+        "blockflow: 1\ndomains: {control: {period: 1ms}}\n"
+        "record: [{signal: s.y, every: 10}]\n"
+        "plots: {wave: {groups: [{signals: [s.y]}]}}\n"
+        "blocks:\n  s: {type: sine, params: {amplitude: 1.0, frequency: 5.0}}\n")
+    out = tmp_path / "rec.mcap"
+    assert main(["run", str(tmp_path / "g.yaml"), "--duration", "0.1", "-o", str(out),
+                 "--plots", str(tmp_path / "figures")]) == 0
+    assert (tmp_path / "figures" / "wave.png").exists()
+    assert len(read(str(out)).frames["control-every10"]) == 11
