@@ -199,12 +199,17 @@ def cmd_run(args) -> int:
         result.save(output)
     if output:
         print(f"recording: {output}", file=say)
+    status = EXIT_OK
     if args.plots:
         from . import plot
         data = plot.read(output) if output and fmt == "mcap" else plot.from_result(result)
-        written = plot.write_figures(spec.plots, data, args.plots)
-        print(f"figures written: {', '.join(written)}", file=say)
-    status = EXIT_OK
+        try:
+            written = plot.write_figures(spec.plots, data, args.plots)
+        except plot.FiguresFailed as error:       # the others drawn; the rest still said
+            written, status = error.written, EXIT_FAILED
+            for name, reason in error.failed:
+                print(f"error: figure '{name}' not drawn: {reason}", file=sys.stderr)
+        print(f"figures written: {', '.join(written) or 'none'}", file=say)
     report = result.recording.report() if result.recording else {}
     if report.get("error") is not None:
         print(f"error: the recording {output} failed: {report['error']}; what was written before "

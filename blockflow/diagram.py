@@ -21,8 +21,9 @@ PALETTE = ("#a6cee3", "#fdbf6f", "#b2df8a", "#fb9a99", "#cab2d6", "#ffff99", "#8
            "#bebada")
 """Fill colours of the time domains, in the order the graph declares them."""
 GATE_COLOUR = "#d62728"
-SAFETY = "safety"
 LEGEND = "cluster_legend"
+LEGEND_NODE = "legend/"
+"""The legend's node IDs start so: a '/' no block name (identifiers joined by '.') has."""
 SUBSYSTEM_CLUSTER = "cluster_sub:"
 """Cluster names: this prefix and the subsystem's full name (`cluster_sub:control.pendulum`)."""
 
@@ -35,10 +36,11 @@ def diagram(graph, depth: int | None = None) -> graphviz.Digraph:
     tree = _subsystems(loaded.scope)
     node_of = {name: _representative(name, tree, depth) for name in graph.blocks}
     gated = set(graph.safety.plan.gates) if graph.safety is not None else set()
+    safety = _safety_name(graph)
 
-    dot = graphviz.Digraph(name=loaded.spec.name or os.path.basename(loaded.path))
+    dot = graphviz.Digraph(name=_text(loaded.spec.name or os.path.basename(loaded.path)))
     dot.attr(rankdir="LR", compound="true", fontname="Helvetica", fontsize="11",
-             label=f"{loaded.spec.name or loaded.path}  ({loaded.path})", labelloc="t")
+             label=_text(f"{loaded.spec.name or loaded.path}  ({loaded.path})"), labelloc="t")
     dot.attr("node", shape="box", style="filled,rounded", fontname="Helvetica", fontsize="10")
     dot.attr("edge", fontname="Helvetica", fontsize="8")
 
@@ -51,21 +53,35 @@ def diagram(graph, depth: int | None = None) -> graphviz.Digraph:
 
     def add(prefix: str, container) -> None:
         for node in contents.get(prefix, ()):
-            container.node(node, **_node_attrs(graph, node, tree, members[node], colours))
+            container.node(node, **_node_attrs(graph, node, tree, members[node], colours,
+                                               safety))
         for child in tree.get(prefix, {}).get("children", ()):
             if child in contents or _has_content(child, tree, contents):
                 if child in members:          # collapsed: a node, drawn above
                     continue
                 with container.subgraph(name=SUBSYSTEM_CLUSTER + child) as cluster:
                     info = tree[child]
-                    cluster.attr(label=f"{child.rpartition('.')[2]}  ({info['file']})",
+                    cluster.attr(label=_text(f"{child.rpartition('.')[2]}  ({info['file']})"),
                                  style="rounded", color="grey40", fontsize="10")
                     add(child, cluster)
 
     add("", dot)
-    _edges(dot, graph, node_of, gated)
+    _edges(dot, graph, node_of, gated, safety)
     _legend(dot, graph, colours, bool(gated))
     return dot
+
+
+def _text(text: str) -> str:
+    """`text` as graphviz is to show it: its backslashes literal (a trailing one ends no
+    quoted string), `<…>` no HTML."""
+    return graphviz.escape(text)
+
+
+def _safety_name(graph) -> str | None:
+    """The block name of the graph's own safety system (None: the graph has none)."""
+    if graph.safety is None:
+        return None
+    return next(name for name, block in graph.blocks.items() if block is graph.safety)
 
 
 def _subsystems(scope) -> dict[str, dict]:
@@ -109,10 +125,11 @@ def _has_content(prefix: str, tree: dict, contents: dict) -> bool:
                                      for c in tree[prefix]["children"])
 
 
-def _node_attrs(graph, node: str, tree: dict, domains: dict[str, set], colours) -> dict:
+def _node_attrs(graph, node: str, tree: dict, domains: dict[str, set], colours,
+                safety: str | None) -> dict:
     local = node.rpartition(".")[2]
     fill = ":".join(colours[d] for d in domains)
-    attrs = {"fillcolor": fill, "tooltip": node}
+    attrs = {"fillcolor": fill, "tooltip": _text(node)}
     if len(domains) > 1:
         attrs["style"] = "filled,rounded"
         attrs["gradientangle"] = "90"
@@ -120,17 +137,18 @@ def _node_attrs(graph, node: str, tree: dict, domains: dict[str, set], colours) 
         count = sum(len(blocks) for blocks in domains.values())
         split = (": " + ", ".join(f"{len(blocks)} {d}" for d, blocks in domains.items())
                  if len(domains) > 1 else "")
-        attrs.update(label=f"{local}\nsubsystem {tree[node]['file']}\n{count} blocks{split}",
+        attrs.update(label=_text(f"{local}\nsubsystem {tree[node]['file']}\n{count} blocks"
+                                 f"{split}"),
                      shape="box3d", style="filled")
         return attrs
     block = graph.blocks[node]
-    if node == SAFETY:
-        attrs.update(label=f"{SAFETY}\nsafety levels", shape="octagon", style="filled",
+    if node == safety:
+        attrs.update(label=_text(f"{local}\nsafety levels"), shape="octagon", style="filled",
                      color=GATE_COLOUR, penwidth="2")
     elif getattr(block, "transition", False):
-        attrs.update(label=f"{local}\n{block.type_name}", shape="cds", style="filled")
+        attrs.update(label=_text(f"{local}\n{block.type_name}"), shape="cds", style="filled")
     else:
-        attrs["label"] = f"{local}\n{block.type_name}"
+        attrs["label"] = _text(f"{local}\n{block.type_name}")
     return attrs
 
 
@@ -138,21 +156,21 @@ def _shape_text(shape) -> str:
     return "" if not shape else f" [{'×'.join(str(n) for n in shape)}]"
 
 
-def _edges(dot, graph, node_of: dict, gated: set) -> None:
+def _edges(dot, graph, node_of: dict, gated: set, safety: str | None) -> None:
     shapes = {signal.name: signal.shape for block in graph.blocks.values()
               for signal in block.output_signals}
     drawn = set()
     for src, dst, attrs in graph.dependencies.edges:
         src_port, dst_port = attrs["src_port"], attrs["dst_port"]
-        if (dst, dst_port) in gated and src != SAFETY:
+        if (dst, dst_port) in gated and src != safety:
             continue                        # the block reads the safety system's gate instead
         tail, head = node_of[src], node_of[dst]
         if tail == head:
             continue                        # inside a collapsed subsystem
-        name = src_port if src_port == dst_port or src == SAFETY else f"{src_port}→{dst_port}"
+        name = src_port if src_port == dst_port or src == safety else f"{src_port}→{dst_port}"
         label = name + _shape_text(shapes.get(f"{src}.{src_port}"))
         style = {}
-        if src == SAFETY and dst != SAFETY:
+        if src == safety and dst != safety:
             style = {"color": GATE_COLOUR, "fontcolor": GATE_COLOUR, "penwidth": "2"}
             label += " (gated)"
         elif graph.domain_of[src] != graph.domain_of[dst]:
@@ -162,7 +180,7 @@ def _edges(dot, graph, node_of: dict, gated: set) -> None:
         if key in drawn:
             continue
         drawn.add(key)
-        dot.edge(tail, head, label=label, **style)
+        dot.edge(tail, head, label=_text(label), **style)
 
 
 def _legend(dot, graph, colours: dict, gated: bool) -> None:
@@ -170,21 +188,22 @@ def _legend(dot, graph, colours: dict, gated: bool) -> None:
         legend.attr(label="legend", style="rounded", color="grey60", fontsize="10")
         previous = None
         for name, domain in graph.domains.items():
-            node = f"legend_{name}"
-            legend.node(node, label=f"domain {name}\n{format_seconds(domain.period)}",
+            node = LEGEND_NODE + name       # an identifier: no '.' as the points below have
+            legend.node(node, label=_text(f"domain {name}\n{format_seconds(domain.period)}"),
                         fillcolor=colours[name], shape="box", style="filled,rounded")
             if previous is not None:
                 legend.edge(previous, node, style="invis")
             previous = node
-        legend.node("legend_a", label="", shape="point", width="0.05")
-        legend.node("legend_b", label="", shape="point", width="0.05")
-        legend.edge("legend_a", "legend_b", label="into another domain", style="dashed",
-                    penwidth="2")
+        transition = (LEGEND_NODE + "transition.tail", LEGEND_NODE + "transition.head")
+        for point in transition:
+            legend.node(point, label="", shape="point", width="0.05")
+        legend.edge(*transition, label="into another domain", style="dashed", penwidth="2")
         if gated:
-            legend.node("legend_c", label="", shape="point", width="0.05")
-            legend.node("legend_d", label="", shape="point", width="0.05")
-            legend.edge("legend_c", "legend_d", label="gated by the safety levels",
-                        color=GATE_COLOUR, fontcolor=GATE_COLOUR, penwidth="2")
+            gate = (LEGEND_NODE + "gate.tail", LEGEND_NODE + "gate.head")
+            for point in gate:
+                legend.node(point, label="", shape="point", width="0.05")
+            legend.edge(*gate, label="gated by the safety levels", color=GATE_COLOUR,
+                        fontcolor=GATE_COLOUR, penwidth="2")
 
 
 FORMATS = ("svg", "png", "pdf", "dot")
@@ -209,6 +228,9 @@ def write(dot: graphviz.Digraph, path: str) -> tuple[str, bool]:
         source = os.path.splitext(path)[0] + ".dot"
         _write_text(source, dot.source)
         return source, False
+    except graphviz.CalledProcessError as error:      # the run failed (exit 2), no traceback
+        said = (error.stderr or b"").decode("utf-8", "replace").strip()
+        raise OSError(f"{path}: the graphviz program 'dot' failed: {said or error}") from None
     with open(path, "wb") as handle:
         handle.write(data)
     return path, True

@@ -99,13 +99,30 @@ def recorded(graph, plots: dict) -> list[str]:
     return names
 
 
+_FILE_NAME = re.compile(r"[\w.-]+")
+
+
+def name_problem(name: str) -> str | None:
+    """Why a figure's name cannot be its file's name (DIR/NAME.EXT), None when it can: a
+    plain file name of letters, digits, '_', '-' and '.', not '.' or '..'."""
+    if not _FILE_NAME.fullmatch(name) or name in (".", ".."):
+        return (f"plot {name!r}: a figure's name is its file's name (NAME.png in the --plots "
+                f"folder): letters, digits, '_', '-' and '.', not '.' or '..'")
+    return None
+
+
 def check(graph, problems) -> None:
-    """Every signal of the graph's `plots:` names an output (and an existing component),
-    a path's x and y are single components, a world file reads: else FILE:LINE:COL."""
+    """Every figure's name is a plain file name, every signal of the graph's `plots:` names
+    an output (and an existing component), a path's x and y are single components of one
+    time domain, a world file reads: else FILE:LINE:COL."""
     loaded = graph.loaded
     for name, plot in loaded.spec.plots.items():
+        reason = name_problem(name)
+        if reason is not None:
+            problems.add(loaded.doc.key_mark(("plots", name)), reason)
         for g, group in enumerate(plot.groups):
             where = ("plots", name, "groups", g)
+            domains: dict[tuple, str] = {}       # a path's (i, k) → the domain of its signal
             for reference, path in group_references(group):
                 mark = loaded.doc.mark(where + path)
                 if graph.safety is None and reference.startswith("safety."):
@@ -124,6 +141,15 @@ def check(graph, problems) -> None:
                     problems.add(mark, f"plot '{name}': '{reference}': a path's x and y are "
                                        f"single components (write {reference}[i]; the signal "
                                        f"has {_shape_text(shape)})")
+                elif path[0] == "paths":
+                    domains[path[1:]] = graph.domain_of.get(signal.name.rpartition(".")[0], "")
+            for i, (x_ref, y_ref) in enumerate(group.paths):
+                x, y = domains.get((i, 0)), domains.get((i, 1))
+                if x is not None and y is not None and x != y:
+                    problems.add(loaded.doc.mark(where + ("paths", i)),
+                                 f"plot '{name}': path ({x_ref}, {y_ref}): x and y are "
+                                 f"recorded in different time domains ({x}, {y}): a path "
+                                 f"draws y over x at the same ticks")
             if group.world is not None:
                 _check_world(group.world, loaded.doc.mark(where + ("world",)), name, problems)
 
@@ -163,10 +189,15 @@ def from_result(result, only=None) -> RunData:
         times, values = result.signal(reference)
         block, _, port = recorder.signal.name.rpartition(".")
         domain = graph.domain_of.get(block, "")
-        table = tables.setdefault(domain, {"t": (recorder.times[:recorder.count] - origin) * 1e-9})
-        if len(table["t"]) != len(times):
-            table = tables.setdefault(f"{domain}:{reference}",
-                                      {"t": (recorder.times[:recorder.count] - origin) * 1e-9})
+        # one table per (domain, every), named as the recording names its frames: the
+        # signals of a domain decimated alike are sampled at the same ticks, others are not
+        # (@10 and @11 can have as many rows, at other times)
+        every = recorder.group.every
+        key = domain if every == 1 else f"{domain}-every{every}"
+        stamps = (recorder.times[:recorder.count] - origin) * 1e-9
+        table = tables.setdefault(key, {"t": stamps})
+        if not np.array_equal(table["t"], stamps):      # (not sampled alike after all)
+            table = tables.setdefault(f"{key}:{reference}", {"t": stamps})
         names = _components(reference, recorder.shape, _port(graph, block, port))
         for (column, unit), series in zip(names, values.reshape(len(times), -1).T):
             table[column] = series
@@ -263,15 +294,23 @@ def columns(data: RunData, reference: str, aliases: dict | None = None) -> list[
     base, index = parse(reference)
     if aliases and base in aliases and not _recorded(data, base):
         base = aliases[base]
+    found = None                   # the signal is there, but not that component: what it has
     for frame_name, frame in data.frames.items():
-        if base in frame.columns and index is None:
-            return [(frame_name, base)]
+        if base in frame.columns:
+            if index is None:
+                return [(frame_name, base)]
+            found = found or f"it is a scalar (write {base})"
         parts = [c for c in frame.columns if c.startswith(base + ".")]
         if parts:
             if index is None:
                 return [(frame_name, c) for c in parts]
             if index < len(parts):
                 return [(frame_name, parts[index])]
+            found = found or (f"it has {len(parts)} component{'s' * (len(parts) != 1)}, "
+                              f"[0] … [{len(parts) - 1}]")
+    if found is not None:
+        raise KeyError(f"'{reference}': '{base}' is in the recording, but has no component "
+                       f"{index}: {found}")
     recorded = sorted({re.sub(r"\.\d+$", "", c) for f in data.frames.values()
                        for c in f.columns if c != "t"})
     raise KeyError(f"'{reference}' is not in the recording (it has: {', '.join(recorded)})")
@@ -404,14 +443,39 @@ def _levels(ax, data: RunData, names: bool) -> None:
 
 def write_figures(plots: dict, data: RunData, directory: str, extension: str = "png",
                   aliases: dict | None = None) -> list[str]:
-    """Every figure of a graph's `plots:` as DIRECTORY/NAME.EXT; the files written."""
+    """Every figure of a graph's `plots:` as DIRECTORY/NAME.EXT; the files written. A figure
+    that cannot be drawn (or whose name is no plain file name: `check`) does not stop the
+    others: all are tried, then `FiguresFailed` (a ValueError) says which failed and why,
+    with the files written (its `written`)."""
     os.makedirs(directory, exist_ok=True)
-    written = []
+    written, failed = [], []
     for name, spec in plots.items():
+        reason = name_problem(name)
+        if reason is not None:
+            failed.append((name, reason.removeprefix(f"plot {name!r}: ")))
+            continue
         path = os.path.join(directory, f"{name}.{extension}")
-        save(figure(data, spec, name, aliases), path)
+        try:
+            save(figure(data, spec, name, aliases), path)
+        except (KeyError, ValueError, OSError) as error:
+            said = error.args[0] if isinstance(error, KeyError) and error.args else error
+            failed.append((name, str(said)))
+            continue
         written.append(path)
+    if failed:
+        raise FiguresFailed(failed, written)
     return written
+
+
+class FiguresFailed(ValueError):
+    """Figures of `write_figures` that were not drawn: `failed` (name, reason) …, and the
+    files that were (`written`)."""
+
+    def __init__(self, failed: list[tuple[str, str]], written: list[str]):
+        self.failed, self.written = failed, written
+        said = "; ".join(f"figure '{name}' failed: {reason}" for name, reason in failed)
+        drawn = f"figures written: {', '.join(written)}" if written else "no figure written"
+        super().__init__(f"{said} ({drawn})")
 
 
 def check_output(path: str) -> None:

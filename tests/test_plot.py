@@ -237,3 +237,131 @@ def test_a_run_that_raises_still_draws_what_it_ran(tmp_path, capsys):
     assert "block 'e' raised ZeroDivisionError" in err and "(at 1 s)" in err   # its tick
     assert "(of the run up to its error)" in said
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+TWO_DOMAINS = """blockflow: 1
+domains:
+  fast: {period: 1ms, default: true}
+  slow: {period: 10ms}
+run: {duration: 30ms}
+blocks:
+  a: {type: step, params: {time: 10ms, before: 0.0, after: 1.0}}
+  b: {type: step, params: {time: 10ms, before: 0.0, after: 1.0}, domain: slow}
+  c: {type: step, params: {time: 10ms, before: 0.0, after: 2.0}}
+plots:
+"""
+
+
+def test_a_path_of_two_time_domains_is_refused_before_the_run(tmp_path, capsys):
+    # x and y of a path are drawn at the same ticks: validate (and run) refuse the pair at
+    # its FILE:LINE:COL; a path of one domain is fine
+    graph = tmp_path / "g.yaml"
+    graph.write_text(TWO_DOMAINS + "  first: {groups: [{signals: [a.y]}]}\n"
+                     "  path:\n    groups:\n      - {paths: [[a.y, c.y], [a.y, b.y]]}\n"
+                     "  last: {groups: [{signals: [b.y]}]}\n")
+    assert main(["validate", str(graph)]) == 1
+    err = capsys.readouterr().err
+    assert f"{graph}:14:30: plot 'path': path (a.y, b.y): x and y are recorded in different " \
+           f"time domains (fast, slow)" in err
+    assert "(a.y, c.y)" not in err
+    assert main(["run", str(graph), "--plots", str(tmp_path / "figs")]) == 1
+    out, err = capsys.readouterr()
+    assert "x and y are recorded in different time domains" in err and "running" not in out
+    assert not list((tmp_path / "figs").glob("*"))
+
+
+def test_a_figure_that_fails_does_not_stop_the_others(tmp_path):
+    # (a recording whose x and y came in two tables) the figures before and after it are
+    # drawn; the error says which failed, why, and what was written
+    import pandas as pd
+    plots = load_text(tmp_path, TWO_DOMAINS + "  first: {groups: [{signals: [a.y]}]}\n"
+                      "  path: {groups: [{paths: [[a.y, b.y]]}]}\n"
+                      "  gone: {groups: [{signals: [nosuch.y]}]}\n"
+                      "  last: {groups: [{signals: [b.y]}]}\n").spec.plots
+    data = plot.RunData({"fast": pd.DataFrame({"t": [0.0, 0.001], "a.y": [0.0, 1.0]}),
+                         "slow": pd.DataFrame({"t": [0.0, 0.01], "b.y": [0.0, 1.0]})})
+    with pytest.raises(plot.FiguresFailed) as raised:
+        plot.write_figures(plots, data, str(tmp_path / "figs"))
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["first.png", "last.png"]
+    assert [name for name, _ in raised.value.failed] == ["path", "gone"]
+    said = str(raised.value)
+    assert "figure 'path' failed: path (a.y, b.y): x and y are recorded in different time " \
+           "domains (fast, slow)" in said
+    assert "figure 'gone' failed: 'nosuch.y' is not in the recording" in said
+    assert said.endswith(f"(figures written: {tmp_path / 'figs' / 'first.png'}, "
+                         f"{tmp_path / 'figs' / 'last.png'})")
+    assert isinstance(raised.value, ValueError)          # the command line: exit non-zero
+
+
+def load_text(tmp_path, text: str):
+    graph = tmp_path / "g.yaml"
+    graph.write_text(text)
+    return load(str(graph))
+
+
+@pytest.mark.parametrize("name", ["../escaped", "sub/fig", "a\\\\b", "..", ".", "", "a b",
+                                  "/abs"])
+def test_a_figure_name_is_a_plain_file_name(tmp_path, capsys, name):
+    # the name is the file's (DIR/NAME.png): refused at its FILE:LINE:COL before a run, which
+    # would write outside the --plots folder or fail after the run
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    graph = sub / "g.yaml"
+    graph.write_text(TWO_DOMAINS + '  ok-1.v2_x: {groups: [{signals: [a.y]}]}\n'
+                     f'  "{name}": {{groups: [{{signals: [a.y]}}]}}\n')
+    assert main(["validate", str(graph)]) == 1
+    err = capsys.readouterr().err
+    shown = name.replace("\\\\", "\\")
+    assert f"{graph}:12:3: plot {shown!r}: a figure's name is its file's name" in err, err
+    assert "ok-1.v2_x" not in err
+    assert main(["run", str(graph), "--plots", str(sub / "figs")]) == 1
+    assert "running" not in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["g.yaml", "sub"]
+    # drawn without the check (a recording's graph): refused too, the others drawn
+    plots = load(str(graph)).spec.plots
+    data = plot.RunData({"fast": __import__("pandas").DataFrame({"t": [0.0], "a.y": [1.0]})})
+    with pytest.raises(plot.FiguresFailed, match="a figure's name is its file's name"):
+        plot.write_figures(plots, data, str(sub / "figs"))
+    assert [p.name for p in (sub / "figs").iterdir()] == ["ok-1.v2_x.png"]
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["figs", "g.yaml", "ok-1.v2_x.png",
+                                                           "sub"]
+
+
+def test_the_adapter_keys_the_tables_by_domain_and_decimation():
+    # @10 and @11 of one domain: as many rows (0.099 s), other ticks, two tables (named as
+    # the recording names its frames), each signal at its own times
+    from blockflow.graph import build_file
+    from blockflow.run import Executor
+    executor = Executor(build_file(EXAMPLE, {}))
+    executor.record("setpoint.y", 10)
+    executor.record("velocity.y", 11)
+    executor.record("position.y")
+    result = executor.run(0.099, "sim")
+    data = plot.from_result(result)
+    assert {name: list(f.columns) for name, f in data.frames.items()} == {
+        "control-every10": ["t", "setpoint.y"], "control-every11": ["t", "velocity.y"],
+        "control": ["t", "position.y"]}
+    assert len(data.frames["control-every10"]) == len(data.frames["control-every11"]) == 10
+    assert data.frames["control-every11"]["t"].to_numpy() == pytest.approx(
+        np.arange(10) * 0.011)
+    assert data.frames["control-every10"]["t"].to_numpy() == pytest.approx(
+        np.arange(10) * 0.010)
+    assert len(data.frames["control"]) == 100
+
+
+def test_a_component_out_of_range_is_said_so():
+    # the signal is in the recording: its components are said, not "not in the recording"
+    import pandas as pd
+    data = plot.RunData({"control": pd.DataFrame({"t": [0.0], "tr.v3.x": [1.0], "tr.v3.y": [2.0],
+                                                  "tr.v3.phi": [3.0], "tr.s": [4.0]})})
+    assert plot.columns(data, "tr.v3[2]") == [("control", "tr.v3.phi")]
+    with pytest.raises(KeyError) as raised:
+        plot.columns(data, "tr.v3[5]")
+    assert raised.value.args[0] == ("'tr.v3[5]': 'tr.v3' is in the recording, but has no "
+                                    "component 5: it has 3 components, [0] … [2]")
+    with pytest.raises(KeyError) as raised:
+        plot.columns(data, "tr.s[0]")
+    assert raised.value.args[0] == ("'tr.s[0]': 'tr.s' is in the recording, but has no "
+                                    "component 0: it is a scalar (write tr.s)")
+    with pytest.raises(KeyError, match="'tr.q' is not in the recording"):
+        plot.columns(data, "tr.q")
