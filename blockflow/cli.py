@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import gc
+import io
 import os
 import json
 import math
@@ -187,6 +188,7 @@ def cmd_run(args) -> int:
               file=sys.stderr)
         return EXIT_FAILED
     print(format_summary(result, as_json=quiet, levels_said=levels_said))
+    args.summary_said = True
     for compiled in executor.compiled.values():
         print(compiled.report(), file=say)
     if args.compile:                    # every domain, but those that say compile: false
@@ -714,7 +716,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--flush", type=_positive_seconds, metavar="SECONDS",
                    help="write the recording at least this often (default: record: flush:, 1 s)")
     p.add_argument("--summary", choices=("text", "json"), default="text",
-                   help="the summary as text or as JSON (stdout; the rest goes to stderr)")
+                   help="the summary as text or as JSON (stdout; the rest goes to stderr; "
+                        "a run that ends before its summary: {\"error\": ..., \"exit\": N})")
     p.add_argument("--control-socket", metavar="PATH",
                    help="serve commands on this UNIX socket, one per line: the safety "
                         "system's operator commands and `blockflow tune`'s")
@@ -839,16 +842,22 @@ def _said(error: BaseException) -> str:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = parser().parse_args(argv)
-        try:
-            status = args.func(args)
-        except ConfigError as error:
-            print(error, file=sys.stderr)
-            status = EXIT_INVALID
-        except (OSError, ValueError) as error:
-            if isinstance(error, BrokenPipeError):
-                raise
-            print(f"blockflow: {_said(error)}", file=sys.stderr)
-            status = EXIT_INVALID if isinstance(error, _INVALID) else EXIT_FAILED
+        said = io.StringIO() if getattr(args, "summary", None) == "json" else None
+        with contextlib.redirect_stderr(_Both(sys.stderr, said)) if said else \
+                contextlib.nullcontext():
+            try:
+                status = args.func(args)
+            except ConfigError as error:
+                print(error, file=sys.stderr)
+                status = EXIT_INVALID
+            except (OSError, ValueError) as error:
+                if isinstance(error, BrokenPipeError):
+                    raise
+                print(f"blockflow: {_said(error)}", file=sys.stderr)
+                status = EXIT_INVALID if isinstance(error, _INVALID) else EXIT_FAILED
+        if said is not None and not getattr(args, "summary_said", False):
+            # --summary json, ended before its summary: stdout is JSON all the same
+            print(json.dumps({"error": said.getvalue().strip(), "exit": status}, indent=2))
         sys.stdout.flush()             # a closed pipe shows here, not at the interpreter's exit
         return status
     except BrokenPipeError:
@@ -864,6 +873,20 @@ def main(argv: list[str] | None = None) -> int:
               f"problem with your input; please report it with the traceback above",
               file=sys.stderr)
         return EXIT_BUG
+
+
+class _Both(io.TextIOBase):
+    """Writes to two text streams (stderr, and what --summary json says had gone wrong)."""
+
+    def __init__(self, first, second):
+        self.first, self.second = first, second
+
+    def write(self, text: str) -> int:
+        self.first.write(text)
+        return self.second.write(text)
+
+    def flush(self) -> None:
+        self.first.flush()
 
 
 def _discard_stdout() -> None:

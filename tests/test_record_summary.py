@@ -55,6 +55,20 @@ def test_summary_json_is_strict_json_with_nan_in_a_blocks_figures(tmp_path, caps
                                    "by_axis": {"x": "nan"}}
 
 
+def test_summary_json_says_an_error_before_the_run_as_json_too(tmp_path, capsys):
+    # stdout was empty (the error on stderr only): a script reading the JSON got nothing
+    missing = tmp_path / "nope.yaml"
+    assert main(["run", str(missing), "--summary", "json"]) == 1
+    captured = capsys.readouterr()
+    said = f"{missing}:1:1: file not found\n{missing}: not started: the graph is invalid"
+    assert json.loads(captured.out) == {"error": said, "exit": 1}
+    assert captured.err.strip() == said                       # and on stderr, as before
+    assert main(["run", EXAMPLE, "--duration", "0.01", "--record", "nosuch.y", "-o",
+                 str(tmp_path / "r.mcap"), "--summary", "json"]) == 1
+    data = json.loads(capsys.readouterr().out)
+    assert data["exit"] == 1 and "--record nosuch.y" in data["error"]
+
+
 def test_the_text_summary_is_a_table_with_units_and_no_jitter_on_the_simulated_clock():
     text = format_summary(simulate(MULTIRATE, 0.5))
     lines = text.splitlines()
