@@ -53,8 +53,9 @@ FILE_DIR = "file_dir"
 """`${file_dir}`: the folder of the file it is written in (for paths to data files)."""
 _REF = re.compile(r"\$\{([^}]*)\}")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-EVENTS_TABLE = "events"
-"""The exported recording's table of the safety events, beside one per domain."""
+RECORDING_TABLES = ("events", "gaps", "tuning")
+"""The exported recording's tables beside one per domain: the safety events, the ticks not
+recorded (the writer fell behind), the params retuned."""
 _NAME_PATH = re.compile(r"\s*[A-Za-z_]\w*(?:\.\w+)*\s*")
 """`${a.b}`: a parameter by its path (anything else in `${...}` is an expression)."""
 _PLAIN = re.compile(r"\s*\$\{\s*([A-Za-z_]\w*(?:\.\w+)*)\s*\}\s*")
@@ -750,11 +751,11 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
         from .imports import import_blocks
         problems.items.extend(import_blocks(spec.imports, path, doc))
     for name in spec.domains:
-        if not _NAME.match(str(name)) or name == EVENTS_TABLE:
+        if not _NAME.match(str(name)) or name in RECORDING_TABLES:
             problems.add(doc.key_mark(("domains", name)),
                          f"domain name '{name}' must be an identifier (letters, digits, _)"
-                         + (f" other than '{EVENTS_TABLE}' (the recording's table of the "
-                            f"safety events)" if name == EVENTS_TABLE else "")
+                         + (f" other than {', '.join(RECORDING_TABLES)} (a recording's other "
+                            f"tables)" if name in RECORDING_TABLES else "")
                          + ": it names the domain's table in a recording")
     if parent is not None:
         for key in ("domains", "safety", "record", "plots"):

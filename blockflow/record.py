@@ -26,7 +26,8 @@ Writing (`Recording`, driven by the executor):
   (every param retuned while it ran), and metadata
   records `blockflow` (version, start time, clock, command), `params` (after --set),
   `domains` (periods in s), `files` (the graph files' and levels files' text),
-  `blockflow/end` (written when the run ends: ticks, drops, why it stopped). Foxglove and
+  `blockflow/end` (written when the run ends: the ticks per domain, the rows and the rows
+  dropped per group (JSON), why it stopped, the error, the wall time). Foxglove and
   PlotJuggler open it as it is.
 
 Reading (`read(PATH)`, `export`), the contract the plots build on:
@@ -921,6 +922,9 @@ class McapWriter:
             self._pending_json = []
         try:
             self.drain()
+            groups = self.recording.groups.values()
+            end = {**end, "rows": json.dumps({g.key: g.head for g in groups}),
+                   "dropped": json.dumps({g.key: g.dropped for g in groups})}
             self._metadata_record("blockflow/end", {k: str(v) for k, v in end.items()})
             self._finish()
         except Exception as error:            # the run's result must not be lost to it
@@ -1165,11 +1169,12 @@ def export_recording(recording: "Recorded", to: str, base: str) -> list[str]:
 
     if to not in ("parquet", "csv"):
         raise ValueError(f"export: --to parquet or csv, not {to!r}")
-    from .load import EVENTS_TABLE
+    from .load import RECORDING_TABLES
 
     tables = dict(recording.frames)
-    if len(recording.events):
-        tables[EVENTS_TABLE] = recording.events       # (no domain takes its name: load)
+    for name in RECORDING_TABLES:                  # (no domain takes their names: load)
+        if len(getattr(recording, name)):
+            tables[name] = getattr(recording, name)
     written = []
     for name, frame in tables.items():
         target = f"{base}.{name}.{to}"

@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import heapq
+import json
 import os
 import sys
 import threading
@@ -253,6 +254,7 @@ class Executor:
             if self.stopped_by is not None:
                 self._safe_outputs()
             self.recording.close({"stopped_by": self.stopped_by or "", "wall_time_s": wall,
+                                  "ticks": json.dumps({n: s.ticks for n, s in self.stats.items()}),
                                   "error": "" if self.error is None else repr(self.error)})
             self._release_compiled()
             for block in self.graph.blocks.values():

@@ -1,6 +1,7 @@
 """The recording (blockflow/record.py): MCAP streamed while running, read back as tables,
 exported to parquet and csv, decimation, drops and gaps, a file cut short."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -495,7 +496,7 @@ def test_csv_export_keeps_negative_zero_and_whole_numbers_as_floats(tmp_path):
     assert np.signbit(csv["z.y"]).all() and csv["one.y"].tolist() == [1.0] * 3
 
 
-@pytest.mark.parametrize("name", ["events", "events-every2", "../up"])
+@pytest.mark.parametrize("name", ["events", "gaps", "events-every2", "../up"])
 def test_a_domain_name_that_would_name_a_table_twice_or_a_path_is_refused(tmp_path, capsys,
                                                                           name):
     # 'events' took the export's safety-events table's name (the domain's rows were
@@ -522,3 +523,22 @@ def test_run_with_plots_draws_a_signal_the_graph_records_decimated(tmp_path, cap
                  "--plots", str(tmp_path / "figures")]) == 0
     assert (tmp_path / "figures" / "wave.png").exists()
     assert len(read(str(out)).frames["control-every10"]) == 11
+
+
+def test_the_export_has_the_tuning_and_the_end_says_ticks_rows_and_drops(tmp_path, capsys):
+    # the export had the domains and the events only (the params retuned, the ticks not
+    # recorded were not there); the end's metadata had no ticks nor drops, as documented
+    executor = Executor(build_file(str(Path(__file__).parent / "graphs" / "tune" / "light.yaml")))
+    executor.record("pd.y")
+    executor.record("pd.y", 1)
+    out = tmp_path / "rec.mcap"
+    executor.record_to(str(out))
+    executor.tune({"pd.kp": 3.0}, at=0.1)
+    executor.run(0.5)
+    end = read(str(out)).meta["end"]
+    ticks = json.loads(end["ticks"])
+    assert json.loads(end["rows"]) == {"control": ticks["control"]} and ticks["control"] > 0
+    assert json.loads(end["dropped"]) == {"control": 0}
+    assert main(["export", str(out), "--to", "csv"]) == 0
+    tuning = pd.read_csv(tmp_path / "rec.tuning.csv")
+    assert list(zip(tuning["block"], tuning["param"], tuning["new"])) == [("pd", "kp", 3.0)]
