@@ -447,7 +447,10 @@ def cmd_export(args) -> int:
         rows = ", ".join(f"{name}: {len(frame)} rows" for name, frame in recording.frames.items())
         print(f"warning: {args.recording} was cut short (the run was killed or crashed): "
               f"exported up to its last whole chunk ({rows or 'no rows'})", file=sys.stderr)
-    base = args.output if args.output is not None else os.path.splitext(args.recording)[0]
+    stem = os.path.splitext(args.recording)[0]
+    base = args.output if args.output is not None else stem
+    if os.path.isdir(base):              # into that folder, named as the recording
+        base = os.path.join(base, os.path.basename(stem))
     if _no_folder_for("-o", base):
         return EXIT_INVALID
     for path in export_recording(recording, args.to, base):
@@ -734,12 +737,14 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("export", help="a recording's tables as parquet or csv files",
-                       description="Write one table per time domain (and the safety events) "
-                                   "of an .mcap recording: OUT.DOMAIN.parquet|csv.")
+                       description="Write one table per time domain (and the safety "
+                                   "events, the gaps and the tuning, when the run had any) of "
+                                   "an .mcap recording: OUT.DOMAIN.parquet|csv.")
     p.add_argument("recording", metavar="REC.mcap")
     p.add_argument("--to", choices=("parquet", "csv"), required=True)
     p.add_argument("--output", "-o", metavar="OUT",
-                   help="the tables' path prefix (default: the recording's without .mcap)")
+                   help="the tables' path prefix (default: the recording's without .mcap; "
+                        "a folder: the recording's name in it)")
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("plot", help="draw a figure of a run (matplotlib)",

@@ -1157,8 +1157,8 @@ def _frame(pd, key: str, members: list, parts: list, start_unix: int):
 # ---- export ------------------------------------------------------------------------------
 
 def export(path: str, to: str, out: str | None = None) -> list[str]:
-    """Write one table per frame (and the safety events) as parquet or csv files named
-    OUT.FRAME.EXT (OUT: the recording's path without .mcap). Returns the paths."""
+    """Write one table per frame (and the events, gaps and tuning) as parquet or csv files
+    named OUT.FRAME.EXT (OUT: the recording's path without .mcap). Returns the paths."""
     return export_recording(read(path), to, out if out is not None else os.path.splitext(path)[0])
 
 

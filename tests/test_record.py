@@ -542,3 +542,15 @@ def test_the_export_has_the_tuning_and_the_end_says_ticks_rows_and_drops(tmp_pat
     assert main(["export", str(out), "--to", "csv"]) == 0
     tuning = pd.read_csv(tmp_path / "rec.tuning.csv")
     assert list(zip(tuning["block"], tuning["param"], tuning["new"])) == [("pd", "kp", 3.0)]
+
+
+def test_export_into_a_folder_names_the_tables_as_the_recording(tmp_path, capsys):
+    # -o DIR/ wrote hidden files DIR/.control.csv
+    (tmp_path / "g.yaml").write_text(
+        "blockflow: 1\ndomains: {control: {period: 1ms}}\nrecord: [c.y]\nblocks:\n"
+        "  c: {type: constant, params: {value: 1.0}}\n")
+    out = tmp_path / "run7.mcap"
+    assert main(["run", str(tmp_path / "g.yaml"), "--duration", "0.002", "-o", str(out)]) == 0
+    (tmp_path / "tables").mkdir()
+    assert main(["export", str(out), "--to", "csv", "-o", str(tmp_path / "tables")]) == 0
+    assert sorted(p.name for p in (tmp_path / "tables").iterdir()) == ["run7.control.csv"]
