@@ -449,7 +449,7 @@ def cmd_export(args) -> int:
               f"exported up to its last whole chunk ({rows or 'no rows'})", file=sys.stderr)
     stem = os.path.splitext(args.recording)[0]
     base = args.output if args.output is not None else stem
-    if os.path.isdir(base):              # into that folder, named as the recording
+    if args.output is not None and os.path.isdir(base):   # into it, named as the recording
         base = os.path.join(base, os.path.basename(stem))
     if _no_folder_for("-o", base):
         return EXIT_INVALID
@@ -845,53 +845,92 @@ def _said(error: BaseException) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not _summary_json(argv):
+        return _main(argv)[0]
+    # --summary json: stdout is one JSON document whatever happens; what went wrong before
+    # the summary (stderr says it too) is {"error": ..., "exit": N}
+    said = _Both(sys.stderr)
+    with contextlib.redirect_stderr(said):
+        try:
+            status, args = _main(argv)
+        except SystemExit as exit:              # argparse: a bad argument (--help: 0)
+            if not exit.code:
+                raise
+            status, args = exit.code if isinstance(exit.code, int) else EXIT_INVALID, None
+    if not getattr(args, "summary_said", False):
+        try:
+            print(json.dumps({"error": said.text().strip(), "exit": status}, indent=2),
+                  flush=True)
+        except BrokenPipeError:
+            _discard_stdout()
+    return status
+
+
+def _summary_json(argv: list[str]) -> bool:
+    """`run ... --summary json` (looked for before parsing: a bad argument is JSON too)."""
+    return bool(argv) and argv[0] == "run" and (
+        "--summary=json" in argv or any(a == "--summary" and b == "json"
+                                        for a, b in zip(argv, argv[1:])))
+
+
+def _main(argv: list[str]) -> tuple[int, object]:
+    """The command's exit status, and its parsed arguments (None before they were)."""
+    args = None
     try:
         args = parser().parse_args(argv)
-        said = io.StringIO() if getattr(args, "summary", None) == "json" else None
-        with contextlib.redirect_stderr(_Both(sys.stderr, said)) if said else \
-                contextlib.nullcontext():
-            try:
-                status = args.func(args)
-            except ConfigError as error:
-                print(error, file=sys.stderr)
-                status = EXIT_INVALID
-            except (OSError, ValueError) as error:
-                if isinstance(error, BrokenPipeError):
-                    raise
-                print(f"blockflow: {_said(error)}", file=sys.stderr)
-                status = EXIT_INVALID if isinstance(error, _INVALID) else EXIT_FAILED
-        if said is not None and not getattr(args, "summary_said", False):
-            # --summary json, ended before its summary: stdout is JSON all the same
-            print(json.dumps({"error": said.getvalue().strip(), "exit": status}, indent=2))
+        try:
+            status = args.func(args)
+        except ConfigError as error:
+            print(error, file=sys.stderr)
+            status = EXIT_INVALID
+        except (OSError, ValueError) as error:
+            if isinstance(error, BrokenPipeError):
+                raise
+            print(f"blockflow: {_said(error)}", file=sys.stderr)
+            status = EXIT_INVALID if isinstance(error, _INVALID) else EXIT_FAILED
         sys.stdout.flush()             # a closed pipe shows here, not at the interpreter's exit
-        return status
+        return status, args
     except BrokenPipeError:
         _discard_stdout()
-        return EXIT_OK
+        return EXIT_OK, args
     except KeyboardInterrupt:
         print("blockflow: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return EXIT_INTERRUPTED, args
     except Exception:              # not the user's mistake: say so, with what a fix needs
         import traceback
         traceback.print_exc()
         print(f"blockflow {__version__}: internal error: this is a bug in blockflow, not a "
               f"problem with your input; please report it with the traceback above",
               file=sys.stderr)
-        return EXIT_BUG
+        return EXIT_BUG, args
 
 
 class _Both(io.TextIOBase):
-    """Writes to two text streams (stderr, and what --summary json says had gone wrong)."""
+    """stderr, and the last `KEEP` characters written to it (what --summary json says went
+    wrong when the run ends before its summary); a terminal still (the progress bar)."""
 
-    def __init__(self, first, second):
-        self.first, self.second = first, second
+    KEEP = 16_384
+
+    def __init__(self, stream):
+        self.stream, self._kept = stream, ""
 
     def write(self, text: str) -> int:
-        self.first.write(text)
-        return self.second.write(text)
+        self.stream.write(text)
+        self._kept = (self._kept + text)[-self.KEEP:]
+        return len(text)
+
+    def text(self) -> str:
+        return self._kept
 
     def flush(self) -> None:
-        self.first.flush()
+        self.stream.flush()
+
+    def isatty(self) -> bool:
+        return self.stream.isatty()
+
+    def fileno(self) -> int:
+        return self.stream.fileno()
 
 
 def _discard_stdout() -> None:

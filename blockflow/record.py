@@ -302,10 +302,15 @@ class Group:
         row = self.values[i]
         for info in self.infos:
             try:
-                row[info.cols] = np.ravel(np.asarray(info.signal.value, dtype=float))
+                value = np.ravel(np.asarray(info.signal.value, dtype=float))
             except (TypeError, ValueError, OverflowError) as error:   # 10**400, a complex
                 row[info.cols] = np.nan
                 self.unrecordable.setdefault(info.name, [t, f"{type(error).__name__}: {error}"])
+                continue
+            if value.size != info.size:         # a block's bug, not a value: the run ends
+                raise ValueError(f"record {info.name}: {value.size} values, not the "
+                                 f"{info.size} of its port's shape {info.signal.shape}")
+            row[info.cols] = value
         self.stamps[i] = [t, *[int(s.timestamp) for s in self.stamped]]
 
     def _full(self, t: int) -> bool:
@@ -1175,6 +1180,9 @@ def export_recording(recording: "Recorded", to: str, base: str) -> list[str]:
     for name in RECORDING_TABLES:                  # (no domain takes their names: load)
         if len(getattr(recording, name)):
             tables[name] = getattr(recording, name)
+    if "tuning" in tables:                         # a param's value: a number or a list
+        tables["tuning"] = tables["tuning"].assign(
+            **{c: tables["tuning"][c].map(json.dumps) for c in ("old", "new")})
     written = []
     for name, frame in tables.items():
         target = f"{base}.{name}.{to}"

@@ -365,3 +365,17 @@ def test_a_component_out_of_range_is_said_so():
                                     "component 0: it is a scalar (write tr.s)")
     with pytest.raises(KeyError, match="'tr.q' is not in the recording"):
         plot.columns(data, "tr.q")
+
+
+def test_a_path_of_two_rates_is_refused_before_the_run(tmp_path, capsys):
+    # x recorded every 10 ticks by the graph, y added by --plots at every tick: the figure
+    # failed after the run ("different time domains", of one domain)
+    (tmp_path / "g.yaml").write_text(
+        "blockflow: 1\ndomains: {control: {period: 1ms}}\n"
+        "record: [{signal: x.y, every: 10}]\n"
+        "plots: {path: {groups: [{paths: [[x.y, y.y]]}]}}\n"
+        "blocks:\n  x: {type: constant, params: {value: 1.0}}\n"
+        "  y: {type: constant, params: {value: 2.0}}\n")
+    assert main(["validate", str(tmp_path / "g.yaml")]) == 1
+    assert ("g.yaml:4:34: plot 'path': path (x.y, y.y): x and y are recorded at different "
+            "rates (every 10, every 1 ticks: record both alike)") in capsys.readouterr().err

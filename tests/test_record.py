@@ -554,3 +554,41 @@ def test_export_into_a_folder_names_the_tables_as_the_recording(tmp_path, capsys
     (tmp_path / "tables").mkdir()
     assert main(["export", str(out), "--to", "csv", "-o", str(tmp_path / "tables")]) == 0
     assert sorted(p.name for p in (tmp_path / "tables").iterdir()) == ["run7.control.csv"]
+
+
+def test_export_without_o_writes_beside_the_recording_even_with_a_folder_of_its_name(
+        tmp_path, capsys):
+    (tmp_path / "g.yaml").write_text(
+        "blockflow: 1\ndomains: {control: {period: 1ms}}\nrecord: [c.y]\nblocks:\n"
+        "  c: {type: constant, params: {value: [1.0, 2.0]}}\n")
+    out = tmp_path / "run.mcap"
+    executor = Executor(build_file(str(tmp_path / "g.yaml")))
+    executor.record("c.y")
+    executor.record_to(str(out))
+    executor.tune({"c.value": [3.0, 4.0]}, at=0.001)
+    executor.run(0.003)
+    (tmp_path / "run").mkdir()                       # (run --plots run, say)
+    assert main(["export", str(out), "--to", "parquet"]) == 0
+    assert (tmp_path / "run.control.parquet").exists() and not list((tmp_path / "run").iterdir())
+    # a param's values, a list here: text (pyarrow refused a column of lists and numbers)
+    tuning = pd.read_parquet(tmp_path / "run.tuning.parquet")
+    assert tuning[["param", "old", "new"]].values.tolist() == [["value", "[1.0, 2.0]",
+                                                                  "[3.0, 4.0]"]]
+
+
+def test_a_value_of_the_wrong_size_ends_the_run_naming_the_signal(tmp_path, capsys):
+    # (a block's bug: it was recorded as NaN, "no float64 holds", and the run went on)
+    (tmp_path / "short.py").write_text(
+        "import numpy as np\nfrom blockflow.block import Block, Output\n"
+        "from blockflow.registry import register\n\n"
+        "@register('short_vector')\n"
+        "class ShortVector(Block):\n"
+        "    y = Output(3)\n\n"
+        "    def step(self, t):\n"
+        "        self.y.value = np.zeros(2 if t >= 2_000_000 else 3)\n")
+    (tmp_path / "g.yaml").write_text(
+        "blockflow: 1\nimports: [short.py]\ndomains: {control: {period: 1ms}}\n"
+        "record: [w.y]\nblocks:\n  w: {type: short_vector}\n")
+    assert main(["run", str(tmp_path / "g.yaml"), "--duration", "0.004",
+                 "-o", str(tmp_path / "rec.mcap")]) == 2
+    assert "record w.y: 2 values, not the 3 of its port's shape (3,)" in capsys.readouterr().err

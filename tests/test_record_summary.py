@@ -69,6 +69,18 @@ def test_summary_json_says_an_error_before_the_run_as_json_too(tmp_path, capsys)
     assert data["exit"] == 1 and "--record nosuch.y" in data["error"]
 
 
+def test_summary_json_says_a_bad_argument_as_json_and_keeps_a_terminal_a_terminal(capsys):
+    # argparse's error left stdout empty; the tee of stderr said it was no terminal (the
+    # progress bar went)
+    from blockflow.cli import _Both
+
+    assert main(["run", EXAMPLE, "--duration", "abc", "--summary", "json"]) == 1
+    data = json.loads(capsys.readouterr().out)
+    assert data["exit"] == 1 and "argument --duration" in data["error"]
+    with open(os.devnull, "w") as quiet, open("/dev/ptmx", "w") as terminal:
+        assert not _Both(quiet).isatty() and _Both(terminal).isatty()
+
+
 def test_the_text_summary_is_a_table_with_units_and_no_jitter_on_the_simulated_clock():
     text = format_summary(simulate(MULTIRATE, 0.5))
     lines = text.splitlines()

@@ -5,7 +5,8 @@ joydev events, the URG-04LX an UrgEmulator on a pty read by the real SCIP driver
 listener after every control tick plays the hardware and the operator: it walks Fig. 61
 (Do_Init, e-stop reset, the three homing sensors, approval), drops the e-stop while the
 joystick drives, then resets the emergency; and it samples the PWM high times and the
-digital output pins the graph wrote in that tick. One run of ~1 s serves every test.
+digital output pins the graph wrote in that tick. One run of ~1 s (it ends with the
+script) serves every test.
 
 Channels (the graph's assumptions, see its description): PWM A/B of motor k on 2k/2k+1,
 digital inputs e-stop OK 0, approval 1, emergency reset 2, homing sensors 6, 7, 8; digital
@@ -147,7 +148,9 @@ def run(tmp_path_factory):
         executor = Executor(graph)
         bench = Bench(graph, executor, fpga)
         executor.on_tick.append(bench)
-        result = executor.run(2.0, "wall")
+        # the script's last step stops the run (~1 s); 30 s is for a machine so busy that
+        # most ticks are missed (the steps count the ticks that ran: 2 s ran out once)
+        result = executor.run(30.0, "wall")
         final = ([fpga.pwm_hightime(c) for c in range(12)],
                  [fpga.pin(c) for c in (WATCHDOG, LED_EMERGENCY, LED_POWER)])
         yield result, bench, final
