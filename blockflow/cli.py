@@ -131,21 +131,27 @@ def cmd_run(args) -> int:
             print(f"blockflow: --output {output}: is a folder", file=sys.stderr)
             return EXIT_INVALID
     executor = Executor(graph, compile=True if args.compile else None)
-    plotted = []
+    plotted, partners = [], []
     if args.plots:
         if not spec.plots:
             print(f"blockflow: --plots: {args.file} declares no figures (plots:)", file=sys.stderr)
             return EXIT_INVALID
-        from .plot import make_directory, recorded
+        from .plot import make_directory, path_partners, recorded
         try:
             make_directory(args.plots)
         except ValueError as error:
             print(f"blockflow: --plots {error}", file=sys.stderr)
             return EXIT_INVALID
         plotted = recorded(graph, spec.plots)
+        partners = path_partners(graph, spec.plots)
     asked = [(r, e) for r, e, _ in spec.recorded()] + extra if output else []
-    named = {r for r, _ in asked}           # (a figure draws a signal at the rate it is asked)
-    wanted = asked + [(r, 1) for r in plotted if r not in named]
+    # a figure draws a signal at the rate it is asked; a path's other one at that rate too
+    rate = {r: e for r, e in asked}
+    for x, y in partners:
+        for one, other in ((x, y), (y, x)):
+            if one in rate and other not in rate:
+                rate[other] = rate[one]
+    wanted = asked + [(r, rate.get(r, 1)) for r in plotted if r not in dict(asked)]
     for reference, every in wanted:
         try:
             executor.record(reference, every)
@@ -857,6 +863,8 @@ def main(argv: list[str] | None = None) -> int:
         except SystemExit as exit:              # argparse: a bad argument (--help: 0)
             if not exit.code:
                 raise
+            if isinstance(exit.code, str):      # (`--set foo`: the message is the code)
+                print(exit.code, file=sys.stderr)
             status, args = exit.code if isinstance(exit.code, int) else EXIT_INVALID, None
     if not getattr(args, "summary_said", False):
         try:
@@ -868,10 +876,18 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _summary_json(argv: list[str]) -> bool:
-    """`run ... --summary json` (looked for before parsing: a bad argument is JSON too)."""
-    return bool(argv) and argv[0] == "run" and (
-        "--summary=json" in argv or any(a == "--summary" and b == "json"
-                                        for a, b in zip(argv, argv[1:])))
+    """`run ... --summary json`, as argparse reads it (`--summ json`, the last one given);
+    when the arguments do not parse, as written (a bad argument is said as JSON too)."""
+    if not argv or argv[0] != "run":
+        return False
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):
+            return parser().parse_known_args(argv)[0].summary == "json"
+    except SystemExit:
+        said = [a.partition("=")[2] or (argv[i + 1] if i + 1 < len(argv) else "")
+                for i, a in enumerate(argv)
+                if len(a.partition("=")[0]) > 3 and "--summary".startswith(a.partition("=")[0])]
+        return bool(said) and said[-1] == "json"
 
 
 def _main(argv: list[str]) -> tuple[int, object]:
@@ -931,6 +947,21 @@ class _Both(io.TextIOBase):
 
     def fileno(self) -> int:
         return self.stream.fileno()
+
+    def writable(self) -> bool:
+        return True
+
+    @property
+    def encoding(self):
+        return getattr(self.stream, "encoding", "utf-8")
+
+    @property
+    def errors(self):
+        return getattr(self.stream, "errors", None)
+
+    @property
+    def buffer(self):                           # (bytes pass by, not kept)
+        return self.stream.buffer
 
 
 def _discard_stdout() -> None:

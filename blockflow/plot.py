@@ -84,19 +84,32 @@ def recorded(graph, plots: dict) -> list[str]:
     for plot in plots.values():
         for group in plot.groups:
             for reference, _ in group_references(group):
-                name = parse(reference)[0]
-                try:
-                    graph.signal(name)
-                except KeyError as error:     # block.port.COMPONENT: the port's signal
-                    port = name.rpartition(".")[0]
-                    try:
-                        graph.signal(port)
-                    except KeyError:
-                        raise KeyError(f"{reference}: {error.args[0]}") from None
-                    name = port
+                name = _port_of(graph, reference)
                 if name not in names:
                     names.append(name)
     return names
+
+
+def path_partners(graph, plots: dict) -> list[tuple[str, str]]:
+    """The 'block.port' signals of each path's x and y (recorded at one rate: a path draws
+    y over x at the same ticks)."""
+    return [(_port_of(graph, x), _port_of(graph, y)) for plot in plots.values()
+            for group in plot.groups for x, y in group.paths]
+
+
+def _port_of(graph, reference: str) -> str:
+    """The 'block.port' a reference draws (KeyError when there is none)."""
+    name = parse(reference)[0]
+    try:
+        graph.signal(name)
+    except KeyError as error:     # block.port.COMPONENT: the port's signal
+        port = name.rpartition(".")[0]
+        try:
+            graph.signal(port)
+        except KeyError:
+            raise KeyError(f"{reference}: {error.args[0]}") from None
+        name = port
+    return name
 
 
 _FILE_NAME = re.compile(r"[\w.-]+")
@@ -116,19 +129,13 @@ def check(graph, problems) -> None:
     an output (and an existing component), a path's x and y are single components of one
     time domain, a world file reads: else FILE:LINE:COL."""
     loaded = graph.loaded
-    every = {}                  # signal → the rate `record:` asks (run --plots adds it at 1)
-    for reference, rate, _ in loaded.spec.recorded():
-        try:
-            every[graph.signal(parse(reference)[0]).name] = rate
-        except KeyError:
-            continue            # (said by the graph's own check)
     for name, plot in loaded.spec.plots.items():
         reason = name_problem(name)
         if reason is not None:
             problems.add(loaded.doc.key_mark(("plots", name)), reason)
         for g, group in enumerate(plot.groups):
             where = ("plots", name, "groups", g)
-            domains: dict[tuple, tuple] = {}     # a path's (i, k) → its (domain, every)
+            domains: dict[tuple, str] = {}       # a path's (i, k) → the domain of its signal
             for reference, path in group_references(group):
                 mark = loaded.doc.mark(where + path)
                 if graph.safety is None and reference.startswith("safety."):
@@ -148,17 +155,14 @@ def check(graph, problems) -> None:
                                        f"single components (write {reference}[i]; the signal "
                                        f"has {_shape_text(shape)})")
                 elif path[0] == "paths":
-                    domains[path[1:]] = (graph.domain_of.get(signal.name.rpartition(".")[0], ""),
-                                         every.get(signal.name, 1))
+                    domains[path[1:]] = graph.domain_of.get(signal.name.rpartition(".")[0], "")
             for i, (x_ref, y_ref) in enumerate(group.paths):
                 x, y = domains.get((i, 0)), domains.get((i, 1))
                 if x is not None and y is not None and x != y:
-                    said = (f"recorded in different time domains ({x[0]}, {y[0]})" if x[0] != y[0]
-                            else f"recorded at different rates (every {x[1]}, every {y[1]} "
-                                 f"ticks: record both alike)")
                     problems.add(loaded.doc.mark(where + ("paths", i)),
-                                 f"plot '{name}': path ({x_ref}, {y_ref}): x and y are {said}: "
-                                 f"a path draws y over x at the same ticks")
+                                 f"plot '{name}': path ({x_ref}, {y_ref}): x and y are "
+                                 f"recorded in different time domains ({x}, {y}): a path "
+                                 f"draws y over x at the same ticks")
             if group.world is not None:
                 _check_world(group.world, loaded.doc.mark(where + ("world",)), name, problems)
 

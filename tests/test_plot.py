@@ -10,6 +10,7 @@ import pytest
 from blockflow import plot
 from blockflow.cli import main
 from blockflow.load import load
+from blockflow.record import read
 from blockflow.run import simulate
 from blockflow.sim.world import World
 
@@ -367,15 +368,21 @@ def test_a_component_out_of_range_is_said_so():
         plot.columns(data, "tr.q")
 
 
-def test_a_path_of_two_rates_is_refused_before_the_run(tmp_path, capsys):
+def test_a_path_is_recorded_at_one_rate_with_or_without_a_file(tmp_path, capsys):
     # x recorded every 10 ticks by the graph, y added by --plots at every tick: the figure
-    # failed after the run ("different time domains", of one domain)
+    # failed after the run ("different time domains", of one domain). Its y is recorded at
+    # x's rate now; without a file both are recorded at every tick, as before
     (tmp_path / "g.yaml").write_text(
         "blockflow: 1\ndomains: {control: {period: 1ms}}\n"
         "record: [{signal: x.y, every: 10}]\n"
         "plots: {path: {groups: [{paths: [[x.y, y.y]]}]}}\n"
         "blocks:\n  x: {type: constant, params: {value: 1.0}}\n"
         "  y: {type: constant, params: {value: 2.0}}\n")
-    assert main(["validate", str(tmp_path / "g.yaml")]) == 1
-    assert ("g.yaml:4:34: plot 'path': path (x.y, y.y): x and y are recorded at different "
-            "rates (every 10, every 1 ticks: record both alike)") in capsys.readouterr().err
+    graph = str(tmp_path / "g.yaml")
+    assert main(["validate", graph]) == 0
+    out = tmp_path / "rec.mcap"
+    assert main(["run", graph, "--duration", "0.05", "-o", str(out),
+                 "--plots", str(tmp_path / "with")]) == 0
+    assert list(read(str(out)).frames["control-every10"].columns) == ["t", "x.y", "y.y"]
+    assert main(["run", graph, "--duration", "0.05", "--plots", str(tmp_path / "without")]) == 0
+    assert (tmp_path / "with" / "path.png").exists() and (tmp_path / "without" / "path.png").exists()

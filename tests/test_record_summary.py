@@ -79,6 +79,21 @@ def test_summary_json_says_a_bad_argument_as_json_and_keeps_a_terminal_a_termina
     assert data["exit"] == 1 and "argument --duration" in data["error"]
     with open(os.devnull, "w") as quiet, open("/dev/ptmx", "w") as terminal:
         assert not _Both(quiet).isatty() and _Both(terminal).isatty()
+        assert _Both(quiet).encoding == quiet.encoding and _Both(quiet).writable()
+        assert _Both(quiet).buffer is quiet.buffer            # a block writing bytes to stderr
+
+
+def test_summary_json_as_argparse_reads_it_and_with_the_message_of_a_bad_set(capsys):
+    # `--summ json` (an abbreviation argparse takes) got no JSON on an early failure; a bad
+    # --set's message (the code of its SystemExit) was lost, on stderr too
+    assert main(["run", "nope.yaml", "--summ", "json"]) == 1
+    assert json.loads(capsys.readouterr().out)["exit"] == 1
+    assert main(["run", EXAMPLE, "--set", "foo", "--summary", "json"]) == 1
+    captured = capsys.readouterr()
+    said = "blockflow: --set expects NAME=VALUE, got 'foo'"
+    assert json.loads(captured.out) == {"error": said, "exit": 1} and said in captured.err
+    assert main(["run", "nope.yaml", "--summary", "json", "--summary", "text"]) == 1
+    assert capsys.readouterr().out == ""                         # the last one counts
 
 
 def test_the_text_summary_is_a_table_with_units_and_no_jitter_on_the_simulated_clock():
