@@ -145,13 +145,13 @@ def cmd_run(args) -> int:
         plotted = recorded(graph, spec.plots)
         partners = path_partners(graph, spec.plots)
     asked = [(r, e) for r, e, _ in spec.recorded()] + extra if output else []
-    # a figure draws a signal at the rate it is asked; a path's other one at that rate too
-    rate = {r: e for r, e in asked}
-    for x, y in partners:
-        for one, other in ((x, y), (y, x)):
-            if one in rate and other not in rate:
-                rate[other] = rate[one]
-    wanted = asked + [(r, rate.get(r, 1)) for r in plotted if r not in dict(asked)]
+    wanted, clash = _plotted_rates(graph, asked, plotted, partners)
+    if clash:
+        (x, y), rates = clash
+        print(f"blockflow: --plots: path ({x}, {y}) is recorded at two rates (every "
+              f"{rates[0]}, every {rates[1]} ticks): a path draws y over x at the same ticks; "
+              f"record both alike", file=sys.stderr)
+        return EXIT_INVALID
     for reference, every in wanted:
         try:
             executor.record(reference, every)
@@ -241,6 +241,34 @@ def cmd_run(args) -> int:
         print(f"stopped by {result.stopped_by} at {result.simulated:.3f} s", file=sys.stderr)
         return EXIT_INTERRUPTED
     return status
+
+
+def _plotted_rates(graph, asked: list, plotted: list, partners: list):
+    """What a run records: `asked` ((signal, every) of the graph's `record:` and --record),
+    then the figures' other signals, each at the rate of a path partner that is asked (in
+    turn along a chain of paths), else every tick. And the first path whose x and y still
+    have two rates ((x, y), (every, every)), or None."""
+    def flat(reference):
+        try:
+            return graph.signal(reference).name
+        except KeyError:
+            return reference                 # (an unknown --record: said when recorded)
+
+    rate = {flat(r): e for r, e in asked}
+    changed = True
+    while changed:
+        changed = False
+        for x, y in partners:
+            for one, other in ((flat(x), flat(y)), (flat(y), flat(x))):
+                if one in rate and other not in rate:
+                    rate[other], changed = rate[one], True
+    named = {flat(r) for r, _ in asked}
+    wanted = asked + [(r, rate.get(flat(r), 1)) for r in plotted if flat(r) not in named]
+    for x, y in partners:
+        rates = (rate.get(flat(x), 1), rate.get(flat(y), 1))
+        if rates[0] != rates[1]:
+            return wanted, ((x, y), rates)
+    return wanted, None
 
 
 def _stop_on_signals(executor) -> dict:
@@ -881,9 +909,9 @@ def _summary_json(argv: list[str]) -> bool:
     if not argv or argv[0] != "run":
         return False
     try:
-        with contextlib.redirect_stderr(io.StringIO()):
+        with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
             return parser().parse_known_args(argv)[0].summary == "json"
-    except SystemExit:
+    except (SystemExit, Exception):          # (--help: said once, by the parse that counts)
         said = [a.partition("=")[2] or (argv[i + 1] if i + 1 < len(argv) else "")
                 for i, a in enumerate(argv)
                 if len(a.partition("=")[0]) > 3 and "--summary".startswith(a.partition("=")[0])]

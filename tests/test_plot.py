@@ -386,3 +386,33 @@ def test_a_path_is_recorded_at_one_rate_with_or_without_a_file(tmp_path, capsys)
     assert list(read(str(out)).frames["control-every10"].columns) == ["t", "x.y", "y.y"]
     assert main(["run", graph, "--duration", "0.05", "--plots", str(tmp_path / "without")]) == 0
     assert (tmp_path / "with" / "path.png").exists() and (tmp_path / "without" / "path.png").exists()
+
+
+def test_paths_along_a_chain_get_one_rate_and_two_asked_rates_are_refused(tmp_path, capsys):
+    # b.y took a.y's rate from the second path, c.y stayed at every tick (one pass over the
+    # paths, in order): the figure failed after the run; x and y both asked at two rates
+    # passed too, and failed after the run
+    blocks = "".join(f"  {n}: {{type: constant, params: {{value: 1.0}}}}\n" for n in "abc")
+    (tmp_path / "chain.yaml").write_text(
+        "blockflow: 1\ndomains: {control: {period: 1ms}}\nrecord: [{signal: a.y, every: 10}]\n"
+        "plots: {p: {groups: [{paths: [[b.y, c.y], [a.y, b.y]]}]}}\nblocks:\n" + blocks)
+    out = tmp_path / "chain.mcap"
+    assert main(["run", str(tmp_path / "chain.yaml"), "--duration", "0.05", "-o", str(out),
+                 "--plots", str(tmp_path / "figs")]) == 0
+    assert list(read(str(out)).frames) == ["control-every10"]
+    (tmp_path / "two.yaml").write_text(
+        "blockflow: 1\ndomains: {control: {period: 1ms}}\n"
+        "record: [{signal: a.y, every: 10}, {signal: b.y, every: 5}]\n"
+        "plots: {p: {groups: [{paths: [[a.y, b.y]]}]}}\nblocks:\n" + blocks)
+    capsys.readouterr()
+    assert main(["run", str(tmp_path / "two.yaml"), "--duration", "0.05", "-o",
+                 str(tmp_path / "two.mcap"), "--plots", str(tmp_path / "figs2")]) == 1
+    assert ("path (a.y, b.y) is recorded at two rates (every 10, every 5 ticks)"
+            in capsys.readouterr().err) and not (tmp_path / "two.mcap").exists()
+
+
+def test_run_help_is_said_once(capsys):
+    # (the look for --summary json parsed the arguments once more, and said --help twice)
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    assert capsys.readouterr().out.count("usage: blockflow run") == 1
