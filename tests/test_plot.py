@@ -385,7 +385,7 @@ def test_a_path_is_recorded_at_one_rate_with_or_without_a_file(tmp_path, capsys)
                  "--plots", str(tmp_path / "with")]) == 0
     assert list(read(str(out)).frames["control-every10"].columns) == ["t", "x.y", "y.y"]
     assert main(["run", graph, "--duration", "0.05", "--plots", str(tmp_path / "without")]) == 0
-    assert (tmp_path / "with" / "path.png").exists() and (tmp_path / "without" / "path.png").exists()
+    assert all((tmp_path / folder / "path.png").exists() for folder in ("with", "without"))
 
 
 def test_paths_along_a_chain_get_one_rate_and_two_asked_rates_are_refused(tmp_path, capsys):
