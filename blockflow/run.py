@@ -307,8 +307,8 @@ class Executor:
             compiled = by_block.get(block.name)
             return None if compiled is None else compiled.changes_code(block, candidate)
 
-        self._tuned, self._fixed = (lambda changes: [sync(self.graph.blocks[c[1]])
-                                                     for c in changes]), changes_code
+        self._tuned = lambda changes: [sync(self.graph.blocks[c[1]]) for c in changes]
+        self._fixed = changes_code
         self.tuner.on_change.append(self._tuned)
         self.tuner.fixed.append(self._fixed)
         if self.graph.safety is not None:

@@ -16,7 +16,7 @@ from .units import format_seconds
 
 
 def summary_data(result) -> dict:
-    """The summary as plain data (the JSON of `--summary json`)."""
+    """The summary as data (`summary_json` makes it JSON's: `_plain`)."""
     wall = result.clock == "wall"
     domains = {}
     for name, s in result.stats.items():
@@ -42,10 +42,9 @@ def summary_data(result) -> dict:
         "level_changes": [{"t": c.t, "from": c.source, "to": c.target, "event": c.event,
                            "origin": c.origin} for c in _changes(result)],
         "tuning": [{"t": (t - result.origin_ns) * 1e-9, "block": block, "param": param,
-                    "old": _plain(old), "new": _plain(new)}
+                    "old": old, "new": new}
                    for t, block, param, old, new in result.tuning],
-        "blocks": {name: {k: _plain(v) for k, v in figures.items()}
-                   for name, figures in _figures(result).items() if figures},
+        "blocks": {name: figures for name, figures in _figures(result).items() if figures},
     }
 
 
