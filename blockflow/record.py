@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import __version__
+from .atomic import replacing
 from .signal import Signal
 
 FLUSH_S = 1.0
@@ -1186,16 +1187,17 @@ def export_recording(recording: "Recorded", to: str, base: str) -> list[str]:
     written = []
     for name, frame in tables.items():
         target = f"{base}.{name}.{to}"
-        if to == "csv":
-            frame.to_csv(target, index=False, float_format=_float_text)
-        else:
-            table = pa.Table.from_pandas(frame, preserve_index=False)
-            fields = [f.with_metadata({"unit": recording.units[f.name]})
-                      if recording.units.get(f.name) else f for f in table.schema]
-            meta = {"blockflow": json.dumps({k: v for k, v in recording.meta.items()
-                                             if k != "files"}, default=str)}
-            schema = pa.schema(fields, metadata={**(table.schema.metadata or {}), **meta})
-            pq.write_table(table.cast(schema), target)
+        with replacing(target) as temporary:      # a failed export leaves the file before it
+            if to == "csv":
+                frame.to_csv(temporary, index=False, float_format=_float_text)
+            else:
+                table = pa.Table.from_pandas(frame, preserve_index=False)
+                fields = [f.with_metadata({"unit": recording.units[f.name]})
+                          if recording.units.get(f.name) else f for f in table.schema]
+                meta = {"blockflow": json.dumps({k: v for k, v in recording.meta.items()
+                                                 if k != "files"}, default=str)}
+                schema = pa.schema(fields, metadata={**(table.schema.metadata or {}), **meta})
+                pq.write_table(table.cast(schema), temporary)
         written.append(target)
     return written
 

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import finite
+from .atomic import replacing
 from .block import Block
 from .graph import Domain, Graph, build_file
 from .record import Recording, SignalView
@@ -143,10 +144,8 @@ class Result:
         for name, rec in self.recorders.items():
             arrays[f"{name}:t"] = rec.times[:rec.count]
             arrays[name] = rec.values[:rec.count]
-        tmp = f"{path}.tmp-{os.getpid()}"
-        with open(tmp, "wb") as handle:
+        with replacing(path) as temporary, open(temporary, "wb") as handle:
             np.savez(handle, **arrays)
-        os.replace(tmp, path)
 
 
 class Executor:

@@ -22,6 +22,7 @@ import shlex
 import threading
 from typing import Any
 
+from .atomic import replacing
 from .errors import ConfigError
 
 # ---- save -----------------------------------------------------------------------------------
@@ -299,10 +300,8 @@ def _yaml(tuner, block: str, param: str, value) -> str:
 
 
 def _write(path: str, text: str) -> None:
-    tmp = f"{path}.tmp-{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8") as handle:
+    with replacing(path) as temporary, open(temporary, "w", encoding="utf-8") as handle:
         handle.write(text)
-    os.replace(tmp, path)
 
 
 def saver(graph, tuner, overrides=None):

@@ -592,3 +592,29 @@ def test_a_value_of_the_wrong_size_ends_the_run_naming_the_signal(tmp_path, caps
     assert main(["run", str(tmp_path / "g.yaml"), "--duration", "0.004",
                  "-o", str(tmp_path / "rec.mcap")]) == 2
     assert "record w.y: 2 values, not the 3 of its port's shape (3,)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("to", ["csv", "parquet"])
+def test_an_export_that_fails_half_way_leaves_the_file_before_it(sim_file, tmp_path, to):
+    """A full disk (a file-size limit) while a table is written: a clean error, the table
+    exported before stays as it was, no part-written file is left (an export wrote the table
+    in place: a disk full half-way left half a table under the table's name)."""
+    import resource
+    import subprocess
+    import sys
+
+    path, _, _ = sim_file
+    old = tmp_path / f"out.control.{to}"
+    old.write_text("the export before\n")
+    limit = 4096                           # less than the control table, more than events
+
+    def small_disk():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    done = subprocess.run([sys.executable, "-m", "blockflow", "export", str(path), "--to", to,
+                           "-o", str(tmp_path / "out")], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120, preexec_fn=small_disk)
+    assert done.returncode != 0 and "Traceback" not in done.stderr, done.stderr
+    assert "File too large" in done.stderr, done.stderr
+    assert old.read_text() == "the export before\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [old.name]

@@ -23,6 +23,7 @@ import uuid
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ..atomic import replacing
 from .task import LOST
 
 COLUMNS = [("run", pa.string()), ("case", pa.string()), ("sample", pa.int64()),
@@ -81,9 +82,8 @@ class Parts:
         if not os.path.isdir(self.folder):       # at the first row: none when none ran
             os.mkdir(self.folder)
         name = f"part-{time.time_ns()}-{uuid.uuid4().hex[:8]}.parquet"
-        hidden = os.path.join(self.folder, f".{name}.tmp")
-        pq.write_table(table, hidden)
-        os.replace(hidden, os.path.join(self.folder, name))
+        with replacing(os.path.join(self.folder, name)) as hidden:
+            pq.write_table(table, hidden)
         self.written += len(self.rows)
         self.rows = []
 
