@@ -9,26 +9,31 @@ written in numba's cache folder (named by numba's version and the generated file
 modification time, so that a newer numba or a rewritten file counts as not compiled).
 
 `compile_side_by_side` compiles the functions without a marker in worker processes (`python
--P -m blockflow.compiler.machine FILE NAME`), as many at once as the process may use cores
-(or `$BLOCKFLOW_COMPILE_WORKERS`), the longest first (`largest_first`): the first compile of
-graphs/sim.yaml (`blockflow run --compile`, an empty cache) takes ~32 s of wall time on two
-cores instead of 50-55 s in one. A worker imports the caller's blockflow first (and refuses
-to work with another one), runs in a session of its own (a Ctrl-C in the terminal stops the
-run, not the compile that the next run will load). It is used only when every kernel the
-module calls is one of blockflow's: a graph's own kernel files (`imports:`) have module
-names a new process cannot import, so the caller compiles those itself. A worker that fails
-leaves its function to the caller, which then compiles it and reports any error itself.
+-P -m blockflow.compiler.machine`: one per core the process may use, or
+`$BLOCKFLOW_COMPILE_WORKERS`), each compiling function after function as the caller hands them
+out, the longest first (`largest_first`). A worker that goes on keeps numba's start and the
+kernels it compiled for the next function: the first compile of graphs/sim.yaml (`blockflow
+run --compile`, an empty cache, four segments) takes 16-18 s of wall time on two cores (a
+process per segment: 17.5-19 s; all four in one process: ~25 s). A worker imports the caller's blockflow first (and
+refuses to work with another one), runs in a session of its own (a Ctrl-C in the terminal
+stops the run and the handing out; the function a worker is compiling is finished, for the
+next run to load). It is used only when every kernel the module calls is one of blockflow's: a
+graph's own kernel files (`imports:`) have module names a new process cannot import, so the
+caller compiles those itself. A function no worker compiled (it failed, or its worker ended)
+is left to the caller, which then compiles it and reports any error itself.
 """
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import json
 import os
 import subprocess
 import sys
+import threading
 import types
-from concurrent.futures import ThreadPoolExecutor
+from collections import deque
 from pathlib import Path
 
 from . import jit
@@ -36,9 +41,9 @@ from . import jit
 _LOADED: dict = {}
 """(module, function) → its machine code's entry point, once per process."""
 
-COMPILED, FOUND = 0, 10
-"""A worker's exit status: it compiled its function; another process had (it found the
-marker once it held the lock)."""
+COMPILED, FOUND, FAILED = 0, 10, 2
+"""A worker's answer for a function: it compiled it; another process had (it found the marker
+once it held the lock); its compile raised (the caller compiles it and says why)."""
 
 
 def segment_signature(numba):
@@ -96,18 +101,41 @@ def compile_side_by_side(numba, functions: list) -> list:
                BLOCKFLOW_PACKAGE=str(package),
                PYTHONPATH=os.pathsep.join([str(package.parent),
                                            *filter(None, [os.environ.get("PYTHONPATH")])]))
+    queue, compiled = deque(largest_first(functions)), set()
 
-    def work(function) -> bool:
-        module, name = function
-        done = subprocess.run(
-            [sys.executable, "-P", "-m", "blockflow.compiler.machine", module.__file__, name],
-            env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL, start_new_session=True, check=False)
-        return done.returncode == COMPILED
+    def serve() -> None:
+        """One worker, handed the next function whenever it has answered for the last."""
+        with subprocess.Popen([sys.executable, "-P", "-m", "blockflow.compiler.machine"],
+                              env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              stderr=subprocess.DEVNULL, text=True,
+                              start_new_session=True) as worker:
+            try:
+                while True:
+                    try:
+                        function = queue.popleft()
+                    except IndexError:
+                        return
+                    module, name = function
+                    worker.stdin.write(json.dumps([module.__file__, name]) + "\n")
+                    worker.stdin.flush()
+                    answer = worker.stdout.readline()
+                    if not answer:                  # it refused or died: the caller compiles
+                        return
+                    if answer.strip() == str(COMPILED):
+                        compiled.add(function)
+            except OSError:                         # its pipe broke: it died
+                return
 
-    order = largest_first(functions)
-    with ThreadPoolExecutor(workers) as pool:
-        compiled = {function for function, done in zip(order, pool.map(work, order)) if done}
+    threads = [threading.Thread(target=serve, name=f"compile-{k}", daemon=True)
+               for k in range(workers)]
+    for thread in threads:
+        thread.start()
+    try:
+        for thread in threads:
+            thread.join()
+    except BaseException:            # a Ctrl-C: no more handed out; the workers finish theirs
+        queue.clear()
+        raise
     return [function for function in functions if function in compiled]
 
 
@@ -160,12 +188,26 @@ def _marker(path: str, name: str) -> Path:
             / f"{Path(path).stem}.{name}.{stamp}")
 
 
-def _worker(path: str, name: str) -> int:
-    """Compile `name` of the generated module at `path` with its lock held (taken before
-    numba is loaded: a worker waiting on another process's compile costs little)."""
+def _worker(lines, answers) -> int:
+    """Compile the functions named by `lines` (JSON [generated module's path, name], one a
+    line), answering each on `answers` (`COMPILED`, `FOUND`, `FAILED`), each with its lock held
+    (taken before numba is loaded: a worker waiting on another process's compile costs
+    little). Refuses (1) to work with another blockflow than its caller's."""
     import blockflow
     if str(Path(blockflow.__file__).resolve().parent) != os.environ.get("BLOCKFLOW_PACKAGE"):
-        return 1                                  # another blockflow than the caller's
+        return 1
+    for line in lines:
+        path, name = json.loads(line)
+        try:
+            answer = _compile_in_worker(path, name)
+        except Exception:
+            answer = FAILED
+        answers.write(f"{answer}\n")
+        answers.flush()
+    return 0
+
+
+def _compile_in_worker(path: str, name: str) -> int:
     with _lock(path, name):
         numba = jit.load_numba()
         if _marker(path, name).exists():
@@ -176,4 +218,6 @@ def _worker(path: str, name: str) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_worker(*sys.argv[1:3]))
+    answers = os.fdopen(os.dup(1), "w")      # the answers' own; what else is printed: stderr
+    os.dup2(2, 1)
+    sys.exit(_worker(sys.stdin, answers))

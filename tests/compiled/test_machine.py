@@ -58,17 +58,48 @@ def test_functions_not_cached_are_compiled_by_workers_side_by_side_then_load(tmp
     assert out["again"] == []                                   # nothing lacking any more
 
 
+WORKER = [sys.executable, "-P", "-m", "blockflow.compiler.machine"]
+
+
+def _worker_env(cache: Path, package: str) -> dict:
+    env = dict(os.environ, BLOCKFLOW_CACHE=str(cache), BLOCKFLOW_PACKAGE=package,
+               NUMBA_CACHE_DIR=str(cache / "numba"))
+    return env
+
+
 @needs_numba
 def test_a_worker_refuses_another_blockflow_than_its_callers(tmp_path):
     generated = tmp_path / "generated"
     generated.mkdir()
     path = generated / "domain_0123456789abcdef.py"
     path.write_text("def segment0(m, t):\n    m[0] = t\n")
-    env = dict(os.environ, BLOCKFLOW_CACHE=str(tmp_path), BLOCKFLOW_PACKAGE="/elsewhere/blockflow")
-    done = subprocess.run([sys.executable, "-P", "-m", "blockflow.compiler.machine", str(path),
-                           "segment0"], cwd=REPO, env=env, capture_output=True, timeout=120)
-    assert done.returncode == 1
+    done = subprocess.run(WORKER, cwd=REPO, env=_worker_env(tmp_path, "/elsewhere/blockflow"),
+                          input=json.dumps([str(path), "segment0"]) + "\n",
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and done.stdout == ""
     assert not list(tmp_path.rglob("compiled/*/*"))            # no marker: the caller compiles
+
+
+@needs_numba
+def test_a_worker_compiles_function_after_function_and_answers_each(tmp_path):
+    """One worker process, handed three functions and one again: it answers each on its own
+    line (a failed compile is said and the next compiles); what the module printed when it was
+    imported goes to stderr, not among the answers."""
+    generated = tmp_path / "generated"
+    generated.mkdir()
+    path = generated / "domain_0123456789abcdef.py"
+    path.write_text("print('noise')\n\n\ndef segment0(m, t):\n    m[0] = t\n\n\n"
+                    "def segment1(m, t):\n    m[0] = undefined_name\n\n\n"
+                    "def segment2(m, t):\n    m[1] = 2.0 * t\n")
+    lines = "".join(json.dumps([str(path), name]) + "\n"
+                    for name in ("segment0", "segment1", "segment2", "segment0"))
+    package = str(REPO / "blockflow")
+    done = subprocess.run(WORKER, cwd=REPO, env=_worker_env(tmp_path, package), input=lines,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split("\n") == ["0", "2", "0", "10", ""]   # compiled, failed, compiled, found
+    markers = sorted(p.name.split(".")[1] for p in tmp_path.rglob("compiled/*/*"))
+    assert markers == ["segment0", "segment2"]
 
 
 GRAPH = """
