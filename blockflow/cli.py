@@ -93,7 +93,6 @@ def _recorded_args(values: list[str] | None) -> list[tuple[str, int]]:
 
 
 def cmd_run(args) -> int:
-    from .finite import NonFiniteSignal
     from .graph import build_file
     from .record import file_format
     from .run import Executor
@@ -136,19 +135,21 @@ def cmd_run(args) -> int:
         if not spec.plots:
             print(f"blockflow: --plots: {args.file} declares no figures (plots:)", file=sys.stderr)
             return EXIT_INVALID
-        from .plot import make_directory, path_partners, recorded
+        from .plot import make_directory
         try:
             make_directory(args.plots)
         except ValueError as error:
             print(f"blockflow: --plots {error}", file=sys.stderr)
             return EXIT_INVALID
+    if spec.plots and (args.plots or output):   # a recording draws the graph's figures later
+        from .plot import path_partners, recorded
         plotted = recorded(graph, spec.plots)
         partners = path_partners(graph, spec.plots)
     asked = [(r, e) for r, e, _ in spec.recorded()] + extra if output else []
     wanted, clash = _plotted_rates(graph, asked, plotted, partners)
-    if clash:
+    if clash and args.plots:            # (a recording alone: that path is not drawn later)
         (x, y), rates = clash
-        print(f"blockflow: --plots: path ({x}, {y}) is recorded at two rates (every "
+        print(f"blockflow: plots: path ({x}, {y}) is recorded at two rates (every "
               f"{rates[0]}, every {rates[1]} ticks): a path draws y over x at the same ticks; "
               f"record both alike", file=sys.stderr)
         return EXIT_INVALID
@@ -224,14 +225,7 @@ def cmd_run(args) -> int:
               f"reads back", file=sys.stderr)
         status = EXIT_FAILED
     if result.error is not None:
-        where = f"block '{result.failed_block}'" if result.failed_block else "a block"
-        started = not result.start_failures
-        verb = "raised" if started else "could not start:"
-        when = f" (at {result.simulated:.4g} s)" if started else ""
-        if isinstance(result.error, NonFiniteSignal):
-            where, verb, when = "the run stopped:", "no safety system handles", ""
-        print(f"error: {where} {verb} {type(result.error).__name__}: {result.error}{when}",
-              file=sys.stderr)
+        print(_error_line(result), file=sys.stderr)
         return EXIT_FAILED
     if result.nonfinite:
         print(f"error: {len(result.nonfinite)} output(s) became NaN or infinite, the first: "
@@ -241,6 +235,19 @@ def cmd_run(args) -> int:
         print(f"stopped by {result.stopped_by} at {result.simulated:.3f} s", file=sys.stderr)
         return EXIT_INTERRUPTED
     return status
+
+
+def _error_line(result) -> str:
+    """The line that says why a run ended by an error: the block and what it raised, and when."""
+    from .finite import NonFiniteSignal
+
+    where = f"block '{result.failed_block}'" if result.failed_block else "a block"
+    started = not result.start_failures
+    verb = "raised" if started else "could not start:"
+    when = f" (at {result.simulated:.4g} s)" if started else ""
+    if isinstance(result.error, NonFiniteSignal):
+        where, verb, when = "the run stopped:", "no safety system handles", ""
+    return f"error: {where} {verb} {type(result.error).__name__}: {result.error}{when}"
 
 
 def _plotted_rates(graph, asked: list, plotted: list, partners: list):
@@ -332,6 +339,15 @@ def cmd_plot(args) -> int:
         recorded = (getattr(data, "meta", None) or {}).get("graph")
         if recorded and os.path.isfile(recorded):
             graph_file = recorded
+    if not args.rec.endswith((".yaml", ".yml")):
+        if args.duration is not None:
+            print(f"blockflow: --duration runs a graph file; {args.rec} is a recording, drawn "
+                  f"as it ran", file=sys.stderr)
+            return EXIT_INVALID
+        if args.set and graph_file is None:
+            print(f"blockflow: --set: {args.rec} is a recording and no graph file is read "
+                  f"(--graph FILE, --figure): nothing to set", file=sys.stderr)
+            return EXIT_INVALID
     if graph_file:
         from .load import load
         loaded = load(graph_file, _overrides(args.set))
@@ -362,6 +378,10 @@ def cmd_plot(args) -> int:
     failed = False
     if args.rec.endswith((".yaml", ".yml")):
         data, failed = _run_for_plot(args, spec)
+        if failed and not any(len(frame) for frame in data.frames.values()):
+            print("blockflow: nothing to plot: the run ended by its error before a value was "
+                  "recorded", file=sys.stderr)
+            return EXIT_FAILED
     elif data is None:
         data = plot.read(args.rec)
     try:
@@ -393,8 +413,7 @@ def _run_for_plot(args, spec):
     print(f"running {args.rec} for {duration:g} s on the sim clock ...", flush=True)
     result = executor.run(duration, "sim")
     if result.error is not None:
-        print(f"error: block '{result.failed_block}' raised {type(result.error).__name__}: "
-              f"{result.error} (at {result.simulated:.4g} s)", file=sys.stderr)
+        print(_error_line(result), file=sys.stderr)
     return plot.from_result(result), result.error is not None
 
 
@@ -410,8 +429,12 @@ def _commands(graph, executor, args):
 
 def _no_folder_for(option: str, path: str) -> bool:
     """Is the folder a file `path` (given with `option`) would go into missing or not
-    writable? Said on stderr (asked before a run, not after it)."""
-    if os.access(os.path.dirname(os.path.abspath(path)), os.W_OK):
+    writable? Said on stderr (asked before a run, not after it). A path ending in a separator
+    names a folder: itself."""
+    folder = os.path.abspath(path)
+    if not path.endswith((os.sep, "/")):
+        folder = os.path.dirname(folder)
+    if os.access(folder, os.W_OK):
         return False
     print(f"blockflow: {option} {path}: its folder does not exist or is not writable",
           file=sys.stderr)

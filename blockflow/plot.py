@@ -212,7 +212,7 @@ def from_result(result, only=None) -> RunData:
         if not np.array_equal(table["t"], stamps):      # (not sampled alike after all)
             table = tables.setdefault(f"{key}:{reference}", {"t": stamps})
         names = _components(reference, recorder.shape, _port(graph, block, port))
-        for (column, unit), series in zip(names, values.reshape(len(times), -1).T):
+        for (column, unit), series in zip(names, values.reshape(len(times), len(names)).T):
             table[column] = series
             if unit:
                 units[column] = unit
@@ -277,8 +277,8 @@ def read_npz(path: str) -> RunData:
             table = {"t": (times - origin) * 1e-9}
             tables.append((times, table))
         values = arrays[name]
-        for (column, _), series in zip(_components(name, values.shape[1:], None),
-                                       values.reshape(len(times), -1).T):
+        names = _components(name, values.shape[1:], None)
+        for (column, _), series in zip(names, values.reshape(len(times), len(names)).T):
             table[column] = series
     frames = {f"domain {i + 1}": pd.DataFrame(columns) for i, (_, columns) in enumerate(tables)}
     return RunData(frames, meta={"file": path})

@@ -109,7 +109,8 @@ def _headline(result) -> str:
     stopped = f", stopped by {result.stopped_by} at {result.simulated:.3f} s" \
         if result.stopped_by else ""
     if result.error is not None and not result.stopped_by:
-        stopped = f", ended by an error at {result.simulated:.3f} s"
+        by = f" of block '{result.failed_block}'" if result.failed_block else ""
+        stopped = f", ended by an error{by} at {result.simulated:.3f} s"
     if result.clock == "wall":
         return f"ran {result.simulated:.3f} s of {result.duration:g} s on the wall clock{stopped}"
     if stopped:

@@ -416,3 +416,52 @@ def test_run_help_is_said_once(capsys):
     with pytest.raises(SystemExit):
         main(["run", "--help"])
     assert capsys.readouterr().out.count("usage: blockflow run") == 1
+
+
+def test_a_recording_holds_what_the_graphs_figures_draw(tmp_path, capsys):
+    """`run -o` records the `plots:` figures' signals beside the `record:` list, so that
+    `blockflow plot REC --figure NAME` draws them later (it said "'setpoint.y' is not in the
+    recording": only `--plots DIR` recorded them)."""
+    graph = tmp_path / "g.yaml"
+    graph.write_text(
+        "blockflow: 1\ndomains: {control: {period: 1ms}}\nrecord: [position.y]\n"
+        "plots:\n  step:\n    groups:\n"
+        "      - {title: position, setpoints: [setpoint.y], signals: [position.y]}\n"
+        "blocks:\n  setpoint: {type: step, params: {time: 0.1s, before: 0.0, after: 1.0}}\n"
+        "  position: {type: gain, params: {k: 2.0}, inputs: {u: setpoint.y}}\n")
+    rec, svg = tmp_path / "rec.mcap", tmp_path / "step.svg"
+    assert main(["run", str(graph), "--duration", "0.2", "-o", str(rec)]) == 0
+    frame = read(str(rec)).frames["control"]
+    assert list(frame.columns) == ["t", "position.y", "setpoint.y"]
+    assert frame["setpoint.y"].iloc[-1] == 1.0 and frame["position.y"].iloc[-1] == 2.0
+    capsys.readouterr()
+    assert main(["plot", str(rec), "--figure", "step", "-o", str(svg)]) == 0, \
+        capsys.readouterr().err
+    assert ET.fromstring(svg.read_text()).tag == "{http://www.w3.org/2000/svg}svg"
+
+
+def test_plot_of_a_graph_that_fails_at_its_first_tick_says_there_is_nothing_to_plot(
+        tmp_path, capsys):
+    """1 / u raises in the first tick: the run's error and "nothing to plot", exit 2 (it was
+    numpy's "cannot reshape array of size 0" after the error), and no file."""
+    graph, png = tmp_path / "z.yaml", tmp_path / "z.png"
+    graph.write_text("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
+                     "  r: {type: ramp, params: {slope: -1.0}}\n"
+                     "  d: {type: expression, params: {formula: 1 / u}, inputs: {u: r.y}}\n")
+    assert main(["plot", str(graph), "--signals", "r.y", "-o", str(png)]) == 2
+    err = capsys.readouterr().err
+    assert "error: block 'd' raised ZeroDivisionError: float division by zero (at 0 s)" in err
+    assert "blockflow: nothing to plot: the run ended by its error before a value was " \
+           "recorded" in err
+    assert not png.exists()
+
+
+def test_plot_of_a_recording_refuses_what_only_a_graph_run_takes(tmp_path, capsys):
+    """--duration and --set (without a graph file read) were taken and did nothing."""
+    rec = tmp_path / "rec.npz"
+    assert main(["run", EXAMPLE, "--duration", "0.2", "-o", str(rec)]) == 0
+    capsys.readouterr()
+    assert main(["plot", str(rec), "--signals", "position.y", "--duration", "0.1"]) == 1
+    assert f"--duration runs a graph file; {rec} is a recording" in capsys.readouterr().err
+    assert main(["plot", str(rec), "--signals", "position.y", "--set", "nosuch=9"]) == 1
+    assert "--set: " in capsys.readouterr().err

@@ -356,6 +356,11 @@ def test_export_into_a_missing_folder_is_refused_as_the_run_refuses_it(tmp_path,
     assert main(["export", str(path), "--to", "csv", "-o", str(base)]) == 1
     assert capsys.readouterr().err == \
         f"blockflow: -o {base}: its folder does not exist or is not writable\n"
+    folder = f"{tmp_path / 'missing'}/"     # a folder meant (it wrote '.control.parquet' there)
+    for to in ("csv", "parquet"):
+        assert main(["export", str(path), "--to", to, "-o", folder]) == 1
+        assert capsys.readouterr().err == \
+            f"blockflow: -o {folder}: its folder does not exist or is not writable\n"
 
 
 def test_a_flush_writes_the_rows_it_found_in_chunks_of_equal_size(tmp_path, monkeypatch):

@@ -264,6 +264,6 @@ def test_a_block_error_is_said_at_the_tick_that_raised_it(tmp_path, capsys):
                         "  d: {type: expression, params: {formula: 1 / u}, inputs: {u: r.y}}\n")
         assert main(["run", str(path), "--duration", "1"]) == 2
         out, err = capsys.readouterr()
-        assert f"ended by an error at {float(at):.3f} s" in out, out
+        assert f"ended by an error of block 'd' at {float(at):.3f} s" in out, out   # stdout too
         assert f"error: block 'd' raised ZeroDivisionError: float division by zero (at {at} s)" \
             in err, err
