@@ -124,6 +124,11 @@ def cmd_run(args) -> int:
         except ValueError as error:
             print(f"blockflow: --output {error}", file=sys.stderr)
             return EXIT_INVALID
+    if args.flush is not None and (not output or fmt != "mcap"):
+        print("blockflow: --flush is how often an MCAP recording is written: give -o FILE.mcap",
+              file=sys.stderr)
+        return EXIT_INVALID
+    if output:
         if _no_folder_for("--output", output):
             return EXIT_INVALID
         if os.path.isdir(output):
@@ -153,6 +158,9 @@ def cmd_run(args) -> int:
               f"{rates[0]}, every {rates[1]} ticks): a path draws y over x at the same ticks; "
               f"record both alike", file=sys.stderr)
         return EXIT_INVALID
+    if output and not wanted:
+        print(f"warning: {output}: no signal is recorded (the graph's record: list, --record, "
+              f"plots:): the file holds the run's metadata and events only", file=sys.stderr)
     for reference, every in wanted:
         try:
             executor.record(reference, every)
@@ -191,7 +199,8 @@ def cmd_run(args) -> int:
     if not result.started:                  # no tick ran: no summary, every device listed
         from .devices import not_started
         print("\n".join(f"blockflow: {line}" if i == 0 else line
-                        for i, line in enumerate(not_started(result.start_failures))),
+                        for i, line in enumerate(not_started(result.start_failures,
+                                                               graph.blocks))),
               file=sys.stderr)
         return EXIT_FAILED
     print(format_summary(result, as_json=quiet, levels_said=levels_said))
@@ -510,8 +519,12 @@ def cmd_export(args) -> int:
         base = os.path.join(base, os.path.basename(stem))
     if _no_folder_for("-o", base):
         return EXIT_INVALID
-    for path in export_recording(recording, args.to, base):
+    written = export_recording(recording, args.to, base)
+    for path in written:
         print(path)
+    if not written:
+        print(f"blockflow: {args.recording}: nothing to export (it holds no rows, events, gaps "
+              f"or tuning)", file=sys.stderr)
     return EXIT_OK
 
 
@@ -585,6 +598,10 @@ def cmd_blocks(args) -> int:
 
     types = registry.all_types()
     if getattr(args, "markdown", False):
+        if args.type:
+            print(f"blockflow: blocks --markdown writes the whole library's reference; "
+                  f"'blockflow blocks {args.type}' shows one type", file=sys.stderr)
+            return EXIT_INVALID
         from .blockdoc import markdown
         library = {n: c for n, c in types.items() if c.__module__.startswith("blockflow.")}
         print(markdown(library, FIELDS), end="")

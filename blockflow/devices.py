@@ -7,9 +7,11 @@ from __future__ import annotations
 import os
 import re
 
-HINT = ("without the robot: run graphs/sim.yaml (the simulated robot), or start the "
-        "emulators (blockflow emulate flink IMAGE, blockflow emulate urg) and point the graph "
-        "at them with --set (the graph's description says how)")
+HINT = ("without the hardware: start the emulators (blockflow emulate flink IMAGE, blockflow "
+        "emulate urg) and point the device blocks at them with --set (the OmniMoBot's "
+        "graphs/omnimobot.yaml says how in its description; graphs/sim.yaml runs its control "
+        "system on a simulated robot)")
+"""Said when a block that failed is one of blockflow's device blocks (blockflow.io)."""
 
 _BLOCK_PREFIX = re.compile(r"^block '([^']*)': ")
 
@@ -21,9 +23,10 @@ def check_path(kind: str, path: str, block: str) -> None:
         raise FileNotFoundError(f"block '{block}': {kind} {path} not found")
 
 
-def not_started(failures: list[tuple[str, BaseException]]) -> list[str]:
+def not_started(failures: list[tuple[str, BaseException]], by_name: dict) -> list[str]:
     """The lines for blocks that could not start: one per distinct problem (several blocks on
-    one device share a line), then the hint."""
+    one device share a line), then the hint when one of them is a device block (`by_name`:
+    the graph's blocks)."""
     problems: dict[str, list[str]] = {}
     for block, error in failures:
         text = _BLOCK_PREFIX.sub("", str(error))
@@ -34,5 +37,7 @@ def not_started(failures: list[tuple[str, BaseException]]) -> list[str]:
     for text, blocks in problems.items():
         names = ", ".join(f"'{b}'" for b in blocks)
         lines.append(f"  {text} (block{'s' if len(blocks) > 1 else ''} {names})")
-    lines.append(f"hint: {HINT}")
+    if any(type(by_name.get(name)).__module__.startswith("blockflow.io.")
+           for name, _ in failures):
+        lines.append(f"hint: {HINT}")
     return lines

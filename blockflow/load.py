@@ -698,6 +698,18 @@ def _collect(scope: Scope, into: dict[str, FlatBlock], problems: Problems) -> No
         _collect(child, into, problems)
 
 
+def _other_kind(data: dict, path: str) -> str | None:
+    """What a file of blockflow's other kinds is, said instead of a graph's schema errors."""
+    if "blockflow" in data:
+        return None
+    if data.get("safety") == 1:
+        return (f"{path} is a safety levels file, not a graph: 'blockflow safety {path}' shows "
+                f"it; a graph binds it with 'safety: FILE'")
+    if "sweep" in data:
+        return f"{path} is a sweep file, not a graph: run it with 'blockflow sweep {path}'"
+    return None
+
+
 def _included(block: "FlatBlock | None") -> str:
     """` (the subsystem of block 'x', FILE:LINE:COL)` for a problem of a file a block
     includes, which the file's own position does not tell."""
@@ -724,6 +736,10 @@ def _load_file(path: str, prefix: str, parent: Scope | None, parent_block: FlatB
                                    "'blocks:'" + _included(parent_block))
         return None
     data = doc.data
+    other = _other_kind(data, path)
+    if other is not None:
+        problems.add(doc.mark(()), other + _included(parent_block))
+        return None
     raw_params = data.get("params") or {}
     if not isinstance(raw_params, dict):
         problems.add(doc.mark(("params",)), "params must be a mapping")

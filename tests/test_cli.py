@@ -274,3 +274,43 @@ def test_a_params_default_made_by_a_factory_is_shown(capsys):
     assert main(["blocks", "expression"]) == 0
     out = capsys.readouterr().out
     assert "  constants (default {}): named numbers" in out and "PydanticUndefined" not in out
+
+
+NOTHING_RECORDED = ("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
+                    "  r: {type: ramp, params: {slope: 1.0}}\n"
+                    "  i: {type: integrator, inputs: {u: r.y}}\n")
+
+
+def test_options_that_would_do_nothing_are_refused(tmp_path, capsys):
+    """--flush without an MCAP file, and blocks --markdown with a type, were taken and
+    ignored."""
+    graph = tmp_path / "g.yaml"
+    graph.write_text(NOTHING_RECORDED)
+    for output in ([], ["-o", str(tmp_path / "r.npz")]):
+        assert main(["run", str(graph), "--duration", "0.01", "--flush", "2", *output]) == 1
+        assert "--flush is how often an MCAP recording is written: give -o FILE.mcap" in \
+            capsys.readouterr().err
+    assert main(["blocks", "--markdown", "gain"]) == 1
+    assert "'blockflow blocks gain' shows one type" in capsys.readouterr().err
+
+
+def test_a_recording_of_nothing_is_said_at_the_run_and_at_the_export(tmp_path, capsys):
+    graph, rec = tmp_path / "g.yaml", tmp_path / "r.mcap"
+    graph.write_text(NOTHING_RECORDED)
+    assert main(["run", str(graph), "--duration", "0.01", "-o", str(rec)]) == 0
+    assert f"warning: {rec}: no signal is recorded" in capsys.readouterr().err
+    assert main(["export", str(rec), "--to", "csv"]) == 0
+    out, err = capsys.readouterr()
+    assert out == "" and f"blockflow: {rec}: nothing to export" in err
+
+
+def test_a_levels_file_or_a_sweep_file_given_as_a_graph_is_named_in_one_line(capsys):
+    """They gave 25 lines of schema errors (missing 'blockflow', unknown key 'levels' ...)."""
+    root = Path(__file__).resolve().parents[1]
+    levels, sweep = root / "safety" / "levels.yaml", root / "graphs" / "sweeps" / "gain_map.yaml"
+    assert main(["validate", str(levels), str(sweep)]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"{levels}:76:1: {levels} is a safety levels file, not a graph: 'blockflow "
+                   f"safety {levels}' shows it; a graph binds it with 'safety: FILE'",
+                   f"{sweep}:5:1: {sweep} is a sweep file, not a graph: run it with "
+                   f"'blockflow sweep {sweep}'"]

@@ -29,9 +29,25 @@ def test_the_robot_graph_without_the_robot_lists_every_missing_device(tmp_path, 
                         f"(blocks 'encoders', 'hall_board', 'buttons', 'homing_sensors', "
                         f"'motors', 'lamps')")
     assert lines[3] == f"  laser port {missing}/ttyPSC1 not found (block 'laser')"
-    assert lines[4].startswith("hint: without the robot: run graphs/sim.yaml")
+    assert lines[4].startswith("hint: without the hardware: start the emulators")
     assert "ran " not in out and "ticks" not in out        # no summary: nothing ran
     assert "type help" not in out                         # stdin is not a terminal here
+
+
+def test_a_block_of_ones_own_that_cannot_start_gets_no_hint_about_the_robots_devices(
+        tmp_path, capsys):
+    """The hint (the emulators, graphs/sim.yaml) was said for any block's failed start."""
+    (tmp_path / "mine.py").write_text(
+        "from blockflow.block import Block, Output\nfrom blockflow.registry import register\n\n\n"
+        "@register('opens_a_port')\nclass OpensAPort(Block):\n    y = Output(())\n\n"
+        "    def start(self):\n        raise OSError('port /dev/nothing: not there')\n")
+    graph = tmp_path / "g.yaml"
+    graph.write_text("blockflow: 1\nimports: [mine.py]\ndomains: {control: {period: 1ms}}\n"
+                     "blocks:\n  p: {type: opens_a_port}\n")
+    assert main(["run", str(graph), "--duration", "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert "port /dev/nothing: not there (block 'p')" in err
+    assert "hint" not in err
 
 
 def test_the_keyboard_prompt_only_for_a_terminal(monkeypatch, capsys):
