@@ -40,7 +40,7 @@ def _overrides(pairs: list[str]) -> dict[str, str]:
     for pair in pairs or ():
         name, sep, value = pair.partition("=")
         if not sep or not name:
-            raise SystemExit(f"blockflow: --set expects NAME=VALUE, got {pair!r}")
+            raise SystemExit(f"blockflow: --set expects PATH=VALUE, got {pair!r}")
         result[name.strip()] = value
     return result
 
@@ -213,9 +213,8 @@ def cmd_run(args) -> int:
             if domain not in compiled:
                 print(f"domain '{domain.name}': not compiled (the graph says compile: false)",
                       file=say)
-    if output and fmt == "npz":
+    if output and fmt == "npz":                 # (an MCAP file: the summary said it)
         result.save(output)
-    if output:
         print(f"recording: {output}", file=say)
     status = EXIT_OK
     if args.plots:

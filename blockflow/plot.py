@@ -326,7 +326,8 @@ def columns(data: RunData, reference: str, aliases: dict | None = None) -> list[
                        f"{index}: {found}")
     recorded = sorted({re.sub(r"\.\d+$", "", c) for f in data.frames.values()
                        for c in f.columns if c != "t"})
-    raise KeyError(f"'{reference}' is not in the recording (it has: {', '.join(recorded)})")
+    raise KeyError(f"'{reference}' is not in the recording (it has: "
+                   f"{', '.join(recorded) or 'no signal'})")
 
 
 def _recorded(data: RunData, base: str) -> bool:

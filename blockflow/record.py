@@ -460,8 +460,9 @@ class Recording:
         if reference in self.views:
             view = self.views[reference]
             if view.group.every != int(every):
-                raise ValueError(f"record {reference}: recorded every {view.group.every} "
-                                 f"tick(s) already, not also every {int(every)}: give it once")
+                raise ValueError(f"record {reference}: asked every {view.group.every} and "
+                                 f"every {int(every)} ticks (the graph's record:, --record, a "
+                                 f"figure): a signal is recorded at one rate")
             return view, None
         signal = self.graph.signal(reference)
         domain = self.graph.domain_of[signal.name.rpartition(".")[0]]

@@ -159,6 +159,13 @@ def test_plot_a_recording_and_a_graph(tmp_path, capsys):
     assert main(["plot", str(rec), "--signals", "velocity.y", "-o", str(svg)]) == 1
     assert "'velocity.y' is not in the recording (it has: position.y, setpoint.y)" in \
         capsys.readouterr().err
+    empty, bare = tmp_path / "empty.mcap", tmp_path / "bare.yaml"   # no signal: "(it has: )"
+    bare.write_text("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
+                    "  position: {type: constant, params: {value: 1.0}}\n")
+    assert main(["run", str(bare), "--duration", "0.01", "-o", str(empty)]) == 0
+    capsys.readouterr()
+    assert main(["plot", str(empty), "--signals", "position.y"]) == 1
+    assert "'position.y' is not in the recording (it has: no signal)" in capsys.readouterr().err
     pdf = tmp_path / "run.pdf"                 # a graph file: run first, then drawn
     assert main(["plot", EXAMPLE, "--duration", "1", "--signals", "velocity.y",
                  "-o", str(pdf)]) == 0

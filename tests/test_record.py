@@ -458,8 +458,8 @@ def test_a_signal_asked_at_two_rates_is_refused(tmp_path, capsys):
     # graphs/example.yaml records position.y every tick; --record position.y@10 kept only that
     assert main(["run", str(ROOT / "graphs" / "example.yaml"), "--duration", "0.1",
                  "-o", str(tmp_path / "r.mcap"), "--record", "position.y@10"]) == 1
-    assert "record position.y: recorded every 1 tick(s) already, not also every 10: give it " \
-           "once" in capsys.readouterr().err
+    assert "record position.y: asked every 1 and every 10 ticks (the graph's record:, --record, " \
+           "a figure): a signal is recorded at one rate" in capsys.readouterr().err
 
 
 def test_a_value_no_float64_holds_is_recorded_as_nan_and_said(tmp_path, capsys):

@@ -90,7 +90,7 @@ def test_summary_json_as_argparse_reads_it_and_with_the_message_of_a_bad_set(cap
     assert json.loads(capsys.readouterr().out)["exit"] == 1
     assert main(["run", EXAMPLE, "--set", "foo", "--summary", "json"]) == 1
     captured = capsys.readouterr()
-    said = "blockflow: --set expects NAME=VALUE, got 'foo'"
+    said = "blockflow: --set expects PATH=VALUE, got 'foo'"
     assert json.loads(captured.out) == {"error": said, "exit": 1} and said in captured.err
     assert main(["run", "nope.yaml", "--summary", "json", "--summary", "text"]) == 1
     assert capsys.readouterr().out == ""                         # the last one counts
