@@ -195,6 +195,72 @@ def test_a_case_that_sets_a_varied_path_is_refused(tmp_path, capsys):
     assert len(Plan("g", {"a.b": [1, 2]}, {"x": {"a.bc": 3}}).runs) == 2     # only a prefix
 
 
+@pytest.fixture
+def no_runs(monkeypatch):
+    """A sweep that gets as far as its runs fails the test (its checks came too late)."""
+    def ran(*args, **kwargs):
+        raise AssertionError("the sweep ran its runs")
+
+    monkeypatch.setattr(engine, "run", ran)
+
+
+def test_what_plot_cannot_draw_is_refused_before_any_run(tmp_path, capsys, no_runs):
+    """Everything about --plot that is known before the runs: the file's format, the metric,
+    the number and kind of varied values (a mapping or a text is no axis: it drew empty axes
+    with exit 0), --plot-metric without --plot."""
+    out, png = tmp_path / "r.parquet", tmp_path / "p.png"
+    one = [GRAPH, "--vary", "pendulum.tip.f0=0.9"]
+    cases = tmp_path / "cases.yaml"
+    cases.write_text(f"sweep:\n  graph: {GRAPH}\n  cases:\n    a: {{}}\n    b: {{hall.noise: 0}}\n")
+    metric = tmp_path / "metric.yaml"
+    metric.write_text(f"sweep:\n  graph: {GRAPH}\n  vary: {{pendulum.tip.f0: [0.9]}}\n"
+                      f"  plot: {{metric: scenario.nosuch}}\n")
+    for given, said in [
+        ([*one, "--plot-metric", "scenario.rms_tip_eror_m", "--plot", str(png)],
+         ("blockflow: --plot-metric scenario.rms_tip_eror_m: not a float metric of this sweep "
+          "(did you mean 'scenario.rms_tip_error_m'?); its float metrics: scenario.")),
+        ([*one, "--plot-metric", "scenario.recovery", "--plot", str(png)],
+         "--plot-metric scenario.recovery: not a float metric of this sweep"),
+        ([*one, "--metric", "scenario.rms_*", "--plot-metric", "scenario.max_phi_rad",
+          "--plot", str(png)], "--plot-metric scenario.max_phi_rad: not a float metric"),
+        ([*one, "--metric", "scenario.rod", "--plot", str(png)],
+         (f"blockflow: --plot {png}: the sweep has no float metric to draw (its metrics: "
+          f"scenario.rod)")),
+        ([str(metric), "--plot", str(png)],
+         f"blockflow: {metric}:4:18: plot: metric scenario.nosuch: not a float metric"),
+        ([*one, "--plot", str(tmp_path / "ex.yaml")],
+         (f"blockflow: --plot {tmp_path / 'ex.yaml'}: '.yaml' is not an image format "
+          f"matplotlib writes; the formats: ")),
+        ([*one, "--plot", str(tmp_path / "ex")], f"--plot {tmp_path / 'ex'}: no extension"),
+        ([*one, "--plot-metric", "scenario.max_phi_rad"],
+         "blockflow: --plot-metric scenario.max_phi_rad: needs --plot FILE.png"),
+        ([*one, "--vary", "hall.noise=0,0.5", "--vary", "pendulum.angle.f0=3",
+          "--plot", str(png)],
+         ("blockflow: --plot draws one or two varied values (or Monte Carlo); this sweep "
+          "varies 3")),
+        ([str(cases), "--plot", str(png)], "this sweep varies 0"),
+        ([GRAPH, "--vary", "pendulum.tip={f0: 1, D: 0.7},{f0: 2, D: 1}", "--plot", str(png)],
+         ('blockflow: --plot: pendulum.tip takes {"f0": 1, "D": 0.7}, not a number: an axis '
+          'of the plot is numbers; vary a number in it (pendulum.tip.f0)')),
+        ([*one, "--vary", "disturbance.mode=state", "--plot", str(png)],
+         'blockflow: --plot: disturbance.mode takes "state", not a number'),
+    ]:
+        assert main(["sweep", *given, "-o", str(out)]) == 1, given
+        err = capsys.readouterr().err
+        assert said in err, (given, err)
+    assert not out.exists() and not png.exists()
+
+
+def test_workers_with_a_scheduler_is_an_argument_error(tmp_path, capsys, no_runs):
+    """--scheduler's cluster has its own workers: --workers with it is refused, not ignored."""
+    with pytest.raises(SystemExit) as exit:
+        main(["sweep", GRAPH, "--vary", "pendulum.tip.f0=0.9", "--workers", "1",
+              "--scheduler", "tcp://127.0.0.1:1", "-o", str(tmp_path / "r.parquet")])
+    assert exit.value.code == 1
+    assert "argument --scheduler: not allowed with argument --workers" in \
+        capsys.readouterr().err
+
+
 # ---- whole sweeps ------------------------------------------------------------------------------
 def rows(folder):
     table = results.read(str(folder))
@@ -245,13 +311,17 @@ def test_a_local_sweep_writes_one_row_per_run(local):
 
 @pytest.mark.slow
 def test_a_failing_run_is_a_row_with_its_status(tmp_path, capsys, cluster):
-    out = tmp_path / "r.parquet"
+    out, png = tmp_path / "r.parquet", tmp_path / "noise.png"
     assert main(["sweep", GRAPH, "--vary", "hall.noise=0.5,-1", "--duration", "0.2",
-                 "--scheduler", cluster, "--metric", "scenario.rms_*", "-o", str(out)]) == 0
+                 "--scheduler", cluster, "--metric", "scenario.rms_*", "-o", str(out),
+                 "--plot", str(png)]) == 0
+    said = capsys.readouterr().out
+    assert said.endswith(f"plot of scenario.rms_tip_error_m: {png}\n"), said  # drawn after
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     bad, good = sorted(rows(out), key=lambda r: r["hall.noise"])
     assert bad["status"] == "invalid" and "balance.yaml:" in bad["message"], bad
     assert bad["message"].startswith("--vary hall.noise=-1:1:"), bad    # not --set
-    said = next(line for line in capsys.readouterr().out.splitlines() if "=-1:" in line)
+    said = next(line for line in said.splitlines() if "=-1:" in line)
     assert said.startswith("[") and "invalid (" in said                # the reason, too
     assert said.endswith(f": {bad['message'].splitlines()[0]}"), said
     assert "noise" in bad["message"] and bad["scenario.rms_tip_error_m"] is None
@@ -324,10 +394,11 @@ def test_the_same_sweep_on_a_dask_scheduler_gives_the_same_results(local, tmp_pa
 @pytest.mark.wall
 def test_an_interrupted_sweep_resumes_with_the_missing_runs_only(tmp_path, capsys, cluster):
     """Ctrl-C after the first run: the runs done are kept, a second sweep runs the rest.
-    (3 s simulated a run, ~0.4 s here: with 1 s the five others could end before the
-    SIGINT came, on a busy machine.) The interrupted sweep is `blockflow sweep` on its own
-    LocalCluster; the same sweep again runs on the module's cluster (a run's key is its
-    values, not where it ran)."""
+    Ctrl-C as a terminal sends it, to the whole process group: the local cluster's workers
+    do not get it (each died of it, printing a traceback). (3 s simulated a run, ~0.4 s
+    here: with 1 s the five others could end before the SIGINT came, on a busy machine.)
+    The interrupted sweep is `blockflow sweep` on its own LocalCluster; the same sweep again
+    runs on the module's cluster (a run's key is its values, not where it ran)."""
     out = tmp_path / "r.parquet"
     args = ["sweep", GRAPH, "--vary", "pendulum.tip.f0=0.6:0.9:6", "--duration", "3",
             "-o", str(out)]
@@ -338,14 +409,15 @@ def test_an_interrupted_sweep_resumes_with_the_missing_runs_only(tmp_path, capsy
     try:
         for line in proc.stdout:              # the first finished run: Ctrl-C
             if line.startswith("[1/6]"):
-                proc.send_signal(signal.SIGINT)
+                os.killpg(proc.pid, signal.SIGINT)
                 break
         rest = proc.communicate(timeout=120)[0]
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    assert proc.returncode == 130 and "interrupted" in rest, rest
+    assert proc.returncode == 130 and "interrupted: the finished runs are in" in rest, rest
+    assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
     first = rows(out)
     assert 1 <= len(first) < 6
     capsys.readouterr()

@@ -35,11 +35,13 @@ def add_parser(sub) -> None:
                    help="the results: a Parquet folder of part files (default sweep.parquet)")
     p.add_argument("--plot", metavar="FILE.png", help="draw the results (a heat map for two "
                                                        "varied values)")
-    p.add_argument("--plot-metric", metavar="NAME", help="the metric to draw")
-    p.add_argument("--workers", type=within(int, 1), metavar="N",
-                   help="local worker processes (default: the core count)")
-    p.add_argument("--scheduler", metavar="tcp://HOST:8786",
-                   help="run on this Dask cluster instead of a local one")
+    p.add_argument("--plot-metric", metavar="NAME", help="the metric to draw (with --plot)")
+    where = p.add_mutually_exclusive_group()     # --scheduler's cluster has its own workers
+    where.add_argument("--workers", type=within(int, 1), metavar="N",
+                       help="local worker processes (default: the core count; not with "
+                            "--scheduler)")
+    where.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                       help="run on this Dask cluster instead of a local one")
     p.set_defaults(func=main)
 
 
@@ -52,15 +54,43 @@ def _missing_folder(args) -> str | None:
     return None
 
 
+def _plot_option(args) -> str | None:
+    """What is wrong with --plot and --plot-metric as given (before the sweep is read)."""
+    from .plot import image_format
+
+    if args.plot_metric is not None and not args.plot:
+        return f"--plot-metric {args.plot_metric}: needs --plot FILE.png (the file to draw)"
+    try:
+        if args.plot:
+            image_format(args.plot)
+    except ValueError as error:
+        return str(error)
+    return None
+
+
+def _drawing(args, spec, sweep):
+    """What --plot draws (plot.drawing), checked before any run; None without --plot."""
+    from ..yamlfile import read
+    from .plot import drawing
+
+    if not args.plot:
+        return None
+    metric, option = args.plot_metric, "--plot-metric"
+    if metric is None and spec and spec.plot.metric is not None:
+        metric = spec.plot.metric
+        option = f"{read(args.file).mark(('sweep', 'plot', 'metric'))}: plot: metric"
+    return drawing(sweep, args.plot, metric, spec.plot.marks if spec else None, option)
+
+
 def main(args) -> int:
     from ..cli import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK
     from . import engine, results
     from .plan import Plan, file_marks, file_vary, parse_vary, read_sweep_file
-    from .plot import plot
+    from .plot import draw
 
-    missing = _missing_folder(args)
-    if missing:
-        print(f"blockflow: {missing}", file=sys.stderr)
+    refused = _missing_folder(args) or _plot_option(args)
+    if refused:
+        print(f"blockflow: {refused}", file=sys.stderr)
         return EXIT_INVALID
     spec = read_sweep_file(args.file)
     try:
@@ -83,6 +113,7 @@ def main(args) -> int:
         sweep = engine.prepare(plan, plan.graph,
                                args.duration or (spec.duration if spec else None),
                                args.metric or (spec.metrics if spec else []))
+        picture = _drawing(args, spec, sweep)
     except ValueError as error:
         print(f"blockflow: {error}", file=sys.stderr)
         return EXIT_INVALID
@@ -112,11 +143,9 @@ def main(args) -> int:
           f"in {args.output}")
     if plan.cases and not plan.vary:
         print(compare(results.read(args.output), list(plan.cases), list(sweep.metrics)))
-    if args.plot:
-        metric = plot(results.read(args.output), sweep, args.plot,
-                      args.plot_metric or (spec.plot.metric if spec else None),
-                      spec.plot.marks if spec else None)
-        print(f"plot of {metric}: {args.plot}")
+    if picture is not None:
+        draw(picture, results.read(args.output), sweep)
+        print(f"plot of {picture.metric}: {picture.path}")
     return EXIT_OK
 
 

@@ -109,10 +109,31 @@ def client(workers: int | None = None, scheduler: str | None = None):
         with Client(scheduler, timeout="30s") as dask:
             yield dask
         return
-    with LocalCluster(n_workers=workers or len(os.sched_getaffinity(0)), threads_per_worker=1,
-                      processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as dask:
+    with _sigint_blocked():                      # the threads that start worker processes
+        cluster = LocalCluster(n_workers=workers or len(os.sched_getaffinity(0)),
+                               threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    with cluster, Client(cluster) as dask:
         yield dask
+
+
+@contextlib.contextmanager
+def _sigint_blocked():
+    """SIGINT blocked in this thread for the while: the threads started meanwhile keep it
+    blocked, and so do the processes they start (a signal mask is inherited), here the local
+    cluster's worker processes, at its start and whenever one is started again. A Ctrl-C (the
+    terminal's SIGINT to the whole process group) is then this process's alone: the workers
+    do not die of it, printing a traceback each. One that comes meanwhile waits to the end.
+    (multiprocessing's resource tracker, started at the first worker's start, would unblock
+    SIGINT in the thread that starts it: it is started before.)"""
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
 def run(sweep: Sweep, output: str, workers: int | None = None, scheduler: str | None = None,

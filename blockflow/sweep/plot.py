@@ -1,13 +1,19 @@
 """Pictures of a sweep (matplotlib, Agg): two varied values → a heat map of a metric, the
 runs that fell marked ×, the other failures +, and marked points (the thesis's gains, 3.2);
 one → the metric against it; Monte Carlo → a histogram of the metric and its scatter
-against each drawn value."""
+against each drawn value. What is drawn (`drawing`: the format, the metric, the kind) is
+decided, and what cannot be drawn refused, before the sweep runs; `draw` draws it after."""
 
 from __future__ import annotations
 
+import json
 import math
+import os
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from ..errors import did_you_mean
 
 FAILED_MARKERS = {"fallen": ("x", "fell"), "": ("+", "failed")}
 
@@ -20,6 +26,68 @@ THESIS_GAINS = {
 block's `control.pendulum.control.tip.f0`)."""
 
 
+@dataclass(frozen=True)
+class Drawing:
+    """What `--plot` draws, decided before any run (`drawing`)."""
+
+    path: str
+    metric: str
+    kind: str
+    """"map" (two varied values), "line" (one) or "monte carlo" (drawn values)."""
+    marks: dict[str, dict[str, float]] = field(default_factory=dict)
+
+
+def image_format(path: str) -> str:
+    """The format of the image file `path` (its extension: png, svg, pdf, ...), one that
+    matplotlib writes; ValueError otherwise."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    extension = os.path.splitext(path)[1][1:].lower()
+    if extension not in formats:
+        said = f"'.{extension}' is not an image format matplotlib writes" if extension else \
+            "no extension to tell its format"
+        raise ValueError(f"--plot {path}: {said}; the formats: {', '.join(sorted(formats))}")
+    return extension
+
+
+def drawing(sweep, path: str, metric: str | None = None,
+            marks: dict[str, dict[str, float]] | None = None,
+            metric_option: str = "--plot-metric") -> Drawing:
+    """What `--plot path` draws of `sweep` (engine.Sweep), from what is known before its runs:
+    the file's format, the metric (one of the sweep's float metrics; `metric_option` says where
+    it was given) and the kind of picture, by what the sweep varies (one or two paths whose
+    values are numbers, or Monte Carlo draws). ValueError saying what does not fit."""
+    image_format(path)
+    floats = [n for n, k in sweep.metrics.items() if k is float]
+    if metric is None:
+        if not floats:
+            raise ValueError(f"--plot {path}: the sweep has no float metric to draw (its "
+                             f"metrics: {', '.join(sweep.metrics)})")
+        metric = default_metric(sweep.metrics)
+    elif metric not in floats:
+        raise ValueError(f"{metric_option} {metric}: not a float metric of this sweep"
+                         f"{did_you_mean(metric, floats)}; its float metrics: "
+                         f"{', '.join(floats) or 'none'}")
+    plan = sweep.plan
+    if plan.monte_carlo:
+        return Drawing(path, metric, "monte carlo")
+    names = plan.names
+    if len(names) not in (1, 2):
+        raise ValueError(f"--plot draws one or two varied values (or Monte Carlo); this sweep "
+                         f"varies {len(names)}")
+    for name in names:
+        odd = [v for v in plan.vary[name] if not _numeric([v])]
+        if odd:
+            hint = f"; vary a number in it ({name}.{next(iter(odd[0]))})" if \
+                isinstance(odd[0], dict) and odd[0] else ""
+            raise ValueError(f"--plot: {name} takes {json.dumps(odd[0], default=str)}, not a "
+                             f"number: an axis of the plot is numbers{hint}")
+    if len(names) == 1:
+        return Drawing(path, metric, "line")
+    return Drawing(path, metric, "map", {**_thesis_marks(names), **(marks or {})})
+
+
 def default_metric(kinds: dict[str, type]) -> str:
     """The tip error's RMS, else the first float metric."""
     for name in kinds:
@@ -28,31 +96,29 @@ def default_metric(kinds: dict[str, type]) -> str:
     return next(n for n, k in kinds.items() if k is float)
 
 
-def plot(table, sweep, path: str, metric: str | None = None,
-         marks: dict[str, dict[str, float]] | None = None) -> str:
-    """Draw the results `table` (pyarrow) of `sweep` into `path`; returns the metric drawn."""
+def draw(picture: Drawing, table, sweep) -> None:
+    """Draw the results `table` (pyarrow) of `sweep` as `picture` says."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    metric = metric or default_metric(sweep.metrics)
-    if metric not in sweep.metrics or sweep.metrics[metric] is not float:
-        raise ValueError(f"--plot-metric {metric}: not a float metric of this sweep")
     rows = table.to_pylist()
-    plan = sweep.plan
-    names = plan.names
-    if plan.monte_carlo:
-        figure = _monte_carlo(plt, rows, plan, metric)
-    elif len(names) == 2:
-        figure = _heat_map(plt, rows, plan, metric, {**_thesis_marks(names), **(marks or {})})
-    elif len(names) == 1:
-        figure = _line(plt, rows, plan, metric)
+    if picture.kind == "monte carlo":
+        figure = _monte_carlo(plt, rows, sweep.plan, picture.metric)
+    elif picture.kind == "map":
+        figure = _heat_map(plt, rows, sweep.plan, picture.metric, picture.marks)
     else:
-        raise ValueError(f"--plot draws one or two varied values (or Monte Carlo); this sweep "
-                         f"varies {len(names)}")
-    figure.savefig(path, dpi=120, bbox_inches="tight")
+        figure = _line(plt, rows, sweep.plan, picture.metric)
+    figure.savefig(picture.path, dpi=120, bbox_inches="tight")
     plt.close(figure)
-    return metric
+
+
+def plot(table, sweep, path: str, metric: str | None = None,
+         marks: dict[str, dict[str, float]] | None = None) -> str:
+    """Draw the results `table` (pyarrow) of `sweep` into `path`; returns the metric drawn."""
+    picture = drawing(sweep, path, metric, marks)
+    draw(picture, table, sweep)
+    return picture.metric
 
 
 def _thesis_marks(names):
@@ -92,10 +158,7 @@ def _numeric(values):
 
 def _heat_map(plt, rows, plan, metric, marks):
     x_name, y_name = plan.names
-    xs, ys = plan.vary[x_name], plan.vary[y_name]
-    if not (_numeric(xs) and _numeric(ys)):
-        raise ValueError("a heat map needs numbers on both axes")
-    xs, ys = sorted(set(xs)), sorted(set(ys))
+    xs, ys = sorted(set(plan.vary[x_name])), sorted(set(plan.vary[y_name]))  # numbers: drawing
     grid = np.full((len(ys), len(xs)), np.nan)
     figure, axes = plt.subplots(figsize=(7, 5.5))
     failed = {}
@@ -134,7 +197,7 @@ def _line(plt, rows, plan, metric):
     (name,) = plan.names
     figure, axes = plt.subplots(figsize=(7, 4.5))
     ok = sorted((r[name], r[metric]) for r in rows if _ok(r, metric))
-    if ok and _numeric([x for x, _ in ok]):
+    if ok:
         axes.plot(*zip(*ok), "o-", label="ok")
     for row in rows:
         if not _ok(row, metric):
