@@ -432,9 +432,10 @@ def _instantiate(loaded, nodes, connections, shapes, domains, problems, gates) -
         except ConfigError as error:      # a data file it reads (a world): where in that file
             problems.extend(error)
         except (ValueError, TypeError, KeyError) as error:
-            problems.add(node.flat.mark(), f"block '{name}' ({node.flat.spec.type}): {error}")
+            problems.add(node.flat.mark(), f"block '{name}' ({node.flat.spec.type}): "
+                                           f"{setup_error(error, node.cls)}")
         except Exception as error:
-            if _in_library(node.cls):
+            if registry.in_library(node.cls):
                 raise                         # a bug of blockflow's: the CLI says so
             problems.add(node.flat.mark(), f"block '{name}' ({node.flat.spec.type}): "
                                            f"{_raised_in(error)}")
@@ -443,17 +444,32 @@ def _instantiate(loaded, nodes, connections, shapes, domains, problems, gates) -
     return Graph(loaded, blocks, domains, connections, {n: nodes[n].domain for n in nodes}), connected
 
 
-def _in_library(cls) -> bool:
-    """A block type of blockflow's own library (not one a graph imports)."""
-    return cls.__module__.split(".")[0] == "blockflow"
+def setup_error(error: ValueError | TypeError | KeyError, cls) -> str:
+    """A block's refusal, as said: its message when that says what happened (a ValueError's,
+    a TypeError's, a KeyError raised with a sentence); else with the type (`KeyError:
+    'missing'`), and where for a block of the user's."""
+    if isinstance(error, KeyError):
+        arg = error.args[0] if len(error.args) == 1 else None
+        if isinstance(arg, str) and " " in arg.strip():
+            return arg                            # KeyError("no channel 'x'"): unquoted
+    elif str(error):
+        return str(error)
+    return _named(error) if registry.in_library(cls) else _raised_in(error)
+
+
+def _named(error: BaseException) -> str:
+    """`KeyError: 'missing'` (the type alone when there is no message)."""
+    return f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
 
 
 def _raised_in(error: BaseException) -> str:
     """What a block of the user's raised, and where: the innermost line of the traceback."""
     import traceback
+
+    from .imports import _shown
     frames = traceback.extract_tb(error.__traceback__)
-    where = f" (at {frames[-1].filename}:{frames[-1].lineno})" if frames else ""
-    return f"its set-up raised {type(error).__name__}: {error}{where}"
+    where = f" (at {_shown(frames[-1].filename)}:{frames[-1].lineno})" if frames else ""
+    return f"its set-up raised {_named(error)}{where}"
 
 
 def _order(nodes, connections, blocks, domains, safety=None) -> None:

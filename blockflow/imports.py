@@ -6,8 +6,9 @@
 
 Custom blocks without packaging them (packages use the entry point group, see
 `blockflow.registry`). Every problem is reported at its `imports:` entry: the module cannot
-be imported (the error, with the file and line of a syntax error), registers no block, or
-registers a class that is not a Block.
+be imported (the error, with the file and line of a syntax error), registers no block,
+registers a class that is not a Block, or a type name that is taken (the library's, another
+file's).
 """
 
 from __future__ import annotations
@@ -36,6 +37,9 @@ def import_blocks(entries: list[str], graph_path: str, doc: Doc) -> list[Problem
         mark = doc.mark(("imports", i))
         try:
             module = _import(entry, folder)
+        except registry.Clash as error:       # a type name that is taken
+            problems.append(Problem(mark, f"imports: '{entry}': {error}{_where(error)}"))
+            continue
         except Exception as error:            # whatever the module raises: reported, not a crash
             problems.append(Problem(mark, f"imports: cannot import '{entry}': "
                                           f"{_describe(error)}"))
@@ -85,11 +89,16 @@ def _describe(error: Exception) -> str:
         return str(error)
     if isinstance(error, SyntaxError):
         return f"{error.msg} ({_shown(error.filename)}:{error.lineno}:{error.offset or 1})"
+    return f"{type(error).__name__}: {error}{_where(error)}"
+
+
+def _where(error: Exception) -> str:
+    """` (FILE:LINE)`: the innermost line of the imported code in the error's traceback."""
     machinery = os.path.dirname(importlib.__file__)
     frames = [frame for frame in traceback.extract_tb(error.__traceback__)
-              if not frame.filename.startswith(("<", machinery)) and frame.filename != __file__]
-    where = f" ({_shown(frames[-1].filename)}:{frames[-1].lineno})" if frames else ""
-    return f"{type(error).__name__}: {error}{where}"
+              if not frame.filename.startswith(("<", machinery))
+              and frame.filename not in (__file__, registry.__file__)]
+    return f" ({_shown(frames[-1].filename)}:{frames[-1].lineno})" if frames else ""
 
 
 def _check(module, entry: str, mark: Mark) -> list[Problem]:

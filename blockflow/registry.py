@@ -15,6 +15,7 @@ import importlib
 import os
 import pkgutil
 import re
+import sys
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:                  # block.py imports this module (for `make`), not the reverse
@@ -26,21 +27,48 @@ _index: dict[str, str] | None = None
 LIBRARY_PACKAGES = ("blockflow.blocks", "blockflow.io", "blockflow.sim")
 
 
+class Clash(ValueError):
+    """A type name that another class has registered already."""
+
+
 def register(type_name: str):
-    """Class decorator: make a Block class available as `type: type_name` in YAML."""
+    """Class decorator: make a Block class available as `type: type_name` in YAML. A name
+    the library has (imported or not yet) or another class has is refused (`Clash`)."""
 
     def decorate(cls: type[Block]) -> type[Block]:
         existing = _REGISTRY.get(type_name)
-        if existing is not None and existing is not cls and \
-                f"{existing.__module__}.{existing.__qualname__}" != f"{cls.__module__}.{cls.__qualname__}":
-            raise ValueError(f"block type {type_name!r} registered twice: "
-                             f"{existing.__module__}.{existing.__qualname__} and "
-                             f"{cls.__module__}.{cls.__qualname__}")
+        if existing is None and not in_library(cls) and type_name in library_index():
+            importlib.import_module(library_index()[type_name])    # the library's comes first
+            existing = _REGISTRY.get(type_name)
+        if existing is not None and existing is not cls and _dotted(existing) != _dotted(cls):
+            raise Clash(f"block type '{type_name}' is already {_whose(existing)}; give "
+                        f"yours another name")
         cls.type_name = type_name
         _REGISTRY[type_name] = cls
         return cls
 
     return decorate
+
+
+def in_library(cls) -> bool:
+    """Is `cls` one of blockflow's own (not a graph's `imports:` file's, not a package's)?"""
+    return getattr(cls, "__module__", "").split(".")[0] == "blockflow"
+
+
+def _dotted(cls) -> str:
+    return f"{cls.__module__}.{cls.__qualname__}"
+
+
+def _whose(cls) -> str:
+    """Who registered `cls`, as a person knows it: blockflow's, or the file or module."""
+    if in_library(cls):
+        return f"blockflow's ({_dotted(cls)})"
+    from .imports import PACKAGE, _shown     # (imports.py imports this module)
+    module = sys.modules.get(cls.__module__)
+    file = getattr(module, "__file__", None)
+    if cls.__module__.startswith(PACKAGE + ".") and file:     # a graph's `imports:` file
+        return f"registered by {_shown(file)} ({cls.__qualname__})"
+    return f"registered by {_dotted(cls)}"
 
 
 def _load_all() -> None:

@@ -4,6 +4,7 @@ recorded unit (tests/data/scip/) give them."""
 import math
 import os
 import select
+import signal
 import subprocess
 import sys
 import termios
@@ -415,7 +416,7 @@ def test_main_help_and_cli_process():
         os.close(fd)
     finally:
         proc.terminate()
-        assert proc.wait(60) == 0          # (a hang guard: a busy machine is slow to exit)
+        assert proc.wait(60) == 130        # interrupted (README's exit codes); 60 s: a hang guard
     world = root / "graphs" / "worlds" / "corridor_blocked.yaml"
     proc = subprocess.Popen([sys.executable, "-m", "blockflow.sim.urg", "--tcp", "0",
                              "--world", str(world)], stdout=subprocess.PIPE, text=True, cwd=root)
@@ -427,7 +428,7 @@ def test_main_help_and_cli_process():
         assert scan.raw[384 - 44] == 4000            # the wall closing the corridor
     finally:
         proc.terminate()
-        assert proc.wait(60) == 0          # (a hang guard: a busy machine is slow to exit)
+        assert proc.wait(60) == 130        # interrupted (README's exit codes); 60 s: a hang guard
 
 
 @pytest.mark.wall
@@ -512,3 +513,20 @@ def test_main_says_a_port_in_use_and_exits_2():
                               cwd=Path(__file__).resolve().parents[2])
     assert done.returncode == 2
     assert done.stderr.startswith(f"blockflow emulate urg: cannot listen on 127.0.0.1:{port}: ")
+
+
+@pytest.mark.wall
+@pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM], ids=["INT", "TERM"])
+def test_an_interrupt_exits_130_with_a_one_line_goodbye(number):
+    """README's exit codes: 130 when interrupted, for every command (it was 0)."""
+    proc = subprocess.Popen([sys.executable, "-m", "blockflow", "emulate", "urg", "--tcp", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=Path(__file__).resolve().parents[2])
+    try:
+        assert proc.stdout.readline().startswith("127.0.0.1:")      # serving
+        proc.send_signal(number)
+        assert proc.wait(60) == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.stderr.read() == f"blockflow emulate urg: stopped by {number.name}\n"

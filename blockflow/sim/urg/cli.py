@@ -10,7 +10,7 @@ import threading
 import time
 from pathlib import Path
 
-from ...cli import EXIT_FAILED, EXIT_INVALID, EXIT_OK, _Parser, within
+from ...cli import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, _Parser, within
 from ...errors import ConfigError
 from .emulator import DEFAULT_TCP_PORT, UrgEmulator
 
@@ -53,8 +53,31 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`blockflow emulate urg ...`: serve until interrupted."""
+    """`blockflow emulate urg ...`: serve until interrupted (SIGINT, SIGTERM: exit 130)."""
     args = build_parser().parse_args(argv)
+    stop, caught = threading.Event(), []
+
+    def on_signal(number, frame) -> None:
+        caught.append(signal.Signals(number).name)
+        stop.set()
+
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        for number in (signal.SIGINT, signal.SIGTERM):
+            handlers[number] = signal.signal(number, on_signal)
+    try:
+        status = _serve(args, stop)
+    finally:
+        for number, handler in handlers.items():
+            signal.signal(number, handler)
+    if caught and status == EXIT_OK:
+        print(f"blockflow emulate urg: stopped by {caught[0]}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return status
+
+
+def _serve(args, stop: threading.Event) -> int:
+    """Serve as `args` say until `stop` is set; the exit status."""
     try:
         emu = UrgEmulator(args.world, tuple(args.pose), noise_mm=args.noise,
                           error_rate=args.error_rate, seed=args.seed,
@@ -62,26 +85,25 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, OSError, ValueError) as exc:     # the world file, a value
         print(f"blockflow emulate urg: {exc}", file=sys.stderr)
         return EXIT_INVALID
-    emu.faults.corrupt_every = args.corrupt_every
-    emu.faults.truncate_every = args.drop_every
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    if args.tcp is not None:
-        try:
-            port = emu.serve_tcp(args.tcp, args.host)
-        except OSError as exc:
-            print(f"blockflow emulate urg: cannot listen on {args.host}:{args.tcp}: {exc}",
-                  file=sys.stderr)
-            return EXIT_FAILED
-        print(f"{args.host}:{port}", flush=True)
-    else:
-        print(emu.serve_pty(), flush=True)
-    started = time.monotonic()
-    silenced = args.silent_after is None
-    while not stop.wait(0.1):
-        if not silenced and time.monotonic() - started >= args.silent_after:
-            emu.go_silent(args.silent_for)
-            silenced = True
-    emu.close()
+    try:
+        emu.faults.corrupt_every = args.corrupt_every
+        emu.faults.truncate_every = args.drop_every
+        if args.tcp is not None:
+            try:
+                port = emu.serve_tcp(args.tcp, args.host)
+            except OSError as exc:
+                print(f"blockflow emulate urg: cannot listen on {args.host}:{args.tcp}: {exc}",
+                      file=sys.stderr)
+                return EXIT_FAILED
+            print(f"{args.host}:{port}", flush=True)
+        else:
+            print(emu.serve_pty(), flush=True)
+        started = time.monotonic()
+        silenced = args.silent_after is None
+        while not stop.wait(0.1):
+            if not silenced and time.monotonic() - started >= args.silent_after:
+                emu.go_silent(args.silent_for)
+                silenced = True
+    finally:
+        emu.close()
     return EXIT_OK
