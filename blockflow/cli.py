@@ -473,18 +473,19 @@ def _consoles(graph, command) -> bool:
 
 
 def cmd_tune(args) -> int:
-    """Send one tune command to a running `blockflow run --control-socket SOCKET`."""
+    """Send one tune command to a running `blockflow run --control-socket SOCKET`: exit 1
+    when the run's reply is an error (refused, partly applied, unknown, not saved)."""
     from .safety import channel
 
     line = " ".join(["tune", args.action, *args.rest])
     try:
         reply = channel.send(args.socket, line, timeout=10.0)
     except OSError as error:
-        print(f"blockflow tune: {args.socket}: {error} (is `blockflow run --control-socket "
-              f"{args.socket}` running?)", file=sys.stderr)
+        print(f"blockflow tune: {error} (is `blockflow run --control-socket {args.socket}` "
+              f"running?)", file=sys.stderr)
         return EXIT_FAILED
-    print(reply.replace(" | ", "\n"))
-    return EXIT_INVALID if reply.startswith(("refused", "set expects", "save: ")) else EXIT_OK
+    print(reply)
+    return EXIT_INVALID if reply.error else EXIT_OK
 
 
 def _safety_console(safety) -> None:

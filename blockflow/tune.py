@@ -5,9 +5,15 @@ names a parameter by its path, the block's flattened name and the param's path i
 block's params: `control.pendulum.control.tip.f0`. One command may set several together.
 
 - What is tunable is declared: `BlockParams.tunable` (default: every float field, also
-  `float | None` while it stays a number; never shapes, sizes, names, files, modes), and
-  the block must be able to take it: it defines `retune(changed)` (recomputing what
-  `setup()` derived), or does not override `setup()` (it reads `self.p` every tick).
+  `float | None` while it stays a number: one left out, None, stays out; never shapes,
+  sizes, names, files, modes), and the block must be able to take it: it defines
+  `retune(changed)` (recomputing what `setup()` derived), or does not override `setup()`
+  (it reads `self.p` every tick). A Params model's `switchable` names the optional params
+  whose None is another form of the same computation (pd: kp, kd or f0, D): they may go
+  from None to a number and back, in one command with the params of the other form (the
+  model's validator says which go together).
+- A value equal to the param's current one is no change ("unchanged: PATH = VALUE"), as
+  `None` for a param left out (`None` is read as YAML's null, as `get` prints it).
 - A command is checked whole before anything changes: every path known and tunable, the
   new params valid for the block's `Params` model, the block's ports unchanged, tuning
   allowed in the safety system's current level (`tuning: forbidden` in a levels file).
@@ -25,6 +31,10 @@ block's params: `control.pendulum.control.tip.f0`. One command may set several t
   compiled domain's code holds as a literal) is refused, when checked and where it lands.
 - Every applied change is logged as `(t_ns, block, param, old, new)` (`Tuner.log`), t_ns
   being the time of the first tick that used the new value.
+- `Tuner.command` (the socket's and the keyboard's language) replies with an `Answer`
+  (blockflow.safety.answer) whose `error` says the command was not done as asked: a
+  refusal (also "partly applied: ...; refused: ..."), an unknown path or word, a wrong
+  argument, a value `save` did not write. `blockflow tune` exits 1 on it.
 """
 
 from __future__ import annotations
@@ -40,6 +50,8 @@ from pydantic import BaseModel, ValidationError
 
 from .block import Block
 from .errors import ConfigError, did_you_mean
+from .graph import setup_error
+from .safety.answer import Answer, refusal
 from .tickcode import in_place
 from .units import MAX_SECONDS
 
@@ -57,6 +69,8 @@ class Reply:
 
     applied: list[tuple] = field(default_factory=list)
     refused: list[str] = field(default_factory=list)
+    unchanged: list[str] = field(default_factory=list)
+    """'path = value' of the values given that the params have already (nothing queued)."""
     pending: bool = False
     done: threading.Event = field(default_factory=threading.Event, repr=False)
     origin_ns: int = 0
@@ -73,9 +87,10 @@ class Reply:
         if self.refused:
             refused = "refused: " + "; ".join(self.refused)
             return f"partly applied: {applied}; {refused}" if applied else refused
+        unchanged = f"unchanged: {', '.join(self.unchanged)}" if self.unchanged else ""
         if self.pending:
-            return "queued (applied at the next tick of its domain)"
-        return applied or "nothing to change"
+            applied = "queued (applied at the next tick of its domain)"
+        return "; ".join(filter(None, [applied, unchanged])) or "nothing to change"
 
 
 @dataclass
@@ -208,8 +223,11 @@ class Tuner:
         return value
 
     def _block_params(self, block: Block):
+        """The block's tunable params in this run: an optional one left out (None) only when
+        its model lets it switch (`switchable`)."""
         for param in tunable_fields(type(block.p)):
-            yield block, param
+            if _value(block.p, param) is not None or _switchable(block.p, param):
+                yield block, param
 
     def paths(self, prefix: str = "", tunable_only: bool = True) -> list[str]:
         """The tunable params of the graph (their full paths) that start with `prefix`."""
@@ -263,6 +281,11 @@ class Tuner:
             if problems:
                 reply.refused.extend(problems)
                 continue
+            same = [p for p in values if _same(_value(new, p), _value(block.p, p))]
+            reply.unchanged += [f"{name}.{p} = {_text(_value(block.p, p))}" for p in same]
+            values = {p: v for p, v in values.items() if p not in same}
+            if not values:
+                continue
             domain = self.graph.domain_of[name]
             group = groups.setdefault(domain, _Group(reply, [], domain, None if at is None
                                                      else int(round(at * 1e9)), texts))
@@ -297,7 +320,7 @@ class Tuner:
             target = data
             for part in parents:
                 target = target[part]
-            if (target[last] is None) != (value is None):
+            if (target[last] is None) != (value is None) and not _switchable(block.p, param):
                 return None, [f"{block.name}.{param}: {_text(target[last])} -> {_text(value)} "
                               f"changes what the block computes (set it in the file and "
                               f"restart)"]
@@ -305,7 +328,12 @@ class Tuner:
         try:
             new = type(block.p).model_validate(data)
         except ValidationError as error:
-            return None, [f"{block.name}.{'.'.join(map(str, e['loc']))}: {e['msg']}"
+            hint = ""
+            if any(_switchable(block.p, param) for param in values):
+                hint = (" (to switch the form, give the params of the other one null in the "
+                        "same command)")
+            return None, [f"{'.'.join([block.name, *map(str, e['loc'])])}: "
+                          f"{e['msg'].removeprefix('Value error, ')}{hint if not e['loc'] else ''}"
                           for e in error.errors(include_url=False)]
         cls = type(block)
         try:
@@ -317,7 +345,7 @@ class Tuner:
         try:
             trial = _trial_setup(block, new)
         except (ValueError, TypeError, KeyError) as error:
-            return None, [f"{block.name}: {error}"]
+            return None, [f"{block.name}: {setup_error(error, type(block))}"]
         reason = self._fixed(block, trial, values)
         return (None, [reason]) if reason else (new, [])
 
@@ -421,49 +449,68 @@ class Tuner:
             reply.done.set()
 
     # ---- the command language (socket, keyboard) -----------------------------------------
-    def command(self, line: str, save=None) -> str:
+    def command(self, line: str, save=None) -> Answer:
         """`get PATH...`, `set PATH=VALUE...`, `list [PREFIX]`, `log`, `save [--patch] [FILE]`
-        (a leading `tune` is optional): the reply line(s)."""
+        (a leading `tune` is optional): the reply line(s), an error when the command was not
+        done as asked (blockflow.safety.answer.Answer)."""
         words = line.split()
         if words and words[0] == "tune":
             words = words[1:]
-        if not words or words[0] not in TUNE_WORDS:
-            return "tune commands: get PATH..., set PATH=VALUE..., list [PREFIX], log, save " \
-                   "[--patch FILE]"
+        usage = "tune commands: get PATH..., set PATH=VALUE..., list [PREFIX], log, save " \
+                "[--patch FILE]"
+        if not words:
+            return Answer(usage)
+        if words[0] not in TUNE_WORDS:
+            return refusal(f"unknown tune command '{words[0]}'"
+                           f"{did_you_mean(words[0], TUNE_WORDS)}; {usage}")
         word, rest = words[0], words[1:]
         if word == "get":
+            if not rest:
+                return refusal("get expects PATH... (list shows the tunable ones)")
             if len(rest) > MAX_PATHS:
-                return f"refused: get takes at most {MAX_PATHS} paths in one command"
-            lines = []
-            for path in rest or ["?"]:
+                return refusal(f"refused: get takes at most {MAX_PATHS} paths in one command")
+            lines, error = [], False
+            for path in rest:
                 try:
                     lines.append(f"{path} = {_text(self.get(path))}")
-                except KeyError as error:
-                    lines.append(f"{path}: {error.args[0]}")
-            return "\n".join(lines)
+                except KeyError as problem:
+                    lines.append(f"{path}: {problem.args[0]}")
+                    error = True
+            return Answer("\n".join(lines), error)
         if word == "list":
+            if len(rest) > 1:
+                return refusal(f"list takes one PREFIX at most (got {' '.join(rest)!r})")
             prefix = rest[0] if rest else ""
-            return "\n".join(f"{p} = {_text(self.get(p))}" for p in self.paths(prefix)) or \
-                f"no tunable params{f' under {prefix!r}' if prefix else ''}"
+            listed = "\n".join(f"{p} = {_text(self.get(p))}" for p in self.paths(prefix))
+            if listed:
+                return Answer(listed)
+            if prefix:
+                return refusal(f"no tunable params under {prefix!r}"
+                               f"{did_you_mean(prefix, [*self.graph.blocks, *self.paths()])}")
+            return Answer("no tunable params")
         if word == "log":
-            return "\n".join(format_change((c[0] - self.origin_ns, *c[1:]))  # since the start
-                             for c in self.log) or "no changes yet"
+            if rest:
+                return refusal(f"log takes no arguments (got {' '.join(rest)!r})")
+            return Answer("\n".join(format_change((c[0] - self.origin_ns, *c[1:]))  # since start
+                                    for c in self.log) or "no changes yet")
         if word == "set":
             pairs = _pairs(" ".join(rest))
             if len(pairs) > MAX_PATHS:
-                return f"refused: set takes at most {MAX_PATHS} values in one command"
+                return refusal(f"refused: set takes at most {MAX_PATHS} values in one command")
             changes = {}
             for pair in pairs:
                 name, sep, value = pair.partition("=")
                 if not sep:
-                    return f"set expects PATH=VALUE, got {pair!r}"
+                    return refusal(f"set expects PATH=VALUE, got {pair!r}")
                 changes[name.strip()] = value
             if not changes:
-                return "set expects PATH=VALUE ..."
-            return str(self.tune(changes, wait=2.0))
+                return refusal("set expects PATH=VALUE ...")
+            reply = self.tune(changes, wait=2.0)
+            return Answer(str(reply), error=not reply.ok)
         if save is None:
-            return "save: not available here"
-        return save(rest)
+            return refusal("save: not available here")
+        answer = save(rest)
+        return answer if isinstance(answer, Answer) else Answer(answer)
 
 
 def format_change(change: tuple) -> str:
@@ -495,12 +542,30 @@ def _pairs(text: str) -> list[str]:
 
 
 def _read(text: str):
-    """A value typed by a person: YAML (core tags, as the files), else the text itself."""
+    """A value typed by a person: YAML (core tags, as the files; `None` as `get` prints
+    it: null), else the text itself."""
     from .yamlfile import parse
+    if text.strip() == "None":
+        return None
     try:
         return parse(text, "tune").data
     except ConfigError:
         return text
+
+
+def _switchable(params: BaseModel, param: str) -> bool:
+    """May this optional param go from None to a number and back while running (its model's
+    `switchable`)?"""
+    *parents, last = param.split(".")
+    model = _value(params, ".".join(parents)) if parents else params
+    return last in getattr(type(model), "switchable", ())
+
+
+def _same(a, b) -> bool:
+    try:
+        return type(a) is type(b) and bool(a == b)
+    except (ValueError, TypeError):     # (arrays: elementwise)
+        return False
 
 
 def _value(params: BaseModel, param: str):
@@ -529,21 +594,22 @@ def _trial_setup(block: Block, params: BaseModel) -> Block:
 
 
 def console(tuner: Tuner, safety=None, save=None):
-    """One `command(line) -> reply` for the keyboard and the control socket: the tune
+    """One `command(line) -> Answer` for the keyboard and the control socket: the tune
     commands (`get`, `set`, `list`, `log`, `save`, or any of them after `tune`), everything
-    else to the safety system's operator commands."""
-    def command(line: str) -> str:
+    else to the safety system's operator commands (`SafetySystem.operator_command`)."""
+    def command(line: str) -> Answer:
         words = line.split()
         if not words:
-            return ""
+            return Answer("")
         if words[0] in ("tune", *TUNE_WORDS):
             return tuner.command(line, save)
+        helped = words[0].lower() in ("help", "?") and len(words) == 1
         if safety is None:
-            if words[0].lower() in ("help", "?"):
+            if helped:
                 return tuner.command("tune")
-            return f"unknown command '{words[0]}'; {tuner.command('tune')}"
+            return refusal(f"unknown command '{words[0]}'; {tuner.command('tune')}")
         reply = safety.operator_command(line)
-        if words[0].lower() in ("help", "?"):
-            reply += "\n" + tuner.command("tune")
+        if helped:
+            return Answer(reply + "\n" + tuner.command("tune"), reply.error)
         return reply
     return command

@@ -24,6 +24,7 @@ from typing import Any
 
 from .atomic import replacing
 from .errors import ConfigError
+from .safety.answer import Answer, refusal
 
 # ---- save -----------------------------------------------------------------------------------
 
@@ -38,7 +39,8 @@ def tuned(tuner) -> dict[tuple[str, str], Any]:
 
 def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
     """Write the tuned values into their files (or `patch`: a file of `--set` lines).
-    Returns one line per value: where it went, or why it did not. A value is not saved
+    Returns one line per value: where it went, or why it did not (an `Answer` whose
+    `error` is set, blockflow.safety.channel). A value is not saved
     when its definition is read by other params too: the graph's files with it in place
     (loaded as the run was, `overrides`: its `--set`; `_Check`) would give another param a
     number the run does not have, or would not load."""
@@ -57,22 +59,24 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
         written, _ = flat.written(tuple(param.split(".")))
         name = f"{block}.{param}"
         if written.override is not None:
-            report.append(f"{name}: not saved: given by {written.mark().path} (save --patch)")
+            report.append(refusal(f"{name}: not saved: given by {written.mark().path} "
+                                  f"(save --patch)"))
             continue
         if not written.exact:
-            report.append(f"{name}: not saved: not written in a file (a default of the block); "
-                          f"add it, or save --patch")
+            report.append(refusal(f"{name}: not saved: not written in a file (a default of "
+                                  f"the block); add it, or save --patch"))
             continue
         raw = _raw(written)
         if isinstance(raw, str) and "${" in raw:
-            report.append(f"{name}: not saved: {written.mark()} computes it ({raw}); save --patch")
+            report.append(refusal(f"{name}: not saved: {written.mark()} computes it ({raw}); "
+                                  f"save --patch"))
             continue
         text = _yaml(tuner, block, param, value)
         path = written.doc.path
         previous = edits.setdefault(path, {}).get(written.path)
         if previous is not None and previous[0] != text:
-            report.append(f"{name}: not saved: {written.mark()} also gives {previous[1][0]} "
-                          f"= {previous[0]}")
+            report.append(refusal(f"{name}: not saved: {written.mark()} also gives "
+                                  f"{previous[1][0]} = {previous[0]}"))
             continue
         edits[path].setdefault(written.path, (text, []))[1].append(name)
         written_at[name] = (len(report), path, written.path, written.mark())
@@ -87,7 +91,7 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
         _, names = edits[path].pop(key)
         for name in names:
             index, _, _, mark = written_at.pop(name)
-            report[index] = f"{name}: not saved: {mark} {problem}; save --patch"
+            report[index] = refusal(f"{name}: not saved: {mark} {problem}; save --patch")
 
     for (path, key), problem in _Check(graph, overrides).refused(edits, sources).items():
         refuse(path, key, problem)
@@ -286,7 +290,7 @@ def _yaml(tuner, block: str, param: str, value) -> str:
     from .tune import _read
 
     typed = tuner.texts.get((block, param))
-    if typed is not None and "\n" not in typed and "#" not in typed and \
+    if typed is not None and "\n" not in typed and "#" not in typed and typed != "None" and \
             isinstance(_read(typed), bool) == isinstance(value, bool):
         return typed                       # (not `true` for a number the model made of it)
     if isinstance(value, bool):
@@ -305,19 +309,22 @@ def _write(path: str, text: str) -> None:
 
 
 def saver(graph, tuner, overrides=None):
-    """The `save [--patch FILE]` command for blockflow.tune's command language."""
-    def command(words: list[str]) -> str:
+    """The `save [--patch FILE]` command for blockflow.tune's command language: an error
+    (`Answer.error`) when a value was not saved."""
+    def command(words: list[str]) -> Answer:
         patch = None
         if words[:1] == ["--patch"]:
             if len(words) != 2:
-                return "save: --patch needs a FILE"
+                return refusal("save: --patch needs a FILE")
             patch = words[1]
         elif words:
-            return "save: takes nothing (into the files the values came from) or --patch FILE"
+            return refusal("save: takes nothing (into the files the values came from) or "
+                           "--patch FILE")
         try:
-            return "\n".join(save(graph, tuner, patch, overrides))
+            lines = save(graph, tuner, patch, overrides)
         except (OSError, ValueError, ConfigError) as error:
-            return f"save: {error}"
+            return refusal(f"save: {error}")
+        return Answer("\n".join(lines), any(getattr(line, "error", False) for line in lines))
     return command
 
 
@@ -490,7 +497,7 @@ class Watcher:
             for name, block in new.blocks.items():
                 if name in self.params:
                     self.params[name] = leaves(block.p)
-            return self._say(f"watch: applied {reply}")
+            return self._say(f"watch: applied {reply}" if reply.applied else f"watch: {reply}")
         return self._say(f"watch: {reply}")
 
     def _say(self, text: str) -> str:

@@ -97,8 +97,8 @@ def test_refusals_change_nothing():
         "plant.initial": ("1.0", "plant.initial: block 'plant' (integrator) derives its state "
                                  "from its params when it is set up and has no retune hook: its "
                                  "params are fixed while it runs"),
-        "pd.f0": ("1.0", "pd.f0: None -> 1 changes what the block computes (set it in the file "
-                         "and restart)"),
+        "pd.f0": ("1.0", "pd: give either kp and kd, or f0 and D, not both (to switch the "
+                         "form, give the params of the other one null in the same command)"),
         "limit.upper": ("[1, 2]", "limit: param 'upper' has 2 elements but the signal is scalar"),
         "setpoint.value": ("[1, 2]", "setpoint: the change would change the block's ports"),
         "pd.kpp": ("1", "pd.kpp: block 'pd' has no param 'kpp' (did you mean 'kp'?)"),
@@ -276,3 +276,63 @@ def test_at_counts_from_the_runs_start_on_the_wall_clock():
     assert since_start >= 0.3 and (block, param, new) == ("pd", "kp", 5.0)
     assert str(reply) == f"pd.kp: 2 -> 5 at {since_start:.4f} s"
     assert executor.tuner.command("log") == f"{since_start:10.4f} s  pd.kp: 2 -> 5"
+
+
+EXAMPLE = str(REPO / "graphs" / "example.yaml")     # a pd given by f0 and D (kp, kd: None)
+
+
+def test_a_pd_given_by_f0_and_d_takes_kp_and_kd_as_blocks_says(capsys):
+    # `blocks pd` says kp, kd, f0, D are tunable; on a pd given by f0, D, kp was refused
+    # ("None -> 5 changes what the block computes") whatever the command
+    from blockflow.cli import main
+    assert main(["blocks", "pd"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith(
+        "tunable while running (blockflow tune): kp, kd, f0, D")
+    graph = build_file(EXAMPLE)
+    executor = Executor(graph)
+    tuner = executor.tuner
+    assert [p for p in tuner.paths("controller.")] == [
+        "controller.kp", "controller.kd", "controller.f0", "controller.D"]
+    alone = tuner.tune({"controller.kp": "5"})          # both forms at once: the model says
+    assert alone.refused == ["controller: give either kp and kd, or f0 and D, not both (to "
+                             "switch the form, give the params of the other one null in the "
+                             "same command)"]
+    switched = tuner.tune({"controller.kp": "5", "controller.kd": "1", "controller.f0": "null",
+                           "controller.D": "None"})
+    assert switched.ok and switched.pending, switched
+    result = executor.run(0.01)
+    block = graph.blocks["controller"]
+    assert (block.p.kp, block.p.kd, block.p.f0, block.p.D) == (5.0, 1.0, None, None)
+    assert (block.kp, block.kd) == (5.0, 1.0)           # the retune's gains
+    assert [c[2:] for c in result.tuning] == [("kp", None, 5.0), ("kd", None, 1.0),
+                                              ("f0", 1.0, None), ("D", 0.7, None)]
+
+
+def test_a_value_the_param_has_is_no_change():
+    # `set controller.kp=None` (as `get` prints it) was refused: "None -> None changes what
+    # the block computes"
+    executor = Executor(build_file(EXAMPLE))
+    tuner = executor.tuner
+    assert tuner.command("get controller.kp") == "controller.kp = None"
+    for value in ("None", "null"):
+        reply = tuner.command(f"set controller.kp={value}")
+        assert (reply, reply.error) == ("unchanged: controller.kp = None", False)
+    reply = tuner.tune({"controller.f0": "1.0", "controller.D": "0.8"})
+    assert reply.ok and reply.unchanged == ["controller.f0 = 1"]
+    assert str(reply) == "queued (applied at the next tick of its domain); unchanged: " \
+                         "controller.f0 = 1"
+    result = executor.run(0.01)
+    assert [c[2:] for c in result.tuning] == [("D", 0.7, 0.8)]        # f0: no change logged
+
+
+@pytest.mark.slow
+def test_an_optional_param_left_out_is_not_listed_and_stays_out():
+    # the pendulum's tip.kp (an override of f0's gain, not a second form): None stays None
+    tuner = Executor(build_file(SIM)).tuner
+    tip = "control.pendulum.control.tip"
+    assert tuner.command(f"list {tip}.").splitlines() == [
+        f"{tip}.f0 = 0.91514", f"{tip}.D = 1", f"{tip}.kd_divisor = 1"]
+    reply = tuner.tune({f"{tip}.kp": "3"})
+    assert reply.refused == [f"{tip}.kp: None -> 3 changes what the block computes (set it "
+                             f"in the file and restart)"]
+    assert str(tuner.tune({f"{tip}.kp": "None"})) == f"unchanged: {tip}.kp = None"

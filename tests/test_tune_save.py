@@ -2,6 +2,7 @@
 (blockflow.tunefiles), or as a patch file of `--set` lines."""
 
 import difflib
+import queue
 import shutil
 from pathlib import Path
 
@@ -188,7 +189,10 @@ def test_a_number_typed_as_a_word_is_saved_as_the_number(tmp_path):
     light = _light(tmp_path)
     graph = build_file(str(light))
     executor = Executor(graph)
-    assert executor.tuner.command("set limit.upper=true").startswith("queued")
+    assert executor.tuner.tune({"limit.upper": "2"}).pending    # (1 now: `true` is no change)
+    executor.run(0.02)
+    assert executor.tuner.tune({"limit.upper": "true"}).pending
+    executor._stop.clear()
     executor.run(0.02)
     assert save(graph, executor.tuner) == [f"{light}:8:10: limit.upper = 1.0"]
     assert "  limit: 1.0 " in light.read_text()
@@ -316,3 +320,34 @@ def test_a_list_in_the_file_is_said_and_the_other_values_are_saved(tmp_path):
                     f"or a mapping in the file, not one value); save --patch",
                     f"{path}:6:31: g.k = 7.0"]
     assert path.read_text() == text.replace("k: 1.0}", "k: 7.0}")
+
+
+def test_none_typed_as_get_prints_it_is_saved_as_null(tmp_path):
+    # `set pd.kp=None` (a pd switched to f0, D): the patch said `pd.kp=None`, the string
+    graph = build_file(str(_light(tmp_path)))
+    executor = Executor(graph)
+    assert executor.tuner.tune({"pd.kp": "None", "pd.kd": "None", "pd.f0": "1", "pd.D": "0.7"},
+                               at=0.0).pending
+    executor.run(0.02)
+    patch = tmp_path / "tuned.txt"
+    save(graph, executor.tuner, patch=str(patch))
+    assert patch.read_text().splitlines() == ["--set pd.kp=null", "--set pd.kd=null",
+                                              "--set pd.f0=1", "--set pd.D=0.7"]
+
+
+def test_a_watched_edit_to_the_value_it_runs_with_is_said_unchanged(tmp_path):
+    # tuned to 4, then the file edited to 4: "watch: applied unchanged: ..." read as applied
+    from blockflow.tunefiles import Watcher
+    light = _light(tmp_path)
+    graph = build_file(str(light))
+    executor = Executor(graph)
+    said = queue.Queue()
+    watcher = Watcher(graph, executor.tuner, write=said.put)
+    try:
+        assert said.get(timeout=60).startswith("watch: 2 files")
+        assert executor.tune({"pd.kp": 4.0}, at=0.0).pending
+        executor.run(0.02)
+        light.write_text(light.read_text().replace("kp: 2.0", "kp: 4.0"))
+        assert said.get(timeout=60) == "watch: unchanged: pd.kp = 4"
+    finally:
+        watcher.close()

@@ -4,7 +4,8 @@
 - `plan`: build time: `prepare` (levels file × graph) and `SafetyPlan.attach`.
 - `runtime`: `SafetySystem`, the per-tick block, and its log (`LevelChange`, `IgnoredEvent`).
 - `table`: `format_table` (the levels × inputs/outputs table, like Fig. 61) and `format_dot`.
-- `channel`: the operator command channel for scripts (a UNIX socket).
+- `channel`: the operator command channel for scripts (a UNIX socket); `answer`: a reply
+  and whether it is an error.
 """
 
 from .plan import SafetyPlan, prepare

@@ -10,11 +10,16 @@ reply become " | "); a line longer than `MAX_LINE` is refused unread. From a she
     echo Approval | socat - UNIX-CONNECT:/tmp/omnimobot.sock
     python -m blockflow.safety.channel /tmp/omnimobot.sock level
 
-`send(path, line)` is the same from Python.
+A reply is an `Answer`: its text, and `error` when the command was not done as asked (an
+unknown command, a wrong argument, a refusal). A line that is a JSON object
+`{"command": LINE}` gets the JSON object `{"reply": TEXT, "error": BOOL}` (its line breaks
+kept): `send(path, line)` asks so, and the script above exits 1 on an error, 2 when it
+cannot reach the socket.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import socketserver
@@ -23,12 +28,18 @@ import sys
 import threading
 from collections.abc import Callable
 
+from .answer import Answer, refusal
+
 MAX_LINE = 16 * 1024
 """The longest command line the socket takes, in bytes (a longer one is refused unread and
 not echoed): ample for a `tune set` of `MAX_PATHS` values, and what a line costs the
 serving thread stays within a few ms, which the domains' threads would wait for (the GIL; a
 10 MB line stalled the control for ~0.2 s)."""
 
+
+READ_MAX = 2 * MAX_LINE + 64
+"""The longest socket line read: a command of `MAX_LINE` bytes as a JSON request (its quotes
+and backslashes escaped)."""
 
 def _command(handler) -> Callable[[str], str]:
     """A safety system's `operator_command`, or a `command(line)` function itself."""
@@ -47,14 +58,21 @@ class CommandServer:
 
         class Handler(socketserver.StreamRequestHandler):
             def handle(self):
-                while raw := self.rfile.readline(MAX_LINE + 1):
-                    if len(raw.rstrip(b"\n")) > MAX_LINE:   # refused unread, not echoed
+                while raw := self.rfile.readline(READ_MAX + 1):
+                    asked = raw.lstrip().startswith(b"{")          # a JSON request
+                    line = _line(raw, asked)
+                    if line is None:                  # too long: refused unread, not echoed
                         while raw and not raw.endswith(b"\n"):
-                            raw = self.rfile.readline(MAX_LINE)
-                        reply = f"refused: a command line is at most {MAX_LINE // 1024} KiB"
+                            raw = self.rfile.readline(READ_MAX)
+                        line = refusal(f"refused: a command line is at most "
+                                       f"{MAX_LINE // 1024} KiB")
+                    answer = line if isinstance(line, Answer) else _answer(command, line)
+                    if asked:
+                        text = json.dumps({"reply": str(answer), "error": answer.error},
+                                          ensure_ascii=False)
                     else:
-                        reply = _answer(command, raw.decode("utf-8", "replace"))
-                    self.wfile.write((reply.replace("\n", " | ") + "\n").encode("utf-8"))
+                        text = answer.replace("\n", " | ")
+                    self.wfile.write((text + "\n").encode("utf-8"))
                     self.wfile.flush()
 
         class Server(socketserver.ThreadingMixIn, socketserver.UnixStreamServer):
@@ -96,33 +114,65 @@ def _remove_stale(path: str) -> None:
     raise OSError(f"{path}: another run is serving safety commands there")
 
 
-def _answer(command, line: str) -> str:
+def _line(raw: bytes, asked: bool) -> str | Answer | None:
+    """The command in one socket line (`asked`: a JSON request), a refusal of a malformed
+    request, or None when the command is longer than `MAX_LINE`."""
+    if len(raw.rstrip(b"\n")) > (READ_MAX if asked else MAX_LINE):
+        return None
+    text = raw.decode("utf-8", "replace")
+    if not asked:
+        return text
+    try:
+        request = json.loads(text)
+    except ValueError:
+        request = None
+    line = request.get("command") if isinstance(request, dict) else None
+    if not isinstance(line, str):
+        return refusal('refused: a request is one line {"command": LINE}')
+    return None if len(line.strip().encode("utf-8")) > MAX_LINE else line
+
+
+def _answer(command, line: str) -> Answer:
     """The reply to one command line: a command that raises replies with its error (the
     socket's server and the keyboard's thread go on reading)."""
     line = line.strip()
     try:
-        return command(line) if line else ""
+        reply = command(line) if line else ""
     except Exception as error:
-        return f"error: {type(error).__name__}: {error}"
+        return refusal(f"error: {type(error).__name__}: {error}")
+    return reply if isinstance(reply, Answer) else Answer(reply)
 
 
 def serve(safety, path: str) -> CommandServer:
     return CommandServer(safety, path)
 
 
-def send(path: str, line: str, timeout: float = 2.0) -> str:
-    """Send one command line to a running system's socket; return its reply."""
+def send(path: str, line: str, timeout: float = 2.0) -> Answer:
+    """Send one command line to a running system's socket; return its reply (`error`: the
+    command was not done as asked). OSError: no socket there (said "cannot connect to
+    PATH: ..."), or no whole reply within `timeout` s."""
+    request = json.dumps({"command": line.strip()}, ensure_ascii=False)
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as client:
         client.settimeout(timeout)
-        client.connect(path)
-        client.sendall(line.strip().encode("utf-8") + b"\n")
+        try:
+            client.connect(path)
+        except OSError as error:
+            raise type(error)(f"cannot connect to {path}: {error.strerror or error}") from None
+        client.sendall(request.encode("utf-8") + b"\n")
         reply = b""
         while not reply.endswith(b"\n"):
-            chunk = client.recv(4096)
+            try:
+                chunk = client.recv(4096)
+            except TimeoutError:
+                raise TimeoutError(f"{path}: no reply within {timeout:g} s") from None
             if not chunk:
-                break
+                raise ConnectionError(f"{path}: the connection closed before the reply")
             reply += chunk
-    return reply.decode("utf-8").rstrip("\n")
+    try:
+        data = json.loads(reply.decode("utf-8"))
+        return Answer(data["reply"], error=bool(data["error"]))
+    except (ValueError, TypeError, KeyError):
+        return refusal(f"{path}: not a reply of blockflow: {reply.decode('utf-8', 'replace')!r}")
 
 
 def keyboard(safety, stream=None, write: Callable[[str], None] | None = None) -> threading.Thread:
@@ -143,12 +193,20 @@ def keyboard(safety, stream=None, write: Callable[[str], None] | None = None) ->
 
 
 def main(argv: list[str] | None = None) -> int:
+    """`python -m blockflow.safety.channel SOCKET COMMAND...`: the reply on stdout; exit 0,
+    1 when the reply is an error (or the usage is wrong), 2 when the socket cannot be
+    reached."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) < 2:
         print("usage: python -m blockflow.safety.channel SOCKET COMMAND…", file=sys.stderr)
         return 1
-    print(send(args[0], " ".join(args[1:])))
-    return 0
+    try:
+        answer = send(args[0], " ".join(args[1:]))
+    except OSError as error:
+        print(f"blockflow.safety.channel: {error}", file=sys.stderr)
+        return 2
+    print(answer)
+    return 1 if answer.error else 0
 
 
 if __name__ == "__main__":

@@ -45,6 +45,7 @@ from ..block import Block
 from ..errors import did_you_mean
 from ..signal import Signal
 from ..units import to_ns
+from .answer import Answer, refusal
 from .spec import CAUSES, TOGGLE, Level
 
 if TYPE_CHECKING:
@@ -228,30 +229,35 @@ class SafetySystem(Block):
         else:
             self._ignore(self._t, self.level, name, origin, "too many events queued")
 
-    def operator_command(self, line: str, origin: str = "operator") -> str:
+    def operator_command(self, line: str, origin: str = "operator") -> Answer:
         """One line from the operator (keyboard, socket, a scripted operator_panel): an event
-        name marked `operator: true`, or `help`, `level`, `log`. Returns the reply to show.
-        `origin` is logged with the event."""
+        name marked `operator: true`, or `help`, `level`, `log`. Returns the reply to show, an
+        error (`Answer.error`) when nothing was done: an unknown word, an event the operator
+        may not raise, words after the command. `origin` is logged with the event."""
         words = line.strip().split()
         if not words:
-            return ""
+            return Answer("")
         word = words[0]
+        if len(words) > 1:
+            return refusal(f"refused: '{word}' takes no arguments (got "
+                           f"{' '.join(words[1:])!r}); type help")
         allowed = [e for e, spec in self.levels.events.items() if spec.operator]
         if word.lower() in ("help", "?"):
-            return ("commands: help, level, log, or an operator event: "
-                    + ", ".join(self._describe(e) for e in allowed))
+            return Answer("commands: help, level, log, or an operator event: "
+                          + ", ".join(self._describe(e) for e in allowed))
         if word.lower() in ("level", "status"):
-            return self.status()
+            return Answer(self.status())
         if word.lower() == "log":
-            return "\n".join(str(c) for c in self.log) or "no level changes yet"
+            return Answer("\n".join(str(c) for c in self.log) or "no level changes yet")
         match = {e.lower(): e for e in self.levels.events}.get(word.lower())
         if match is None:
-            return (f"unknown command '{word}'{did_you_mean(word, [*allowed, 'help', 'level', 'log'])};"
-                    f" type help")
+            return refusal(f"unknown command '{word}'"
+                           f"{did_you_mean(word, [*allowed, 'help', 'level', 'log'])}; type help")
         if match not in allowed:
-            return f"event '{match}' cannot be raised by the operator (operator events: {', '.join(allowed)})"
+            return refusal(f"event '{match}' cannot be raised by the operator (operator "
+                           f"events: {', '.join(allowed)})")
         self.raise_event(match, origin)
-        return f"{match} queued: {self._describe(match)}"
+        return Answer(f"{match} queued: {self._describe(match)}")
 
     def _describe(self, event: str) -> str:
         target = self.level.accepts.get(event)

@@ -10,7 +10,7 @@ framework stamps their output with the newest input's timestamp.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -437,6 +437,9 @@ class PD(Block):
         D: float | None = Field(None, ge=0.0, description="damping ratio (2-30)")
         derivative: Literal["error", "measurement"] = Field(
             "error", description="differentiate the error or the (negated) measurement")
+        switchable: ClassVar[tuple[str, ...]] = ("kp", "kd", "f0", "D")
+        """Two forms of the same gains: a running pd switches between them (blockflow.tune:
+        `set c.kp=4 c.kd=1 c.f0=null c.D=null`), its retune recomputes them."""
 
         @model_validator(mode="after")
         def _gains(self):
