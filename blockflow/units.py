@@ -1,6 +1,6 @@
 """Durations and frequencies with units: `2.5ms`, `1 ms`, `400Hz`, `5s`, or plain seconds.
 
-A bare number is read as seconds. Every value must be finite and at most a year
+A bare number is read as seconds (a `Hertz` field's as hertz). Every value must be finite and at most a year
 (`MAX_SECONDS`): a period or timeout of 1e300 s is a typo, and would overflow the
 nanosecond clock. A `Period` may be written as a frequency (`400Hz` stands for 2.5 ms);
 a `Duration` (a run length, a timeout, a time of an event) may not: `1kHz` is refused there.
@@ -91,3 +91,29 @@ frequency is refused."""
 
 Seconds = Duration
 """A duration (the older name of `Duration`)."""
+
+
+def parse_hertz(value):
+    """A frequency in Hz from a number (Hz) or a string `10Hz`, `1.5 kHz`. Anything else is
+    handed on as it is (the field's own checks say what is wrong with it), except a duration,
+    which is refused by name (`100ms` where a frequency is meant)."""
+    if not isinstance(value, str):
+        return value
+    match = _PATTERN.match(value)
+    if not match:
+        return value
+    number, unit = float(match.group(1)), match.group(2)
+    if unit.lower() == "hz":
+        return number
+    if unit.lower() == "khz":
+        return number * 1000.0
+    if unit in _UNITS_S:
+        raise ValueError(f"{value!r} is a duration; a frequency is meant here (write it with Hz "
+                         f"or kHz, e.g. '10Hz')")
+    if unit:
+        raise ValueError(f"unknown unit {unit!r} in {value!r} (use Hz or kHz)")
+    return value
+
+
+Hertz = Annotated[float, BeforeValidator(parse_hertz)]
+"""A pydantic field type: a frequency in Hz, written with or without a unit (`10Hz`, `1kHz`)."""

@@ -162,3 +162,27 @@ def test_a_bad_value_from_a_reference_names_the_parameter(tmp_path, capsys):
     assert capsys.readouterr().err == (
         f"--set rate=1e300:1:6: domains.control.period: Value error, 1e+300 s is more "
         f"than a year (the longest accepted) (the value of ${{rate}}, used at {path}:5:29)\n")
+
+
+def test_a_frequency_param_is_written_with_or_without_hz(tmp_path, capsys):
+    """A period accepted '400Hz' while a frequency param refused '10Hz' ('Input should be a
+    valid number'); a duration where a frequency is meant is said as such."""
+    from blockflow.graph import build_file
+
+    path = tmp_path / "g.yaml"
+    path.write_text("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
+                    "  a: {type: sine, params: {amplitude: 1.0, frequency: 10Hz}}\n"
+                    "  b: {type: sine, params: {amplitude: 1.0, frequency: 1.5 kHz}}\n"
+                    "  c: {type: sine, params: {amplitude: 1.0, frequency: 7}}\n"
+                    "  pd: {type: pd, params: {f0: 2Hz, D: 0.7}, inputs: {ref: a.y, actual: c.y}}\n")
+    graph = build_file(str(path))
+    assert [graph.blocks[n].p.frequency for n in "abc"] == [10.0, 1500.0, 7.0]
+    assert graph.blocks["pd"].p.f0 == 2.0
+    path.write_text("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
+                    "  a: {type: sine, params: {amplitude: 1.0, frequency: 100ms}}\n"
+                    "  b: {type: sine, params: {amplitude: 1.0, frequency: 3 rpm}}\n")
+    assert main(["validate", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert f"{path}:4:55: block 'a' (sine): params: frequency: Value error, '100ms' is a " \
+           f"duration; a frequency is meant here (write it with Hz or kHz, e.g. '10Hz')" in err
+    assert "unknown unit 'rpm' in '3 rpm' (use Hz or kHz)" in err

@@ -19,7 +19,7 @@ from ...block import Block, BlockParams, Input, Output, action
 from ...compiler.contract import Kernel
 from ...compiler.jit import kernel
 from ...registry import register
-from ...units import Seconds
+from ...units import Hertz, Seconds
 from .math import saturate_each
 from .shapes import LimitOrList, ScalarOrList, as_value, broadcast_param, check_same_shapes, \
     check_shape, full, shape_of
@@ -312,7 +312,7 @@ class Lowpass(Block):
     class Params(BlockParams):
         alpha: float | None = Field(None, gt=0.0, le=1.0, description="weight of the new input")
         tau: Seconds | None = Field(None, gt=0.0, description="time constant [s]")
-        cutoff: float | None = Field(None, gt=0.0, description="cut-off frequency [Hz]")
+        cutoff: Hertz | None = Field(None, gt=0.0, description="cut-off frequency [Hz]")
         initial: ScalarOrList = Field(0.0, description="state before the first input")
         order: Literal[1, 2] = Field(1, description="1, or 2 (by cutoff or tau and damping)")
         damping: float | None = Field(None, gt=0.0, description="order 2: damping ratio ζ "
@@ -433,7 +433,7 @@ class PD(Block):
     class Params(BlockParams):
         kp: float | None = Field(None, description="proportional gain [1/s^2 for a position]")
         kd: float | None = Field(None, description="derivative gain [1/s for a position]")
-        f0: float | None = Field(None, gt=0.0, description="natural frequency [Hz] (2-35)")
+        f0: Hertz | None = Field(None, gt=0.0, description="natural frequency [Hz] (2-35)")
         D: float | None = Field(None, ge=0.0, description="damping ratio (2-30)")
         derivative: Literal["error", "measurement"] = Field(
             "error", description="differentiate the error or the (negated) measurement")

@@ -33,6 +33,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ...block import Block, BlockParams, Input, Output, PortSpec, action
 from ...registry import register
+from ...units import Hertz
 from ...compiler.contract import Kernel
 from ...compiler.jit import kernel, vector
 
@@ -205,7 +206,7 @@ class TransferFunctionParams(BlockParams):
 class MethodParams(BlockParams):
     method: Method = Field("zoh", description="discretisation: zoh, foh, tustin (= bilinear), "
                                               "euler (forward), backward_euler")
-    prewarp: float | None = Field(None, gt=0.0, description="tustin only: the frequency [Hz] "
+    prewarp: Hertz | None = Field(None, gt=0.0, description="tustin only: the frequency [Hz] "
                                                              "at which the map is exact")
 
     @model_validator(mode="after")
@@ -408,7 +409,7 @@ class FilterParams(BlockParams):
     """A first- or second-order filter by its corner frequency (and damping)."""
 
     order: Literal[1, 2] = Field(1, description="1 or 2")
-    cutoff: float = Field(gt=0.0, description="corner frequency [Hz]")
+    cutoff: Hertz = Field(gt=0.0, description="corner frequency [Hz]")
     damping: float = Field(math.sqrt(0.5), gt=0.0, description="damping ratio ζ of the "
                            "second order (> 0: ζ <= 0 is not a stable filter; 0.707: "
                            "Butterworth)")

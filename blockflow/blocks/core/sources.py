@@ -24,7 +24,7 @@ from ...block import Block, BlockParams, Output, action
 from ...registry import register
 from ...compiler.contract import Kernel
 from ...compiler.jit import kernel
-from ...units import Duration, Period, Seconds, to_ns
+from ...units import Duration, Hertz, Period, Seconds, to_ns
 from .shapes import ScalarOrList, as_value, shape_of
 from .tables import CLIP, LINEAR, PREVIOUS, at_or_before, interp1
 
@@ -266,7 +266,7 @@ class Sine(_Timed):
 
     class Params(BlockParams):
         amplitude: float = Field(1.0, description="amplitude")
-        frequency: float = Field(gt=0.0, description="frequency [Hz]")
+        frequency: Hertz = Field(gt=0.0, description="frequency [Hz]")
         phase: float = Field(0.0, description="phase at τ = 0 [rad]")
         offset: float = Field(0.0, description="added constant")
 
@@ -341,8 +341,8 @@ class Chirp(_Timed):
     after the duration)."""
 
     class Params(BlockParams):
-        f0: float = Field(gt=0.0, description="frequency at τ = 0 [Hz]")
-        f1: float = Field(gt=0.0, description="frequency at τ = duration [Hz]")
+        f0: Hertz = Field(gt=0.0, description="frequency at τ = 0 [Hz]")
+        f1: Hertz = Field(gt=0.0, description="frequency at τ = duration [Hz]")
         duration: Duration = Field(gt=0.0, description="the sweep's duration [s]")
         sweep: Literal["linear", "logarithmic"] = Field("linear", description="linear or "
                                                         "logarithmic in frequency")

@@ -17,6 +17,7 @@ from ...block import Block, BlockParams, Input, Output, action
 from ...compiler.contract import Kernel
 from ...compiler.jit import kernel
 from ...registry import register
+from ...units import Hertz
 
 
 # ---- the stages: kernels (`blockflow.compiler.jit`) on floats and vectors ---------------
@@ -159,7 +160,7 @@ class JointController(Block):
     class Params(BlockParams):
         kp_tilde: float | None = Field(None, gt=0, description="position gain kp~ [1/s]; with kv")
         kv: float | None = Field(None, gt=0, description="velocity gain kv [1/s]; with kp_tilde")
-        f0: float | None = Field(None, gt=0, description="closed-loop eigenfrequency [Hz] (2-39)")
+        f0: Hertz | None = Field(None, gt=0, description="closed-loop eigenfrequency [Hz] (2-39)")
         damping: float = Field(0.7, gt=0, description="damping ratio D (2-37, 2-39)")
         safety_factor: float = Field(2.0, gt=0, description="s in (2-37), used without f0")
         mass: list[float] = Field(list(robot.MASS_MATRIX),

@@ -26,7 +26,7 @@ from ...block import Block, BlockParams, Input, Output, action
 from ...compiler.contract import Kernel
 from ...compiler.jit import kernel
 from ...registry import register
-from ...units import Seconds
+from ...units import Hertz, Seconds
 from .drive import clamp
 from .robot import G, ROD_D, ROD_J, ROD_L, ROD_M
 
@@ -171,7 +171,7 @@ class RodParams(BlockParams):
 class Gains(BlockParams):
     """PD gains from f0, D (2-35, 2-37) or given directly (kp, kd override the computed ones)."""
 
-    f0: float = Field(..., gt=0, description="natural frequency [Hz]; w0 = 2 pi f0")
+    f0: Hertz = Field(..., gt=0, description="natural frequency [Hz]; w0 = 2 pi f0")
     D: float = Field(1.0, ge=0, description="damping ratio")
     kd_divisor: float = Field(1.0, gt=0, description="kd is divided by this (m-file kdPhi/20)")
     kp: float | None = Field(None, ge=0, description="proportional gain; overrides w0^2")

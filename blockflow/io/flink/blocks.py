@@ -21,6 +21,7 @@ from pydantic import Field, model_validator
 from ...blocks.omnimobot import robot
 from ...block import Block, BlockParams, Input, Output, PortSpec
 from ...registry import register
+from ...units import Hertz
 from . import device as flink
 from .device import FlinkError, Function
 
@@ -134,7 +135,7 @@ class FlinkPwm(FlinkBlock):
     function = Function.PWM
 
     class Params(FlinkParams):
-        frequency: float = Field(20_000.0, gt=0, description="PWM frequency [Hz]; at least "
+        frequency: Hertz = Field(20_000.0, gt=0, description="PWM frequency [Hz]; at least "
                                  "twice the control rate (Appendix D)")
         duty_limit: float = Field(robot.DUTY_LIMIT, gt=0, le=1,
                                   description="largest duty cycle (4.3.1.3: 0.95)")
