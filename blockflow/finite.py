@@ -21,6 +21,25 @@ non-zero. (A sum of finite values that overflows is not a fault: no output is fo
 check (its next NaN is found and reported again); one still not finite is back in it once
 the safety level has changed since it was found to another than the one its fault leads to
 (a level entered with it, as by a reset to a powered level, faults again).
+
+Shapes (`blockflow.signal.misshapen`): an output given a value of another shape than it
+declares (a list or an array in a scalar, an array of another shape or a non-array in a
+vector) is blamed on the block that wrote it: `OutputShapeError` (block, port, the declared
+shape, what it got), raised by the check, which the executor treats as that block's error
+(a safety system faults, as for any block's error, and the run goes on; without one the
+run ends). Nothing of it runs per tick on the normal path:
+
+- the first tick's check looks at the shape of every output of the domain (a block that
+  writes the wrong shape from the start, read by no one or by a block that copes);
+- a value of the wrong shape later makes the sum raise or not finite (a list or an array in
+  a scalar) or the arrays' concatenation raise (an array of another size, a scalar in a
+  vector): the outputs are looked at one by one, their shapes first;
+- a block that raises is first checked against its inputs (`blame`, an `on_error` listener
+  ahead of the others): if one holds a value of the wrong shape, the error is not the
+  reader's, and the check at the end of the tick raises the writer's instead.
+
+An output found so leaves the check (it is not reported every tick it stays so) and comes
+back as a non-finite one does: with its shape right again, or after the safety level changed.
 """
 
 from __future__ import annotations
@@ -31,6 +50,7 @@ from operator import attrgetter
 
 import numpy as np
 
+from .signal import OutputShapeError, misshapen
 from .tickcode import in_place
 
 _VALUE = attrgetter("value")
@@ -54,13 +74,23 @@ class Found:
 
 @dataclass(frozen=True, eq=False)
 class _Out:
-    """An output found not finite: its block, its signal, the safety system's level changes
-    then and the level its fault leads to (it stays out of the check there)."""
+    """An output found not finite (or of the wrong shape: `shaped`, with its port and
+    whether it was in the sum, `summed`): its block, its signal, the safety system's level
+    changes then and the level its fault leads to (it stays out of the check there)."""
 
     block: str
     signal: object
     changes: int
     fault_level: object
+    shaped: bool = False
+    port: str = ""
+    summed: bool = False
+
+
+def _again() -> float:
+    """The sum in place of `total` when the next check must look at the outputs one by one
+    (the first tick's, a reader's error put down to its input): not finite."""
+    return math.nan
 
 
 class NonFiniteSignal(ArithmeticError):
@@ -83,19 +113,35 @@ class DomainCheck:
         self.signals = [(block.name, signal) for block in domain.order
                         for signal, finite in zip(block.output_signals, _declared(block))
                         if finite and _is_float(signal.value)]
+        self.shaped = [(block.name, port, signal) for block in domain.order
+                       for port, signal in _shaped(block)]
+        """(block, port, signal) of every output of a known shape (`finite=False` ones and
+        ints too): their shapes are looked at whenever the outputs are one by one."""
+        self.index = {id(entry[2]): entry for entry in self.shaped}
+        """The same by id(signal), those out of the check too."""
+        self.inputs = {block.name: block.input_signals for block in domain.order}
         self.out: list[_Out] = []
-        """The outputs found not finite, out of the check."""
+        """The outputs found not finite or of the wrong shape, out of the check."""
         self.fast_sum = [True]
         """[False] once the compiled sum is no longer the check (`fast`)."""
+        self.blamed: tuple | None = None
+        """(block, port, signal, note): the output a reader's error was put down to
+        (`blame`), raised by the next check."""
         self._resolve()
+        self._look_closer()                  # the first tick: every output's shape
 
-    def _resolve(self) -> None:
+    def _look_closer(self) -> None:
+        """The next check looks at the outputs one by one (`_find`), their shapes first."""
+        self.total = _again
+        self.fast_sum[0] = False
+
+    def _resolve(self, countdown: int = 1) -> None:
         compiled = self.compiled
         own = [s for _, s in self.signals if compiled is None or not compiled.checks(s)]
         # (after a compiled output was found non-finite the sum stays so: `compiled` is None)
         scalars = [s for s in own if not isinstance(s.value, np.ndarray)]
         arrays = [s for s in own if isinstance(s.value, np.ndarray)]
-        self.countdown = 1                   # the arrays in the first tick, then every 8th
+        self.countdown = countdown           # the arrays in the first tick, then every 8th
         if len(own) < len(self.signals):
             scalars.append(compiled.memory.check_sum)
             compiled.memory.check[2] = self.countdown   # its arrays' countdown, in step
@@ -125,13 +171,18 @@ class DomainCheck:
         """The outputs found back in the check: those finite again, and all once the safety
         level has changed since they were found, to another than their fault's."""
         changes, level = self._level()
-        back = [out for out in self.out if not _is_float(out.signal.value)
-                or np.all(np.isfinite(out.signal.value))
-                or (changes > out.changes and level is not out.fault_level)]
+        back = [out for out in self.out
+                if (changes > out.changes and level is not out.fault_level)
+                or (misshapen(out.signal.value, out.signal.shape) is None if out.shaped else
+                    not _is_float(out.signal.value) or np.all(np.isfinite(out.signal.value)))]
         if back:
             self.out = [out for out in self.out if out not in back]
-            self.signals += [(out.block, out.signal) for out in back]
+            self.signals += [(out.block, out.signal) for out in back
+                             if not out.shaped or out.summed]
+            self.shaped += [(out.block, out.port, out.signal) for out in back if out.shaped]
             self._resolve()
+            if any(out.shaped for out in back):
+                self._look_closer()          # (one still of the wrong shape: found again)
 
     def fast(self):
         """When only a compiled domain's sum is checked: the call that looks at it alone
@@ -151,9 +202,87 @@ class DomainCheck:
         level = getattr(self.safety, "level", None)
         return (0, None) if level is None else (self.safety.changes, level)
 
+    def blame(self, block: str | None, error: BaseException) -> bool:
+        """`on_error`: does `block`'s error come from an input of the wrong shape (no block
+        named, a recorder's say: from any output of the domain)? Then it is the writer's,
+        the first upstream (`_root`: a gain passes an array on): True (not the reader's),
+        and the check at the end of the tick raises the writer's `OutputShapeError`. (The
+        safety system failing still ends the run.)"""
+        graph = self.executor.graph
+        reader = None if block is None else graph.blocks.get(block)
+        if isinstance(error, OutputShapeError) or block is not None and (
+                reader is None or block == getattr(graph.safety, "name", None)):
+            return False
+        signals = self.index.values() if reader is None else \
+            [self.index[id(s)] for s in reader.input_signals if id(s) in self.index]
+        for entry in signals:
+            if misshapen(entry[2].value, entry[2].shape) is None:
+                continue
+            root = self._root(entry)
+            if self.blamed is None and not self._said(root):
+                through = "" if root is entry else f" through '{entry[0]}.{entry[1]}'"
+                who = "a call that is no block's" if reader is None else f"block '{block}'"
+                note = f" ({who}, reading it{through}, raised {type(error).__name__}: {error})"
+                self.blamed = (*root, note)
+                self._look_closer()
+            return True                      # (found already: its error said)
+        return False
+
+    def _root(self, entry: tuple) -> tuple:
+        """The output of the wrong shape that `entry` (block, port, signal), of the wrong
+        shape, came from: up through the inputs of the wrong shape of its block."""
+        seen = {id(entry[2])}
+        while True:
+            for signal in self.inputs.get(entry[0], ()):
+                up = self.index.get(id(signal))
+                if up is not None and id(signal) not in seen \
+                        and misshapen(signal.value, signal.shape) is not None:
+                    entry = up
+                    seen.add(id(signal))
+                    break
+            else:
+                return entry
+
+    def _said(self, entry: tuple) -> bool:
+        """Is its shape error out of the check (raised already)?"""
+        return not any(shaped[2] is entry[2] for shaped in self.shaped)
+
+    def _misshapen(self) -> tuple | None:
+        """The output of the wrong shape to raise, if any, the one a reader's error was put
+        down to first (none that comes from one raised already): (block, port, signal,
+        note)."""
+        blamed, self.blamed = self.blamed, None
+        if blamed is not None and not self._said(blamed) \
+                and misshapen(blamed[2].value, blamed[2].shape) is not None:
+            return blamed
+        for entry in self.shaped:
+            if misshapen(entry[2].value, entry[2].shape) is not None:
+                root = self._root(entry)
+                if not self._said(root):
+                    return (*root, "")
+        return None
+
     def _find(self, t: int) -> None:
-        found, kept = [], []
+        closer = self.total is _again        # (every array looked at: the next in 8 ticks)
+        self.fast_sum[0] = self.compiled is not None
+        wrong = self._misshapen()
         changes, level = self._level()
+        if wrong is not None:                # the block's error: out of the check, raised
+            name, port, signal, note = wrong
+            got = misshapen(signal.value, signal.shape)
+            fault_level = None if level is None else \
+                level.accepts.get(self.safety.levels.cause_event("error"))
+            summed = any(s is signal for _, s in self.signals)
+            self.out.append(_Out(name, signal, changes, fault_level, True, port, summed))
+            self.shaped = [entry for entry in self.shaped if entry[2] is not signal]
+            self.signals = [entry for entry in self.signals if entry[1] is not signal]
+            if self.compiled is not None and self.compiled.checks(signal):
+                self.compiled = None         # its sum stays wrong: one by one from now
+                self.fast_sum[0] = False
+            self._resolve()
+            self._look_closer()              # the next check: another one, or all is well
+            raise OutputShapeError(name, port, signal.shape, got, note)
+        found, kept = [], []
         fault_level = None if level is None else \
             level.accepts.get(self.safety.levels.cause_event("nonfinite"))
         for name, signal in self.signals:
@@ -170,7 +299,7 @@ class DomainCheck:
             self.compiled = None             # its sum stays non-finite: one by one from now
             self.fast_sum[0] = False
         self.signals = kept
-        self._resolve()
+        self._resolve(ARRAY_EVERY if closer and not found else 1)
         self.report.extend(found)
         if not found:
             return
@@ -203,11 +332,34 @@ def install(executor) -> list[Found]:
     """Put a check at the end of every domain's call list; returns the list it reports to."""
     report: list[Found] = []
     safety = executor.graph.safety
+    checks = {}
     for domain in executor.domains:
         check = DomainCheck(domain, safety, report, executor)
         if check.signals:
             executor.calls[domain.name].append(check.fast() or check)
+            checks[domain.name] = check
+
+    def blame(domain, block, error) -> bool:
+        check = checks.get(domain.name)
+        return check is not None and check.blame(block, error)
+
+    blame.blames_shapes = True
+    executor.on_error[:] = [blame] + [listener for listener in executor.on_error
+                                      if not getattr(listener, "blames_shapes", False)]
     return report
+
+
+def _shaped(block) -> list[tuple[str, object]]:
+    """(port, signal) of the block's outputs of a known shape (not `Output(None)`); none of
+    a block built otherwise (the safety system)."""
+    try:
+        _, outputs = type(block).ports(block.p)
+    except Exception:          # a block built otherwise (the safety system): none
+        return []
+    if len(outputs) != len(block.output_signals):
+        return []
+    return [(spec.name, signal) for spec, signal in zip(outputs, block.output_signals)
+            if spec.shape is not None or spec.like is not None]
 
 
 def _declared(block):

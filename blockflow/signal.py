@@ -30,6 +30,40 @@ class Signal:
         return f"Signal({self.name!r}, value={self.value!r}, timestamp={self.timestamp})"
 
 
+class OutputShapeError(ValueError):
+    """A block gave an output a value of another shape than the output declares (a list or
+    an array in a scalar, an array of another shape or a non-array in a vector). `block`:
+    the block that wrote it (the run blames it, not the block that failed reading it)."""
+
+    def __init__(self, block: str, port: str, expected: Shape, got: str, note: str = ""):
+        super().__init__(f"output '{block}.{port}' is declared {describe(expected)}, "
+                         f"got {got}{note}")
+        self.block, self.port, self.expected, self.got = block, port, tuple(expected), got
+
+
+def describe(shape: Shape) -> str:
+    """"a scalar", "shape (3,)"."""
+    return "a scalar" if tuple(shape) == () else f"shape {tuple(shape)}"
+
+
+_SCALARS = (float, int, np.number, np.bool_)
+
+
+def misshapen(value, shape: Shape) -> str | None:
+    """What `value` is, if it does not fit `shape` (None: it fits). A scalar output takes a
+    Python or numpy number (or a 0-d array), a vector output an ndarray of its shape."""
+    if isinstance(value, np.ndarray):
+        if value.shape == shape:
+            return None
+        return f"a numpy array of shape {value.shape}"
+    if shape == () and isinstance(value, _SCALARS):
+        return None
+    if isinstance(value, (list, tuple)):
+        return f"a {type(value).__name__} of {len(value)} items"
+    text = repr(value)
+    return f"{type(value).__name__} {text if len(text) <= 40 else text[:37] + '...'}"
+
+
 def newest(*signals: Signal) -> int:
     """Timestamp of the newest of `signals` (what a computed output carries)."""
     return max(s.timestamp for s in signals)

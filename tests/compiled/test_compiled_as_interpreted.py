@@ -21,6 +21,7 @@ from blockflow.compiler.contract import Kernel
 from blockflow.compiler.jit import kernel
 from blockflow.graph import build_file
 from blockflow.registry import register
+from blockflow.signal import OutputShapeError
 from blockflow.run import Executor
 
 from .two_runs import needs_numba
@@ -178,8 +179,9 @@ def test_a_vector_output_infinite_between_the_array_checks_is_not_found_either_w
 @pytest.mark.parametrize("bad", [None, "no data"], ids=["None", "a string"])
 def test_a_python_output_that_is_no_number_fails_the_kernel_that_reads_it(tmp_path, bad):
     """The segment's copy-in of it raises (None too, not NaN in the memory); the segment
-    then runs in Python, and the block that cannot take the value raises, named, as
-    interpreted (not the last kernel that ran, in another segment)."""
+    then runs in Python, and the block that wrote the value is named (its output is no
+    number: OutputShapeError), as interpreted (not the last kernel that ran, in another
+    segment, nor the gain that could not take it)."""
     path = _graph(tmp_path, """
         unrelated: {type: sine, params: {frequency: 1.0}}
         src: {type: review_glitch}
@@ -192,9 +194,9 @@ def test_a_python_output_that_is_no_number_fails_the_kernel_that_reads_it(tmp_pa
     finally:
         Glitch.bad = None
     assert len(fast.compiled["control"].segments) == 2
-    assert type(compiled.error) is type(interpreted.error) is TypeError
+    assert type(compiled.error) is type(interpreted.error) is OutputShapeError
     assert str(compiled.error) == str(interpreted.error)
-    assert compiled.failed_block == interpreted.failed_block == "g"
+    assert compiled.failed_block == interpreted.failed_block == "src"
     assert fast.failed_ns == slow.failed_ns == 3_000_000
     assert compiled.nonfinite == []
 

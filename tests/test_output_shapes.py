@@ -1,0 +1,239 @@
+"""An output given a value of another shape than it declares (blockflow/finite.py,
+blockflow/signal.py): blamed on the block that wrote it, with its output, the declared shape
+and what it got, not on the block downstream that fails reading it; the run ends as for any
+block's error (with a safety system: its fault, and the run goes on). Nothing of it per tick
+on the normal path."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from blockflow import finite
+from blockflow.block import Block, BlockParams, Input, Output
+from blockflow.cli import main
+from blockflow.graph import build_file
+from blockflow.registry import register
+from blockflow.run import Executor
+from blockflow.signal import OutputShapeError, misshapen
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE / "safety"))
+import safety_blocks  # noqa: E402,F401  (the test-only blocks of faults.yaml)
+
+
+@register("shape_test_writer")
+class Writer(Block):
+    """Writes its output right until tick `from_tick`, then `bad` in every tick: a list, a
+    numpy array of 2 (in a scalar) or of size + 1 (in a vector), a float (in a vector)."""
+
+    class Params(BlockParams):
+        size: int = 0                  # 0: a scalar output
+        bad: str = "list"
+        from_tick: int = 0
+
+    u = Input((), default=0.0)
+    y = Output(lambda p: () if p.size == 0 else (p.size,))
+
+    def setup(self):
+        self.ticks = 0
+
+    def step(self, t):
+        if self.ticks >= self.p.from_tick:
+            n = max(self.p.size, 1) + 1
+            self.y.value = {"list": [1.0] * n, "array": np.ones(n), "float": 1.0}[self.p.bad]
+        elif self.p.size:
+            self.y.value[...] = 1.0
+        else:
+            self.y.value = 1.0
+        self.ticks += 1
+
+
+def graph_file(tmp_path, blocks: str, period: str = "1ms", extra: str = "") -> str:
+    path = tmp_path / "g.yaml"
+    path.write_text(f"blockflow: 1\nname: shapes\ndomains: {{control: {{period: {period}}}}}\n"
+                    f"{extra}blocks:\n{blocks}")
+    return str(path)
+
+
+def run(path: str, duration: float = 0.1, compile=None):
+    return Executor(build_file(path), compile).run(duration)
+
+
+# the reviewer's graphs: the culprit named, not the block reading it, nor silence -------------
+
+CHAIN = """\
+  s: {type: step}
+  b: {type: shape_test_writer, params: {bad: BAD}, inputs: {u: s.y}}
+  g: {type: gain, params: {k: 2.0}, inputs: {u: b.y}}
+  i: {type: integrator, inputs: {u: g.y}}
+"""
+
+
+@pytest.mark.parametrize("compile", [None, True])
+def test_an_array_in_a_scalar_is_the_writers_error_not_the_integrators(tmp_path, compile):
+    # b writes np.ones(2) into its scalar y; g passes the array on; i fails on it
+    result = run(graph_file(tmp_path, CHAIN.replace("BAD", "array")), compile=compile)
+    assert isinstance(result.error, OutputShapeError) and result.failed_block == "b"
+    assert (result.error.block, result.error.port, result.error.expected) == ("b", "y", ())
+    assert str(result.error).startswith(
+        "output 'b.y' is declared a scalar, got a numpy array of shape (2,) (block ")
+    assert result.stats["control"]["ticks"] == 0      # the first tick ended the run
+
+
+def test_a_list_in_a_scalar_is_the_writers_error_not_the_gains(tmp_path, capsys):
+    path = graph_file(tmp_path, CHAIN.replace("BAD", "list"))
+    assert main(["run", path, "--duration", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert ("error: block 'b' raised OutputShapeError: output 'b.y' is declared a scalar, got "
+            "a list of 2 items (block 'g', reading it, raised TypeError: can't multiply "
+            "sequence by non-int of type 'float') (at 0 s)") in err
+    assert "block 'g' raised" not in err and "Traceback" not in err
+
+
+def test_an_array_read_through_another_block_names_the_first(tmp_path, capsys):
+    path = graph_file(tmp_path, CHAIN.replace("BAD", "array"))
+    assert main(["run", path, "--duration", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert ("error: block 'b' raised OutputShapeError: output 'b.y' is declared a scalar, got "
+            "a numpy array of shape (2,) (block 'i', reading it through 'g.y', raised "
+            "ValueError: ") in err
+
+
+def test_a_wrong_shape_nothing_reads_is_found_and_ends_the_run(tmp_path, capsys):
+    path = graph_file(tmp_path, "  s: {type: step}\n"
+                                "  b: {type: shape_test_writer, inputs: {u: s.y}}\n")
+    assert main(["run", path, "--duration", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert ("error: block 'b' raised OutputShapeError: output 'b.y' is declared a scalar, got "
+            "a list of 2 items (at 0 s)") in err
+
+
+def test_a_wrong_shape_that_comes_later_is_found_in_its_tick(tmp_path):
+    path = graph_file(tmp_path, "  b: {type: shape_test_writer, params: {from_tick: 30}}\n"
+                                "  s: {type: step}\n"
+                                "  x: {type: integrator, inputs: {u: s.y}}\n")
+    result = run(path)
+    assert isinstance(result.error, OutputShapeError) and result.failed_block == "b"
+    assert result.stats["control"]["ticks"] == 30 and result.simulated == pytest.approx(0.030)
+
+
+def test_a_wrong_shape_only_recorded_is_the_writers_not_the_recorders(tmp_path):
+    # the recorder, no block, fails on it first in the tick: the writer is named still
+    path = graph_file(tmp_path, "  s: {type: step}\n"
+                                "  b: {type: shape_test_writer, inputs: {u: s.y}}\n")
+    executor = Executor(build_file(path))
+    executor.record_to(str(tmp_path / "run.mcap"))
+    executor.record("b.y")
+    result = executor.run(0.1)
+    assert isinstance(result.error, OutputShapeError) and result.failed_block == "b"
+    assert str(result.error) == (
+        "output 'b.y' is declared a scalar, got a list of 2 items (a call that is no block's, "
+        "reading it, raised ValueError: record b.y: 2 values, not the 1 of its port's shape ())")
+
+
+# vector outputs -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("bad, got", [("array", "a numpy array of shape (4,)"),
+                                      ("float", "float 1.0")])
+def test_a_vector_given_another_array_or_a_scalar_later(tmp_path, bad, got):
+    # nothing reads it: found by the arrays' check (every 8th tick) within 8 ticks
+    path = graph_file(tmp_path, "  v: {type: shape_test_writer, params: "
+                                f"{{size: 3, bad: {bad}, from_tick: 20}}}}\n")
+    result = run(path)
+    assert isinstance(result.error, OutputShapeError) and result.failed_block == "v"
+    assert str(result.error) == f"output 'v.y' is declared shape (3,), got {got}"
+    assert 0.020 <= result.simulated < 0.028
+
+
+def test_a_vector_given_a_list_from_the_start(tmp_path):
+    path = graph_file(tmp_path, "  v: {type: shape_test_writer, params: {size: 3}}\n")
+    result = run(path)
+    assert result.failed_block == "v"
+    assert str(result.error) == "output 'v.y' is declared shape (3,), got a list of 4 items"
+
+
+def test_a_vector_of_another_size_read_by_a_gain_is_the_writers(tmp_path):
+    path = graph_file(tmp_path, "  v: {type: shape_test_writer, params: "
+                                "{size: 3, bad: array, from_tick: 20}}\n"
+                                "  g: {type: gain, params: {k: 2.0}, inputs: {u: v.y}}\n"
+                                "  i: {type: integrator, params: {initial: [0, 0, 0]}, "
+                                "inputs: {u: g.y}}\n")
+    result = run(path)
+    assert result.failed_block == "v" and result.simulated == pytest.approx(0.020)
+    assert str(result.error).startswith(
+        "output 'v.y' is declared shape (3,), got a numpy array of shape (4,)")
+
+
+# as any block's error -------------------------------------------------------------------------
+
+def test_a_readers_own_error_is_still_its_own(tmp_path):
+    path = graph_file(tmp_path, "  s: {type: step}\n"
+                                "  t: {type: safety_test_raiser, params: {at_tick: 3}}\n")
+    result = run(path)
+    assert result.failed_block == "t" and not isinstance(result.error, OutputShapeError)
+
+
+def faults_graph(tmp_path, writer: str):
+    """tests/safety/graphs/faults.yaml (a safety system) with one more block."""
+    text = (HERE / "safety" / "graphs" / "faults.yaml").read_text()
+    text = text.replace("safety: ../levels/small.yaml",
+                        f"safety: {HERE / 'safety' / 'levels' / 'small.yaml'}")
+    path = tmp_path / "faults.yaml"
+    path.write_text(text + writer)
+    return build_file(str(path))
+
+
+@pytest.mark.parametrize("read", [False, True])
+def test_with_a_safety_system_it_is_the_writers_fault_once_and_the_run_goes_on(tmp_path, read):
+    graph = faults_graph(tmp_path, "  bad: {type: shape_test_writer, params: {from_tick: 100}}\n"
+                         + ("  k: {type: gain, params: {k: 2.0}, inputs: {u: bad.y}}\n"
+                            if read else ""))
+    executor = Executor(graph)
+    level = executor.record("safety.level")
+    result = executor.run(1.0)
+    assert result.error is None and result.stats["control"]["ticks"] == 201
+    safety = graph.safety
+    assert safety.level_name == "Emergency" and safety.fault_counts["error"] == 1
+    assert safety.first_fault.startswith(
+        "error: exception in block 'bad' (domain 'control'): OutputShapeError: output "
+        "'bad.y' is declared a scalar, got a list of 2 items")
+    assert level.values[100] == 300 and level.values[101] == 100
+
+
+def test_a_level_entered_while_it_stays_wrong_faults_again(tmp_path):
+    graph = faults_graph(tmp_path, "  bad: {type: shape_test_writer, params: {from_tick: 100}}\n")
+    executor = Executor(graph)
+    executor.on_tick.append(lambda domain, t: t == 150 * 5_000_000
+                            and graph.safety.raise_event("Resume"))
+    result = executor.run(1.0)
+    assert result.error is None and graph.safety.fault_counts["error"] == 2
+    assert [c.target for c in graph.safety.log] == ["Emergency (100)", "Running (300)",
+                                                    "Emergency (100)"]
+
+
+# nothing per tick on the normal path ----------------------------------------------------------
+
+@pytest.mark.parametrize("compile", [None, True])
+def test_a_good_run_looks_at_the_outputs_one_by_one_only_in_its_first_tick(
+        tmp_path, monkeypatch, compile):
+    found = []
+    one_by_one = finite.DomainCheck._find
+    monkeypatch.setattr(finite.DomainCheck, "_find",
+                        lambda self, t: (found.append(t), one_by_one(self, t)))
+    path = graph_file(tmp_path, CHAIN.replace("shape_test_writer, params: {bad: BAD}",
+                                              "gain") + "  v: {type: shape_test_writer, "
+                                                        "params: {size: 3, from_tick: 1000}}\n")
+    result = run(path, compile=compile)
+    assert result.error is None and result.stats["control"]["ticks"] == 101
+    assert found == [0]
+
+
+def test_misshapen_says_what_a_value_is():
+    assert misshapen(1.0, ()) is None and misshapen(np.float64(1.0), ()) is None
+    assert misshapen(3, ()) is None and misshapen(np.array(1.0), ()) is None
+    assert misshapen(np.zeros(3), (3,)) is None
+    assert misshapen([1.0, 2.0], ()) == "a list of 2 items"
+    assert misshapen(np.zeros((3, 1)), (3,)) == "a numpy array of shape (3, 1)"
+    assert misshapen(None, (3,)) == "NoneType None"
