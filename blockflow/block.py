@@ -287,7 +287,8 @@ def instantiate(cls: type[Block], name: str, params: BaseModel | dict | None,
             signal = outputs[port.name]
         else:
             shape = inputs[port.like].shape if port.like else (port.shape or ())
-            signal = Signal(f"{name}.{port.name}", shape)
+            known = inputs[port.like].shape_known if port.like else port.shape is not None
+            signal = Signal(f"{name}.{port.name}", shape, shape_known=known)
         setattr(block, port.name, signal)
         block.output_signals.append(signal)
     bind_variants(block, cls.variant_port or (out_specs[0].name if out_specs else None))

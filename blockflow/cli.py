@@ -149,6 +149,8 @@ def cmd_run(args) -> int:
     if spec.plots and (args.plots or output):   # a recording draws the graph's figures later
         from .plot import path_partners, recorded
         plotted = recorded(graph, spec.plots)
+        if not args.plots:                  # (not asked for: none the recorder cannot take)
+            plotted = [r for r in plotted if _shape_known(graph, r)]
         partners = path_partners(graph, spec.plots)
     asked = [(r, e) for r, e, _ in spec.recorded()] + extra if output else []
     wanted, clash = _plotted_rates(graph, asked, plotted, partners)
@@ -243,6 +245,15 @@ def cmd_run(args) -> int:
         print(f"stopped by {result.stopped_by} at {result.simulated:.3f} s", file=sys.stderr)
         return EXIT_INTERRUPTED
     return status
+
+
+def _shape_known(graph, reference: str) -> bool:
+    """Has the output a shape a recording can take (not `Output(None)`'s)? (An unknown name:
+    True, said where it is recorded.)"""
+    try:
+        return graph.signal(reference).shape_known
+    except KeyError:
+        return True
 
 
 def _error_line(result) -> str:

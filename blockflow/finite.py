@@ -40,6 +40,7 @@ run ends). Nothing of it runs per tick on the normal path:
 
 An output found so leaves the check (it is not reported every tick it stays so) and comes
 back as a non-finite one does: with its shape right again, or after the safety level changed.
+Meanwhile a reader's error is its own again (said as any block's error: never dropped).
 """
 
 from __future__ import annotations
@@ -206,8 +207,9 @@ class DomainCheck:
         """`on_error`: does `block`'s error come from an input of the wrong shape (no block
         named, a recorder's say: from any output of the domain)? Then it is the writer's,
         the first upstream (`_root`: a gain passes an array on): True (not the reader's),
-        and the check at the end of the tick raises the writer's `OutputShapeError`. (The
-        safety system failing still ends the run.)"""
+        and the check at the end of the tick raises the writer's `OutputShapeError`. Once
+        that is said, a reader's error is its own again. (The safety system failing still
+        ends the run.)"""
         graph = self.executor.graph
         reader = None if block is None else graph.blocks.get(block)
         if isinstance(error, OutputShapeError) or block is not None and (
@@ -219,13 +221,15 @@ class DomainCheck:
             if misshapen(entry[2].value, entry[2].shape) is None:
                 continue
             root = self._root(entry)
-            if self.blamed is None and not self._said(root):
+            if self._said(root):             # said already: this error is the reader's own
+                continue
+            if self.blamed is None:
                 through = "" if root is entry else f" through '{entry[0]}.{entry[1]}'"
                 who = "a call that is no block's" if reader is None else f"block '{block}'"
                 note = f" ({who}, reading it{through}, raised {type(error).__name__}: {error})"
                 self.blamed = (*root, note)
                 self._look_closer()
-            return True                      # (found already: its error said)
+            return True                      # the writer's error, raised at the tick's end
         return False
 
     def _root(self, entry: tuple) -> tuple:
@@ -350,8 +354,9 @@ def install(executor) -> list[Found]:
 
 
 def _shaped(block) -> list[tuple[str, object]]:
-    """(port, signal) of the block's outputs of a known shape (not `Output(None)`); none of
-    a block built otherwise (the safety system)."""
+    """(port, signal) of the block's outputs of a known shape (not `Output(None)`, nor `like=`
+    an input of no known shape: `Signal.shape_known`); none of a block built otherwise (the
+    safety system)."""
     try:
         _, outputs = type(block).ports(block.p)
     except Exception:          # a block built otherwise (the safety system): none
@@ -359,7 +364,7 @@ def _shaped(block) -> list[tuple[str, object]]:
     if len(outputs) != len(block.output_signals):
         return []
     return [(spec.name, signal) for spec, signal in zip(outputs, block.output_signals)
-            if spec.shape is not None or spec.like is not None]
+            if (spec.shape is not None or spec.like is not None) and signal.shape_known]
 
 
 def _declared(block):

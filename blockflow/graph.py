@@ -386,21 +386,23 @@ def _output_signals(nodes, shapes) -> dict[str, dict[str, Signal]]:
     views of one array, in the file's order: a recording of them copies a few pieces of
     memory per tick, not one per signal (`record.Group`). A block may still give an output
     another array."""
-    ports = [(name, node.domain, out.name, tuple(shapes.get((name, out.name)) or ()))
+    ports = [(name, node.domain, out.name, shapes.get((name, out.name)))
              for name, node in nodes.items() for out in node.outputs]
+    ports = [(name, domain, port, tuple(shape or ()), shape is not None)
+             for name, domain, port, shape in ports]
     sizes: dict[str, int] = {}
-    for _, domain, _, shape in ports:
+    for _, domain, _, shape, _ in ports:
         sizes[domain] = sizes.get(domain, 0) + (math.prod(shape) if shape else 0)
     arenas = {domain: np.zeros(size) for domain, size in sizes.items()}
     used = dict.fromkeys(sizes, 0)
     outputs: dict[str, dict[str, Signal]] = {name: {} for name in nodes}
-    for name, domain, port, shape in ports:
+    for name, domain, port, shape, known in ports:
         value = None
         if shape:
             start = used[domain]
             used[domain] += math.prod(shape)
             value = arenas[domain][start:used[domain]].reshape(shape)
-        outputs[name][port] = Signal(f"{name}.{port}", shape, value)
+        outputs[name][port] = Signal(f"{name}.{port}", shape, value, shape_known=known)
     return outputs
 
 

@@ -235,8 +235,11 @@ class Executor:
         self._origin = self.origin_ns = self.tuner.origin_ns = 0
         nonfinite = finite.install(self)        # one check per domain tick
         self.recording.open(clock, self.compiled)
+        opened = False                          # (a stop while the domains compiled: none)
         try:
-            if self._start_blocks():
+            if self.stopped_by is None:
+                opened = True
+            if opened and self._start_blocks():
                 with _collector_out_of_the_ticks():
                     if clock == "sim":
                         self.recording.begin(0)
@@ -250,7 +253,7 @@ class Executor:
         finally:
             self._ended = True
             wall = time.perf_counter() - started
-            if self.stopped_by is not None:
+            if self.stopped_by is not None and opened:
                 self._safe_outputs()
             self.recording.close({"stopped_by": self.stopped_by or "", "wall_time_s": wall,
                                   "ticks": json.dumps({n: s.ticks for n, s in self.stats.items()}),
@@ -275,12 +278,16 @@ class Executor:
         return [domain for domain in self.domains if domain.spec.compile is not False
                 and (self.compile if self.compile is not None else bool(domain.spec.compile))]
 
+    def _stop_asked(self) -> bool:
+        return self.stopped_by is not None
+
     def _assemble(self) -> dict[str, list]:
         """Each domain's call list for this run: its own calls (compiled where asked), then
         the recorders'. (The graph's lists stay as built: a graph runs again the same.)"""
         from .compiler import compile_domains
         wanted = [(domain, list(domain.calls)) for domain in self.compiles()]
-        self.compiled.update(compile_domains(self.graph, wanted) if wanted else {})
+        stopped = self._stop_asked            # (a Ctrl-C while the domains compile)
+        self.compiled.update(compile_domains(self.graph, wanted, stopped) if wanted else {})
         calls = {}
         for domain in self.domains:
             compiled = self.compiled.get(domain.name)

@@ -14,13 +14,17 @@ Shape = tuple[int, ...]
 class Signal:
     """Value (float or numpy array of fixed shape) + timestamp in ns + name."""
 
-    __slots__ = ("value", "timestamp", "name", "shape",
+    __slots__ = ("value", "timestamp", "name", "shape", "shape_known",
                  "_buffer", "_index", "_view", "_stamps", "_stamp_index")
     # the last five: where a compiled domain keeps it (blockflow.compiler.memory)
 
-    def __init__(self, name: str, shape: Shape = (), value=None, timestamp: int = 0):
+    def __init__(self, name: str, shape: Shape = (), value=None, timestamp: int = 0,
+                 shape_known: bool = True):
         self.name = name
         self.shape = tuple(shape)
+        self.shape_known = shape_known
+        """False for an output whose shape no port declares (`Output(None)`, or `like=` an
+        input fed by one): `shape` is then (), and no shape is checked."""
         if value is None:
             value = 0.0 if self.shape == () else np.zeros(self.shape)
         self.value = value

@@ -30,11 +30,14 @@ from .safety.answer import Answer, refusal
 
 
 def tuned(tuner) -> dict[tuple[str, str], Any]:
-    """(block, param) → the current value of every param changed while running."""
-    current = {}
-    for _, block, param, _, new in tuner.log:
+    """(block, param) → the current value of every param changed while running and not back
+    at its value at the start (a pd switched to f0, D and back: nothing of it to save)."""
+    start, current = {}, {}
+    for _, block, param, old, new in tuner.log:
+        start.setdefault((block, param), old)
         current[(block, param)] = new
-    return current
+    return {key: value for key, value in current.items()
+            if type(value) is not type(start[key]) or value != start[key]}
 
 
 def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
@@ -46,7 +49,8 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
     number the run does not have, or would not load."""
     values = tuned(tuner)
     if not values:
-        return ["nothing tuned yet"]
+        return ["nothing tuned yet" if not tuner.log else
+                "nothing to save: every value tuned is back at its start"]
     if patch is not None:
         lines = [f"--set {shlex.quote(f'{block}.{param}={_yaml(tuner, block, param, value)}')}"
                  for (block, param), value in values.items()]

@@ -195,7 +195,8 @@ def test_with_a_safety_system_it_is_the_writers_fault_once_and_the_run_goes_on(t
     result = executor.run(1.0)
     assert result.error is None and result.stats["control"]["ticks"] == 201
     safety = graph.safety
-    assert safety.level_name == "Emergency" and safety.fault_counts["error"] == 1
+    # read: k's error in that tick is bad's; k's later ones (it cannot take the list) its own
+    assert safety.level_name == "Emergency" and safety.fault_counts["error"] == (101 if read else 1)
     assert safety.first_fault.startswith(
         "error: exception in block 'bad' (domain 'control'): OutputShapeError: output "
         "'bad.y' is declared a scalar, got a list of 2 items")
@@ -211,6 +212,75 @@ def test_a_level_entered_while_it_stays_wrong_faults_again(tmp_path):
     assert result.error is None and graph.safety.fault_counts["error"] == 2
     assert [c.target for c in graph.safety.log] == ["Emergency (100)", "Running (300)",
                                                     "Emergency (100)"]
+
+
+@register("shape_test_own_bug")
+class OwnBug(Block):
+    """Reads u (and does nothing with it); raises its own error from tick `from_tick`."""
+
+    class Params(BlockParams):
+        from_tick: int = 150
+
+    u = Input(())
+    y = Output(())
+
+    def setup(self):
+        self.ticks = 0
+
+    def step(self, t):
+        self.ticks += 1
+        if self.ticks > self.p.from_tick:
+            raise ZeroDivisionError("own bug")
+        self.y.value = 1.0
+
+
+def test_a_readers_own_error_after_its_writers_was_said_is_the_readers(tmp_path):
+    """bad's list is said once (its fault); r, which reads bad.y, then raises its own error:
+    its faults are said as r's, every tick (they were dropped as "bad's, said already")."""
+    graph = faults_graph(tmp_path, "  bad: {type: shape_test_writer, params: {from_tick: 100}}\n"
+                         "  r: {type: shape_test_own_bug, inputs: {u: bad.y}}\n")
+    reasons, report = [], graph.safety.report
+    graph.safety.report = lambda cause, reason: (reasons.append(reason), report(cause, reason))
+    result = Executor(graph).run(1.0)
+    assert result.error is None
+    assert "block 'bad'" in reasons[0] and "OutputShapeError" in reasons[0]
+    assert len(reasons) == 1 + 51 and all("block 'r'" in r and "ZeroDivisionError: own bug" in r
+                                          for r in reasons[1:])
+
+
+@register("shape_test_any")
+class AnyShape(Block):
+    """An output of no declared shape (Output(None)) holding a 3-vector."""
+
+    y = Output(None)
+
+    def setup(self):
+        self.y.value = np.zeros(3)
+
+    def step(self, t):
+        self.y.value = np.ones(3)
+
+
+def test_an_output_like_one_of_no_declared_shape_is_not_checked(tmp_path, capsys):
+    """A gain (Output(like=u)) fed by an Output(None) 3-vector: no shape is declared, none is
+    checked ('g.y is declared a scalar, got a numpy array of shape (3,)' ended a good run)."""
+    path = graph_file(tmp_path, "  a: {type: shape_test_any}\n"
+                                "  g: {type: gain, params: {k: 2.0}, inputs: {u: a.y}}\n")
+    result = run(path, 0.05)
+    assert result.error is None and result.stats["control"]["ticks"] == 51
+    assert result.graph.blocks["g"].y.value.tolist() == [2.0, 2.0, 2.0]
+
+
+def test_a_figure_of_an_output_of_no_declared_shape_does_not_stop_a_recorded_run(tmp_path,
+                                                                                 capsys):
+    """run -o records the figures' signals too, but not one the recorder cannot take (an
+    Output(None) one): the run ended with 'record a.y: 3 values, not the 1 of its port's
+    shape ()'."""
+    path = graph_file(tmp_path, "  s: {type: step}\n  a: {type: shape_test_any}\n",
+                      extra="record: [s.y]\nplots: {f: {groups: [{signals: [a.y]}]}}\n")
+    assert main(["run", path, "--duration", "0.05", "-o", str(tmp_path / "r.mcap")]) == 0
+    from blockflow.record import read
+    assert list(read(str(tmp_path / "r.mcap")).frames["control"].columns) == ["t", "s.y"]
 
 
 # nothing per tick on the normal path ----------------------------------------------------------

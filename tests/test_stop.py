@@ -339,3 +339,30 @@ def test_a_domain_of_a_long_period_stops_at_once_and_ticks_no_more(tmp_path):
     assert result.stats["control"]["ticks"] == 1
     time.sleep(0.2)
     assert [u for _, _, u, _ in graph.blocks["device"].given] == [0.5, 0.0]
+
+
+def test_a_stop_before_the_blocks_start_opens_nothing_and_ticks_nothing(tmp_path):
+    """A Ctrl-C while the domains compile (before the blocks start): no block is started (a
+    first compile's Ctrl-C then waited ~10 s for the blocks' own kernels to compile at their
+    start), none gets its safe outputs stepped (a device never opened), the run says it was
+    stopped, with no tick."""
+    from blockflow.block import Block, Output
+    from blockflow.registry import register
+
+    started = []
+
+    @register("stop_test_device")
+    class Device(Block):
+        y = Output(())
+
+        def start(self):
+            started.append(self.name)
+
+    graph = tmp_path / "g.yaml"
+    graph.write_text("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
+                     "  d: {type: stop_test_device}\n")
+    executor = Executor(build_file(str(graph)))
+    executor.stop("SIGINT")                     # as the signal handler does, before the run
+    result = executor.run(1.0)
+    assert started == [] and result.error is None and result.stopped_by == "SIGINT"
+    assert result.stats["control"]["ticks"] == 0 and result.started

@@ -184,19 +184,15 @@ def test_a_definition_other_params_read_too_is_not_saved(tmp_path):
 
 
 def test_a_number_typed_as_a_word_is_saved_as_the_number(tmp_path):
-    # `set limit.upper=true`: the model took it as 1.0; `true` in the file would break
-    # ${-limit}
+    # `set pd.kp=true`: the model took it as 1.0; `true` in the file is no gain
     light = _light(tmp_path)
     graph = build_file(str(light))
     executor = Executor(graph)
-    assert executor.tuner.tune({"limit.upper": "2"}).pending    # (1 now: `true` is no change)
+    assert executor.tuner.tune({"pd.kp": "true"}).pending       # (2.0 at the start)
     executor.run(0.02)
-    assert executor.tuner.tune({"limit.upper": "true"}).pending
-    executor._stop.clear()
-    executor.run(0.02)
-    assert save(graph, executor.tuner) == [f"{light}:8:10: limit.upper = 1.0"]
-    assert "  limit: 1.0 " in light.read_text()
-    assert build_file(str(light)).blocks["limit"].p.lower == -1.0
+    assert save(graph, executor.tuner) == [f"{light}:7:15: pd.kp = 1.0"]
+    assert "gains: {kp: 1.0, kd: 0.1}" in light.read_text()
+    assert build_file(str(light)).blocks["pd"].p.kp == 1.0
 
 
 def test_save_in_a_graph_with_its_own_block_file(tmp_path):
@@ -351,3 +347,24 @@ def test_a_watched_edit_to_the_value_it_runs_with_is_said_unchanged(tmp_path):
         assert said.get(timeout=60) == "watch: unchanged: pd.kp = 4"
     finally:
         watcher.close()
+
+
+def test_a_value_tuned_back_to_its_start_is_nothing_to_save(tmp_path):
+    """A pd switched to f0, D and back: save said f0 and D 'not saved: not written in a file'
+    (an error: tune save exited 1) and wrote kp back as it was, 2.0 as 2."""
+    light = _light(tmp_path)
+    text = light.read_text()
+    graph = build_file(str(light))
+    executor = Executor(graph)
+    kp, kd = graph.blocks["pd"].p.kp, graph.blocks["pd"].p.kd
+    assert executor.tuner.tune({"pd.kp": "null", "pd.kd": "null", "pd.f0": "3", "pd.D": "0.7"},
+                               at=0.0).pending
+    back = {"pd.kp": repr(kp), "pd.kd": repr(kd), "pd.f0": "null", "pd.D": "null"}
+    asked = []
+    executor.on_tick.append(lambda domain, t: t >= 5_000_000 and not asked
+                            and asked.append(executor.tuner.tune(back)))
+    executor.run(0.02)
+    assert len(executor.tuner.log) == 8
+    assert save(graph, executor.tuner) == ["nothing to save: every value tuned is back at its "
+                                           "start"]
+    assert light.read_text() == text

@@ -23,17 +23,27 @@ from . import jit
 _warned = False
 
 
+def _interpreted(domain, calls: list, why: str):
+    """The domain as it is, every block in Python for `why`."""
+    from .domain import CompiledDomain
+    result = CompiledDomain(domain.name, list(calls))
+    result.python = {b.name: why for b in domain.order}
+    return result
+
+
 def compile_calls(graph, domain, calls: list):
     """The domain's `CompiledDomain` for this call list (interpreted, with one warning,
     when numba is missing or switched off)."""
     return compile_domains(graph, [(domain, calls)])[domain.name]
 
 
-def compile_domains(graph, domains: list) -> dict:
+def compile_domains(graph, domains: list, stopped=None) -> dict:
     """Domain name → its `CompiledDomain`, for (domain, call list) pairs: every domain's
     segments planned first, those not in the cache yet compiled side by side
     (`machine.compile_side_by_side`; said on stderr, as it takes a while), then each domain
-    loaded and bound to its memory."""
+    loaded and bound to its memory. `stopped()` true (a Ctrl-C while they compile): the
+    domains as they are, interpreted (the functions a worker is compiling are finished for
+    the next run; no other is begun)."""
     from . import machine
     planned = {domain.name: _plan(graph, domain, calls) for domain, calls in domains}
     todo = machine.missing([f for plan in planned.values() for f in plan.functions])
@@ -45,8 +55,12 @@ def compile_domains(graph, domains: list) -> dict:
               f"first time on this machine takes half a minute or more; later runs load it from the "
               f"cache ({jit.cache_root()}) ...", file=sys.stderr, flush=True)
         started = time.perf_counter()
-        compiled = machine.compile_side_by_side(jit.load_numba(), todo)
+        compiled = machine.compile_side_by_side(jit.load_numba(), todo, stopped)
         seconds = time.perf_counter() - started
+        if stopped is not None and stopped():
+            return {domain.name: _interpreted(domain, calls, "the run was stopped while it "
+                                                              "compiled")
+                    for domain, calls in domains}
         for plan in planned.values():
             if plan.compiler is not None and any(f in todo for f in plan.functions):
                 plan.compiler.fresh = any(f in compiled for f in plan.functions)
@@ -56,15 +70,13 @@ def compile_domains(graph, domains: list) -> dict:
 
 def _plan(graph, domain, calls: list):
     global _warned
-    from .domain import CompiledDomain, Planned, plan_domain
+    from .domain import Planned, plan_domain
     if not jit.COMPILED:
         if not _warned:
             _warned = True
             print("warning: compile: numba is not installed (pip install -e '.[fast]') or "
                   "BLOCKFLOW_NO_NUMBA is set; the domains run interpreted", file=sys.stderr)
-        result = CompiledDomain(domain.name, list(calls))
-        result.python = {b.name: "numba is not available" for b in domain.order}
-        return Planned(result)
+        return Planned(_interpreted(domain, calls, "numba is not available"))
     policies = {}
     for block in domain.order:
         try:

@@ -88,11 +88,13 @@ def missing(functions: list) -> list:
         if (module.__name__, name) not in _LOADED and not _marker(module.__file__, name).exists()))
 
 
-def compile_side_by_side(numba, functions: list) -> list:
+def compile_side_by_side(numba, functions: list, stopped=None) -> list:
     """Compile the `functions` ((module, name) pairs, all `missing`) in worker processes.
     Returns those a worker compiled; the rest (a worker found it compiled by another
     process, failed, or none was started: fewer than two functions or cores, or a kernel
-    module a new process cannot import) are left to `machine_code` in this process."""
+    module a new process cannot import) are left to `machine_code` in this process. Once
+    `stopped()` is true no function is handed out and it returns at once (the workers
+    finish theirs in their own sessions)."""
     workers = min(len(functions), _cores())
     if workers < 2 or not all(_importable(module) for module, _ in functions):
         return []
@@ -115,6 +117,8 @@ def compile_side_by_side(numba, functions: list) -> list:
                         function = queue.popleft()
                     except IndexError:
                         return
+                    if stopped is not None and stopped():
+                        return
                     module, name = function
                     worker.stdin.write(json.dumps([module.__file__, name]) + "\n")
                     worker.stdin.flush()
@@ -132,7 +136,11 @@ def compile_side_by_side(numba, functions: list) -> list:
         thread.start()
     try:
         for thread in threads:
-            thread.join()
+            while thread.is_alive():
+                thread.join(0.1)
+                if stopped is not None and stopped():    # (a signal handler said stop)
+                    queue.clear()
+                    return [function for function in functions if function in compiled]
     except BaseException:            # a Ctrl-C: no more handed out; the workers finish theirs
         queue.clear()
         raise

@@ -141,6 +141,10 @@ def _holds(signal: Signal, index, expect: bool) -> bool:
 
 # ---- the running system -----------------------------------------------------------------
 
+OWN_WORDS = ("help", "?", "level", "status", "log")
+"""The operator's commands besides the levels file's events (`SafetySystem.operator_command`)."""
+
+
 class SafetySystem(Block):
     """Declared safety levels, run every tick of its domain (see the module docstring)."""
 
@@ -238,10 +242,14 @@ class SafetySystem(Block):
         if not words:
             return Answer("")
         word = words[0]
+        allowed = [e for e, spec in self.levels.events.items() if spec.operator]
+        match = {e.lower(): e for e in self.levels.events}.get(word.lower())
+        if match is None and word.lower() not in OWN_WORDS:
+            return refusal(f"unknown command '{word}'"
+                           f"{did_you_mean(word, [*allowed, 'help', 'level', 'log'])}; type help")
         if len(words) > 1:
             return refusal(f"refused: '{word}' takes no arguments (got "
                            f"{' '.join(words[1:])!r}); type help")
-        allowed = [e for e, spec in self.levels.events.items() if spec.operator]
         if word.lower() in ("help", "?"):
             return Answer("commands: help, level, log, or an operator event: "
                           + ", ".join(self._describe(e) for e in allowed))
@@ -249,10 +257,6 @@ class SafetySystem(Block):
             return Answer(self.status())
         if word.lower() == "log":
             return Answer("\n".join(str(c) for c in self.log) or "no level changes yet")
-        match = {e.lower(): e for e in self.levels.events}.get(word.lower())
-        if match is None:
-            return refusal(f"unknown command '{word}'"
-                           f"{did_you_mean(word, [*allowed, 'help', 'level', 'log'])}; type help")
         if match not in allowed:
             return refusal(f"event '{match}' cannot be raised by the operator (operator "
                            f"events: {', '.join(allowed)})")

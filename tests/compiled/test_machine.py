@@ -189,3 +189,36 @@ def test_the_workers_take_the_longest_compile_first():
     module = jit.generated_module("order", source)
     functions = [(module, f"segment{i}") for i in range(3)]
     assert [name for _, name in largest_first(functions)] == ["segment2", "segment1", "segment0"]
+
+
+STOPPED = r"""
+import json
+from blockflow.compiler import compile_domains, jit
+from blockflow.compiler.machine import compile_side_by_side, missing
+from blockflow.graph import build_file
+numba = jit.load_numba()
+source = "def segment0(m, t):\n    m[0] = t\n\n\ndef segment1(m, t):\n    m[1] = 2.0 * t\n"
+module = jit.generated_module("domain", source)
+functions = [(module, "segment0"), (module, "segment1")]
+handed = compile_side_by_side(numba, missing(functions), stopped=lambda: True)
+graph = build_file(GRAPH)
+(domain,) = graph.domains.values()
+result = compile_domains(graph, [(domain, list(domain.calls))], stopped=lambda: True)["control"]
+print(json.dumps({"handed": handed, "lacking": [n for _, n in missing(functions)],
+                  "compiled": result.compiled, "python": sorted(set(result.python.values()))}))
+"""
+
+
+@needs_numba
+def test_a_stop_while_the_domains_compile_hands_out_nothing_more_and_runs_them_interpreted(
+        tmp_path):
+    """A Ctrl-C during a first compile (the CLI's signal handler asks the executor to stop):
+    no function is handed out any more and the domains come back interpreted, at once; the
+    functions left stay uncompiled (it compiled all of them, ~30 s, before the stop)."""
+    graph = tmp_path / "g.yaml"
+    graph.write_text(GRAPH)
+    done = _python(STOPPED.replace("GRAPH)", f"{str(graph)!r})"), tmp_path / "cache")
+    assert done.returncode == 0, done.stderr
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert out == {"handed": [], "lacking": ["segment0", "segment1"], "compiled": [],
+                   "python": ["the run was stopped while it compiled"]}

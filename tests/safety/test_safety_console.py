@@ -78,6 +78,13 @@ def test_operator_commands():
     safety.step(0)
     assert safety.ignored[-1].event == "Resume" and safety.ignored[-1].origin == "operator"
     assert safety.operator_command("log") == "no level changes yet"
+    # an error says it is one; an unknown word is unknown, with words after it or not
+    assert not safety.operator_command("level").error and safety.operator_command("Break").error
+    for line in ("Resum", "Resum now", "tune get pd.kp"):
+        answer = safety.operator_command(line)
+        assert answer.error and answer.startswith(f"unknown command '{line.split()[0]}'"), answer
+    answer = safety.operator_command("Resume now")
+    assert answer.error and answer == "refused: 'Resume' takes no arguments (got 'now'); type help"
 
 
 def test_the_socket_channel(tmp_path):
