@@ -150,7 +150,12 @@ def cmd_run(args) -> int:
         from .plot import path_partners, recorded
         plotted = recorded(graph, spec.plots)
         if not args.plots:                  # (not asked for: none the recorder cannot take)
-            plotted = [r for r in plotted if _shape_known(graph, r)]
+            left = [r for r in plotted if not _recordable(graph, r)]
+            plotted = [r for r in plotted if r not in left]
+            if left:
+                print(f"warning: {output}: not recorded for the figures: {', '.join(left)} "
+                      f"(no port declares their shape, and they hold no number)",
+                      file=sys.stderr)
         partners = path_partners(graph, spec.plots)
     asked = [(r, e) for r, e, _ in spec.recorded()] + extra if output else []
     wanted, clash = _plotted_rates(graph, asked, plotted, partners)
@@ -247,13 +252,17 @@ def cmd_run(args) -> int:
     return status
 
 
-def _shape_known(graph, reference: str) -> bool:
-    """Has the output a shape a recording can take (not `Output(None)`'s)? (An unknown name:
-    True, said where it is recorded.)"""
+def _recordable(graph, reference: str) -> bool:
+    """Can a recording take the output: a shape a port declares, or, without one
+    (`Output(None)`), a number after the set-up? (An unknown name: True, said where it is
+    recorded.)"""
+    import numpy as np
+
     try:
-        return graph.signal(reference).shape_known
+        output = graph.signal(reference)
     except KeyError:
         return True
+    return output.shape_known or np.ndim(output.value) == 0
 
 
 def _error_line(result) -> str:

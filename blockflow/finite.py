@@ -40,12 +40,14 @@ run ends). Nothing of it runs per tick on the normal path:
 
 An output found so leaves the check (it is not reported every tick it stays so) and comes
 back as a non-finite one does: with its shape right again, or after the safety level changed.
-Meanwhile a reader's error is its own again (said as any block's error: never dropped).
+Meanwhile a reader's error is said once as a warning (its own or the value's: it is not
+counted as a fault every tick, nor dropped without a word).
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from operator import attrgetter
 
@@ -128,6 +130,9 @@ class DomainCheck:
         self.blamed: tuple | None = None
         """(block, port, signal, note): the output a reader's error was put down to
         (`blame`), raised by the next check."""
+        self.masked: set = set()
+        """(reader, id(signal)): a reader whose error was said as a warning while that input
+        of the wrong shape, said already, stays so (said once)."""
         self._resolve()
         self._look_closer()                  # the first tick: every output's shape
 
@@ -208,8 +213,9 @@ class DomainCheck:
         named, a recorder's say: from any output of the domain)? Then it is the writer's,
         the first upstream (`_root`: a gain passes an array on): True (not the reader's),
         and the check at the end of the tick raises the writer's `OutputShapeError`. Once
-        that is said, a reader's error is its own again. (The safety system failing still
-        ends the run.)"""
+        that is said, a reader's error while the input stays wrong is said as a warning, once
+        (not a fault each tick, nor dropped without a word). (The safety system failing
+        still ends the run.)"""
         graph = self.executor.graph
         reader = None if block is None else graph.blocks.get(block)
         if isinstance(error, OutputShapeError) or block is not None and (
@@ -221,8 +227,14 @@ class DomainCheck:
             if misshapen(entry[2].value, entry[2].shape) is None:
                 continue
             root = self._root(entry)
-            if self._said(root):             # said already: this error is the reader's own
-                continue
+            if self._said(root):             # said already: not counted again, said once
+                if (block, id(root[2])) not in self.masked:
+                    self.masked.add((block, id(root[2])))
+                    who = "a call that is no block's" if reader is None else f"block '{block}'"
+                    print(f"warning: {who} raised {type(error).__name__}: {error}, reading "
+                          f"'{root[0]}.{root[1]}' of the wrong shape (said above); its errors "
+                          f"are not counted while that stays so", file=sys.stderr)
+                return True
             if self.blamed is None:
                 through = "" if root is entry else f" through '{entry[0]}.{entry[1]}'"
                 who = "a call that is no block's" if reader is None else f"block '{block}'"

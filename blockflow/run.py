@@ -235,11 +235,11 @@ class Executor:
         self._origin = self.origin_ns = self.tuner.origin_ns = 0
         nonfinite = finite.install(self)        # one check per domain tick
         self.recording.open(clock, self.compiled)
-        opened = False                          # (a stop while the domains compiled: none)
+        opened = self.stopped_by is None      # (a stop while the domains compiled: none)
         try:
-            if self.stopped_by is None:
-                opened = True
-            if opened and self._start_blocks():
+            if not opened:
+                self.recording.begin(0)        # the file is this run's: no tick in it
+            elif self._start_blocks():
                 with _collector_out_of_the_ticks():
                     if clock == "sim":
                         self.recording.begin(0)

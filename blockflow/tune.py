@@ -177,6 +177,9 @@ class Tuner:
         """Every applied change: (t_ns, block, param, old, new)."""
         self.origin_ns = 0
         """The run's start on its clock (the executor sets it): `at` counts from it."""
+        self.in_files: dict[tuple[str, str], Any] = {}
+        """(block, param) → the value the graph's files hold now, where a `save` or a
+        watched edit put it since the start (else they hold the value at the start)."""
         self.texts: dict[tuple[str, str], str] = {}
         """(block, param) → the value as it was typed (for `save`), when the change that
         landed last was given as text."""

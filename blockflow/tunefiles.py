@@ -29,15 +29,17 @@ from .safety.answer import Answer, refusal
 # ---- save -----------------------------------------------------------------------------------
 
 
-def tuned(tuner) -> dict[tuple[str, str], Any]:
-    """(block, param) → the current value of every param changed while running and not back
-    at its value at the start (a pd switched to f0, D and back: nothing of it to save)."""
-    start, current = {}, {}
+def tuned(tuner, files: bool = True) -> dict[tuple[str, str], Any]:
+    """(block, param) → the current value of every param changed while running and not what
+    the files hold (`files`: the value at the start, or where a save or a watched edit put
+    it since, `Tuner.in_files`; else the value at the start, for a patch of --set lines). A
+    pd switched to f0, D and back: nothing of it."""
+    held, current = {}, {}
     for _, block, param, old, new in tuner.log:
-        start.setdefault((block, param), old)
+        held.setdefault((block, param), tuner.in_files.get((block, param), old) if files else old)
         current[(block, param)] = new
     return {key: value for key, value in current.items()
-            if type(value) is not type(start[key]) or value != start[key]}
+            if type(value) is not type(held[key]) or value != held[key]}
 
 
 def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
@@ -47,10 +49,11 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
     when its definition is read by other params too: the graph's files with it in place
     (loaded as the run was, `overrides`: its `--set`; `_Check`) would give another param a
     number the run does not have, or would not load."""
-    values = tuned(tuner)
+    values = tuned(tuner, files=patch is None)
     if not values:
         return ["nothing tuned yet" if not tuner.log else
-                "nothing to save: every value tuned is back at its start"]
+                "nothing to save: every value tuned is " +
+                ("back at its start" if patch is not None else "what the files hold")]
     if patch is not None:
         lines = [f"--set {shlex.quote(f'{block}.{param}={_yaml(tuner, block, param, value)}')}"
                  for (block, param), value in values.items()]
@@ -58,6 +61,7 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
         return [f"{patch}: {line}" for line in lines]
     edits: dict[str, dict[tuple, tuple[str, list[str]]]] = {}
     report, written_at = [], {}     # the lines naming where a value went: filled in below
+    keys = {}
     for (block, param), value in values.items():
         flat = graph.loaded.blocks[block]
         written, _ = flat.written(tuple(param.split(".")))
@@ -84,6 +88,7 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
             continue
         edits[path].setdefault(written.path, (text, []))[1].append(name)
         written_at[name] = (len(report), path, written.path, written.mark())
+        keys[name] = ((block, param), value)
         report.append(f"{name} = {text}")
     sources = {}
     for path in edits:
@@ -107,6 +112,7 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
                                     marks.setdefault(path, {}))
     for path, text in texts.items():
         _write(path, text)
+    tuner.in_files.update(keys[name] for name in written_at)
     for index, path, key, _ in written_at.values():   # the file as it is now: edited since?
         line, col = marks[path][key]
         report[index] = f"{path}:{line}:{col}: {report[index]}"
@@ -480,7 +486,7 @@ class Watcher:
         except ConfigError as error:
             return self._say(f"watch: the files are invalid; nothing applied:\n{error}")
         said = differences(self.structure, structure(new))
-        changes = {}
+        changes, edited = {}, {}
         for name, block in new.blocks.items():
             if name not in self.params:
                 continue
@@ -491,6 +497,7 @@ class Watcher:
                         said.append(f"{name}.{param}: {reason}")
                     else:
                         changes[f"{name}.{param}"] = value
+                        edited[(name, param)] = value
         if said:
             return self._say("watch: structural change, not applied (restart to apply): "
                              + "; ".join(said))
@@ -498,6 +505,7 @@ class Watcher:
             return self._say("watch: saved, nothing changed")
         reply = self.tuner.tune(changes, wait=5.0)
         if reply.ok and not reply.pending:
+            self.tuner.in_files.update(edited)          # what the files hold now
             for name, block in new.blocks.items():
                 if name in self.params:
                     self.params[name] = leaves(block.p)

@@ -195,8 +195,8 @@ def test_with_a_safety_system_it_is_the_writers_fault_once_and_the_run_goes_on(t
     result = executor.run(1.0)
     assert result.error is None and result.stats["control"]["ticks"] == 201
     safety = graph.safety
-    # read: k's error in that tick is bad's; k's later ones (it cannot take the list) its own
-    assert safety.level_name == "Emergency" and safety.fault_counts["error"] == (101 if read else 1)
+    # read: k's error in that tick is bad's; its later ones a warning, once
+    assert safety.level_name == "Emergency" and safety.fault_counts["error"] == 1
     assert safety.first_fault.startswith(
         "error: exception in block 'bad' (domain 'control'): OutputShapeError: output "
         "'bad.y' is declared a scalar, got a list of 2 items")
@@ -234,18 +234,20 @@ class OwnBug(Block):
         self.y.value = 1.0
 
 
-def test_a_readers_own_error_after_its_writers_was_said_is_the_readers(tmp_path):
+def test_a_readers_error_after_its_writers_was_said_is_said_once_not_dropped(tmp_path, capsys):
     """bad's list is said once (its fault); r, which reads bad.y, then raises its own error:
-    its faults are said as r's, every tick (they were dropped as "bad's, said already")."""
+    said once as a warning, neither a fault every tick nor dropped without a word (it was
+    dropped as "bad's, said already")."""
     graph = faults_graph(tmp_path, "  bad: {type: shape_test_writer, params: {from_tick: 100}}\n"
                          "  r: {type: shape_test_own_bug, inputs: {u: bad.y}}\n")
     reasons, report = [], graph.safety.report
     graph.safety.report = lambda cause, reason: (reasons.append(reason), report(cause, reason))
     result = Executor(graph).run(1.0)
     assert result.error is None
-    assert "block 'bad'" in reasons[0] and "OutputShapeError" in reasons[0]
-    assert len(reasons) == 1 + 51 and all("block 'r'" in r and "ZeroDivisionError: own bug" in r
-                                          for r in reasons[1:])
+    assert len(reasons) == 1 and "block 'bad'" in reasons[0] and "OutputShapeError" in reasons[0]
+    err = capsys.readouterr().err
+    assert err.count("warning: block 'r' raised ZeroDivisionError: own bug, reading 'bad.y' of "
+                     "the wrong shape (said above)") == 1
 
 
 @register("shape_test_any")
@@ -259,6 +261,16 @@ class AnyShape(Block):
 
     def step(self, t):
         self.y.value = np.ones(3)
+
+
+@register("shape_test_any_number")
+class AnyNumber(Block):
+    """An output of no declared shape (Output(None)) holding a number."""
+
+    y = Output(None)
+
+    def step(self, t):
+        self.y.value = 1.5
 
 
 def test_an_output_like_one_of_no_declared_shape_is_not_checked(tmp_path, capsys):
@@ -276,11 +288,16 @@ def test_a_figure_of_an_output_of_no_declared_shape_does_not_stop_a_recorded_run
     """run -o records the figures' signals too, but not one the recorder cannot take (an
     Output(None) one): the run ended with 'record a.y: 3 values, not the 1 of its port's
     shape ()'."""
-    path = graph_file(tmp_path, "  s: {type: step}\n  a: {type: shape_test_any}\n",
-                      extra="record: [s.y]\nplots: {f: {groups: [{signals: [a.y]}]}}\n")
-    assert main(["run", path, "--duration", "0.05", "-o", str(tmp_path / "r.mcap")]) == 0
+    path = graph_file(tmp_path, "  s: {type: step}\n  a: {type: shape_test_any}\n"
+                                "  n: {type: shape_test_any_number}\n",
+                      extra="record: [s.y]\nplots: {f: {groups: [{signals: [a.y, n.y]}]}}\n")
+    rec = tmp_path / "r.mcap"
+    assert main(["run", path, "--duration", "0.05", "-o", str(rec)]) == 0
+    assert f"warning: {rec}: not recorded for the figures: a.y (no port declares their " \
+           f"shape, and they hold no number)" in capsys.readouterr().err
     from blockflow.record import read
-    assert list(read(str(tmp_path / "r.mcap")).frames["control"].columns) == ["t", "s.y"]
+    # one of no declared shape that holds a number is recorded (it was, before this check)
+    assert list(read(str(rec)).frames["control"].columns) == ["t", "s.y", "n.y"]
 
 
 # nothing per tick on the normal path ----------------------------------------------------------

@@ -362,7 +362,14 @@ def test_a_stop_before_the_blocks_start_opens_nothing_and_ticks_nothing(tmp_path
     graph.write_text("blockflow: 1\ndomains: {control: {period: 1ms}}\nblocks:\n"
                      "  d: {type: stop_test_device}\n")
     executor = Executor(build_file(str(graph)))
+    rec = tmp_path / "rec.mcap"
+    rec.write_text("a recording of another run")
+    executor.record("d.y")
+    executor.record_to(str(rec))
     executor.stop("SIGINT")                     # as the signal handler does, before the run
     result = executor.run(1.0)
     assert started == [] and result.error is None and result.stopped_by == "SIGINT"
     assert result.stats["control"]["ticks"] == 0 and result.started
+    recording = read(str(rec))                  # this run's, no tick in it (the other's was
+    assert not recording.truncated             # kept, and the summary named it as this one's)
+    assert len(recording.frames["control"]) == 0

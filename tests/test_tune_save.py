@@ -365,6 +365,27 @@ def test_a_value_tuned_back_to_its_start_is_nothing_to_save(tmp_path):
                             and asked.append(executor.tuner.tune(back)))
     executor.run(0.02)
     assert len(executor.tuner.log) == 8
-    assert save(graph, executor.tuner) == ["nothing to save: every value tuned is back at its "
-                                           "start"]
+    assert save(graph, executor.tuner) == ["nothing to save: every value tuned is what the "
+                                           "files hold"]
     assert light.read_text() == text
+
+
+def test_a_value_tuned_back_after_a_save_is_saved_again(tmp_path):
+    """kp 2.0 → 5.0, saved (the file holds 5.0); back to 2.0: saved again (it was 'nothing to
+    save', the value at the start, and the file kept 5.0 while the run had 2.0)."""
+    light = _light(tmp_path)
+    graph = build_file(str(light))
+    executor = Executor(graph)
+    assert executor.tuner.tune({"pd.kp": "5.0"}, at=0.0).pending
+    asked = []
+
+    def later(domain, t):
+        if t >= 5_000_000 and not asked:
+            asked.append(save(graph, executor.tuner))
+            executor.tuner.tune({"pd.kp": "2.0"})
+
+    executor.on_tick.append(later)
+    executor.run(0.02)
+    assert asked == [[f"{light}:7:15: pd.kp = 5.0"]]
+    assert save(graph, executor.tuner) == [f"{light}:7:15: pd.kp = 2.0"]
+    assert "gains: {kp: 2.0, kd: 0.1}" in light.read_text()

@@ -101,8 +101,11 @@ class CompiledDomain:
         if self.compiled:
             lines += textwrap.wrap(", ".join(self.compiled), 96, initial_indent="  compiled: ",
                                    subsequent_indent="    ")
-        for name, reason in self.python.items():
-            lines.append(f"  Python: {name}: {reason}")
+        reasons = set(self.python.values())
+        if not self.compiled and len(self.python) > 1 and len(reasons) == 1:
+            lines.append(f"  Python: every block ({len(self.python)}): {reasons.pop()}")
+        else:
+            lines += [f"  Python: {name}: {reason}" for name, reason in self.python.items()]
         return "\n".join(lines)
 
 
