@@ -150,11 +150,12 @@ def cmd_run(args) -> int:
         from .plot import path_partners, recorded
         plotted = recorded(graph, spec.plots)
         if not args.plots:                  # (not asked for: none the recorder cannot take)
-            left = [r for r in plotted if not _recordable(graph, r)]
+            explicit = {r for r, *_ in spec.recorded()} | {r for r, _ in extra}
+            left = [r for r in plotted if not _shape_known(graph, r) and r not in explicit]
             plotted = [r for r in plotted if r not in left]
             if left:
                 print(f"warning: {output}: not recorded for the figures: {', '.join(left)} "
-                      f"(no port declares their shape, and they hold no number)",
+                      f"(no port declares their shape; --record them if they hold numbers)",
                       file=sys.stderr)
         partners = path_partners(graph, spec.plots)
     asked = [(r, e) for r, e, _ in spec.recorded()] + extra if output else []
@@ -252,17 +253,15 @@ def cmd_run(args) -> int:
     return status
 
 
-def _recordable(graph, reference: str) -> bool:
-    """Can a recording take the output: a shape a port declares, or, without one
-    (`Output(None)`), a number after the set-up? (An unknown name: True, said where it is
+def _shape_known(graph, reference: str) -> bool:
+    """Does a port declare the output's shape (not `Output(None)`, nor `like=` one)? What a
+    figure draws is recorded by `-o` only then: the recording takes a shape, and what such an
+    output will hold is not known before the run. (An unknown name: True, said where it is
     recorded.)"""
-    import numpy as np
-
     try:
-        output = graph.signal(reference)
+        return graph.signal(reference).shape_known
     except KeyError:
         return True
-    return output.shape_known or np.ndim(output.value) == 0
 
 
 def _error_line(result) -> str:

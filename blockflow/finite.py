@@ -186,6 +186,8 @@ class DomainCheck:
             self.signals += [(out.block, out.signal) for out in back
                              if not out.shaped or out.summed]
             self.shaped += [(out.block, out.port, out.signal) for out in back if out.shaped]
+            returned = {id(out.signal) for out in back}
+            self.masked = {m for m in self.masked if m[1] not in returned}   # said anew
             self._resolve()
             if any(out.shaped for out in back):
                 self._look_closer()          # (one still of the wrong shape: found again)
@@ -228,6 +230,8 @@ class DomainCheck:
                 continue
             root = self._root(entry)
             if self._said(root):             # said already: not counted again, said once
+                if reader is None:           # (a call of no block's: which input is unknown)
+                    return False
                 if (block, id(root[2])) not in self.masked:
                     self.masked.add((block, id(root[2])))
                     who = "a call that is no block's" if reader is None else f"block '{block}'"

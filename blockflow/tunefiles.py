@@ -29,17 +29,22 @@ from .safety.answer import Answer, refusal
 # ---- save -----------------------------------------------------------------------------------
 
 
-def tuned(tuner, files: bool = True) -> dict[tuple[str, str], Any]:
+def tuned(tuner, patch: bool = False) -> dict[tuple[str, str], Any]:
     """(block, param) → the current value of every param changed while running and not what
-    the files hold (`files`: the value at the start, or where a save or a watched edit put
-    it since, `Tuner.in_files`; else the value at the start, for a patch of --set lines). A
-    pd switched to f0, D and back: nothing of it."""
-    held, current = {}, {}
+    the files hold (the value at the start, or where a save or a watched edit put it since:
+    `Tuner.in_files`); for a `patch` of --set lines also one the files hold now that is not
+    the start's (saved before). A pd switched to f0, D and back: nothing of it."""
+    start, current = {}, {}
     for _, block, param, old, new in tuner.log:
-        held.setdefault((block, param), tuner.in_files.get((block, param), old) if files else old)
+        start.setdefault((block, param), old)
         current[(block, param)] = new
+
+    def other(a, b) -> bool:
+        return type(a) is not type(b) or a != b
+
     return {key: value for key, value in current.items()
-            if type(value) is not type(held[key]) or value != held[key]}
+            if other(value, tuner.in_files.get(key, start[key]))
+            or (patch and other(value, start[key]))}
 
 
 def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
@@ -49,16 +54,17 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
     when its definition is read by other params too: the graph's files with it in place
     (loaded as the run was, `overrides`: its `--set`; `_Check`) would give another param a
     number the run does not have, or would not load."""
-    values = tuned(tuner, files=patch is None)
-    if not values:
-        return ["nothing tuned yet" if not tuner.log else
-                "nothing to save: every value tuned is " +
-                ("back at its start" if patch is not None else "what the files hold")]
-    if patch is not None:
+    if not tuner.log:
+        return ["nothing tuned yet"]
+    values = tuned(tuner, patch is not None)
+    if patch is not None:               # (written even with no line: the files say it all)
         lines = [f"--set {shlex.quote(f'{block}.{param}={_yaml(tuner, block, param, value)}')}"
                  for (block, param), value in values.items()]
-        _write(patch, "\n".join(lines) + "\n")
-        return [f"{patch}: {line}" for line in lines]
+        _write(patch, "".join(f"{line}\n" for line in lines))
+        return [f"{patch}: {line}" for line in lines] or \
+            [f"{patch}: no --set needed: every value tuned is what the files hold"]
+    if not values:
+        return ["nothing to save: every value tuned is what the files hold"]
     edits: dict[str, dict[tuple, tuple[str, list[str]]]] = {}
     report, written_at = [], {}     # the lines naming where a value went: filled in below
     keys = {}

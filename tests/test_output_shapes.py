@@ -293,11 +293,13 @@ def test_a_figure_of_an_output_of_no_declared_shape_does_not_stop_a_recorded_run
                       extra="record: [s.y]\nplots: {f: {groups: [{signals: [a.y, n.y]}]}}\n")
     rec = tmp_path / "r.mcap"
     assert main(["run", path, "--duration", "0.05", "-o", str(rec)]) == 0
-    assert f"warning: {rec}: not recorded for the figures: a.y (no port declares their " \
-           f"shape, and they hold no number)" in capsys.readouterr().err
+    assert f"warning: {rec}: not recorded for the figures: a.y, n.y (no port declares their " \
+           f"shape; --record them if they hold numbers)" in capsys.readouterr().err
     from blockflow.record import read
-    # one of no declared shape that holds a number is recorded (it was, before this check)
+    assert list(read(str(rec)).frames["control"].columns) == ["t", "s.y"]
+    assert main(["run", path, "--duration", "0.05", "-o", str(rec), "--record", "n.y"]) == 0
     assert list(read(str(rec)).frames["control"].columns) == ["t", "s.y", "n.y"]
+    assert "not recorded for the figures: a.y (no port" in capsys.readouterr().err
 
 
 # nothing per tick on the normal path ----------------------------------------------------------
@@ -324,3 +326,55 @@ def test_misshapen_says_what_a_value_is():
     assert misshapen([1.0, 2.0], ()) == "a list of 2 items"
     assert misshapen(np.zeros((3, 1)), (3,)) == "a numpy array of shape (3, 1)"
     assert misshapen(None, (3,)) == "NoneType None"
+
+
+@register("shape_test_twice")
+class WrongTwice(Block):
+    """A list in its scalar in ticks 100-119 and 150-169, a number else."""
+
+    y = Output(())
+
+    def setup(self):
+        self.ticks = 0
+
+    def step(self, t):
+        wrong = 100 <= self.ticks < 120 or 150 <= self.ticks < 170
+        self.y.value = [1.0, 2.0] if wrong else 1.0
+        self.ticks += 1
+
+
+def test_each_time_an_output_turns_wrong_its_readers_errors_are_said_again(tmp_path, capsys):
+    graph = faults_graph(tmp_path, "  bad: {type: shape_test_twice}\n"
+                         "  k: {type: gain, params: {k: 2.0}, inputs: {u: bad.y}}\n")
+    executor = Executor(graph)
+    executor.on_tick.append(lambda domain, t: t == 130 * 5_000_000
+                            and graph.safety.raise_event("Resume"))
+    assert executor.run(1.0).error is None
+    assert graph.safety.fault_counts["error"] == 2                  # bad's, twice
+    assert capsys.readouterr().err.count("warning: block 'k' raised TypeError") == 2
+
+
+@register("shape_test_late_vector")
+class LateVector(Block):
+    """Output(None): a number, a 3-vector from tick 150."""
+
+    y = Output(None)
+
+    def setup(self):
+        self.ticks = 0
+
+    def step(self, t):
+        self.y.value = np.ones(3) if self.ticks >= 150 else 1.0
+        self.ticks += 1
+
+
+def test_a_recorders_own_error_is_not_put_down_to_another_outputs_wrong_shape(tmp_path):
+    """bad's list is said; then the recording of v.y fails on its own (a 3-vector in what it
+    took for a number): counted as its own, not masked as bad's (a call of no block's names
+    no input)."""
+    graph = faults_graph(tmp_path, "  bad: {type: shape_test_writer, params: {from_tick: 100}}\n"
+                         "  v: {type: shape_test_late_vector}\n")
+    executor = Executor(graph)
+    executor.record("v.y", 2)
+    assert executor.run(1.0).error is None
+    assert graph.safety.fault_counts["error"] > 1

@@ -389,3 +389,38 @@ def test_a_value_tuned_back_after_a_save_is_saved_again(tmp_path):
     assert asked == [[f"{light}:7:15: pd.kp = 5.0"]]
     assert save(graph, executor.tuner) == [f"{light}:7:15: pd.kp = 2.0"]
     assert "gains: {kp: 2.0, kd: 0.1}" in light.read_text()
+
+
+def test_a_patch_gives_what_the_files_and_the_run_disagree_on(tmp_path):
+    """kp 2.0 → 5.0, saved in the file, back to 2.0: the patch says --set pd.kp=2.0 (it said
+    'nothing to save', and the files with the patch gave 5.0); a value back at its start with
+    nothing saved: the patch is written empty (an older patch there said 5.0)."""
+    light = _light(tmp_path)
+    graph = build_file(str(light))
+    executor = Executor(graph)
+    patch = tmp_path / "tuned.txt"
+    assert executor.tuner.tune({"pd.kp": "5.0", "pd.kd": "0.2"}, at=0.0).pending
+    steps = []
+
+    def later(domain, t):
+        if t >= 5_000_000 and not steps:
+            steps.append(save(graph, executor.tuner, patch=str(patch)))    # kp 5.0, kd 0.2
+            steps.append(patch.read_text())
+            steps.append(save(graph, executor.tuner))                      # the file: 5.0
+            executor.tuner.tune({"pd.kp": "2.0", "pd.kd": "0.1"})
+
+    executor.on_tick.append(later)
+    executor.run(0.03)
+    assert steps[1] == "--set pd.kp=5.0\n--set pd.kd=0.2\n"
+    assert save(graph, executor.tuner, patch=str(patch)) == [f"{patch}: --set pd.kp=2.0",
+                                                            f"{patch}: --set pd.kd=0.1"]
+    graph2 = build_file(str(_light(tmp_path / "again")))
+    executor2 = Executor(graph2)
+    assert executor2.tuner.tune({"pd.kp": "5.0"}, at=0.0).pending
+    executor2.on_tick.append(lambda domain, t: t == 10_000_000 and
+                             (save(graph2, executor2.tuner, patch=str(patch)),
+                              executor2.tuner.tune({"pd.kp": "2.0"})))
+    executor2.run(0.03)
+    assert save(graph2, executor2.tuner, patch=str(patch)) == [
+        f"{patch}: no --set needed: every value tuned is what the files hold"]
+    assert patch.read_text() == ""
