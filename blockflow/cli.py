@@ -150,8 +150,10 @@ def cmd_run(args) -> int:
         from .plot import path_partners, recorded
         plotted = recorded(graph, spec.plots)
         if not args.plots:                  # (not asked for: none the recorder cannot take)
-            explicit = {r for r, *_ in spec.recorded()} | {r for r, _ in extra}
-            left = [r for r in plotted if not _shape_known(graph, r) and r not in explicit]
+            explicit = {_flat(graph, r) for r, *_ in spec.recorded()} | \
+                {_flat(graph, r) for r, _ in extra}
+            left = [r for r in plotted
+                    if not _shape_known(graph, r) and _flat(graph, r) not in explicit]
             plotted = [r for r in plotted if r not in left]
             if left:
                 print(f"warning: {output}: not recorded for the figures: {', '.join(left)} "
@@ -253,6 +255,15 @@ def cmd_run(args) -> int:
     return status
 
 
+def _flat(graph, reference: str) -> str:
+    """The output's flattened name (`control.pose` → `control.odometry.pose`); an unknown
+    name as it is (said where it is recorded)."""
+    try:
+        return graph.signal(reference).name
+    except KeyError:
+        return reference
+
+
 def _shape_known(graph, reference: str) -> bool:
     """Does a port declare the output's shape (not `Output(None)`, nor `like=` one)? What a
     figure draws is recorded by `-o` only then: the recording takes a shape, and what such an
@@ -283,10 +294,7 @@ def _plotted_rates(graph, asked: list, plotted: list, partners: list):
     turn along a chain of paths), else every tick. And the first path whose x and y still
     have two rates ((x, y), (every, every)), or None."""
     def flat(reference):
-        try:
-            return graph.signal(reference).name
-        except KeyError:
-            return reference                 # (an unknown --record: said when recorded)
+        return _flat(graph, reference)
 
     rate = {flat(r): e for r, e in asked}
     changed = True

@@ -53,7 +53,7 @@ from operator import attrgetter
 
 import numpy as np
 
-from .signal import OutputShapeError, misshapen
+from .signal import OutputShapeError, ValueMisfit, misshapen
 from .tickcode import in_place
 
 _VALUE = attrgetter("value")
@@ -212,7 +212,8 @@ class DomainCheck:
 
     def blame(self, block: str | None, error: BaseException) -> bool:
         """`on_error`: does `block`'s error come from an input of the wrong shape (no block
-        named, a recorder's say: from any output of the domain)? Then it is the writer's,
+        named, a recorder's say: from the signal its `ValueMisfit` names; another error of
+        a call of no block's is its own)? Then it is the writer's,
         the first upstream (`_root`: a gain passes an array on): True (not the reader's),
         and the check at the end of the tick raises the writer's `OutputShapeError`. Once
         that is said, a reader's error while the input stays wrong is said as a warning, once
@@ -223,15 +224,16 @@ class DomainCheck:
         if isinstance(error, OutputShapeError) or block is not None and (
                 reader is None or block == getattr(graph.safety, "name", None)):
             return False
-        signals = self.index.values() if reader is None else \
-            [self.index[id(s)] for s in reader.input_signals if id(s) in self.index]
+        if reader is None:
+            read = getattr(error, "signal", None) if isinstance(error, ValueMisfit) else None
+            signals = [self.index[id(read)]] if id(read) in self.index else []
+        else:
+            signals = [self.index[id(s)] for s in reader.input_signals if id(s) in self.index]
         for entry in signals:
             if misshapen(entry[2].value, entry[2].shape) is None:
                 continue
             root = self._root(entry)
             if self._said(root):             # said already: not counted again, said once
-                if reader is None:           # (a call of no block's: which input is unknown)
-                    return False
                 if (block, id(root[2])) not in self.masked:
                     self.masked.add((block, id(root[2])))
                     who = "a call that is no block's" if reader is None else f"block '{block}'"

@@ -59,7 +59,7 @@ import numpy as np
 
 from . import __version__
 from .atomic import replacing
-from .signal import Signal
+from .signal import Signal, ValueMisfit
 
 FLUSH_S = 1.0
 MEMORY_ROWS = 4096            # rows per block of a recording kept in memory
@@ -309,8 +309,9 @@ class Group:
                 self.unrecordable.setdefault(info.name, [t, f"{type(error).__name__}: {error}"])
                 continue
             if value.size != info.size:         # a block's bug, not a value: the run ends
-                raise ValueError(f"record {info.name}: {value.size} values, not the "
-                                 f"{info.size} of its port's shape {info.signal.shape}")
+                raise ValueMisfit(f"record {info.name}: {value.size} values, not the "
+                                  f"{info.size} of its port's shape {info.signal.shape}",
+                                  info.signal)
             row[info.cols] = value
         self.stamps[i] = [t, *[int(s.timestamp) for s in self.stamped]]
 

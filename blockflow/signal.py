@@ -34,6 +34,15 @@ class Signal:
         return f"Signal({self.name!r}, value={self.value!r}, timestamp={self.timestamp})"
 
 
+class ValueMisfit(ValueError):
+    """A value read from `signal` that does not fit its shape (a recording's row): the call
+    that read it says which, so that the value's writer can be told from the reader."""
+
+    def __init__(self, message: str, signal: "Signal"):
+        super().__init__(message)
+        self.signal = signal
+
+
 class OutputShapeError(ValueError):
     """A block gave an output a value of another shape than the output declares (a list or
     an array in a scalar, an array of another shape or a non-array in a vector). `block`:

@@ -54,15 +54,16 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
     when its definition is read by other params too: the graph's files with it in place
     (loaded as the run was, `overrides`: its `--set`; `_Check`) would give another param a
     number the run does not have, or would not load."""
-    if not tuner.log:
-        return ["nothing tuned yet"]
     values = tuned(tuner, patch is not None)
     if patch is not None:               # (written even with no line: the files say it all)
         lines = [f"--set {shlex.quote(f'{block}.{param}={_yaml(tuner, block, param, value)}')}"
                  for (block, param), value in values.items()]
         _write(patch, "".join(f"{line}\n" for line in lines))
         return [f"{patch}: {line}" for line in lines] or \
-            [f"{patch}: no --set needed: every value tuned is what the files hold"]
+            [f"{patch}: no --set needed: " + ("nothing tuned yet" if not tuner.log else
+                                              "every value tuned is what the files hold")]
+    if not tuner.log:
+        return ["nothing tuned yet"]
     if not values:
         return ["nothing to save: every value tuned is what the files hold"]
     edits: dict[str, dict[tuple, tuple[str, list[str]]]] = {}

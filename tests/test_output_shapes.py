@@ -130,7 +130,7 @@ def test_a_wrong_shape_only_recorded_is_the_writers_not_the_recorders(tmp_path):
     assert isinstance(result.error, OutputShapeError) and result.failed_block == "b"
     assert str(result.error) == (
         "output 'b.y' is declared a scalar, got a list of 2 items (a call that is no block's, "
-        "reading it, raised ValueError: record b.y: 2 values, not the 1 of its port's shape ())")
+        "reading it, raised ValueMisfit: record b.y: 2 values, not the 1 of its port's shape ())")
 
 
 # vector outputs -------------------------------------------------------------------------------
@@ -378,3 +378,24 @@ def test_a_recorders_own_error_is_not_put_down_to_another_outputs_wrong_shape(tm
     executor.record("v.y", 2)
     assert executor.run(1.0).error is None
     assert graph.safety.fault_counts["error"] > 1
+
+
+def test_recording_the_wrong_output_itself_is_its_writers_fault_once(tmp_path, capsys):
+    """The recording of bad.y fails on bad's list every tick: bad's fault once and one warning
+    (after a call of no block's was made never masked, 101 faults)."""
+    graph = faults_graph(tmp_path, "  bad: {type: shape_test_writer, params: {from_tick: 100}}\n")
+    executor = Executor(graph)
+    executor.record("bad.y")
+    assert executor.run(1.0).error is None
+    assert graph.safety.fault_counts["error"] == 1
+    assert capsys.readouterr().err.count("warning: a call that is no block's raised "
+                                         "ValueMisfit: record bad.y: 2 values") == 1
+
+
+def test_a_figures_signal_recorded_under_its_subsystems_name_is_no_warning(tmp_path, capsys):
+    (tmp_path / "inner.yaml").write_text("blockflow: 1\noutputs: {out: n.y}\nblocks:\n"
+                                         "  n: {type: shape_test_any_number}\n")
+    path = graph_file(tmp_path, "  sub: {type: subsystem, file: inner.yaml}\n",
+                      extra="record: [sub.out]\nplots: {f: {groups: [{signals: [sub.n.y]}]}}\n")
+    assert main(["run", path, "--duration", "0.02", "-o", str(tmp_path / "r.mcap")]) == 0
+    assert "not recorded" not in capsys.readouterr().err

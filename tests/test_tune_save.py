@@ -424,3 +424,15 @@ def test_a_patch_gives_what_the_files_and_the_run_disagree_on(tmp_path):
     assert save(graph2, executor2.tuner, patch=str(patch)) == [
         f"{patch}: no --set needed: every value tuned is what the files hold"]
     assert patch.read_text() == ""
+
+
+def test_a_patch_of_nothing_tuned_is_written_empty(tmp_path):
+    """An older patch there said --set lines the run does not have (left as it was)."""
+    graph = build_file(str(_light(tmp_path)))
+    executor = Executor(graph)
+    patch = tmp_path / "tuned.txt"
+    patch.write_text("--set pd.kp=9.0\n")
+    assert save(graph, executor.tuner, patch=str(patch)) == [
+        f"{patch}: no --set needed: nothing tuned yet"]
+    assert patch.read_text() == ""
+    assert save(graph, executor.tuner) == ["nothing tuned yet"]
