@@ -280,7 +280,10 @@ class Group:
                 else:
                     self.times[i] = t
         except (TypeError, ValueError, BufferError, struct.error, OverflowError):
-            self._row_by_numpy(i, t)       # a value not float64 or not contiguous: converted
+            misfit = self._row_by_numpy(i, t)   # a value not float64 or not contiguous: converted
+            if misfit is not None:              # the row kept (NaN for it), then its error
+                self.head = n + 1
+                raise misfit
         self.head = n + 1
 
     def _hold(self, values: tuple) -> bytes:
@@ -298,9 +301,13 @@ class Group:
             self.held = self.views = None
         return b"".join(values)
 
-    def _row_by_numpy(self, i: int, t: int) -> None:
+    def _row_by_numpy(self, i: int, t: int) -> ValueMisfit | None:
+        """The row, each value converted; a value of another size than its signal's is NaN
+        in it, and the first such is returned (a block's bug: the run ends, or its safety
+        system faults, and the other signals' rows go on)."""
         self.held = self.views = None
         row = self.values[i]
+        misfit = None
         for info in self.infos:
             try:
                 value = np.ravel(np.asarray(info.signal.value, dtype=float))
@@ -308,12 +315,15 @@ class Group:
                 row[info.cols] = np.nan
                 self.unrecordable.setdefault(info.name, [t, f"{type(error).__name__}: {error}"])
                 continue
-            if value.size != info.size:         # a block's bug, not a value: the run ends
-                raise ValueMisfit(f"record {info.name}: {value.size} values, not the "
-                                  f"{info.size} of its port's shape {info.signal.shape}",
-                                  info.signal)
+            if value.size != info.size:
+                row[info.cols] = np.nan
+                misfit = misfit or ValueMisfit(
+                    f"record {info.name}: {value.size} values, not the {info.size} of its "
+                    f"port's shape {info.signal.shape}", info.signal)
+                continue
             row[info.cols] = value
         self.stamps[i] = [t, *[int(s.timestamp) for s in self.stamped]]
+        return misfit
 
     def _full(self, t: int) -> bool:
         """The ring is full: make room (True) or drop this row (False)."""

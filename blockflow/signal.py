@@ -38,7 +38,7 @@ class ValueMisfit(ValueError):
     """A value read from `signal` that does not fit its shape (a recording's row): the call
     that read it says which, so that the value's writer can be told from the reader."""
 
-    def __init__(self, message: str, signal: "Signal"):
+    def __init__(self, message: str, signal: "Signal | None" = None):
         super().__init__(message)
         self.signal = signal
 

@@ -399,3 +399,18 @@ def test_a_figures_signal_recorded_under_its_subsystems_name_is_no_warning(tmp_p
                       extra="record: [sub.out]\nplots: {f: {groups: [{signals: [sub.n.y]}]}}\n")
     assert main(["run", path, "--duration", "0.02", "-o", str(tmp_path / "r.mcap")]) == 0
     assert "not recorded" not in capsys.readouterr().err
+
+
+def test_a_recording_goes_on_past_a_value_of_the_wrong_size(tmp_path):
+    """bad.y's list from tick 100: its writer's fault once, and the recording keeps every row
+    (bad.y NaN in them, the other signals as they were); it stopped at tick 100 without a
+    word once the recorder's error was masked."""
+    graph = faults_graph(tmp_path, "  bad: {type: shape_test_writer, params: {from_tick: 100}}\n"
+                         "  ok: {type: constant, params: {value: 2.5}}\n")
+    executor = Executor(graph)
+    bad, ok = executor.record("bad.y"), executor.record("ok.y")
+    assert executor.run(1.0).error is None
+    assert graph.safety.fault_counts["error"] == 1
+    assert len(ok.values) == len(bad.values) == 201
+    assert (ok.values == 2.5).all() and np.isnan(bad.values[100:]).all()
+    assert (bad.values[:100] == 1.0).all()
