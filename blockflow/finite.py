@@ -211,14 +211,13 @@ class DomainCheck:
         return (0, None) if level is None else (self.safety.changes, level)
 
     def blame(self, block: str | None, error: BaseException) -> bool:
-        """`on_error`: does `block`'s error come from an input of the wrong shape (no block
-        named, a recorder's say: from the signal its `ValueMisfit` names; another error of
-        a call of no block's is its own)? Then it is the writer's,
-        the first upstream (`_root`: a gain passes an array on): True (not the reader's),
-        and the check at the end of the tick raises the writer's `OutputShapeError`. Once
-        that is said, a reader's error while the input stays wrong is said as a warning, once
-        (not a fault each tick, nor dropped without a word). (The safety system failing
-        still ends the run.)"""
+        """`on_error`: does `block`'s error come from an input of the wrong shape (for a call
+        of no block's, a recorder's: the signal its `ValueMisfit` names; any other error of
+        such a call is its own)? Then it is the writer's, the first upstream (`_root`: a
+        gain passes an array on): True (not the reader's), and the check at the end of the
+        tick raises the writer's `OutputShapeError`. Once that is said, a reader's error
+        while the input stays wrong is said as a warning, once (not a fault each tick, nor
+        dropped without a word). (The safety system failing still ends the run.)"""
         graph = self.executor.graph
         reader = None if block is None else graph.blocks.get(block)
         if isinstance(error, OutputShapeError) or block is not None and (
@@ -229,6 +228,7 @@ class DomainCheck:
             signals = [self.index[id(read)]] if id(read) in self.index else []
         else:
             signals = [self.index[id(s)] for s in reader.input_signals if id(s) in self.index]
+        who = "a call that is no block's" if reader is None else f"block '{block}'"
         for entry in signals:
             if misshapen(entry[2].value, entry[2].shape) is None:
                 continue
@@ -236,14 +236,12 @@ class DomainCheck:
             if self._said(root):             # said already: not counted again, said once
                 if (block, id(root[2])) not in self.masked:
                     self.masked.add((block, id(root[2])))
-                    who = "a call that is no block's" if reader is None else f"block '{block}'"
                     print(f"warning: {who} raised {type(error).__name__}: {error}, reading "
                           f"'{root[0]}.{root[1]}' of the wrong shape (said above); its errors "
                           f"are not counted while that stays so", file=sys.stderr)
                 return True
             if self.blamed is None:
                 through = "" if root is entry else f" through '{entry[0]}.{entry[1]}'"
-                who = "a call that is no block's" if reader is None else f"block '{block}'"
                 note = f" ({who}, reading it{through}, raised {type(error).__name__}: {error})"
                 self.blamed = (*root, note)
                 self._look_closer()
@@ -371,28 +369,31 @@ def install(executor) -> list[Found]:
     return report
 
 
-def _shaped(block) -> list[tuple[str, object]]:
-    """(port, signal) of the block's outputs of a known shape (not `Output(None)`, nor `like=`
-    an input of no known shape: `Signal.shape_known`); none of a block built otherwise (the
-    safety system)."""
+def _outputs(block) -> list | None:
+    """The block's output port specs, one per output signal; None for a block built
+    otherwise (the safety system)."""
     try:
         _, outputs = type(block).ports(block.p)
-    except Exception:          # a block built otherwise (the safety system): none
-        return []
-    if len(outputs) != len(block.output_signals):
-        return []
+    except Exception:
+        return None
+    return outputs if len(outputs) == len(block.output_signals) else None
+
+
+def _shaped(block) -> list[tuple[str, object]]:
+    """(port, signal) of the block's outputs of a known shape (not `Output(None)`, nor `like=`
+    an input of no known shape: `Signal.shape_known`); none of a block built otherwise."""
+    outputs = _outputs(block) or []
     return [(spec.name, signal) for spec, signal in zip(outputs, block.output_signals)
-            if (spec.shape is not None or spec.like is not None) and signal.shape_known]
+            if signal.shape_known]
 
 
 def _declared(block):
-    """Per output of the block: must it be finite? (False: `Output(finite=False)`.)"""
-    try:
-        _, outputs = type(block).ports(block.p)
-    except Exception:          # a block built otherwise (the safety system): all finite
+    """Per output of the block: must it be finite? (False: `Output(finite=False)`; a block
+    built otherwise: all.)"""
+    outputs = _outputs(block)
+    if outputs is None:
         return [True] * len(block.output_signals)
-    finite = [getattr(port, "finite", True) for port in outputs]
-    return finite if len(finite) == len(block.output_signals) else [True] * len(block.output_signals)
+    return [getattr(port, "finite", True) for port in outputs]
 
 
 def _is_float(value) -> bool:
