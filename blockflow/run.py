@@ -106,6 +106,7 @@ class Result:
     error: BaseException | None = None
     failed_block: str | None = None
     wall_time: float = 0.0
+    """The run's wall time in s, its set-up included."""
     recording: Recording | None = None
     stopped_by: str | None = None
     """Why the run ended early: 'SIGINT', 'SIGTERM', 'stop' (None: it ran its duration)."""
@@ -120,6 +121,14 @@ class Result:
     """The outputs that became NaN or infinite (`blockflow.finite.Found`), in order."""
     start_failures: list = field(default_factory=list)
     """(block, error) of every block that could not start: then no tick ran."""
+    setup_time: float = 0.0
+    """The part of `wall_time` before the first tick, in s: the compiled domains compiled or
+    loaded, the blocks started (devices opened, their kernels' machine code loaded)."""
+
+    @property
+    def ticking_time(self) -> float:
+        """The wall time of the ticks alone, in s (the real-time factor's)."""
+        return self.wall_time - self.setup_time
 
     @property
     def started(self) -> bool:
@@ -227,7 +236,7 @@ class Executor:
         """Run for `duration` s; when it ends (its time, a block's error, `stop`): the domains
         stop first, then the gated outputs go to their safe values (after a `stop`), the
         recording is closed, the blocks are closed."""
-        started = time.perf_counter()
+        started = ticking = time.perf_counter()
         if clock not in ("sim", "wall"):
             raise ValueError(f"unknown clock {clock!r} (sim or wall)")
         self._ended = False
@@ -241,6 +250,7 @@ class Executor:
                 self.recording.begin(0)        # the file is this run's: no tick in it
             elif self._start_blocks():
                 with _collector_out_of_the_ticks():
+                    ticking = time.perf_counter()
                     if clock == "sim":
                         self.recording.begin(0)
                         self._run_sim(int(round(duration * 1e9)))
@@ -253,9 +263,11 @@ class Executor:
         finally:
             self._ended = True
             wall = time.perf_counter() - started
+            setup = ticking - started if ticking > started else wall     # (no tick ran: all)
             if self.stopped_by is not None and opened:
                 self._safe_outputs()
             self.recording.close({"stopped_by": self.stopped_by or "", "wall_time_s": wall,
+                                  "setup_time_s": setup,
                                   "ticks": json.dumps({n: s.ticks for n, s in self.stats.items()}),
                                   "error": "" if self.error is None else repr(self.error)})
             self._release_compiled()
@@ -270,7 +282,7 @@ class Executor:
         return Result(self.graph, duration, {n: s.summary() for n, s in self.stats.items()},
                       self.recorders, self.error, self.failed_block, wall, self.recording,
                       self.stopped_by, reached, clock, self._origin, self.tuner.log,
-                      nonfinite, self.start_failures)
+                      nonfinite, self.start_failures, setup)
 
     def compiles(self) -> list:
         """The domains this run compiles (`compile`; a domain that says `compile: false` is

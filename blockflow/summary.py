@@ -32,7 +32,8 @@ def summary_data(result) -> dict:
     return {
         "graph": result.graph.loaded.path, "clock": result.clock,
         "duration_s": result.duration, "reached_s": result.simulated,
-        "wall_time_s": result.wall_time, "stopped_by": result.stopped_by,
+        "wall_time_s": result.wall_time, "setup_time_s": result.setup_time,
+        "stopped_by": result.stopped_by,
         "error": None if result.error is None else f"{type(result.error).__name__}: {result.error}",
         "failed_block": result.failed_block,
         "domains": domains,
@@ -104,8 +105,16 @@ def summary_text(result, levels_said: bool = False) -> str:
     return "\n".join(lines)        # the safety system is one of the blocks
 
 
+SETUP_SAID = 0.1
+"""A run's set-up (compile or load its domains, start its blocks) at least this long [s] is
+said apart from its ticks' wall time, which the real-time factor is of."""
+
+
 def _headline(result) -> str:
-    speed = f" ({result.simulated / result.wall_time:.1f}x real time)" if result.wall_time else ""
+    ticking = result.ticking_time
+    speed = f" ({result.simulated / ticking:.1f}x real time)" if ticking > 0 else ""
+    if result.setup_time >= SETUP_SAID:
+        speed += f", after {result.setup_time:.2f} s of set-up"
     stopped = f", stopped by {result.stopped_by} at {result.simulated:.3f} s" \
         if result.stopped_by else ""
     if result.error is not None and not result.stopped_by:
@@ -115,8 +124,8 @@ def _headline(result) -> str:
         return f"ran {result.simulated:.3f} s of {result.duration:g} s on the wall clock{stopped}"
     if stopped:
         return (f"ran {result.simulated:.3f} s of {result.duration:g} s simulated in "
-                f"{result.wall_time:.2f} s wall time{speed}{stopped}")
-    return f"ran {result.duration:g} s simulated in {result.wall_time:.2f} s wall time{speed}"
+                f"{ticking:.2f} s wall time{speed}{stopped}")
+    return f"ran {result.duration:g} s simulated in {ticking:.2f} s wall time{speed}"
 
 
 def _table(result, data) -> str:

@@ -123,3 +123,21 @@ class SetupDivides(Block):
 
     def step(self, t):
         self.y.value = self.g * self.u.value
+
+
+@register("slow_start")
+class SlowStart(Block):
+    """Takes `seconds` to start (as a device that opens slowly), then passes its input on."""
+
+    class Params(BlockParams):
+        seconds: float = 0.3
+
+    u = Input(())
+    y = Output(())
+
+    def start(self):
+        import time
+        time.sleep(self.p.seconds)
+
+    def step(self, t):
+        self.y.value, self.y.timestamp = self.u.value, self.u.timestamp

@@ -3,6 +3,8 @@
 import json
 import os
 import re
+import sys
+import textwrap
 from pathlib import Path
 
 import pytest
@@ -106,6 +108,36 @@ def test_the_text_summary_is_a_table_with_units_and_no_jitter_on_the_simulated_c
     assert rows["control"].split()[1:3] == ["501", "1"] and rows["laser"].split()[2:4] == ["170", "ms"]
     # right-aligned columns: the rows end where the header ends
     assert len(rows["control"]) == len(rows["laser"]) == len(header)
+
+
+def test_the_set_up_is_said_apart_and_the_real_time_factor_is_of_the_ticks(tmp_path):
+    """The time before the first tick (compiled domains loaded or compiled, blocks started:
+    here a block that takes 0.3 s to start) is said apart from the ticks' wall time, and the
+    real-time factor is of the ticks (a cached compiled run of graphs/sim.yaml said 18.8x
+    for 0.4 s of loading and 0.8 s of ticks: 28x)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    import failing_block  # noqa: F401  (registers 'slow_start')
+    from blockflow.summary import summary_data
+
+    graph = tmp_path / "slow.yaml"
+    graph.write_text(textwrap.dedent("""
+        blockflow: 1
+        domains: {control: {period: 1ms}}
+        blocks:
+          one: {type: constant, params: {value: 1.0}}
+          slow: {type: slow_start, params: {seconds: 0.3}, inputs: {u: one.y}}
+    """))
+    result = simulate(str(graph), 0.5)
+    assert result.setup_time >= 0.3 and result.ticking_time < 0.25
+    assert result.ticking_time == result.wall_time - result.setup_time > 0
+    ticks = result.ticking_time
+    assert format_summary(result).splitlines()[0] == (
+        f"ran 0.5 s simulated in {ticks:.2f} s wall time ({0.5 / ticks:.1f}x real time), "
+        f"after {result.setup_time:.2f} s of set-up")
+    data = summary_data(result)
+    assert data["setup_time_s"] == result.setup_time and data["wall_time_s"] == result.wall_time
+    quick = simulate(EXAMPLE, 0.2)
+    assert quick.setup_time < 0.1 and "set-up" not in format_summary(quick).splitlines()[0]
 
 
 def test_block_figures_are_rounded():
