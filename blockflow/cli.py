@@ -231,7 +231,8 @@ def cmd_run(args) -> int:
         from . import plot
         data = plot.read(output) if output and fmt == "mcap" else plot.from_result(result)
         try:
-            written = plot.write_figures(spec.plots, data, args.plots)
+            aliases = plot.signal_aliases(graph.loaded, spec.plots)
+            written = plot.write_figures(spec.plots, data, args.plots, aliases=aliases)
         except plot.FiguresFailed as error:       # the others drawn; the rest still said
             written, status = error.written, EXIT_FAILED
             for name, reason in error.failed:
@@ -368,12 +369,17 @@ def cmd_plot(args) -> int:
 
     groups = [[s.strip() for s in text.split(",") if s.strip()] for text in args.signals or ()]
     graph_file = args.graph or (args.rec if args.rec.endswith((".yaml", ".yml")) else None)
-    plots, aliases, data = {}, {}, None
-    if graph_file is None and args.figure:          # the graph the recording names
+    plots, aliases, data, loaded, recorded = {}, {}, None, None, None
+    if graph_file is None and args.figure:          # the graph the recording ran
         data = plot.read(args.rec)
-        recorded = (getattr(data, "meta", None) or {}).get("graph")
-        if recorded and os.path.isfile(recorded):
-            graph_file = recorded
+        meta = getattr(data, "meta", None) or {}
+        recorded = plot.recorded_graph(meta, _overrides(args.set))
+        if recorded is not None:                    # its files as they were when it ran
+            loaded, graph_file = recorded, recorded.path
+        elif meta.get("graph") and os.path.isfile(meta["graph"]):
+            graph_file = meta["graph"]
+            print(f"warning: {args.rec} keeps no text of its graph: the figures of "
+                  f"{graph_file} as the file is now", file=sys.stderr)
     if not args.rec.endswith((".yaml", ".yml")):
         if args.duration is not None:
             print(f"blockflow: --duration runs a graph file; {args.rec} is a recording, drawn "
@@ -383,21 +389,23 @@ def cmd_plot(args) -> int:
             print(f"blockflow: --set: {args.rec} is a recording and no graph file is read "
                   f"(--graph FILE, --figure): nothing to set", file=sys.stderr)
             return EXIT_INVALID
-    if graph_file:
+    if graph_file and loaded is None:
         from .load import load
         loaded = load(graph_file, _overrides(args.set))
+    if loaded is not None:
         plots = loaded.spec.plots
     if args.figure:
         if args.figure not in plots:
             from .errors import did_you_mean
             if graph_file is None:
-                print(f"blockflow: --figure {args.figure}: {args.rec} names no graph file that "
-                      f"is still there, whose plots: section has the figures; give --graph "
-                      f"FILE", file=sys.stderr)
+                print(f"blockflow: --figure {args.figure}: {args.rec} keeps no text of its "
+                      f"graph and names no graph file that is still there, whose plots: "
+                      f"section has the figures; give --graph FILE", file=sys.stderr)
                 return EXIT_INVALID
             known = ", ".join(plots) or "none"
+            where = f"{graph_file} (as {args.rec} keeps it)" if recorded else graph_file
             print(f"blockflow: no figure '{args.figure}'{did_you_mean(args.figure, plots)}"
-                  f" in {graph_file}; figures: {known}", file=sys.stderr)
+                  f" in {where}; figures: {known}", file=sys.stderr)
             return EXIT_INVALID
         spec, name = plots[args.figure], args.figure
     elif groups:
@@ -408,8 +416,8 @@ def cmd_plot(args) -> int:
         return EXIT_INVALID
     output = args.output or f"{name}.png"
     plot.check_output(output)                  # (ValueError: exit 1) before the run
-    if graph_file:
-        aliases = plot.flat_names(loaded, {name: spec})
+    if loaded is not None:
+        aliases = plot.signal_aliases(loaded, {name: spec})
     failed = False
     if args.rec.endswith((".yaml", ".yml")):
         data, failed = _run_for_plot(args, spec)

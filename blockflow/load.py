@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 from . import expr
 from .errors import ConfigError, Mark, Problem, Problems, did_you_mean
 from .spec import BlockSpec, GraphSpec, validate
-from .yamlfile import Doc, parse, read
+from .yamlfile import Doc, parse, read, readable
 
 if TYPE_CHECKING:
     from .safety.spec import Levels
@@ -144,6 +144,23 @@ class LoadedGraph:
         if source is None:
             raise KeyError(problems.items[0].message if problems else reference)
         return source
+
+    def files(self) -> list[str]:
+        """The files it was read from, absolute, each once: the top file, its subsystems'
+        at every depth, its levels file and those that one extends."""
+        files, scopes = [], [self.scope]
+        while scopes:
+            scope = scopes.pop()
+            if scope is not None:
+                files.append(scope.doc.path)
+                scopes.extend(scope.subsystems.values())
+        if self.safety_path:
+            from .safety.spec import extends_chain
+            try:
+                files.extend(extends_chain(self.safety_path))
+            except ConfigError:                       # unreadable: the build says so
+                files.append(self.safety_path)
+        return list(dict.fromkeys(os.path.abspath(f) for f in files))
 
 
 # ---- parameters ------------------------------------------------------------------------
@@ -654,7 +671,7 @@ def load(path: str, overrides: dict[str, Any] | list[Override] | None = None) ->
     safety_path = safety = None
     if top.spec.safety:
         safety_path = os.path.normpath(os.path.join(os.path.dirname(path), top.spec.safety))
-        if not os.path.isfile(safety_path):
+        if not readable(safety_path):
             raise ConfigError([*problems.items, Problem(top.doc.mark(("safety",)),
                                                         f"safety file not found: {safety_path}")])
         safety = _load_safety(safety_path, top, blocks)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -284,29 +285,69 @@ def read_npz(path: str) -> RunData:
     return RunData(frames, meta={"file": path})
 
 
-def flat_names(loaded, plots: dict) -> dict[str, str]:
-    """A figure's signal as the top file names it (`control.tip_ref`, a subsystem's output)
-    → the leaf block's output (`control.tip_setpoint.y`), for recordings that name it so."""
+def signal_aliases(loaded, plots: dict) -> dict[str, list[str]]:
+    """A figure's signal → the other names the top file has for the same output: the leaf
+    block's (`sub.n.y`) and the subsystems' outputs that expose it (`sub.out`), so that a
+    recording holding it under one of them draws it (a signal is recorded once)."""
+    exposed: dict[str, list[str]] = {}         # leaf output → the subsystem outputs of it
+    for sub, scope in loaded.scope.subsystems.items():
+        for port in scope.spec.outputs:
+            leaf = _leaf(loaded, f"{sub}.{port}")
+            if leaf is not None:
+                exposed.setdefault(leaf, []).append(f"{sub}.{port}")
     names = {}
     for plot in plots.values():
         for group in plot.groups:
             for reference, _ in group_references(group):
                 base = parse(reference)[0]
-                if base.rpartition(".")[0] in loaded.blocks:
-                    continue
-                try:
-                    names[base] = str(loaded.resolve(base))
-                except KeyError:
-                    pass
+                port, _, component = base.rpartition(".")     # block.port.COMPONENT
+                for name, suffix in ((base, ""), (port, f".{component}")):
+                    leaf = _leaf(loaded, name)
+                    if leaf is not None:
+                        same = [n + suffix for n in [leaf, *exposed.get(leaf, [])] if n != name]
+                        if same:
+                            names[base] = same
+                        break
     return names
+
+
+def _leaf(loaded, name: str) -> str | None:
+    """The leaf block's output a 'block.port' of the top file is (None: none)."""
+    if name.rpartition(".")[0] in loaded.blocks:
+        return name
+    try:
+        return str(loaded.resolve(name))
+    except KeyError:
+        return None
+
+
+def recorded_texts(meta: dict) -> dict[str, str]:
+    """The graph's files as a recording keeps them (`meta['files']`: their text when it ran,
+    by absolute path; a recording of an older blockflow named them relative to the folder it
+    ran in: those are left out); {} when it keeps none (an .npz)."""
+    return {path: text for path, text in (meta.get("files") or {}).items()
+            if os.path.isabs(path)}
+
+
+def recorded_graph(meta: dict, overrides: dict | None = None):
+    """The graph a recording ran, loaded from the text of its files that the recording keeps
+    (as they were then, whatever they are now); None when it keeps no text of it."""
+    from .load import load
+    from .yamlfile import texts_in_place
+
+    texts = recorded_texts(meta)
+    if meta.get("graph") not in texts:
+        return None
+    with texts_in_place(texts):
+        return load(meta["graph"], overrides)
 
 
 def columns(data: RunData, reference: str, aliases: dict | None = None) -> list[tuple[str, str]]:
     """(frame, column) of each component a reference draws (under its own name, else under
-    `aliases[name]`); KeyError when it is not recorded."""
+    the first of its `aliases` that is recorded); KeyError when it is not recorded."""
     base, index = parse(reference)
     if aliases and base in aliases and not _recorded(data, base):
-        base = aliases[base]
+        base = next((name for name in aliases[base] if _recorded(data, name)), base)
     found = None                   # the signal is there, but not that component: what it has
     for frame_name, frame in data.frames.items():
         if base in frame.columns:
@@ -339,7 +380,7 @@ def _recorded(data: RunData, base: str) -> bool:
 
 def figure(data: RunData, spec, name: str = "", aliases: dict | None = None):
     """The matplotlib Figure of a `spec.PlotSpec`: one subplot per group (`aliases`: see
-    `flat_names`)."""
+    `signal_aliases`)."""
     from matplotlib.figure import Figure
 
     groups = spec.groups
@@ -358,13 +399,16 @@ def figure(data: RunData, spec, name: str = "", aliases: dict | None = None):
             time_axes.append(ax)
         if group.title:
             ax.set_title(group.title, fontsize=10, loc="left")
+    colours = {}
     for k, ax in enumerate(time_axes):
-        _levels(ax, data, names=(k == 0))
+        colours = _levels(ax, data)
         if k < len(time_axes) - 1:
             ax.tick_params(labelbottom=False)
     if time_axes:
         time_axes[-1].set_xlabel("t [s]")
     fig.suptitle(spec.title or name, fontsize=12)
+    if time_axes and colours:
+        _level_names(fig, time_axes[0], data, colours)
     return fig
 
 
@@ -380,7 +424,9 @@ def _over_time(ax, data: RunData, group, aliases) -> None:
     units = []
     for style, references in (("--", group.setpoints), ("-", group.signals)):
         for reference in references:
-            for frame, column in columns(data, reference, aliases):
+            found = columns(data, reference, aliases)
+            _say_nan(data, reference, found)
+            for frame, column in found:
                 table = data.frames[frame]
                 label = column + (" (setpoint)" if style == "--" else "")
                 ax.plot(table["t"].to_numpy(), table[column].to_numpy(), style, label=label,
@@ -404,6 +450,8 @@ def _plane(ax, data: RunData, group, aliases) -> None:
     for x_ref, y_ref in group.paths:
         (fx, cx), = columns(data, x_ref, aliases)
         (fy, cy), = columns(data, y_ref, aliases)
+        _say_nan(data, x_ref, [(fx, cx)])
+        _say_nan(data, y_ref, [(fy, cy)])
         if fx != fy:
             raise ValueError(f"path ({x_ref}, {y_ref}): x and y are recorded in different "
                              f"time domains ({fx}, {fy})")
@@ -424,6 +472,18 @@ def _plane(ax, data: RunData, group, aliases) -> None:
     _legend(ax, title="o start, □ end", title_fontsize=7)
 
 
+def _say_nan(data: RunData, reference: str, found: list[tuple[str, str]]) -> None:
+    """A warning (stderr) for the components of a reference that are NaN throughout: their
+    lines are there, and empty."""
+    empty = [column for frame, column in found
+             if len(data.frames[frame]) and data.frames[frame][column].isna().all()]
+    if not empty:
+        return
+    what = f"'{reference}' is" if len(empty) == len(found) else \
+        f"{', '.join(repr(c) for c in empty)} {'is' if len(empty) == 1 else 'are'}"
+    print(f"warning: {what} NaN throughout: nothing drawn", file=sys.stderr)
+
+
 def _legend(ax, **options) -> None:
     """The axes' legend beside it, on the right: it never hides a line, and costs nothing
     to place (loc="best" searched the lines' points for the emptiest corner: half of the
@@ -440,19 +500,57 @@ def level_spans(data: RunData) -> list[tuple[float, float, str]]:
             for i, (t, name) in enumerate(levels) if t <= end]
 
 
-def _levels(ax, data: RunData, names: bool) -> None:
+def _levels(ax, data: RunData) -> dict[str, str]:
+    """The safety levels as shaded spans; their colours by level."""
     from matplotlib.colors import TABLEAU_COLORS
-    from matplotlib.transforms import blended_transform_factory
 
     palette = list(TABLEAU_COLORS.values())
     colour: dict[str, str] = {}
-    on_top = blended_transform_factory(ax.transData, ax.transAxes)
     for start, end, level in level_spans(data):
         c = colour.setdefault(level, palette[len(colour) % len(palette)])
         ax.axvspan(start, end, color=c, alpha=0.12, linewidth=0)
-        if names:
-            ax.text(start, 0.98, f" {level}", transform=on_top, rotation=90, va="top",
-                    ha="left", fontsize=6, color=c)
+    return colour
+
+
+LEVEL_GAP_PX = 2
+"""Room between two level names on a figure (at its dpi; more when saved at more)."""
+
+
+def _level_names(fig, ax, data: RunData, colours: dict[str, str]) -> None:
+    """Each level's name at its span's start (on `ax`), where it keeps clear of the name
+    before it; a level with a span left unnamed is in the axes' legend instead. Decided on
+    the figure laid out with every level in the legend: the legend of fewer can only widen
+    the axes, which moves the names kept further apart."""
+    from matplotlib.patches import Patch
+    from matplotlib.transforms import blended_transform_factory
+
+    lines, labels = ax.get_legend_handles_labels()
+
+    def legend(levels):
+        keys = [Patch(color=colours[level], alpha=0.3) for level in levels]
+        _legend(ax, handles=lines + keys, labels=labels + list(levels))
+
+    legend(colours)
+    on_top = blended_transform_factory(ax.transData, ax.transAxes)
+    texts = [(ax.text(start, 0.98, f" {level}", transform=on_top, rotation=90, va="top",
+                      ha="left", fontsize=6, color=colours[level]), level)
+             for start, _, level in level_spans(data)]
+    drawn = [line for a in fig.get_axes() for line in a.get_lines() if line.get_visible()]
+    for line in drawn:           # (clipped to their axes: no part of the layout, but slow)
+        line.set_visible(False)
+    fig.draw_without_rendering()                     # the layout, to measure the names
+    for line in drawn:
+        line.set_visible(True)
+    unnamed, right = [], -np.inf
+    for text, level in texts:
+        box = text.get_window_extent()
+        if box.x0 >= right + LEVEL_GAP_PX:
+            right = box.x1
+            continue
+        text.remove()
+        if level not in unnamed:
+            unnamed.append(level)
+    legend([level for level in colours if level in unnamed])
 
 
 def write_figures(plots: dict, data: RunData, directory: str, extension: str = "png",

@@ -47,7 +47,6 @@ import datetime
 import errno
 import json
 import os
-import re
 import struct
 import threading
 import time
@@ -59,7 +58,7 @@ import numpy as np
 
 from . import __version__
 from .atomic import replacing
-from .signal import Signal, ValueMisfit
+from .signal import Signal, ValueMisfit, misshapen
 
 FLUSH_S = 1.0
 MEMORY_ROWS = 4096            # rows per block of a recording kept in memory
@@ -144,6 +143,18 @@ def _port_meta(graph, name: str, depth: int = 0):
             c, u, _, _ = _port_meta(graph, source.name, depth + 1)
             components, unit = components or c, unit or u
     return components, unit, spec.doc, spec.finite
+
+
+def _check_shape_known(reference: str, signal: Signal) -> None:
+    """A signal of no declared shape (`Output(None)`, or `like=` an input fed by one) is
+    recorded as a number: ValueError, before the run, when it holds something else after its
+    block's set-up (a vector of the size the block decides): its rows would not fit."""
+    what = None if signal.shape_known else misshapen(signal.value, ())
+    if what is not None:
+        raise ValueError(f"record {reference}: no port declares its shape (Output(None)), and "
+                         f"after its block's set-up it holds {what}: a recording takes each "
+                         f"signal's shape before the run (one of no declared shape: a number); "
+                         f"declare the port's shape to record it")
 
 
 # ---- the per-group ring the tick appends to ------------------------------------------------
@@ -476,6 +487,7 @@ class Recording:
                                  f"figure): a signal is recorded at one rate")
             return view, None
         signal = self.graph.signal(reference)
+        _check_shape_known(reference, signal)
         domain = self.graph.domain_of[signal.name.rpartition(".")[0]]
         key = (domain, int(every))
         group = self.groups.get(key)
@@ -720,11 +732,8 @@ class McapWriter:
     def _metadata(self) -> dict[str, dict[str, str]]:
         graph = self.recording.graph
         loaded = graph.loaded
-        files = sorted({b.doc.path for b in loaded.blocks.values()} | {loaded.path})
-        if loaded.safety_path:
-            files += _levels_files(loaded.safety_path)
         texts = {}
-        for path in files:
+        for path in loaded.files():
             try:
                 with open(path, encoding="utf-8") as handle:
                     texts[path] = handle.read()
@@ -1001,17 +1010,6 @@ class McapWriter:
 
 
 MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
-
-
-def _levels_files(path: str) -> list[str]:
-    """A levels file and the files it `extends:`, in order."""
-    found = []
-    while path and path not in found and os.path.isfile(path):
-        found.append(path)
-        with open(path, encoding="utf-8") as handle:
-            match = re.search(r"^extends:\s*['\"]?([^'\"#\n]+?)['\"]?\s*(#.*)?$", handle.read(), re.M)
-        path = os.path.normpath(os.path.join(os.path.dirname(path), match.group(1))) if match else None
-    return found
 
 
 # ---- reading -------------------------------------------------------------------------------

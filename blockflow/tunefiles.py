@@ -347,25 +347,6 @@ def saver(graph, tuner, overrides=None):
 
 # ---- watch ----------------------------------------------------------------------------------
 
-def graph_files(loaded) -> list[str]:
-    """The files a loaded graph was read from: the top file, its subsystems', its levels."""
-    files, scopes = [], [loaded.scope]
-    while scopes:
-        scope = scopes.pop()
-        if scope is None:
-            continue
-        if scope.doc.path not in files:
-            files.append(scope.doc.path)
-        scopes.extend(scope.subsystems.values())
-    if loaded.safety_path:                            # the levels file, those it extends
-        from .safety.spec import extends_chain
-        try:
-            files.extend(extends_chain(loaded.safety_path))
-        except ConfigError:                           # unreadable: the build says so
-            files.append(loaded.safety_path)
-    return list(dict.fromkeys(os.path.abspath(f) for f in files))
-
-
 def _graph_docs(loaded) -> set[str]:
     docs, scopes = set(), [loaded.scope]
     while scopes:
@@ -384,7 +365,7 @@ def structure(graph) -> dict:
               for name, flat in loaded.blocks.items()}
     domains = {name: (d.period_ns, d.spec.priority, d.spec.cpu) for name, d in graph.domains.items()}
     levels = []
-    for path in graph_files(loaded):
+    for path in loaded.files():
         if loaded.safety_path and path not in _graph_docs(loaded):
             with open(path, "rb") as handle:
                 levels.append(handle.read())
@@ -443,7 +424,7 @@ class Watcher:
 
         self.graph, self.tuner, self.overrides = graph, tuner, overrides
         self.write = write or (lambda text: print(text, flush=True))
-        self.files = graph_files(graph.loaded)
+        self.files = graph.loaded.files()
         self.structure = structure(graph)
         self.params = {name: leaves(block.p) for name, block in graph.blocks.items()
                        if name in graph.loaded.blocks}

@@ -518,6 +518,12 @@ def texts_in_place(texts: dict[str, str]):
         _IN_PLACE.reset(token)
 
 
+def readable(path: str | Path) -> bool:
+    """Does `read(path)` find a text: a file there, or one held `texts_in_place`?"""
+    in_place = _IN_PLACE.get()
+    return bool(in_place and os.path.abspath(path) in in_place) or os.path.isfile(path)
+
+
 def read(path: str | Path, *, max_bytes: int | None = None, max_depth: int = MAX_DEPTH,
          max_alias_values: int = MAX_ALIAS_VALUES) -> Doc:
     """Read and parse a YAML file; every problem is a ConfigError at FILE:LINE:COL."""

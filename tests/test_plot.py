@@ -23,11 +23,11 @@ PNG = b"\x89PNG\r\n\x1a\n"
 @pytest.fixture(scope="module")
 def sim_data(sim_everything):
     """sim.yaml's run (every output recorded under its flat name): what its figures draw."""
-    loaded = sim_everything.graph.loaded
-    names = set(plot.recorded(sim_everything.graph, loaded.spec.plots))
-    flat = plot.flat_names(loaded, loaded.spec.plots)
-    only = {flat.get(name, name) for name in names}
-    return plot.from_result(sim_everything, only=only), flat
+    graph = sim_everything.graph
+    names = set(plot.recorded(graph, graph.loaded.spec.plots))
+    only = {graph.signal(name).name for name in names}
+    aliases = plot.signal_aliases(graph.loaded, graph.loaded.spec.plots)
+    return plot.from_result(sim_everything, only=only), aliases
 
 
 def test_the_adapter_makes_one_table_per_domain_with_component_columns(sim_everything):
@@ -70,8 +70,10 @@ def test_sim_tip_figure_overlays_setpoint_and_actual_with_units_and_levels(sim_d
                                                     "scenario.tip.x"]
     assert lines[0].get_linestyle() == "--" and lines[2].get_linestyle() == "-"
     assert lines[2].get_xdata()[-1] == pytest.approx(23.0)
-    names = [text.get_text().strip() for text in axes[0].texts]
-    assert names == [name for _, name in data.levels]          # the spans' names, on top
+    names = [text.get_text().strip() for text in axes[0].texts]   # the spans' names, on top
+    legend = [text.get_text() for text in axes[0].get_legend().get_texts()]
+    assert set(names) | set(legend) >= {name for _, name in data.levels}   # or in the legend
+    assert names[0] == data.levels[0][1]
     assert not axes[1].texts
     assert len(axes[1].patches) == len(data.levels)             # the spans, shaded
     # each legend beside its axes, on the right: over no line, and the figure holds it
@@ -196,11 +198,17 @@ def test_a_recordings_figure_comes_from_the_graph_it_names(tmp_path, capsys, mon
     assert main(["plot", str(rec), "--figure", "step", "-o", str(png)]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert plot.read(str(rec)).meta["graph"] == str(graph)      # absolute: from anywhere
-    graph.unlink()
-    assert main(["plot", str(rec), "--figure", "step", "-o", str(png)]) == 1
+    graph.unlink()                     # the figure of the text the recording keeps
+    png.unlink()
+    assert main(["plot", str(rec), "--figure", "step", "-o", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    npz = tmp_path / "rec.npz"          # (no graph in it)
+    assert main(["run", EXAMPLE, "--duration", "0.01", "-o", str(npz)]) == 0
+    capsys.readouterr()
+    assert main(["plot", str(npz), "--figure", "step", "-o", str(png)]) == 1
     assert capsys.readouterr().err == (
-        f"blockflow: --figure step: {rec} names no graph file that is still there, whose "
-        f"plots: section has the figures; give --graph FILE\n")
+        f"blockflow: --figure step: {npz} keeps no text of its graph and names no graph file "
+        f"that is still there, whose plots: section has the figures; give --graph FILE\n")
 
 
 def test_the_plot_format_is_the_extension(tmp_path):

@@ -623,3 +623,36 @@ def test_an_export_that_fails_half_way_leaves_the_file_before_it(sim_file, tmp_p
     assert "File too large" in done.stderr, done.stderr
     assert old.read_text() == "the export before\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == [old.name]
+
+
+def test_an_output_of_no_declared_shape_holding_a_vector_is_refused_before_the_run(tmp_path,
+                                                                                 capsys):
+    """--record of an Output(None) that its block makes a vector: the run ended at its first
+    tick ("record a.y: 3 values, not the 1 of its port's shape ()"). Refused before any block
+    starts, naming the signal and why (one that holds a number is recorded: it is one)."""
+    (tmp_path / "any.py").write_text(
+        "import numpy as np\nfrom blockflow.block import Block, Output\n"
+        "from blockflow.registry import register\n\n"
+        "@register('test_any_vector')\n"
+        "class AnyVector(Block):\n"
+        "    y = Output(None)\n\n"
+        "    def setup(self):\n"
+        "        self.y.value = np.zeros(3)\n\n"
+        "    def start(self):\n"
+        "        open('started', 'w').close()\n\n"
+        "    def step(self, t):\n"
+        "        self.y.value = np.ones(3)\n")
+    (tmp_path / "g.yaml").write_text(
+        "blockflow: 1\nimports: [any.py]\ndomains: {control: {period: 1ms}}\nblocks:\n"
+        "  a: {type: test_any_vector}\n  c: {type: constant, params: {value: 1.0}}\n")
+    out = tmp_path / "rec.mcap"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(tmp_path)
+        assert main(["run", "g.yaml", "--duration", "0.01", "-o", str(out),
+                     "--record", "c.y,a.y"]) == 1
+    said, err = capsys.readouterr()
+    assert ("blockflow: record a.y: no port declares its shape (Output(None)), and after its "
+            "block's set-up it holds a numpy array of shape (3,): a recording takes each "
+            "signal's shape before the run") in err
+    assert "running" not in said and sorted(p.name for p in tmp_path.iterdir()) == ["any.py",
+                                                                                     "g.yaml"]

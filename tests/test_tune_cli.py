@@ -227,8 +227,7 @@ def test_watch_reads_every_levels_file_the_graph_s_levels_extend():
     # tests/safety/graphs/stub.yaml: safety ../levels/flat.yaml, which extends
     # safety/sim.yaml, which extends safety/levels.yaml
     from blockflow.load import load
-    from blockflow.tunefiles import graph_files
     stub = REPO / "tests" / "safety" / "graphs" / "stub.yaml"
-    files = graph_files(load(str(stub)))
+    files = load(str(stub)).files()
     assert files[-3:] == [str(REPO / "tests" / "safety" / "levels" / "flat.yaml"),
                           str(REPO / "safety" / "sim.yaml"), str(REPO / "safety" / "levels.yaml")]
