@@ -234,16 +234,23 @@ def test_what_plot_cannot_draw_is_refused_before_any_run(tmp_path, capsys, no_ru
         ([*one, "--plot", str(tmp_path / "ex")], f"--plot {tmp_path / 'ex'}: no extension"),
         ([*one, "--plot-metric", "scenario.max_phi_rad"],
          "blockflow: --plot-metric scenario.max_phi_rad: needs --plot FILE.png"),
-        ([*one, "--vary", "hall.noise=0,0.5", "--vary", "pendulum.angle.f0=3",
-          "--plot", str(png)],
+        ([GRAPH, "--vary", "pendulum.tip.f0=0.9,1", "--vary", "hall.noise=0,0.5", "--vary",
+          "pendulum.angle.f0=3,4", "--vary", "hall.seed=2", "--plot", str(png)],
          ("blockflow: --plot draws one or two varied values (or Monte Carlo); this sweep "
-          "varies 3")),
+          "varies 3 (hall.seed: one value, a constant)")),
+        ([*one, "--plot", str(png)],
+         "this sweep varies 0 (pendulum.tip.f0: one value, a constant)"),
         ([str(cases), "--plot", str(png)], "this sweep varies 0"),
         ([GRAPH, "--vary", "pendulum.tip={f0: 1, D: 0.7},{f0: 2, D: 1}", "--plot", str(png)],
          ('blockflow: --plot: pendulum.tip takes {"f0": 1, "D": 0.7}, not a number: an axis '
-          'of the plot is numbers; vary a number in it (pendulum.tip.f0)')),
-        ([*one, "--vary", "disturbance.mode=state", "--plot", str(png)],
+          'of the plot is numbers (2, 2Hz, 5ms); vary a number in it (pendulum.tip.f0)')),
+        ([*one, "--vary", "disturbance.mode=state,measured", "--plot", str(png)],
          'blockflow: --plot: disturbance.mode takes "state", not a number'),
+        ([*one, "--vary", "disturbance.start=0.5s,2kg", "--plot", str(png)],
+         'blockflow: --plot: disturbance.start takes "2kg", not a number'),
+        ([GRAPH, "--vary", "pendulum.tip.f0=1Hz,500ms", "--plot", str(png)],
+         ("blockflow: --plot: pendulum.tip.f0 takes 1Hz (a frequency) and 500ms (a time): an "
+          "axis has one unit")),
     ]:
         assert main(["sweep", *given, "-o", str(out)]) == 1, given
         err = capsys.readouterr().err
@@ -477,3 +484,172 @@ def test_a_run_that_ends_before_the_scenario_began_has_no_figures_not_ok():
                       "longer duration)")
     result = simulate(GRAPH, 0.05)                  # balance.yaml's counts from the start
     assert judge(result, scenario.metrics(result.blocks))[0] == "ok"
+
+
+# ---- plots: axes with units, constants, cases, marks (checked on the figure's objects) ------
+def table_of(sweep, status_of=lambda k: "ok"):
+    """The results of `sweep` as its runs would write them: run k has the metric 0.01 (k + 1)."""
+    import pyarrow as pa
+
+    rows = []
+    for k, run in enumerate(sweep.plan.runs):
+        row = {"run": run_key(run), "case": run["case"], "sample": run["sample"],
+               "status": status_of(k), "scenario.rms_tip_error_m": 0.01 * (k + 1),
+               **run["overrides"]}
+        rows.append({f.name: results.cell(row.get(f.name), f.type) for f in sweep.schema})
+    return pa.Table.from_pylist(rows, schema=sweep.schema)
+
+
+def figure_of(plan, marks=None, status_of=lambda k: "ok"):
+    from blockflow.sweep.plot import drawing, figure
+
+    sweep = engine.prepare(plan, GRAPH, 0.05)
+    picture = drawing(sweep, "p.png", None, marks)
+    return picture, figure(picture, table_of(sweep, status_of), sweep)
+
+
+def test_a_plot_axis_takes_the_values_with_units_the_runs_take():
+    """`1Hz`, `0.002kHz`, `200ms` (units.py) are values the runs take: an axis draws them in
+    Hz or s (a plain number among them is in that unit) and says the unit."""
+    import matplotlib.pyplot as plt
+
+    plan = Plan(GRAPH, {"pendulum.tip.f0": ["0.5Hz", "0.9Hz", 1.2],
+                        "pendulum.angle.f0": ["0.002kHz", "3Hz"]})
+    picture, fig = figure_of(plan)
+    assert picture.kind == "map"
+    axes = fig.axes[0]                      # and the colour bar
+    assert axes.get_xlabel() == "pendulum.tip.f0 [Hz]"
+    assert axes.get_ylabel() == "pendulum.angle.f0 [Hz]"
+    assert list(axes.get_xticks()) == [0.5, 0.9, 1.2] and list(axes.get_yticks()) == [2.0, 3.0]
+    grid = axes.collections[0].get_array().reshape(2, 3)   # rows: angle.f0, columns: tip.f0
+    for k, run in enumerate(plan.runs):
+        o = run["overrides"]
+        i, j = ["0.002kHz", "3Hz"].index(o["pendulum.angle.f0"]), \
+            ["0.5Hz", "0.9Hz", 1.2].index(o["pendulum.tip.f0"])
+        assert grid[i, j] == pytest.approx(0.01 * (k + 1))
+    plt.close(fig)
+    picture, fig = figure_of(Plan(GRAPH, {"disturbance.start": ["200ms", "0.5s", 1]}))
+    (axes,) = fig.axes
+    assert picture.kind == "line" and axes.get_xlabel() == "disturbance.start [s]"
+    assert list(axes.lines[0].get_xdata()) == pytest.approx([0.2, 0.5, 1.0])
+    plt.close(fig)
+
+
+@pytest.mark.slow
+def test_a_sweep_of_values_with_units_runs_and_draws(tmp_path, capsys, cluster):
+    """The whole command: the runs take `0.5Hz`, and so does --plot (it was refused)."""
+    out, png = tmp_path / "r.parquet", tmp_path / "f0.png"
+    assert main(["sweep", GRAPH, "--vary", "pendulum.tip.f0=0.5Hz,0.9Hz", "--duration", "0.05",
+                 "--scheduler", cluster, "-o", str(out), "--plot", str(png)]) == 0, \
+        capsys.readouterr().err
+    assert capsys.readouterr().out.endswith(f"plot of scenario.rms_tip_error_m: {png}\n")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert {r["status"] for r in rows(out)} == {"ok"}
+
+
+@pytest.mark.slow
+def test_a_sweep_files_mark_outside_the_map_is_said(tmp_path, capsys, cluster):
+    """The warning names the mark, where the sweep file gives the marks (it was silent)."""
+    png = tmp_path / "map.png"
+    path = tmp_path / "s.yaml"
+    path.write_text(f"sweep:\n  graph: {GRAPH}\n  duration: 0.05s\n  vary:\n"
+                    f"    pendulum.tip.f0: [0.5, 0.9]\n    hall.noise: [0, 0.5]\n"
+                    f"  plot:\n    marks:\n      far: {{pendulum.tip.f0: 5, hall.noise: 0.25}}\n")
+    assert main(["sweep", str(path), "--scheduler", cluster, "--plot", str(png),
+                 "-o", str(tmp_path / "s.parquet")]) == 0
+    assert capsys.readouterr().err == (
+        f"warning: {path}:8:5: plot: marks 'far' at pendulum.tip.f0 5 lies outside the swept "
+        f"values (pendulum.tip.f0 0.5 to 0.9): the axes extend to show it\n")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_path_with_one_value_is_a_constant_not_an_axis():
+    """Two varied paths, one with one value: a line of the other (it was a map of one
+    column), the constant in the title; a text with one value is no axis either."""
+    import matplotlib.pyplot as plt
+
+    picture, fig = figure_of(Plan(GRAPH, {"pendulum.tip.f0": [0.5, 0.9, 1.2],
+                                          "pendulum.angle.f0": [3.0]}))
+    assert picture.kind == "line"
+    (axes,) = fig.axes
+    assert axes.get_xlabel() == "pendulum.tip.f0"
+    assert list(axes.lines[0].get_xdata()) == [0.5, 0.9, 1.2]
+    assert fig.get_suptitle() == "pendulum.angle.f0 = 3"
+    plt.close(fig)
+    picture, fig = figure_of(Plan(GRAPH, {"pendulum.tip.f0": [0.5, 0.9],
+                                          "disturbance.mode": ["state"],
+                                          "hall.noise": [0.0, 0.5]}))
+    assert picture.kind == "map" and [a.name for a in picture.axes] == ["pendulum.tip.f0",
+                                                                         "hall.noise"]
+    assert fig.axes[0].collections[0].get_array().shape == (2, 2)
+    assert fig.get_suptitle() == "disturbance.mode = state"
+    plt.close(fig)
+
+
+def test_each_case_is_a_line_or_a_map_of_its_own():
+    """Cases crossed with varied values: a line per case with a legend, a map per case (one
+    colour scale), a colour per case in a Monte Carlo plot (they were drawn on top of each
+    other, as one)."""
+    import matplotlib.pyplot as plt
+
+    cases = {"quiet": {"hall.noise": 0}, "noisy": {"hall.noise": 1.0}}
+    _, fig = figure_of(Plan(GRAPH, {"pendulum.tip.f0": [0.5, 0.9, 1.2]}, cases),
+                       status_of=lambda k: "fallen" if k == 4 else "ok")
+    (axes,) = fig.axes
+    lines = [line for line in axes.lines if not line.get_label().startswith("_")]
+    assert [line.get_label() for line in lines] == ["quiet", "noisy"]
+    assert [list(line.get_ydata()) for line in lines] == [
+        pytest.approx([0.01, 0.02, 0.03]), pytest.approx([0.04, 0.06])]   # run 4 fell
+    assert lines[0].get_color() != lines[1].get_color()
+    assert [t.get_text() for t in axes.get_legend().get_texts()] == ["quiet", "noisy"]
+    plt.close(fig)
+
+    _, fig = figure_of(Plan(GRAPH, {"pendulum.tip.f0": [0.5, 0.9],
+                                    "pendulum.angle.f0": [2.0, 3.0]}, cases))
+    maps = fig.axes[:2]                     # and the colour bar
+    assert [a.get_title() for a in maps] == [
+        "quiet: scenario.rms_tip_error_m (4 of 4 runs ok)",
+        "noisy: scenario.rms_tip_error_m (4 of 4 runs ok)"]
+    grids = [a.collections[0].get_array() for a in maps]
+    assert sorted(grids[0].ravel()) == pytest.approx([0.01, 0.02, 0.03, 0.04])
+    assert sorted(grids[1].ravel()) == pytest.approx([0.05, 0.06, 0.07, 0.08])
+    assert [a.collections[0].get_clim() for a in maps] == [pytest.approx((0.01, 0.08))] * 2
+    plt.close(fig)
+
+    plan = Plan(GRAPH, {"disturbance.start": parse_spec("uniform(0.2,0.5)")}, cases, samples=4)
+    _, fig = figure_of(plan)
+    histogram, scatter = fig.axes
+    assert [t.get_text() for t in histogram.get_legend().get_texts()] == ["quiet", "noisy"]
+    points = [c for c in scatter.collections if c.get_label() in cases]
+    assert [c.get_label() for c in points] == ["quiet", "noisy"]
+    assert [len(c.get_offsets()) for c in points] == [4, 4]
+    plt.close(fig)
+
+
+def test_marks_outside_the_map_are_said_and_shown():
+    """A mark outside the swept values: a warning naming it, and the axes extend to show it
+    (it was silent); one that does not give both axes' values, or marks on a plot that is no
+    map: a warning, not drawn."""
+    import matplotlib.pyplot as plt
+
+    plan = Plan(GRAPH, {"pendulum.tip.f0": [0.5, 0.9], "hall.noise": [0.0, 0.5]})
+    marks = {"far": {"pendulum.tip.f0": 5.0, "hall.noise": 0.25},
+             "inside": {"pendulum.tip.f0": 0.7, "hall.noise": 0.25},
+             "half": {"pendulum.tip.f0": 0.7}}
+    picture, fig = figure_of(plan, marks)
+    assert picture.warnings == (
+        ("plot: marks 'far' at pendulum.tip.f0 5 lies outside the swept values "
+         "(pendulum.tip.f0 0.5 to 0.9): the axes extend to show it"),
+        "plot: marks 'half' gives no hall.noise (an axis): not drawn")
+    axes = fig.axes[0]
+    drawn = {c.get_label(): c.get_offsets()[0].tolist() for c in axes.collections[1:]}
+    assert drawn == {"far": [5.0, 0.25], "inside": [0.7, 0.25]}
+    low, high = axes.get_xlim()
+    assert low < 0.3 and 5.0 < high < 6.0                     # the map's edges and the mark
+    assert axes.get_ylim() == (-0.25, 0.75)                   # the map's own edges
+    plt.close(fig)
+    picture, fig = figure_of(Plan(GRAPH, {"pendulum.tip.f0": [0.5, 0.9]}), marks)
+    assert picture.warnings == (("plot: marks 'far', 'inside', 'half': marks are drawn on "
+                                 "a heat map (two varied values), this plot is a line: not "
+                                 "drawn"),)
+    plt.close(fig)

@@ -79,7 +79,9 @@ def _drawing(args, spec, sweep):
     if metric is None and spec and spec.plot.metric is not None:
         metric = spec.plot.metric
         option = f"{read(args.file).mark(('sweep', 'plot', 'metric'))}: plot: metric"
-    return drawing(sweep, args.plot, metric, spec.plot.marks if spec else None, option)
+    marks = spec.plot.marks if spec else None
+    where = f"{read(args.file).key_mark(('sweep', 'plot', 'marks'))}: plot: marks" if marks else ""
+    return drawing(sweep, args.plot, metric, marks, option, where)
 
 
 def main(args) -> int:
@@ -117,6 +119,8 @@ def main(args) -> int:
     except ValueError as error:
         print(f"blockflow: {error}", file=sys.stderr)
         return EXIT_INVALID
+    for warning in picture.warnings if picture else ():
+        print(f"warning: {warning}", file=sys.stderr)
     where = args.scheduler or f"a local cluster of {args.workers or 'one worker per core'}"
     print(f"sweep of {plan.graph}: {len(plan.runs)} runs of {sweep.duration:g} s on {where}",
           flush=True)

@@ -248,15 +248,19 @@ class Plan:
 
     def scale(self, name: str) -> str:
         """'log' for a path spaced evenly in log, else 'linear' (for the plot's axes)."""
-        values = self.vary.get(name)
-        if isinstance(values, list) and len(values) > 2 and all(
-                isinstance(v, float) and v > 0 for v in values):
-            ratios = [b / a for a, b in zip(values, values[1:])]
-            steps = [b - a for a, b in zip(values, values[1:])]
-            if max(ratios) - min(ratios) < 1e-9 * max(ratios) and \
-                    max(steps) - min(steps) > 1e-9 * max(abs(s) for s in steps):
-                return "log"
-        return "linear"
+        return spacing(self.vary.get(name))
+
+
+def spacing(values) -> str:
+    """'log' for more than two floats > 0 spaced evenly in log (log:a:b:n), else 'linear'."""
+    if isinstance(values, list) and len(values) > 2 and all(
+            isinstance(v, float) and v > 0 for v in values):
+        ratios = [b / a for a, b in zip(values, values[1:])]
+        steps = [b - a for a, b in zip(values, values[1:])]
+        if max(ratios) - min(ratios) < 1e-9 * max(ratios) and \
+                max(steps) - min(steps) > 1e-9 * max(abs(s) for s in steps):
+            return "log"
+    return "linear"
 
 
 def _overlap(a: str, b: str) -> bool:
