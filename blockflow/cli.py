@@ -253,6 +253,11 @@ def cmd_run(args) -> int:
     if result.stopped_by in ("SIGINT", "SIGTERM"):
         print(f"stopped by {result.stopped_by} at {result.simulated:.3f} s", file=sys.stderr)
         return EXIT_INTERRUPTED
+    safety = graph.safety
+    if safety is not None and safety.fault_count:   # it took the robot to its safe level
+        print(f"error: the safety system faulted {safety.fault_count} time(s), the first: "
+              f"{safety.first_fault}", file=sys.stderr)
+        return EXIT_FAILED
     return status
 
 
@@ -509,8 +514,10 @@ def _consoles(graph, command) -> bool:
 
 def cmd_tune(args) -> int:
     """Send one tune command to a running `blockflow run --control-socket SOCKET`: exit 1
-    when the run's reply is an error (refused, partly applied, unknown, not saved)."""
+    when the run's reply is an error (refused, partly applied, unknown, not saved), 4
+    (EXIT_QUEUED) when a `set` was accepted but has not landed yet."""
     from .safety import channel
+    from .safety.answer import exit_code
 
     line = " ".join(["tune", args.action, *args.rest])
     try:
@@ -520,7 +527,7 @@ def cmd_tune(args) -> int:
               f"running?)", file=sys.stderr)
         return EXIT_FAILED
     print(reply)
-    return EXIT_INVALID if reply.error else EXIT_OK
+    return exit_code(reply)
 
 
 def _safety_console(safety) -> None:
@@ -708,10 +715,16 @@ def describe_block(cls) -> str:
             lines.append(f"  {name} ({default}): {field.description or ''}".rstrip(": "))
     if cls.transition:
         lines += ["", "transition: its input comes from another time domain"]
-    from .tune import retunable, tunable_fields
-    tunable = tunable_fields(cls.Params)
-    if tunable and retunable(cls):
-        lines += ["", f"tunable while running (blockflow tune): {', '.join(tunable)}"]
+    from .tune import optional_fields, retunable, tunable_fields
+    optional = optional_fields(cls.Params)
+    tunable = [p for p in tunable_fields(cls.Params) if p not in optional]
+    if (tunable or optional) and retunable(cls):
+        lines.append("")
+        if tunable:
+            lines.append(f"tunable while running (blockflow tune): {', '.join(tunable)}")
+        if optional:
+            lines.append(f"tunable while running where they are not None (left out, they "
+                         f"stay out): {', '.join(optional)}")
     return "\n".join(lines)
 
 
@@ -896,7 +909,12 @@ def parser() -> argparse.ArgumentParser:
                                    "the next tick), list [PREFIX], log, save (into the YAML "
                                    "files the values came from) or save --patch FILE (--set "
                                    "lines). PATH: block.param, e.g. "
-                                   "control.pendulum.control.tip.f0.")
+                                   "control.pendulum.control.tip.f0.",
+                       epilog="exit codes: 0 done; 1 the reply is an error (refused, partly "
+                              "applied, unknown, not saved); 2 the socket cannot be reached; "
+                              "4 set: accepted but not applied yet (no tick of its domain "
+                              "came within 2 s: it lands at the next one; tune log says "
+                              "when).")
     p.add_argument("socket", metavar="SOCKET")
     p.add_argument("action", choices=("get", "set", "list", "log", "save"))
     p.add_argument("rest", nargs=argparse.REMAINDER, metavar="ARG")

@@ -5,6 +5,7 @@ changes nothing of the process."""
 from __future__ import annotations
 
 import os
+import signal
 import sys
 
 PROCESS_ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1"}
@@ -21,9 +22,16 @@ def prepare() -> None:
         os.environ.setdefault(name, value)
 
 
+def _terminated(signum, frame):
+    raise KeyboardInterrupt
+
+
 def console() -> int:
-    """The `blockflow` command."""
+    """The `blockflow` command. SIGTERM stops it as Ctrl-C does (exit 130, README), from its
+    first line on (a command that stops at its own boundary, `run` at a tick's, handles both
+    itself)."""
     prepare()
+    signal.signal(signal.SIGTERM, _terminated)
     try:
         from .cli import console as command_line
     except KeyboardInterrupt:               # Ctrl-C while the command's modules load

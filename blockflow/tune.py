@@ -34,7 +34,9 @@ block's params: `control.pendulum.control.tip.f0`. One command may set several t
 - `Tuner.command` (the socket's and the keyboard's language) replies with an `Answer`
   (blockflow.safety.answer) whose `error` says the command was not done as asked: a
   refusal (also "partly applied: ...; refused: ..."), an unknown path or word, a wrong
-  argument, a value `save` did not write. `blockflow tune` exits 1 on it.
+  argument, a value `save` did not write. `blockflow tune` exits 1 on it; on a `set`
+  still queued when its wait (`SET_WAIT`) ends (`Answer.pending`: no tick of its domain
+  came, it lands at the next) `EXIT_QUEUED`, 4.
 """
 
 from __future__ import annotations
@@ -56,6 +58,9 @@ from .tickcode import in_place
 from .units import MAX_SECONDS
 
 TUNE_WORDS = ("get", "set", "list", "save", "log")
+SET_WAIT = 2.0
+"""How long a `set` command waits for its change to land (s): still queued then, its reply
+says so (`Answer.pending`; `blockflow tune` exits blockflow.safety.answer.EXIT_QUEUED)."""
 MAX_PATHS = 64
 """The most paths one `get` or `set` command may name: each costs time in the socket's
 thread, which the domains' threads wait for (the GIL); a line of thousands stalled them."""
@@ -148,6 +153,21 @@ def tunable_fields(model: type[BaseModel], prefix: str = "") -> list[str]:
         elif _number_annotation(info.annotation) is not None:
             paths.append(prefix + name)
     return paths
+
+
+def optional_fields(model: type[BaseModel], prefix: str = "") -> list[str]:
+    """The tunable param paths of a Params model that are tunable only while they have a
+    value: `float | None` ones its model does not let switch (`switchable`), left out (None)
+    they stay out while running (`Tuner._validated` refuses None -> a number)."""
+    paths = []
+    for name, info in model.model_fields.items():
+        nested = _nested_model(info.annotation)
+        if nested is not None:
+            paths += optional_fields(nested, f"{prefix}{name}.")
+        elif _number_annotation(info.annotation) == "optional" and \
+                name not in getattr(model, "switchable", ()):
+            paths.append(prefix + name)
+    return [p for p in paths if p in tunable_fields(model, prefix)]
 
 
 def retunable(cls: type[Block]) -> bool:
@@ -508,8 +528,8 @@ class Tuner:
                 changes[name.strip()] = value
             if not changes:
                 return refusal("set expects PATH=VALUE ...")
-            reply = self.tune(changes, wait=2.0)
-            return Answer(str(reply), error=not reply.ok)
+            reply = self.tune(changes, wait=SET_WAIT)
+            return Answer(str(reply), error=not reply.ok, pending=reply.pending)
         if save is None:
             return refusal("save: not available here")
         answer = save(rest)

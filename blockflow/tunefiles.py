@@ -29,11 +29,13 @@ from .safety.answer import Answer, refusal
 # ---- save -----------------------------------------------------------------------------------
 
 
-def tuned(tuner, patch: bool = False) -> dict[tuple[str, str], Any]:
+def tuned(tuner, patch: bool = False, files=None) -> dict[tuple[str, str], Any]:
     """(block, param) → the current value of every param changed while running and not what
-    the files hold (the value at the start, or where a save or a watched edit put it since:
-    `Tuner.in_files`); for a `patch` of --set lines also one the files hold now that is not
-    the start's (saved before). A pd switched to f0, D and back: nothing of it."""
+    the files hold (where a save or a watched edit put it since the start:
+    `Tuner.in_files`; else `files`, the values the files give, block → its params as plain
+    data, when the run's --set gave some params others; else the value at the start); for a
+    `patch` of --set lines also one the files hold now that is not the start's (saved
+    before). A pd switched to f0, D and back: nothing of it."""
     start, current = {}, {}
     for _, block, param, old, new in tuner.log:
         start.setdefault((block, param), old)
@@ -42,9 +44,33 @@ def tuned(tuner, patch: bool = False) -> dict[tuple[str, str], Any]:
     def other(a, b) -> bool:
         return type(a) is not type(b) or a != b
 
+    def in_files(key):
+        if key in tuner.in_files:
+            return tuner.in_files[key]
+        if files is None:
+            return start[key]
+        value = files.get(key[0], _MISSING)
+        for part in key[1].split("."):
+            value = value.get(part, _MISSING) if isinstance(value, dict) else _MISSING
+        if value is _MISSING:           # not known: in a patch (unlike any value), else
+            return value if patch else start[key]             # as the run started
+        return value
+
     return {key: value for key, value in current.items()
-            if other(value, tuner.in_files.get(key, start[key]))
-            or (patch and other(value, start[key]))}
+            if other(value, in_files(key)) or (patch and other(value, start[key]))}
+
+
+_MISSING = object()
+
+
+def _files_values(graph, overrides):
+    """Block → its params as the graph's files give them, without the run's --set (None
+    when the run had none: the files gave what the run started with); {} when the files do
+    not load so (no value is known to be theirs)."""
+    if not overrides:
+        return None
+    values = _Check(graph, None)._numbers({})
+    return {} if isinstance(values, str) else values
 
 
 def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
@@ -54,7 +80,7 @@ def save(graph, tuner, patch: str | None = None, overrides=None) -> list[str]:
     when its definition is read by other params too: the graph's files with it in place
     (loaded as the run was, `overrides`: its `--set`; `_Check`) would give another param a
     number the run does not have, or would not load."""
-    values = tuned(tuner, patch is not None)
+    values = tuned(tuner, patch is not None, _files_values(graph, overrides))
     if patch is not None:               # (written even with no line: the files say it all)
         lines = [f"--set {shlex.quote(f'{block}.{param}={_yaml(tuner, block, param, value)}')}"
                  for (block, param), value in values.items()]

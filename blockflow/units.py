@@ -4,6 +4,11 @@ A bare number is read as seconds (a `Hertz` field's as hertz). Every value must 
 (`MAX_SECONDS`): a period or timeout of 1e300 s is a typo, and would overflow the
 nanosecond clock. A `Period` may be written as a frequency (`400Hz` stands for 2.5 ms);
 a `Duration` (a run length, a timeout, a time of an event) may not: `1kHz` is refused there.
+The clocks tick in whole nanoseconds: a `Period` written as a time is refused where rounding
+it to them would change it by more than a millionth (`1.5ns` is not 2 ns; `0.1333333333`,
+as a sweep's `a:b:n` makes it, is 133333333 ns); one written as a frequency is the nearest
+(`300Hz`: 3333333 ns). Other times are float seconds (a trajectory's breakpoints), rounded
+to the clock where a tick counts them.
 """
 
 from __future__ import annotations
@@ -30,12 +35,28 @@ def _checked(seconds: float, value) -> float:
     return seconds
 
 
-def parse_seconds(value, *, frequency: bool = True) -> float:
+ROUNDING = 1e-6
+"""The most a time may change (relative) when the clock rounds it to whole nanoseconds."""
+
+
+def _whole_ns(seconds: float, value) -> float:
+    """`seconds`, unless rounding it to whole nanoseconds (as the clocks count) changes it by
+    more than `ROUNDING`: then a ValueError (`1.5ns` would be 2 ns)."""
+    ns = seconds * 1e9
+    if abs(ns - round(ns)) > abs(ns) * ROUNDING:
+        raise ValueError(f"{value!r} is {ns:.12g} ns: a period is whole nanoseconds (the "
+                         f"clock counts ns; the nearest: {round(ns)}ns)")
+    return seconds
+
+
+def parse_seconds(value, *, frequency: bool = True, whole_ns: bool = False) -> float:
     """A duration in seconds from a number (seconds) or a string with a unit.
 
     With `frequency`, a frequency (`400Hz`, `1kHz`) stands for its period; without, it is
-    refused (a run length of `1kHz` is a mistake, not 1 ms).
+    refused (a run length of `1kHz` is a mistake, not 1 ms). With `whole_ns` a time (not a
+    frequency) must be whole nanoseconds within `ROUNDING`.
     """
+    check = _whole_ns if whole_ns else lambda seconds, _: seconds
     example = "'2.5ms' or '400Hz'" if frequency else "'2.5ms' or '10s'"
     if isinstance(value, bool):
         raise ValueError(f"expected a duration such as {example}, got {value!r}")
@@ -44,7 +65,7 @@ def parse_seconds(value, *, frequency: bool = True) -> float:
             raise ValueError(f"{value!r} s is more than a year (the longest accepted)")
         return float(value)
     if isinstance(value, float):
-        return _checked(value, value)
+        return check(_checked(value, value), value)
     if not isinstance(value, str):
         raise ValueError(f"expected a duration such as {example}, got {value!r}")
     match = _PATTERN.match(value)
@@ -52,7 +73,7 @@ def parse_seconds(value, *, frequency: bool = True) -> float:
         raise ValueError(f"expected a duration such as {example}, got {value!r}")
     number, unit = float(match.group(1)), match.group(2)
     if unit in ("", *_UNITS_S):
-        return _checked(number * _UNITS_S.get(unit, 1.0), value)
+        return check(_checked(number * _UNITS_S.get(unit, 1.0), value), value)
     if unit.lower() in ("hz", "khz"):
         if not frequency:
             raise ValueError(f"{value!r} is a frequency; a duration is meant here "
@@ -62,6 +83,11 @@ def parse_seconds(value, *, frequency: bool = True) -> float:
         return _checked(1.0 / (number * (1000.0 if unit.lower() == "khz" else 1.0)), value)
     units = "s, ms, us, ns, min, Hz or kHz" if frequency else "s, ms, us, ns or min"
     raise ValueError(f"unknown unit {unit!r} in {value!r} (use {units})")
+
+
+def parse_period(value) -> float:
+    """A period in seconds (`parse_seconds`, a time in whole nanoseconds)."""
+    return parse_seconds(value, whole_ns=True)
 
 
 def parse_duration(value) -> float:
@@ -81,9 +107,9 @@ def to_ns(seconds: float) -> int:
     return int(round(seconds * 1e9))
 
 
-Period = Annotated[float, BeforeValidator(parse_seconds)]
-"""A pydantic field type: a period in seconds, written with or without a unit, or as a
-frequency (`400Hz`)."""
+Period = Annotated[float, BeforeValidator(parse_period)]
+"""A pydantic field type: a period in seconds, written with or without a unit (whole
+nanoseconds), or as a frequency (`400Hz`)."""
 
 Duration = Annotated[float, BeforeValidator(parse_duration)]
 """A pydantic field type: a duration in seconds, written with or without a unit; a

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from blockflow.cli import main
+from blockflow.graph import build_file
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -314,3 +315,27 @@ def test_a_levels_file_or_a_sweep_file_given_as_a_graph_is_named_in_one_line(cap
                    f"safety {levels}' shows it; a graph binds it with 'safety: FILE'",
                    f"{sweep}:5:1: {sweep} is a sweep file, not a graph: run it with "
                    f"'blockflow sweep {sweep}'"]
+
+
+def test_a_period_that_is_not_whole_nanoseconds_is_refused_at_its_line(tmp_path, capsys):
+    """`period: 1.5ns` validated and ran at 2 ns (to_ns rounded it): the clocks tick in whole
+    ns. A period the rounding changes by a millionth or less is rounded (a sweep's
+    `0.1:0.2:4` makes 0.1333333333 s), a frequency's is the nearest; other times are float
+    seconds (a run of 1.5 ns runs one tick, as before)."""
+    text = (REPO / "graphs" / "example.yaml").read_text()
+    graph = tmp_path / "g.yaml"
+    for written, said in (("period: 1.5ns", "'1.5ns' is 1.5 ns"),
+                          ("period: 1.5e-9", "1.5e-09 is 1.5 ns"),
+                          ("period: 1500.5ns", "'1500.5ns' is 1500.5 ns")):
+        graph.write_text(text.replace("period: 1ms", written))
+        assert main(["validate", str(graph)]) == 1
+        err = capsys.readouterr().err
+        assert err.startswith(f"{graph}:10:21: domains.control.period: Value error, {said}: "
+                              f"a period is whole nanoseconds"), err
+    for period, ns in (("2.5ms", 2_500_000), ("0.0025", 2_500_000), ("1ns", 1),
+                       ("300Hz", 3_333_333), ("0.1333333333", 133_333_333),
+                       ("1.0000000005s", 1_000_000_000)):
+        graph.write_text(text.replace("period: 1ms", f"period: {period}"))
+        assert build_file(str(graph)).domains["control"].period_ns == ns, period
+    graph.write_text(text.replace("time: 0.5s", "time: 0.5001us"))     # a block's time
+    assert main(["validate", str(graph)]) == 0

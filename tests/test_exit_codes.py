@@ -61,3 +61,41 @@ def test_interrupted_exits_130():
     assert run.returncode == 130
     assert "stopped by SIGINT at" in err and "Traceback" not in err
     assert "control" in out                      # the summary of the domain's ticks
+
+
+def test_a_run_whose_safety_system_faulted_exits_2_and_says_the_first_fault(capsys):
+    """A block's exception under a safety system is a fault: the level drops, the run goes
+    on to its end (tests/safety/test_safety_faults.py), and the run failed (exit 2, the
+    first fault said), as a block's error without one; a run without a fault exits 0."""
+    sys.path.insert(0, str(REPO / "tests" / "safety"))
+    import safety_blocks  # noqa: F401  (registers safety_test_raiser)
+    faults = str(REPO / "tests" / "safety" / "graphs" / "faults.yaml")
+    assert main(["run", faults, "--duration", "0.1", "--set", "fail_at=5"]) == 2
+    captured = capsys.readouterr()
+    assert "level: Emergency (100)" in captured.out                 # ran on, its summary said
+    assert captured.err.rstrip().splitlines()[-1] == (
+        "error: the safety system faulted 1 time(s), the first: error: exception in block "
+        "'trouble' (domain 'control'): RuntimeError: test failure in tick 5")
+    assert main(["run", faults, "--duration", "0.1"]) == 0
+
+
+@pytest.mark.wall
+def test_sigterm_stops_a_command_as_ctrl_c_does(tmp_path):
+    """SIGTERM killed a command that has no stop of its own (exit 143, nothing said): it
+    stops as Ctrl-C does, exit 130. Here `blockflow tune` waits for the reply of a socket
+    that never answers."""
+    import socket
+    path = str(tmp_path / "mute.sock")
+    with socket.socket(socket.AF_UNIX) as server:
+        server.bind(path)
+        server.listen(1)
+        server.settimeout(60)
+        proc = subprocess.Popen([sys.executable, "-m", "blockflow", "tune", path, "get", "x.k"],
+                                stderr=subprocess.PIPE, text=True)
+        connection, _ = server.accept()            # it waits for the reply now
+        with connection:
+            connection.settimeout(60)
+            assert connection.recv(4096)           # its command came
+            proc.send_signal(signal.SIGTERM)
+            assert proc.wait(60) == 130
+    assert proc.stderr.read().strip().splitlines()[-1] == "blockflow: interrupted"

@@ -245,6 +245,39 @@ def test_blocks_says_what_is_tunable(capsys):
     assert "tunable while running" not in capsys.readouterr().out
 
 
+BALANCE = str(REPO / "graphs" / "balance.yaml")
+
+
+def test_blocks_says_an_optional_param_left_out_is_not_tunable_as_tune_does(capsys):
+    # `blocks pendulum_control` listed tip.kp, velocity_limit ... (default None) as tunable;
+    # on graphs/balance.yaml, which leaves them out, tune refused each ("None -> 5 changes
+    # what the block computes")
+    from blockflow.cli import main
+    assert main(["blocks", "pendulum_control"]) == 0
+    *_, always, optional = capsys.readouterr().out.rstrip().splitlines()
+    head, _, listed = always.partition(": ")
+    assert head == "tunable while running (blockflow tune)"
+    head, _, unless_none = optional.partition(": ")
+    assert head == "tunable while running where they are not None (left out, they stay out)"
+    assert unless_none.split(", ") == ["tip.kp", "tip.kd", "angle.kp", "angle.kd",
+                                       "velocity_limit", "velocity_window"]
+    name = "pendulum.control"
+    executor = Executor(build_file(BALANCE, {f"{name}.velocity_window": "0.1"}))
+    tuner = executor.tuner
+    assert [p.removeprefix(f"{name}.") for p in tuner.paths(f"{name}.")
+            if p.removeprefix(f"{name}.") in listed.split(", ")] == listed.split(", ")
+    for param in listed.split(", "):            # each one takes a new value
+        value = tuner.get(f"{name}.{param}")
+        reply = tuner.tune({f"{name}.{param}": value * 1.01 if value else 0.001})
+        assert reply.ok, (param, str(reply))
+    for param in unless_none.split(", "):       # left out here: refused, as said
+        if param != "velocity_window":
+            assert tuner.get(f"{name}.{param}") is None
+            reply = tuner.tune({f"{name}.{param}": 0.5})
+            assert not reply.ok and "changes what the block computes" in str(reply), param
+    assert tuner.tune({f"{name}.velocity_window": 0.2}).ok      # given a value: tunable
+
+
 def test_the_recording_lists_the_changes(tmp_path):
     from blockflow.record import read
     executor = Executor(build_file(LIGHT))

@@ -436,3 +436,44 @@ def test_a_patch_of_nothing_tuned_is_written_empty(tmp_path):
         f"{patch}: no --set needed: nothing tuned yet"]
     assert patch.read_text() == ""
     assert save(graph, executor.tuner) == ["nothing tuned yet"]
+
+
+def test_a_patch_brings_the_files_to_a_value_given_by_set_and_tuned_back(tmp_path, capsys):
+    """`run --set pd.kp=3`, kp tuned to 5 and back to 3: `tune save --patch` wrote an empty
+    patch ("every value tuned is what the files hold"), and the files with it gave kp 2.0,
+    not the 3.0 the run had. The same for a graph param given by --set (gains.kd)."""
+    from blockflow.cli import main
+    from blockflow.safety import channel
+    from blockflow.tune import console
+    from blockflow.tunefiles import saver
+
+    light = _light(tmp_path)
+    text = light.read_text()
+    overrides = {"pd.kp": "3", "gains.kd": "0.3"}          # as `blockflow run --set` gives
+    graph = build_file(str(light), overrides)
+    executor = Executor(graph)
+    assert executor.tune({"pd.kp": "5", "pd.kd": "0.5"}, at=0.0).pending
+    executor.on_tick.append(lambda domain, t: t == 10_000_000 and
+                            executor.tune({"pd.kp": "3", "pd.kd": "0.3"}))
+    executor.run(0.03)
+    assert [(c[2], c[4]) for c in executor.tuner.log] == [("kp", 5.0), ("kd", 0.5),
+                                                           ("kp", 3.0), ("kd", 0.3)]
+    sock, patch = str(tmp_path / "control.sock"), tmp_path / "tuned.txt"
+    server = channel.serve(console(executor.tuner, graph.safety,
+                                   saver(graph, executor.tuner, overrides)), sock)
+    try:
+        assert main(["tune", sock, "save", "--patch", str(patch)]) == 0
+        assert capsys.readouterr().out == (f"{patch}: --set pd.kp=3\n"
+                                           f"{patch}: --set pd.kd=0.3\n")
+        assert patch.read_text() == "--set pd.kp=3\n--set pd.kd=0.3\n"
+        sets = dict(line[len("--set "):].split("=", 1) for line in patch.read_text().splitlines())
+        again = build_file(str(light), sets).blocks["pd"].p          # the files and the patch
+        assert (again.kp, again.kd) == (3.0, 0.3)                     # give what the run had
+        # into the files: not possible, said (it was "nothing to save"); the files as they were
+        assert main(["tune", sock, "save"]) == 1
+        assert capsys.readouterr().out == ("pd.kp: not saved: given by --set pd.kp=3 (save "
+                                           "--patch)\npd.kd: not saved: given by --set "
+                                           "gains.kd=0.3 (save --patch)\n")
+        assert light.read_text() == text
+    finally:
+        server.close()

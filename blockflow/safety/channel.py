@@ -13,8 +13,9 @@ reply become " | "); a line longer than `MAX_LINE` is refused unread. From a she
 A reply is an `Answer`: its text, and `error` when the command was not done as asked (an
 unknown command, a wrong argument, a refusal). A line that is a JSON object
 `{"command": LINE}` gets the JSON object `{"reply": TEXT, "error": BOOL}` (its line breaks
-kept): `send(path, line)` asks so, and the script above exits 1 on an error, 2 when it
-cannot reach the socket.
+kept; with `"pending": true` for a `tune set` accepted and not applied yet): `send(path,
+line)` asks so, and the script above exits 1 on an error, 2 when it cannot reach the
+socket, 4 on a change still queued (blockflow.safety.answer.EXIT_QUEUED).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import sys
 import threading
 from collections.abc import Callable
 
-from .answer import Answer, refusal
+from .answer import Answer, exit_code, refusal
 
 MAX_LINE = 16 * 1024
 """The longest command line the socket takes, in bytes (a longer one is refused unread and
@@ -68,8 +69,10 @@ class CommandServer:
                                        f"{MAX_LINE // 1024} KiB")
                     answer = line if isinstance(line, Answer) else _answer(command, line)
                     if asked:
-                        text = json.dumps({"reply": str(answer), "error": answer.error},
-                                          ensure_ascii=False)
+                        data = {"reply": str(answer), "error": answer.error}
+                        if answer.pending:
+                            data["pending"] = True
+                        text = json.dumps(data, ensure_ascii=False)
                     else:
                         text = answer.replace("\n", " | ")
                     self.wfile.write((text + "\n").encode("utf-8"))
@@ -170,7 +173,8 @@ def send(path: str, line: str, timeout: float = 2.0) -> Answer:
             reply += chunk
     try:
         data = json.loads(reply.decode("utf-8"))
-        return Answer(data["reply"], error=bool(data["error"]))
+        return Answer(data["reply"], error=bool(data["error"]),
+                      pending=bool(data.get("pending", False)))
     except (ValueError, TypeError, KeyError):
         return refusal(f"{path}: not a reply of blockflow: {reply.decode('utf-8', 'replace')!r}")
 
@@ -195,18 +199,18 @@ def keyboard(safety, stream=None, write: Callable[[str], None] | None = None) ->
 def main(argv: list[str] | None = None) -> int:
     """`python -m blockflow.safety.channel SOCKET COMMAND...`: the reply on stdout; exit 0,
     1 when the reply is an error (or the usage is wrong), 2 when the socket cannot be
-    reached."""
+    reached, 4 (`EXIT_QUEUED`) when a `tune set` was accepted but has not landed yet."""
     args = sys.argv[1:] if argv is None else argv
     if len(args) < 2:
         print("usage: python -m blockflow.safety.channel SOCKET COMMAND…", file=sys.stderr)
         return 1
     try:
-        answer = send(args[0], " ".join(args[1:]))
+        answer = send(args[0], " ".join(args[1:]), timeout=10.0)   # (a set waits 2 s)
     except OSError as error:
         print(f"blockflow.safety.channel: {error}", file=sys.stderr)
         return 2
     print(answer)
-    return 1 if answer.error else 0
+    return exit_code(answer)
 
 
 if __name__ == "__main__":

@@ -237,7 +237,8 @@ class SafetySystem(Block):
         """One line from the operator (keyboard, socket, a scripted operator_panel): an event
         name marked `operator: true`, or `help`, `level`, `log`. Returns the reply to show, an
         error (`Answer.error`) when nothing was done: an unknown word, an event the operator
-        may not raise, words after the command. `origin` is logged with the event."""
+        may not raise or the current level does not accept (not queued: logged as ignored
+        now), words after the command. `origin` is logged with the event."""
         words = line.strip().split()
         if not words:
             return Answer("")
@@ -260,6 +261,12 @@ class SafetySystem(Block):
         if match not in allowed:
             return refusal(f"event '{match}' cannot be raised by the operator (operator "
                            f"events: {', '.join(allowed)})")
+        level = self.level
+        if match not in level.accepts:            # refused, and ignored: nothing queued
+            self._ignore(self._t, level, match, origin, "the level does not accept it")
+            here = [f"{e} -> {level.accepts[e].name}" for e in allowed if e in level.accepts]
+            return refusal(f"refused: {match} is not accepted in {level.label} (operator "
+                           f"events it accepts: {', '.join(here) or 'none'})")
         self.raise_event(match, origin)
         return Answer(f"{match} queued: {self._describe(match)}")
 

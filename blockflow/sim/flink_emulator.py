@@ -18,8 +18,10 @@ OmniMoBot's image to IMAGE; a file already there is replaced only if it is such 
 from __future__ import annotations
 
 import os
+import signal
 import stat
 import sys
+import threading
 from dataclasses import dataclass
 
 from ..io.flink import device as flink
@@ -175,28 +177,68 @@ def is_image(path: str, layout=OMNIMOBOT) -> bool:
                for base in bases)
 
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class _Stopped(Exception):
+    """SIGINT or SIGTERM came (its name)."""
+
+
 def main(argv: list[str] | None = None) -> int:
+    """`blockflow emulate flink IMAGE`: write the image and list its subdevices. SIGINT or
+    SIGTERM stops it at any point, exit 130 with a one-line goodbye (as `emulate urg`); the
+    image is written whole or not at all (the signals wait while it is written)."""
+    from ..cli import EXIT_INTERRUPTED
+
+    caught = []
+
+    def on_signal(number, frame) -> None:
+        if not caught:                       # (the first: a second one changes nothing)
+            caught.append(signal.Signals(number).name)
+            raise _Stopped(caught[0])
+
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        for number in STOP_SIGNALS:
+            handlers[number] = signal.signal(number, on_signal)
+    try:
+        try:
+            return _main(argv)
+        finally:              # (one that comes after: the handler it had before)
+            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+            for number, handler in handlers.items():
+                signal.signal(number, handler)
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+    except _Stopped as stopped:
+        print(f"blockflow emulate flink: stopped by {stopped}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: list[str] | None) -> int:
     from ..cli import EXIT_INVALID, EXIT_OK, _Parser
 
     parser = _Parser(
         prog="blockflow emulate flink",
         description="Write the OmniMoBot's emulated fLink register image; point the fLink "
                     "blocks' 'device:' at it. An existing file is overwritten only if it is "
-                    "such an image.")
+                    "such an image. SIGINT or SIGTERM: exit 130.")
     parser.add_argument("image", help="the file to write")
     args = parser.parse_args(argv)
     if os.path.lexists(args.image) and not is_image(args.image):
         print(f"blockflow emulate flink: {args.image} exists and is not a register image of "
               f"the emulator: not overwritten (remove it, or name another file)", file=sys.stderr)
         return EXIT_INVALID
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)   # no half an image
     try:
         FlinkEmulator(args.image).close()
     except OSError as error:
         print(f"blockflow emulate flink: cannot write {args.image}: {error.strerror or error}",
               file=sys.stderr)
         return EXIT_INVALID
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)     # one that came: raised here
     for info in flink.FlinkDevice(args.image).subdevices:
-        print(info.describe())
+        print(info.describe(), flush=True)        # (a reader that stalls: stopped here)
     return EXIT_OK
 
 

@@ -71,12 +71,13 @@ def test_operator_commands():
     assert safety.operator_command("") == ""
     assert safety.operator_command("level").startswith("level Running (300) since 0.000 s")
     assert "Resume (not accepted in Running)" in safety.operator_command("help")
-    assert safety.operator_command("resume") == "Resume queued: Resume (not accepted in Running)"
+    assert safety.operator_command("resume") == \
+        "refused: Resume is not accepted in Running (300) (operator events it accepts: none)"
     assert "cannot be raised by the operator" in safety.operator_command("Break")
     assert safety.operator_command("Resum") == \
         "unknown command 'Resum' (did you mean 'Resume'?); type help"
     safety.step(0)
-    assert safety.ignored[-1].event == "Resume" and safety.ignored[-1].origin == "operator"
+    assert len(safety.ignored) == 1                # refused: logged once, not queued
     assert safety.operator_command("log") == "no level changes yet"
     # an error says it is one; an unknown word is unknown, with words after it or not
     assert not safety.operator_command("level").error and safety.operator_command("Break").error
@@ -87,13 +88,40 @@ def test_operator_commands():
     assert answer.error and answer == "refused: 'Resume' takes no arguments (got 'now'); type help"
 
 
+def test_an_event_the_level_does_not_accept_is_refused_and_exits_1(tmp_path, capsys):
+    """It replied "Resume queued: Resume (not accepted in Running)", exit 0, and the event
+    was queued to be ignored: a refusal, exit 1, nothing queued, logged as ignored at once.
+    Accepted, it exits 0."""
+    safety = build_file(FAULTS).safety
+    path = str(tmp_path / "safety.sock")
+    server = channel.serve(safety, path)
+    try:
+        assert channel.main([path, "Resume"]) == 1
+        assert capsys.readouterr().out == ("refused: Resume is not accepted in Running (300) "
+                                           "(operator events it accepts: none)\n")
+        (ignored,) = safety.ignored                      # as an event ignored at a tick
+        assert (ignored.event, ignored.origin, ignored.reason) == (
+            "Resume", "operator", "the level does not accept it")
+        safety.step(0)
+        assert safety.level_name == "Running" and len(safety.ignored) == 1  # nothing queued
+        safety.fault("test")
+        safety.step(5_000_000)
+        assert safety.level_name == "Emergency"
+        assert channel.main([path, "Resume"]) == 0
+        assert capsys.readouterr().out == "Resume queued: Resume (Emergency -> Running)\n"
+        safety.step(10_000_000)
+        assert safety.level_name == "Running"
+    finally:
+        server.close()
+
+
 def test_the_socket_channel(tmp_path):
     safety = build_file(FAULTS).safety
     path = str(tmp_path / "safety.sock")
     server = channel.serve(safety, path)
     try:
         assert channel.send(path, "level").startswith("level Running (300)")
-        assert channel.send(path, "Resume").startswith("Resume queued")
+        assert channel.send(path, "Resume").startswith("refused: Resume is not accepted")
         assert "cannot be raised" in channel.send(path, "Fault")
         safety.fault("test")
         safety.step(0)
@@ -206,7 +234,7 @@ def test_summary_lists_the_level_changes():
 def test_blockflow_run_shows_the_level_changes(capsys):
     code = main(["run", FAULTS, "--duration", "0.2", "--set", "fail_at=10"])
     out = capsys.readouterr().out
-    assert code == 0
+    assert code == 2                  # the run failed: its safety system faulted (README)
     assert "safety: level Running (300)" in out
     # trouble steps after the safety system: its fault takes effect at the next tick
     assert re.search(r"safety:\s+0\.0500 s  Running \(300\) -> Emergency \(100\)  on Fault", out)
@@ -224,7 +252,7 @@ def test_on_the_wall_clock_the_summary_gives_the_level_changes_since_the_start(c
     shows them as logged, not shifted by the start once more (it gave -78140.14 s)."""
     import json
     assert main(["run", FAULTS, "--duration", "0.3", "--clock", "wall", "--set", "fail_at=10",
-                 "--summary", "json"]) == 0
+                 "--summary", "json"]) == 2                    # it faulted
     data = json.loads(capsys.readouterr().out)
     (change,) = data["level_changes"]
     assert change["to"] == "Emergency (100)" and 0.04 <= change["t"] <= 0.3   # tick 10 of 5 ms
