@@ -337,17 +337,21 @@ class TransitionLaserData(Block):
             return None
         order = np.arange(i - n, i) % self._history_len       # oldest first
         times = np.asarray(self._times)[order]
-        poses = np.asarray(self._poses).reshape(-1, 3)[order].tolist()
+        poses = np.asarray(self._poses).reshape(-1, 3)
+
+        def pose(k: int) -> list[float]:           # (two of the ring's ~500, not all)
+            return poses[order[k]].tolist()
+
         if t >= times[-1]:
-            return poses[-1]
+            return pose(-1)
         if t <= times[0]:
             if t < times[0] and n == self._history_len:
                 self.too_old += 1
-            return poses[0]
+            return pose(0)
         k = int(np.searchsorted(times, t, side="left"))
         t0, t1 = int(times[k - 1]), int(times[k])
         a = (t - t0) / (t1 - t0)
-        return [(1 - a) * u + a * v for u, v in zip(poses[k - 1], poses[k])]
+        return [(1 - a) * u + a * v for u, v in zip(pose(k - 1), pose(k))]
 
     def summary(self):
         return {"buffers_written": self.buffers_written, "buffers_used": self.buffers_used,
@@ -372,4 +376,7 @@ def relative_motion(points: np.ndarray, then, now) -> np.ndarray:
     wx = x0 + c0 * points[:, 0] - s0 * points[:, 1] - x1
     wy = y0 + s0 * points[:, 0] + c0 * points[:, 1] - y1
     c1, s1 = math.cos(th1), math.sin(th1)
-    return np.column_stack((c1 * wx + s1 * wy, -s1 * wx + c1 * wy))
+    out = np.empty((len(points), 2))
+    out[:, 0] = c1 * wx + s1 * wy
+    out[:, 1] = -s1 * wx + c1 * wy
+    return out
