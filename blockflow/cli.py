@@ -375,16 +375,19 @@ def cmd_plot(args) -> int:
     groups = [[s.strip() for s in text.split(",") if s.strip()] for text in args.signals or ()]
     graph_file = args.graph or (args.rec if args.rec.endswith((".yaml", ".yml")) else None)
     plots, aliases, data, loaded, recorded = {}, {}, None, None, None
-    if graph_file is None and args.figure:          # the graph the recording ran
+    if graph_file is None and (args.figure or groups):     # the graph the recording ran
         data = plot.read(args.rec)
         meta = getattr(data, "meta", None) or {}
         recorded = plot.recorded_graph(meta, _overrides(args.set))
         if recorded is not None:                    # its files as they were when it ran
-            loaded, graph_file = recorded, recorded.path
-        elif meta.get("graph") and os.path.isfile(meta["graph"]):
+            loaded = recorded                       # (--signals: its names for a signal)
+            graph_file = recorded.path if args.figure else None
+        elif args.figure and meta.get("graph") and os.path.isfile(meta["graph"]):
             graph_file = meta["graph"]
-            print(f"warning: {args.rec} keeps no text of its graph: the figures of "
-                  f"{graph_file} as the file is now", file=sys.stderr)
+            kept = "keeps its graph's text as an older blockflow did (by relative paths, " \
+                "not read)" if meta.get("files") else "keeps no text of its graph"
+            print(f"warning: {args.rec} {kept}: the figures of {graph_file} as the file is "
+                  f"now", file=sys.stderr)
     if not args.rec.endswith((".yaml", ".yml")):
         if args.duration is not None:
             print(f"blockflow: --duration runs a graph file; {args.rec} is a recording, drawn "

@@ -124,17 +124,22 @@ def describe(graph, signal: Signal, domain: str, every: int, name: str | None = 
                       finite=finite)
 
 
-def _port_meta(graph, name: str, depth: int = 0):
+def _output_spec(graph, name: str):
+    """(the block, the PortSpec of its output `name`, 'block.port'); None for what is not."""
     block_name, _, port = name.rpartition(".")
     block = graph.blocks.get(block_name)
-    if block is None or depth > 32:
-        return None, "", "", True
+    if block is None:
+        return None, None
     try:
         _, outputs = type(block).ports(block.p)
     except Exception:               # a block without declared ports (the safety system)
-        outputs = []
-    spec = next((o for o in outputs if o.name == port), None)
-    if spec is None:
+        return block, None
+    return block, next((o for o in outputs if o.name == port), None)
+
+
+def _port_meta(graph, name: str, depth: int = 0):
+    block, spec = _output_spec(graph, name)
+    if spec is None or depth > 32:
         return None, "", "", True
     components, unit = spec.components, spec.unit
     if spec.like and (components is None or not unit):
@@ -145,16 +150,34 @@ def _port_meta(graph, name: str, depth: int = 0):
     return components, unit, spec.doc, spec.finite
 
 
-def _check_shape_known(reference: str, signal: Signal) -> None:
+def _check_shape_known(graph, reference: str, signal: Signal) -> None:
     """A signal of no declared shape (`Output(None)`, or `like=` an input fed by one) is
-    recorded as a number: ValueError, before the run, when it holds something else after its
-    block's set-up (a vector of the size the block decides): its rows would not fit."""
-    what = None if signal.shape_known else misshapen(signal.value, ())
-    if what is not None:
-        raise ValueError(f"record {reference}: no port declares its shape (Output(None)), and "
-                         f"after its block's set-up it holds {what}: a recording takes each "
-                         f"signal's shape before the run (one of no declared shape: a number); "
-                         f"declare the port's shape to record it")
+    recorded as a number: ValueError, before the run, when it (or, for a `like=` output,
+    the output it follows) holds something else after its block's set-up (a vector of the
+    size the block decides): its rows would not fit."""
+    if signal.shape_known:
+        return
+    for followed in _followed(graph, signal):
+        what = misshapen(followed.value, ())
+        if what is not None:
+            holder = "its block's set-up it" if followed is signal else \
+                f"set-up {followed.name}, whose shape it follows (like=),"
+            raise ValueError(f"record {reference}: no port declares its shape (Output(None)), "
+                             f"and after {holder} holds {what}: a recording takes each "
+                             f"signal's shape before the run (one of no declared shape: a "
+                             f"number); declare the port's shape to record it")
+
+
+def _followed(graph, signal: Signal) -> list[Signal]:
+    """`signal`, and for a `like=` output the outputs it follows, input by input, to the
+    one that declares no shape."""
+    chain = [signal]
+    while True:
+        block, spec = _output_spec(graph, chain[-1].name)
+        source = getattr(block, spec.like, None) if spec is not None and spec.like else None
+        if not isinstance(source, Signal) or any(source is s for s in chain):
+            return chain
+        chain.append(source)
 
 
 # ---- the per-group ring the tick appends to ------------------------------------------------
@@ -487,7 +510,7 @@ class Recording:
                                  f"figure): a signal is recorded at one rate")
             return view, None
         signal = self.graph.signal(reference)
-        _check_shape_known(reference, signal)
+        _check_shape_known(self.graph, reference, signal)
         domain = self.graph.domain_of[signal.name.rpartition(".")[0]]
         key = (domain, int(every))
         group = self.groups.get(key)

@@ -107,14 +107,19 @@ def summary_text(result, levels_said: bool = False) -> str:
 
 SETUP_SAID = 0.1
 """A run's set-up (compile or load its domains, start its blocks) at least this long [s] is
-said apart from its ticks' wall time, which the real-time factor is of."""
+said apart from its ticks, whose wall time the real-time factor is then of."""
 
 
 def _headline(result) -> str:
-    ticking = result.ticking_time
-    speed = f" ({result.simulated / ticking:.1f}x real time)" if ticking > 0 else ""
     if result.setup_time >= SETUP_SAID:
-        speed += f", after {result.setup_time:.2f} s of set-up"
+        ticking = result.ticking_time
+        timing = f"{ticking:.2f} s of ticks" + (
+            f" ({result.simulated / ticking:.1f}x real time)" if ticking > 0 else "") + \
+            f" after {result.setup_time:.2f} s of set-up"
+    else:
+        wall = result.wall_time
+        timing = f"{wall:.2f} s wall time" + (
+            f" ({result.simulated / wall:.1f}x real time)" if wall > 0 else "")
     stopped = f", stopped by {result.stopped_by} at {result.simulated:.3f} s" \
         if result.stopped_by else ""
     if result.error is not None and not result.stopped_by:
@@ -124,8 +129,8 @@ def _headline(result) -> str:
         return f"ran {result.simulated:.3f} s of {result.duration:g} s on the wall clock{stopped}"
     if stopped:
         return (f"ran {result.simulated:.3f} s of {result.duration:g} s simulated in "
-                f"{ticking:.2f} s wall time{speed}{stopped}")
-    return f"ran {result.duration:g} s simulated in {ticking:.2f} s wall time{speed}"
+                f"{timing}{stopped}")
+    return f"ran {result.duration:g} s simulated in {timing}"
 
 
 def _table(result, data) -> str:

@@ -74,6 +74,10 @@ def test_a_figure_draws_a_subsystems_signal_recorded_under_its_other_name(tmp_pa
     fig = plot.figure(data, loaded.spec.plots["f"], "f", aliases)
     line = fig.get_axes()[0].get_lines()[0]
     assert line.get_label() == "sub.out.1" and set(line.get_ydata()) == {2.0}
+    capsys.readouterr()                                  # --signals by the other name too
+    assert main(["plot", str(rec), "--signals", "sub.n.y[1]", "-o", str(tmp_path / "s.png")]) \
+        == 0, capsys.readouterr().err
+    assert (tmp_path / "s.png").read_bytes()[:8] == PNG
 
     other = write_graph(tmp_path, "[s.y]", "[sub.out]")
     (figures / "f.png").unlink()
@@ -171,3 +175,21 @@ def test_a_recording_keeps_every_file_of_its_graph_its_levels_and_nested_subsyst
     assert main(["plot", "rec.mcap", "--figure", "f", "-o", str(png)]) == 0, \
         capsys.readouterr().err
     assert png.read_bytes()[:8] == PNG
+
+
+def test_a_recording_of_an_older_blockflow_is_said_so(tmp_path, capsys, monkeypatch):
+    """An older blockflow kept the graph's text by the paths the run named (relative ones
+    are not read): "keeps no text of its graph" was said, which was not true."""
+    from blockflow.load import LoadedGraph
+
+    graph = write_graph(tmp_path, "[s.y]", "[s.y]")
+    monkeypatch.chdir(tmp_path)
+    with monkeypatch.context() as older:                 # its files named as the run named them
+        older.setattr(LoadedGraph, "files", lambda self: ["g.yaml", "sub/inner.yaml"])
+        assert main(["run", "g.yaml", "--duration", "0.02", "-o", "rec.mcap"]) == 0
+    assert sorted(read(str(tmp_path / "rec.mcap")).meta["files"]) == ["g.yaml", "sub/inner.yaml"]
+    capsys.readouterr()
+    assert main(["plot", "rec.mcap", "--figure", "f", "-o", str(tmp_path / "f.png")]) == 0
+    assert capsys.readouterr().err == (
+        "warning: rec.mcap keeps its graph's text as an older blockflow did (by relative "
+        f"paths, not read): the figures of {graph} as the file is now\n")

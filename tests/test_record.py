@@ -656,3 +656,14 @@ def test_an_output_of_no_declared_shape_holding_a_vector_is_refused_before_the_r
             "signal's shape before the run") in err
     assert "running" not in said and sorted(p.name for p in tmp_path.iterdir()) == ["any.py",
                                                                                      "g.yaml"]
+    # a block `like=` it (a gain of it) holds 0.0 after its set-up: the one it follows counts
+    (tmp_path / "g.yaml").write_text(
+        "blockflow: 1\nimports: [any.py]\ndomains: {control: {period: 1ms}}\nblocks:\n"
+        "  a: {type: test_any_vector}\n  g: {type: gain, params: {k: 2.0}, inputs: {u: a.y}}\n")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(tmp_path)
+        assert main(["run", "g.yaml", "--duration", "0.01", "-o", str(out), "--record", "g.y"]) == 1
+    said, err = capsys.readouterr()
+    assert ("blockflow: record g.y: no port declares its shape (Output(None)), and after set-up "
+            "a.y, whose shape it follows (like=), holds a numpy array of shape (3,)") in err
+    assert "running" not in said and not (tmp_path / "started").exists()

@@ -132,12 +132,14 @@ def test_the_set_up_is_said_apart_and_the_real_time_factor_is_of_the_ticks(tmp_p
     assert result.ticking_time == result.wall_time - result.setup_time > 0
     ticks = result.ticking_time
     assert format_summary(result).splitlines()[0] == (
-        f"ran 0.5 s simulated in {ticks:.2f} s wall time ({0.5 / ticks:.1f}x real time), "
+        f"ran 0.5 s simulated in {ticks:.2f} s of ticks ({0.5 / ticks:.1f}x real time) "
         f"after {result.setup_time:.2f} s of set-up")
     data = summary_data(result)
     assert data["setup_time_s"] == result.setup_time and data["wall_time_s"] == result.wall_time
-    quick = simulate(EXAMPLE, 0.2)
-    assert quick.setup_time < 0.1 and "set-up" not in format_summary(quick).splitlines()[0]
+    quick = simulate(EXAMPLE, 0.2)                   # said as before: its wall time
+    assert quick.setup_time < 0.1 and format_summary(quick).splitlines()[0] == (
+        f"ran 0.2 s simulated in {quick.wall_time:.2f} s wall time "
+        f"({0.2 / quick.wall_time:.1f}x real time)")
 
 
 def test_block_figures_are_rounded():

@@ -558,8 +558,9 @@ def test_a_sweep_files_mark_outside_the_map_is_said(tmp_path, capsys, cluster):
     assert main(["sweep", str(path), "--scheduler", cluster, "--plot", str(png),
                  "-o", str(tmp_path / "s.parquet")]) == 0
     assert capsys.readouterr().err == (
-        f"warning: {path}:8:5: plot: marks 'far' at pendulum.tip.f0 5 lies outside the swept "
-        f"values (pendulum.tip.f0 0.5 to 0.9): the axes extend to show it\n")
+        f"warning: {path}:8:5: plot: marks 'far' at pendulum.tip.f0 5 lies outside the map "
+        f"(pendulum.tip.f0 0.3 to 1.1, the cells of the swept values): the axes extend to "
+        f"show it\n")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -638,8 +639,8 @@ def test_marks_outside_the_map_are_said_and_shown():
              "half": {"pendulum.tip.f0": 0.7}}
     picture, fig = figure_of(plan, marks)
     assert picture.warnings == (
-        ("plot: marks 'far' at pendulum.tip.f0 5 lies outside the swept values "
-         "(pendulum.tip.f0 0.5 to 0.9): the axes extend to show it"),
+        ("plot: marks 'far' at pendulum.tip.f0 5 lies outside the map (pendulum.tip.f0 0.3 "
+         "to 1.1, the cells of the swept values): the axes extend to show it"),
         "plot: marks 'half' gives no hall.noise (an axis): not drawn")
     axes = fig.axes[0]
     drawn = {c.get_label(): c.get_offsets()[0].tolist() for c in axes.collections[1:]}
@@ -652,4 +653,15 @@ def test_marks_outside_the_map_are_said_and_shown():
     assert picture.warnings == (("plot: marks 'far', 'inside', 'half': marks are drawn on "
                                  "a heat map (two varied values), this plot is a line: not "
                                  "drawn"),)
+    plt.close(fig)
+    # a mark inside the map but beyond the swept values is on the map: nothing said; the
+    # thesis's gains, not asked for, are drawn where they fall, and not said either
+    near = {"near": {"pendulum.tip.f0": 0.35, "hall.noise": 0.25}}
+    picture, fig = figure_of(Plan(GRAPH, {"pendulum.tip.f0": [0.5, 0.9],
+                                          "hall.noise": [0.0, 0.5]}), near)
+    assert picture.warnings == ()
+    plt.close(fig)
+    picture, fig = figure_of(Plan(GRAPH, {"pendulum.tip.f0": [0.5, 1.0],
+                                          "pendulum.angle.f0": [2.0, 4.0]}))
+    assert picture.warnings == () and len(picture.marks) == 2     # 0.159 Hz: off the map
     plt.close(fig)

@@ -183,6 +183,9 @@ class SafetySystem(Block):
         self._monitor = None
         self._external: deque[tuple[str, str]] = deque()
         self._faults: deque[tuple[str, str]] = deque()
+        self._refused: deque[tuple[CompiledLevel, str, str]] = deque(maxlen=PENDING)
+        """Operator events refused (their level did not accept them), logged as ignored by
+        the next tick (in its thread, at its time)."""
         self._streaks: dict[str, list[int]] = {}
         self.reset()
 
@@ -207,6 +210,7 @@ class SafetySystem(Block):
         self.ignored_count = 0
         self._external.clear()
         self._faults.clear()
+        self._refused.clear()
         self._streaks.clear()
         self.level_signal.value = self.level.number
         for name, gate in self.plan.outputs.items():     # the start level's values, else 0
@@ -237,8 +241,8 @@ class SafetySystem(Block):
         """One line from the operator (keyboard, socket, a scripted operator_panel): an event
         name marked `operator: true`, or `help`, `level`, `log`. Returns the reply to show, an
         error (`Answer.error`) when nothing was done: an unknown word, an event the operator
-        may not raise or the current level does not accept (not queued: logged as ignored
-        now), words after the command. `origin` is logged with the event."""
+        may not raise or the current level does not accept (not queued: the next tick logs
+        it as ignored), words after the command. `origin` is logged with the event."""
         words = line.strip().split()
         if not words:
             return Answer("")
@@ -262,8 +266,8 @@ class SafetySystem(Block):
             return refusal(f"event '{match}' cannot be raised by the operator (operator "
                            f"events: {', '.join(allowed)})")
         level = self.level
-        if match not in level.accepts:            # refused, and ignored: nothing queued
-            self._ignore(self._t, level, match, origin, "the level does not accept it")
+        if match not in level.accepts:            # refused: not queued, logged as ignored
+            self._refused.append((level, match, origin))
             here = [f"{e} -> {level.accepts[e].name}" for e in allowed if e in level.accepts]
             return refusal(f"refused: {match} is not accepted in {level.label} (operator "
                            f"events it accepts: {', '.join(here) or 'none'})")
@@ -388,6 +392,9 @@ class SafetySystem(Block):
 
     def _events(self, t: int) -> None:
         level = self.level
+        refused = self._refused
+        while refused:
+            self._ignore(t, *refused.popleft(), "the level does not accept it")
         raised = []
         for signal, index, expect, event, origin in level.guard:   # the guard first
             if not _holds(signal, index, expect):

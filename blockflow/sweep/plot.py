@@ -120,10 +120,9 @@ def drawing(sweep, path: str, metric: str | None = None,
     if len(axes) == 1:
         return Drawing(path, metric, "line", axes=axes,
                        warnings=_not_on_a_map(marks, marks_option, "line"))
-    thesis = _thesis_marks(names)
-    placed, warnings = _placed(thesis, axes, "the thesis's mark")
-    mine, more = _placed(marks or {}, axes, marks_option)
-    return Drawing(path, metric, "map", {**placed, **mine}, axes, (*warnings, *more))
+    placed, _ = _placed(_thesis_marks(names), axes, "")   # (not asked for: nothing said)
+    mine, warnings = _placed(marks or {}, axes, marks_option)
+    return Drawing(path, metric, "map", {**placed, **mine}, axes, warnings)
 
 
 def _axis(name: str, values: list, kind) -> Axis:
@@ -185,8 +184,8 @@ def _placed(marks: dict, axes: tuple[Axis, Axis], option: str):
             edges = _edges(axis.values, axis.scale)
             if not edges[0] <= point[axis.name] <= edges[-1]:
                 warnings.append(f"{option} '{label}' at {axis.name} {point[axis.name]:g} "
-                                f"lies outside the swept values ({axis.label} "
-                                f"{axis.values[0]:g} to {axis.values[-1]:g}): the axes "
+                                f"lies outside the map ({axis.label} {edges[0]:.3g} to "
+                                f"{edges[-1]:.3g}, the cells of the swept values): the axes "
                                 f"extend to show it")
     return placed, tuple(warnings)
 

@@ -90,8 +90,8 @@ def test_operator_commands():
 
 def test_an_event_the_level_does_not_accept_is_refused_and_exits_1(tmp_path, capsys):
     """It replied "Resume queued: Resume (not accepted in Running)", exit 0, and the event
-    was queued to be ignored: a refusal, exit 1, nothing queued, logged as ignored at once.
-    Accepted, it exits 0."""
+    was queued to be ignored: a refusal, exit 1, nothing queued, logged as ignored by the
+    next tick (at its time, in its thread). Accepted, it exits 0."""
     safety = build_file(FAULTS).safety
     path = str(tmp_path / "safety.sock")
     server = channel.serve(safety, path)
@@ -99,17 +99,19 @@ def test_an_event_the_level_does_not_accept_is_refused_and_exits_1(tmp_path, cap
         assert channel.main([path, "Resume"]) == 1
         assert capsys.readouterr().out == ("refused: Resume is not accepted in Running (300) "
                                            "(operator events it accepts: none)\n")
-        (ignored,) = safety.ignored                      # as an event ignored at a tick
-        assert (ignored.event, ignored.origin, ignored.reason) == (
-            "Resume", "operator", "the level does not accept it")
-        safety.step(0)
-        assert safety.level_name == "Running" and len(safety.ignored) == 1  # nothing queued
-        safety.fault("test")
         safety.step(5_000_000)
+        (ignored,) = safety.ignored                      # as an event ignored at the tick
+        assert (ignored.t, ignored.event, ignored.origin, ignored.reason) == (
+            0.005, "Resume", "operator", "the level does not accept it")
+        assert safety.level_name == "Running"           # nothing queued
+        safety.step(10_000_000)
+        assert len(safety.ignored) == 1
+        safety.fault("test")
+        safety.step(15_000_000)
         assert safety.level_name == "Emergency"
         assert channel.main([path, "Resume"]) == 0
         assert capsys.readouterr().out == "Resume queued: Resume (Emergency -> Running)\n"
-        safety.step(10_000_000)
+        safety.step(20_000_000)
         assert safety.level_name == "Running"
     finally:
         server.close()
