@@ -375,17 +375,25 @@ def cmd_plot(args) -> int:
     groups = [[s.strip() for s in text.split(",") if s.strip()] for text in args.signals or ()]
     graph_file = args.graph or (args.rec if args.rec.endswith((".yaml", ".yml")) else None)
     plots, aliases, data, loaded, recorded = {}, {}, None, None, None
+    kept = "keeps no text of its graph"
     if graph_file is None and (args.figure or groups):     # the graph the recording ran
         data = plot.read(args.rec)
         meta = getattr(data, "meta", None) or {}
-        recorded = plot.recorded_graph(meta, _overrides(args.set))
+        if meta.get("files"):
+            kept = "keeps its graph's text as an older blockflow did (by relative paths, not " \
+                "read)"
+        if args.figure:
+            recorded = plot.recorded_graph(meta, _overrides(args.set))
+        else:                                       # --signals: its names for a signal, if
+            try:                                    # its graph loads (--set is refused below)
+                recorded = plot.recorded_graph(meta)
+            except ConfigError:
+                recorded = None
         if recorded is not None:                    # its files as they were when it ran
-            loaded = recorded                       # (--signals: its names for a signal)
+            loaded = recorded
             graph_file = recorded.path if args.figure else None
         elif args.figure and meta.get("graph") and os.path.isfile(meta["graph"]):
             graph_file = meta["graph"]
-            kept = "keeps its graph's text as an older blockflow did (by relative paths, " \
-                "not read)" if meta.get("files") else "keeps no text of its graph"
             print(f"warning: {args.rec} {kept}: the figures of {graph_file} as the file is "
                   f"now", file=sys.stderr)
     if not args.rec.endswith((".yaml", ".yml")):
@@ -406,9 +414,9 @@ def cmd_plot(args) -> int:
         if args.figure not in plots:
             from .errors import did_you_mean
             if graph_file is None:
-                print(f"blockflow: --figure {args.figure}: {args.rec} keeps no text of its "
-                      f"graph and names no graph file that is still there, whose plots: "
-                      f"section has the figures; give --graph FILE", file=sys.stderr)
+                print(f"blockflow: --figure {args.figure}: {args.rec} {kept} and names no "
+                      f"graph file that is still there, whose plots: section has the "
+                      f"figures; give --graph FILE", file=sys.stderr)
                 return EXIT_INVALID
             known = ", ".join(plots) or "none"
             where = f"{graph_file} (as {args.rec} keeps it)" if recorded else graph_file

@@ -127,7 +127,8 @@ class Result:
 
     @property
     def ticking_time(self) -> float:
-        """The wall time of the ticks alone, in s (the real-time factor's)."""
+        """The wall time of the ticks alone, in s (the real-time factor's when the set-up
+        is said apart: `summary.SETUP_SAID`)."""
         return self.wall_time - self.setup_time
 
     @property

@@ -193,3 +193,22 @@ def test_a_recording_of_an_older_blockflow_is_said_so(tmp_path, capsys, monkeypa
     assert capsys.readouterr().err == (
         "warning: rec.mcap keeps its graph's text as an older blockflow did (by relative "
         f"paths, not read): the figures of {graph} as the file is now\n")
+    graph.rename(tmp_path / "gone.yaml")                 # and when the file is gone too
+    assert main(["plot", "rec.mcap", "--figure", "f", "-o", str(tmp_path / "f.png")]) == 1
+    assert capsys.readouterr().err.startswith(
+        "blockflow: --figure f: rec.mcap keeps its graph's text as an older blockflow did (by "
+        "relative paths, not read) and names no graph file that is still there")
+
+
+def test_plot_rec_signals_refuses_set_whatever_it_says(tmp_path, capsys):
+    """--signals of a recording reads its kept graph for a signal's names; a --set was
+    applied to that graph before it was refused, and its own error said instead."""
+    graph = write_graph(tmp_path, "[s.y]", "[s.y]")
+    rec = tmp_path / "rec.mcap"
+    assert main(["run", str(graph), "--duration", "0.02", "-o", str(rec)]) == 0
+    capsys.readouterr()
+    for bad in ("garbage", "s.amplitude=["):
+        assert main(["plot", str(rec), "--signals", "s.y", "--set", bad,
+                     "-o", str(tmp_path / "s.png")]) == 1
+        assert capsys.readouterr().err.startswith(
+            f"blockflow: --set: {rec} is a recording and no graph file is read"), bad

@@ -34,6 +34,7 @@ Memory stays bounded in every fault path: counters and rings, no growing lists.
 from __future__ import annotations
 
 import sys
+import threading
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -183,9 +184,12 @@ class SafetySystem(Block):
         self._monitor = None
         self._external: deque[tuple[str, str]] = deque()
         self._faults: deque[tuple[str, str]] = deque()
-        self._refused: deque[tuple[CompiledLevel, str, str]] = deque(maxlen=PENDING)
-        """Operator events refused (their level did not accept them), logged as ignored by
-        the next tick (in its thread, at its time)."""
+        self._unqueued: list[tuple[CompiledLevel, str, str, str]] = []
+        """Events from outside not queued (the level did not accept an operator's, or the
+        queue was full): (level, event, origin, why), logged as ignored by the next tick, in
+        its thread and at its time; beyond PENDING of them only counted (`_unqueued_more`)."""
+        self._unqueued_more = 0
+        self._unqueued_lock = threading.Lock()
         self._streaks: dict[str, list[int]] = {}
         self.reset()
 
@@ -210,7 +214,8 @@ class SafetySystem(Block):
         self.ignored_count = 0
         self._external.clear()
         self._faults.clear()
-        self._refused.clear()
+        self._unqueued.clear()
+        self._unqueued_more = 0
         self._streaks.clear()
         self.level_signal.value = self.level.number
         for name, gate in self.plan.outputs.items():     # the start level's values, else 0
@@ -235,7 +240,23 @@ class SafetySystem(Block):
         if len(self._external) < PENDING:
             self._external.append((name, origin))
         else:
-            self._ignore(self._t, self.level, name, origin, "too many events queued")
+            self._not_queued(self.level, name, origin, "too many events queued")
+
+    def _not_queued(self, level, event: str, origin: str, why: str) -> None:
+        """An event from outside that is not queued: the next tick logs it as ignored."""
+        with self._unqueued_lock:
+            if len(self._unqueued) < PENDING:
+                self._unqueued.append((level, event, origin, why))
+            else:
+                self._unqueued_more += 1
+
+    def _log_unqueued(self, t: int) -> None:
+        with self._unqueued_lock:
+            unqueued, self._unqueued = self._unqueued, []
+            more, self._unqueued_more = self._unqueued_more, 0
+        for level, event, origin, why in unqueued:
+            self._ignore(t, level, event, origin, why)
+        self.ignored_count += more
 
     def operator_command(self, line: str, origin: str = "operator") -> Answer:
         """One line from the operator (keyboard, socket, a scripted operator_panel): an event
@@ -267,7 +288,7 @@ class SafetySystem(Block):
                            f"events: {', '.join(allowed)})")
         level = self.level
         if match not in level.accepts:            # refused: not queued, logged as ignored
-            self._refused.append((level, match, origin))
+            self._not_queued(level, match, origin, "the level does not accept it")
             here = [f"{e} -> {level.accepts[e].name}" for e in allowed if e in level.accepts]
             return refusal(f"refused: {match} is not accepted in {level.label} (operator "
                            f"events it accepts: {', '.join(here) or 'none'})")
@@ -392,9 +413,8 @@ class SafetySystem(Block):
 
     def _events(self, t: int) -> None:
         level = self.level
-        refused = self._refused
-        while refused:
-            self._ignore(t, *refused.popleft(), "the level does not accept it")
+        if self._unqueued or self._unqueued_more:
+            self._log_unqueued(t)
         raised = []
         for signal, index, expect, event, origin in level.guard:   # the guard first
             if not _holds(signal, index, expect):

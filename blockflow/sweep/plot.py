@@ -68,7 +68,7 @@ class Drawing:
     """The marks drawn (on a map: each gives both axes' values)."""
     axes: tuple[Axis, ...] = ()
     warnings: tuple[str, ...] = ()
-    """What of the marks is not drawn, or lies outside the swept values (the axes extend
+    """What of the marks is not drawn, or lies outside the map (the axes extend
     to show it)."""
 
 
@@ -168,7 +168,7 @@ def _number(value) -> tuple[float | None, str]:
 
 def _placed(marks: dict, axes: tuple[Axis, Axis], option: str):
     """The marks a heat map with `axes` draws (each gives both axes' values, > 0 on a log
-    axis), and a warning for each of the others and each outside the swept values."""
+    axis), and a warning for each of the others and each outside the map."""
     placed, warnings = {}, []
     for label, point in marks.items():
         missing = [a.name for a in axes if a.name not in point]

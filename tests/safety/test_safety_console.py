@@ -117,6 +117,23 @@ def test_an_event_the_level_does_not_accept_is_refused_and_exits_1(tmp_path, cap
         server.close()
 
 
+def test_events_not_queued_are_all_counted_and_logged_by_the_tick():
+    """A flood of refused operator events (or of events beyond the queue's 64) is logged as
+    ignored by the next tick, at its time; beyond 64 between two ticks only counted, never
+    lost from the count (a bounded queue of them dropped the oldest, uncounted)."""
+    safety = build_file(FAULTS).safety
+    for _ in range(100):
+        assert safety.operator_command("Resume").error
+    assert safety.ignored_count == 0                    # (logged by the tick, not here)
+    safety.step(5_000_000)
+    assert safety.ignored_count == 100
+    assert {(i.t, i.reason) for i in safety.ignored} == {(0.005, "the level does not accept it")}
+    for _ in range(70):                                 # accepted, 6 beyond the queue
+        safety.raise_event("Break", "script")
+    safety.step(10_000_000)
+    assert safety.ignored_count == 100 + 6 + 63         # 63: one change a tick
+
+
 def test_the_socket_channel(tmp_path):
     safety = build_file(FAULTS).safety
     path = str(tmp_path / "safety.sock")
