@@ -665,3 +665,22 @@ def test_marks_outside_the_map_are_said_and_shown():
                                           "pendulum.angle.f0": [2.0, 4.0]}))
     assert picture.warnings == () and len(picture.marks) == 2     # 0.159 Hz: off the map
     plt.close(fig)
+
+
+def _heartbeat_records_kept() -> list[bool]:
+    """In a worker: which of a heartbeat failure and another error its log would write."""
+    import logging
+    log = logging.getLogger("distributed.worker")
+    return [all(f(logging.LogRecord(log.name, logging.ERROR, __file__, 1, text, (), None))
+                for f in log.filters)
+            for text in ("Failed to communicate with scheduler during heartbeat.", "boom")]
+
+
+@pytest.mark.slow
+def test_a_local_clusters_workers_say_nothing_of_a_heartbeat_that_found_the_scheduler_gone():
+    """An interrupted sweep closes its scheduler as the workers are stopped; a heartbeat
+    between printed distributed's ERROR and a 40-line traceback on the terminal (seen in 1 of
+    4 runs of test_an_interrupted_sweep_resumes_with_the_missing_runs_only). Other errors
+    are still said."""
+    with engine.client(1) as dask:
+        assert list(dask.run(_heartbeat_records_kept).values()) == [[False, True]]

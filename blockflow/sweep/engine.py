@@ -114,7 +114,17 @@ def client(workers: int | None = None, scheduler: str | None = None):
                                threads_per_worker=1, processes=True, dashboard_address=None,
                                silence_logs=logging.ERROR)
     with cluster, Client(cluster) as dask:
+        dask.register_worker_callbacks(setup=_quiet_heartbeats)
         yield dask
+
+
+def _quiet_heartbeats() -> None:
+    """A local worker says nothing of a heartbeat that found the scheduler gone: this
+    process closes the scheduler (the sweep's end, a Ctrl-C) as the workers are stopped,
+    and a heartbeat may come between (distributed's ERROR and a traceback of 40 lines, on the
+    terminal of an interrupted sweep)."""
+    logging.getLogger("distributed.worker").addFilter(
+        lambda record: "during heartbeat" not in record.getMessage())
 
 
 @contextlib.contextmanager
