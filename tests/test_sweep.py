@@ -673,7 +673,8 @@ def _heartbeat_records_kept() -> list[bool]:
     log = logging.getLogger("distributed.worker")
     return [all(f(logging.LogRecord(log.name, logging.ERROR, __file__, 1, text, (), None))
                 for f in log.filters)
-            for text in ("Failed to communicate with scheduler during heartbeat.", "boom")]
+            for text in ("Failed to communicate with scheduler during heartbeat.",
+                         "Unexpected exception during heartbeat. Closing worker.", "boom")]
 
 
 @pytest.mark.slow
@@ -683,4 +684,4 @@ def test_a_local_clusters_workers_say_nothing_of_a_heartbeat_that_found_the_sche
     4 runs of test_an_interrupted_sweep_resumes_with_the_missing_runs_only). Other errors
     are still said."""
     with engine.client(1) as dask:
-        assert list(dask.run(_heartbeat_records_kept).values()) == [[False, True]]
+        assert list(dask.run(_heartbeat_records_kept).values()) == [[False, True, True]]

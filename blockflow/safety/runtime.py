@@ -132,7 +132,8 @@ RING = 32
 LOG_RING = 10_000
 """How many of the latest level changes are kept (all are counted)."""
 PENDING = 64
-"""Faults waiting for the next tick beyond this many are counted, not queued."""
+"""Faults, events from outside, and those of them not queued (`_not_queued`) waiting for the
+next tick: beyond this many, counted, not queued."""
 
 
 def _holds(signal: Signal, index, expect: bool) -> bool:
@@ -499,6 +500,8 @@ class SafetySystem(Block):
     # ---- reporting -------------------------------------------------------------------
     def summary(self) -> dict:
         """For the run summary: final level, the level changes, ignored events, faults."""
+        if self._unqueued or self._unqueued_more:     # (not queued after the last tick)
+            self._log_unqueued(self._t)
         shown = "".join(f"\n    {c}" for c in self.log) or "none"
         if self.changes > len(self.log):
             shown = f"{self.changes} (the latest {len(self.log)}:){shown}"

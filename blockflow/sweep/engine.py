@@ -124,7 +124,12 @@ def _quiet_heartbeats() -> None:
     and a heartbeat may come between (distributed's ERROR and a traceback of 40 lines, on the
     terminal of an interrupted sweep)."""
     logging.getLogger("distributed.worker").addFilter(
-        lambda record: "during heartbeat" not in record.getMessage())
+        lambda record: not record.getMessage().startswith(HEARTBEAT_LOST))
+
+
+HEARTBEAT_LOST = "Failed to communicate with scheduler during heartbeat"
+"""distributed's worker log when a heartbeat found no scheduler (`_quiet_heartbeats`); its
+other heartbeat error (an unexpected exception: the worker closes) is still said."""
 
 
 @contextlib.contextmanager

@@ -130,8 +130,11 @@ def test_events_not_queued_are_all_counted_and_logged_by_the_tick():
     assert {(i.t, i.reason) for i in safety.ignored} == {(0.005, "the level does not accept it")}
     for _ in range(70):                                 # accepted, 6 beyond the queue
         safety.raise_event("Break", "script")
+    assert safety.ignored_count == 100                  # (the 6: logged by the tick too)
     safety.step(10_000_000)
     assert safety.ignored_count == 100 + 6 + 63         # 63: one change a tick
+    assert safety.operator_command("Resume").error      # (Broken does not accept it)
+    assert safety.summary()["ignored events"] == 170    # after the last tick: the summary's
 
 
 def test_the_socket_channel(tmp_path):
