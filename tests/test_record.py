@@ -654,8 +654,8 @@ def test_an_output_of_no_declared_shape_holding_a_vector_is_refused_before_the_r
     assert ("blockflow: record a.y: no port declares its shape (Output(None)), and after its "
             "block's set-up it holds a numpy array of shape (3,): a recording takes each "
             "signal's shape before the run") in err
-    assert "running" not in said and sorted(p.name for p in tmp_path.iterdir()) == ["any.py",
-                                                                                     "g.yaml"]
+    assert "running" not in said                        # no block started, no file made
+    assert not (tmp_path / "started").exists() and not out.exists()
     # a block `like=` it (a gain of it) holds 0.0 after its set-up: the one it follows counts
     (tmp_path / "g.yaml").write_text(
         "blockflow: 1\nimports: [any.py]\ndomains: {control: {period: 1ms}}\nblocks:\n"
