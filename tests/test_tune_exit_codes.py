@@ -50,10 +50,10 @@ def test_a_set_still_queued_when_it_stops_waiting_exits_4(tmp_path, capsys):
         while not sock.exists():
             assert run.poll() is None and time.monotonic() < deadline
             time.sleep(0.05)
-        channel.send(str(sock), "tune set pd.kd=0.2", PATIENCE)   # lands at the first tick
-        while channel.send(str(sock), "tune get pd.kd") != "pd.kd = 0.2":
-            assert time.monotonic() < deadline
-            time.sleep(0.05)                          # (its next one is 20 s away)
+        # once this set has its reply the first tick is over, the next ~20 s away: it landed
+        # at the first tick, or came after it and waits (waiting for it to land took 20 s)
+        first = channel.send(str(sock), "tune set pd.kd=0.2", PATIENCE)
+        assert not first.error, first
         capsys.readouterr()
         assert main(["tune", str(sock), "set", "pd.kp=5"]) == EXIT_QUEUED
         assert capsys.readouterr().out == "queued (applied at the next tick of its domain)\n"
