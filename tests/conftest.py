@@ -12,8 +12,9 @@ Runs used by one file only stay there, in module-scoped fixtures. Marks (pyproje
 the wall clock (a run with clock 'wall', a subprocess); every test runs by default, so
 `python -m pytest -m "not slow and not wall"` is the quick loop while editing.
 
-The suite runs on every core (pytest-xdist, `-n auto --dist loadgroup --no-loadscope-reorder` in pyproject.toml;
-`-n 0` runs it in one process). Each test file goes to one worker, so its module-scoped
+The suite runs on every core and one worker more (pytest-xdist, `-n auto --dist loadgroup
+--no-loadscope-reorder` in pyproject.toml, `pytest_xdist_auto_num_workers` below; `-n 0` runs
+it in one process). Each test file goes to one worker, so its module-scoped
 runs run once, and the files sharing one of the session's runs go to the same worker.
 """
 
@@ -36,6 +37,14 @@ SIM_GRAPH = str(ROOT / "graphs" / "sim.yaml")
 
 SESSION_RUNS = ("sim_everything", "rod_removed")
 """The session-scoped runs below: the files using one of them are one xdist group."""
+
+
+def pytest_xdist_auto_num_workers(config):
+    """`-n auto` (pyproject.toml): one worker more than the cores the suite may use. A fifth
+    of the suite's time waits (wall clocks, ptys, subprocesses' start), and a third worker's
+    tests run meanwhile: on this 2-core machine 103-105 s against 114-117 s with two,
+    interleaved, the same CPU time."""
+    return len(os.sched_getaffinity(0)) + 1
 
 
 def pytest_collection_modifyitems(items):
