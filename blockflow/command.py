@@ -26,11 +26,21 @@ def _terminated(signum, frame):
     raise KeyboardInterrupt
 
 
+def _closed_streams_to_devnull() -> None:
+    """A standard stream closed when the command started (`blockflow run ... >&-`) is None in
+    Python, and every command failed on it as on a bug: it writes to /dev/null instead (what
+    it says there is discarded, as its closing asked)."""
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is None:
+            setattr(sys, name, open(os.devnull, "w", encoding="utf-8"))
+
+
 def console() -> int:
     """The `blockflow` command. SIGTERM stops it as Ctrl-C does (exit 130, README), from its
     first line on (a command that stops at its own boundary, `run` at a tick's, handles both
     itself)."""
     prepare()
+    _closed_streams_to_devnull()
     signal.signal(signal.SIGTERM, _terminated)
     try:
         from .cli import console as command_line

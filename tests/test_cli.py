@@ -189,6 +189,22 @@ def test_a_closed_pipe_is_quiet():
     assert len(done.stdout.splitlines()) == 1
 
 
+def test_a_stream_closed_at_the_start_is_written_to_nowhere():
+    """`blockflow ... >&-` (or 2>&-): stdout is None in Python, and every command ended as an
+    internal error ("'NoneType' object has no attribute 'flush'", exit 3); it runs, exit 0."""
+    import os
+    for fd, command in ((1, ["validate", "graphs/example.yaml"]),
+                        (1, ["run", "graphs/example.yaml", "--duration", "0.1"]),
+                        (2, ["run", "graphs/example.yaml", "--duration", "0.1"])):
+        done = subprocess.run([sys.executable, "-m", "blockflow", *command], cwd=REPO,
+                              preexec_fn=lambda: os.close(fd), timeout=120,
+                              stdout=subprocess.PIPE if fd == 2 else None,
+                              stderr=subprocess.PIPE if fd == 1 else None)
+        assert done.returncode == 0, (fd, command, done.stderr)
+        assert b"Traceback" not in (done.stderr or b"")
+    assert b"ran 0.1 s simulated" in done.stdout            # the other stream as ever
+
+
 def test_safety_of_a_graph_follows_its_safety_key(capsys, tmp_path):
     assert main(["safety", str(REPO / "safety" / "sim.yaml")]) == 0
     direct = capsys.readouterr().out
