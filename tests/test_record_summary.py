@@ -8,6 +8,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from terminal import read_to_end
 
 from blockflow.cli import format_summary, main
 from blockflow.graph import build_file
@@ -117,6 +118,7 @@ def test_the_set_up_is_said_apart_and_the_real_time_factor_is_of_the_ticks(tmp_p
     for 0.4 s of loading and 0.8 s of ticks: 28x)."""
     sys.path.insert(0, str(ROOT / "tests"))
     import failing_block  # noqa: F401  (registers 'slow_start')
+
     from blockflow.summary import summary_data
 
     graph = tmp_path / "slow.yaml"
@@ -143,8 +145,9 @@ def test_the_set_up_is_said_apart_and_the_real_time_factor_is_of_the_ticks(tmp_p
 
 
 def test_block_figures_are_rounded():
-    from blockflow.summary import _fmt
     import numpy as np
+
+    from blockflow.summary import _fmt
 
     assert _fmt(np.array([0.013081234567, -0.0111298765, 1.23456789])) == "[0.01308, -0.01113, 1.235]"
     assert _fmt(2 / 3) == "0.6667" and _fmt("on") == "on" and _fmt(3) == "3"
@@ -180,15 +183,6 @@ def test_the_live_status_on_a_terminal(monkeypatch):
     executor.run(1.2, "wall")
     monitor.stop()
     terminal.close()
-    shown = b""
-    while True:
-        try:
-            chunk = os.read(master, 65536)
-        except OSError:
-            break
-        if not chunk:
-            break
-        shown += chunk
-    os.close(master)
+    shown = read_to_end(master)
     text = shown.decode()
     assert re.search(r"control \d+/s p99 \d+ µs overruns \d+ missed \d+ \| laser", text), text

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+from terminal import read_to_end
 
 ROOT = Path(__file__).resolve().parents[1]
 COLUMNS = 60
@@ -126,16 +127,7 @@ def test_a_warning_on_stderr_clears_the_status_and_the_streams_are_given_back(mo
     monitor.stop()
     assert sys.stderr is terminal                   # given back
     terminal.close()
-    raw = b""
-    while True:
-        try:
-            chunk = os.read(master, 65536)
-        except OSError:
-            break
-        if not chunk:
-            break
-        raw += chunk
-    os.close(master)
+    raw = read_to_end(master)
     text = raw.decode()
     assert re.search(r"control \d+/s p99[^\r\n]*\r\x1b\[Kwarning: something\r\n\r\x1b\[K"
                      r"control \d+/s", text), text
